@@ -1,0 +1,5 @@
+import sys
+
+from jifem.cli import main
+
+sys.exit(main())

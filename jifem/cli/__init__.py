@@ -1,0 +1,49 @@
+"""The ``jifem`` command line: ``main(argv=None) -> int``, testable in-process.
+
+Each subcommand lives in its own module ``jifem.cli.<name>`` exposing ``register(subparsers)``,
+which adds its parser and sets ``func`` to a ``run(args) -> int``. float64 is switched on here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from jifem import __version__
+from jifem.config import enable_x64
+
+SUBCOMMANDS = ("table1", "forward", "reconstruct", "sense", "place", "robustness", "paper")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jifem",
+        description="iFEM shape sensing of beam frames and strain-sensor placement (Zhao et al. 2018).")
+    parser.add_argument("--version", action="version", version=f"jifem {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        try:
+            module = importlib.import_module(f"jifem.cli.{name}")
+        except ModuleNotFoundError as err:  # subcommand not written yet
+            if err.name == f"jifem.cli.{name}":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the command line; returns the exit status (0 ok, 2 bad input)."""
+    enable_x64()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError) as err:
+        print(f"jifem {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

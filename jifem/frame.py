@@ -1,0 +1,184 @@
+"""Frame: straight circular members between nodes in 3D, with supports.
+
+The one frame type shared by the forward solver (``jifem.forward``) and the inverse assembly
+(``jifem.inverse``). Topology is checked once, in numpy, when the frame is built; afterwards the
+frame is a pytree of arrays, so solvers can jit and differentiate through geometry and properties.
+
+Degrees of freedom: 6 per node, ordered (u, v, w, theta_x, theta_y, theta_z) in global axes;
+node i owns dof 6 i .. 6 i + 5.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem._typing import Array, ArrayLike
+from jifem.materials import Material
+from jifem.sections import CrossSection
+
+DOF_NAMES = ("u", "v", "w", "theta_x", "theta_y", "theta_z")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """A 3D frame of straight members.
+
+    Attributes:
+      nodes: node coordinates, mm; shape (n_nodes, 3).
+      members: start and end node of each member, int; shape (n_members, 2).
+      orientation: a vector per member in the local x-y plane that fixes local y, global axes;
+        shape (n_members, 3).
+      section: :class:`CrossSection` whose fields have shape (n_members,).
+      material: :class:`Material` whose fields have shape (n_members,).
+      fixed: supported (prescribed zero) dof, bool; shape (n_nodes, 6).
+    """
+
+    nodes: Array
+    members: Array
+    orientation: Array
+    section: CrossSection
+    material: Material
+    fixed: Array
+
+    @property
+    def n_nodes(self) -> int:
+        return int(np.shape(self.nodes)[0])
+
+    @property
+    def n_members(self) -> int:
+        return int(np.shape(self.members)[0])
+
+    @property
+    def n_dof(self) -> int:
+        return 6 * self.n_nodes
+
+
+#: Support presets: which of (u, v, w, theta_x, theta_y, theta_z) are held.
+SUPPORTS = {
+    "clamped": (True,) * 6,
+    "pinned": (True, True, True, False, False, False),
+    "free": (False,) * 6,
+}
+
+
+def _stack(items, cls):
+    fields = [f.name for f in dataclasses.fields(cls)]
+    return cls(**{f: np.asarray([float(getattr(it, f)) for it in items]) for f in fields})
+
+
+def default_orientation(axis: ArrayLike) -> np.ndarray:
+    """Default orientation vector for a member along unit ``axis``: global Y, or global Z for a
+    member (nearly) parallel to Y. A member along global X then has local y = Y, local z = Z."""
+    axis = np.asarray(axis, float)
+    return np.array([0.0, 0.0, 1.0]) if abs(axis[1]) > 0.99 else np.array([0.0, 1.0, 0.0])
+
+
+def make_frame(nodes: ArrayLike, members: ArrayLike,
+               section: CrossSection | Sequence[CrossSection],
+               material: Material | Sequence[Material],
+               orientation: ArrayLike | None = None,
+               supports: dict | None = None) -> Frame:
+    """Build and check a :class:`Frame`.
+
+    Args:
+      nodes: (n_nodes, 3) coordinates, mm.
+      members: (n_members, 2) start and end node indices.
+      section: one section for all members, or one per member.
+      material: one material for all members, or one per member.
+      orientation: (3,) or (n_members, 3) vectors fixing local y; default per member
+        :func:`default_orientation`.
+      supports: {node: preset name in SUPPORTS, or a length-6 sequence of bools}.
+
+    Raises:
+      ValueError: on a node that no member touches, a member index out of range, a zero-length
+        member, an orientation vector parallel to its member, or mismatched per-member lists.
+    """
+    nodes = np.asarray(nodes, float)
+    members = np.asarray(members, np.int64)
+    if nodes.ndim != 2 or nodes.shape[1] != 3 or nodes.shape[0] < 2:
+        raise ValueError(f"nodes must be (n_nodes >= 2, 3), got {nodes.shape}")
+    if members.ndim != 2 or members.shape[1] != 2 or members.shape[0] < 1:
+        raise ValueError(f"members must be (n_members >= 1, 2), got {members.shape}")
+    n_nodes, n_members = nodes.shape[0], members.shape[0]
+    if members.min() < 0 or members.max() >= n_nodes:
+        raise ValueError(f"member node indices must lie in [0, {n_nodes - 1}]")
+    unused = sorted(set(range(n_nodes)) - set(members.ravel().tolist()))
+    if unused:
+        raise ValueError(f"node(s) {unused} belong to no member")
+    d = nodes[members[:, 1]] - nodes[members[:, 0]]
+    lengths = np.linalg.norm(d, axis=1)
+    scale = max(float(np.ptp(nodes, axis=0).max()), 1.0)
+    short = np.flatnonzero(lengths <= 1e-9 * scale)
+    if short.size:
+        raise ValueError(f"member(s) {short.tolist()} have zero length")
+    ex = d / lengths[:, None]
+    if orientation is None:
+        orient = np.stack([default_orientation(e) for e in ex])
+    else:
+        orient = np.broadcast_to(np.asarray(orientation, float), (n_members, 3)).copy()
+    cross = np.linalg.norm(np.cross(ex, orient), axis=1)
+    bad = np.flatnonzero(cross <= 1e-6 * np.linalg.norm(orient, axis=1))
+    if bad.size:
+        raise ValueError(f"orientation vector of member(s) {bad.tolist()} is parallel to the member "
+                         "(or zero): it cannot fix local y")
+    sections = [section] * n_members if isinstance(section, CrossSection) else list(section)
+    materials = [material] * n_members if isinstance(material, Material) else list(material)
+    if len(sections) != n_members or len(materials) != n_members:
+        raise ValueError(f"need one section and one material per member ({n_members}), got "
+                         f"{len(sections)} and {len(materials)}")
+    fixed = np.zeros((n_nodes, 6), bool)
+    for node, spec in (supports or {}).items():
+        if not 0 <= int(node) < n_nodes:
+            raise ValueError(f"support at node {node}: no such node")
+        if isinstance(spec, str):
+            if spec not in SUPPORTS:
+                raise ValueError(f"unknown support {spec!r}; choose from {sorted(SUPPORTS)}")
+            spec = SUPPORTS[spec]
+        spec = np.asarray(spec, bool)
+        if spec.shape != (6,):
+            raise ValueError(f"support at node {node} must name 6 dof, got shape {spec.shape}")
+        fixed[int(node)] = spec
+    return Frame(nodes=nodes, members=members, orientation=orient,
+                 section=_stack(sections, CrossSection), material=_stack(materials, Material),
+                 fixed=fixed)
+
+
+def member_axes(frame: Frame) -> tuple[Array, Array]:
+    """Length and local axes of every member.
+
+    Returns:
+      (length, rot): length (n_members,) mm; rot (n_members, 3, 3) whose rows are the local
+      x, y, z unit vectors in global axes, so ``rot @ v_global = v_local``.
+    """
+    nodes = jnp.asarray(frame.nodes)
+    members = jnp.asarray(frame.members)
+    d = nodes[members[:, 1]] - nodes[members[:, 0]]  # (n_members, 3)
+    length = jnp.linalg.norm(d, axis=-1)
+    ex = d / length[:, None]
+    o = jnp.asarray(frame.orientation)
+    ey = o - jnp.sum(o * ex, axis=-1, keepdims=True) * ex
+    ey = ey / jnp.linalg.norm(ey, axis=-1, keepdims=True)
+    ez = jnp.cross(ex, ey)
+    return length, jnp.stack([ex, ey, ez], axis=1)
+
+
+def member_dofs(frame: Frame) -> np.ndarray:
+    """Global dof indices of each member's 12 end dof (start node's 6, then end node's 6).
+
+    Returns:
+      int array (n_members, 12).
+    """
+    m = np.asarray(frame.members)
+    base = 6 * m  # (n_members, 2)
+    return (base[:, :, None] + np.arange(6)).reshape(-1, 12)
+
+
+def free_dofs(frame: Frame) -> np.ndarray:
+    """Indices of the unsupported global dof (build time, numpy)."""
+    return np.flatnonzero(~np.asarray(frame.fixed).ravel())

@@ -1,0 +1,152 @@
+"""Strain gratings on a circular member: sites, the strain-transfer row, FBG wavelengths.
+
+A site is (member, x, theta, beta) (SPEC section 0): x in mm from the member's start node, theta the
+circumferential angle from +y towards +z (surface point y = R cos theta, z = R sin theta), beta the
+grating's angle from the member axis, turning towards the +theta tangent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem._typing import Array, ArrayLike
+
+#: Photo-elastic coefficient of silica fibre (SPEC section 7).
+PHOTOELASTIC_SILICA = 0.22
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Sites:
+    """Grating sites, one entry per grating, in measurement (row) order.
+
+    Attributes:
+      x: axial position from the member's start node, mm; shape (n_sites,).
+      theta: circumferential angle, rad; shape (n_sites,).
+      beta: grating angle from the member axis, rad; shape (n_sites,).
+      member: member index of each grating, int; shape (n_sites,) (0 for a single beam).
+    """
+
+    x: Array
+    theta: Array
+    beta: Array
+    member: Array
+
+    @property
+    def n_sites(self) -> int:
+        return int(np.shape(self.x)[-1])
+
+
+def make_sites(x: ArrayLike, theta: ArrayLike, beta: ArrayLike,
+               member: ArrayLike | None = None) -> Sites:
+    """Build :class:`Sites` from arrays (angles in rad).
+
+    Args:
+      x: (n_sites,) axial positions, mm.
+      theta: (n_sites,) circumferential angles, rad.
+      beta: (n_sites,) grating angles, rad.
+      member: (n_sites,) member indices; default all 0.
+
+    Raises:
+      ValueError: if the arrays differ in length or are empty.
+    """
+    x, theta, beta = (jnp.asarray(v, dtype=jnp.result_type(float)) for v in (x, theta, beta))
+    if x.ndim != 1 or x.shape != theta.shape or x.shape != beta.shape or x.shape[0] == 0:
+        raise ValueError(f"x, theta, beta must be equal-length non-empty 1-D arrays, got shapes "
+                         f"{x.shape}, {theta.shape}, {beta.shape}")
+    member = jnp.zeros(x.shape, jnp.int32) if member is None else jnp.asarray(member, jnp.int32)
+    if member.shape != x.shape:
+        raise ValueError(f"member has shape {member.shape}, expected {x.shape}")
+    return Sites(x=x, theta=theta, beta=beta, member=member)
+
+
+def sites_from_degrees(rows, length: float, member: ArrayLike | None = None) -> Sites:
+    """Sites from (x/L, theta_deg, beta_deg) rows, as printed in the paper's Table 1.
+
+    Args:
+      rows: sequence of (x_over_L, theta_deg, beta_deg).
+      length: member length L, mm.
+      member: optional member index per row.
+    """
+    rows = np.asarray(rows, dtype=float)
+    if rows.ndim != 2 or rows.shape[1] != 3:
+        raise ValueError(f"rows must be (n_sites, 3) of (x/L, theta_deg, beta_deg), got {rows.shape}")
+    return make_sites(rows[:, 0] * length, np.deg2rad(rows[:, 1]), np.deg2rad(rows[:, 2]), member)
+
+
+def strain_row(theta: ArrayLike, beta: ArrayLike, radius: ArrayLike, nu: ArrayLike) -> Array:
+    """Row T mapping the six section strains to one surface-grating strain (paper eq. 13, corrected).
+
+    eps(theta, beta) = (c^2 - nu s^2)(e1 + R sin(theta) e2 + R cos(theta) e3)
+                       + c s (cos(theta) e4 - sin(theta) e5 + R e6),  c = cos beta, s = sin beta.
+
+    The paper prints +sin(theta) on e5; the kinematics (SPEC section 1-2) give the minus sign.
+    The hoop strain of the surface is -nu eps_x (uniaxial stress in the wall).
+
+    Args:
+      theta: circumferential grating position, rad; shape (...,).
+      beta: grating angle from the member axis, rad; shape (...,).
+      radius: outer radius R, mm; scalar or broadcastable to (...,).
+      nu: Poisson's ratio; scalar or broadcastable.
+
+    Returns:
+      Array of shape (..., 6); ``strain_row(...) @ e`` is the grating strain (mm/mm).
+
+    References:
+      Zhao et al. 2018, eq. 13; Gherlone et al. 2012.
+    """
+    theta, beta = jnp.asarray(theta), jnp.asarray(beta)
+    theta, beta = jnp.broadcast_arrays(theta, beta)
+    radius = jnp.broadcast_to(jnp.asarray(radius, theta.dtype), theta.shape)
+    nu = jnp.broadcast_to(jnp.asarray(nu, theta.dtype), theta.shape)
+    c, s = jnp.cos(beta), jnp.sin(beta)
+    ct, st = jnp.cos(theta), jnp.sin(theta)
+    ax = c * c - nu * s * s
+    sh = c * s
+    return jnp.stack([ax, ax * radius * st, ax * radius * ct, sh * ct, -sh * st, sh * radius],
+                     axis=-1)
+
+
+def wavelength_to_strain(wavelength: ArrayLike, wavelength0: ArrayLike,
+                         reference: ArrayLike | None = None,
+                         reference0: ArrayLike | None = None,
+                         photoelastic: float = PHOTOELASTIC_SILICA) -> Array:
+    """Strain of a fibre Bragg grating from its Bragg wavelength (paper eq. 30, SPEC section 7).
+
+    The Bragg shift obeys dlambda/lambda0 = (1 - p_e) eps + (thermal term). This returns
+    eps = (dlambda/lambda0 - dlambda_ref/lambda_ref0) / (1 - p_e): the relative shift of a
+    strain-free reference grating on the same fibre, when given, removes the thermal term.
+    (Paper eq. 30 writes eps = K dlambda/lambda0 with K = 1 - p_e; dividing by 1 - p_e is the
+    standard physical relation, and is what this function does.)
+
+    Args:
+      wavelength: measured Bragg wavelengths, nm; shape (..., n_sites).
+      wavelength0: unstrained (initial) wavelengths, nm; broadcastable to the above.
+      reference: optional wavelengths of a free temperature-reference grating, nm; shape (...,)
+        or (..., 1).
+      reference0: initial wavelength of the reference grating, nm.
+      photoelastic: effective photo-elastic coefficient p_e (0.22 for silica).
+
+    Returns:
+      Strain, mm/mm, shape of ``wavelength``.
+    """
+    lam = jnp.asarray(wavelength)
+    rel = (lam - wavelength0) / wavelength0
+    if reference is not None:
+        if reference0 is None:
+            raise ValueError("reference0 (the reference grating's initial wavelength) is required")
+        ref = jnp.asarray(reference)
+        if ref.ndim == lam.ndim - 1:
+            ref = ref[..., None]
+        rel = rel - (ref - reference0) / reference0
+    return rel / (1.0 - photoelastic)
+
+
+def strain_to_wavelength(strain: ArrayLike, wavelength0: ArrayLike,
+                         photoelastic: float = PHOTOELASTIC_SILICA) -> Array:
+    """Inverse of :func:`wavelength_to_strain` without temperature: lambda = lambda0 (1 + (1-p_e) eps)."""
+    return jnp.asarray(wavelength0) * (1.0 + (1.0 - photoelastic) * jnp.asarray(strain))
