@@ -1,0 +1,170 @@
+"""Placement criteria on the sensor-to-parameter map A (SPEC section 4).
+
+Every criterion is a pure function of A (..., m, n) that works under jit, vmap and grad:
+
+- :func:`eig_gap`: the paper's criterion (eq. 24), min over j != k of |lambda_j - lambda_k| of the
+  square A, in the paper's convention (mm, rows in sensor order). Larger is "better". It changes
+  with the order of the rows and with the unit of length, and it is blind to one eigenvalue near
+  zero, so its optima can be badly conditioned: documented, tested, not hidden.
+- On the column-scaled A D (unit-norm columns: dimensionless, order-free): :func:`cond`
+  (smaller is better), :func:`sigma_min` (larger), :func:`logdet` = log det((AD)^T AD) (larger,
+  D-optimal).
+- Smoothed variants for gradient refinement: :func:`soft_gap` (soft-min of smoothed pairwise
+  gaps), :func:`soft_log_cond`, :func:`soft_sigma_min` (power-trace bounds, differentiable
+  wherever A has full rank, also at repeated singular values), and :func:`logdet` (already smooth).
+
+A criterion returns NaN where its value cannot be trusted (e.g. an eigenvalue iteration that did
+not converge); the search treats NaN as the worst value.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem._typing import Array, ArrayLike
+from jifem.section_fits import column_scales
+
+#: Eigenvalue back ends for the gap: "lapack" (jnp.linalg.eigvals, a host call per matrix) or
+#: "kernel" (jifem.eig, batched plain-jnp QR with a convergence flag).
+EIG_METHODS = ("kernel", "lapack")
+DEFAULT_EIG = "lapack"
+
+
+def eigenvalues(A: ArrayLike, method: str | None = None) -> tuple[Array, Array]:
+    """Complex eigenvalues of square real A (..., m, m) and a per-matrix trust flag (...,)."""
+    method = DEFAULT_EIG if method is None else method
+    A = jnp.asarray(A)
+    if A.shape[-1] != A.shape[-2]:
+        raise ValueError(f"the eigenvalue gap needs a square A (as many gratings as parameters), "
+                         f"got shape {A.shape}")
+    if method == "lapack":
+        w = jnp.linalg.eigvals(A)
+        return w, jnp.all(jnp.isfinite(w), axis=-1)
+    if method == "kernel":
+        from jifem import eig  # noqa: PLC0415 (optional fast path)
+
+        return eig.eigvals(A)
+    raise ValueError(f"unknown eigenvalue method {method!r}; choose from {EIG_METHODS}")
+
+
+def _pair_gaps(w: Array) -> Array:
+    """|w_j - w_k| for j < k; (..., m (m - 1) / 2)."""
+    m = w.shape[-1]
+    j, k = np.triu_indices(m, 1)
+    return jnp.abs(w[..., j] - w[..., k])
+
+
+def eig_gap(A: ArrayLike, method: str | None = None) -> Array:
+    """The paper's criterion f(A) = min_{j != k} |lambda_j - lambda_k| (eq. 24); maximise.
+
+    Args:
+      A: (..., m, m) square sensor map in the paper's convention (mm, sensor order).
+      method: eigenvalue back end, one of EIG_METHODS.
+
+    Returns:
+      (...,) the gap; NaN where the eigenvalues could not be trusted.
+
+    References:
+      Zhao et al. 2018, eq. 24; Huh and Stein (eigenvalue spread).
+    """
+    w, ok = eigenvalues(A, method)
+    return jnp.where(ok, jnp.min(_pair_gaps(w), axis=-1), jnp.nan)
+
+
+def soft_gap(A: ArrayLike, tau: float = 0.1, delta: float = 1e-6, method: str | None = None) -> Array:
+    """Smoothed gap: -tau log sum exp(-sqrt(|lambda_j - lambda_k|^2 + delta^2) / tau).
+
+    A lower bound of :func:`eig_gap` within tau log(m (m-1)/2) of it, with gradients where the
+    eigenvalues are distinct (and a smooth |.|, so |lambda_j - lambda_k| = 0 is not a kink).
+    """
+    w, ok = eigenvalues(A, method)
+    m = w.shape[-1]
+    j, k = np.triu_indices(m, 1)
+    d = w[..., j] - w[..., k]
+    g = jnp.sqrt(d.real**2 + d.imag**2 + delta**2)
+    val = -tau * jax.nn.logsumexp(-g / tau, axis=-1)
+    return jnp.where(ok, val, jnp.nan)
+
+
+def scaled(A: ArrayLike) -> Array:
+    """A D: columns scaled to unit 2-norm (removes the unit of length and the parameter scale)."""
+    A = jnp.asarray(A)
+    return A * column_scales(A)[..., None, :]
+
+
+def singular_values(A: ArrayLike) -> Array:
+    """Singular values of the column-scaled A, descending; (..., n)."""
+    return jnp.linalg.svd(scaled(A), compute_uv=False)
+
+
+def cond(A: ArrayLike) -> Array:
+    """2-norm condition number of the column-scaled A (order- and unit-free); minimise."""
+    s = singular_values(A)
+    return jnp.where(s[..., -1] > 0, s[..., 0] / jnp.where(s[..., -1] > 0, s[..., -1], 1.0), jnp.inf)
+
+
+def cond_raw(A: ArrayLike) -> Array:
+    """2-norm condition number of A as it stands (the paper's mm convention)."""
+    s = jnp.linalg.svd(jnp.asarray(A), compute_uv=False)
+    return jnp.where(s[..., -1] > 0, s[..., 0] / jnp.where(s[..., -1] > 0, s[..., -1], 1.0), jnp.inf)
+
+
+def sigma_min(A: ArrayLike) -> Array:
+    """Smallest singular value of the column-scaled A (in (0, 1]); maximise."""
+    return singular_values(A)[..., -1]
+
+
+def _gram(A: ArrayLike) -> Array:
+    B = scaled(A)
+    return jnp.einsum("...ip,...iq->...pq", B, B)
+
+
+def logdet(A: ArrayLike) -> Array:
+    """log det((AD)^T (AD)), the D-optimal criterion (<= 0, 0 for orthogonal columns); maximise.
+
+    Smooth wherever A has full rank; -inf at a singular layout.
+    """
+    sign, ld = jnp.linalg.slogdet(_gram(A))
+    return jnp.where(sign > 0, ld, -jnp.inf)
+
+
+def _log_trace_power(M: Array, q: int) -> Array:
+    """log tr(M^q) for symmetric positive definite M, by repeated squaring, scaled for range."""
+    n = M.shape[-1]
+    scale = jnp.trace(M, axis1=-2, axis2=-1)[..., None, None] / n
+    P = M / scale
+    out = jnp.broadcast_to(jnp.eye(n, dtype=M.dtype), M.shape)
+    base, e = P, q
+    while e:
+        if e & 1:
+            out = out @ base
+        base = base @ base
+        e >>= 1
+    return jnp.log(jnp.trace(out, axis1=-2, axis2=-1)) + q * jnp.log(scale[..., 0, 0])
+
+
+def soft_log_cond(A: ArrayLike, q: int = 8) -> Array:
+    """Smooth upper bound of log cond(AD): (log tr(M^q) + log tr(M^-q)) / (2 q), M = (AD)^T AD.
+
+    Exact as q -> inf; at q = 8 it overestimates log cond by at most log(n) / 8. Differentiable
+    wherever A has full rank, including at repeated singular values. NaN-free: +inf if singular.
+    """
+    M = _gram(A)
+    sign, _ = jnp.linalg.slogdet(M)
+    safe = jnp.where((sign > 0)[..., None, None], M, jnp.eye(M.shape[-1], dtype=M.dtype))
+    Minv = jnp.linalg.inv(safe)
+    Minv = 0.5 * (Minv + jnp.swapaxes(Minv, -1, -2))
+    val = (_log_trace_power(safe, q) + _log_trace_power(Minv, q)) / (2 * q)
+    return jnp.where(sign > 0, val, jnp.inf)
+
+
+def soft_sigma_min(A: ArrayLike, q: int = 8) -> Array:
+    """Smooth lower bound of sigma_min(AD): tr(M^-q)^(-1/(2q)); 0 at a singular layout."""
+    M = _gram(A)
+    sign, _ = jnp.linalg.slogdet(M)
+    safe = jnp.where((sign > 0)[..., None, None], M, jnp.eye(M.shape[-1], dtype=M.dtype))
+    Minv = jnp.linalg.inv(safe)
+    Minv = 0.5 * (Minv + jnp.swapaxes(Minv, -1, -2))
+    return jnp.where(sign > 0, jnp.exp(-_log_trace_power(Minv, q) / (2 * q)), 0.0)
