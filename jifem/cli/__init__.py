@@ -43,6 +43,8 @@ def main(argv=None) -> int:
     except (ValueError, FileNotFoundError) as err:
         print(f"jifem {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `jifem table1 --json | head`
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,61 @@
+"""``jifem table1``: the paper's Table 1 (eigenvalue gap of layouts C1-C4) recomputed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jifem import criteria, paper
+from jifem.cli._common import format_table, print_json
+from jifem.section_fits import sites_matrix
+
+ORDER = ("C1", "C3", "C2", "C4")  # the paper's column order
+
+
+def table1(method: str | None = None) -> dict:
+    """Gap, condition numbers and eigenvalues of the paper's layouts (paper convention: mm, k2 = 0.531,
+    rows in the printed sensor order)."""
+    out = {}
+    for name in sorted(paper.LAYOUTS):
+        A = sites_matrix(paper.layout_sites(name), paper.section(), paper.material(),
+                         paper.LAYOUT_FORM[name])
+        w, _ = criteria.eigenvalues(A, method)
+        w = np.asarray(w)
+        w = w[np.lexsort((w.imag, np.abs(w)))]
+        out[name] = {
+            "gap": float(criteria.eig_gap(A, method)),
+            "cond": float(criteria.cond_raw(A)),
+            "cond_scaled": float(criteria.cond(A)),
+            "sigma_min": float(criteria.sigma_min(A)),
+            "logdet": float(criteria.logdet(A)),
+            "form": paper.LAYOUT_FORM[name],
+            "paper_gap": paper.PAPER_GAP[name],
+            "eigenvalues": [[float(z.real), float(z.imag)] for z in w],
+        }
+    return out
+
+
+def register(sub) -> None:
+    p = sub.add_parser("table1", help="eigenvalue gap of the paper's layouts C1-C4 (Table 1)",
+                       description=__doc__)
+    p.add_argument("--json", action="store_true", help="print one JSON object keyed C1..C4")
+    p.add_argument("--eig", choices=criteria.EIG_METHODS, default=None,
+                   help="eigenvalue back end (default: the library default)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    res = table1(args.eig)
+    if args.json:
+        print_json(res)
+        return 0
+    rows = [(n, res[n]["form"], res[n]["gap"], res[n]["paper_gap"], res[n]["cond"],
+             res[n]["cond_scaled"]) for n in ORDER]
+    print("Table 1: eigenvalue gap f(A) = min |lambda_j - lambda_k| (paper convention: mm, k2 = 0.531,"
+          " sensor order)")
+    print(format_table(("layout", "form", "gap", "paper gap", "cond(A)", "cond(AD)"), rows))
+    print("\neigenvalues of A (re, im):")
+    for n in ORDER:
+        ev = ", ".join(f"{re:.4g}{im:+.3g}j" if abs(im) > 0 else f"{re:.4g}"
+                       for re, im in res[n]["eigenvalues"])
+        print(f"  {n}: {ev}")
+    return 0

@@ -1,0 +1,143 @@
+"""The exact two-node, 12-dof 3D Timoshenko beam element of the forward (reference) model.
+
+Local dof order of one member: (u1, v1, w1, theta_x1, theta_y1, theta_z1, u2, ..., theta_z2),
+all right-handed about the member's local axes (x along the member, y, z from
+:func:`jifem.frame.member_axes`). With the kinematics of SPEC section 1 (u_x = u + z theta_y -
+y theta_z), the Euler-Bernoulli limits are v' = theta_z and w' = -theta_y.
+
+Shear parameters, one per bending plane:
+
+* x-y plane (v, theta_z, Iz, shear force Qy, factor k2y): Phi_y = 12 E Iz / (k2y G A L^2);
+* x-z plane (w, theta_y, Iy, shear force Qz, factor k2z): Phi_z = 12 E Iy / (k2z G A L^2).
+
+The stiffness is the exact one of the Timoshenko beam (shape functions that solve the homogeneous
+equations), so nodal displacements are exact for nodal loads; with the fixed-end forces below
+they are exact for uniform member loads too.
+
+References:
+  Przemieniecki, Theory of Matrix Structural Analysis (1968), sec. 5.6; Zhao et al. 2018, eqs. 1-3.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem._typing import Array, ArrayLike
+from jifem.frame import Frame, member_axes
+from jifem.materials import Material
+from jifem.sections import CrossSection
+
+
+def shear_parameters(length: ArrayLike, section: CrossSection,
+                     material: Material) -> tuple[Array, Array]:
+    """Timoshenko shear parameters (Phi_y, Phi_z) of members.
+
+    Args:
+      length: member length L, mm; shape (...,).
+      section: section properties, fields broadcastable to (...,).
+      material: material, fields broadcastable to (...,).
+
+    Returns:
+      (phi_y, phi_z), dimensionless, shape (...,): Phi_y = 12 E Iz / (k2y G A L^2) for bending in
+      the x-y plane and Phi_z = 12 E Iy / (k2z G A L^2) for the x-z plane.
+    """
+    L = jnp.asarray(length)
+    GA = material.G * section.A
+    phi_y = 12.0 * material.E * section.Iz / (section.k2y * GA * L**2)
+    phi_z = 12.0 * material.E * section.Iy / (section.k2z * GA * L**2)
+    return phi_y, phi_z
+
+
+def local_stiffness(length: ArrayLike, section: CrossSection, material: Material) -> Array:
+    """Exact Timoshenko stiffness of one member in local axes.
+
+    Args:
+      length: member length L, mm; scalar.
+      section: section of the member (scalar fields).
+      material: material of the member (scalar fields).
+
+    Returns:
+      Symmetric (12, 12) stiffness, N/mm, N, N*mm (mixed by dof), in the local dof order of the
+      module docstring.
+    """
+    L = jnp.asarray(length)
+    E, G = material.E, material.G
+    phi_y, phi_z = shear_parameters(L, section, material)
+    ea = E * section.A / L
+    gj = G * section.J / L
+    a = E * section.Iz / ((1.0 + phi_y) * L**3)  # x-y plane: v (1, 7), theta_z (5, 11)
+    b = E * section.Iy / ((1.0 + phi_z) * L**3)  # x-z plane: w (2, 8), theta_y (4, 10)
+    L2 = L * L
+    entries = [  # (i, j, value) of the upper triangle
+        (0, 0, ea), (6, 6, ea), (0, 6, -ea),
+        (3, 3, gj), (9, 9, gj), (3, 9, -gj),
+        # x-y plane
+        (1, 1, 12 * a), (1, 5, 6 * L * a), (1, 7, -12 * a), (1, 11, 6 * L * a),
+        (5, 5, (4 + phi_y) * L2 * a), (5, 7, -6 * L * a), (5, 11, (2 - phi_y) * L2 * a),
+        (7, 7, 12 * a), (7, 11, -6 * L * a), (11, 11, (4 + phi_y) * L2 * a),
+        # x-z plane (the 6L terms change sign: w' = -theta_y)
+        (2, 2, 12 * b), (2, 4, -6 * L * b), (2, 8, -12 * b), (2, 10, -6 * L * b),
+        (4, 4, (4 + phi_z) * L2 * b), (4, 8, 6 * L * b), (4, 10, (2 - phi_z) * L2 * b),
+        (8, 8, 12 * b), (8, 10, 6 * L * b), (10, 10, (4 + phi_z) * L2 * b),
+    ]
+    i = np.array([e[0] for e in entries])
+    j = np.array([e[1] for e in entries])
+    vals = jnp.stack([jnp.asarray(e[2]) for e in entries])
+    upper = jnp.zeros((12, 12), vals.dtype).at[i, j].set(vals)
+    return upper + jnp.triu(upper, 1).T
+
+
+def local_equivalent_loads(length: ArrayLike, q_local: ArrayLike) -> Array:
+    """Equivalent nodal loads of a uniform member load, local axes (exact for Timoshenko).
+
+    The loads are minus the end reactions of the member clamped at both ends. For a uniform load
+    the clamped-clamped end moments are q L^2 / 12 whatever the shear stiffness (the rotation
+    vanishes at both ends, so the integral of M / EI over the member does), so they equal the
+    Euler-Bernoulli values.
+
+    Args:
+      length: member length L, mm; scalar.
+      q_local: uniform load per unit length (qx, qy, qz) in local axes, N/mm; shape (3,).
+
+    Returns:
+      (12,) nodal forces (N) and moments (N*mm) to add to the load vector, local dof order.
+    """
+    L = jnp.asarray(length)
+    qx, qy, qz = jnp.asarray(q_local)[0], jnp.asarray(q_local)[1], jnp.asarray(q_local)[2]
+    h, m = 0.5 * L, L**2 / 12.0
+    z = jnp.zeros_like(qx * L)
+    return jnp.stack([qx * h, qy * h, qz * h, z, -qz * m, qy * m,
+                      qx * h, qy * h, qz * h, z, qz * m, -qy * m])
+
+
+def transformation(rot: ArrayLike) -> Array:
+    """Block-diagonal rotation T of a member's 12 dof, ``u_local = T @ u_global``.
+
+    Args:
+      rot: (..., 3, 3) rows = local x, y, z unit vectors in global axes.
+
+    Returns:
+      (..., 12, 12).
+    """
+    rot = jnp.asarray(rot)
+    zero = jnp.zeros_like(rot)
+    rows = [[rot if i == j else zero for j in range(4)] for i in range(4)]
+    return jnp.concatenate([jnp.concatenate(r, axis=-1) for r in rows], axis=-2)
+
+
+def member_stiffness(frame: Frame) -> tuple[Array, Array, Array]:
+    """Local and global stiffness of every member, and their transformations.
+
+    Args:
+      frame: the frame.
+
+    Returns:
+      (k_local, k_global, T): (n_members, 12, 12) each; ``k_global = T^T k_local T``.
+    """
+    length, rot = member_axes(frame)
+    k_local = jax.vmap(local_stiffness)(length, frame.section, frame.material)  # (n_members, 12, 12)
+    T = transformation(rot)  # (n_members, 12, 12)
+    k_global = jnp.einsum("mji,mjk,mkl->mil", T, k_local, T)
+    return k_local, k_global, T

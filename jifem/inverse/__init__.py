@@ -1,0 +1,22 @@
+"""Inverse frame elements, assembly and the real-time strain-to-shape operator (SPEC section 6)."""
+
+from jifem.inverse.elements import DEFAULT_STATIONS as DEFAULT_STATIONS
+from jifem.inverse.elements import MIN_STATIONS as MIN_STATIONS
+from jifem.inverse.elements import ElementMatrices as ElementMatrices
+from jifem.inverse.elements import default_stations as default_stations
+from jifem.inverse.elements import element_matrices as element_matrices
+from jifem.inverse.elements import shape_rows as shape_rows
+from jifem.inverse.elements import strain_weights as strain_weights
+from jifem.inverse.operator import SOLVES as SOLVES
+from jifem.inverse.operator import SOURCES as SOURCES
+from jifem.inverse.operator import InverseOperator as InverseOperator
+from jifem.inverse.operator import InversePlan as InversePlan
+from jifem.inverse.operator import Reconstruction as Reconstruction
+from jifem.inverse.operator import TipOperator as TipOperator
+from jifem.inverse.operator import build_operator as build_operator
+from jifem.inverse.operator import cantilever_tip_operator as cantilever_tip_operator
+from jifem.inverse.operator import check_operator as check_operator
+from jifem.inverse.operator import make_plan as make_plan
+from jifem.inverse.operator import operator as operator
+from jifem.inverse.operator import reconstruct as reconstruct
+from jifem.inverse.operator import solve_station_strains as solve_station_strains

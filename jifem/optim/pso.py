@@ -1,0 +1,369 @@
+"""Particle swarm optimisation as a pure step on a pytree state (paper eqs. 25-27, SPEC section 5).
+
+Minimisation: criteria that are maximised are negated by the caller (the placement registry does
+it). One iteration is
+
+    v <- alpha v + c1 r1 (p_i - a) + c2 r2 (p_g - a);   a <- a + v
+
+with r1, r2 ~ U(0, 1) drawn per particle and per dimension, the velocity clamped to a fraction
+of the box, positions clipped to the box (the velocity component that hit a wall is multiplied
+by ``-restitution``: 0 stops it, 1 reflects it) and non-finite objective values mapped to +inf,
+so that NaN or inf never becomes a personal or global best.
+
+The paper stops when the global best reaches a threshold M. Under ``lax.scan`` a stop is a
+freeze: once ``global_best_value <= threshold`` the state no longer changes and ``step`` (the
+number of iterations performed) stops counting.
+
+Iteration ``i`` of a run uses the key ``fold_in(key, i)``, so a run done in chunks (the command
+line does this for its progress display) equals the same run done at once.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from jifem._typing import Array, ArrayLike
+
+#: Defaults of the paper's Section 3: 50 particles, 1000 iterations.
+N_PARTICLES = 50
+N_ITERATIONS = 1000
+
+Objective = Callable[[Array], Array]  # (n_dims,) -> () to minimise
+
+
+class PSOParams(NamedTuple):
+    """Hyperparameters (a pytree: runs can be vmapped over them).
+
+    The paper does not print alpha, c1, c2; the defaults are Clerc's constriction values.
+
+    Attributes:
+      inertia: alpha, dimensionless.
+      cognitive: c1, pull towards the particle's own best.
+      social: c2, pull towards the swarm's best.
+      velocity_clamp: largest |v_d| as a fraction of the box width (upper_d - lower_d).
+      threshold: stop (freeze) once the global best value is <= threshold (minimisation; the
+        paper's M = 1000 on a maximised gap is threshold = -1000). -inf: never stop.
+      restitution: at a wall the velocity component becomes -restitution * v (0 zero, 1 reflect).
+    """
+
+    inertia: ArrayLike = 0.7298
+    cognitive: ArrayLike = 1.49618
+    social: ArrayLike = 1.49618
+    velocity_clamp: ArrayLike = 0.25
+    threshold: ArrayLike = -np.inf
+    restitution: ArrayLike = 0.0
+
+
+class PSOState(NamedTuple):
+    """State of one swarm.
+
+    Attributes:
+      position: (n_particles, n_dims) current positions a_i.
+      velocity: (n_particles, n_dims) current velocities v_i.
+      best_position: (n_particles, n_dims) personal bests p_i.
+      best_value: (n_particles,) objective at p_i; +inf where no finite value was seen.
+      global_best_position: (n_dims,) p_g.
+      global_best_value: () objective at p_g.
+      step: () int32, iterations performed (stops counting once the threshold is reached).
+    """
+
+    position: Array
+    velocity: Array
+    best_position: Array
+    best_value: Array
+    global_best_position: Array
+    global_best_value: Array
+    step: Array
+
+
+class PSOResult(NamedTuple):
+    """Result of :func:`pso_run`.
+
+    Attributes:
+      state: the final :class:`PSOState` (``state.step``: the iteration reached).
+      history: (n_iterations,) global best value after each iteration (non-increasing).
+    """
+
+    state: PSOState
+    history: Array
+
+
+def _box(lower: ArrayLike, upper: ArrayLike) -> tuple[Array, Array]:
+    lower = jnp.asarray(lower, dtype=jnp.result_type(float))
+    upper = jnp.asarray(upper, dtype=lower.dtype)
+    if lower.ndim != 1 or lower.shape != upper.shape:
+        raise ValueError(f"lower and upper must be 1-D of equal shape, got {lower.shape}, {upper.shape}")
+    return lower, upper
+
+
+def _evaluate(objective: Objective, position: Array) -> Array:
+    """Objective vmapped over particles; NaN and +-inf become +inf (the worst)."""
+    value = jax.vmap(objective)(position)
+    return jnp.where(jnp.isfinite(value), value, jnp.inf)
+
+
+def pso_init(key: Array, objective: Objective, n_particles: int, lower: ArrayLike,
+             upper: ArrayLike, params: PSOParams = PSOParams()) -> PSOState:
+    """Initial swarm: positions uniform in the box, velocities uniform within the clamp.
+
+    Args:
+      key: PRNG key (used once, split).
+      objective: (n_dims,) -> () to minimise; jax-traceable.
+      n_particles: swarm size N.
+      lower, upper: (n_dims,) box bounds.
+      params: :class:`PSOParams` (for the velocity clamp).
+
+    Returns:
+      :class:`PSOState` with step 0.
+
+    Raises:
+      ValueError: on bounds of different shapes or not 1-D, or n_particles < 1.
+    """
+    lower, upper = _box(lower, upper)
+    if n_particles < 1:
+        raise ValueError(f"n_particles must be >= 1, got {n_particles}")
+    k_pos, k_vel = jax.random.split(key)
+    width = upper - lower
+    shape = (n_particles, lower.shape[0])
+    position = lower + width * jax.random.uniform(k_pos, shape, lower.dtype)
+    vmax = params.velocity_clamp * width
+    velocity = vmax * jax.random.uniform(k_vel, shape, lower.dtype, -1.0, 1.0)
+    value = _evaluate(objective, position)
+    g = jnp.argmin(value)
+    return PSOState(position=position, velocity=velocity, best_position=position,
+                    best_value=value, global_best_position=position[g],
+                    global_best_value=value[g], step=jnp.zeros((), jnp.int32))
+
+
+def pso_step(key: Array, state: PSOState, objective: Objective, params: PSOParams,
+             lower: ArrayLike, upper: ArrayLike) -> PSOState:
+    """One PSO iteration (paper eq. 26); frozen once the threshold is reached.
+
+    Args:
+      key: PRNG key for r1, r2.
+      state: current :class:`PSOState`.
+      objective: (n_dims,) -> () to minimise.
+      params: :class:`PSOParams`.
+      lower, upper: (n_dims,) box bounds.
+
+    Returns:
+      The next :class:`PSOState` (the same state if ``global_best_value <= threshold``).
+    """
+    lower, upper = _box(lower, upper)
+    dtype = state.position.dtype
+    k1, k2 = jax.random.split(key)
+    r1 = jax.random.uniform(k1, state.position.shape, dtype)
+    r2 = jax.random.uniform(k2, state.position.shape, dtype)
+    a = state.position
+    v = (params.inertia * state.velocity + params.cognitive * r1 * (state.best_position - a)
+         + params.social * r2 * (state.global_best_position[None, :] - a))
+    vmax = params.velocity_clamp * (upper - lower)
+    v = jnp.clip(v, -vmax, vmax)
+    a = a + v
+    hit = (a < lower) | (a > upper)
+    a = jnp.clip(a, lower, upper)
+    v = jnp.where(hit, -params.restitution * v, v)
+    value = _evaluate(objective, a)
+    better = value < state.best_value
+    best_position = jnp.where(better[:, None], a, state.best_position)
+    best_value = jnp.where(better, value, state.best_value)
+    g = jnp.argmin(best_value)
+    improved = best_value[g] < state.global_best_value
+    new = PSOState(
+        position=a, velocity=v, best_position=best_position, best_value=best_value,
+        global_best_position=jnp.where(improved, best_position[g], state.global_best_position),
+        global_best_value=jnp.where(improved, best_value[g], state.global_best_value),
+        step=state.step + 1)
+    done = state.global_best_value <= params.threshold
+    return jax.tree_util.tree_map(lambda old, nw: jnp.where(done, old, nw), state, new)
+
+
+@functools.partial(jax.jit, static_argnames=("objective", "n_iterations", "start"))
+def pso_scan(key: Array, state: PSOState, objective: Objective, params: PSOParams,
+             lower: ArrayLike, upper: ArrayLike, n_iterations: int,
+             start: int = 0) -> tuple[PSOState, Array]:
+    """Iterations ``start .. start + n_iterations - 1`` under one jit (``lax.scan``).
+
+    Iteration i uses ``fold_in(key, i)``: chunks of a run equal the run.
+
+    Args:
+      key: PRNG key of the run's steps.
+      state: :class:`PSOState` to continue from.
+      objective: (n_dims,) -> () to minimise (static: a new closure recompiles).
+      params: :class:`PSOParams`.
+      lower, upper: (n_dims,) box.
+      n_iterations: number of iterations (static).
+      start: index of the first iteration (static).
+
+    Returns:
+      (final state, (n_iterations,) global best value after each iteration).
+    """
+    def body(st, i):
+        st = pso_step(jax.random.fold_in(key, i), st, objective, params, lower, upper)
+        return st, st.global_best_value
+
+    return jax.lax.scan(body, state, jnp.arange(start, start + n_iterations))
+
+
+def _run(key: Array, objective: Objective, n_particles: int, lower: Array, upper: Array,
+         params: PSOParams, n_iterations: int) -> PSOResult:
+    k_init, k_steps = jax.random.split(key)
+    state = pso_init(k_init, objective, n_particles, lower, upper, params)
+    state, history = pso_scan(k_steps, state, objective, params, lower, upper, n_iterations)
+    return PSOResult(state=state, history=history)
+
+
+@functools.partial(jax.jit, static_argnames=("objective", "n_particles", "n_iterations"))
+def _run_jit(key, objective, n_particles, lower, upper, params, n_iterations):
+    return _run(key, objective, n_particles, lower, upper, params, n_iterations)
+
+
+def pso_run(key: Array, objective: Objective, lower: ArrayLike, upper: ArrayLike,
+            params: PSOParams = PSOParams(), n_particles: int = N_PARTICLES,
+            n_iterations: int = N_ITERATIONS) -> PSOResult:
+    """A whole PSO run under one jit: init, then ``lax.scan`` over the iterations.
+
+    Args:
+      key: PRNG key (split into an init key and a step key).
+      objective: (n_dims,) -> () to minimise, vmapped over particles (static argument of the
+        jit: pass the same function object to reuse the compilation).
+      lower, upper: (n_dims,) box bounds.
+      params: :class:`PSOParams`.
+      n_particles: swarm size (paper: 50).
+      n_iterations: iterations (paper: 1000); fewer are done if the threshold is reached.
+
+    Returns:
+      :class:`PSOResult`.
+
+    Examples:
+      >>> import jax, jax.numpy as jnp
+      >>> res = pso_run(jax.random.key(0), lambda z: jnp.sum(z**2), -jnp.ones(2), jnp.ones(2),
+      ...               n_particles=10, n_iterations=50)
+      >>> bool(res.state.global_best_value < 1e-3)
+      True
+
+    References:
+      Zhao et al. 2018, eqs. 25-27; Kennedy and Eberhart (1995).
+    """
+    lower, upper = _box(lower, upper)
+    return _run_jit(key, objective, n_particles, lower, upper, params, n_iterations)
+
+
+def uses_host_eig(objective: Objective, n_dims: int, dtype=None) -> bool:
+    """Whether the objective's jaxpr calls the LAPACK ``eig`` primitive (a host call).
+
+    Measured: a geev-based objective sharded over two forced host devices hung in every attempt,
+    so :func:`pso_run_swarms` refuses that combination.
+    """
+    dtype = jnp.result_type(float) if dtype is None else dtype
+    jaxpr = jax.make_jaxpr(objective)(jnp.zeros((n_dims,), dtype))
+
+    def walk(jp) -> bool:
+        for eqn in jp.eqns:
+            if eqn.primitive.name == "eig":
+                return True
+            for sub in jax.core.jaxprs_in_params(eqn.params):
+                if walk(sub):
+                    return True
+        return False
+
+    return walk(jaxpr.jaxpr)
+
+
+def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: ArrayLike,
+                   params: PSOParams = PSOParams(), n_particles: int = N_PARTICLES,
+                   n_iterations: int = N_ITERATIONS, shard: bool | None = None,
+                   chunk: int | None = None,
+                   callback: Callable[[int, PSOState], None] | None = None) -> PSOResult:
+    """Independent swarms, one per key: ``vmap`` of :func:`pso_run`, sharded over devices.
+
+    Swarm s is exactly ``pso_run(keys[s], ...)``. With more than one device (and ``shard`` not
+    False) the swarm axis is sharded over a 1-D mesh of all devices
+    (``NamedSharding(mesh, P("swarm"))``); the number of swarms must then be a multiple of the
+    device count. With ``chunk``, the iterations run in jitted chunks of that many (the results
+    are the same) and ``callback(iterations_done, state)`` is called after each (progress).
+
+    Args:
+      keys: (n_swarms,) PRNG keys.
+      objective: (n_dims,) -> () to minimise.
+      lower, upper: (n_dims,) box.
+      params: :class:`PSOParams`, shared by all swarms.
+      n_particles, n_iterations: per swarm.
+      shard: None: shard when more than one device exists; True/False force it.
+      chunk: iterations per jitted call (None: all at once).
+      callback: called as ``callback(done, state)`` after each chunk, outside jit.
+
+    Returns:
+      :class:`PSOResult` with a leading (n_swarms,) axis on every field.
+
+    Raises:
+      ValueError: when sharding over several devices an objective that calls LAPACK ``eig``
+        (use the plain-jnp eigenvalue kernel, criteria method "kernel"), or when the number of
+        swarms is not a multiple of the device count.
+    """
+    lower, upper = _box(lower, upper)
+    n_dev = jax.device_count()
+    shard = (n_dev > 1) if shard is None else bool(shard)
+    shard = shard and n_dev > 1
+    data = jax.random.key_data(keys)  # (n_swarms, ...) uint32
+    impl = jax.random.key_impl(keys)
+    n_swarms = data.shape[0]
+    chunk = n_iterations if chunk is None else max(1, min(int(chunk), n_iterations))
+
+    def split(data):
+        ks = jax.vmap(jax.random.split)(jax.random.wrap_key_data(data, impl=impl))
+        return ks[:, 0], ks[:, 1]
+
+    def init_all(data, lower, upper, params):
+        k_init, _ = split(data)
+        return jax.vmap(lambda k: pso_init(k, objective, n_particles, lower, upper, params))(k_init)
+
+    def scan_all(data, states, lower, upper, params, start, n):
+        _, k_steps = split(data)
+
+        def one(k, st):
+            def body(st, i):
+                st = pso_step(jax.random.fold_in(k, i), st, objective, params, lower, upper)
+                return st, st.global_best_value
+            return jax.lax.scan(body, st, jnp.arange(start, start + n))
+
+        return jax.vmap(one)(k_steps, states)
+
+    if shard:
+        if uses_host_eig(objective, lower.shape[0], lower.dtype):
+            raise ValueError(
+                "this objective calls the LAPACK eigenvalue routine (geev), which hangs when "
+                f"sharded over {n_dev} devices; use the plain-jnp eigenvalue kernel (criteria "
+                "method 'kernel') or pass shard=False")
+        if n_swarms % n_dev:
+            raise ValueError(f"{n_swarms} swarms cannot be sharded evenly over {n_dev} devices; "
+                             f"use a multiple of {n_dev} or shard=False")
+        mesh = Mesh(np.array(jax.devices()), ("swarm",))
+        swarm = NamedSharding(mesh, PartitionSpec("swarm"))
+        rep = NamedSharding(mesh, PartitionSpec())
+        data = jax.device_put(data, swarm)
+        init_fn = jax.jit(init_all, in_shardings=(swarm, rep, rep, rep), out_shardings=swarm)
+        scan_fn = jax.jit(scan_all, static_argnums=(5, 6),
+                          in_shardings=(swarm, swarm, rep, rep, rep), out_shardings=swarm)
+    else:
+        init_fn = jax.jit(init_all)
+        scan_fn = jax.jit(scan_all, static_argnums=(5, 6))
+
+    states = init_fn(data, lower, upper, params)
+    histories = []
+    done = 0
+    while done < n_iterations:
+        n = min(chunk, n_iterations - done)
+        states, hist = scan_fn(data, states, lower, upper, params, done, n)
+        histories.append(hist)
+        done += n
+        if callback is not None:
+            callback(done, states)
+    history = histories[0] if len(histories) == 1 else jnp.concatenate(histories, axis=1)
+    return PSOResult(state=states, history=history)

@@ -1,0 +1,15 @@
+"""Strain-grating placement: layout parametrisation, criteria registry, PSO + optax search."""
+
+from jifem.placement.criteria import CRITERIA as CRITERIA
+from jifem.placement.criteria import Criterion as Criterion
+from jifem.placement.criteria import Problem as Problem
+from jifem.placement.criteria import evaluate_all as evaluate_all
+from jifem.placement.criteria import make_problem as make_problem
+from jifem.placement.layout import LayoutSpace as LayoutSpace
+from jifem.placement.layout import best_choice as best_choice
+from jifem.placement.layout import bounds as bounds
+from jifem.placement.layout import decode as decode
+from jifem.placement.layout import layout_space as layout_space
+from jifem.placement.layout import make_objective as make_objective
+from jifem.placement.search import PlacementResult as PlacementResult
+from jifem.placement.search import place as place

@@ -1,0 +1,181 @@
+"""Registry of placement criteria (SPEC section 4): ``CRITERIA[name] -> Criterion``.
+
+Names: ``gap`` (the paper's eq. 24, in its convention: mm, rows in sensor order), ``cond``,
+``sigma_min``, ``logdet`` (on the column-scaled A: order- and unit-free) and ``robust`` (the
+95th percentile of the tip error under the perturbation model of SPEC section 7, worst over the
+paper's loads A-C; see :mod:`jifem.placement.robust`).
+
+Each entry gives the true value ``value(sites, problem)``, the smoothed ``smooth(sites,
+problem)`` used by gradient refinement (same sense), the ``sense`` ("max" or "min") and whether
+it depends on the row order. Every function is a pure function of a layout (jit, vmap, grad).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jifem import criteria as crit
+from jifem import paper
+from jifem._typing import Array
+from jifem.materials import Material
+from jifem.section_fits import check_form, sensor_matrix, shear_ratios
+from jifem.sections import CrossSection
+from jifem.sensors import Sites
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """What a criterion needs besides the layout.
+
+    Attributes:
+      form: section-strain form, "end" (6 parameters) or "distributed" (8) (static).
+      eig_method: eigenvalue back end of the gap, "lapack" or "kernel" (static).
+      radius: outer radius R, mm. nu: Poisson's ratio. m_y, m_z: shear ratios, mm^2.
+      length: member length L, mm.
+      robust: the robust criterion's model (:class:`jifem.placement.robust.RobustModel`), or
+        None when the robust criterion is not used.
+    """
+
+    form: str = dataclasses.field(metadata=dict(static=True))
+    eig_method: str = dataclasses.field(metadata=dict(static=True))
+    radius: Array
+    nu: Array
+    m_y: Array
+    m_z: Array
+    length: Array
+    robust: Any = None
+
+
+def make_problem(form: str, *, section: CrossSection | None = None,
+                 material: Material | None = None, length: float = paper.LENGTH,
+                 eig_method: str | None = None, robust: Any = None) -> Problem:
+    """A :class:`Problem` for one member (default: the paper's cantilever tube).
+
+    Raises:
+      ValueError: on an unknown form or eigenvalue method.
+    """
+    check_form(form)
+    eig_method = crit.DEFAULT_EIG if eig_method is None else eig_method
+    if eig_method not in crit.EIG_METHODS:
+        raise ValueError(f"unknown eigenvalue method {eig_method!r}; choose from {crit.EIG_METHODS}")
+    section = paper.section() if section is None else section
+    material = paper.material() if material is None else material
+    m_y, m_z = shear_ratios(section, material)
+    f = jnp.result_type(float)
+    return Problem(form=form, eig_method=eig_method, radius=jnp.asarray(section.R, f),
+                   nu=jnp.asarray(material.nu, f), m_y=jnp.asarray(m_y, f),
+                   m_z=jnp.asarray(m_z, f), length=jnp.asarray(length, f), robust=robust)
+
+
+def matrix(sites: Sites, problem: Problem) -> Array:
+    """Sensor-to-parameter map A of a layout, paper convention (mm); (m, n_params)."""
+    return sensor_matrix(sites.x, sites.theta, sites.beta, problem.form, radius=problem.radius,
+                         nu=problem.nu, m_y=problem.m_y, m_z=problem.m_z)
+
+
+class Criterion(NamedTuple):
+    """One placement criterion.
+
+    Attributes:
+      value: (sites, problem) -> () true value (NaN where it cannot be trusted).
+      smooth: (sites, problem) -> () smoothed variant for gradients, same sense.
+      sense: "max" or "min".
+      order_invariant: the value does not change when rows are permuted.
+      unit: unit of the value, for tables.
+      description: one line.
+    """
+
+    value: Callable[[Sites, Problem], Array]
+    smooth: Callable[[Sites, Problem], Array]
+    sense: str
+    order_invariant: bool
+    unit: str
+    description: str
+
+
+def _gap(s, p):
+    return crit.eig_gap(matrix(s, p), p.eig_method)
+
+
+def _soft_gap(s, p):
+    return crit.soft_gap(matrix(s, p), method=p.eig_method)
+
+
+def _cond(s, p):
+    return crit.cond(matrix(s, p))
+
+
+def _soft_log_cond(s, p):
+    return crit.soft_log_cond(matrix(s, p))
+
+
+def _sigma_min(s, p):
+    return crit.sigma_min(matrix(s, p))
+
+
+def _soft_sigma_min(s, p):
+    return crit.soft_sigma_min(matrix(s, p))
+
+
+def _logdet(s, p):
+    return crit.logdet(matrix(s, p))
+
+
+def _robust(s, p):
+    from jifem.placement import robust  # noqa: PLC0415 (needs the forward and inverse models)
+
+    return robust.robust_value(s, p)
+
+
+def _soft_robust(s, p):
+    from jifem.placement import robust  # noqa: PLC0415
+
+    return robust.robust_smooth(s, p)
+
+
+CRITERIA: dict[str, Criterion] = {
+    "gap": Criterion(_gap, _soft_gap, "max", False, "mm^-1 scale (paper units)",
+                     "min |lambda_j - lambda_k| of A (paper eq. 24, mm, sensor order)"),
+    "cond": Criterion(_cond, _soft_log_cond, "min", True, "-",
+                      "2-norm condition number of the column-scaled A"),
+    "sigma_min": Criterion(_sigma_min, _soft_sigma_min, "max", True, "-",
+                           "smallest singular value of the column-scaled A"),
+    "logdet": Criterion(_logdet, _logdet, "max", True, "-",
+                        "log det((AD)^T AD), D-optimal"),
+    "robust": Criterion(_robust, _soft_robust, "min", False, "mm",
+                        "95th percentile of the tip error |(dv, dw)| under misplacement and "
+                        "noise, worst over loads A-C"),
+}
+
+#: The paper's stopping threshold M (Section 3) applies to its gap.
+PAPER_THRESHOLD = {"gap": 1000.0}
+
+
+def get(name: str) -> Criterion:
+    """Registry entry by name.
+
+    Raises:
+      ValueError: on an unknown name.
+    """
+    if name not in CRITERIA:
+        raise ValueError(f"unknown criterion {name!r}; choose from {sorted(CRITERIA)}")
+    return CRITERIA[name]
+
+
+def evaluate_all(sites: Sites, problem: Problem, names=None) -> dict[str, float]:
+    """Every registry criterion at one layout (outside jit), as floats.
+
+    The robust criterion is skipped (absent from the dict) when ``problem.robust`` is None.
+    """
+    names = list(CRITERIA) if names is None else list(names)
+    out = {}
+    for name in names:
+        if name == "robust" and problem.robust is None:
+            continue
+        out[name] = float(jax.jit(get(name).value)(sites, problem))
+    return out

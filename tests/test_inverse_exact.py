@@ -1,0 +1,158 @@
+"""Exactness of the inverse elements against closed-form Timoshenko cantilevers.
+
+The closed form (written here, independent of jifem.forward): a member along x, clamped at x = 0,
+with tip forces, a tip torque and polynomial distributed loads. Section forces follow from statics,
+section strains from the constitutive law (SPEC section 1), and the displacements by integrating
+the strain definitions from the clamp: theta_y = int e2, theta_z = -int e3, v = int (e5 + theta_z),
+w = int (e4 - theta_y), u = int e1, theta_x = int e6.
+"""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from numpy.polynomial import Polynomial as Poly  # noqa: E402
+
+from jifem import paper  # noqa: E402
+from jifem.frame import make_frame  # noqa: E402
+from jifem.inverse import (build_operator, reconstruct, shape_rows,  # noqa: E402
+                           solve_station_strains)
+from jifem.inverse.elements import default_stations  # noqa: E402
+from jifem.sensors import make_sites, strain_row  # noqa: E402
+
+SEC, MAT = paper.section(), paper.material()
+L = paper.LENGTH
+
+
+def cantilever_field(length=L, tip=(0.0, 0.0, 0.0), torque=0.0, q=(0.0, 0.0, 0.0), mx=0.0,
+                     sec=SEC, mat=MAT):
+    """Closed-form Timoshenko cantilever along x (clamped at 0), member axes.
+
+    Args:
+      tip: (Fx, Fy, Fz) force at x = L, N. torque: Mx at x = L, N mm.
+      q: (qx, qy, qz) distributed loads, N/mm, each a number or a Polynomial in x (mm).
+      mx: distributed torque, N mm / mm.
+
+    Returns:
+      (strains, disp): callables x -> (..., 6) section strains and (u, v, w, tx, ty, tz).
+    """
+    P = lambda c: c if isinstance(c, Poly) else Poly([float(c)])  # noqa: E731
+
+    def beyond(load, end):  # int_x^L load + end value
+        i = P(load).integ()
+        return Poly([end + i(length)]) - i
+
+    N, Qy, Qz, Mx = beyond(q[0], tip[0]), beyond(q[1], tip[1]), beyond(q[2], tip[2]), beyond(mx, torque)
+    m_v = Poly([Qy.integ()(length)]) - Qy.integ()  # int_x^L Qy
+    m_w = Poly([Qz.integ()(length)]) - Qz.integ()
+    E, G = mat.E, mat.G
+    e = [N / (E * sec.A), -m_w / (E * sec.Iy), -m_v / (E * sec.Iz), Qz / (sec.k2z * G * sec.A),
+         Qy / (sec.k2y * G * sec.A), Mx / (G * sec.J)]
+    ty, tz = e[1].integ(), -e[2].integ()
+    d = [e[0].integ(), (e[4] + tz).integ(), (e[3] - ty).integ(), e[5].integ(), ty, tz]
+    ev = lambda polys: lambda x: np.stack([p(np.asarray(x, float)) for p in polys], -1)  # noqa: E731
+    return ev(e), ev(d)
+
+
+def line_frame(cuts, axis=(1.0, 0.0, 0.0), orientation=None):
+    """Straight frame along ``axis`` with nodes at the positions ``cuts`` (mm), clamped at 0."""
+    cuts = np.asarray(cuts, float)
+    nodes = cuts[:, None] * np.asarray(axis)[None, :]
+    members = np.stack([np.arange(cuts.size - 1), np.arange(1, cuts.size)], 1)
+    return make_frame(nodes, members, SEC, MAT, orientation=orientation, supports={0: "clamped"})
+
+
+def station_strains(strains, cuts, n_st):
+    cuts = np.asarray(cuts, float)
+    xi = default_stations(n_st)
+    x = cuts[:-1, None] + xi[None, :] * np.diff(cuts)[:, None]  # (n_members, n_st)
+    return strains(x)
+
+
+def scaled_err(got, want):
+    """Max error per dof column divided by that column's largest exact value."""
+    got, want = np.asarray(got), np.asarray(want)
+    scale = np.maximum(np.abs(want).max(axis=0), 1e-300)
+    return float((np.abs(got - want).max(axis=0) / scale).max())
+
+
+END_LOADS = dict(tip=(40.0, -100.0, 80.0), torque=2.0e3)
+UNIFORM = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.3, -1.0, 1.5), mx=4.0)
+
+
+@pytest.mark.parametrize("element,loads,n_st", [("end", END_LOADS, 2), ("end", END_LOADS, 6),
+                                                ("distributed", END_LOADS, 3),
+                                                ("distributed", UNIFORM, 3),
+                                                ("distributed", UNIFORM, 6)])
+@pytest.mark.parametrize("cuts", [[0.0, L], [0.0, 150.0, 400.0, L]])
+def test_inverse_reproduces_timoshenko_cantilever(element, loads, n_st, cuts):
+    strains, disp = cantilever_field(**loads)
+    frame = line_frame(cuts)
+    pts = [(0, 0.3 * cuts[1]), (len(cuts) - 2, 0.5 * (cuts[-1] - cuts[-2]))]
+    rec = solve_station_strains(frame, station_strains(strains, cuts, n_st), element, points=pts)
+    assert scaled_err(rec.nodes, disp(cuts)) < 1e-9
+    x_pts = [0.3 * cuts[1], 0.5 * (cuts[-1] + cuts[-2])]
+    assert scaled_err(rec.points, disp(x_pts)) < 1e-9
+
+
+def test_end_element_is_not_exact_for_uniform_load():
+    strains, disp = cantilever_field(**UNIFORM)
+    rec = solve_station_strains(line_frame([0.0, L]), station_strains(strains, [0.0, L], 6), "end")
+    assert scaled_err(rec.nodes, disp([0.0, L])) > 1e-3
+
+
+@pytest.mark.parametrize("kind", ["end", "distributed"])
+def test_strain_rows_are_derivatives_of_shape_functions(kind):
+    length, xi = 321.0, 0.37
+    N, B = shape_rows(kind, xi, length)
+    dN = jax.jacfwd(lambda s: shape_rows(kind, s, length)[0])(jnp.asarray(xi)) / length  # d/dx
+    want = jnp.stack([dN[0], dN[4], -dN[5], dN[2] + N[4], dN[1] - N[5], dN[3]])
+    np.testing.assert_allclose(B, want, atol=1e-12)
+    # Nodal interpolation: N at the ends picks the nodal dof.
+    N0, _ = shape_rows(kind, 0.0, length)
+    N1, _ = shape_rows(kind, 1.0, length)
+    np.testing.assert_allclose(N0[:, :12], np.eye(6, 12), atol=1e-12)
+    np.testing.assert_allclose(N1[:, :12], np.eye(6, 12, 6), atol=1e-12)
+    np.testing.assert_allclose(N0[:, 12:], 0, atol=1e-12)
+    np.testing.assert_allclose(N1[:, 12:], 0, atol=1e-12)
+
+
+def _grating_strains(strains, sites, cuts, nu):
+    x_abs = np.asarray(cuts)[np.asarray(sites.member)] + np.asarray(sites.x)
+    rows = strain_row(sites.theta, sites.beta, SEC.R, nu)
+    return jnp.einsum("sk,sk->s", rows, strains(x_abs))
+
+
+@pytest.mark.parametrize("layout,loads", [("C3", END_LOADS), ("C1", END_LOADS),
+                                          ("C4", UNIFORM), ("C2", UNIFORM)])
+@pytest.mark.parametrize("cuts", [[0.0, L], [0.0, 250.0, L]])
+def test_inverse_exact_through_gratings_and_fits(layout, loads, cuts):
+    """Grating strains (strain_row) -> section_fits -> elements recover the exact shape."""
+    strains, disp = cantilever_field(**loads)
+    lengths = np.diff(cuts)
+    xs, th, be, mem = [], [], [], []
+    for m, Lm in enumerate(lengths):
+        s = paper.layout_sites(layout, Lm)
+        xs.append(s.x), th.append(s.theta), be.append(s.beta), mem.append(np.full(s.n_sites, m))
+    sites = make_sites(np.concatenate(xs), np.concatenate(th), np.concatenate(be),
+                       np.concatenate(mem))
+    frame = line_frame(cuts)
+    op = build_operator(frame, sites, paper.LAYOUT_FORM[layout], points=[(0, 100.0)])
+    rec = reconstruct(op, _grating_strains(strains, sites, cuts, MAT.nu))
+    assert scaled_err(rec.nodes, disp(cuts)) < 1e-9
+    assert scaled_err(rec.points, disp([100.0])) < 1e-9
+
+
+def test_six_gratings_per_station():
+    """Rosettes of 6 gratings at 3 stations (no form assumed) feed the distributed element."""
+    strains, disp = cantilever_field(**UNIFORM)
+    theta = np.deg2rad([0, 60, 120, 180, 240, 300])
+    beta = np.deg2rad([0, 45, -45, 0, 45, -45])
+    xs = [100.0, 330.0, 560.0]
+    sites = make_sites(np.repeat(xs, 6), np.tile(theta, 3), np.tile(beta, 3))
+    op = build_operator(line_frame([0.0, L]), sites, "stations")
+    rec = reconstruct(op, _grating_strains(strains, sites, [0.0], MAT.nu))
+    assert scaled_err(rec.nodes, disp([0.0, L])) < 1e-9
