@@ -1,0 +1,24 @@
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+
+from jifem import paper, plotting  # noqa: E402
+
+
+def test_figures_render_and_save(tmp_path):
+    x = np.linspace(0, 660, 11)
+    figs = [
+        plotting.plot_deflection(x, {"a": np.c_[x, -x]}, markers={"m": (x[::5], np.c_[x, x][::5])})[0],
+        plotting.plot_layouts({k: paper.LAYOUTS[k] for k in ("C1", "C4")}, length=660, radius=13)[0],
+        plotting.plot_convergence({"s": np.cumsum(np.random.rand(3, 20), axis=1)})[0],
+        plotting.plot_error_distributions({"C3": np.random.rand(100) + 0.1})[0],
+        plotting.plot_scaling([1, 10, 100], {"t": [1, 2, 3]}, xlabel="n", ylabel="s")[0],
+    ]
+    for i, fig in enumerate(figs):
+        path = tmp_path / f"f{i}.png"
+        plotting.save(fig, path)
+        assert path.stat().st_size > 5000
