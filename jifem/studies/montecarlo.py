@@ -1,0 +1,123 @@
+"""Monte-Carlo core shared by the robustness and wing studies (SPEC section 7, paper eq. 29).
+
+One draw: every grating is misplaced (the forward solver's exact fields are read at the actual
+sites, with the thin-wall shear flow), the strains get measurement errors, and the FIXED inverse
+operator built at the nominal layout maps them to the outputs (the solver assumes the nominal
+sites, as in the paper). Draws are ``jax.vmap`` over ``jax.random.split(key, n_draws)``: one jit.
+
+The perturbation model (standardised draws, how they act on sites and strains) is
+:mod:`jifem.robustness`'s; this module only wires it to a forward solution and an operator.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jifem import robustness as rob
+from jifem._typing import Array, ArrayLike
+from jifem.forward.recovery import Chain, site_strains_on_chain
+from jifem.forward.solve import ForwardModel, ForwardSolution
+from jifem.sensors import Sites
+
+
+class MonteCarloSetup(NamedTuple):
+    """Everything one draw needs, as arrays (a pytree: pass it to jitted functions).
+
+    Attributes:
+      model: the forward reference model (:class:`~jifem.forward.solve.ForwardModel`).
+      solution: its solution for one load case.
+      chain: the straight chain of forward members that carries the gratings.
+      s: (n_sites,) nominal grating positions along the chain, mm.
+      theta: (n_sites,) nominal circumferential angles, rad.
+      beta: (n_sites,) nominal grating angles, rad.
+      length: (n_sites,) length that the axial misplacement is a fraction of (the member or
+        section that carries each grating), mm.
+      G: (n_out, n_sites) the fixed inverse operator at the nominal layout (outputs = G eps).
+      reference: (n_out,) the forward model's values of the outputs.
+    """
+
+    model: ForwardModel
+    solution: ForwardSolution
+    chain: Chain
+    s: Array
+    theta: Array
+    beta: Array
+    length: Array
+    G: Array
+    reference: Array
+
+
+def nominal_strains(setup: MonteCarloSetup) -> Array:
+    """Exact grating strains at the nominal sites; (n_sites,), mm/mm."""
+    return site_strains_on_chain(setup.model, setup.solution, setup.chain, setup.s, setup.theta,
+                                 setup.beta)
+
+
+def _nominal_sites(setup: MonteCarloSetup) -> Sites:
+    return Sites(x=setup.s, theta=setup.theta, beta=setup.beta,
+                 member=jnp.zeros(setup.s.shape, jnp.int32))
+
+
+def measured_strains(draws: rob.Draws, setup: MonteCarloSetup,
+                     perturbation: rob.Perturbation) -> Array:
+    """Strains the perturbed measurements give (:mod:`jifem.robustness`'s model).
+
+    Args:
+      draws: standardised draws (:func:`jifem.robustness.draw`), leading axis (n_draws,).
+      setup: :class:`MonteCarloSetup`.
+      perturbation: :class:`jifem.robustness.Perturbation`.
+
+    Returns:
+      (n_draws, n_sites) measured strains, mm/mm: exact (forward fields, thin-wall shear flow)
+      at the misplaced sites, then with noise, gauge-factor error and drift.
+    """
+    actual = rob.perturb_sites(_nominal_sites(setup), draws, perturbation, setup.length)
+    eps = site_strains_on_chain(setup.model, setup.solution, setup.chain, actual.x, actual.theta,
+                                actual.beta)  # (n_draws, n_sites)
+    return rob.noisy(eps, draws, perturbation)
+
+
+@functools.partial(jax.jit, static_argnames=("n_draws",))
+def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: rob.Perturbation,
+                 n_draws: int) -> Array:
+    """Outputs of ``n_draws`` perturbed measurements through the fixed operator (one jit).
+
+    The draws are vmapped over ``jax.random.split(key, n_draws)`` (:func:`jifem.robustness.draw`).
+
+    Args:
+      key: PRNG key.
+      setup: :class:`MonteCarloSetup`.
+      perturbation: :class:`jifem.robustness.Perturbation` (a pytree of scalars).
+      n_draws: number of draws (static).
+
+    Returns:
+      (n_draws, n_out) outputs G eps of each draw (mm, rad).
+    """
+    draws = rob.draw(key, n_draws, setup.s.shape[0], setup.s.dtype)
+    eps = measured_strains(draws, setup, perturbation)  # (n_draws, n_sites)
+    return jnp.einsum("os,ds->do", setup.G, eps)
+
+
+def loop_outputs(key: Array, setup: MonteCarloSetup, perturbation: rob.Perturbation,
+                 n_draws: int) -> Array:
+    """:func:`draw_outputs` one draw at a time in a Python loop (reference for the vmap test)."""
+    out = []
+    for k in jax.random.split(key, n_draws):
+        d = rob.draw_one(k, setup.s.shape[0], setup.s.dtype)
+        one = jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], d)  # a batch of one draw
+        out.append(setup.G @ measured_strains(one, setup, perturbation)[0])
+    return jnp.stack(out)
+
+
+def nominal_outputs(setup: MonteCarloSetup) -> Array:
+    """Noise-free outputs G eps(nominal sites); (n_out,)."""
+    return setup.G @ nominal_strains(setup)
+
+
+def as_array(x: ArrayLike) -> Array:
+    """float array of the default float dtype."""
+    return jnp.asarray(x, jnp.result_type(float))

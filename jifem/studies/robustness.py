@@ -1,0 +1,269 @@
+"""Robustness of the cantilever's layouts to misplaced gratings and noisy strains (paper Tables
+5-7, SPEC section 7).
+
+Each draw misplaces every grating (dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg), reads
+the forward model's exact strains at the actual sites (thin-wall shear flow), adds Gaussian noise
+(3 sigma = 5 % of the value) and maps them through the fixed tip operator of the NOMINAL layout
+(the solver assumes the nominal sites). The error of a draw is its tip value minus the forward
+reference (the paper's ANSYS column).
+
+"Worst case" (Tables 5-7): per dof, the draw with the largest |error| of that dof; the paper
+reports the iFEM value of that draw, its absolute error and percentage error. We report the same,
+plus the mean and the 95th percentile of the absolute and percentage errors over the draws.
+Percentage errors are ``None`` (JSON null) where the reference is ~0 (u and theta_x here).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem import paper
+from jifem._typing import Array
+from jifem.forward.builders import cantilever_loads, paper_cantilever
+from jifem.forward.recovery import Chain, make_chain
+from jifem.forward.solve import ForwardModel, ForwardSolution, build_model, solve
+from jifem.frame import DOF_NAMES
+from jifem.inverse.operator import cantilever_tip_operator
+from jifem.sensors import Sites
+from jifem import robustness as rob
+from jifem.studies.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
+
+#: Tip dof names, in output order.
+DOFS = DOF_NAMES
+#: A reference value below this fraction of the largest of its kind (displacement or rotation)
+#: counts as zero: its percentage error is undefined (None).
+ZERO_REL = 1e-9
+#: Quantile reported besides the mean.
+QUANTILE = 0.95
+
+
+class CantileverReference(NamedTuple):
+    """The forward reference of the cantilever (build once, reuse for every case and layout).
+
+    Attributes:
+      model: factored forward model of the ``n_elements`` mesh.
+      chain: the mesh as one chain (beam-level positions = x along the tube, mm).
+      solutions: load case name -> :class:`~jifem.forward.solve.ForwardSolution`.
+      tip: load case name -> (6,) tip (u, v, w, theta_x, theta_y, theta_z), mm and rad.
+    """
+
+    model: ForwardModel
+    chain: Chain
+    solutions: dict
+    tip: dict
+
+
+def cantilever_reference(n_elements: int = paper.N_ELEMENTS,
+                         cases=tuple(paper.LOAD_CASES)) -> CantileverReference:
+    """Build and solve the paper's cantilever for the load cases (build time).
+
+    Args:
+      n_elements: forward mesh (paper: 200; fewer for quick tests, same total loads).
+      cases: load case names ("A", "B", "C").
+    """
+    frame = paper_cantilever(n_elements)
+    model = build_model(frame)
+    sols = {c: solve(model, cantilever_loads(frame, c)) for c in cases}
+    tip = {c: sols[c].displacements[-1] for c in cases}
+    return CantileverReference(model=model, chain=make_chain(frame), solutions=sols, tip=tip)
+
+
+def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
+                     form: str) -> MonteCarloSetup:
+    """:class:`~jifem.studies.montecarlo.MonteCarloSetup` of a layout under a load case.
+
+    Args:
+      reference: from :func:`cantilever_reference`.
+      case: load case name.
+      sites: the nominal layout on the tube (member 0, x mm, rad).
+      form: "end" or "distributed" section-strain form of the inverse fit.
+
+    Raises:
+      ValueError: unknown case or form, or a layout the tip operator cannot solve.
+    """
+    if case not in reference.solutions:
+        raise ValueError(f"load case {case!r} not in the reference ({sorted(reference.solutions)})")
+    op = _tip_operator(sites.x, sites.theta, sites.beta, paper.section(), paper.material(), form)
+    if not bool(op.ok):
+        raise ValueError(f"the layout cannot be solved with the {form!r} form (scaled condition "
+                         f"number {float(op.cond):.3g})")
+    x = jnp.asarray(sites.x, jnp.result_type(float))
+    return MonteCarloSetup(model=reference.model, solution=reference.solutions[case],
+                           chain=reference.chain, s=x, theta=jnp.asarray(sites.theta, x.dtype),
+                           beta=jnp.asarray(sites.beta, x.dtype),
+                           length=jnp.full(x.shape, paper.LENGTH, x.dtype), G=op.G,
+                           reference=jnp.asarray(reference.tip[case], x.dtype))
+
+
+@functools.partial(jax.jit, static_argnames=("form",))
+def _tip_operator(x, theta, beta, section, material, form):
+    """The inverse developer's cheap tip path, under one jit (eager op-by-op is slow to start)."""
+    return cantilever_tip_operator(x, theta, beta, length=paper.LENGTH, section=section,
+                                   material=material, form=form)
+
+
+class RobustnessResult(NamedTuple):
+    """Draws of one robustness run.
+
+    Attributes:
+      values: (n_draws, 6) reconstructed tip of each draw, mm and rad.
+      errors: (n_draws, 6) values - reference.
+      reference: (6,) forward tip values.
+      nominal: (6,) noise-free reconstruction (nominal sites, exact strains).
+    """
+
+    values: Array
+    errors: Array
+    reference: Array
+    nominal: Array
+
+
+def run_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
+               n_draws: int = 1000) -> RobustnessResult:
+    """Monte Carlo of one layout under one load case (vmapped draws, one jit per shape).
+
+    Args:
+      key: PRNG key (``jax.random.key(seed)``), split into one key per draw.
+      setup: from :func:`cantilever_setup`.
+      perturbation: perturbation parameters; default the paper's eq. 29 model.
+      n_draws: number of draws (paper: 1000).
+
+    Returns:
+      :class:`RobustnessResult`.
+
+    Examples:
+      >>> import jax
+      >>> ref = cantilever_reference(20, cases=("A",))
+      >>> setup = cantilever_setup(ref, "A", paper.layout_sites("C3"), "end")
+      >>> run_robustness(jax.random.key(0), setup, n_draws=8).values.shape
+      (8, 6)
+
+    References:
+      Zhao et al. 2018, eq. 29 and Tables 5-7.
+    """
+    perturbation = rob.Perturbation() if perturbation is None else perturbation
+    values = draw_outputs(key, setup, perturbation, int(n_draws))
+    return RobustnessResult(values=values, errors=values - setup.reference,
+                            reference=setup.reference, nominal=nominal_outputs(setup))
+
+
+class RobustnessSummary(NamedTuple):
+    """Per-dof statistics of a :class:`RobustnessResult` (numpy, each (6,) in DOFS order).
+
+    Attributes:
+      worst_index: draw with the largest |error| of each dof.
+      worst_value: reconstructed value of that draw, mm and rad.
+      worst_abs, worst_pct: its absolute error and percentage error (NaN where reference ~ 0).
+      mean_abs, mean_pct: mean over draws of |error| and of 100 |error| / |reference|.
+      p95_abs, p95_pct: 95th percentiles of the same.
+      reference, nominal: (6,) forward and noise-free reconstructed values.
+      n_draws: number of draws.
+    """
+
+    worst_index: np.ndarray
+    worst_value: np.ndarray
+    worst_abs: np.ndarray
+    worst_pct: np.ndarray
+    mean_abs: np.ndarray
+    mean_pct: np.ndarray
+    p95_abs: np.ndarray
+    p95_pct: np.ndarray
+    reference: np.ndarray
+    nominal: np.ndarray
+    n_draws: int
+
+
+def _pct_scale(reference: np.ndarray) -> np.ndarray:
+    """100 / |ref| per dof, NaN where |ref| is ~0 relative to the other dof of its kind."""
+    ref = np.abs(np.asarray(reference, float))
+    scale = np.full(ref.shape, np.nan)
+    for kind in (slice(0, 3), slice(3, 6)):
+        big = ref[kind].max() if ref[kind].size else 0.0
+        r = ref[kind]
+        scale[kind] = np.where(r > ZERO_REL * max(big, np.finfo(float).tiny),
+                               100.0 / np.where(r > 0, r, 1.0), np.nan)
+    return scale
+
+
+def summarize(result: RobustnessResult) -> RobustnessSummary:
+    """Worst case per dof, mean and p95 of the absolute and percentage errors (numpy)."""
+    err = np.abs(np.asarray(result.errors, float))  # (n_draws, 6)
+    vals = np.asarray(result.values, float)
+    idx = np.argmax(np.where(np.isfinite(err), err, np.inf), axis=0)
+    cols = np.arange(err.shape[1])
+    worst_abs = err[idx, cols]
+    scale = _pct_scale(result.reference)
+    mean_abs = err.mean(axis=0)
+    p95_abs = np.quantile(err, QUANTILE, axis=0)
+    return RobustnessSummary(
+        worst_index=idx, worst_value=vals[idx, cols], worst_abs=worst_abs,
+        worst_pct=worst_abs * scale, mean_abs=mean_abs, mean_pct=mean_abs * scale,
+        p95_abs=p95_abs, p95_pct=np.quantile(err * scale, QUANTILE, axis=0),
+        reference=np.asarray(result.reference, float), nominal=np.asarray(result.nominal, float),
+        n_draws=int(err.shape[0]))
+
+
+def _num(v) -> float | None:
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def robustness_json(summary: RobustnessSummary, **extra) -> dict:
+    """The ``jifem robustness --json`` object: "worst", "mean", "p95" per dof (plus ``extra``).
+
+    ``worst[dof]`` = {"value", "abs", "pct", "draw"}; ``mean[dof]`` and ``p95[dof]`` =
+    {"abs", "pct"}; pct is None where the reference is ~0. Extra top-level fields (case, layout,
+    draws, seed, reference, nominal, ...) are added as given.
+    """
+    out = {
+        "worst": {d: {"value": _num(summary.worst_value[i]), "abs": _num(summary.worst_abs[i]),
+                      "pct": _num(summary.worst_pct[i]), "draw": int(summary.worst_index[i])}
+                  for i, d in enumerate(DOFS)},
+        "mean": {d: {"abs": _num(summary.mean_abs[i]), "pct": _num(summary.mean_pct[i])}
+                 for i, d in enumerate(DOFS)},
+        "p95": {d: {"abs": _num(summary.p95_abs[i]), "pct": _num(summary.p95_pct[i])}
+                for i, d in enumerate(DOFS)},
+        "reference": {d: float(summary.reference[i]) for i, d in enumerate(DOFS)},
+        "nominal": {d: float(summary.nominal[i]) for i, d in enumerate(DOFS)},
+    }
+    out.update(extra)
+    return out
+
+
+def run_layouts(key: Array, reference: CantileverReference, layouts: dict, cases=("A", "B", "C"),
+                n_draws: int = 1000, perturbation=None) -> dict:
+    """Tables 5-7: every (case, layout) with common random numbers (the same key for all).
+
+    Args:
+      key: PRNG key, reused for every (case, layout) so that layouts meet the same draws.
+      reference: from :func:`cantilever_reference`.
+      layouts: name -> (sites, form).
+      cases: load case names.
+
+    Returns:
+      {case: {layout: (RobustnessResult, RobustnessSummary)}}.
+    """
+    out = {}
+    for c in cases:
+        out[c] = {}
+        for name, (sites, form) in layouts.items():
+            res = run_robustness(key, cantilever_setup(reference, c, sites, form), perturbation,
+                             n_draws)
+            out[c][name] = (res, summarize(res))
+    return out
+
+
+def paper_layouts() -> dict:
+    """name -> (sites, form) for Table 1's C1-C4."""
+    return {n: (paper.layout_sites(n), paper.LAYOUT_FORM[n]) for n in ("C1", "C3", "C2", "C4")}
+
+
+def tip_error_norm(result: RobustnessResult) -> Array:
+    """(n_draws,) Euclidean norm of the (v, w) tip error of each draw, mm (for histograms)."""
+    return jnp.linalg.norm(result.errors[:, 1:3], axis=-1)
+
