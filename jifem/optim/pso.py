@@ -102,6 +102,12 @@ def _box(lower: ArrayLike, upper: ArrayLike) -> tuple[Array, Array]:
     return lower, upper
 
 
+def _uniform(key: Array, shape: tuple[int, ...], dtype) -> Array:
+    """U(0, 1) of ``shape``, drawn flat in one threefry call (multi-dimensional draws take
+    seconds to compile on CPU with the partitionable threefry; a flat one does not)."""
+    return jax.random.uniform(key, (int(np.prod(shape)),), dtype).reshape(shape)
+
+
 def _evaluate(objective: Objective, position: Array) -> Array:
     """Objective vmapped over particles; NaN and +-inf become +inf (the worst)."""
     value = jax.vmap(objective)(position)
@@ -128,12 +134,12 @@ def pso_init(key: Array, objective: Objective, n_particles: int, lower: ArrayLik
     lower, upper = _box(lower, upper)
     if n_particles < 1:
         raise ValueError(f"n_particles must be >= 1, got {n_particles}")
-    k_pos, k_vel = jax.random.split(key)
     width = upper - lower
     shape = (n_particles, lower.shape[0])
-    position = lower + width * jax.random.uniform(k_pos, shape, lower.dtype)
+    r_pos, r_vel = _uniform(key, (2,) + shape, lower.dtype)
+    position = lower + width * r_pos
     vmax = params.velocity_clamp * width
-    velocity = vmax * jax.random.uniform(k_vel, shape, lower.dtype, -1.0, 1.0)
+    velocity = vmax * (2.0 * r_vel - 1.0)
     value = _evaluate(objective, position)
     g = jnp.argmin(value)
     return PSOState(position=position, velocity=velocity, best_position=position,
@@ -157,9 +163,7 @@ def pso_step(key: Array, state: PSOState, objective: Objective, params: PSOParam
     """
     lower, upper = _box(lower, upper)
     dtype = state.position.dtype
-    k1, k2 = jax.random.split(key)
-    r1 = jax.random.uniform(k1, state.position.shape, dtype)
-    r2 = jax.random.uniform(k2, state.position.shape, dtype)
+    r1, r2 = _uniform(key, (2,) + state.position.shape, dtype)
     a = state.position
     v = (params.inertia * state.velocity + params.cognitive * r1 * (state.best_position - a)
          + params.social * r2 * (state.global_best_position[None, :] - a))
@@ -184,7 +188,7 @@ def pso_step(key: Array, state: PSOState, objective: Objective, params: PSOParam
     return jax.tree_util.tree_map(lambda old, nw: jnp.where(done, old, nw), state, new)
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "n_iterations", "start"))
+@functools.partial(jax.jit, static_argnames=("objective", "n_iterations"))
 def pso_scan(key: Array, state: PSOState, objective: Objective, params: PSOParams,
              lower: ArrayLike, upper: ArrayLike, n_iterations: int,
              start: int = 0) -> tuple[PSOState, Array]:
@@ -199,7 +203,7 @@ def pso_scan(key: Array, state: PSOState, objective: Objective, params: PSOParam
       params: :class:`PSOParams`.
       lower, upper: (n_dims,) box.
       n_iterations: number of iterations (static).
-      start: index of the first iteration (static).
+      start: index of the first iteration (traced: chunks reuse one compilation).
 
     Returns:
       (final state, (n_iterations,) global best value after each iteration).
@@ -208,7 +212,7 @@ def pso_scan(key: Array, state: PSOState, objective: Objective, params: PSOParam
         st = pso_step(jax.random.fold_in(key, i), st, objective, params, lower, upper)
         return st, st.global_best_value
 
-    return jax.lax.scan(body, state, jnp.arange(start, start + n_iterations))
+    return jax.lax.scan(body, state, start + jnp.arange(n_iterations))
 
 
 def _run(key: Array, objective: Objective, n_particles: int, lower: Array, upper: Array,
@@ -315,26 +319,7 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
     impl = jax.random.key_impl(keys)
     n_swarms = data.shape[0]
     chunk = n_iterations if chunk is None else max(1, min(int(chunk), n_iterations))
-
-    def split(data):
-        ks = jax.vmap(jax.random.split)(jax.random.wrap_key_data(data, impl=impl))
-        return ks[:, 0], ks[:, 1]
-
-    def init_all(data, lower, upper, params):
-        k_init, _ = split(data)
-        return jax.vmap(lambda k: pso_init(k, objective, n_particles, lower, upper, params))(k_init)
-
-    def scan_all(data, states, lower, upper, params, start, n):
-        _, k_steps = split(data)
-
-        def one(k, st):
-            def body(st, i):
-                st = pso_step(jax.random.fold_in(k, i), st, objective, params, lower, upper)
-                return st, st.global_best_value
-            return jax.lax.scan(body, st, jnp.arange(start, start + n))
-
-        return jax.vmap(one)(k_steps, states)
-
+    sharding = None
     if shard:
         if uses_host_eig(objective, lower.shape[0], lower.dtype):
             raise ValueError(
@@ -345,25 +330,68 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
             raise ValueError(f"{n_swarms} swarms cannot be sharded evenly over {n_dev} devices; "
                              f"use a multiple of {n_dev} or shard=False")
         mesh = Mesh(np.array(jax.devices()), ("swarm",))
-        swarm = NamedSharding(mesh, PartitionSpec("swarm"))
-        rep = NamedSharding(mesh, PartitionSpec())
-        data = jax.device_put(data, swarm)
-        init_fn = jax.jit(init_all, in_shardings=(swarm, rep, rep, rep), out_shardings=swarm)
-        scan_fn = jax.jit(scan_all, static_argnums=(5, 6),
-                          in_shardings=(swarm, swarm, rep, rep, rep), out_shardings=swarm)
-    else:
-        init_fn = jax.jit(init_all)
-        scan_fn = jax.jit(scan_all, static_argnums=(5, 6))
-
-    states = init_fn(data, lower, upper, params)
+        sharding = NamedSharding(mesh, PartitionSpec("swarm"))
+        data = jax.device_put(data, sharding)
+    if chunk == n_iterations and callback is None:
+        states, history = _run_swarms(data, objective, n_particles, lower, upper, params,
+                                      n_iterations, impl, sharding)
+        return PSOResult(state=states, history=history)
+    states = _init_swarms(data, objective, n_particles, lower, upper, params, impl, sharding)
     histories = []
     done = 0
     while done < n_iterations:
         n = min(chunk, n_iterations - done)
-        states, hist = scan_fn(data, states, lower, upper, params, done, n)
+        states, hist = _scan_swarms(data, states, objective, lower, upper, params,
+                                    jnp.asarray(done, jnp.int32), n, impl, sharding)
         histories.append(hist)
         done += n
         if callback is not None:
             callback(done, states)
     history = histories[0] if len(histories) == 1 else jnp.concatenate(histories, axis=1)
     return PSOResult(state=states, history=history)
+
+
+def _constrain(tree, sharding):
+    if sharding is None:
+        return tree
+    return jax.tree_util.tree_map(lambda x: jax.lax.with_sharding_constraint(x, sharding), tree)
+
+
+def _swarm_keys(data, impl):
+    ks = jax.vmap(jax.random.split)(jax.random.wrap_key_data(data, impl=impl))
+    return ks[:, 0], ks[:, 1]
+
+
+def _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding):
+    data = _constrain(data, sharding)
+    k_init, _ = _swarm_keys(data, impl)
+    states = jax.vmap(lambda k: pso_init(k, objective, n_particles, lower, upper, params))(k_init)
+    return _constrain(states, sharding)
+
+
+def _scan_swarms_impl(data, states, objective, lower, upper, params, start, n, impl, sharding):
+    data = _constrain(data, sharding)
+    states = _constrain(states, sharding)
+    _, k_steps = _swarm_keys(data, impl)
+
+    def one(k, st):
+        def body(st, i):
+            st = pso_step(jax.random.fold_in(k, i), st, objective, params, lower, upper)
+            return st, st.global_best_value
+        return jax.lax.scan(body, st, start + jnp.arange(n))
+
+    states, hist = jax.vmap(one)(k_steps, states)
+    return _constrain(states, sharding), _constrain(hist, sharding)
+
+
+_init_swarms = jax.jit(_init_swarms_impl,
+                       static_argnames=("objective", "n_particles", "impl", "sharding"))
+_scan_swarms = jax.jit(_scan_swarms_impl, static_argnames=("objective", "n", "impl", "sharding"))
+
+
+@functools.partial(jax.jit, static_argnames=("objective", "n_particles", "n_iterations", "impl",
+                                             "sharding"))
+def _run_swarms(data, objective, n_particles, lower, upper, params, n_iterations, impl, sharding):
+    states = _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding)
+    return _scan_swarms_impl(data, states, objective, lower, upper, params,
+                             jnp.zeros((), jnp.int32), n_iterations, impl, sharding)

@@ -77,7 +77,8 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
       threshold: stop a swarm once its best reaches this value, in the criterion's sense
         (paper: M = 1000 for the gap); None: never stop.
       learning_rate: Adam step on the sigmoid-reparametrised variables.
-      shard: passed to :func:`~jifem.optim.pso.pso_run_swarms`.
+      shard: passed to :func:`~jifem.optim.pso.pso_run_swarms`; None: shard over several
+        devices when the swarms divide evenly and the objective has no LAPACK ``eig`` call.
       chunk: iterations per jitted call (for ``progress``).
       progress: called as ``progress(iterations_done, best_value_so_far)``.
 
@@ -104,6 +105,10 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
         return entry.value(s, problem)
 
     objective = lay.make_objective(value_fn, space, entry.sense, all_choices)
+    if shard is None and jax.device_count() > 1:
+        # LAPACK geev hangs when sharded; several swarms that don't divide evenly can't shard.
+        shard = (n_swarms % jax.device_count() == 0
+                 and not pso.uses_host_eig(objective, space.n_dims, lower.dtype))
     k_swarm, _ = jax.random.split(key)
     keys = jax.random.split(k_swarm, n_swarms)
 

@@ -1,0 +1,152 @@
+"""``jifem place``: search a strain-grating layout on the paper's cantilever (PSO + optax).
+
+    jifem place --form end --sensors 6 --criterion gap
+
+Runs S independent swarms of N particles for K iterations (vmapped; sharded when there are
+several devices), refines the best particles with Adam on the smoothed criterion, and prints the
+layout as the paper's Table 1 rows (x/L, theta deg, beta deg) with every registry criterion.
+Progress goes to stderr, only when it is a terminal. ``--json`` prints exactly
+{"best", "layout", "criteria", "evaluations", "seconds"}.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import jax
+import numpy as np
+
+from jifem import paper
+from jifem.cli._common import format_table, print_json
+from jifem.section_fits import FORMS
+
+#: Defaults, measured on 2 shared CPU cores to take about 30 s for the gap (docs/placement.md).
+DEFAULT_SWARMS = 4
+DEFAULT_PARTICLES = 50
+DEFAULT_ITERATIONS = 400
+DEFAULT_REFINE = 100
+#: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
+ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30)
+#: Draws of the robust criterion inside the search and in the final report.
+SEARCH_DRAWS = 64
+REPORT_DRAWS = 1000
+CHUNK = 25
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("place", help="search a grating layout (PSO + gradient refinement)",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--form", choices=sorted(FORMS), default="end",
+                   help="section-strain form: end (6 parameters) or distributed (8)")
+    p.add_argument("--sensors", type=int, default=None,
+                   help="number of gratings (default: the form's parameter count, 6 or 8)")
+    p.add_argument("--criterion", default="gap",
+                   help="gap, cond, sigma_min, logdet or robust (default gap)")
+    p.add_argument("--swarms", type=int, default=None, help=f"independent swarms (default {DEFAULT_SWARMS})")
+    p.add_argument("--particles", type=int, default=None,
+                   help=f"particles per swarm (default {DEFAULT_PARTICLES}; paper 50)")
+    p.add_argument("--iterations", type=int, default=None,
+                   help=f"PSO iterations (default {DEFAULT_ITERATIONS}; paper 1000)")
+    p.add_argument("--refine-steps", type=int, default=None,
+                   help=f"Adam steps per refined particle (default {DEFAULT_REFINE}; 0: none)")
+    p.add_argument("--refine-particles", type=int, default=8, help="best particles refined (8)")
+    p.add_argument("--threshold", type=float, default=None,
+                   help="stop a swarm once its best reaches this value (paper: 1000 for the gap)")
+    p.add_argument("--min-spacing", type=float, default=0.0,
+                   help="minimum surface distance between gratings, mm (default 0: none)")
+    p.add_argument("--draws", type=int, default=SEARCH_DRAWS,
+                   help=f"Monte-Carlo draws of the robust criterion in the search ({SEARCH_DRAWS})")
+    p.add_argument("--report-draws", type=int, default=REPORT_DRAWS,
+                   help=f"draws of the robust criterion in the report ({REPORT_DRAWS}; 0: skip)")
+    p.add_argument("--eig", choices=("lapack", "kernel"), default=None,
+                   help="eigenvalue back end of the gap (default lapack)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=run)
+
+
+def _progress(total: int, t0: float):
+    if not sys.stderr.isatty():
+        return None
+
+    def show(done: int, best: float) -> None:
+        sys.stderr.write(f"\r  PSO iteration {done:5d}/{total}  best {best:.6g}  "
+                         f"({time.perf_counter() - t0:.1f} s)")
+        sys.stderr.flush()
+        if done >= total:
+            sys.stderr.write("\n")
+
+    return show
+
+
+def run(args) -> int:
+    from jifem.placement import criteria as crit  # noqa: PLC0415
+    from jifem.placement import layout as lay  # noqa: PLC0415
+    from jifem.placement import robust as rob  # noqa: PLC0415
+    from jifem.placement.search import place  # noqa: PLC0415
+
+    t0 = time.perf_counter()
+    name = args.criterion
+    crit.get(name)  # validates the name
+    n_params = FORMS[args.form]
+    m = n_params if args.sensors is None else args.sensors
+    if m < n_params:
+        raise ValueError(f"the {args.form} form has {n_params} parameters: need --sensors >= "
+                         f"{n_params}, got {m}")
+    if name == "gap" and m != n_params:
+        raise ValueError(f"the gap needs a square sensor map: --sensors {n_params} for the "
+                         f"{args.form} form, got {m}")
+    robust_name = name == "robust"
+    swarms = args.swarms or (ROBUST_DEFAULTS["swarms"] if robust_name else DEFAULT_SWARMS)
+    particles = args.particles or (ROBUST_DEFAULTS["particles"] if robust_name else DEFAULT_PARTICLES)
+    iterations = args.iterations or (ROBUST_DEFAULTS["iterations"] if robust_name else DEFAULT_ITERATIONS)
+    refine = args.refine_steps
+    if refine is None:
+        refine = ROBUST_DEFAULTS["refine"] if robust_name else DEFAULT_REFINE
+    for what, v in (("swarms", swarms), ("particles", particles), ("iterations", iterations)):
+        if v < 1:
+            raise ValueError(f"--{what} must be >= 1, got {v}")
+    if refine < 0:
+        raise ValueError(f"--refine-steps must be >= 0, got {refine}")
+    method = args.eig
+
+    key = jax.random.key(args.seed)  # the only place a seed becomes a key
+    k_search, k_draws, k_report = jax.random.split(key, 3)
+    robust = None
+    if robust_name:
+        robust = rob.robust_model(k_draws, args.form, m, n_draws=args.draws)
+    problem = crit.make_problem(args.form, eig_method=method, robust=robust)
+    space = lay.layout_space(m, min_spacing=args.min_spacing)
+    result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
+                   n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
+                   threshold=args.threshold, chunk=CHUNK,
+                   progress=_progress(iterations, t0))
+
+    report = problem
+    if args.report_draws > 0:
+        report = crit.make_problem(args.form, eig_method=method, robust=rob.robust_model(
+            k_report, args.form, m, n_draws=args.report_draws))
+    names = [n for n in crit.CRITERIA if not (n == "gap" and m != n_params)]
+    values = crit.evaluate_all(result.sites, report, names)
+    rows = lay.layout_rows(result.sites, paper.LENGTH)
+    seconds = time.perf_counter() - t0
+    if args.json:
+        print_json({"best": result.value, "layout": rows, "criteria": values,
+                    "evaluations": result.evaluations, "seconds": seconds})
+        return 0
+    entry = crit.get(name)
+    print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
+          f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
+          f"{iterations} iterations, {refine} refinement steps, seed {args.seed}")
+    print(f"best {name} = {result.value:.6g} (PSO alone {result.pso_value:.6g}); "
+          f"tilted grating in row {int(lay.tilt_choices(space)[result.choice][0]) + 1}; "
+          f"iterations reached {int(np.max(result.iterations))}")
+    print(format_table(["sensor", "x/L", "theta (deg)", "beta (deg)"],
+                       [[f"eps_{i + 1}", f"{r[0]:.4f}", f"{r[1]:.2f}", f"{r[2]:.0f}"]
+                        for i, r in enumerate(rows)]))
+    if "robust" not in values:
+        print("(robust criterion not reported: --report-draws 0)")
+    print(format_table(["criterion", "value"], [[k, f"{v:.6g}"] for k, v in values.items()]))
+    print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s")
+    return 0

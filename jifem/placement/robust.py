@@ -1,0 +1,193 @@
+"""The direct placement criterion: tip reconstruction error under perturbations (SPEC sections 4, 7).
+
+For a nominal layout, every Monte-Carlo draw misplaces the gratings (:mod:`jifem.robustness`),
+reads the forward solver's exact strains at the actual sites (thin-wall shear flow, mean of the
+two sides at a node), adds noise, and maps them through the fixed tip operator of the NOMINAL
+layout (``jifem.inverse.operator.cantilever_tip_operator``: the solver assumes the nominal
+sites). The error of a draw is |(v, w)_reconstructed - (v, w)_forward| at the tip, mm. The
+criterion is its 95th percentile over the draws (or the mean), worst over the load cases (paper:
+A, B, C); minimise.
+
+The draws are fixed (common random numbers), so the criterion is a deterministic function of the
+layout, differentiable end to end (tip operator, forward fields at the perturbed sites, noise).
+Draw columns are assigned to the gratings in order of increasing x (not row order), so the
+estimate is exactly invariant under a permutation of the rows, like the quantity it estimates;
+the search can then fix the tilted grating's row (see :mod:`jifem.placement.layout`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from jifem import paper
+from jifem import robustness as rob
+from jifem._typing import Array
+from jifem.materials import Material
+from jifem.sections import CrossSection
+from jifem.sensors import Sites
+
+#: Default quantile of the error over the draws.
+QUANTILE = 0.95
+#: Draws used inside the search (the final report uses 1000, as the paper).
+SEARCH_DRAWS = 128
+#: Temperature of the soft maximum over load cases in the smoothed criterion, mm.
+SOFT_MAX_TAU = 0.05
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RobustModel:
+    """Everything the robust criterion needs besides the layout (a pytree).
+
+    Attributes:
+      statistic: "quantile" or "mean" over the draws (static).
+      form: section-strain form of the inverse fit (static).
+      quantile: the quantile, e.g. 0.95.
+      model: forward reference model (:class:`~jifem.forward.solve.ForwardModel`).
+      solutions: forward solutions stacked over the load cases (leading axis n_cases).
+      chain: the cantilever mesh as a chain (positions = x along the tube, mm).
+      reference: (n_cases, 2) forward tip (v, w), mm.
+      draws: :class:`~jifem.robustness.Draws`, fixed, (n_draws, n_sites).
+      perturbation: :class:`~jifem.robustness.Perturbation`.
+      section, material: of the tube (for the tip operator).
+      length: tube length L, mm.
+    """
+
+    statistic: str = dataclasses.field(metadata=dict(static=True))
+    form: str = dataclasses.field(metadata=dict(static=True))
+    quantile: Array
+    model: object
+    solutions: object
+    chain: object
+    reference: Array
+    draws: rob.Draws
+    perturbation: rob.Perturbation
+    section: CrossSection
+    material: Material
+    length: Array
+
+
+def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_DRAWS,
+                 cases=("A", "B", "C"), n_elements: int = paper.N_ELEMENTS,
+                 perturbation: rob.Perturbation | None = None, statistic: str = "quantile",
+                 quantile: float = QUANTILE) -> RobustModel:
+    """Build the robust criterion's model for the paper's cantilever (build time).
+
+    Args:
+      key: PRNG key of the fixed draws.
+      form: "end" or "distributed" inverse fit.
+      n_sites: number of gratings.
+      n_draws: Monte-Carlo draws (common random numbers).
+      cases: load cases (paper: A, B, C).
+      n_elements: forward mesh (paper: 200).
+      perturbation: :class:`~jifem.robustness.Perturbation` (default: the paper's).
+      statistic: "quantile" or "mean".
+      quantile: the quantile when statistic is "quantile".
+
+    Raises:
+      ValueError: on an unknown statistic or a quantile outside [0, 1].
+    """
+    from jifem.forward.builders import cantilever_loads, paper_cantilever  # noqa: PLC0415
+    from jifem.forward.recovery import make_chain  # noqa: PLC0415
+    from jifem.forward.solve import build_model, solve  # noqa: PLC0415
+
+    if statistic not in ("quantile", "mean"):
+        raise ValueError(f"statistic must be 'quantile' or 'mean', got {statistic!r}")
+    if not 0.0 <= quantile <= 1.0:
+        raise ValueError(f"quantile must lie in [0, 1], got {quantile}")
+    frame = paper_cantilever(n_elements)
+    model = build_model(frame)
+    sols = [solve(model, cantilever_loads(frame, c)) for c in cases]
+    stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *sols)
+    ref = jnp.stack([jnp.asarray(s.displacements[-1, 1:3]) for s in sols])
+    f = jnp.result_type(float)
+    return RobustModel(statistic=statistic, form=form, quantile=jnp.asarray(quantile, f),
+                       model=model, solutions=stacked, chain=make_chain(frame), reference=ref,
+                       draws=rob.draw(key, n_draws, n_sites),
+                       perturbation=rob.Perturbation() if perturbation is None else perturbation,
+                       section=paper.section(), material=paper.material(),
+                       length=jnp.asarray(paper.LENGTH, f))
+
+
+def tip_errors(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
+    """Tip error magnitudes of every draw and load case, and the layout's status.
+
+    Args:
+      sites: nominal layout (fields (n_sites,), mm, rad).
+      rm: :class:`RobustModel`.
+
+    Returns:
+      ((n_cases, n_draws) |(dv, dw)|, mm; () bool: the tip operator is usable).
+    """
+    from jifem.forward.recovery import site_strains_on_chain  # noqa: PLC0415
+    from jifem.inverse.operator import cantilever_tip_operator  # noqa: PLC0415
+
+    op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=rm.length,
+                                 section=rm.section, material=rm.material, form=rm.form)
+    # Draw columns follow the gratings' x order: exact invariance under row permutations.
+    rank = jnp.argsort(jnp.argsort(jax.lax.stop_gradient(sites.x)))
+    d = rm.draws
+    draws = rob.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
+    actual = rob.perturb_sites(sites, draws, rm.perturbation, rm.length)  # (n_draws, n_sites)
+
+    def case(sol):
+        return site_strains_on_chain(rm.model, sol, rm.chain, actual.x, actual.theta, actual.beta)
+
+    eps = jax.vmap(case)(rm.solutions)  # (n_cases, n_draws, n_sites)
+    eps = rob.noisy(eps, draws, rm.perturbation)
+    tip = jnp.einsum("os,cds->cdo", op.G[1:3], eps)  # (n_cases, n_draws, 2): v, w
+    err = tip - rm.reference[:, None, :]
+    mag = jnp.sqrt(jnp.sum(err * err, axis=-1) + jnp.finfo(err.dtype).tiny)
+    return mag, op.ok
+
+
+def _per_case(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
+    mag, ok = tip_errors(sites, rm)
+    if rm.statistic == "mean":
+        stat = jnp.mean(mag, axis=-1)
+    else:
+        stat = jnp.quantile(mag, rm.quantile, axis=-1)
+    return stat, ok
+
+
+def robust_value(sites: Sites, problem) -> Array:
+    """The robust criterion (minimise): worst over load cases of the error statistic, mm.
+
+    NaN where the nominal layout cannot be solved (the search treats it as the worst).
+
+    Raises:
+      ValueError: if ``problem.robust`` is None (static check).
+    """
+    rm = _model(problem)
+    stat, ok = _per_case(sites, rm)
+    return jnp.where(ok, jnp.max(stat), jnp.nan)
+
+
+def robust_smooth(sites: Sites, problem) -> Array:
+    """Smoothed robust criterion: soft maximum (log-sum-exp, tau = 0.05 mm) over load cases.
+
+    An upper bound of :func:`robust_value` within tau log(n_cases).
+    """
+    rm = _model(problem)
+    stat, ok = _per_case(sites, rm)
+    val = SOFT_MAX_TAU * jax.nn.logsumexp(stat / SOFT_MAX_TAU)
+    return jnp.where(ok, val, jnp.nan)
+
+
+def worst_case(sites: Sites, rm: RobustModel) -> Array:
+    """Largest tip error over all draws and load cases, mm (the paper's "worst case")."""
+    mag, ok = tip_errors(sites, rm)
+    return jnp.where(ok, jnp.max(mag), jnp.nan)
+
+
+def _model(problem) -> RobustModel:
+    if problem.robust is None:
+        raise ValueError("the robust criterion needs a RobustModel: make_problem(form, "
+                         "robust=jifem.placement.robust.robust_model(key, form, n_sites))")
+    if problem.robust.form != problem.form:
+        raise ValueError(f"robust model built for form {problem.robust.form!r}, problem has "
+                         f"{problem.form!r}")
+    return problem.robust
