@@ -16,7 +16,7 @@ from jifem.frame import DOF_NAMES
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "forward", help="forward Timoshenko model of the cantilever: tip values and grating strains",
+        "forward", help="forward Timoshenko model of the cantilever: tip values, grating strains",
         description="Solve the paper's cantilever (L = 660 mm tube) under load case A, B or C with "
                     "the forward 3D Timoshenko frame model; print the tip displacements beside the "
                     "paper's ANSYS values, and the strains of a Table 1 layout.")

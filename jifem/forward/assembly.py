@@ -52,7 +52,8 @@ def make_loads(frame: Frame, nodal: dict | ArrayLike | None = None,
                     raise ValueError(f"{what} load at index {i}: no such {what}")
                 v = np.asarray(v, float)
                 if v.shape[0] > shape[1]:
-                    raise ValueError(f"{what} load at {i} has {v.shape[0]} entries, at most {shape[1]}")
+                    raise ValueError(f"{what} load at {i} has {v.shape[0]} entries, "
+                                     f"at most {shape[1]}")
                 out[int(i), :v.shape[0]] += v
             return out
         arr = np.asarray(spec, float)
@@ -151,7 +152,8 @@ def check_frame(frame: Frame) -> None:
     cross = np.linalg.norm(np.cross(d / lengths[:, None], o), axis=1)
     bad = np.flatnonzero(cross <= 1e-6 * np.linalg.norm(o, axis=1))
     if bad.size:
-        raise ValueError(f"orientation vector of member(s) {bad.tolist()} is parallel to the member")
+        raise ValueError(f"orientation vector of member(s) {bad.tolist()} is parallel to "
+                         "the member")
     for obj, names in ((frame.section, ("A", "Iy", "Iz", "J", "k2y", "k2z", "R", "t")),
                        (frame.material, ("E", "G"))):
         for name in names:
@@ -185,6 +187,7 @@ def element_dofs(frame: Frame) -> Array:
     return (6 * m[:, :, None] + jnp.arange(6)).reshape(m.shape[0], 12)
 
 
+@jax.jit
 def assemble_stiffness(frame: Frame) -> Array:
     """Global stiffness by scatter-add of the member stiffnesses (no supports applied).
 
@@ -213,12 +216,13 @@ def member_equivalent_loads(frame: Frame, member_uniform: ArrayLike) -> tuple[Ar
     """
     length, rot = member_axes(frame)
     q_local = jnp.einsum("mij,mj->mi", rot, jnp.asarray(member_uniform))  # (n_members, 3)
-    f_loc = jax.vmap(local_equivalent_loads)(length, q_local)  # (n_members, 12)
+    f_loc = local_equivalent_loads(length, q_local)  # (n_members, 12)
     # global = rot^T local, per 3-vector block
     f_glob = jnp.einsum("mij,mni->mnj", rot, f_loc.reshape(-1, 4, 3)).reshape(-1, 12)
     return q_local, f_loc, f_glob
 
 
+@jax.jit
 def assemble_loads(frame: Frame, loads: Loads) -> Array:
     """Global load vector: nodal loads plus the equivalent loads of the member loads.
 

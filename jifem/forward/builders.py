@@ -121,7 +121,8 @@ def _boundaries(span, n_sections, section_length):
         return np.linspace(0.0, span, n_sections + 1)
     b = np.arange(n_sections + 1) * float(section_length)
     if b[-2] >= span:
-        raise ValueError(f"{n_sections} sections of {section_length} mm do not fit a {span} mm span")
+        raise ValueError(f"{n_sections} sections of {section_length} mm do not fit a "
+                         f"{span} mm span")
     b[-1] = span
     return b
 

@@ -20,7 +20,6 @@ References:
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -50,16 +49,42 @@ def shear_parameters(length: ArrayLike, section: CrossSection,
     return phi_y, phi_z
 
 
+def _stiffness_pattern() -> np.ndarray:
+    """Constant (12, 12, 10) map from the ten stiffness terms to the local matrix entries."""
+    # terms: 0 EA/L, 1 GJ/L, 2 a, 3 a L, 4 a L^2, 5 a Phi_y L^2, 6 b, 7 b L, 8 b L^2, 9 b Phi_z L^2
+    # with a = E Iz / ((1 + Phi_y) L^3) (x-y plane: v 1, 7; theta_z 5, 11) and
+    # b = E Iy / ((1 + Phi_z) L^3) (x-z plane: w 2, 8; theta_y 4, 10; the 6L terms change sign
+    # because w' = -theta_y).
+    upper = [  # (i, j, {term: coefficient})
+        (0, 0, {0: 1}), (6, 6, {0: 1}), (0, 6, {0: -1}),
+        (3, 3, {1: 1}), (9, 9, {1: 1}), (3, 9, {1: -1}),
+        (1, 1, {2: 12}), (1, 5, {3: 6}), (1, 7, {2: -12}), (1, 11, {3: 6}),
+        (5, 5, {4: 4, 5: 1}), (5, 7, {3: -6}), (5, 11, {4: 2, 5: -1}),
+        (7, 7, {2: 12}), (7, 11, {3: -6}), (11, 11, {4: 4, 5: 1}),
+        (2, 2, {6: 12}), (2, 4, {7: -6}), (2, 8, {6: -12}), (2, 10, {7: -6}),
+        (4, 4, {8: 4, 9: 1}), (4, 8, {7: 6}), (4, 10, {8: 2, 9: -1}),
+        (8, 8, {6: 12}), (8, 10, {7: 6}), (10, 10, {8: 4, 9: 1}),
+    ]
+    S = np.zeros((12, 12, 10))
+    for i, j, coeffs in upper:
+        for term, c in coeffs.items():
+            S[i, j, term] = S[j, i, term] = c
+    return S
+
+
+_K_PATTERN = _stiffness_pattern()
+
+
 def local_stiffness(length: ArrayLike, section: CrossSection, material: Material) -> Array:
     """Exact Timoshenko stiffness of one member in local axes.
 
     Args:
-      length: member length L, mm; scalar.
-      section: section of the member (scalar fields).
-      material: material of the member (scalar fields).
+      length: member length L, mm; shape (...,) (scalar for one member).
+      section: section of the member(s), fields broadcastable to (...,).
+      material: material of the member(s), fields broadcastable to (...,).
 
     Returns:
-      Symmetric (12, 12) stiffness, N/mm, N, N*mm (mixed by dof), in the local dof order of the
+      Symmetric (..., 12, 12) stiffness, N/mm, N, N*mm (mixed by dof), in the local dof order of the
       module docstring.
     """
     L = jnp.asarray(length)
@@ -70,23 +95,16 @@ def local_stiffness(length: ArrayLike, section: CrossSection, material: Material
     a = E * section.Iz / ((1.0 + phi_y) * L**3)  # x-y plane: v (1, 7), theta_z (5, 11)
     b = E * section.Iy / ((1.0 + phi_z) * L**3)  # x-z plane: w (2, 8), theta_y (4, 10)
     L2 = L * L
-    entries = [  # (i, j, value) of the upper triangle
-        (0, 0, ea), (6, 6, ea), (0, 6, -ea),
-        (3, 3, gj), (9, 9, gj), (3, 9, -gj),
-        # x-y plane
-        (1, 1, 12 * a), (1, 5, 6 * L * a), (1, 7, -12 * a), (1, 11, 6 * L * a),
-        (5, 5, (4 + phi_y) * L2 * a), (5, 7, -6 * L * a), (5, 11, (2 - phi_y) * L2 * a),
-        (7, 7, 12 * a), (7, 11, -6 * L * a), (11, 11, (4 + phi_y) * L2 * a),
-        # x-z plane (the 6L terms change sign: w' = -theta_y)
-        (2, 2, 12 * b), (2, 4, -6 * L * b), (2, 8, -12 * b), (2, 10, -6 * L * b),
-        (4, 4, (4 + phi_z) * L2 * b), (4, 8, 6 * L * b), (4, 10, (2 - phi_z) * L2 * b),
-        (8, 8, 12 * b), (8, 10, 6 * L * b), (10, 10, (4 + phi_z) * L2 * b),
-    ]
-    i = np.array([e[0] for e in entries])
-    j = np.array([e[1] for e in entries])
-    vals = jnp.stack([jnp.asarray(e[2]) for e in entries])
-    upper = jnp.zeros((12, 12), vals.dtype).at[i, j].set(vals)
-    return upper + jnp.triu(upper, 1).T
+    terms = jnp.stack([ea, gj, a, a * L, a * L2, a * phi_y * L2, b, b * L, b * L2, b * phi_z * L2],
+                      axis=-1)
+    return jnp.einsum("ijs,...s->...ij", _K_PATTERN, terms)
+
+
+# (12, 3) maps of (qx, qy, qz) to the equivalent nodal forces (times L/2) and moments (times L^2/12)
+_Q_FORCE = np.zeros((12, 3))
+_Q_FORCE[[0, 1, 2, 6, 7, 8], [0, 1, 2, 0, 1, 2]] = 1.0
+_Q_MOMENT = np.zeros((12, 3))
+_Q_MOMENT[[4, 5, 10, 11], [2, 1, 2, 1]] = (-1.0, 1.0, 1.0, -1.0)
 
 
 def local_equivalent_loads(length: ArrayLike, q_local: ArrayLike) -> Array:
@@ -98,18 +116,15 @@ def local_equivalent_loads(length: ArrayLike, q_local: ArrayLike) -> Array:
     Euler-Bernoulli values.
 
     Args:
-      length: member length L, mm; scalar.
-      q_local: uniform load per unit length (qx, qy, qz) in local axes, N/mm; shape (3,).
+      length: member length L, mm; shape (...,).
+      q_local: uniform load per unit length (qx, qy, qz) in local axes, N/mm; shape (..., 3).
 
     Returns:
-      (12,) nodal forces (N) and moments (N*mm) to add to the load vector, local dof order.
+      (..., 12) nodal forces (N) and moments (N*mm) to add to the load vector, local dof order.
     """
-    L = jnp.asarray(length)
-    qx, qy, qz = jnp.asarray(q_local)[0], jnp.asarray(q_local)[1], jnp.asarray(q_local)[2]
-    h, m = 0.5 * L, L**2 / 12.0
-    z = jnp.zeros_like(qx * L)
-    return jnp.stack([qx * h, qy * h, qz * h, z, -qz * m, qy * m,
-                      qx * h, qy * h, qz * h, z, qz * m, -qy * m])
+    L = jnp.asarray(length)[..., None]
+    q = jnp.asarray(q_local)
+    return (q @ _Q_FORCE.T) * (L / 2) + (q @ _Q_MOMENT.T) * (L * L / 12)
 
 
 def transformation(rot: ArrayLike) -> Array:
@@ -137,7 +152,7 @@ def member_stiffness(frame: Frame) -> tuple[Array, Array, Array]:
       (k_local, k_global, T): (n_members, 12, 12) each; ``k_global = T^T k_local T``.
     """
     length, rot = member_axes(frame)
-    k_local = jax.vmap(local_stiffness)(length, frame.section, frame.material)  # (n_members, 12, 12)
+    k_local = local_stiffness(length, frame.section, frame.material)  # (n_members, 12, 12)
     T = transformation(rot)  # (n_members, 12, 12)
     k_global = jnp.einsum("mji,mjk,mkl->mil", T, k_local, T)
     return k_local, k_global, T

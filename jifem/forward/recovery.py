@@ -67,39 +67,11 @@ def _prop(value, m, n_members):
 
 
 def _state_one(model: ForwardModel, sol: ForwardSolution, m, x) -> MemberState:
-    """Fields of member m (traced int) at local x (traced, mm)."""
-    frame = model.frame
-    n = jnp.shape(frame.members)[0]
-    sec, mat = frame.section, frame.material
-    E, G = _prop(mat.E, m, n), _prop(mat.G, m, n)
-    A = _prop(sec.A, m, n)
-    EA, GJ = E * A, G * _prop(sec.J, m, n)
-    EIy, EIz = E * _prop(sec.Iy, m, n), E * _prop(sec.Iz, m, n)
-    GAy, GAz = _prop(sec.k2y, m, n) * G * A, _prop(sec.k2z, m, n) * G * A
-    f = sol.end_forces[m]
-    F1x, F1y, F1z, M1x, M1y, M1z = (f[i] for i in range(6))
-    u1, v1, w1, tx1, ty1, tz1 = (sol.local_dofs[m, i] for i in range(6))
-    qx, qy, qz = (sol.member_load[m, i] for i in range(3))
-    x2, x3, x4 = x * x, x**3, x**4
-    N = -F1x - qx * x
-    Qy = -F1y - qy * x
-    Qz = -F1z - qz * x
-    Mx = -M1x + 0.0 * x
-    My = -M1y - F1z * x - qz * x2 / 2
-    Mz = M1z - F1y * x - qy * x2 / 2
-    forces = jnp.stack([N, Qy, Qz, Mx, My, Mz])
-    strains = jnp.stack([N / EA, My / EIy, Mz / EIz, Qz / GAz, Qy / GAy, Mx / GJ])
-    u = u1 + (-F1x * x - qx * x2 / 2) / EA
-    tx = tx1 - M1x * x / GJ
-    ty = ty1 + (-M1y * x - F1z * x2 / 2 - qz * x3 / 6) / EIy
-    w = (w1 + (-F1z * x - qz * x2 / 2) / GAz - ty1 * x
-         - (-M1y * x2 / 2 - F1z * x3 / 6 - qz * x4 / 24) / EIy)
-    tz = tz1 - (M1z * x - F1y * x2 / 2 - qy * x3 / 6) / EIz
-    v = (v1 + (-F1y * x - qy * x2 / 2) / GAy + tz1 * x
-         - (M1z * x2 / 2 - F1y * x3 / 6 - qy * x4 / 24) / EIz)
-    disp, rot_ = jnp.stack([u, v, w]), jnp.stack([tx, ty, tz])
-    R = model.rot[m]  # rows: local axes in global
-    return MemberState(disp, rot_, forces, strains, R.T @ disp, R.T @ rot_)
+    """Fields of member m (traced int) at local x (traced, mm): one (24, 5) @ (5,) product."""
+    del model
+    powers = jnp.stack([jnp.ones_like(x), x, x * x, x * x * x, (x * x) * (x * x)])
+    f = sol.field_coeffs[m] @ powers  # (24,)
+    return MemberState(f[0:3], f[3:6], f[6:12], f[12:18], f[18:21], f[21:24])
 
 
 def _vectorize(fn, *args):
@@ -193,7 +165,10 @@ def site_strains(model: ForwardModel, solution: ForwardSolution, sites: Sites,
       ValueError: on an unknown ``shear_model`` or ``side`` (at trace time).
     """
     _check_options(shear_model, side)
-    fn = lambda m, x, th, be: _site_one(model, solution, m, x, th, be, shear_model, side)  # noqa: E731
+
+    def fn(m, x, th, be):
+        return _site_one(model, solution, m, x, th, be, shear_model, side)
+
     return _vectorize(fn, jnp.asarray(sites.member, jnp.int32),
                       jnp.asarray(sites.x, jnp.result_type(float)), sites.theta, sites.beta)
 
@@ -328,7 +303,8 @@ def locate_sites(fine_frame: Frame, coarse_frame: Frame, sites: Sites, tol: floa
             if np.any(on):
                 raise ValueError(f"site {i}: the fine member(s) {np.flatnonzero(on).tolist()} at "
                                  "its point are not collinear with its coarse member")
-            raise ValueError(f"site {i} (member {m}, x = {x} mm) lies on no member of the fine frame")
+            raise ValueError(f"site {i} (member {m}, x = {x} mm) lies on no member of the "
+                             "fine frame")
         k = cand[np.argmin(proj[cand])]
         if rf[k, 0] @ rc[m, 0] < 0:
             raise ValueError(f"site {i}: fine member {k} runs opposite to coarse member {m}")

@@ -61,6 +61,10 @@ class ForwardSolution(NamedTuple):
         start (first 6) and end (last 6), local axes: ``k_local u_local - f_eq_local``.
       local_dofs: (n_members, 12) end displacements and rotations in local axes.
       member_load: (n_members, 3) uniform member loads in local axes, N/mm.
+      field_coeffs: (n_members, 24, 5) the exact fields along each member as polynomials in the
+        local x, ``field_coeffs[m] @ (1, x, x^2, x^3, x^4)``: rows 0-2 local (u, v, w), 3-5 local
+        rotations, 6-11 section forces (N, Qy, Qz, Mx, My, Mz), 12-17 section strains e1..e6,
+        18-20 global displacement, 21-23 global rotation (see jifem.forward.recovery).
     """
 
     displacements: Array
@@ -68,6 +72,7 @@ class ForwardSolution(NamedTuple):
     end_forces: Array
     local_dofs: Array
     member_load: Array
+    field_coeffs: Array
 
 
 def continuations(frame: Frame, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +115,8 @@ def factor(frame: Frame, next_member: ArrayLike | None = None,
     k_local, k_global, T = member_stiffness(frame)
     dofs = element_dofs(frame)  # (n_members, 12)
     n_dof = 6 * jnp.shape(frame.nodes)[0]
-    K = jnp.zeros((n_dof, n_dof), k_global.dtype).at[dofs[:, :, None], dofs[:, None, :]].add(k_global)
+    K = jnp.zeros((n_dof, n_dof), k_global.dtype)
+    K = K.at[dofs[:, :, None], dofs[:, None, :]].add(k_global)  # (n_dof, n_dof)
     fixed = jnp.asarray(frame.fixed).reshape(-1)
     scale = jnp.mean(jnp.abs(jnp.diag(K)))
     keep = ~fixed
@@ -191,9 +197,89 @@ def solve(model: ForwardModel, loads: Loads) -> ForwardSolution:
     u_loc = jnp.einsum("mij,mj->mi", model.T, u[element_dofs(frame)])  # (n_members, 12)
     end_forces = jnp.einsum("mij,mj->mi", model.k_local, u_loc) - f_eq_local  # (n_members, 12)
     n_nodes = jnp.shape(frame.nodes)[0]
+    coeffs = field_coefficients(frame, model.rot, end_forces, u_loc, q_local)
     return ForwardSolution(displacements=u.reshape(n_nodes, 6),
                            reactions=reactions.reshape(n_nodes, 6),
-                           end_forces=end_forces, local_dofs=u_loc, member_load=q_local)
+                           end_forces=end_forces, local_dofs=u_loc, member_load=q_local,
+                           field_coeffs=coeffs)
+
+
+def _field_pattern() -> np.ndarray:
+    """Constant (18, 5, 15, 7) map: field row r, power k of x, load/dof p, stiffness reciprocal j.
+
+    p = (F1x, F1y, F1z, M1x, M1y, M1z, u1, v1, w1, tx1, ty1, tz1, qx, qy, qz) (start-end forces
+    on the member, start dof, uniform load; local axes); j = (1, 1/EA, 1/k2yGA, 1/k2zGA, 1/GJ,
+    1/EIy, 1/EIz). Rows: u, v, w, theta_x, theta_y, theta_z, N, Qy, Qz, Mx, My, Mz, e1..e6.
+    """
+    F1x, F1y, F1z, M1x, M1y, M1z, u1, v1, w1, tx1, ty1, tz1, qx, qy, qz = range(15)
+    ONE, EA, GAY, GAZ, GJ, EIY, EIZ = range(7)
+    terms = {  # (row, power): [(p, j, coefficient)]
+        (0, 0): [(u1, ONE, 1)], (0, 1): [(F1x, EA, -1)], (0, 2): [(qx, EA, -1 / 2)],
+        (1, 0): [(v1, ONE, 1)], (1, 1): [(F1y, GAY, -1), (tz1, ONE, 1)],
+        (1, 2): [(qy, GAY, -1 / 2), (M1z, EIZ, -1 / 2)], (1, 3): [(F1y, EIZ, 1 / 6)],
+        (1, 4): [(qy, EIZ, 1 / 24)],
+        (2, 0): [(w1, ONE, 1)], (2, 1): [(F1z, GAZ, -1), (ty1, ONE, -1)],
+        (2, 2): [(qz, GAZ, -1 / 2), (M1y, EIY, 1 / 2)], (2, 3): [(F1z, EIY, 1 / 6)],
+        (2, 4): [(qz, EIY, 1 / 24)],
+        (3, 0): [(tx1, ONE, 1)], (3, 1): [(M1x, GJ, -1)],
+        (4, 0): [(ty1, ONE, 1)], (4, 1): [(M1y, EIY, -1)], (4, 2): [(F1z, EIY, -1 / 2)],
+        (4, 3): [(qz, EIY, -1 / 6)],
+        (5, 0): [(tz1, ONE, 1)], (5, 1): [(M1z, EIZ, -1)], (5, 2): [(F1y, EIZ, 1 / 2)],
+        (5, 3): [(qy, EIZ, 1 / 6)],
+    }
+    forces = {  # N, Qy, Qz, Mx, My (= int sigma z dA), Mz (= int sigma y dA): [(power, p, coeff)]
+        6: [(0, F1x, -1), (1, qx, -1)], 7: [(0, F1y, -1), (1, qy, -1)],
+        8: [(0, F1z, -1), (1, qz, -1)], 9: [(0, M1x, -1)],
+        10: [(0, M1y, -1), (1, F1z, -1), (2, qz, -1 / 2)],
+        11: [(0, M1z, 1), (1, F1y, -1), (2, qy, -1 / 2)],
+    }
+    # e = (N/EA, My/EIy, Mz/EIz, Qz/k2zGA, Qy/k2yGA, Mx/GJ)
+    strain_of = {12: (6, EA), 13: (10, EIY), 14: (11, EIZ), 15: (8, GAZ), 16: (7, GAY), 17: (9, GJ)}
+    S = np.zeros((18, 5, 15, 7))
+    for (r, k), lst in terms.items():
+        for pi, j, c in lst:
+            S[r, k, pi, j] += c
+    for r, lst in forces.items():
+        for k, pi, c in lst:
+            S[r, k, pi, ONE] += c
+    for r, (fr, j) in strain_of.items():
+        for k, pi, c in forces[fr]:
+            S[r, k, pi, j] += c
+    return S
+
+
+_FIELD_PATTERN = _field_pattern()
+
+
+def field_coefficients(frame: Frame, rot: ArrayLike, end_forces: ArrayLike, local_dofs: ArrayLike,
+                       q_local: ArrayLike) -> Array:
+    """Polynomial coefficients of the exact member fields (equilibrium of the part [0, x], then
+    integration of the section strains from the start node; see jifem.forward.recovery).
+
+    Args:
+      frame: the frame (section and material per member).
+      rot: (n_members, 3, 3) local axes.
+      end_forces: (n_members, 12) local end forces on the members.
+      local_dofs: (n_members, 12) local end displacements.
+      q_local: (n_members, 3) local uniform loads, N/mm.
+
+    Returns:
+      (n_members, 24, 5), see :class:`ForwardSolution`.
+    """
+    n = jnp.shape(frame.members)[0]
+    b = lambda v: jnp.broadcast_to(jnp.asarray(v), (n,))  # noqa: E731
+    sec, mat = frame.section, frame.material
+    E, G, A = b(mat.E), b(mat.G), b(sec.A)
+    recip = jnp.stack([jnp.ones_like(E), 1 / (E * A), 1 / (b(sec.k2y) * G * A),
+                       1 / (b(sec.k2z) * G * A), 1 / (G * b(sec.J)), 1 / (E * b(sec.Iy)),
+                       1 / (E * b(sec.Iz))], axis=1)  # (n, 7)
+    p = jnp.concatenate([jnp.asarray(end_forces)[:, :6], jnp.asarray(local_dofs)[:, :6],
+                         jnp.asarray(q_local)], axis=1)  # (n, 15)
+    local = jnp.einsum("rkpj,np,nj->nrk", _FIELD_PATTERN, p, recip)  # (n, 18, 5)
+    rot = jnp.asarray(rot)
+    disp_g = jnp.einsum("mji,mjk->mik", rot, local[:, 0:3])
+    rot_g = jnp.einsum("mji,mjk->mik", rot, local[:, 3:6])
+    return jnp.concatenate([local, disp_g, rot_g], axis=1)
 
 
 def solve_frame(frame: Frame, loads: Loads) -> ForwardSolution:
