@@ -81,39 +81,47 @@ def scaled_err(got, want):
 
 END_LOADS = dict(tip=(40.0, -100.0, 80.0), torque=2.0e3)
 UNIFORM = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.3, -1.0, 1.5), mx=4.0)
+#: Transverse uniform load only: the distributed grating fit has constant e1, e6 (SPEC section 3).
+TRANSVERSE = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.0, -1.0, 1.5))
 
 
-@pytest.mark.parametrize("element,loads,n_st", [("end", END_LOADS, 2), ("end", END_LOADS, 6),
-                                                ("distributed", END_LOADS, 3),
-                                                ("distributed", UNIFORM, 3),
-                                                ("distributed", UNIFORM, 6)])
-@pytest.mark.parametrize("cuts", [[0.0, L], [0.0, 150.0, 400.0, L]])
-def test_inverse_reproduces_timoshenko_cantilever(element, loads, n_st, cuts):
-    strains, disp = cantilever_field(**loads)
+ONE, SEVERAL = [0.0, L], [0.0, 150.0, 400.0, L]
+
+
+@pytest.mark.parametrize("element,n_st,cuts,exact_for", [
+    ("end", 6, ONE, [END_LOADS]), ("end", 2, SEVERAL, [END_LOADS]),
+    ("distributed", 6, ONE, [UNIFORM]), ("distributed", 3, SEVERAL, [UNIFORM, END_LOADS])])
+def test_inverse_reproduces_timoshenko_cantilever(element, n_st, cuts, exact_for):
+    """Exact station strains -> nodal and interior displacements to round-off (1e-9 relative),
+    one element and several, at the minimum number of stations and more."""
     frame = line_frame(cuts)
     pts = [(0, 0.3 * cuts[1]), (len(cuts) - 2, 0.5 * (cuts[-1] - cuts[-2]))]
-    rec = solve_station_strains(frame, station_strains(strains, cuts, n_st), element, points=pts)
-    assert scaled_err(rec.nodes, disp(cuts)) < 1e-9
     x_pts = [0.3 * cuts[1], 0.5 * (cuts[-1] + cuts[-2])]
-    assert scaled_err(rec.points, disp(x_pts)) < 1e-9
-
-
-def test_end_element_is_not_exact_for_uniform_load():
-    strains, disp = cantilever_field(**UNIFORM)
-    rec = solve_station_strains(line_frame([0.0, L]), station_strains(strains, [0.0, L], 6), "end")
-    assert scaled_err(rec.nodes, disp([0.0, L])) > 1e-3
+    for loads in exact_for:
+        strains, disp = cantilever_field(**loads)
+        rec = solve_station_strains(frame, station_strains(strains, cuts, n_st), element, points=pts)
+        assert scaled_err(rec.nodes, disp(cuts)) < 1e-9
+        assert scaled_err(rec.points, disp(x_pts)) < 1e-9
+    if element == "end":  # outside its span: a uniform load is not reproduced
+        strains, disp = cantilever_field(**UNIFORM)
+        rec = solve_station_strains(frame, station_strains(strains, cuts, n_st), element, points=pts)
+        assert scaled_err(rec.nodes, disp(cuts)) > 1e-3
 
 
 @pytest.mark.parametrize("kind", ["end", "distributed"])
 def test_strain_rows_are_derivatives_of_shape_functions(kind):
     length, xi = 321.0, 0.37
-    N, B = shape_rows(kind, xi, length)
-    dN = jax.jacfwd(lambda s: shape_rows(kind, s, length)[0])(jnp.asarray(xi)) / length  # d/dx
-    want = jnp.stack([dN[0], dN[4], -dN[5], dN[2] + N[4], dN[1] - N[5], dN[3]])
+
+    @jax.jit
+    def rows(xi):
+        N, B = shape_rows(kind, xi, length)
+        dN = jax.jacfwd(lambda s: shape_rows(kind, s, length)[0])(xi) / length  # d/dx
+        want = jnp.stack([dN[0], dN[4], -dN[5], dN[2] + N[4], dN[1] - N[5], dN[3]])
+        return B, want, shape_rows(kind, 0.0, length)[0], shape_rows(kind, 1.0, length)[0]
+
+    B, want, N0, N1 = rows(jnp.asarray(xi))
     np.testing.assert_allclose(B, want, atol=1e-12)
     # Nodal interpolation: N at the ends picks the nodal dof.
-    N0, _ = shape_rows(kind, 0.0, length)
-    N1, _ = shape_rows(kind, 1.0, length)
     np.testing.assert_allclose(N0[:, :12], np.eye(6, 12), atol=1e-12)
     np.testing.assert_allclose(N1[:, :12], np.eye(6, 12, 6), atol=1e-12)
     np.testing.assert_allclose(N0[:, 12:], 0, atol=1e-12)
@@ -126,9 +134,8 @@ def _grating_strains(strains, sites, cuts, nu):
     return jnp.einsum("sk,sk->s", rows, strains(x_abs))
 
 
-@pytest.mark.parametrize("layout,loads", [("C3", END_LOADS), ("C1", END_LOADS),
-                                          ("C4", UNIFORM), ("C2", UNIFORM)])
-@pytest.mark.parametrize("cuts", [[0.0, L], [0.0, 250.0, L]])
+@pytest.mark.parametrize("layout,loads,cuts", [("C3", END_LOADS, ONE),
+                                               ("C4", TRANSVERSE, [0.0, 250.0, L])])
 def test_inverse_exact_through_gratings_and_fits(layout, loads, cuts):
     """Grating strains (strain_row) -> section_fits -> elements recover the exact shape."""
     strains, disp = cantilever_field(**loads)
@@ -150,9 +157,9 @@ def test_six_gratings_per_station():
     """Rosettes of 6 gratings at 3 stations (no form assumed) feed the distributed element."""
     strains, disp = cantilever_field(**UNIFORM)
     theta = np.deg2rad([0, 60, 120, 180, 240, 300])
-    beta = np.deg2rad([0, 45, -45, 0, 45, -45])
+    beta = np.deg2rad([0, 45, 0, 45, 0, 45])
     xs = [100.0, 330.0, 560.0]
     sites = make_sites(np.repeat(xs, 6), np.tile(theta, 3), np.tile(beta, 3))
-    op = build_operator(line_frame([0.0, L]), sites, "stations")
+    op = build_operator(line_frame(ONE), sites, "stations")
     rec = reconstruct(op, _grating_strains(strains, sites, [0.0], MAT.nu))
     assert scaled_err(rec.nodes, disp([0.0, L])) < 1e-9

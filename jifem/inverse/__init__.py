@@ -17,6 +17,6 @@ from jifem.inverse.operator import build_operator as build_operator
 from jifem.inverse.operator import cantilever_tip_operator as cantilever_tip_operator
 from jifem.inverse.operator import check_operator as check_operator
 from jifem.inverse.operator import make_plan as make_plan
-from jifem.inverse.operator import operator as operator
+from jifem.inverse.operator import inverse_operator as inverse_operator
 from jifem.inverse.operator import reconstruct as reconstruct
 from jifem.inverse.operator import solve_station_strains as solve_station_strains

@@ -17,8 +17,8 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_axes, member_dofs
-from jifem.inverse.elements import (ElementMatrices, element_matrices, interior_rows,
-                                    strain_weights, transformation)
+from jifem.inverse.elements import (element_matrices, shape_rows, spd_solve, strain_weights,
+                                    transformation)
 
 
 class InverseSystem(NamedTuple):
@@ -28,15 +28,24 @@ class InverseSystem(NamedTuple):
       k: (n_members, 12, 12) element k^e in global axes.
       s: (n_members, 12, n_stations, 6) element map from station strains to f^e, global axes.
       T: (n_members, 12, 12) rotations, local = T @ global.
-      local: tuple of one :class:`ElementMatrices` per member (local axes, for the interior).
-      cond: (n_members,) condition numbers of the scaled interior blocks.
+      local: {kind: :class:`ElementMatrices` batched over that kind's members (local axes, for
+        the interior dof)}, in member order.
     """
 
     k: Array
     s: Array
     T: Array
-    local: tuple
-    cond: Array
+    local: dict
+
+
+def _batch_elements(kind, length, stations, weights, station_weights):
+    return jax.vmap(lambda L, st, w, c: element_matrices(kind, L, st, w, c))(
+        length, stations, weights, station_weights)
+
+
+def kind_index(elements) -> dict:
+    """{kind: member indices} and, per member, its position in its kind's batch (build time)."""
+    return {k: np.array([m for m, e in enumerate(elements) if e == k]) for k in sorted(set(elements))}
 
 
 def element_system(frame: Frame, elements, stations: ArrayLike,
@@ -52,23 +61,22 @@ def element_system(frame: Frame, elements, stations: ArrayLike,
     length, rot = member_axes(frame)
     w = strain_weights(frame.section)  # (n_members, 6)
     stations = jnp.asarray(stations, length.dtype)
-    n_members = frame.n_members
+    if station_weights is None:
+        station_weights = length[:, None] * jnp.ones_like(stations) / stations.shape[1]
+    station_weights = jnp.asarray(station_weights, length.dtype)
     T = transformation(rot)  # (n_members, 12, 12)
-    local = [None] * n_members
-    for kind in sorted(set(elements)):
-        idx = np.array([m for m in range(n_members) if elements[m] == kind])
-        cw = None if station_weights is None else jnp.asarray(station_weights)[idx]
-        fn = jax.vmap(lambda L, st, ww, c: element_matrices(kind, L, st, ww, c),
-                      in_axes=(0, 0, 0, None if cw is None else 0))
-        em = fn(length[idx], stations[idx], w[idx], cw)
-        for j, m in enumerate(idx):
-            local[m] = jax.tree_util.tree_map(lambda a: a[j], em)
-    k_loc = jnp.stack([em.k for em in local])  # (n_members, 12, 12)
-    s_loc = jnp.stack([em.s for em in local])  # (n_members, 12, n_st, 6)
+    local, order, ks, ss = {}, [], [], []
+    for kind, idx in kind_index(elements).items():
+        em = _batch_elements(kind, length[idx], stations[idx], w[idx], station_weights[idx])
+        local[kind] = em
+        order.append(idx)
+        ks.append(em.k), ss.append(em.s)
+    inv = np.argsort(np.concatenate(order))
+    k_loc = jnp.concatenate(ks)[inv]  # (n_members, 12, 12)
+    s_loc = jnp.concatenate(ss)[inv]  # (n_members, 12, n_st, 6)
     k = jnp.einsum("mai,mab,mbj->mij", T, k_loc, T)
     s = jnp.einsum("mai,maxk->mixk", T, s_loc)
-    return InverseSystem(k=k, s=s, T=T, local=tuple(local),
-                         cond=jnp.stack([em.cond for em in local]))
+    return InverseSystem(k=k, s=s, T=T, local=local)
 
 
 def member_loads(system: InverseSystem, E: ArrayLike) -> Array:
@@ -85,13 +93,8 @@ def assemble(system: InverseSystem, dofs: np.ndarray, n_dof: int, F: ArrayLike) 
 
 
 def scaled_cond(K: ArrayLike) -> Array:
-    """Condition number of the Jacobi-scaled symmetric matrix K (inf when singular); ()."""
-    K = jnp.asarray(K)
-    dg = jnp.diagonal(K)
-    d = jnp.where(dg > 0, 1.0 / jnp.sqrt(jnp.where(dg > 0, dg, 1.0)), 0.0)
-    ev = jnp.linalg.eigvalsh(K * d[:, None] * d[None, :])
-    tiny = ev[-1] * jnp.finfo(K.dtype).eps * K.shape[-1]
-    return jnp.where(ev[0] > tiny, ev[-1] / jnp.where(ev[0] > tiny, ev[0], 1.0), jnp.inf)
+    """Condition-number estimate of the Jacobi-scaled symmetric K (inf when singular); ()."""
+    return spd_solve(K, jnp.zeros(jnp.shape(K)[:-1] + (1,), jnp.asarray(K).dtype))[1]
 
 
 def solve_global(system: InverseSystem, dofs: np.ndarray, free: np.ndarray, n_dof: int,
@@ -99,13 +102,11 @@ def solve_global(system: InverseSystem, dofs: np.ndarray, free: np.ndarray, n_do
     """All members at once: assemble, drop the supported dof (prescribed zero), solve.
 
     Returns:
-      (G, cond): G (n_dof, n_in) with nodal dof = G @ input (supported rows zero); cond () of the
-      scaled reduced K (inf for a frame left with rigid-body modes).
+      (G, cond): G (n_dof, n_in) with nodal dof = G @ input (supported rows zero); cond () an
+      estimate for the scaled reduced K (inf for a frame left with rigid-body modes).
     """
     K, R = assemble(system, dofs, n_dof, F)
-    Kff = K[np.ix_(free, free)]
-    cond = scaled_cond(Kff)
-    Gf = jnp.linalg.solve(Kff, R[free])
+    Gf, cond = spd_solve(K[np.ix_(free, free)], R[free])
     return jnp.zeros_like(R).at[free].set(Gf), cond
 
 
@@ -122,18 +123,29 @@ def point_operator(frame: Frame, system: InverseSystem, elements, dofs: np.ndarr
       (n_points, 6, n_in) in global axes: (u, v, w, theta_x, theta_y, theta_z) = G_p @ input.
     """
     G, E = jnp.asarray(G), jnp.asarray(E)
+    point_member = np.asarray(point_member, int)
+    out = jnp.zeros((point_member.size, 6, G.shape[-1]), G.dtype)
+    if point_member.size == 0:
+        return out
     length, rot = member_axes(frame)
     point_xi = jnp.asarray(point_xi, G.dtype)
-    rows = []
-    for p, m in enumerate(np.asarray(point_member, int)):
-        Na, Ne = interior_rows(elements[m], point_xi[p], length[m], system.local[m])
-        a = system.T[m] @ G[dofs[m]]  # (12, n_in) local nodal dof
-        u_loc = Na @ a + jnp.einsum("dxk,xkn->dn", Ne, E[m])  # (6, n_in)
-        R = rot[m].T
-        rows.append(jnp.concatenate([R @ u_loc[:3], R @ u_loc[3:]], axis=0))
-    if not rows:
-        return jnp.zeros((0, 6, G.shape[-1]), G.dtype)
-    return jnp.stack(rows)
+    for kind, idx in kind_index(elements).items():
+        pos = {int(m): j for j, m in enumerate(idx)}
+        sel = np.flatnonzero(np.isin(point_member, idx))
+        if sel.size == 0:
+            continue
+        pm = point_member[sel]
+        j = np.array([pos[int(m)] for m in pm])
+        em = jax.tree_util.tree_map(lambda a: a[j], system.local[kind])
+        N, _ = shape_rows(kind, point_xi[sel], length[pm])  # (n_p, 6, nq)
+        Na = N[:, :, :12] - jnp.einsum("pdb,pba->pda", N[:, :, 12:], em.r_a)
+        Ne = jnp.einsum("pdb,pbxk->pdxk", N[:, :, 12:], em.r_e)
+        a = jnp.einsum("pab,pbn->pan", system.T[pm], G[dofs[pm]])  # (n_p, 12, n_in) local
+        u_loc = jnp.einsum("pda,pan->pdn", Na, a) + jnp.einsum("pdxk,pxkn->pdn", Ne, E[pm])
+        R = jnp.swapaxes(rot[pm], -1, -2)  # local -> global
+        u = jnp.concatenate([R @ u_loc[:, :3], R @ u_loc[:, 3:]], axis=1)
+        out = out.at[sel].set(u)
+    return out
 
 
 def frame_numbering(frame: Frame) -> tuple[np.ndarray, np.ndarray, int]:

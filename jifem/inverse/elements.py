@@ -27,6 +27,7 @@ the matching form, or exact strains of the matching load) the stations do not ch
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -43,6 +44,10 @@ MIN_STATIONS = {"end": 2, "distributed": 3}
 N_GENERALISED = {"end": 14, "distributed": 20}
 #: Default number of stations.
 DEFAULT_STATIONS = 6
+#: XLA options for the build-once functions (the operator is built once and then applied as a
+#: matrix product, so a cheaper compile matters more than the speed of that single run).
+BUILD_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0,
+                          "xla_llvm_disable_expensive_passes": True}
 
 
 def check_element(kind: str) -> str:
@@ -105,8 +110,42 @@ def _field_spec(kind):
 _SHEAR_SLOPE = {"y": 18, "z": 19}
 
 
-def _powers(xi, n):
-    return xi ** jnp.arange(n, dtype=xi.dtype)
+@functools.lru_cache(maxsize=None)
+def _shape_tensors(kind):
+    """Power-basis tensors of N and B (build time, numpy), so that with p = xi^(0..5):
+    N = (N0 + L N1) . p and B = (B0 + B1 / L) . p; each of shape (6, n_generalised, 6)."""
+    nq, n_pow = N_GENERALISED[kind], 6
+    N0, N1, B0, B1 = (np.zeros((6, nq, n_pow)) for _ in range(4))
+
+    def put(T, r, c, poly):
+        poly = np.atleast_1d(poly)
+        T[r, c, :poly.size] += poly
+
+    one, xi = np.array([1.0]), np.array([0.0, 1.0])
+    fields = {}
+    for name, (nodes, dofs) in _field_spec(kind).items():
+        coef, icoef = _lagrange(nodes)
+        fields[name] = (dofs, coef, [npoly.polyder(c) for c in coef], icoef, icoef.sum(axis=1))
+    for name, row_n, row_b, sign in (("u", 0, 0, 1), ("tx", 3, 5, 1), ("ty", 4, 1, 1),
+                                     ("tz", 5, 2, -1)):
+        dofs, coef, dcoef, _, _ = fields[name]
+        for j, d in enumerate(dofs):
+            put(N0, row_n, d, coef[j])
+            put(B1, row_b, d, sign * dcoef[j])  # e1 = u', e6 = theta_x', e2 = theta_y', e3 = -theta_z'
+    # v = v1 + xi (v2 - v1) + L [Iz(xi) - xi Iz(1)] (+ L g1 (xi^2 - xi)); e5 = v' - theta_z.
+    # w = w1 + xi (w2 - w1) - L [Iy(xi) - xi Iy(1)] (+ L g1 (xi^2 - xi)); e4 = w' + theta_y.
+    for row, d1, d2, rot, sign, row_e in ((1, 1, 7, "tz", 1, 4), (2, 2, 8, "ty", -1, 3)):
+        put(N0, row, d1, npoly.polysub(one, xi)), put(N0, row, d2, xi)
+        put(B1, row_e, d1, -one), put(B1, row_e, d2, one)
+        dofs, _, _, icoef, i1 = fields[rot]
+        for j, d in enumerate(dofs):
+            put(N1, row, d, sign * npoly.polysub(icoef[j], i1[j] * xi))
+            put(B0, row_e, d, -sign * i1[j] * one)
+    if kind == "distributed":
+        for row, row_e, d in ((1, 4, _SHEAR_SLOPE["y"]), (2, 3, _SHEAR_SLOPE["z"])):
+            put(N1, row, d, np.array([0.0, -1.0, 1.0]))
+            put(B0, row_e, d, np.array([-1.0, 2.0]))
+    return N0, N1, B0, B1
 
 
 def shape_rows(kind: str, xi: ArrayLike, length: ArrayLike) -> tuple[Array, Array]:
@@ -114,50 +153,20 @@ def shape_rows(kind: str, xi: ArrayLike, length: ArrayLike) -> tuple[Array, Arra
 
     Args:
       kind: ``"end"`` or ``"distributed"``.
-      xi: position as a fraction of the length, x / L; scalar.
-      length: member length L, mm; scalar.
+      xi: position as a fraction of the length, x / L; shape (...,).
+      length: member length L, mm; scalar or broadcastable to xi.
 
     Returns:
-      (N, B), each (6, n_generalised): u(x) = N q (u, v, w mm; theta rad) and e(x) = B q, the six
-      section strains of SPEC section 1 (e1 = u', e2 = theta_y', e3 = -theta_z', e4 = w' + theta_y,
-      e5 = v' - theta_z, e6 = theta_x').
+      (N, B), each (..., 6, n_generalised): u(x) = N q (u, v, w mm; theta rad) and e(x) = B q, the
+      six section strains of SPEC section 1 (e1 = u', e2 = theta_y', e3 = -theta_z',
+      e4 = w' + theta_y, e5 = v' - theta_z, e6 = theta_x').
     """
-    check_element(kind)
+    N0, N1, B0, B1 = _shape_tensors(check_element(kind))
     xi = jnp.asarray(xi, dtype=jnp.result_type(float))
-    L = jnp.asarray(length, xi.dtype)
-    nq = N_GENERALISED[kind]
-    N = jnp.zeros((6, nq), xi.dtype)
-    B = jnp.zeros((6, nq), xi.dtype)
-    vals = {}
-    for name, (nodes, dofs) in _field_spec(kind).items():
-        coef, icoef = _lagrange(nodes)
-        dcoef = np.stack([np.pad(npoly.polyder(c), (0, 1)) for c in coef])
-        p = _powers(xi, coef.shape[1] + 1)
-        val = jnp.asarray(coef) @ p[:-1]
-        der = jnp.asarray(dcoef) @ p[:-1] / L
-        integ = jnp.asarray(icoef) @ p
-        integ1 = jnp.asarray(icoef.sum(axis=1), xi.dtype)
-        vals[name] = (np.asarray(dofs), val, der, integ, integ1)
-    d, val, der, _, _ = vals["u"]
-    N, B = N.at[0, d].add(val), B.at[0, d].add(der)  # e1 = u'
-    d, val, der, _, _ = vals["tx"]
-    N, B = N.at[3, d].add(val), B.at[5, d].add(der)  # e6 = theta_x'
-    d, val, der, integ_y, integ1_y = vals["ty"]
-    N, B = N.at[4, d].add(val), B.at[1, d].add(der)  # e2 = theta_y'
-    dy = d
-    d, val, der, integ_z, integ1_z = vals["tz"]
-    N, B = N.at[5, d].add(val), B.at[2, d].add(-der)  # e3 = -theta_z'
-    dz = d
-    # v = v1 + xi (v2 - v1) + L [Iz(xi) - xi Iz(1)] (+ L g1 (xi^2 - xi)); e5 = v' - theta_z.
-    N = N.at[1, 1].add(1 - xi).at[1, 7].add(xi).at[1, dz].add(L * (integ_z - xi * integ1_z))
-    B = B.at[4, 1].add(-1 / L).at[4, 7].add(1 / L).at[4, dz].add(-integ1_z)
-    # w = w1 + xi (w2 - w1) - L [Iy(xi) - xi Iy(1)] (+ L g1 (xi^2 - xi)); e4 = w' + theta_y.
-    N = N.at[2, 2].add(1 - xi).at[2, 8].add(xi).at[2, dy].add(-L * (integ_y - xi * integ1_y))
-    B = B.at[3, 2].add(-1 / L).at[3, 8].add(1 / L).at[3, dy].add(integ1_y)
-    if kind == "distributed":
-        gy, gz = _SHEAR_SLOPE["y"], _SHEAR_SLOPE["z"]
-        N = N.at[1, gy].add(L * (xi * xi - xi)).at[2, gz].add(L * (xi * xi - xi))
-        B = B.at[4, gy].add(2 * xi - 1).at[3, gz].add(2 * xi - 1)
+    L = jnp.asarray(length, xi.dtype)[..., None, None]
+    p = xi[..., None] ** jnp.arange(N0.shape[-1], dtype=xi.dtype)  # (..., 6)
+    N = jnp.einsum("rqj,...j->...rq", N0, p) + L * jnp.einsum("rqj,...j->...rq", N1, p)
+    B = jnp.einsum("rqj,...j->...rq", B0, p) + jnp.einsum("rqj,...j->...rq", B1, p) / L
     return N, B
 
 
@@ -180,14 +189,16 @@ class ElementMatrices(NamedTuple):
       k: (12, 12) condensed k^e.
       s: (12, n_stations, 6) condensed map from station strains to f^e.
       r_a: (n_interior, 12) and r_e: (n_interior, n_stations, 6): interior recovery.
-      cond: () condition number of the Jacobi-scaled interior block (finite when n is enough).
+
+    The interior block is regular whenever the stations pass :func:`check_stations` (at least
+    n_min distinct stations with non-zero weight): the interior shape functions are bubbles whose
+    strains cannot vanish at that many points.
     """
 
     k: Array
     s: Array
     r_a: Array
     r_e: Array
-    cond: Array
 
 
 def element_matrices(kind: str, length: ArrayLike, stations: ArrayLike,
@@ -217,21 +228,46 @@ def element_matrices(kind: str, length: ArrayLike, stations: ArrayLike,
     n = stations.shape[0]
     c = (jnp.full((n,), 1.0, stations.dtype) * L / n if station_weights is None
          else jnp.asarray(station_weights, stations.dtype))
-    _, B = jax.vmap(lambda xi: shape_rows(kind, xi, L))(stations)  # (n, 6, nq)
+    _, B = shape_rows(kind, stations, L)  # (n, 6, nq)
     w = jnp.asarray(weights, stations.dtype)
     cw = c[:, None] * w[None, :]  # (n, 6)
     K = jnp.einsum("ik,ikp,ikq->pq", cw, B, B)  # (nq, nq)
     S = jnp.einsum("ik,ikp->pik", cw, B)  # (nq, n, 6)
     Kaa, Kab, Kbb = K[:12, :12], K[:12, 12:], K[12:, 12:]
-    d = 1.0 / jnp.sqrt(jnp.diagonal(Kbb))
-    Kbb_s = Kbb * d[:, None] * d[None, :]
-    ev = jnp.linalg.eigvalsh(Kbb_s)
-    cond = jnp.where(ev[0] > 0, ev[-1] / jnp.where(ev[0] > 0, ev[0], 1.0), jnp.inf)
-    r_a = jnp.linalg.solve(Kbb, Kab.T)  # (nb, 12)
-    r_e = jnp.linalg.solve(Kbb, S[12:].reshape(Kbb.shape[0], -1)).reshape(S[12:].shape)
+    nb = Kbb.shape[0]
+    r, _ = spd_solve(Kbb, jnp.concatenate([Kab.T, S[12:].reshape(nb, -1)], axis=1))
+    r_a = r[:, :12]  # (nb, 12)
+    r_e = r[:, 12:].reshape(S[12:].shape)  # (nb, n, 6)
     k = Kaa - Kab @ r_a
     s = S[:12] - jnp.einsum("ab,bik->aik", Kab, r_e)
-    return ElementMatrices(k=0.5 * (k + k.T), s=s, r_a=r_a, r_e=r_e, cond=cond)
+    return ElementMatrices(k=0.5 * (k + k.T), s=s, r_a=r_a, r_e=r_e)
+
+
+def spd_solve(K: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
+    """Solve K X = B for symmetric positive (semi)definite K by Jacobi-scaled Cholesky.
+
+    Cholesky compiles several times faster than LU (``jnp.linalg.solve``) and is differentiable.
+
+    Args:
+      K: (..., n, n); B: (..., n, m).
+
+    Returns:
+      (X, cond): X (..., n, m); cond (...,) an estimate (max/min squared Cholesky pivot) of the
+      condition number of the Jacobi-scaled K, inf when K is singular or indefinite (X then holds
+      non-finite values).
+    """
+    K, B = jnp.asarray(K), jnp.asarray(B)
+    dg = jnp.diagonal(K, axis1=-2, axis2=-1)
+    d = jnp.where(dg > 0, 1.0 / jnp.sqrt(jnp.where(dg > 0, dg, 1.0)), 1.0)  # (..., n)
+    Ks = K * d[..., :, None] * d[..., None, :]
+    c = jnp.linalg.cholesky(Ks)
+    y = jax.lax.linalg.triangular_solve(c, d[..., :, None] * B, left_side=True, lower=True)
+    x = jax.lax.linalg.triangular_solve(c, y, left_side=True, lower=True, transpose_a=True)
+    piv = jnp.diagonal(c, axis1=-2, axis2=-1) ** 2
+    pmin, pmax = jnp.min(piv, axis=-1), jnp.max(piv, axis=-1)
+    good = jnp.isfinite(pmin) & (pmin > 0) & (dg > 0).all(axis=-1)
+    cond = jnp.where(good, pmax / jnp.where(good, pmin, 1.0), jnp.inf)
+    return d[..., :, None] * x, cond
 
 
 def transformation(rot: ArrayLike) -> Array:

@@ -3,14 +3,15 @@
 k^e does not depend on the data, so the whole chain gratings -> section-strain fit (per member)
 -> station strains -> element least squares -> assembly -> solve is one matrix, built once per
 frame and layout; real-time monitoring is ``G @ eps``. Build-time work (which gratings sit on which
-member, dof numbering, the sequential order) is a numpy :class:`InversePlan`; :func:`operator` is
+member, dof numbering, the sequential order) is a numpy :class:`InversePlan`; :func:`inverse_operator` is
 then a pure jnp function of the frame numerics and the site coordinates (x, theta, beta), so it can
 be jitted, vmapped and differentiated (the placement search's robust criterion does so).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -19,9 +20,10 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_axes
 from jifem.inverse.assembly import (element_system, frame_numbering, member_loads,
-                                    point_operator, scaled_cond, solve_global)
-from jifem.inverse.elements import (DEFAULT_STATIONS, check_element, check_stations,
-                                    default_stations, element_matrices, strain_weights)
+                                    point_operator, solve_global)
+from jifem.inverse.elements import (BUILD_COMPILER_OPTIONS, DEFAULT_STATIONS, check_element, check_stations,
+                                    default_stations, element_matrices, spd_solve,
+                                    strain_weights)
 from jifem.inverse.sequential import sequential_blocks, sequential_order, solve_sequential
 from jifem.materials import Material
 from jifem.section_fits import (basis, check_form, cond_limit, fit_operator, sensor_matrix,
@@ -68,6 +70,28 @@ class InversePlan(NamedTuple):
     blocks: tuple | None
     point_member: np.ndarray
     point_x: np.ndarray
+
+    # A plan is a static (hashable) argument of the jitted operator: equal contents, equal plan,
+    # so identical models share one compilation.
+    def _key(self):
+        return _freeze(tuple(self))
+
+    def __hash__(self):
+        return hash(self._key())
+
+    def __eq__(self, other):
+        return isinstance(other, InversePlan) and self._key() == other._key()
+
+    def __ne__(self, other):
+        return not self == other
+
+
+def _freeze(obj):
+    if isinstance(obj, np.ndarray):
+        return ("nd", obj.shape, obj.dtype.str, obj.tobytes())
+    if isinstance(obj, (tuple, list)):
+        return tuple(_freeze(o) for o in obj)
+    return obj
 
 
 def _per_member(value, n_members, name):
@@ -234,7 +258,7 @@ def solve_maps(plan: InversePlan, frame: Frame, E: ArrayLike, stations: ArrayLik
     """Nodal and point maps from a station-strain map E (n_members, n_stations, 6, n_in).
 
     Returns:
-      (G (n_dof, n_in), G_points (n_points, 6, n_in), cond (), element_cond (n_members,)).
+      (G (n_dof, n_in), G_points (n_points, 6, n_in), cond ()).
     """
     system = element_system(frame, plan.elements, stations, station_weights)
     F = member_loads(system, E)  # (n_members, 12, n_in)
@@ -246,7 +270,7 @@ def solve_maps(plan: InversePlan, frame: Frame, E: ArrayLike, stations: ArrayLik
     xi = jnp.asarray(plan.point_x, G.dtype) / length[plan.point_member] if plan.point_x.size \
         else jnp.zeros(0, G.dtype)
     Gp = point_operator(frame, system, plan.elements, plan.dofs, G, E, plan.point_member, xi)
-    return G, Gp, cond, system.cond
+    return G, Gp, cond
 
 
 class InverseOperator(NamedTuple):
@@ -269,8 +293,8 @@ class InverseOperator(NamedTuple):
     ok: Array
 
 
-def operator(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
-             beta: ArrayLike) -> InverseOperator:
+def inverse_operator(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
+                     beta: ArrayLike) -> InverseOperator:
     """G for the gratings at (x, theta, beta) (pure jnp: jit, vmap and grad through the sites).
 
     Args:
@@ -280,12 +304,13 @@ def operator(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
       theta: (n_sites,) circumferential angles, rad. beta: (n_sites,) grating angles, rad.
 
     Returns:
-      :class:`InverseOperator` (never raises; see ``ok``).
+      :class:`InverseOperator` (never raises; see ``ok``). Called eagerly it runs op by op; wrap
+      it in ``jax.jit`` (plan static or closed over), or use :func:`build_operator` for one build.
     """
     E, stations, weights, fit_cond, fit_ok = strain_map(plan, frame, x, theta, beta)
-    G, Gp, cond, econd = solve_maps(plan, frame, E, stations, weights)
+    G, Gp, cond = solve_maps(plan, frame, E, stations, weights)
     lim = cond_limit(G.dtype)
-    ok = fit_ok & (cond < lim) & jnp.all(econd < lim) & jnp.all(jnp.isfinite(G))
+    ok = fit_ok & (cond < lim) & jnp.all(jnp.isfinite(G))
     return InverseOperator(G=G, G_points=Gp, cond=cond, fit_cond=fit_cond, ok=ok)
 
 
@@ -313,7 +338,7 @@ def check_operator(op: InverseOperator, plan: InversePlan) -> InverseOperator:
 
 
 def build_operator(frame: Frame, sites: Sites, forms, **plan_kwargs) -> InverseOperator:
-    """:func:`make_plan` + :func:`operator` + :func:`check_operator`, outside jit.
+    """:func:`make_plan` + :func:`inverse_operator` + :func:`check_operator`, outside jit.
 
     Examples:
       >>> from jifem import paper
@@ -326,8 +351,21 @@ def build_operator(frame: Frame, sites: Sites, forms, **plan_kwargs) -> InverseO
       ValueError: see :func:`make_plan` and :func:`check_operator`.
     """
     plan = make_plan(frame, sites, forms, **plan_kwargs)
-    op = operator(plan, frame, sites.x, sites.theta, sites.beta)
+    op = _at_top_level(inverse_operator, plan, frame, sites.x, sites.theta, sites.beta)
     return check_operator(op, plan)
+
+
+def _at_top_level(fn, plan, *args):
+    """fn(plan, *args), compiled once per plan with cheap XLA options unless already traced
+    (``compiler_options`` are only allowed on a top-level jit)."""
+    if any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves(args)):
+        return fn(plan, *args)
+    return _jitted(fn)(plan, *args)
+
+
+@functools.lru_cache(maxsize=None)
+def _jitted(fn):
+    return jax.jit(fn, static_argnums=0, compiler_options=BUILD_COMPILER_OPTIONS)
 
 
 class Reconstruction(NamedTuple):
@@ -391,17 +429,24 @@ def solve_station_strains(frame: Frame, strains: ArrayLike, elements, *,
                        station_groups=(), stations=st, station_mask=np.ones(st.shape, bool),
                        n_sites=0, dofs=dofs, free=free, n_dof=n_dof, solve=solve, blocks=blocks,
                        point_member=pm, point_x=px)
-    n_in = n_members * n_st * 6
-    E = jnp.eye(n_in, dtype=e.dtype).reshape(n_members, n_st, 6, n_in)
-    weights = jnp.asarray(member_axes(frame)[0])[:, None] * jnp.ones(st.shape) / n_st
-    G, Gp, cond, econd = solve_maps(plan, frame, E, st, weights)
-    lim = cond_limit(G.dtype)
-    if not isinstance(cond, jax.core.Tracer) and not float(cond) < lim:
+    op = _at_top_level(station_operator, plan, frame)
+    if not isinstance(op.cond, jax.core.Tracer) and not float(op.cond) < cond_limit(op.G.dtype):
         raise ValueError(f"the inverse frame keeps rigid-body modes: the reduced k is singular "
-                         f"(scaled condition number {float(cond):.3g}); support it (frame.fixed)")
-    op = InverseOperator(G=G, G_points=Gp, cond=cond, fit_cond=jnp.ones(n_members),
-                         ok=(cond < lim) & jnp.all(econd < lim))
-    return reconstruct(op, e.reshape(e.shape[:-3] + (n_in,)))
+                         f"(scaled condition number {float(op.cond):.3g}); support it (frame.fixed)")
+    return reconstruct(op, e.reshape(e.shape[:-3] + (-1,)))
+
+
+def station_operator(plan: InversePlan, frame: Frame) -> InverseOperator:
+    """G from the station section strains (n_members * n_stations * 6 inputs, member-major)."""
+    n_members, n_st = plan.stations.shape
+    length = member_axes(frame)[0]
+    n_in = n_members * n_st * 6
+    E = jnp.eye(n_in, dtype=length.dtype).reshape(n_members, n_st, 6, n_in)
+    weights = length[:, None] * jnp.ones(plan.stations.shape, length.dtype) / n_st
+    G, Gp, cond = solve_maps(plan, frame, E, jnp.asarray(plan.stations), weights)
+    lim = cond_limit(G.dtype)
+    return InverseOperator(G=G, G_points=Gp, cond=cond, fit_cond=jnp.ones(n_members, G.dtype),
+                           ok=(cond < lim) & jnp.all(jnp.isfinite(G)))
 
 
 class TipOperator(NamedTuple):
@@ -446,8 +491,6 @@ def cantilever_tip_operator(x: ArrayLike, theta: ArrayLike, beta: ArrayLike, *, 
     H = basis(st * length, form, m_y, m_z)  # (n_st, 6, n_par)
     E = jnp.einsum("xkp,ps->xks", H, fo.P)  # (n_st, 6, n_sites)
     F = jnp.einsum("ixk,xks->is", em.s, E)  # (12, n_sites)
-    k22 = em.k[6:, 6:]
-    G = jnp.linalg.solve(k22, F[6:])
+    G, kcond = spd_solve(em.k[6:, 6:], F[6:])
     lim = cond_limit(G.dtype)
-    return TipOperator(G=G, cond=fo.cond,
-                       ok=fo.ok & (scaled_cond(k22) < lim) & jnp.all(jnp.isfinite(G)))
+    return TipOperator(G=G, cond=fo.cond, ok=fo.ok & (kcond < lim) & jnp.all(jnp.isfinite(G)))

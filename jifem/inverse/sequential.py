@@ -15,7 +15,8 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame
-from jifem.inverse.assembly import InverseSystem, scaled_cond
+from jifem.inverse.assembly import InverseSystem
+from jifem.inverse.elements import spd_solve
 
 
 def sequential_order(frame: Frame) -> np.ndarray:
@@ -82,7 +83,8 @@ def solve_sequential(system: InverseSystem, dofs: np.ndarray, blocks, n_dof: int
         rhs = F[m][unk]
         if kn.size:
             rhs = rhs - k[np.ix_(unk, kn)] @ G[dofs[m][kn]]
-        conds.append(scaled_cond(kuu))
-        G = G.at[dofs[m][unk]].set(jnp.linalg.solve(kuu, rhs))
+        x, c = spd_solve(kuu, rhs)
+        conds.append(c)
+        G = G.at[dofs[m][unk]].set(x)
     cond = jnp.max(jnp.stack(conds)) if conds else jnp.asarray(1.0, F.dtype)
     return G, cond
