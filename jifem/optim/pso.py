@@ -259,6 +259,14 @@ def pso_run(key: Array, objective: Objective, lower: ArrayLike, upper: ArrayLike
     return _run_jit(key, objective, n_particles, lower, upper, params, n_iterations)
 
 
+def _jaxprs_in_params(params):
+    try:
+        from jax.extend.core import jaxprs_in_params  # noqa: PLC0415
+    except ImportError:  # older JAX
+        jaxprs_in_params = jax.core.jaxprs_in_params
+    return jaxprs_in_params(params)
+
+
 def uses_host_eig(objective: Objective, n_dims: int, dtype=None) -> bool:
     """Whether the objective's jaxpr calls the LAPACK ``eig`` primitive (a host call).
 
@@ -272,7 +280,7 @@ def uses_host_eig(objective: Objective, n_dims: int, dtype=None) -> bool:
         for eqn in jp.eqns:
             if eqn.primitive.name == "eig":
                 return True
-            for sub in jax.core.jaxprs_in_params(eqn.params):
+            for sub in _jaxprs_in_params(eqn.params):
                 if walk(sub):
                     return True
         return False

@@ -124,6 +124,9 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
     iterations = np.asarray(st.step)
     evaluations = int(n_choices * n_particles * np.sum(1 + iterations))
 
+    choose = jax.jit(jax.vmap(lambda z: lay.best_choice(value_fn, z, space, entry.sense,
+                                                        all_choices)))
+
     # Starts: the n_refine best personal bests over all swarms (the global best included).
     pos = st.best_position.reshape(-1, space.n_dims)
     val = st.best_value.reshape(-1)
@@ -134,21 +137,19 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
     best_cost = pso_cost
 
     if refine_steps > 0 and n_refine > 0 and np.isfinite(pso_cost):
-        choices = jax.vmap(lambda z: lay.best_choice(value_fn, z, space, entry.sense,
-                                                     all_choices)[0])(starts)
+        choices = choose(starts)[0]
         opt = optax.adam(learning_rate)
         out = _refine_many(entry, problem, space, starts, choices, lower, upper, refine_steps, opt)
         evaluations += int(n_refine * refine_steps)
         # Re-optimise the tilt choice at the refined layouts.
-        costs = jax.vmap(lambda z: sign * lay.best_choice(value_fn, z, space, entry.sense,
-                                                          all_choices)[1])(out.position)
+        costs = sign * choose(out.position)[1]
         costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
         i = int(jnp.argmin(costs))
         if float(costs[i]) <= best_cost:
             best_cost, best_z = float(costs[i]), out.position[i]
 
-    choice, value = lay.best_choice(value_fn, best_z, space, entry.sense, all_choices)
-    choice = int(choice)
+    choice, value = choose(best_z[None])
+    choice, value = int(choice[0]), value[0]
     sites = lay.decode(best_z, space, choice)
     return PlacementResult(sites=sites, z=best_z, value=float(value), choice=choice,
                            pso_value=sign * pso_cost, history=sign * np.asarray(res.history),

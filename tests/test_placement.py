@@ -1,0 +1,206 @@
+"""Layout parametrisation, the exact 45-degree slot handling, the criteria registry (jit, vmap,
+gradients against finite differences), the search and the command line."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+jax.config.update("jax_enable_x64", True)
+
+from jifem import criteria as base  # noqa: E402
+from jifem import paper  # noqa: E402
+from jifem.placement import criteria as crit  # noqa: E402
+from jifem.placement import layout as lay  # noqa: E402
+from jifem.placement import robust as rob  # noqa: E402
+from jifem.placement.search import place  # noqa: E402
+from jifem.section_fits import sites_matrix  # noqa: E402
+from jifem.sensors import Sites  # noqa: E402
+
+SPACE6 = lay.layout_space(6)
+END = crit.make_problem("end")
+
+
+@pytest.fixture(scope="module")
+def robust_problem():
+    rm = rob.robust_model(jax.random.key(11), "end", 6, n_draws=8, n_elements=10)
+    return crit.make_problem("end", robust=rm)
+
+
+def random_z(key, space, n=None):
+    lo, up = lay.bounds(space)
+    shape = (space.n_dims,) if n is None else (n, space.n_dims)
+    return lo + (up - lo) * (0.1 + 0.8 * jax.random.uniform(key, shape))
+
+
+def test_bounds_are_the_papers():
+    lo, up = lay.bounds(SPACE6)
+    np.testing.assert_allclose(lo[:6], 0.2 * paper.LENGTH)
+    np.testing.assert_allclose(up[:6], 0.8 * paper.LENGTH)
+    np.testing.assert_allclose(lo[6:], -np.pi)
+    np.testing.assert_allclose(up[6:], np.pi)
+    assert lay.tilt_choices(SPACE6).shape == (6, 1)
+    betas = np.asarray(lay.choice_betas(SPACE6))
+    np.testing.assert_allclose(np.sort(betas, axis=1)[:, -1], np.pi / 4)
+    assert np.all(np.sum(betas > 0, axis=1) == 1)
+
+
+def test_decode_encode_round_trip_and_paper_layout_choice():
+    s = paper.layout_sites("C3")
+    z = lay.encode(s)
+    c = lay.choice_of(s, SPACE6)
+    assert c == 4  # C3 has its 45-degree grating in row 5
+    back = lay.decode(z, SPACE6, c)
+    for a, b in ((back.x, s.x), (back.theta, s.theta), (back.beta, s.beta)):
+        np.testing.assert_allclose(a, b)
+    value = crit.get("gap").value(back, END)
+    assert float(value) == pytest.approx(float(base.eig_gap(sites_matrix(
+        s, paper.section(), paper.material(), "end"))))
+
+
+def brute_force_gap(z, m, slot):
+    """Independent construction: beta = 0 except row ``slot`` at 45 deg."""
+    return float(_brute(jnp.asarray(z), m, slot))
+
+
+@jax.jit
+def _brute_end(z, beta):
+    sites = Sites(x=z[:6], theta=z[6:], beta=beta, member=jnp.zeros(6, jnp.int32))
+    return base.eig_gap(sites_matrix(sites, paper.section(), paper.material(), "end"))
+
+
+@jax.jit
+def _brute_dist(z, beta):
+    sites = Sites(x=z[:8], theta=z[8:], beta=beta, member=jnp.zeros(8, jnp.int32))
+    return base.eig_gap(sites_matrix(sites, paper.section(), paper.material(), "distributed"))
+
+
+def _brute(z, m, slot):
+    beta = np.zeros(m)
+    beta[slot] = np.pi / 4
+    return (_brute_end if m == 6 else _brute_dist)(z, jnp.asarray(beta))
+
+
+@pytest.mark.parametrize("m", [6, 8])
+def test_slot_handling_is_exact_brute_force_over_rows(m):
+    space = lay.layout_space(m)
+    problem = crit.make_problem("end" if m == 6 else "distributed")
+    entry = crit.get("gap")
+    objective = jax.jit(lay.make_objective(lambda s: entry.value(s, problem), space, "max"))
+    zs = random_z(jax.random.key(m), space, 2)
+    for z in zs:
+        brute = [brute_force_gap(z, m, s) for s in range(m)]
+        assert float(objective(z)) == pytest.approx(-max(brute), rel=1e-9)
+        c, v = lay.best_choice(lambda s: entry.value(s, problem), z, space, "max")
+        assert int(c) == int(np.argmax(brute))
+        assert float(v) == pytest.approx(max(brute), rel=1e-9)
+    assert len({round(b, 6) for b in brute}) > 1  # the row does matter for the gap
+
+
+@pytest.mark.parametrize("name", ["cond", "sigma_min", "logdet"])
+def test_order_invariant_criteria_need_one_slot(name):
+    entry = crit.get(name)
+    assert entry.order_invariant
+    z = random_z(jax.random.key(1), SPACE6)
+    s3 = lay.decode(z, SPACE6, 3)
+    perm = np.array([3, 1, 2, 0, 4, 5])  # swap rows 0 and 3: the tilted grating goes to row 0
+    s0 = Sites(x=s3.x[perm], theta=s3.theta[perm], beta=s3.beta[perm], member=s3.member)
+    np.testing.assert_allclose(np.asarray(s0.beta), np.asarray(lay.decode(z, SPACE6, 0).beta))
+    assert float(entry.value(s0, END)) == pytest.approx(float(entry.value(s3, END)), rel=1e-10)
+
+
+def test_robust_estimate_is_exactly_row_order_invariant(robust_problem):
+    z = random_z(jax.random.key(2), SPACE6)
+    s = lay.decode(z, SPACE6, 2)
+    perm = np.array([5, 2, 0, 1, 4, 3])
+    sp = Sites(x=s.x[perm], theta=s.theta[perm], beta=s.beta[perm], member=s.member)
+    f = jax.jit(crit.get("robust").value)
+    assert float(f(sp, robust_problem)) == pytest.approx(float(f(s, robust_problem)), rel=1e-10)
+
+
+def test_min_spacing_makes_stacked_gratings_infeasible():
+    space = lay.layout_space(6, min_spacing=5.0)
+    z = np.array(random_z(jax.random.key(3), space))
+    entry = crit.get("cond")
+    obj = lay.make_objective(lambda s: entry.value(s, END), space, "min", False)
+    assert np.isfinite(float(obj(jnp.asarray(z)))) == bool(lay.feasible(jnp.asarray(z), space))
+    z[1], z[7] = z[0] + 1.0, z[6] + 0.05  # 1 mm and 0.65 mm of arc away
+    assert not bool(lay.feasible(jnp.asarray(z), space))
+    assert float(obj(jnp.asarray(z))) == np.inf
+
+
+def _problem(name, robust_problem):
+    return robust_problem if name == "robust" else END
+
+
+@pytest.mark.parametrize("name", sorted(crit.CRITERIA))
+def test_registry_api_jit_vmap_and_gradients(name, robust_problem):
+    entry = crit.get(name)
+    problem = _problem(name, robust_problem)
+    assert entry.sense in ("max", "min")
+    zs = random_z(jax.random.key(5), SPACE6, 3)
+    layouts = [lay.decode(z, SPACE6, 1) for z in zs]
+    jitted = jax.jit(entry.value)
+    looped = [float(jitted(s, problem)) for s in layouts]
+    assert np.all(np.isfinite(looped))
+    if name != "robust":  # eager op-by-op is slow for the Monte-Carlo criterion
+        assert float(entry.value(layouts[0], problem)) == pytest.approx(looped[0], rel=1e-10)
+    batched = jax.jit(jax.vmap(lambda z: entry.value(lay.decode(z, SPACE6, 1), problem)))(zs)
+    np.testing.assert_allclose(batched, looped, rtol=1e-10)
+    # Smoothed variant: same sense, finite gradients that match central differences.
+    f = jax.jit(lambda z: entry.smooth(lay.decode(z, SPACE6, 1), problem))
+    g = jax.jit(jax.grad(lambda z: entry.smooth(lay.decode(z, SPACE6, 1), problem)))
+    z = zs[0]
+    grad = np.asarray(g(z))
+    assert np.all(np.isfinite(grad))
+    scale = np.where(np.arange(12) < 6, 1e-4, 1e-6)  # mm, rad
+    fd = np.array([(float(f(z + scale[i] * jnp.eye(12)[i])) - float(f(z - scale[i] * jnp.eye(12)[i])))
+                   / (2 * scale[i]) for i in range(12)])
+    np.testing.assert_allclose(grad, fd, rtol=2e-4, atol=1e-7 * np.max(np.abs(fd)))
+
+
+def test_smoothed_variants_track_true_values():
+    z = random_z(jax.random.key(6), SPACE6)
+    s = lay.decode(z, SPACE6, 0)
+    v = {n: float(crit.get(n).value(s, END)) for n in ("gap", "cond", "sigma_min", "logdet")}
+    sm = {n: float(crit.get(n).smooth(s, END)) for n in ("gap", "cond", "sigma_min", "logdet")}
+    assert v["gap"] - 0.1 * np.log(15) - 1e-6 <= sm["gap"] <= v["gap"] + 1e-6
+    assert np.log(v["cond"]) - 1e-9 <= sm["cond"] <= np.log(v["cond"]) + np.log(6) / 8 + 1e-9
+    assert sm["sigma_min"] <= v["sigma_min"] + 1e-12
+    assert sm["logdet"] == v["logdet"]
+
+
+def test_place_returns_consistent_best_not_worse_than_swarms():
+    res = place(jax.random.key(0), "gap", END, SPACE6, n_swarms=2, n_particles=6,
+                n_iterations=6, refine_steps=4, n_refine=2, threshold=1e9)
+    assert res.value >= res.pso_value
+    assert res.history.shape == (2, 6) and np.all(np.diff(res.history, axis=1) >= 0)
+    brute = [brute_force_gap(res.z, 6, s) for s in range(6)]
+    assert res.value == pytest.approx(max(brute), rel=1e-12)
+    assert int(lay.tilt_choices(SPACE6)[res.choice][0]) == int(np.argmax(brute))
+    assert res.evaluations == 6 * 6 * 2 * 7 + 2 * 4
+
+
+def test_cli_place_json(capsys):
+    from jifem.cli import main
+
+    rc = main(["place", "--form", "end", "--criterion", "cond", "--swarms", "1", "--particles",
+               "4", "--iterations", "3", "--refine-steps", "2", "--report-draws", "0", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds"}
+    assert np.shape(out["layout"]) == (6, 3)
+    assert sum(r[2] == 45.0 for r in out["layout"]) == 1
+    assert {"gap", "cond", "sigma_min", "logdet"} <= set(out["criteria"])
+    assert out["best"] == pytest.approx(out["criteria"]["cond"])
+    assert all(0.2 - 1e-9 <= r[0] <= 0.8 + 1e-9 for r in out["layout"])
+
+
+def test_cli_place_rejects_bad_input(capsys):
+    from jifem.cli import main
+
+    assert main(["place", "--criterion", "nope"]) == 2
+    assert main(["place", "--form", "end", "--sensors", "7", "--criterion", "gap"]) == 2
+    assert "square" in capsys.readouterr().err

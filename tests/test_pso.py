@@ -1,0 +1,152 @@
+"""PSO contract: reproducible, monotone, NaN-safe, freeze at the threshold, vmap = loop,
+sharded = unsharded (two forced host devices, in a subprocess), LAPACK-eig guard."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+jax.config.update("jax_enable_x64", True)
+
+from jifem.optim import pso  # noqa: E402
+
+LO, UP = -2.0 * jnp.ones(3), 2.0 * jnp.ones(3)
+
+
+def rastrigin(z):
+    return jnp.sum(z**2 - 2.0 * jnp.cos(2 * jnp.pi * z)) + 2.0 * z.shape[0]
+
+
+def nan_half(z):
+    # NaN and -inf on half the box: they must never become a best.
+    v = jnp.sum((z - 1.0) ** 2)
+    return jnp.where(z[0] < 0, jnp.where(z[1] < 0, jnp.nan, -jnp.inf), v)
+
+
+def test_fixed_key_reproduces_run():
+    a = pso.pso_run(jax.random.key(3), rastrigin, LO, UP, n_particles=8, n_iterations=20)
+    b = pso.pso_run(jax.random.key(3), rastrigin, LO, UP, n_particles=8, n_iterations=20)
+    c = pso.pso_run(jax.random.key(4), rastrigin, LO, UP, n_particles=8, n_iterations=20)
+    np.testing.assert_array_equal(a.history, b.history)
+    np.testing.assert_array_equal(a.state.position, b.state.position)
+    assert not np.array_equal(a.state.position, c.state.position)
+
+
+def test_best_value_never_gets_worse_and_stays_in_box():
+    res = pso.pso_run(jax.random.key(0), rastrigin, LO, UP, n_particles=8, n_iterations=20)
+    h = np.asarray(res.history)
+    assert np.all(np.diff(h) <= 0)
+    assert h[-1] == float(res.state.global_best_value)
+    assert float(rastrigin(res.state.global_best_position)) == pytest.approx(h[-1])
+    for a in (res.state.position, res.state.best_position):
+        assert np.all(np.asarray(a) >= np.asarray(LO)) and np.all(np.asarray(a) <= np.asarray(UP))
+    assert int(res.state.step) == 20
+
+
+def test_nan_and_minus_inf_never_become_best():
+    res = pso.pso_run(jax.random.key(1), nan_half, LO, UP, n_particles=8, n_iterations=20)
+    st = res.state
+    assert np.all(np.isfinite(np.asarray(res.history)))
+    assert np.all(np.asarray(st.best_position)[np.isfinite(np.asarray(st.best_value)), 0] >= 0)
+    assert float(st.global_best_position[0]) >= 0
+    assert np.all(np.asarray(st.best_value) > -np.inf)
+
+
+def test_all_nan_objective_keeps_inf_best():
+    st = pso.pso_init(jax.random.key(0), lambda z: jnp.nan * z[0], 4, LO, UP)
+    st = pso.pso_step(jax.random.key(1), st, lambda z: jnp.nan * z[0], pso.PSOParams(), LO, UP)
+    assert float(st.global_best_value) == np.inf
+
+
+def test_threshold_freezes_state_and_reports_iteration():
+    params = pso.PSOParams(threshold=1.0)
+    res = pso.pso_run(jax.random.key(0), lambda z: jnp.sum(z**2), LO, UP, params,
+                      n_particles=8, n_iterations=60)
+    k = int(res.state.step)
+    h = np.asarray(res.history)
+    assert 0 < k < 60
+    assert h[k - 1] <= 1.0 and (k == 1 or h[k - 2] > 1.0)
+    np.testing.assert_array_equal(h[k - 1:], h[k - 1])  # frozen after the stop
+
+
+def test_velocity_clamp_and_reflection():
+    params = pso.PSOParams(velocity_clamp=0.1, restitution=1.0)
+    st = pso.pso_init(jax.random.key(0), rastrigin, 8, LO, UP, params)
+    for i in range(5):
+        st = pso.pso_step(jax.random.key(i + 1), st, rastrigin, params, LO, UP)
+        assert np.all(np.abs(np.asarray(st.velocity)) <= 0.1 * 4.0 + 1e-12)
+
+
+def test_chunked_scan_equals_whole_run():
+    k_init, k_steps = jax.random.split(jax.random.key(5))
+    st = pso.pso_init(k_init, rastrigin, 8, LO, UP)
+    whole, h = pso.pso_scan(k_steps, st, rastrigin, pso.PSOParams(), LO, UP, 12)
+    a, h1 = pso.pso_scan(k_steps, st, rastrigin, pso.PSOParams(), LO, UP, 5)
+    b, h2 = pso.pso_scan(k_steps, a, rastrigin, pso.PSOParams(), LO, UP, 7, start=5)
+    np.testing.assert_array_equal(whole.position, b.position)
+    np.testing.assert_array_equal(h, np.concatenate([h1, h2]))
+
+
+def test_vmap_over_swarms_equals_loop_and_chunks():
+    keys = jax.random.split(jax.random.key(2), 3)
+    many = pso.pso_run_swarms(keys, rastrigin, LO, UP, n_particles=6, n_iterations=10)
+    chunked = pso.pso_run_swarms(keys, rastrigin, LO, UP, n_particles=6, n_iterations=10,
+                                 chunk=4, callback=lambda done, st: None)
+    for s in range(3):
+        one = pso.pso_run(keys[s], rastrigin, LO, UP, n_particles=6, n_iterations=10)
+        np.testing.assert_allclose(many.history[s], one.history, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(many.state.global_best_position[s],
+                                   one.state.global_best_position, rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(many.history, chunked.history)
+
+
+def test_guard_detects_host_eig():
+    eig_obj = lambda z: jnp.min(jnp.abs(jnp.linalg.eigvals(jnp.diag(z) + 1.0)))  # noqa: E731
+    assert pso.uses_host_eig(eig_obj, 3)
+    assert not pso.uses_host_eig(rastrigin, 3)
+
+
+SHARDED = textwrap.dedent("""
+    import os
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    import jax, jax.numpy as jnp, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    from jifem.optim import pso
+    assert jax.device_count() == 2
+    f = lambda z: jnp.sum(z**2 - 2.0 * jnp.cos(2 * jnp.pi * z))
+    lo, up = -2.0 * jnp.ones(3), 2.0 * jnp.ones(3)
+    keys = jax.random.split(jax.random.key(7), 4)
+    a = pso.pso_run_swarms(keys, f, lo, up, n_particles=6, n_iterations=8, shard=True)
+    b = pso.pso_run_swarms(keys, f, lo, up, n_particles=6, n_iterations=8, shard=False)
+    assert len(a.history.sharding.device_set) == 2, a.history.sharding
+    np.testing.assert_allclose(a.history, b.history, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(a.state.position, b.state.position, rtol=1e-12, atol=0)
+    g = lambda z: jnp.min(jnp.abs(jnp.linalg.eigvals(jnp.diag(z) + 1.0)))
+    try:
+        pso.pso_run_swarms(keys, g, lo, up, n_particles=6, n_iterations=2, shard=True)
+    except ValueError as err:
+        assert "kernel" in str(err)
+    else:
+        raise AssertionError("lapack eig sharded over 2 devices must be refused")
+    try:
+        pso.pso_run_swarms(keys[:3], f, lo, up, n_particles=6, n_iterations=2, shard=True)
+    except ValueError as err:
+        assert "evenly" in str(err)
+    else:
+        raise AssertionError("3 swarms on 2 devices must be refused")
+    print("OK")
+""")
+
+
+def test_sharded_run_equals_unsharded_on_two_host_devices():
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
+               JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", SHARDED], capture_output=True, text=True,
+                         env=env, timeout=120)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "OK" in out.stdout
