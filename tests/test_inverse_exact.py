@@ -73,9 +73,12 @@ def station_strains(strains, cuts, n_st):
 
 
 def scaled_err(got, want):
-    """Max error per dof column divided by that column's largest exact value."""
+    """Max error per dof column divided by that column's largest exact value (at least 1e-6 of
+    the largest translation, resp. rotation, so that columns that are zero compare sensibly)."""
     got, want = np.asarray(got), np.asarray(want)
-    scale = np.maximum(np.abs(want).max(axis=0), 1e-300)
+    col = np.abs(want.reshape(-1, 6)).max(axis=0)
+    floor = np.repeat([col[:3].max(), col[3:].max()], 3) * 1e-6
+    scale = np.maximum(np.maximum(col, floor), 1e-300)
     return float((np.abs(got - want).max(axis=0) / scale).max())
 
 

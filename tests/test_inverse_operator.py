@@ -1,0 +1,201 @@
+"""The strain-to-shape operator: convergence, batches, global vs sequential, invariance,
+transforms and gradients."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from numpy.polynomial import Polynomial as Poly  # noqa: E402
+from test_inverse_exact import (MAT, SEC, TRANSVERSE, L, cantilever_field,  # noqa: E402
+                                line_frame, scaled_err, station_strains)
+
+from jifem import paper  # noqa: E402
+from jifem.frame import make_frame  # noqa: E402
+from jifem.inverse import (build_operator, cantilever_tip_operator, inverse_operator,  # noqa: E402
+                           make_plan, reconstruct, solve_station_strains)
+from jifem.section_fits import section_strains, shear_ratios, sites_matrix  # noqa: E402
+from jifem.inverse.elements import default_stations  # noqa: E402
+from jifem.sensors import make_sites, strain_row  # noqa: E402
+
+SPAR = [0.0, 666.0, 1332.0, 1998.0]
+
+
+def spar_sites(cuts, layout="C4"):
+    xs, th, be, mem = [], [], [], []
+    for m, Lm in enumerate(np.diff(cuts)):
+        s = paper.layout_sites(layout, Lm)
+        xs.append(s.x), th.append(s.theta), be.append(s.beta), mem.append(np.full(s.n_sites, m))
+    return make_sites(np.concatenate(xs), np.concatenate(th), np.concatenate(be),
+                      np.concatenate(mem))
+
+
+def grating_strains(strains, sites, cuts):
+    x_abs = np.asarray(cuts)[np.asarray(sites.member)] + np.asarray(sites.x)
+    return jnp.einsum("sk,sk->s", strain_row(sites.theta, sites.beta, SEC.R, MAT.nu),
+                      strains(x_abs))
+
+
+def test_end_element_converges_at_second_order_under_linear_load():
+    """A linearly varying load is outside the end-load element's span; fed the exact station
+    strains, the tip error falls as h^2 (measured slope -2.00 for 1..16 elements)."""
+    strains, disp = cantilever_field(q=(0.0, Poly([0, -2.0 / L]), Poly([0, 3.0 / L])))
+    ns, errs = [1, 2, 4], []
+    for n in ns:
+        cuts = np.linspace(0.0, L, n + 1)
+        rec = solve_station_strains(line_frame(cuts), station_strains(strains, cuts, 6), "end")
+        errs.append(scaled_err(rec.nodes[-1:], disp(cuts[-1:])))
+    slope = np.polyfit(np.log(ns), np.log(errs), 1)[0]
+    assert abs(slope + 2.0) < 0.1, (slope, errs)
+
+
+@pytest.fixture(scope="module")
+def spar():
+    sites = spar_sites(SPAR)
+    frame = line_frame(SPAR)
+    return frame, sites
+
+
+def test_batch_equals_one_solve_per_sample(spar):
+    """G @ eps for a batch equals, per sample, the fit (solve_parameters) followed by its own
+    element solve from the station strains."""
+    frame, sites = spar
+    op = build_operator(frame, sites, "distributed")
+    rng = np.random.default_rng(0)
+    eps = rng.normal(scale=1e-4, size=(3, sites.n_sites))
+    batch = reconstruct(op, eps).nodes  # (4, n_nodes, 6)
+    st = default_stations(6)
+    m_y, m_z = shear_ratios(SEC, MAT)
+    for k in range(eps.shape[0]):
+        e_st = []
+        for m, Lm in enumerate(np.diff(SPAR)):
+            sel = np.flatnonzero(np.asarray(sites.member) == m)
+            sub = make_sites(sites.x[sel], sites.theta[sel], sites.beta[sel])
+            A = np.asarray(sites_matrix(sub, SEC, MAT, "distributed"))
+            p = np.linalg.solve(A, eps[k, sel])  # square: 8 gratings, 8 parameters
+            e_st.append(section_strains(p, st * Lm, "distributed", m_y, m_z))
+        one = solve_station_strains(frame, jnp.stack(e_st), "distributed").nodes
+        np.testing.assert_allclose(batch[k], one, rtol=1e-9, atol=1e-12)
+
+
+def test_global_equals_sequential_on_a_chain_but_not_with_redundant_supports(spar):
+    """On a chain from a clamp (the paper's spar) each member can reach its own least-squares
+    optimum whatever its start values (those are a rigid motion, the null space of its strains),
+    so the chained solution minimises the global phi too: sequential == global, for any data and
+    any element. Only redundancy (a second support, a closed loop) makes them differ: there the
+    sequential solve never uses the gratings of a member whose ends are already known."""
+    frame, sites = spar
+    strains, disp = cantilever_field(length=SPAR[-1], **TRANSVERSE)
+    eps_exact = grating_strains(strains, sites, SPAR)
+    # A cubic load is outside the fits' span, and the end-load element does not match the fit.
+    strains, disp = cantilever_field(length=SPAR[-1], q=(0.0, Poly([0, 0, 0, -1e-12]), 0.0))
+    eps = grating_strains(strains, sites, SPAR)
+    for elements in ("distributed", "end"):
+        g = build_operator(frame, sites, "distributed", elements=elements, solve="global")
+        s = build_operator(frame, sites, "distributed", elements=elements, solve="sequential")
+        if elements == "distributed":
+            for op in (g, s):
+                assert scaled_err(reconstruct(op, eps_exact).nodes, disp(SPAR) * 0 +
+                                  cantilever_field(length=SPAR[-1], **TRANSVERSE)[1](SPAR)) < 1e-9
+        ug, us = reconstruct(g, eps).nodes, reconstruct(s, eps).nodes
+        assert scaled_err(ug, disp(SPAR)) > 1e-5
+        assert scaled_err(us, ug) < 1e-8
+    both = make_frame(np.asarray(frame.nodes), frame.members, SEC, MAT,
+                      supports={0: "clamped", 3: "clamped"})
+    g = build_operator(both, sites, "distributed", solve="global")
+    s = build_operator(both, sites, "distributed", solve="sequential")
+    rng = np.random.default_rng(2)
+    noisy = rng.normal(scale=1e-5, size=sites.n_sites)
+    ug, us = reconstruct(g, noisy).nodes, reconstruct(s, noisy).nodes
+    assert float(jnp.abs(ug - us).max()) > 1e-3 * float(jnp.abs(ug).max())
+
+
+def _rotation(a, b, c):
+    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
+    rz = np.array([[ca, -sa, 0], [sa, ca, 0], [0, 0, 1]])
+    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    rx = np.array([[1, 0, 0], [0, cc, -sc], [0, sc, cc]])
+    return rz @ ry @ rx
+
+
+def test_rigid_rotation_of_frame_and_sites_rotates_the_answer(spar):
+    frame, sites = spar
+    Q = _rotation(0.4, -0.7, 1.1)
+    nodes = np.asarray(frame.nodes) @ Q.T
+    rotated = make_frame(nodes, frame.members, SEC, MAT, orientation=np.asarray(frame.orientation) @ Q.T,
+                         supports={0: "clamped"})
+    G0 = build_operator(frame, sites, "distributed", points=[(1, 300.0)])
+    G1 = build_operator(rotated, sites, "distributed", points=[(1, 300.0)])
+    big = np.kron(np.eye(2 * frame.n_nodes), Q)  # rotates every (u, v, w) and (theta) triple
+    np.testing.assert_allclose(G1.G, big @ G0.G, rtol=1e-9, atol=1e-9 * float(jnp.abs(G0.G).max()))
+    bp = np.kron(np.eye(2), Q)
+    np.testing.assert_allclose(G1.G_points[0], bp @ G0.G_points[0], rtol=1e-9,
+                               atol=1e-9 * float(jnp.abs(G0.G_points).max()))
+
+
+@pytest.mark.parametrize("layout", ["C3", "C4"])
+def test_cantilever_tip_operator_matches_frame_operator_and_jit(layout):
+    sites = paper.layout_sites(layout)
+    form = paper.LAYOUT_FORM[layout]
+    frame = line_frame([0.0, L])
+    full = build_operator(frame, sites, form)
+
+    def tip(x, t, b):
+        return cantilever_tip_operator(x, t, b, length=L, section=SEC, material=MAT, form=form).G
+
+    eager = tip(sites.x, sites.theta, sites.beta)
+    jitted = jax.jit(tip)(sites.x, sites.theta, sites.beta)
+    np.testing.assert_allclose(eager, full.G[6:], rtol=1e-10, atol=1e-12 * float(jnp.abs(eager).max()))
+    np.testing.assert_allclose(jitted, eager, rtol=1e-10, atol=1e-12 * float(jnp.abs(eager).max()))
+
+
+def test_frame_operator_jit_equals_build_and_grad_matches_finite_differences(spar):
+    """inverse_operator is a pure function of the site coordinates: jit == build_operator, and
+    the gradient of a reconstruction error w.r.t. the nominal (x, theta, beta) matches central
+    differences (the robust placement criterion differentiates it)."""
+    frame, sites = spar
+    plan = make_plan(frame, sites, "distributed")
+    strains, disp = cantilever_field(length=SPAR[-1], q=(0.0, Poly([0, 0, 0, -1e-9]), 0.0))
+    eps = grating_strains(strains, sites, SPAR)  # the strains at the true sites
+    tip_true = disp(SPAR[-1:])[0, 1]
+
+    def loss(z):
+        op = inverse_operator(plan, frame, z[0], z[1], z[2])
+        return (jnp.dot(op.G[-5], eps) - tip_true) ** 2  # tip v of the last node
+
+    z0 = jnp.stack([sites.x, sites.theta, sites.beta])
+    op = jax.jit(lambda z: inverse_operator(plan, frame, z[0], z[1], z[2]))(z0)
+    np.testing.assert_allclose(op.G, build_operator(frame, sites, "distributed").G, rtol=1e-10,
+                               atol=1e-12 * float(jnp.abs(op.G).max()))
+    val, g = jax.jit(jax.value_and_grad(loss))(z0)
+    assert np.all(np.isfinite(g)) and float(jnp.abs(g).max()) > 0
+    f = jax.jit(jax.vmap(loss))
+    rng = np.random.default_rng(1)
+    for _ in range(2):  # directional derivatives along random directions
+        d = jnp.asarray(rng.normal(size=z0.shape)) * jnp.array([[1.0], [1e-2], [1e-2]])
+        h = 1e-4
+        fp, fm = f(jnp.stack([z0 + h * d, z0 - h * d]))
+        fd = (fp - fm) / (2 * h)
+        np.testing.assert_allclose(float(jnp.sum(g * d)), float(fd), rtol=1e-5)
+
+
+def test_errors_are_clear():
+    sites = paper.layout_sites("C4")
+    with pytest.raises(ValueError, match="rigid-body"):
+        free = make_frame([[0, 0, 0], [L, 0, 0]], [[0, 1]], SEC, MAT)  # no support
+        build_operator(free, sites, "distributed")
+    with pytest.raises(ValueError, match="at least 3 distinct stations"):
+        make_plan(line_frame([0.0, L]), sites, "distributed", n_stations=2)
+    with pytest.raises(ValueError, match="needs at least 8 gratings"):
+        make_plan(line_frame([0.0, L]), paper.layout_sites("C3"), "distributed")
+    flat = make_sites(sites.x, sites.theta, jnp.zeros_like(sites.beta))  # every beta = 0
+    with pytest.raises(ValueError, match="member 0 cannot be solved"):
+        build_operator(line_frame([0.0, L]), flat, "distributed")
+    two = make_frame([[0, 0, 0], [L, 0, 0], [2 * L, 0, 0]], [[0, 1], [1, 2]], SEC, MAT,
+                     supports={2: "pinned"})
+    with pytest.raises(ValueError, match="rigid-body"):  # hangs from a pin
+        build_operator(two, spar_sites([0.0, L, 2 * L]), "distributed", solve="sequential")
+    with pytest.raises(ValueError, match="unknown solve"):
+        make_plan(line_frame([0.0, L]), sites, "distributed", solve="both")
