@@ -1,0 +1,33 @@
+"""Write model.toml: the wing frame's main spar (2 m, R = 13, t = 1.5) as three inverse members
+of 666.7 mm clamped at the root, 8 gratings per section in the C4 pattern (24 in all), and the
+paper's 16 evaluation points (x = 125 mm .. 2000 mm)."""
+
+import pathlib
+
+from jifem import paper
+from jifem.forward import wing_inverse_frame
+
+here = pathlib.Path(__file__).parent
+inv = wing_inverse_frame()
+xs = [float(n[0]) for n in inv.frame.nodes]
+lines = ["# Wing frame main spar (Zhao et al. 2018, Section 4.2): 3 sections, 8 gratings each (C4).",
+         "# Written by make_model.py.", 'solve = "global"',
+         "nodes = [" + ", ".join(f"[{x!r}, 0.0, 0.0]" for x in xs) + "]", "",
+         "[material]", "E = 75000.0", "nu = 0.3", "G = 28846.153846153847", "",
+         "[sections.main]", "R = 13.0", "t = 1.5", "k2 = 0.531", ""]
+for m in range(len(xs) - 1):
+    lines += ["[[members]]", f"nodes = [{m}, {m + 1}]", 'section = "main"', 'form = "distributed"', ""]
+lines += ["[supports]", '0 = "clamped"', "", "[strains]", 'unit = "microstrain"', ""]
+k = 0
+for m in range(len(xs) - 1):
+    Lm = xs[m + 1] - xs[m]
+    for xl, th, be in paper.LAYOUTS["C4"]:
+        k += 1
+        lines += ["[[gratings]]", f'name = "s{m + 1}g{k}"', f"member = {m}", f"x = {xl * Lm!r}",
+                  f"theta = {float(th)!r}", f"beta = {float(be)!r}"]
+lines.append("")
+for i, x in enumerate(inv.eval_x):
+    m = min(int(x // (xs[1] - xs[0])), len(xs) - 2)
+    lines += ["[[points]]", f'name = "p{i + 1}"', f"member = {m}", f"x = {float(x - xs[m])!r}"]
+(here / "model.toml").write_text("\n".join(lines) + "\n")
+print(f"wrote {here / 'model.toml'}")
