@@ -103,10 +103,11 @@ def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: rob.Perturbat
 
 
 def loop_outputs(key: Array, setup: MonteCarloSetup, perturbation: rob.Perturbation,
-                 n_draws: int) -> Array:
-    """:func:`draw_outputs` one draw at a time in a Python loop (reference for the vmap test)."""
+                 n_draws: int, first: int | None = None) -> Array:
+    """:func:`draw_outputs` one draw at a time in a Python loop (reference for the vmap test);
+    ``first`` stops after that many of the ``n_draws`` draws. Returns (first or n_draws, n_out)."""
     out = []
-    for k in jax.random.split(key, n_draws):
+    for k in jax.random.split(key, n_draws)[:first]:
         d = rob.draw_one(k, setup.s.shape[0], setup.s.dtype)
         one = jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], d)  # a batch of one draw
         out.append(setup.G @ measured_strains(one, setup, perturbation)[0])

@@ -74,7 +74,7 @@ def cantilever_reference(n_elements: int = paper.N_ELEMENTS,
 
 
 def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
-                     form: str) -> MonteCarloSetup:
+                     form: str, G=None) -> MonteCarloSetup:
     """:class:`~jifem.studies.montecarlo.MonteCarloSetup` of a layout under a load case.
 
     Args:
@@ -82,21 +82,27 @@ def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
       case: load case name.
       sites: the nominal layout on the tube (member 0, x mm, rad).
       form: "end" or "distributed" section-strain form of the inverse fit.
+      G: optional (6, n_sites) tip operator already built (e.g. the tip rows of
+        :func:`jifem.inverse.build_operator`'s G); default
+        :func:`jifem.inverse.cantilever_tip_operator`.
 
     Raises:
       ValueError: unknown case or form, or a layout the tip operator cannot solve.
     """
     if case not in reference.solutions:
         raise ValueError(f"load case {case!r} not in the reference ({sorted(reference.solutions)})")
-    op = _tip_operator(sites.x, sites.theta, sites.beta, paper.section(), paper.material(), form)
-    if not bool(op.ok):
-        raise ValueError(f"the layout cannot be solved with the {form!r} form (scaled condition "
-                         f"number {float(op.cond):.3g})")
+    if G is None:
+        op = _tip_operator(sites.x, sites.theta, sites.beta, paper.section(), paper.material(),
+                           form)
+        if not bool(op.ok):
+            raise ValueError(f"the layout cannot be solved with the {form!r} form (scaled "
+                             f"condition number {float(op.cond):.3g})")
+        G = op.G
     x = jnp.asarray(sites.x, jnp.result_type(float))
     return MonteCarloSetup(model=reference.model, solution=reference.solutions[case],
                            chain=reference.chain, s=x, theta=jnp.asarray(sites.theta, x.dtype),
                            beta=jnp.asarray(sites.beta, x.dtype),
-                           length=jnp.full(x.shape, paper.LENGTH, x.dtype), G=op.G,
+                           length=jnp.full(x.shape, paper.LENGTH, x.dtype), G=jnp.asarray(G, x.dtype),
                            reference=jnp.asarray(reference.tip[case], x.dtype))
 
 
@@ -236,7 +242,7 @@ def robustness_json(summary: RobustnessSummary, **extra) -> dict:
 
 
 def run_layouts(key: Array, reference: CantileverReference, layouts: dict, cases=("A", "B", "C"),
-                n_draws: int = 1000, perturbation=None) -> dict:
+                n_draws: int = 1000, perturbation=None, operators: dict | None = None) -> dict:
     """Tables 5-7: every (case, layout) with common random numbers (the same key for all).
 
     Args:
@@ -244,6 +250,7 @@ def run_layouts(key: Array, reference: CantileverReference, layouts: dict, cases
       reference: from :func:`cantilever_reference`.
       layouts: name -> (sites, form).
       cases: load case names.
+      operators: optional name -> (6, n_sites) tip operator (see :func:`cantilever_setup`).
 
     Returns:
       {case: {layout: (RobustnessResult, RobustnessSummary)}}.
@@ -252,8 +259,9 @@ def run_layouts(key: Array, reference: CantileverReference, layouts: dict, cases
     for c in cases:
         out[c] = {}
         for name, (sites, form) in layouts.items():
-            res = run_robustness(key, cantilever_setup(reference, c, sites, form), perturbation,
-                             n_draws)
+            G = None if operators is None else operators.get(name)
+            res = run_robustness(key, cantilever_setup(reference, c, sites, form, G),
+                                 perturbation, n_draws)
             out[c][name] = (res, summarize(res))
     return out
 

@@ -144,15 +144,30 @@ def _beam_positions(study: WingStudy, sites: Sites) -> Array:
     return b[jnp.asarray(sites.member)] + jnp.asarray(sites.x)
 
 
-def _setup(study: WingStudy, solution, name: str, how: str, reference: Array) -> MonteCarloSetup:
+def wing_setup(study: WingStudy, solution, name: str, reference: Array,
+               solves=SOLVES) -> MonteCarloSetup:
+    """Monte-Carlo setup of one layout under one load: the outputs are u, v, w at the nodes for
+    each solve in ``solves``, stacked (so one draw feeds every solve the same strains).
+
+    Args:
+      study: from :func:`make_wing_study`.
+      solution: forward solution of the load step.
+      name: layout name.
+      reference: (n_eval, 3) forward u, v, w at the nodes, mm.
+      solves: solve names, in output order.
+
+    Returns:
+      :class:`~jifem.studies.montecarlo.MonteCarloSetup` with n_out = len(solves) * n_eval * 3.
+    """
     sites, _ = study.sites[name]
-    op: InverseOperator = study.operators[name, how]
     lengths = jnp.asarray(member_axes(study.inverse.frame)[0])
-    G = op.G_points[:, :3, :].reshape(-1, sites.n_sites)  # (n_eval * 3, n_sites)
+    G = jnp.concatenate([study.operators[name, how].G_points[:, :3, :].reshape(-1, sites.n_sites)
+                         for how in solves])  # (n_solves * n_eval * 3, n_sites)
+    ref = jnp.tile(jnp.asarray(reference).reshape(-1), len(solves))
     return MonteCarloSetup(model=study.model, solution=solution, chain=study.chain,
                            s=_beam_positions(study, sites), theta=jnp.asarray(sites.theta),
                            beta=jnp.asarray(sites.beta), length=lengths[jnp.asarray(sites.member)],
-                           G=G, reference=reference.reshape(-1))
+                           G=G, reference=ref)
 
 
 class WingResult(NamedTuple):
@@ -211,15 +226,20 @@ def run_wing(study: WingStudy, key=None, n_draws: int = 0, perturbation=None,
         sol = solve(study.model, wing_loads(study.wing, kind, kg))
         ref = chain_state(study.model, sol, study.chain, x_eval).displacement_global  # (n_eval, 3)
         refs.append(np.asarray(ref))
-        for (name, how), op in study.operators.items():
-            setup = _setup(study, sol, name, how, ref)
-            r = np.asarray(nominal_outputs(setup)).reshape(-1, 3)
-            recon.setdefault((name, how), []).append(r)
-            err.setdefault((name, how), []).append(np.asarray(rmsd(r, ref)))
-            if n_draws > 0:
-                out = draw_outputs(key, setup, perturbation, int(n_draws))  # (n_draws, n_eval*3)
-                out = out.reshape(n_draws, -1, 3)
-                noisy.setdefault((name, how), []).append(np.asarray(jnp.mean(rmsd(out, ref), 0)))
+        for name in study.sites:
+            solves = tuple(h for h in SOLVES if (name, h) in study.operators)
+            setup = wing_setup(study, sol, name, ref, solves)
+            r = np.asarray(nominal_outputs(setup)).reshape(len(solves), -1, 3)
+            out = None
+            if n_draws > 0:  # (n_draws, n_solves, n_eval, 3)
+                out = draw_outputs(key, setup, perturbation, int(n_draws)).reshape(
+                    n_draws, len(solves), -1, 3)
+            for j, how in enumerate(solves):
+                recon.setdefault((name, how), []).append(r[j])
+                err.setdefault((name, how), []).append(np.asarray(rmsd(r[j], ref)))
+                if out is not None:
+                    noisy.setdefault((name, how), []).append(
+                        np.asarray(jnp.mean(rmsd(out[:, j], ref), 0)))
     stack = lambda d: {k: np.stack(v) for k, v in d.items()}  # noqa: E731
     reference = np.stack(refs)
     reconstructed = stack(recon)

@@ -1,0 +1,33 @@
+"""``jifem paper``: run every study of the paper and write DIR/report.md, DIR/results.json and
+PNG figures (Table 1, Tables 2-4, Tables 5-7, the placement search, the wing frame)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from jifem import report
+
+
+def register(sub) -> None:
+    p = sub.add_parser("paper", help="run every study and write a report beside the paper's values",
+                       description=__doc__)
+    p.add_argument("--quick", action="store_true",
+                   help="small sizes (200 draws, one tiny swarm): a smoke run in under a minute")
+    p.add_argument("--out", default="paper-report", help="output folder (default: paper-report)")
+    p.add_argument("--seed", type=int, default=0, help="PRNG seed of every study")
+    p.add_argument("--no-figures", action="store_true", help="write the report without figures")
+    p.add_argument("--workers", type=int, default=None,
+                   help="threads for independent studies (default: CPU count, at most 4)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    t0 = time.perf_counter()
+    config = report.paper_config(quick=args.quick, seed=args.seed)
+    results, figdata = report.run_studies(config, workers=args.workers)
+    path = report.write_report(results, figdata, args.out, figures=not args.no_figures)
+    print(f"wrote {path} ({len(results['meta']['figures'])} figures) in "
+          f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    print(path)
+    return 0
