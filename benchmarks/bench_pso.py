@@ -175,16 +175,16 @@ def main(argv=None) -> int:
     C.note(f"numpy vs jax objective: max |difference| = {diff:.3g} over 64 points")
 
     # scipy DE: its final best is the target, its time the budget.
-    de_times = []
+    de_runs = []
     for r in range(repeats):
         f.evaluations = 0
-        de_best, de_s, de_t, de_v, _, de_nit = run_de(f, cfg["de_maxiter"], seed=0)
-        de_nfev = f.evaluations
-        de_times.append(de_s)
-    de_s = float(np.median(de_times))
+        de_best, de_total, de_t, de_v, _, de_nit = run_de(f, cfg["de_maxiter"], seed=0)
+        k = iterations_to(de_v, de_best)
+        de_runs.append((de_total, float(de_t[k - 1]) if k else de_total))
+    de_nfev = f.evaluations
+    de_runs.sort()
+    de_s, de_tt = de_runs[len(de_runs) // 2]  # the run with the median time (same seed: same path)
     target = de_best
-    k = iterations_to(de_v, target)
-    de_tt = float(de_t[k - 1]) if k else de_s
     budget = de_s
 
     # pyswarms (the baseline of the speed ratios).

@@ -29,7 +29,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as C  # noqa: E402
 
 SIZES = {
-    "tiny": dict(batches=(1000,), repeats=3, loop_cap=100, models=("cantilever-C4", "wing-C4")),
+    "tiny": dict(batches=(1000,), repeats=3, loop_cap=100, models=("cantilever-C4",)),
     "small": dict(batches=(1000, 10_000, 100_000, 1_000_000), repeats=7, loop_cap=10_000,
                   models=("cantilever-C3", "cantilever-C4", "wing-C4")),
     "full": dict(batches=(1000, 10_000, 100_000, 1_000_000), repeats=11, loop_cap=10_000,

@@ -1,0 +1,88 @@
+"""Every benchmark script runs at --size tiny and prints parseable JSON lines with the fields the
+README tables read (STYLE section 9). The scripts run as subprocesses, all at once (they are
+mostly compile time, single-threaded), so the whole test stays within about a minute."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks"
+SCRIPTS = sorted(p.name for p in BENCH.glob("bench_*.py"))
+REQUIRED = ("bench", "size", "impl", "median_s", "compile_s", "device", "jax_version", "dtype")
+TIMEOUT = 240
+
+
+def _env(tmp: Path) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env.pop("OUT", None)
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bench")
+    procs = {}
+    for name in SCRIPTS:
+        cmd = [sys.executable, str(BENCH / name), "--size", "tiny", "--figures", "none"]
+        procs[name] = subprocess.Popen(cmd, cwd=tmp, env=_env(tmp), stdout=subprocess.PIPE,
+                                       stderr=subprocess.PIPE, text=True)
+    out = {}
+    for name, p in procs.items():
+        try:
+            so, se = p.communicate(timeout=TIMEOUT)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            so, se = p.communicate()
+        out[name] = (p.returncode, so, se)
+    return out
+
+
+def test_scripts_found():
+    assert {"bench_criterion.py", "bench_pso.py", "bench_robustness.py",
+            "bench_realtime.py"} <= set(SCRIPTS)
+
+
+@pytest.mark.parametrize("name", SCRIPTS)
+def test_bench_tiny(runs, name):
+    rc, so, se = runs[name]
+    assert rc == 0, f"{name} failed (rc {rc}):\n{se[-3000:]}"
+    rows = [json.loads(line) for line in so.splitlines() if line.strip().startswith("{")]
+    assert rows, f"{name} printed no JSON lines"
+    for row in rows:
+        missing = [k for k in REQUIRED if k not in row]
+        assert not missing, f"{name}: missing {missing} in {row}"
+        assert row["size"] == "tiny"
+        assert "ratio" in row or "rate" in row
+        assert any(k in row for k in ("case", "batch")), row
+        assert row["dtype"] == "float64"
+        assert row["median_s"] is None or row["median_s"] >= 0
+    impls = {r["impl"] for r in rows}
+    assert len(impls) >= 2, f"{name}: a benchmark compares at least two implementations"
+
+
+def test_gpu_script_runs_tiny_on_cpu(tmp_path):
+    """bench_gpu.sh at tiny: uses the installed jax, writes JSON lines to $OUT."""
+    if sys.platform.startswith("win"):
+        pytest.skip("bash script")
+    if os.environ.get("JIFEM_BENCH_GPU_SCRIPT") != "1":
+        pytest.skip("reruns two benchmarks (~30 s); set JIFEM_BENCH_GPU_SCRIPT=1 to check it")
+    env = _env(tmp_path)
+    env["OUT"] = str(tmp_path / "out")
+    env["PYTHON"] = sys.executable
+    r = subprocess.run(["bash", str(BENCH / "bench_gpu.sh"), "tiny"], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=TIMEOUT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    files = sorted(os.listdir(env["OUT"]))
+    assert "criterion.jsonl" in files and "pso.jsonl" in files and "env.txt" in files
+    for f in ("criterion.jsonl", "pso.jsonl"):
+        lines = (Path(env["OUT"]) / f).read_text().splitlines()
+        assert lines and all(json.loads(x)["size"] == "tiny" for x in lines)
