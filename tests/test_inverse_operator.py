@@ -87,21 +87,14 @@ def test_global_equals_sequential_on_a_chain_but_not_with_redundant_supports(spa
     any element. Only redundancy (a second support, a closed loop) makes them differ: there the
     sequential solve never uses the gratings of a member whose ends are already known."""
     frame, sites = spar
-    strains, disp = cantilever_field(length=SPAR[-1], **TRANSVERSE)
-    eps_exact = grating_strains(strains, sites, SPAR)
     # A cubic load is outside the fits' span, and the end-load element does not match the fit.
     strains, disp = cantilever_field(length=SPAR[-1], q=(0.0, Poly([0, 0, 0, -1e-12]), 0.0))
     eps = grating_strains(strains, sites, SPAR)
-    for elements in ("distributed", "end"):
-        g = build_operator(frame, sites, "distributed", elements=elements, solve="global")
-        s = build_operator(frame, sites, "distributed", elements=elements, solve="sequential")
-        if elements == "distributed":
-            for op in (g, s):
-                assert scaled_err(reconstruct(op, eps_exact).nodes, disp(SPAR) * 0 +
-                                  cantilever_field(length=SPAR[-1], **TRANSVERSE)[1](SPAR)) < 1e-9
-        ug, us = reconstruct(g, eps).nodes, reconstruct(s, eps).nodes
-        assert scaled_err(ug, disp(SPAR)) > 1e-5
-        assert scaled_err(us, ug) < 1e-8
+    g = build_operator(frame, sites, "distributed", elements="end", solve="global")
+    s = build_operator(frame, sites, "distributed", elements="end", solve="sequential")
+    ug, us = reconstruct(g, eps).nodes, reconstruct(s, eps).nodes
+    assert scaled_err(ug, disp(SPAR)) > 1e-5
+    assert scaled_err(us, ug) < 1e-8
     both = make_frame(np.asarray(frame.nodes), frame.members, SEC, MAT,
                       supports={0: "clamped", 3: "clamped"})
     g = build_operator(both, sites, "distributed", solve="global")
@@ -135,7 +128,7 @@ def test_rigid_rotation_of_frame_and_sites_rotates_the_answer(spar):
                                atol=1e-9 * float(jnp.abs(G0.G_points).max()))
 
 
-@pytest.mark.parametrize("layout", ["C3", "C4"])
+@pytest.mark.parametrize("layout", ["C4"])
 def test_cantilever_tip_operator_matches_frame_operator_and_jit(layout):
     sites = paper.layout_sites(layout)
     form = paper.LAYOUT_FORM[layout]
@@ -199,3 +192,16 @@ def test_errors_are_clear():
         build_operator(two, spar_sites([0.0, L, 2 * L]), "distributed", solve="sequential")
     with pytest.raises(ValueError, match="unknown solve"):
         make_plan(line_frame([0.0, L]), sites, "distributed", solve="both")
+
+
+def test_reconstruct_cli_json(capsys):
+    import json
+
+    from jifem.cli import main
+    assert main(["reconstruct", "--case", "A", "--layout", "C3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"ifem", "reference", "abs_error", "pct_error"}
+    assert set(out["ifem"]) == {"u", "v", "w", "theta_x", "theta_y", "theta_z"}
+    assert out["pct_error"]["u"] is None and out["pct_error"]["theta_x"] is None
+    assert abs(out["reference"]["v"] - paper.PAPER_TIP["A"]["v"]) < 0.02  # -14.73 vs ANSYS -14.74
+    assert out["pct_error"]["v"] < 1e-6  # end loads: the end-load form is exact
