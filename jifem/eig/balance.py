@@ -1,10 +1,84 @@
-"""Diagonal balancing (Parlett-Reinsch / LAPACK xGEBAL scaling step) on a small SoA matrix."""
+"""Balancing of a small SoA matrix: isolation of decoupled eigenvalues, then diagonal scaling.
+
+Both steps follow LAPACK xGEBAL ('B'), rewritten without permutations or divisions so that they
+vectorise across the batch.
+"""
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jifem._typing import Array
+
+
+def isolate(a: list[list[Array]], passes: int = 2) -> list[list[Array]]:
+    """Decouple eigenvalues that sit alone in their row or column (the xGEBAL permutation step).
+
+    If column ``j`` is zero off the diagonal, ``a[j][j]`` is an eigenvalue and the rest are those
+    of ``a`` with row and column ``j`` deleted, so zeroing row ``j`` off the diagonal keeps the
+    spectrum exactly; the same holds with rows and columns exchanged. The decoupled eigenvalue
+    then has condition number 1 under the orthogonal reductions that follow (LAPACK gets the same
+    by permuting it out of the active block). ``passes`` repeats catch chains of such rows.
+
+    Args:
+      a: nested lists (m, m) of arrays of the batch shape.
+      passes: static number of detection rounds.
+
+    Returns:
+      The matrix with the isolated rows or columns zeroed off the diagonal.
+    """
+    m = len(a)
+    a = [list(row) for row in a]
+    for _ in range(passes):
+        for j in range(m):
+            col0 = sum(jnp.abs(a[i][j]) for i in range(m) if i != j) == 0
+            row0 = sum(jnp.abs(a[j][i]) for i in range(m) if i != j) == 0
+            for i in range(m):
+                if i != j:
+                    a[j][i] = jnp.where(col0, 0, a[j][i])
+                    a[i][j] = jnp.where(row0, 0, a[i][j])
+    return a
+
+
+def _exponent(x: Array) -> Array:
+    """Biased binary exponent of a positive float, as int (no transcendental)."""
+    info = jnp.finfo(x.dtype)
+    itype = jnp.int64 if x.dtype == jnp.float64 else jnp.int32
+    bits = jax.lax.bitcast_convert_type(x, itype)
+    return (bits >> info.nmant) & ((1 << info.nexp) - 1)
+
+
+def _pow2(k: Array, dtype) -> Array:
+    """2.0**k for integer k in the normal range, by building the exponent bits."""
+    info = jnp.finfo(dtype)
+    itype = jnp.int64 if dtype == jnp.float64 else jnp.int32
+    bias = (1 << (info.nexp - 1)) - 1
+    return jax.lax.bitcast_convert_type((k.astype(itype) + bias) << info.nmant, dtype)
+
+
+def _balance_pass(a: list[list[Array]]) -> list[list[Array]]:
+    m = len(a)
+    a = [list(row) for row in a]
+    dtype = a[0][0].dtype
+    tiny = jnp.finfo(dtype).tiny
+    for i in range(m):
+        c = sum(jnp.abs(a[j][i]) for j in range(m) if j != i)
+        r = sum(jnp.abs(a[i][j]) for j in range(m) if j != i)
+        ok = (c >= tiny) & (r >= tiny) & jnp.isfinite(c + r)
+        k = (_exponent(r) - _exponent(c)) >> 1  # f = 2**k, f**2 ~ r / c within a factor 4
+        lim = jnp.finfo(dtype).maxexp // 4
+        k = jnp.where(ok, jnp.clip(k, -lim, lim), 0)
+        f, finv = _pow2(k, dtype), _pow2(-k, dtype)
+        ok = c * f + r * finv < 0.95 * (c + r)
+        f = jnp.where(ok, f, 1)
+        finv = jnp.where(ok, finv, 1)
+        for j in range(m):
+            if j != i:
+                a[i][j] = a[i][j] * finv
+                a[j][i] = a[j][i] * f
+    return a
 
 
 def balance(a: list[list[Array]], sweeps: int = 3) -> list[list[Array]]:
@@ -24,22 +98,14 @@ def balance(a: list[list[Array]], sweeps: int = 3) -> list[list[Array]]:
       The balanced matrix in the same layout.
     """
     m = len(a)
-    a = [list(row) for row in a]
-    for _ in range(sweeps):
-        for i in range(m):
-            c = sum(jnp.abs(a[j][i]) for j in range(m) if j != i)
-            r = sum(jnp.abs(a[i][j]) for j in range(m) if j != i)
-            ok = (c > 0) & (r > 0)
-            ratio = jnp.where(ok, r / jnp.where(ok, c, 1), 1)
-            _, e = jnp.frexp(ratio)  # ratio = mant * 2**e, mant in [0.5, 1)
-            k = e // 2  # f = 2**k, f**2 within a factor 4 of r / c
-            f = jnp.ldexp(jnp.ones_like(c), k)
-            finv = jnp.ldexp(jnp.ones_like(c), -k)
-            ok = ok & (c * f + r * finv < 0.95 * (c + r))
-            f = jnp.where(ok, f, 1)
-            finv = jnp.where(ok, finv, 1)
-            for j in range(m):
-                if j != i:
-                    a[i][j] = a[i][j] * finv
-                    a[j][i] = a[j][i] * f
-    return a
+    if sweeps <= 0:
+        return a
+    flat = tuple(a[i][j] for i in range(m) for j in range(m))
+
+    def body(_, flat):
+        b = [list(flat[i * m:(i + 1) * m]) for i in range(m)]
+        b = _balance_pass(b)
+        return tuple(b[i][j] for i in range(m) for j in range(m))
+
+    flat = jax.lax.fori_loop(0, sweeps, body, flat)
+    return [list(flat[i * m:(i + 1) * m]) for i in range(m)]

@@ -1,57 +1,143 @@
-"""The whole eigenvalue pipeline on one chunk of SoA matrices: balance, Hessenberg, Francis QR."""
+"""The eigenvalue pipeline on SoA matrices: isolate, balance, Hessenberg, staged Francis QR.
+
+Francis QR needs 3-20 sweeps per matrix (mean about 6 for the 6 x 6 layouts of jifem). A batch
+that sweeps until its slowest matrix is done wastes most of its time, so the sweeps are done in
+rounds (see :func:`eig_soa`): a first pass over all matrices, then rounds on the gathered
+matrices that are still unreduced. The gathers happen between the sweep loops, never inside one.
+Matrices still unreduced when their sweep budget is spent are reported as not converged.
+"""
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
 from jifem._typing import Array
 from jifem.eig._soa import from_hessenberg_entries, hessenberg_entries, unstack
-from jifem.eig.balance import balance
+from jifem.eig.balance import balance, isolate
 from jifem.eig.francis import deflate, extract, sweep
 from jifem.eig.hessenberg import hessenberg
 
 
-def eig_soa(a: Array, max_sweeps: int, balance_sweeps: int = 3) -> tuple[Array, Array, Array]:
-    """Eigenvalues of a batch of real matrices laid out batch-last.
+class QRState(NamedTuple):
+    """Francis iteration state for n matrices (batch last)."""
 
-    Args:
-      a: (m, m, n) real.
-      max_sweeps: most Francis sweeps; the loop stops early once every matrix is reduced.
-      balance_sweeps: balancing passes before the Hessenberg reduction.
+    h: tuple[Array, ...]  # upper-Hessenberg entries row by row, each (n,)
+    nnz: Array  # (n,) int32 nonzero subdiagonals at the last sweep
+    its: Array  # (n,) int32 sweeps since the last deflation
 
-    Returns:
-      ``(re, im, done)``: (m, n), (m, n), (n,) bool.
-    """
-    m = a.shape[0]
-    h = hessenberg(balance(unstack(a), balance_sweeps))
-    nnz0 = jnp.full(a.shape[2:], m - 1, jnp.int32)
-    its0 = jnp.zeros(a.shape[2:], jnp.int32)
 
-    def count(z):
-        return sum(jnp.where(z[k], 0, 1).astype(jnp.int32) for k in range(1, m))
+def _busy(z: list, m: int, shape) -> Array:
+    out = jnp.zeros(shape, bool)
+    for k in range(1, m - 1):
+        out = out | (~z[k] & ~z[k + 1])
+    return out
 
-    def busy(z):
-        out = jnp.zeros(a.shape[2:], bool)
-        for k in range(1, m - 1):
-            out = out | (~z[k] & ~z[k + 1])
-        return out
+
+def prepare(a: Array, one: Array, balance_sweeps: int = 3) -> QRState:
+    """Isolate, balance and reduce to Hessenberg form; a: (m, m, n)."""
+    m, n = a.shape[0], a.shape[2]
+    h = hessenberg(balance(isolate(unstack(a)), balance_sweeps), one)
+    return QRState(
+        hessenberg_entries(h), jnp.full((n,), m - 1, jnp.int32), jnp.zeros((n,), jnp.int32)
+    )
+
+
+def busy(state: QRState, m: int) -> Array:
+    """(n,) bool: some diagonal block is still larger than 2 x 2."""
+    _, z = deflate(from_hessenberg_entries(state.h, m))
+    return _busy(z, m, state.nnz.shape)
+
+
+def iterate(state: QRState, one: Array, m: int, max_sweeps: int) -> QRState:
+    """Up to ``max_sweeps`` Francis sweeps; stops early once every matrix is reduced."""
 
     def cond(carry):
-        i, _, _, _, going = carry
+        i, _, going, _ = carry
         return (i < max_sweeps) & going
 
     def body(carry):
-        i, flat, nnz, its, _ = carry
-        hh = from_hessenberg_entries(flat, m)
-        exc = (its > 0) & (its % 10 == 0)
-        hh, z = sweep(hh, exc)
-        n = count(z)
-        its = jnp.where(n < nnz, 0, its + 1)
-        return i + 1, hessenberg_entries(hh), n, its, jnp.any(busy(z))
+        i, st, _, one = carry
+        hh = from_hessenberg_entries(st.h, m)
+        exc = (st.its > 0) & (st.its % 10 == 0)  # stuck for 10 sweeps: LAPACK's ad hoc shift
+        hh, z = sweep(hh, exc, one)
+        nnz = sum(jnp.where(z[k], 0, 1).astype(jnp.int32) for k in range(1, m))
+        its = jnp.where(nnz < st.nnz, 0, st.its + 1)
+        going = jnp.any(_busy(z, m, nnz.shape))
+        return i + 1, QRState(hessenberg_entries(hh), nnz, its), going, one
 
-    carry = (jnp.int32(0), hessenberg_entries(h), nnz0, its0, jnp.bool_(True))
-    i, flat, _, _, _ = jax.lax.while_loop(cond, body, carry)
-    re, im, done = extract(from_hessenberg_entries(flat, m))
-    finite = jnp.isfinite(sum(re)) & jnp.isfinite(sum(im))
-    return jnp.stack(re), jnp.stack(im), done & finite
+    carry = (jnp.int32(0), state, jnp.bool_(True), one)
+    return jax.lax.while_loop(cond, body, carry)[1]
+
+
+def _take(state: QRState, idx: Array) -> QRState:
+    return jax.tree_util.tree_map(lambda x: jnp.take(x, idx, mode="clip"), state)
+
+
+def _put(state: QRState, idx: Array, sub: QRState) -> QRState:
+    return jax.tree_util.tree_map(lambda x, s: x.at[idx].set(s, mode="drop"), state, sub)
+
+
+def eig_soa(
+    a: Array,
+    one: Array,
+    max_sweeps: int,
+    first: int,
+    later: int,
+    chunk: int = 2048,
+    balance_sweeps: int = 3,
+) -> tuple[Array, Array, Array]:
+    """Eigenvalues of a batch of real matrices laid out batch-last.
+
+    The batch is padded to whole chunks of ``chunk`` matrices. The first ``n / chunk`` rounds sweep
+    one chunk each ``first`` times; every later round gathers up to ``chunk`` matrices that are
+    still unreduced (and under budget), sweeps them ``later`` times and scatters them back, until
+    none is left. One sweep loop is compiled, and it runs on a cache-sized chunk.
+
+    Args:
+      a: (m, m, n) real.
+      one: traced scalar 1.0 of the dtype of ``a`` (pins reflectors; see ``hessenberg.pin``).
+      max_sweeps: sweep budget of one matrix; static.
+      first: sweeps of the first round of a matrix; static.
+      later: sweeps of each later round; static.
+      chunk: matrices per round; static.
+      balance_sweeps: balancing passes before the Hessenberg reduction.
+
+    Returns:
+      ``(re, im, done)``: (m, n), (m, n), (n,) bool (false: not reduced or not finite).
+    """
+    m, n = a.shape[0], a.shape[2]
+    chunk = max(1, min(chunk, n))
+    n_chunks = -(-n // chunk)
+    n_pad = n_chunks * chunk
+    if n_pad > n:  # zero matrices: reduced at once
+        a = jnp.concatenate([a, jnp.zeros((m, m, n_pad - n), a.dtype)], axis=2)
+    state = prepare(a, one, balance_sweeps)
+    spent = jnp.zeros((n_pad,), jnp.int32)
+    max_rounds = n_chunks + n_chunks * (-(-max(max_sweeps - first, 0) // max(later, 1)))
+
+    def todo(state, spent):
+        return busy(state, m) & (spent < max_sweeps)
+
+    def cond(carry):
+        r, state, spent, _ = carry
+        return (r < n_chunks) | ((r < max_rounds) & jnp.any(todo(state, spent)))
+
+    def body(carry):
+        r, state, spent, one = carry
+        in_first = r < n_chunks
+        (left,) = jnp.nonzero(todo(state, spent), size=chunk, fill_value=n_pad)
+        idx = jnp.where(in_first, r * chunk + jnp.arange(chunk), left)
+        k = jnp.where(in_first, first, later)
+        sub = iterate(_take(state, idx), one, m, k)
+        state = _put(state, idx, sub)
+        spent = spent.at[idx].add(k, mode="drop")
+        return r + 1, state, spent, one
+
+    _, state, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), state, spent, one))
+    re, im, done = extract(from_hessenberg_entries(state.h, m))
+    re, im = jnp.stack(re)[:, :n], jnp.stack(im)[:, :n]
+    finite = jnp.all(jnp.isfinite(re), axis=0) & jnp.all(jnp.isfinite(im), axis=0)
+    return re, im, (done[:n] & finite)
