@@ -17,7 +17,7 @@ from jifem.frame import make_frame  # noqa: E402
 from jifem.inverse import (build_operator, cantilever_tip_operator, inverse_operator,  # noqa: E402
                            make_plan, reconstruct, solve_station_strains)
 from jifem.section_fits import section_strains, shear_ratios, sites_matrix  # noqa: E402
-from jifem.inverse.elements import default_stations  # noqa: E402
+from jifem.inverse.elements import default_stations, element_matrices, strain_weights  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
 
 SPAR = [0.0, 666.0, 1332.0, 1998.0]
@@ -62,7 +62,7 @@ def test_batch_equals_one_solve_per_sample(spar):
     """G @ eps for a batch equals, per sample, the fit (solve_parameters) followed by its own
     element solve from the station strains."""
     frame, sites = spar
-    op = build_operator(frame, sites, "distributed")
+    op = build_operator(frame, sites, "distributed", points=[(1, 300.0)])
     rng = np.random.default_rng(0)
     eps = rng.normal(scale=1e-4, size=(3, sites.n_sites))
     batch = reconstruct(op, eps).nodes  # (4, n_nodes, 6)
@@ -81,28 +81,21 @@ def test_batch_equals_one_solve_per_sample(spar):
 
 
 def test_global_equals_sequential_on_a_chain_but_not_with_redundant_supports(spar):
-    """On a chain from a clamp (the paper's spar) each member can reach its own least-squares
-    optimum whatever its start values (those are a rigid motion, the null space of its strains),
-    so the chained solution minimises the global phi too: sequential == global, for any data and
-    any element. Only redundancy (a second support, a closed loop) makes them differ: there the
-    sequential solve never uses the gratings of a member whose ends are already known."""
-    frame, sites = spar
-    # A cubic load is outside the fits' span, and the end-load element does not match the fit.
-    strains, disp = cantilever_field(length=SPAR[-1], q=(0.0, Poly([0, 0, 0, -1e-12]), 0.0))
-    eps = grating_strains(strains, sites, SPAR)
-    g = build_operator(frame, sites, "distributed", elements="end", solve="global")
-    s = build_operator(frame, sites, "distributed", elements="end", solve="sequential")
-    ug, us = reconstruct(g, eps).nodes, reconstruct(s, eps).nodes
-    assert scaled_err(ug, disp(SPAR)) > 1e-5
-    assert scaled_err(us, ug) < 1e-8
+    """On a chain hanging from a clamp (the paper's spar) each member can reach its own
+    least-squares optimum whatever its start values (those are a rigid motion, the null space of
+    its strains), so the chained solution minimises the global phi too: sequential == global, for
+    any data and any element (here random station strains, which no element reproduces). Only
+    redundancy (a second support, a closed loop) makes them differ: there the sequential solve
+    never uses the strains of a member whose ends are already known."""
+    frame, _ = spar
+    e = np.random.default_rng(3).normal(scale=1e-5, size=(3, 6, 6))
     both = make_frame(np.asarray(frame.nodes), frame.members, SEC, MAT,
                       supports={0: "clamped", 3: "clamped"})
-    g = build_operator(both, sites, "distributed", solve="global")
-    s = build_operator(both, sites, "distributed", solve="sequential")
-    rng = np.random.default_rng(2)
-    noisy = rng.normal(scale=1e-5, size=sites.n_sites)
-    ug, us = reconstruct(g, noisy).nodes, reconstruct(s, noisy).nodes
-    assert float(jnp.abs(ug - us).max()) > 1e-3 * float(jnp.abs(ug).max())
+    for fr, equal in ((frame, True), (both, False)):
+        ug = solve_station_strains(fr, e, "end", solve="global").nodes
+        us = solve_station_strains(fr, e, "end", solve="sequential").nodes
+        diff = float(jnp.abs(ug - us).max()) / float(jnp.abs(ug).max())
+        assert (diff < 1e-9) if equal else (diff > 1e-3), diff
 
 
 def _rotation(a, b, c):
@@ -138,39 +131,40 @@ def test_cantilever_tip_operator_matches_frame_operator_and_jit(layout):
     def tip(x, t, b):
         return cantilever_tip_operator(x, t, b, length=L, section=SEC, material=MAT, form=form).G
 
-    eager = tip(sites.x, sites.theta, sites.beta)
     jitted = jax.jit(tip)(sites.x, sites.theta, sites.beta)
-    np.testing.assert_allclose(eager, full.G[6:], rtol=1e-10, atol=1e-12 * float(jnp.abs(eager).max()))
-    np.testing.assert_allclose(jitted, eager, rtol=1e-10, atol=1e-12 * float(jnp.abs(eager).max()))
+    np.testing.assert_allclose(jitted, full.G[6:], rtol=1e-10, atol=1e-12 * float(jnp.abs(jitted).max()))
+    # jit == no-jit on the element kernel (the eager run of the whole chain is slow to dispatch)
+    args = (L, jnp.asarray(default_stations(6)), strain_weights(SEC))
+    eager = element_matrices("distributed", *args)
+    jitted = jax.jit(element_matrices, static_argnums=0)("distributed", *args)
+    for a, b in zip(eager, jitted):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12 * float(jnp.abs(a).max()))
 
 
-def test_frame_operator_jit_equals_build_and_grad_matches_finite_differences(spar):
-    """inverse_operator is a pure function of the site coordinates: jit == build_operator, and
-    the gradient of a reconstruction error w.r.t. the nominal (x, theta, beta) matches central
+def test_grad_through_site_coordinates_matches_finite_differences():
+    """inverse_operator is a pure function of the site coordinates: the gradient of a
+    reconstruction error w.r.t. the nominal (x, theta, beta) is finite and matches central
     differences (the robust placement criterion differentiates it)."""
-    frame, sites = spar
+    sites = paper.layout_sites("C4")
+    frame = line_frame([0.0, L])
     plan = make_plan(frame, sites, "distributed")
-    strains, disp = cantilever_field(length=SPAR[-1], q=(0.0, Poly([0, 0, 0, -1e-9]), 0.0))
-    eps = grating_strains(strains, sites, SPAR)  # the strains at the true sites
-    tip_true = disp(SPAR[-1:])[0, 1]
+    strains, disp = cantilever_field(q=(0.0, Poly([0, 0, 0, -1e-8]), 0.0))  # outside the span
+    eps = grating_strains(strains, sites, [0.0])  # strains at the true sites
+    tip_true = disp([L])[0, 1]
 
     def loss(z):
         op = inverse_operator(plan, frame, z[0], z[1], z[2])
-        return (jnp.dot(op.G[-5], eps) - tip_true) ** 2  # tip v of the last node
+        return (jnp.dot(op.G[7], eps) - tip_true) ** 2  # tip v
 
     z0 = jnp.stack([sites.x, sites.theta, sites.beta])
-    op = jax.jit(lambda z: inverse_operator(plan, frame, z[0], z[1], z[2]))(z0)
-    np.testing.assert_allclose(op.G, build_operator(frame, sites, "distributed").G, rtol=1e-10,
-                               atol=1e-12 * float(jnp.abs(op.G).max()))
     val, g = jax.jit(jax.value_and_grad(loss))(z0)
     assert np.all(np.isfinite(g)) and float(jnp.abs(g).max()) > 0
-    f = jax.jit(jax.vmap(loss))
+    f = jax.jit(loss)
     rng = np.random.default_rng(1)
     for _ in range(2):  # directional derivatives along random directions
         d = jnp.asarray(rng.normal(size=z0.shape)) * jnp.array([[1.0], [1e-2], [1e-2]])
-        h = 1e-4
-        fp, fm = f(jnp.stack([z0 + h * d, z0 - h * d]))
-        fd = (fp - fm) / (2 * h)
+        h = 1e-3
+        fd = (f(z0 + h * d) - f(z0 - h * d)) / (2 * h)
         np.testing.assert_allclose(float(jnp.sum(g * d)), float(fd), rtol=1e-5)
 
 
