@@ -27,7 +27,8 @@ from jifem.config import x64_enabled
 from jifem.forward.builders import cantilever_inverse_frame, wing_loads
 from jifem.forward.recovery import chain_state, site_strains_on_chain
 from jifem.forward.solve import solve
-from jifem.inverse.operator import build_operator, reconstruct
+from jifem.inverse.cases import cantilever_tip
+from jifem.inverse import build_operator, reconstruct
 from jifem.studies import robustness as rstudy
 from jifem.studies import wing as wstudy
 
@@ -97,7 +98,7 @@ def _dof_dict(v) -> dict:
 
 
 def _pct_dict(err, ref) -> dict:
-    scale = rstudy._pct_scale(np.asarray(ref, float))  # noqa: SLF001 (same module family)
+    scale = rstudy.pct_scale(np.asarray(ref, float))
     out = np.abs(np.asarray(err, float)) * scale
     return {d: (float(x) if np.isfinite(x) else None) for d, x in zip(DOFS, out)}
 
@@ -111,7 +112,8 @@ def study_table1() -> dict:
     return table1()
 
 
-def study_noise_free(reference: rstudy.CantileverReference, n_points: int) -> tuple[dict, dict]:
+def study_noise_free(reference: rstudy.CantileverReference, n_points: int,
+                     official: bool = True) -> tuple[dict, dict, dict]:
     """Tables 2-4: exact strains at the nominal sites through the inverse operator
     (:func:`jifem.inverse.build_operator` + :func:`jifem.inverse.reconstruct`, the
     ``jifem reconstruct`` path), tip values and deflection curves.
@@ -139,9 +141,16 @@ def study_noise_free(reference: rstudy.CantileverReference, n_points: int) -> tu
             eps = site_strains_on_chain(reference.model, sol, reference.chain, sites.x,
                                         sites.theta, sites.beta)
             rec = reconstruct(ops[name], eps)
+            # The table values come from `jifem reconstruct`'s own path
+            # (jifem.inverse.cases.cantilever_tip); the curves from the same operator with points.
             tip = np.asarray(rec.nodes[-1])
+            if official:
+                off = cantilever_tip(case, name, n_elements=int(reference.chain.members.shape[0]))
+                tip = np.asarray([off.ifem[d] for d in DOFS])
             results[case][name] = {"ifem": _dof_dict(tip), "abs": _dof_dict(np.abs(tip - ref_tip)),
-                                   "pct": _pct_dict(tip - ref_tip, ref_tip)}
+                                   "pct": _pct_dict(tip - ref_tip, ref_tip),
+                                   "curve_path_tip_difference": float(np.max(np.abs(
+                                       np.asarray(rec.nodes[-1]) - tip)))}
             curves[case][name] = np.asarray(rec.points[:, :3])
     tip_ops = {n: op.G[-6:] for n, op in ops.items()}  # the tip node's rows
     return results, curves, tip_ops
@@ -243,7 +252,8 @@ def run_studies(config: PaperConfig, log: Callable[[str], None] = _stderr,
 
     def cantilever():
         ref = timed("forward", rstudy.cantilever_reference, config.n_elements, CASES)
-        nf, curves, tip_ops = timed("tables 2-4", study_noise_free, ref, config.n_points)
+        nf, curves, tip_ops = timed("tables 2-4", study_noise_free, ref, config.n_points,
+                                    not config.quick)
         rb, errs = timed("tables 5-7", study_robustness, k_rob, ref, config.draws, None, tip_ops)
         return ref, nf, curves, rb, errs
 
@@ -317,8 +327,9 @@ def _section_table1(t1: dict) -> str:
 def _section_noise_free(nf: dict) -> str:
     parts = ["## Tables 2-4: noise-free reconstruction of the tip\n",
              "Exact forward strains (thin-wall shear flow) at the nominal gratings through the "
-             "inverse operator (`jifem.inverse.build_operator` + `reconstruct`). Cells: ours / "
-             "paper. Reference: our forward Timoshenko model (200 elements) / the paper's ANSYS."]
+             "inverse operator, as `jifem reconstruct --case A --layout C3` computes them. Cells: "
+             "ours / paper. Reference: our forward Timoshenko model (200 elements) / the paper's "
+             "ANSYS. PE is '-' where the reference is 0."]
     for case in CASES:
         ref, pt = nf[case]["reference"], paper.PAPER_TIP[case]
         rows = [("reference", *[f"{_f(ref[d], d)} / {_f(pt[d], d)}" for d in DOFS])]
@@ -477,6 +488,45 @@ def _section_wing(res: dict) -> str:
         "our frame is softer):\n\n" + maxt)
 
 
+def studies_markdown(results: dict) -> str:
+    """docs/studies.md: Tables 5-7 and the wing-frame RMSD, with the commands that produce them."""
+    meta = results["meta"]
+    w = results["wing"]
+    table, maxt = wing_tables(w)
+    cmd = "jifem paper" + (" --quick" if meta["quick"] else "") + f" --seed {meta['seed']}"
+    return (
+        "# Studies: robustness (Tables 5-7) and the wing frame (Tables 8-9)\n\n"
+        f"Produced by `{cmd}` (jifem {meta['version']}, x64 = {meta['x64']}, seed "
+        f"{meta['seed']}, {meta['draws']} draws; the same tables are in its `report.md`, the "
+        "numbers in `results.json`). One case and layout at a time: "
+        f"`jifem robustness --case A --layout C3 --draws {meta['draws']} --seed {meta['seed']}` "
+        "(add `--json` for the worst/mean/p95 object).\n\n"
+        "## Tables 5-7: worst case over the draws, ours / paper\n\n"
+        "Perturbation model (paper eq. 29, `jifem.robustness`): every grating misplaced by "
+        "dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg while the solver assumes the "
+        "nominal sites; Gaussian strain noise, 3 sigma = 5 % of the value. Strains at the actual "
+        "sites come from the forward model's exact fields (thin-wall shear flow); the "
+        "reconstruction is the fixed inverse operator of the nominal layout. Worst case per dof: "
+        "the draw with the largest |error| of that dof (its iFEM value, AE, PE). The paper's PE "
+        "are recomputed from its printed values; our reference is our forward model, the "
+        "paper's is ANSYS. All layouts meet the same draws (common random numbers).\n"
+        + robustness_tables(results["robustness"])
+        + "\n\n## Wing frame: RMSD over 16 nodes (eq. 31), global vs sequential\n\n"
+        "Our own simulated frame (the paper's had plates and is stiffer; its test data are not "
+        f"available): two tube spars, ribs at the three section boundaries, "
+        f"{w['elements_per_section']} forward elements per section. Gratings on the main spar "
+        "in the C3 (6 per section, 18) or C4 (8 per section, 24) pattern; loads of Table 8 "
+        f"in -Y (T = end node, D = spread). Noisy: mean RMSD over {w['n_draws']} draws of the "
+        "perturbation model (dx relative to the section length). The paper's RMSD are against "
+        "NDI measurements of its frame, ours against our forward model.\n\n"
+        + table + "\n\nWhy global = sequential here: the instrumented main spar is a chain "
+        "clamped at the root, so the global least squares separates into one problem per "
+        "section whose minimum does not depend on the rigid motion passed on from the previous "
+        "section; the sequential solve therefore reaches the same minimum. Errors do accumulate "
+        "along the spar (the RMSD is dominated by the tip), in both solves alike.\n\n"
+        "Maximum v over the nodes (Table 8):\n\n" + maxt + "\n")
+
+
 def render_markdown(results: dict, figures: list[str], figure_note: str = "") -> str:
     """The whole report.md."""
     meta = results["meta"]
@@ -555,7 +605,8 @@ def make_figures(results: dict, figdata: dict, out: pathlib.Path) -> tuple[list[
 
 
 def write_report(results: dict, figdata: dict, out_dir, figures: bool = True) -> pathlib.Path:
-    """Write ``report.md``, ``results.json`` and the figures into ``out_dir``; returns report.md."""
+    """Write ``report.md``, ``studies.md`` (the docs/studies.md tables), ``results.json`` and the
+    figures into ``out_dir``; returns the path of report.md."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files, note = make_figures(results, figdata, out) if figures else ([], "figures: off")
@@ -565,4 +616,5 @@ def write_report(results: dict, figdata: dict, out_dir, figures: bool = True) ->
     (out / "results.json").write_text(json.dumps(to_jsonable(results), indent=1) + "\n")
     path = out / "report.md"
     path.write_text(render_markdown(results, files, note))
+    (out / "studies.md").write_text(studies_markdown(results))
     return path

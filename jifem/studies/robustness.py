@@ -28,7 +28,7 @@ from jifem.forward.builders import cantilever_loads, paper_cantilever
 from jifem.forward.recovery import Chain, make_chain
 from jifem.forward.solve import ForwardModel, ForwardSolution, build_model, solve
 from jifem.frame import DOF_NAMES
-from jifem.inverse.operator import cantilever_tip_operator
+from jifem.inverse import cantilever_tip_operator
 from jifem.sensors import Sites
 from jifem import robustness as rob
 from jifem.studies.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
@@ -184,7 +184,7 @@ class RobustnessSummary(NamedTuple):
     n_draws: int
 
 
-def _pct_scale(reference: np.ndarray) -> np.ndarray:
+def pct_scale(reference: np.ndarray) -> np.ndarray:
     """100 / |ref| per dof, NaN where |ref| is ~0 relative to the other dof of its kind."""
     ref = np.abs(np.asarray(reference, float))
     scale = np.full(ref.shape, np.nan)
@@ -203,7 +203,7 @@ def summarize(result: RobustnessResult) -> RobustnessSummary:
     idx = np.argmax(np.where(np.isfinite(err), err, np.inf), axis=0)
     cols = np.arange(err.shape[1])
     worst_abs = err[idx, cols]
-    scale = _pct_scale(result.reference)
+    scale = pct_scale(result.reference)
     mean_abs = err.mean(axis=0)
     p95_abs = np.quantile(err, QUANTILE, axis=0)
     return RobustnessSummary(

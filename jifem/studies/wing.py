@@ -25,7 +25,7 @@ from jifem.forward.builders import Wing, WingInverse, wing_frame, wing_inverse_f
 from jifem.forward.recovery import Chain, chain_state, make_chain
 from jifem.forward.solve import ForwardModel, build_model, solve
 from jifem.frame import member_axes
-from jifem.inverse.operator import InverseOperator, build_operator
+from jifem.inverse import InverseOperator, build_operator
 from jifem.sensors import Sites, make_sites
 from jifem import robustness as rob
 from jifem.studies.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
