@@ -12,11 +12,12 @@ from jifem.inverse.operator import SOURCES as SOURCES
 from jifem.inverse.operator import InverseOperator as InverseOperator
 from jifem.inverse.operator import InversePlan as InversePlan
 from jifem.inverse.operator import Reconstruction as Reconstruction
-from jifem.inverse.operator import TipOperator as TipOperator
+from jifem.inverse.cantilever import TipOperator as TipOperator
 from jifem.inverse.operator import build_operator as build_operator
-from jifem.inverse.operator import cantilever_tip_operator as cantilever_tip_operator
+from jifem.inverse.cantilever import cantilever_tip_operator as cantilever_tip_operator
 from jifem.inverse.operator import check_operator as check_operator
 from jifem.inverse.operator import make_plan as make_plan
 from jifem.inverse.operator import inverse_operator as inverse_operator
 from jifem.inverse.operator import reconstruct as reconstruct
-from jifem.inverse.operator import solve_station_strains as solve_station_strains
+from jifem.inverse.stations import solve_station_strains as solve_station_strains
+from jifem.inverse.stations import station_operator as station_operator

@@ -21,9 +21,8 @@ from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_axes
 from jifem.inverse.assembly import (element_system, frame_numbering, member_loads,
                                     point_operator, solve_global)
-from jifem.inverse.elements import (BUILD_COMPILER_OPTIONS, DEFAULT_STATIONS, check_element, check_stations,
-                                    default_stations, element_matrices, spd_solve,
-                                    strain_weights)
+from jifem.inverse.elements import (BUILD_COMPILER_OPTIONS, DEFAULT_STATIONS, check_element,
+                                    check_stations, default_stations)
 from jifem.inverse.sequential import sequential_blocks, sequential_order, solve_sequential
 from jifem.materials import Material
 from jifem.section_fits import (basis, check_form, cond_limit, fit_operator, sensor_matrix,
@@ -395,102 +394,6 @@ def reconstruct(op: InverseOperator, strains: ArrayLike) -> Reconstruction:
     return Reconstruction(nodes=u.reshape(u.shape[:-1] + (-1, 6)), points=p)
 
 
-def solve_station_strains(frame: Frame, strains: ArrayLike, elements, *,
-                          stations: ArrayLike | None = None, solve: str = "global",
-                          points=None) -> Reconstruction:
-    """Reconstruct from section strains given at the stations of every member (no gratings).
-
-    Args:
-      frame: the inverse frame.
-      strains: (..., n_members, n_stations, 6) section strains e1..e6 at the stations.
-      elements: element name for all members or one per member.
-      stations: (n_stations,) or (n_members, n_stations) fractions of L; default
-        :func:`~jifem.inverse.elements.default_stations` for the strain array's n_stations.
-      solve: ``"global"`` or ``"sequential"``; points: optional (member, x_mm) sequence.
-
-    Raises:
-      ValueError: on too few stations or a singular frame (outside jit).
-    """
-    e = jnp.asarray(strains)
-    n_members, n_st = e.shape[-3], e.shape[-2]
-    elements = tuple(check_element(k) for k in _per_member(elements, n_members, "elements"))
-    st = np.broadcast_to(default_stations(n_st) if stations is None else np.asarray(stations, float),
-                         (n_members, n_st))
-    for m in range(n_members):
-        check_stations(elements[m], st[m])
-    dofs, free, n_dof = frame_numbering(frame)
-    blocks = (tuple(sequential_blocks(frame, dofs, sequential_order(frame)))
-              if solve == "sequential" else None)
-    if solve not in SOLVES:
-        raise ValueError(f"unknown solve {solve!r}; choose from {SOLVES}")
-    length = np.asarray(member_axes(frame)[0])
-    pm, px = _points(points, length)
-    plan = InversePlan(forms=("stations",) * n_members, elements=elements, site_groups=(),
-                       station_groups=(), stations=st, station_mask=np.ones(st.shape, bool),
-                       n_sites=0, dofs=dofs, free=free, n_dof=n_dof, solve=solve, blocks=blocks,
-                       point_member=pm, point_x=px)
-    op = _at_top_level(station_operator, plan, frame)
-    if not isinstance(op.cond, jax.core.Tracer) and not float(op.cond) < cond_limit(op.G.dtype):
-        raise ValueError(f"the inverse frame keeps rigid-body modes: the reduced k is singular "
-                         f"(scaled condition number {float(op.cond):.3g}); support it (frame.fixed)")
-    return reconstruct(op, e.reshape(e.shape[:-3] + (-1,)))
-
-
-def station_operator(plan: InversePlan, frame: Frame) -> InverseOperator:
-    """G from the station section strains (n_members * n_stations * 6 inputs, member-major)."""
-    n_members, n_st = plan.stations.shape
-    length = member_axes(frame)[0]
-    n_in = n_members * n_st * 6
-    E = jnp.eye(n_in, dtype=length.dtype).reshape(n_members, n_st, 6, n_in)
-    weights = length[:, None] * jnp.ones(plan.stations.shape, length.dtype) / n_st
-    G, Gp, cond = solve_maps(plan, frame, E, jnp.asarray(plan.stations), weights)
-    lim = cond_limit(G.dtype)
-    return InverseOperator(G=G, G_points=Gp, cond=cond, fit_cond=jnp.ones(n_members, G.dtype),
-                           ok=(cond < lim) & jnp.all(jnp.isfinite(G)))
-
-
-class TipOperator(NamedTuple):
-    """Tip map of a single-member cantilever.
-
-    Attributes:
-      G: (6, n_sites) tip (u, v, w, theta_x, theta_y, theta_z) = G @ eps, member axes.
-      cond: () scaled condition number of the grating fit; ok: () bool.
-    """
-
-    G: Array
-    cond: Array
-    ok: Array
-
-
-def cantilever_tip_operator(x: ArrayLike, theta: ArrayLike, beta: ArrayLike, *, length: float,
-                            section: CrossSection, material: Material, form: str,
-                            element: str | None = None,
-                            n_stations: int = DEFAULT_STATIONS) -> TipOperator:
-    """Cheap path: one inverse element clamped at x = 0; tip dof = G @ eps (pure jnp).
-
-    Equal to :func:`build_operator` on a one-member clamped frame along the member axis, without
-    the frame (a 6 x 6 solve); vmap it over layouts, differentiate it through x, theta, beta.
-
-    Args:
-      x, theta, beta: (n_sites,) grating sites (mm, rad, rad).
-      length: member length L, mm. section, material: scalar-field properties.
-      form: ``"end"`` or ``"distributed"`` grating fit; element: default the form's.
-      n_stations: element stations (evenly spaced midpoints).
-
-    Raises:
-      ValueError: on an unknown form/element or too few stations (static checks only).
-    """
-    check_form(form)
-    element = check_element(element or DEFAULT_ELEMENT[form])
-    st = jnp.asarray(check_stations(element, default_stations(n_stations)))
-    x = jnp.asarray(x, dtype=jnp.result_type(float))
-    m_y, m_z = shear_ratios(section, material)
-    A = sensor_matrix(x, theta, beta, form, radius=section.R, nu=material.nu, m_y=m_y, m_z=m_z)
-    fo = fit_operator(A)
-    em = element_matrices(element, length, st, strain_weights(section))
-    H = basis(st * length, form, m_y, m_z)  # (n_st, 6, n_par)
-    E = jnp.einsum("xkp,ps->xks", H, fo.P)  # (n_st, 6, n_sites)
-    F = jnp.einsum("ixk,xks->is", em.s, E)  # (12, n_sites)
-    G, kcond = spd_solve(em.k[6:, 6:], F[6:])
-    lim = cond_limit(G.dtype)
-    return TipOperator(G=G, cond=fo.cond, ok=fo.ok & (kcond < lim) & jnp.all(jnp.isfinite(G)))
+# Moved to their own modules; still importable from here.
+from jifem.inverse.cantilever import TipOperator, cantilever_tip_operator  # noqa: E402,F401
+from jifem.inverse.stations import solve_station_strains, station_operator  # noqa: E402,F401

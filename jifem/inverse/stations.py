@@ -1,0 +1,70 @@
+"""Reconstruction from section strains given at the element stations (no gratings)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem._typing import ArrayLike
+from jifem.frame import Frame, member_axes
+from jifem.inverse.assembly import frame_numbering
+from jifem.inverse.elements import check_element, check_stations, default_stations
+from jifem.inverse.operator import (SOLVES, InverseOperator, InversePlan, Reconstruction,
+                                    _at_top_level, _per_member, _points, reconstruct, solve_maps)
+from jifem.inverse.sequential import sequential_blocks, sequential_order
+from jifem.section_fits import cond_limit
+
+
+def solve_station_strains(frame: Frame, strains: ArrayLike, elements, *,
+                          stations: ArrayLike | None = None, solve: str = "global",
+                          points=None) -> Reconstruction:
+    """Reconstruct from section strains given at the stations of every member (no gratings).
+
+    Args:
+      frame: the inverse frame.
+      strains: (..., n_members, n_stations, 6) section strains e1..e6 at the stations.
+      elements: element name for all members or one per member.
+      stations: (n_stations,) or (n_members, n_stations) fractions of L; default
+        :func:`~jifem.inverse.elements.default_stations` for the strain array's n_stations.
+      solve: ``"global"`` or ``"sequential"``; points: optional (member, x_mm) sequence.
+
+    Raises:
+      ValueError: on too few stations or a singular frame (outside jit).
+    """
+    e = jnp.asarray(strains)
+    n_members, n_st = e.shape[-3], e.shape[-2]
+    elements = tuple(check_element(k) for k in _per_member(elements, n_members, "elements"))
+    st = np.broadcast_to(default_stations(n_st) if stations is None else np.asarray(stations, float),
+                         (n_members, n_st))
+    for m in range(n_members):
+        check_stations(elements[m], st[m])
+    dofs, free, n_dof = frame_numbering(frame)
+    blocks = (tuple(sequential_blocks(frame, dofs, sequential_order(frame)))
+              if solve == "sequential" else None)
+    if solve not in SOLVES:
+        raise ValueError(f"unknown solve {solve!r}; choose from {SOLVES}")
+    length = np.asarray(member_axes(frame)[0])
+    pm, px = _points(points, length)
+    plan = InversePlan(forms=("stations",) * n_members, elements=elements, site_groups=(),
+                       station_groups=(), stations=st, station_mask=np.ones(st.shape, bool),
+                       n_sites=0, dofs=dofs, free=free, n_dof=n_dof, solve=solve, blocks=blocks,
+                       point_member=pm, point_x=px)
+    op = _at_top_level(station_operator, plan, frame)
+    if not isinstance(op.cond, jax.core.Tracer) and not float(op.cond) < cond_limit(op.G.dtype):
+        raise ValueError(f"the inverse frame keeps rigid-body modes: the reduced k is singular "
+                         f"(scaled condition number {float(op.cond):.3g}); support it (frame.fixed)")
+    return reconstruct(op, e.reshape(e.shape[:-3] + (-1,)))
+
+
+def station_operator(plan: InversePlan, frame: Frame) -> InverseOperator:
+    """G from the station section strains (n_members * n_stations * 6 inputs, member-major)."""
+    n_members, n_st = plan.stations.shape
+    length = member_axes(frame)[0]
+    n_in = n_members * n_st * 6
+    E = jnp.eye(n_in, dtype=length.dtype).reshape(n_members, n_st, 6, n_in)
+    weights = length[:, None] * jnp.ones(plan.stations.shape, length.dtype) / n_st
+    G, Gp, cond = solve_maps(plan, frame, E, jnp.asarray(plan.stations), weights)
+    lim = cond_limit(G.dtype)
+    return InverseOperator(G=G, G_points=Gp, cond=cond, fit_cond=jnp.ones(n_members, G.dtype),
+                           ok=(cond < lim) & jnp.all(jnp.isfinite(G)))
