@@ -150,3 +150,42 @@ def test_sharded_run_equals_unsharded_on_two_host_devices():
                          env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "OK" in out.stdout
+
+
+SHARDED_KERNEL = textwrap.dedent("""
+    import os
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
+    import jax, jax.numpy as jnp, numpy as np
+    jax.config.update("jax_enable_x64", True)
+    try:
+        from jifem.eig import eigvals  # noqa: F401
+    except ImportError:
+        print("SKIP"); raise SystemExit(0)
+    from jifem.placement import criteria as crit, layout as lay
+    from jifem.optim import pso
+    space = lay.layout_space(6)
+    problem = crit.make_problem("end", eig_method="kernel")
+    entry = crit.get("gap")
+    obj = lay.make_objective(lambda s: entry.value(s, problem), space, "max")
+    lo, up = lay.bounds(space)
+    assert not pso.uses_host_eig(obj, 12)
+    keys = jax.random.split(jax.random.key(0), 2)
+    a = pso.pso_run_swarms(keys, obj, lo, up, n_particles=4, n_iterations=3, shard=True)
+    b = pso.pso_run_swarms(keys, obj, lo, up, n_particles=4, n_iterations=3, shard=False)
+    np.testing.assert_allclose(a.history, b.history, rtol=1e-10)
+    print("OK")
+""")
+
+
+@pytest.mark.skipif(os.environ.get("JIFEM_SLOW") != "1",
+                    reason="the plain-jnp eigenvalue kernel takes ~1 min to compile on 2 CPU "
+                           "cores; set JIFEM_SLOW=1")
+def test_sharded_kernel_gap_equals_unsharded():
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
+               JAX_PLATFORMS="cpu")
+    out = subprocess.run([sys.executable, "-c", SHARDED_KERNEL], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    if "SKIP" in out.stdout:
+        pytest.skip("jifem.eig (plain-jnp eigenvalue kernel) not available yet")
+    assert "OK" in out.stdout

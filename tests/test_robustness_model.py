@@ -99,7 +99,7 @@ def test_zero_perturbation_gives_the_noise_free_answer(draws):
 
 def test_robust_criterion_without_perturbation_is_the_noise_free_error():
     from jifem.forward.recovery import site_strains_on_chain
-    from jifem.inverse.operator import cantilever_tip_operator
+    from jifem.inverse import cantilever_tip_operator
     from jifem.placement import robust
 
     rm = robust.robust_model(jax.random.key(0), "end", 6, n_draws=3, n_elements=10,

@@ -21,10 +21,11 @@ from jifem import paper
 from jifem.cli._common import format_table, print_json
 from jifem.section_fits import FORMS
 
-#: Defaults, measured on 2 shared CPU cores to take about 30 s for the gap (docs/placement.md).
-DEFAULT_SWARMS = 4
+#: Defaults, measured on 2 shared CPU cores: about 25 s of search for the gap, plus the 1000-draw
+#: robust report (docs/placement.md). More swarms beat more iterations on this multimodal gap.
+DEFAULT_SWARMS = 8
 DEFAULT_PARTICLES = 50
-DEFAULT_ITERATIONS = 400
+DEFAULT_ITERATIONS = 200
 DEFAULT_REFINE = 100
 #: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
 ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30)

@@ -147,7 +147,8 @@ CRITERIA: dict[str, Criterion] = {
                            "smallest singular value of the column-scaled A"),
     "logdet": Criterion(_logdet, _logdet, "max", True, "-",
                         "log det((AD)^T AD), D-optimal"),
-    "robust": Criterion(_robust, _soft_robust, "min", False, "mm",
+    # Exactly row-order invariant: draws follow the gratings' x order (jifem.placement.robust).
+    "robust": Criterion(_robust, _soft_robust, "min", True, "mm",
                         "95th percentile of the tip error |(dv, dw)| under misplacement and "
                         "noise, worst over loads A-C"),
 }

@@ -3,7 +3,7 @@
 For a nominal layout, every Monte-Carlo draw misplaces the gratings (:mod:`jifem.robustness`),
 reads the forward solver's exact strains at the actual sites (thin-wall shear flow, mean of the
 two sides at a node), adds noise, and maps them through the fixed tip operator of the NOMINAL
-layout (``jifem.inverse.operator.cantilever_tip_operator``: the solver assumes the nominal
+layout (``jifem.inverse.cantilever_tip_operator``: the solver assumes the nominal
 sites). The error of a draw is |(v, w)_reconstructed - (v, w)_forward| at the tip, mm. The
 criterion is its 95th percentile over the draws (or the mean), worst over the load cases (paper:
 A, B, C); minimise.
@@ -123,7 +123,7 @@ def tip_errors(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
       ((n_cases, n_draws) |(dv, dw)|, mm; () bool: the tip operator is usable).
     """
     from jifem.forward.recovery import site_strains_on_chain  # noqa: PLC0415
-    from jifem.inverse.operator import cantilever_tip_operator  # noqa: PLC0415
+    from jifem.inverse import cantilever_tip_operator  # noqa: PLC0415
 
     op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=rm.length,
                                  section=rm.section, material=rm.material, form=rm.form)
