@@ -39,6 +39,10 @@ def parser(description: str) -> argparse.ArgumentParser:
     p.add_argument("--figures", default=None,
                    help="folder for the PNG scaling curves (default: benchmarks/figures; 'none': skip)")
     p.add_argument("--repeats", type=int, default=None, help="steady-state repeats (default by size)")
+    p.add_argument("--methods", default=None,
+                   help="eigenvalue back ends of the jifem rows, comma-separated from lapack,kernel "
+                        "(default: both where jifem.eig exists; lapack only at --size tiny, because "
+                        "the kernel takes 15-90 s to compile per batch shape on a busy 2-core CPU)")
     return p
 
 
@@ -151,6 +155,20 @@ def save_scaling(path: str, x, series: dict, *, xlabel: str, ylabel: str, title:
         ax.set_title(title, fontsize=9)
         fig.tight_layout()
     return plotting.save(fig, path)
+
+
+def eig_methods(args) -> list[str]:
+    """The eigenvalue back ends to benchmark (see --methods)."""
+    if args.methods:
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    else:
+        methods = ["lapack"] if args.size == "tiny" else ["lapack", "kernel"]
+    if "kernel" in methods and not eig_kernel_available():
+        note("jifem.eig.eigvals not available: the 'kernel' rows are skipped")
+        methods.remove("kernel")
+    elif "kernel" not in methods:
+        note("the 'kernel' rows are skipped (pass --methods lapack,kernel to include them)")
+    return methods
 
 
 def eig_kernel_available() -> bool:

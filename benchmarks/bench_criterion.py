@@ -88,11 +88,7 @@ def main(argv=None) -> int:
     repeats = args.repeats or REPEATS[args.size]
     batches = BATCHES[args.size]
     mt = 0.0 if args.size == "tiny" else 0.2
-    impls = ["jifem-lapack"]
-    if C.eig_kernel_available():
-        impls.insert(0, "jifem-kernel")
-    else:
-        C.note("jifem.eig.eigvals not available: the 'kernel' rows are skipped")
+    impls = [f"jifem-{m}" for m in C.eig_methods(args)]
     curves: dict[str, dict[str, list]] = {}
     for form in FORMS[args.size]:
         A_all = random_matrices(jax.random.key(0), form, max(batches))

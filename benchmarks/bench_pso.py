@@ -164,9 +164,7 @@ def main(argv=None) -> int:
     f = NumpyGap("end")
     n_choices = f.m
     case = f"{P}x{N} end-form gap, 6 tilt choices"
-    methods = ["lapack"] + (["kernel"] if C.eig_kernel_available() else [])
-    if "kernel" not in methods:
-        C.note("jifem.eig.eigvals not available: no 'jifem-kernel' rows")
+    methods = C.eig_methods(args)
 
     # Same objective? Compare the numpy and jax costs on random points.
     obj, (lo, hi) = jax_objective("lapack")

@@ -5,7 +5,9 @@ Forward: the paper's cantilever meshed with n = 10 .. 800 elements, load A.
 - ``jifem-solve``: jitted jifem.forward.solve (loads, triangular solves, end forces, fields);
 - ``numpy-solve``: baseline, np.linalg.solve of the reduced stiffness (jifem's assembled K,
   supported dof removed) for the same load vector (``ratio`` = numpy time / jifem time);
-- ``scipy-cho``: scipy.linalg.cho_factor + cho_solve of the same system.
+- ``scipy-cho``: scipy.linalg.cho_factor + cho_solve of the same system;
+- ``scipy-banded``: scipy.linalg.solveh_banded on the same system stored as a band (a line of
+  beam elements has half-bandwidth 11 in node order): what a sparse/banded forward solver costs.
 
 Inverse: the cantilever as k = 1 .. 32 inverse elements, the C3 pattern (6 gratings, "end" fit)
 on each; G maps 6 k gratings to 6 (k + 1) nodal dof.
@@ -68,7 +70,7 @@ def main(argv=None) -> int:
     repeats = args.repeats or cfg["repeats"]
     rep = C.Reporter("scaling", args.size, args.out)
     fwd: dict[str, list] = {"jifem build_model": [], "jifem solve": [], "numpy solve (dense)": [],
-                            "scipy cho_factor+solve": []}
+                            "scipy cho_factor+solve": [], "scipy solveh_banded": []}
     for n in cfg["elements"]:
         frame = paper_cantilever(n)
         loads = cantilever_loads(frame, "A")
@@ -90,16 +92,24 @@ def main(argv=None) -> int:
         mt = 0.0 if args.size == "tiny" else 0.3
         np_s, u = C.time_numpy(lambda: np.linalg.solve(Kf, ff), repeats, min_time=mt)
         sp_s, _ = C.time_numpy(lambda: sl.cho_solve(sl.cho_factor(Kf), ff), repeats, min_time=mt)
+        rr, cc = np.nonzero(Kf)
+        bw = int(np.max(np.abs(rr - cc)))
+        ab = np.zeros((bw + 1, Kf.shape[0]))
+        for d in range(bw + 1):  # upper form: ab[bw - d, j] = K[j - d, j]
+            ab[bw - d, d:] = np.diagonal(Kf, d)
+        sb_s, ub = C.time_numpy(lambda: sl.solveh_banded(ab, ff), repeats, min_time=mt)
         err = float(np.max(np.abs(u - np.asarray(sol.displacements).reshape(-1)[free])))
         common = dict(case=f"forward cantilever, load A", elements=n, batch=n, n_dof=int(free.sum()),
                       repeats=repeats)
         rep.emit(impl="numpy-solve", median_s=np_s, compile_s=0.0, ratio=1.0, **common)
         rep.emit(impl="scipy-cho", median_s=sp_s, compile_s=0.0, ratio=np_s / sp_s, **common)
+        rep.emit(impl="scipy-banded", median_s=sb_s, compile_s=0.0, ratio=np_s / sb_s,
+                 half_bandwidth=bw, max_abs_diff=float(np.max(np.abs(ub - u))), **common)
         rep.emit(impl="jifem-build", median_s=build_s, compile_s=build_first, ratio=np_s / build_s,
                  **common)
         rep.emit(impl="jifem-solve", median_s=solve_s, compile_s=comp, ratio=np_s / solve_s,
                  max_abs_diff=err, **common)
-        for k, v in zip(fwd, (build_s, solve_s, np_s, sp_s)):
+        for k, v in zip(fwd, (build_s, solve_s, np_s, sp_s, sb_s)):
             fwd[k].append(v)
 
     inv: dict[str, list] = {"jifem build_operator (compiled)": [], "jifem build_operator (first call)": [],

@@ -15,7 +15,14 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "benchmarks"
 SCRIPTS = sorted(p.name for p in BENCH.glob("bench_*.py"))
-REQUIRED = ("bench", "size", "impl", "median_s", "compile_s", "device", "jax_version", "dtype")
+REQUIRED = ("bench", "size", "median_s", "compile_s", "device", "jax_version", "dtype")
+# bench_eigvals.py (the eigenvalue kernel's own benchmark) names these "method" and
+# "evals_per_s"/"ratio_vs_numpy"; both spellings are accepted.
+IMPL_KEYS = ("impl", "method")
+
+
+def _has_rate(row) -> bool:
+    return any(k in ("rate", "ratio") or k.startswith("ratio") or k.endswith("_per_s") for k in row)
 TIMEOUT = 240
 
 
@@ -32,7 +39,7 @@ def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bench")
     procs = {}
     for name in SCRIPTS:
-        cmd = [sys.executable, str(BENCH / name), "--size", "tiny", "--figures", "none"]
+        cmd = [sys.executable, str(BENCH / name), "--size", "tiny"]
         procs[name] = subprocess.Popen(cmd, cwd=tmp, env=_env(tmp), stdout=subprocess.PIPE,
                                        stderr=subprocess.PIPE, text=True)
     out = {}
@@ -61,11 +68,12 @@ def test_bench_tiny(runs, name):
         missing = [k for k in REQUIRED if k not in row]
         assert not missing, f"{name}: missing {missing} in {row}"
         assert row["size"] == "tiny"
-        assert "ratio" in row or "rate" in row
+        assert any(k in row for k in IMPL_KEYS), f"{name}: no impl/method in {row}"
+        assert _has_rate(row), f"{name}: no rate or ratio in {row}"
         assert any(k in row for k in ("case", "batch")), row
         assert row["dtype"] == "float64"
         assert row["median_s"] is None or row["median_s"] >= 0
-    impls = {r["impl"] for r in rows}
+    impls = {next(r[k] for k in IMPL_KEYS if k in r) for r in rows}
     assert len(impls) >= 2, f"{name}: a benchmark compares at least two implementations"
 
 
