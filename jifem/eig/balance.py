@@ -31,14 +31,11 @@ def isolate(a: list[list[Array]], passes: int = 2) -> list[list[Array]]:
     """
     m = len(a)
     a = [list(row) for row in a]
-    for _ in range(passes):
-        for j in range(m):
-            col0 = sum(jnp.abs(a[i][j]) for i in range(m) if i != j) == 0
-            row0 = sum(jnp.abs(a[j][i]) for i in range(m) if i != j) == 0
-            for i in range(m):
-                if i != j:
-                    a[j][i] = jnp.where(col0, 0, a[j][i])
-                    a[i][j] = jnp.where(row0, 0, a[i][j])
+    for _ in range(passes):  # masks of one pass from one snapshot (the zeroings commute)
+        col0 = [sum(jnp.abs(a[i][j]) for i in range(m) if i != j) == 0 for j in range(m)]
+        row0 = [sum(jnp.abs(a[j][i]) for i in range(m) if i != j) == 0 for j in range(m)]
+        a = [[a[i][j] if i == j else jnp.where(col0[i] | row0[j], 0, a[i][j])
+              for j in range(m)] for i in range(m)]  # fmt: skip
     return a
 
 
@@ -59,33 +56,32 @@ def _pow2(k: Array, dtype) -> Array:
 
 
 def _balance_pass(a: list[list[Array]]) -> list[list[Array]]:
+    """One simultaneous (Jacobi) pass: all factors from one snapshot, applied at once."""
     m = len(a)
-    a = [list(row) for row in a]
     dtype = a[0][0].dtype
     tiny = jnp.finfo(dtype).tiny
+    lim = jnp.finfo(dtype).maxexp // 4
+    fs, finvs = [], []
     for i in range(m):
         c = sum(jnp.abs(a[j][i]) for j in range(m) if j != i)
         r = sum(jnp.abs(a[i][j]) for j in range(m) if j != i)
         ok = (c >= tiny) & (r >= tiny) & jnp.isfinite(c + r)
         k = (_exponent(r) - _exponent(c)) >> 1  # f = 2**k, f**2 ~ r / c within a factor 4
-        lim = jnp.finfo(dtype).maxexp // 4
         k = jnp.where(ok, jnp.clip(k, -lim, lim), 0)
         f, finv = _pow2(k, dtype), _pow2(-k, dtype)
         ok = c * f + r * finv < 0.95 * (c + r)
-        f = jnp.where(ok, f, 1)
-        finv = jnp.where(ok, finv, 1)
-        for j in range(m):
-            if j != i:
-                a[i][j] = a[i][j] * finv
-                a[j][i] = a[j][i] * f
-    return a
+        fs.append(jnp.where(ok, f, 1))
+        finvs.append(jnp.where(ok, finv, 1))
+    return [[a[i][j] if i == j else a[i][j] * (finvs[i] * fs[j]) for j in range(m)]
+            for i in range(m)]  # fmt: skip
 
 
-def balance(a: list[list[Array]], sweeps: int = 3) -> list[list[Array]]:
+def balance(a: list[list[Array]], sweeps: int = 4) -> list[list[Array]]:
     """Similarity-scale ``a`` by powers of two so that row and column norms become comparable.
 
-    Gauss-Seidel over the rows, ``sweeps`` times (LAPACK iterates to convergence; the layouts of
-    jifem converge in 2-3 sweeps). Row ``i`` is divided and column ``i`` multiplied by
+    ``sweeps`` simultaneous passes over all rows (LAPACK sweeps Gauss-Seidel to convergence; a
+    simultaneous pass compiles to far less code, and 4 passes balance the jifem layouts as well
+    as LAPACK for the accuracy of the eigenvalues). Row ``i`` is divided and column ``i`` multiplied by
     ``f = 2**k`` with ``f**2 ~ r / c`` (``r``, ``c``: off-diagonal 1-norms of row and column ``i``),
     applied only where it cuts ``c + r`` by 5 % (the LAPACK test). Powers of two keep the
     similarity exact, so the eigenvalues are unchanged to the last bit.

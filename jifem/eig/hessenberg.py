@@ -40,12 +40,15 @@ def householder(alpha: Array, xs: list[Array]) -> tuple[Array, list[Array], list
     return tau, v, tv, jnp.where(nz, beta, alpha)
 
 
-def hessenberg(a: list[list[Array]], one: Array | None = None) -> list[list[Array | None]]:
+def hessenberg(
+    a: list[list[Array]], one: Array | None = None, pin_state: int = 0
+) -> list[list[Array | None]]:
     """Reduce ``a`` to upper Hessenberg form by Householder similarity (same eigenvalues).
 
     Args:
       a: nested lists (m, m) of arrays of the batch shape.
       one: traced scalar 1.0 used to pin each reflector (see :func:`pin`); ``None``: no pinning.
+      pin_state: with ``one``, also pin the whole matrix every ``pin_state`` steps (0: never).
 
     Returns:
       Nested lists (m, m); entries below the subdiagonal are ``None`` (zero).
@@ -53,6 +56,10 @@ def hessenberg(a: list[list[Array]], one: Array | None = None) -> list[list[Arra
     m = len(a)
     h: list[list[Array | None]] = [list(row) for row in a]
     for k in range(m - 2):
+        if one is not None and pin_state and k > 0 and k % pin_state == 0:
+            flat = pin(one, *(x for row in h for x in row if x is not None))
+            it = iter(flat)
+            h = [[None if x is None else next(it) for x in row] for row in h]
         rows = list(range(k + 1, m))
         tau, v, tv, beta = householder(h[k + 1][k], [h[i][k] for i in rows[1:]])
         if one is not None:

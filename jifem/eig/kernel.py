@@ -116,7 +116,10 @@ def eigvals(
         a = a.astype(jnp.result_type(float))
     if method == "lapack":
         return eigvals_lapack(a)
-    return _eigvals_qr(a, max_sweeps, int(chunk))
+    batch, m = a.shape[:-2], a.shape[-1]
+    n = int(np.prod(batch, dtype=int))
+    w, ok = _eigvals_qr(a.reshape(n, m, m), max_sweeps, int(chunk))  # one compile per (n, m)
+    return w.reshape(*batch, m), ok.reshape(batch)
 
 
 def eigvals_lapack(a: ArrayLike) -> tuple[Array, Array]:

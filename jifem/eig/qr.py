@@ -36,10 +36,10 @@ def _busy(z: list, m: int, shape) -> Array:
     return out
 
 
-def prepare(a: Array, one: Array, balance_sweeps: int = 3) -> QRState:
+def prepare(a: Array, one: Array, balance_sweeps: int = 4) -> QRState:
     """Isolate, balance and reduce to Hessenberg form; a: (m, m, n)."""
     m, n = a.shape[0], a.shape[2]
-    h = hessenberg(balance(isolate(unstack(a)), balance_sweeps), one)
+    h = hessenberg(balance(isolate(unstack(a)), balance_sweeps), one, pin_state=2)
     return QRState(
         hessenberg_entries(h), jnp.full((n,), m - 1, jnp.int32), jnp.zeros((n,), jnp.int32)
     )
@@ -62,7 +62,7 @@ def iterate(state: QRState, one: Array, m: int, max_sweeps: int) -> QRState:
         i, st, _, one = carry
         hh = from_hessenberg_entries(st.h, m)
         exc = (st.its > 0) & (st.its % 10 == 0)  # stuck for 10 sweeps: LAPACK's ad hoc shift
-        hh, z = sweep(hh, exc, one)
+        hh, z = sweep(hh, exc, one, pin_state=2 if m <= 8 else 1)
         nnz = sum(jnp.where(z[k], 0, 1).astype(jnp.int32) for k in range(1, m))
         its = jnp.where(nnz < st.nnz, 0, st.its + 1)
         going = jnp.any(_busy(z, m, nnz.shape))
@@ -87,7 +87,7 @@ def eig_soa(
     first: int,
     later: int,
     chunk: int = 2048,
-    balance_sweeps: int = 3,
+    balance_sweeps: int = 4,
 ) -> tuple[Array, Array, Array]:
     """Eigenvalues of a batch of real matrices laid out batch-last.
 
@@ -139,5 +139,6 @@ def eig_soa(
     _, state, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), state, spent, one))
     re, im, done = extract(from_hessenberg_entries(state.h, m))
     re, im = jnp.stack(re)[:, :n], jnp.stack(im)[:, :n]
+    done = jnp.broadcast_to(jnp.asarray(done), (n_pad,))[:n]  # a Python bool for m = 2
     finite = jnp.all(jnp.isfinite(re), axis=0) & jnp.all(jnp.isfinite(im), axis=0)
-    return re, im, (done[:n] & finite)
+    return re, im, done & finite

@@ -1,0 +1,273 @@
+"""Tests of jifem.eig: the batched jnp eigenvalue kernel against LAPACK, flags, transforms, grads."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from jifem.eig import eigvals, eigvals_lapack, min_gap  # noqa: E402
+
+# --- application-like matrices (local helper; the sensor-map module is not imported) ----------
+R, NU, K2, E = 13.0, 0.3, 0.531, 75000.0
+G, T_WALL = E / 2.6, 1.5
+AREA = np.pi * (R**2 - (R - T_WALL) ** 2)
+INERTIA = np.pi / 4 * (R**4 - (R - T_WALL) ** 4)
+M_Y = M_Z = E * INERTIA / (K2 * G * AREA)
+L_BEAM = 660.0
+C1 = [(0.5, -120, 0), (0.5, -120, 45), (0.5, 0, 0), (0.5, 0, 45), (0.5, 120, 0), (0.5, 120, 45)]
+C3 = [(0.2, -120, 0), (0.2, 0, 0), (0.2, 120, 0), (0.8, -120, 0), (0.8, 0, 45), (0.8, 120, 0)]
+C2 = [(0.33, -120, 45), (0.5, -120, 0), (0.5, -120, 45), (0.5, 0, 0), (0.5, 0, 45),
+      (0.5, 120, 0), (0.5, 120, 45), (0.66, 120, 45)]  # fmt: skip
+C4 = [(0.2, -120, 0), (0.2, 0, 0), (0.2, 120, 0), (0.5, -120, 0), (0.5, 0, 0), (0.8, -120, 0),
+      (0.8, 0, 45), (0.8, 120, 0)]  # fmt: skip
+
+
+def _t_row(th, b):
+    c, s = np.cos(b), np.sin(b)
+    a = c * c - NU * s * s
+    return np.stack(
+        [a, a * R * np.sin(th), a * R * np.cos(th), c * s * np.cos(th), -c * s * np.sin(th),
+         c * s * R * np.ones_like(th)], -1)  # fmt: skip
+
+
+def _h(x, form):
+    z, o = np.zeros_like(x), np.ones_like(x)
+    if form == 6:
+        rows = [[o, z, z, z, z, z], [z, x, z, o, z, z], [z, z, x, z, o, z],
+                [z, M_Y * o, z, z, z, z], [z, z, M_Z * o, z, z, z], [z, z, z, z, z, o]]  # fmt: skip
+    else:
+        rows = [[o, z, z, z, z, z, z, z], [z, x * x, x, o, z, z, z, z],
+                [z, z, z, z, x * x, x, o, z], [z, 2 * M_Y * x, M_Y * o, z, z, z, z, z],
+                [z, z, z, z, 2 * M_Z * x, M_Z * o, z, z], [z, z, z, z, z, z, z, o]]  # fmt: skip
+    return np.stack([np.stack(r, -1) for r in rows], -2)
+
+
+def build(x, th, b, form):
+    """Square sensor map A (..., form, form): row i is T(theta_i, beta_i) @ H(x_i)."""
+    return np.einsum("...i,...ij->...j", _t_row(th, b), _h(x, form))
+
+
+def random_layouts(rng, n, form):
+    x = rng.uniform(132, 528, (n, form))
+    th = rng.uniform(-np.pi, np.pi, (n, form))
+    b = np.zeros((n, form))
+    b[np.arange(n), rng.integers(0, form, n)] = np.pi / 4
+    return build(x, th, b, form)
+
+
+def named(layout, form):
+    a = np.array(layout, float)
+    return build(a[:, 0] * L_BEAM, np.deg2rad(a[:, 1]), np.deg2rad(a[:, 2]), form)
+
+
+def gap_np(w):
+    d = np.abs(w[..., :, None] - w[..., None, :])
+    iu = np.triu_indices(w.shape[-1], 1)
+    return d[..., iu[0], iu[1]].min(-1)
+
+
+def similar(rng, blocks):
+    """Random well-conditioned similarity transform of a block-diagonal real matrix."""
+    m = blocks.shape[-1]
+    q, _ = np.linalg.qr(rng.normal(size=(m, m)))
+    s = q @ np.diag(rng.uniform(0.5, 2.0, m))
+    return s @ blocks @ np.linalg.inv(s)
+
+
+def special_matrices(rng):
+    """(matrix, exact eigenvalues) pairs: complex pairs, repeated, near-repeated, 6 decades."""
+    out = []
+    rot = np.zeros((6, 6))
+    for k, (a, b) in enumerate([(1.0, 2.0), (-3.0, 0.5), (0.2, 7.0)]):
+        rot[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] = [[a, b], [-b, a]]
+    out.append((similar(rng, rot), np.array([1 + 2j, 1 - 2j, -3 + 0.5j, -3 - 0.5j, 0.2 + 7j, 0.2 - 7j])))
+    lam = np.array([1.0, 1.0, 2.0, 3.0, 4.0, 5.0])
+    out.append((similar(rng, np.diag(lam)), lam))
+    lam = np.array([1.0, 1.0 + 1e-7, 2.0, 3.0, 4.0, 4.0 + 1e-6])
+    out.append((similar(rng, np.diag(lam)), lam))
+    lam = np.logspace(-3, 3, 6)
+    out.append((similar(rng, np.diag(lam)), lam))
+    lam = np.array([-1e3, -1.0, 1e-3, 0.5, 20.0, 700.0])
+    out.append((similar(rng, np.diag(lam)) * np.array([1, 1e3, 1e3, 1, 1e-3, 1]), lam))  # noqa
+    return out
+
+
+N_RANDOM = 10_000
+
+
+@pytest.fixture(scope="module")
+def batch6():
+    """10^4 random 6 x 6 layouts, then C1, C3 and the special matrices: one compile."""
+    rng = np.random.default_rng(0)
+    specials = special_matrices(rng)
+    a = np.concatenate(
+        [random_layouts(rng, N_RANDOM, 6), named(C1, 6)[None], named(C3, 6)[None]]
+        + [s[0][None] for s in specials]
+    )
+    w, ok = eigvals(jnp.asarray(a))
+    return a, np.asarray(w), np.asarray(ok), specials
+
+
+@pytest.fixture(scope="module")
+def batch8():
+    rng = np.random.default_rng(1)
+    a = np.concatenate([random_layouts(rng, N_RANDOM, 8), named(C2, 8)[None], named(C4, 8)[None]])
+    w, ok = eigvals(jnp.asarray(a))
+    return a, np.asarray(w), np.asarray(ok)
+
+
+def test_gap_of_6x6_layouts_agrees_with_lapack_and_disagreements_are_flagged(batch6):
+    a, w, ok, _ = batch6
+    g, g_ref = gap_np(w[:N_RANDOM]), gap_np(np.linalg.eigvals(a[:N_RANDOM]))
+    agree = np.abs(g - g_ref) <= 1e-9 * g_ref
+    assert agree.mean() >= 0.999
+    assert np.all(agree | ~ok[:N_RANDOM])  # every disagreement is flagged
+
+
+def test_gap_of_8x8_layouts_agrees_with_lapack_to_its_own_reproducibility(batch8):
+    # With eigenvalues from 1e-2 to 1e6, LAPACK's gap is reproducible only to ~1e-8: LAPACK on A
+    # and on A^T (same spectrum) differ by more than 1e-9 in ~3 % of these layouts. The kernel
+    # is at least as close to LAPACK as LAPACK is to itself.
+    a, w, ok = batch8
+    ok = ok[:N_RANDOM]
+    ref = np.linalg.eigvals(a[:N_RANDOM])
+    g, g_ref = gap_np(w[:N_RANDOM]), gap_np(ref)
+    g_t = gap_np(np.linalg.eigvals(np.swapaxes(a[:N_RANDOM], -1, -2)))
+    rel = np.abs(g - g_ref) / g_ref
+    rel_lapack = np.abs(g_t - g_ref) / g_ref
+    assert ok.mean() >= 0.999
+    assert (rel <= 1e-9).mean() >= (rel_lapack <= 1e-9).mean()
+    assert (rel[ok] <= 1e-6).mean() >= 0.999
+    assert np.all(rel[ok] <= 1e-4)
+
+
+def test_named_layouts_match_lapack(batch6, batch8):
+    a6, w6, ok6, _ = batch6
+    a8, w8, ok8 = batch8
+    for a, w, ok in [(a6[N_RANDOM : N_RANDOM + 2], w6[N_RANDOM : N_RANDOM + 2], ok6),
+                     (a8[N_RANDOM:], w8[N_RANDOM:], ok8)]:  # fmt: skip
+        np.testing.assert_allclose(gap_np(w), gap_np(np.linalg.eigvals(a)), rtol=1e-9)
+    assert ok6[N_RANDOM : N_RANDOM + 2].all() and ok8[N_RANDOM:].all()
+    assert 1.0 < gap_np(w6[N_RANDOM + 1]) < 100.0  # C3: "tens" (the paper printed 11.45)
+
+
+def _match(w, lam):
+    """Distance of each exact eigenvalue to the nearest computed one."""
+    return np.abs(lam[:, None] - w[None, :]).min(axis=1)
+
+
+def test_complex_pairs_repeated_and_spread_eigenvalues(batch6):
+    _, w, ok, specials = batch6
+    ws = w[N_RANDOM + 2 :]
+    assert ok[N_RANDOM + 2 :].all()
+    (pairs, lam_p), (rep, lam_r), (near, lam_n), (spread, lam_s), (scaled, lam_c) = specials
+    np.testing.assert_array_less(_match(ws[0], lam_p), 1e-12 * 10)
+    np.testing.assert_allclose(np.sort(ws[0].imag), np.sort(-ws[0].imag), atol=1e-12)  # conj
+    assert np.abs(ws[1].imag).max() < 1e-6  # a repeated real eigenvalue stays real
+    np.testing.assert_array_less(_match(ws[1], lam_r), 1e-7)
+    np.testing.assert_array_less(_match(ws[2], lam_n), 1e-7)
+    np.testing.assert_allclose(gap_np(ws[2]), 1e-7, rtol=1e-3)
+    for wk, lam in [(ws[3], lam_s), (ws[4], lam_c)]:  # six decades: relative accuracy each
+        np.testing.assert_array_less(_match(wk, lam) / np.abs(lam), 1e-9)
+
+
+def test_jit_equals_no_jit_and_any_batch_shape(batch6):
+    a = jnp.asarray(batch6[0][:64])
+    w, ok = eigvals(a)
+    wj, okj = jax.jit(eigvals)(a)
+    np.testing.assert_allclose(np.asarray(wj), np.asarray(w), rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(okj, ok)
+    w4, ok4 = eigvals(a.reshape(4, 16, 6, 6))  # same (n, m): no new compile
+    assert w4.shape == (4, 16, 6) and ok4.shape == (4, 16)
+    np.testing.assert_array_equal(np.asarray(w4).reshape(64, 6), np.asarray(w))
+
+
+def test_vmap_equals_loop(batch6):
+    a = jnp.asarray(batch6[0][:64]).reshape(2, 32, 6, 6)
+    wv, okv = jax.vmap(eigvals)(a)
+    for i in range(2):
+        wi, oki = eigvals(a[i])
+        np.testing.assert_allclose(np.asarray(wv[i]), np.asarray(wi), rtol=1e-13, atol=1e-13)
+        np.testing.assert_array_equal(okv[i], oki)
+
+
+def _gap_sum(a):
+    return jnp.sum(min_gap(eigvals(a)[0]))
+
+
+def test_gradient_of_min_gap_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    a = jnp.asarray(np.stack([named(C1, 6), named(C3, 6), random_layouts(rng, 1, 6)[0]]))
+    d = jnp.asarray(rng.normal(size=a.shape)) * jnp.abs(a)  # relative perturbation direction
+    g = jax.grad(_gap_sum)(a)
+    _, jvp = jax.jvp(_gap_sum, (a,), (d,))
+    for i in range(a.shape[0]):
+        di = d * (jnp.arange(a.shape[0]) == i)[:, None, None]
+        h = 1e-6
+        fd = (_gap_sum(a + h * di) - _gap_sum(a - h * di)) / (2 * h)
+        np.testing.assert_allclose(float(jnp.sum(g * di)), float(fd), rtol=1e-5)
+    np.testing.assert_allclose(float(jvp), float(jnp.sum(g * d)), rtol=1e-10)
+
+
+def test_gradient_is_finite_at_repeated_eigenvalues():
+    jordan = np.diag([2.0, 2.0, 2.0, 3.0, 4.0, 5.0]) + np.diag([1.0, 1.0, 0, 0, 0], 1)
+    a = jnp.asarray(np.stack([np.diag([1.0, 1.0, 2.0, 3.0, 4.0, 5.0]), jordan, np.eye(6)]))
+    g = jax.grad(_gap_sum)(a)
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_lowering_has_no_lapack_call_or_callback():
+    x = jnp.ones((8, 6, 6)) + jnp.eye(6)
+    text = jax.jit(eigvals).lower(x).as_text().lower()
+    assert "lapack" not in text and "callback" not in text and "custom_call" not in text
+    assert "lapack" in jax.jit(eigvals_lapack).lower(x).as_text().lower()  # the test can see one
+
+
+def test_float32_runs(batch6):
+    a = batch6[0][:256]
+    w, ok = eigvals(jnp.asarray(a, jnp.float32))
+    assert w.dtype == jnp.complex64 and ok.dtype == jnp.bool_
+    rel = np.abs(gap_np(np.asarray(w)) - gap_np(np.linalg.eigvals(a))) / gap_np(np.linalg.eigvals(a))
+    assert np.asarray(ok).mean() > 0.95
+    assert np.median(rel[np.asarray(ok)]) < 1e-3
+
+
+@pytest.mark.parametrize("m", [2, 3, 5])  # m = 12 works but compiles for ~3 min (see README_eig)
+def test_other_sizes_match_lapack(m):
+    rng = np.random.default_rng(m)
+    a = rng.normal(size=(32, m, m)) * np.logspace(-2, 2, m)  # badly scaled columns
+    w, ok = eigvals(jnp.asarray(a))
+    assert np.asarray(ok).all()
+    ref = np.linalg.eigvals(a)
+    for wi, ri in zip(np.asarray(w), ref):
+        np.testing.assert_array_less(_match(wi, ri), 1e-9 * np.abs(ri).max())
+
+
+def test_tiny_budget_flags_unconverged_matrices(batch6):
+    a = batch6[0][:512]
+    w, ok = eigvals(jnp.asarray(a), max_sweeps=3)
+    ok = np.asarray(ok)
+    assert 0 < ok.sum() < ok.size
+    ref = np.linalg.eigvals(a[ok])
+    np.testing.assert_allclose(gap_np(np.asarray(w)[ok]), gap_np(ref), rtol=1e-8)
+
+
+def test_min_gap_and_lapack_wrapper():
+    w = jnp.array([[0.0, 3.0, 1.0 + 1.0j], [2.0, 2.0, 5.0]])
+    np.testing.assert_allclose(min_gap(w), [np.sqrt(2.0), 0.0])
+    assert np.all(np.isfinite(np.asarray(jax.grad(lambda x: min_gap(x).sum())(jnp.real(w)))))
+    wl, okl = eigvals_lapack(jnp.eye(3)[None])
+    assert wl.shape == (1, 3) and okl.shape == (1,) and bool(okl[0])
+    wm, okm = eigvals(jnp.eye(3)[None], method="lapack")
+    np.testing.assert_array_equal(np.asarray(wm), np.asarray(wl))
+
+
+@pytest.mark.parametrize(
+    "bad, kwargs", [(np.ones((3, 4)), {}), (np.ones(3), {}), (np.eye(3), {"method": "x"})]
+)
+def test_bad_input_raises(bad, kwargs):
+    with pytest.raises(ValueError):
+        eigvals(bad, **kwargs)
