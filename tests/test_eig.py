@@ -91,7 +91,8 @@ def special_matrices(rng):
     lam = np.logspace(-3, 3, 6)
     out.append((similar(rng, np.diag(lam)), lam))
     lam = np.array([-1e3, -1.0, 1e-3, 0.5, 20.0, 700.0])
-    out.append((similar(rng, np.diag(lam)) * np.array([1, 1e3, 1e3, 1, 1e-3, 1]), lam))  # noqa
+    d = np.array([1.0, 1e3, 1e3, 1.0, 1e-3, 1.0])  # badly scaled columns, as with mm units
+    out.append((similar(rng, np.diag(lam)) * d / d[:, None], lam))
     return out
 
 
