@@ -20,6 +20,11 @@ on each; G maps 6 k gratings to 6 (k + 1) nodal dof.
 
 Figures: figures/forward_scaling.png, figures/inverse_scaling.png.
 
+BLAS runs single-threaded here (OPENBLAS_NUM_THREADS etc. default to 1, set before numpy loads;
+override them in the environment): on a shared 2-core machine multi-threaded OpenBLAS spins on
+busy cores and a 150x150 solve then takes 0.1 s instead of 0.2 ms. jax's CPU LAPACK calls go
+through the same library, so both sides get the same setting.
+
     python benchmarks/bench_scaling.py --size small
 """
 
@@ -29,7 +34,10 @@ import os
 import sys
 import time
 
-import numpy as np
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as C  # noqa: E402

@@ -47,9 +47,13 @@ def criterion(rows):
                                     if i in by else "-" for i in impls]
             cells += [fmt(by[i]["ratio"]) if i in by else "-" for i in impls[1:]]
             lines.append("| " + " | ".join(cells) + " |")
-        comp = {r["impl"]: r["compile_s"] for r in rs if r["impl"].startswith("jifem")}
-        out.append(f"**{case}** (compile, first call: "
-                   + ", ".join(f"{k} {v:.2f} s" for k, v in comp.items()) + ")\n\n" + "\n".join(lines))
+        comp = defaultdict(list)
+        for r in rs:
+            if r["impl"].startswith("jifem"):
+                comp[r["impl"]].append(r["compile_s"])
+        out.append(f"**{case}** (first call, compile + run, per batch shape: "
+                   + ", ".join(f"{k} {min(v):.1f}-{max(v):.1f} s" for k, v in comp.items())
+                   + "; * = loop extrapolated from 1e4 matrices)\n\n" + "\n".join(lines))
     return "\n\n".join(out)
 
 
