@@ -149,23 +149,28 @@ def make_frame(nodes: ArrayLike, members: ArrayLike,
                  fixed=fixed)
 
 
-def member_axes(frame: Frame) -> tuple[Array, Array]:
+def member_axes(frame: Frame, xp=jnp) -> tuple[Array, Array]:
     """Length and local axes of every member.
+
+    Args:
+      frame: the frame.
+      xp: array namespace: ``jax.numpy`` (default; traceable) or ``numpy`` for build-time checks
+        without JAX dispatch.
 
     Returns:
       (length, rot): length (n_members,) mm; rot (n_members, 3, 3) whose rows are the local
       x, y, z unit vectors in global axes, so ``rot @ v_global = v_local``.
     """
-    nodes = jnp.asarray(frame.nodes)
-    members = jnp.asarray(frame.members)
+    nodes = xp.asarray(frame.nodes)
+    members = xp.asarray(frame.members)
     d = nodes[members[:, 1]] - nodes[members[:, 0]]  # (n_members, 3)
-    length = jnp.linalg.norm(d, axis=-1)
+    length = xp.linalg.norm(d, axis=-1)
     ex = d / length[:, None]
-    o = jnp.asarray(frame.orientation)
-    ey = o - jnp.sum(o * ex, axis=-1, keepdims=True) * ex
-    ey = ey / jnp.linalg.norm(ey, axis=-1, keepdims=True)
-    ez = jnp.cross(ex, ey)
-    return length, jnp.stack([ex, ey, ez], axis=1)
+    o = xp.broadcast_to(xp.asarray(frame.orientation), ex.shape)
+    ey = o - xp.sum(o * ex, axis=-1, keepdims=True) * ex
+    ey = ey / xp.linalg.norm(ey, axis=-1, keepdims=True)
+    ez = xp.cross(ex, ey)
+    return length, xp.stack([ex, ey, ez], axis=1)
 
 
 def member_dofs(frame: Frame) -> np.ndarray:

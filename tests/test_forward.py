@@ -17,7 +17,7 @@ import pytest  # noqa: E402
 
 from jifem import forward as fw  # noqa: E402
 from jifem import paper  # noqa: E402
-from jifem.frame import make_frame  # noqa: E402
+from jifem.frame import make_frame, member_axes  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
 
 L = paper.LENGTH
@@ -131,7 +131,7 @@ def _balance(frame, loads, sol):
     F = np.asarray(loads.nodal) + np.asarray(sol.reactions)
     total_f = F[:, :3].sum(0)
     total_m = (np.cross(nodes, F[:, :3]) + F[:, 3:]).sum(0)
-    lengths, _ = fw.assembly.np_member_axes(frame)
+    lengths, _ = member_axes(frame, np)
     q = np.asarray(loads.member_uniform) * lengths[:, None]  # resultant per member
     mid = nodes[np.asarray(frame.members)].mean(1)
     return total_f + q.sum(0), total_m + np.cross(mid, q).sum(0)

@@ -10,7 +10,7 @@ import pytest  # noqa: E402
 
 from jifem import forward as fw  # noqa: E402
 from jifem import paper  # noqa: E402
-from jifem.frame import make_frame  # noqa: E402
+from jifem.frame import make_frame, member_axes  # noqa: E402
 from jifem.sensors import make_sites  # noqa: E402
 
 SEC, MAT = paper.section(), paper.material()
@@ -21,7 +21,7 @@ GA = SEC.k2y * MAT.G * SEC.A
 def _balance(frame, loads, sol):
     nodes = np.asarray(frame.nodes)
     F = np.asarray(loads.nodal) + np.asarray(sol.reactions)
-    lengths, _ = fw.assembly.np_member_axes(frame)
+    lengths, _ = member_axes(frame, np)
     q = np.asarray(loads.member_uniform) * lengths[:, None]
     mid = nodes[np.asarray(frame.members)].mean(1)
     f = F[:, :3].sum(0) + q.sum(0)
@@ -68,7 +68,7 @@ def test_space_corner_frame_matches_virtual_work_hand_calculation():
     # section forces of the middle (Y) member at its mid-length under P along X: shear force
     # along the member's local axis that is global X, torsion P c about global Y
     st = fw.member_state(model, jax.tree_util.tree_map(lambda x: x[0], sols), 1, b / 2)
-    _, rot = fw.assembly.np_member_axes(frame)
+    _, rot = member_axes(frame, np)
     force_global = rot[1].T @ np.asarray(st.forces[:3])  # (N, Qy, Qz) -> global
     np.testing.assert_allclose(force_global, [P, 0, 0], atol=1e-9)
     assert abs(abs(float(st.forces[3])) - P * c) < 1e-9 * P * c
@@ -91,7 +91,7 @@ def test_wing_frame_topology_and_loads(wing):
     for kg in (paper.WING_TIP_KG[0], paper.WING_DISTRIBUTED_KG[-1]):
         for kind, ml in (("tip", False), ("distributed", False), ("distributed", True)):
             loads = fw.wing_loads(w, kind, kg, member_load=ml)
-            lengths, _ = fw.assembly.np_member_axes(frame)
+            lengths, _ = member_axes(frame, np)
             total = np.asarray(loads.nodal)[:, :3].sum(0) + (
                 np.asarray(loads.member_uniform) * lengths[:, None]).sum(0)
             np.testing.assert_allclose(total, [0, -kg * paper.GRAVITY, 0], rtol=1e-12)

@@ -23,13 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"jifem {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(f"jifem.cli.{name}")
-        except ModuleNotFoundError as err:  # subcommand not written yet
-            if err.name == f"jifem.cli.{name}":
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(f"jifem.cli.{name}").register(sub)
     return parser
 
 

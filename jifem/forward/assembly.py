@@ -65,23 +65,6 @@ def make_loads(frame: Frame, nodal: dict | ArrayLike | None = None,
                  member_uniform=fill(member_uniform, (frame.n_members, 3), "member"))
 
 
-def np_member_axes(frame: Frame) -> tuple[np.ndarray, np.ndarray]:
-    """numpy twin of :func:`jifem.frame.member_axes` for build-time checks (no jax dispatch).
-
-    Returns:
-      (length (n_members,) mm, rot (n_members, 3, 3) rows = local x, y, z in global axes).
-    """
-    nodes = np.asarray(frame.nodes, float)
-    members = np.asarray(frame.members)
-    d = nodes[members[:, 1]] - nodes[members[:, 0]]
-    length = np.linalg.norm(d, axis=-1)
-    ex = d / length[:, None]
-    o = np.broadcast_to(np.asarray(frame.orientation, float), ex.shape)
-    ey = o - np.sum(o * ex, axis=-1, keepdims=True) * ex
-    ey = ey / np.linalg.norm(ey, axis=-1, keepdims=True)
-    return length, np.stack([ex, ey, np.cross(ex, ey)], axis=1)
-
-
 def _components(n_nodes: int, members: np.ndarray) -> list[np.ndarray]:
     parent = list(range(n_nodes))
 

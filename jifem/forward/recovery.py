@@ -32,9 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.forward.assembly import np_member_axes
 from jifem.forward.solve import ForwardModel, ForwardSolution
-from jifem.frame import Frame
+from jifem.frame import Frame, member_axes
 from jifem.sensors import Sites, make_sites, strain_row
 
 SHEAR_MODELS = ("flow", "kinematic")
@@ -199,7 +198,7 @@ def make_chain(frame: Frame, members: ArrayLike | None = None, tol: float = 1e-9
     """
     members = np.arange(frame.n_members) if members is None else np.asarray(members, np.int64)
     conn = np.asarray(frame.members)
-    length, rot = np_member_axes(frame)
+    length, rot = member_axes(frame, np)
     for a, b in zip(members[:-1], members[1:]):
         if conn[a, 1] != conn[b, 0]:
             raise ValueError(f"chain: member {b} does not start at the end node of member {a}")
@@ -281,8 +280,8 @@ def locate_sites(fine_frame: Frame, coarse_frame: Frame, sites: Sites, tol: floa
       ValueError: if a site's point lies on no fine member, or the fine member is not collinear,
         runs the other way, has another local y or another radius.
     """
-    Lc, rc = np_member_axes(coarse_frame)
-    Lf, rf = np_member_axes(fine_frame)
+    Lc, rc = member_axes(coarse_frame, np)
+    Lf, rf = member_axes(fine_frame, np)
     nodes_c, nodes_f = np.asarray(coarse_frame.nodes), np.asarray(fine_frame.nodes)
     start_f = nodes_f[np.asarray(fine_frame.members)[:, 0]]
     Rc = np.broadcast_to(np.asarray(coarse_frame.section.R, float), Lc.shape)

@@ -17,7 +17,7 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.forward.assembly import (Loads, assemble_loads, check_frame, element_dofs,
-                                    member_equivalent_loads, np_member_axes)
+                                    member_equivalent_loads)
 from jifem.forward.element import member_stiffness
 from jifem.frame import Frame, member_axes
 
@@ -82,7 +82,7 @@ def continuations(frame: Frame, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarr
       (next_member, prev_member), int arrays (n_members,), -1 where there is none.
     """
     members = np.asarray(frame.members)
-    length, rot = np_member_axes(frame)
+    length, rot = member_axes(frame, np)
     R = np.broadcast_to(np.asarray(frame.section.R, float), (members.shape[0],))
     nxt = -np.ones(members.shape[0], np.int64)
     prv = -np.ones(members.shape[0], np.int64)
