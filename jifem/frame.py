@@ -79,6 +79,32 @@ def default_orientation(axis: ArrayLike) -> np.ndarray:
     return np.array([0.0, 0.0, 1.0]) if abs(axis[1]) > 0.99 else np.array([0.0, 1.0, 0.0])
 
 
+def check_topology(nodes: ArrayLike, members: ArrayLike, orientation: ArrayLike) -> None:
+    """Build-time checks shared by :func:`make_frame` and the solvers (numpy).
+
+    Raises:
+      ValueError: on a node that no member touches, a zero-length member, or an orientation vector
+        parallel to its member (or zero).
+    """
+    nodes = np.asarray(nodes, float)
+    members = np.asarray(members, np.int64)
+    unused = sorted(set(range(nodes.shape[0])) - set(members.ravel().tolist()))
+    if unused:
+        raise ValueError(f"node(s) {unused} belong to no member")
+    d = nodes[members[:, 1]] - nodes[members[:, 0]]
+    lengths = np.linalg.norm(d, axis=1)
+    scale = max(float(np.ptp(nodes, axis=0).max()), 1.0)
+    short = np.flatnonzero(lengths <= 1e-9 * scale)
+    if short.size:
+        raise ValueError(f"member(s) {short.tolist()} have zero length")
+    o = np.broadcast_to(np.asarray(orientation, float), d.shape)
+    cross = np.linalg.norm(np.cross(d / lengths[:, None], o), axis=1)
+    bad = np.flatnonzero(cross <= 1e-6 * np.linalg.norm(o, axis=1))
+    if bad.size:
+        raise ValueError(f"orientation vector of member(s) {bad.tolist()} is parallel to the member "
+                         "(or zero): it cannot fix local y")
+
+
 def make_frame(nodes: ArrayLike, members: ArrayLike,
                section: CrossSection | Sequence[CrossSection],
                material: Material | Sequence[Material],
@@ -108,25 +134,13 @@ def make_frame(nodes: ArrayLike, members: ArrayLike,
     n_nodes, n_members = nodes.shape[0], members.shape[0]
     if members.min() < 0 or members.max() >= n_nodes:
         raise ValueError(f"member node indices must lie in [0, {n_nodes - 1}]")
-    unused = sorted(set(range(n_nodes)) - set(members.ravel().tolist()))
-    if unused:
-        raise ValueError(f"node(s) {unused} belong to no member")
-    d = nodes[members[:, 1]] - nodes[members[:, 0]]
-    lengths = np.linalg.norm(d, axis=1)
-    scale = max(float(np.ptp(nodes, axis=0).max()), 1.0)
-    short = np.flatnonzero(lengths <= 1e-9 * scale)
-    if short.size:
-        raise ValueError(f"member(s) {short.tolist()} have zero length")
-    ex = d / lengths[:, None]
     if orientation is None:
+        d = nodes[members[:, 1]] - nodes[members[:, 0]]
+        ex = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
         orient = np.stack([default_orientation(e) for e in ex])
     else:
         orient = np.broadcast_to(np.asarray(orientation, float), (n_members, 3)).copy()
-    cross = np.linalg.norm(np.cross(ex, orient), axis=1)
-    bad = np.flatnonzero(cross <= 1e-6 * np.linalg.norm(orient, axis=1))
-    if bad.size:
-        raise ValueError(f"orientation vector of member(s) {bad.tolist()} is parallel to the member "
-                         "(or zero): it cannot fix local y")
+    check_topology(nodes, members, orient)
     sections = [section] * n_members if isinstance(section, CrossSection) else list(section)
     materials = [material] * n_members if isinstance(material, Material) else list(material)
     if len(sections) != n_members or len(materials) != n_members:

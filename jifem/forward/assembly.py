@@ -13,7 +13,7 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.forward.element import local_equivalent_loads, member_stiffness
-from jifem.frame import Frame, member_axes
+from jifem.frame import Frame, check_topology, member_axes
 
 
 class Loads(NamedTuple):
@@ -122,21 +122,7 @@ def check_frame(frame: Frame) -> None:
     nodes = np.asarray(frame.nodes, float)
     members = np.asarray(frame.members, np.int64)
     n_nodes = nodes.shape[0]
-    unused = sorted(set(range(n_nodes)) - set(members.ravel().tolist()))
-    if unused:
-        raise ValueError(f"node(s) {unused} belong to no member")
-    d = nodes[members[:, 1]] - nodes[members[:, 0]]
-    lengths = np.linalg.norm(d, axis=1)
-    scale = max(float(np.ptp(nodes, axis=0).max()), 1.0)
-    short = np.flatnonzero(lengths <= 1e-9 * scale)
-    if short.size:
-        raise ValueError(f"member(s) {short.tolist()} have zero length")
-    o = np.asarray(frame.orientation, float)
-    cross = np.linalg.norm(np.cross(d / lengths[:, None], o), axis=1)
-    bad = np.flatnonzero(cross <= 1e-6 * np.linalg.norm(o, axis=1))
-    if bad.size:
-        raise ValueError(f"orientation vector of member(s) {bad.tolist()} is parallel to "
-                         "the member")
+    check_topology(nodes, members, frame.orientation)
     for obj, names in ((frame.section, ("A", "Iy", "Iz", "J", "k2y", "k2z", "R", "t")),
                        (frame.material, ("E", "G"))):
         for name in names:
