@@ -29,12 +29,27 @@ from jifem.section_fits import column_scales
 #: Eigenvalue back ends for the gap: "lapack" (jnp.linalg.eigvals, a host call per matrix) or
 #: "kernel" (jifem.eig, batched plain-jnp QR with a convergence flag).
 EIG_METHODS = ("kernel", "lapack")
-DEFAULT_EIG = "lapack"
+
+
+def default_eig_method() -> str:
+    """The eigenvalue back end chosen by measurement for the current JAX backend.
+
+    On CPU, LAPACK's geev is faster than the plain-jnp kernel at the swarm's batch sizes and
+    compiles in seconds instead of tens of seconds (benchmarks/README.md), so "lapack". On an
+    accelerator geev runs on the host, and the kernel keeps the whole search on the device, so
+    "kernel".
+    """
+    return "lapack" if jax.default_backend() == "cpu" else "kernel"
 
 
 def eigenvalues(A: ArrayLike, method: str | None = None) -> tuple[Array, Array]:
-    """Complex eigenvalues of square real A (..., m, m) and a per-matrix trust flag (...,)."""
-    method = DEFAULT_EIG if method is None else method
+    """Complex eigenvalues of square real A (..., m, m) and a per-matrix trust flag (...,).
+
+    Args:
+      A: (..., m, m) real matrices.
+      method: "lapack", "kernel" or None for :func:`default_eig_method`.
+    """
+    method = default_eig_method() if method is None else method
     A = jnp.asarray(A)
     if A.shape[-1] != A.shape[-2]:
         raise ValueError(f"the eigenvalue gap needs a square A (as many gratings as parameters), "

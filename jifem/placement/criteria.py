@@ -60,7 +60,7 @@ def make_problem(form: str, *, section: CrossSection | None = None,
       ValueError: on an unknown form or eigenvalue method.
     """
     check_form(form)
-    eig_method = crit.DEFAULT_EIG if eig_method is None else eig_method
+    eig_method = crit.default_eig_method() if eig_method is None else eig_method
     if eig_method not in crit.EIG_METHODS:
         raise ValueError(f"unknown eigenvalue method {eig_method!r}; choose from {crit.EIG_METHODS}")
     section = paper.section() if section is None else section
