@@ -116,27 +116,30 @@ def eig_soa(
         a = jnp.concatenate([a, jnp.zeros((m, m, n_pad - n), a.dtype)], axis=2)
     state = prepare(a, one, balance_sweeps)
     spent = jnp.zeros((n_pad,), jnp.int32)
+    pending = jnp.ones((n_pad,), bool)  # unreduced at the end of its last round (or not yet run)
     max_rounds = n_chunks + n_chunks * (-(-max(max_sweeps - first, 0) // max(later, 1)))
 
-    def todo(state, spent):
-        return busy(state, m) & (spent < max_sweeps)
-
     def cond(carry):
-        r, state, spent, _ = carry
-        return (r < n_chunks) | ((r < max_rounds) & jnp.any(todo(state, spent)))
+        r, _, _, todo, _ = carry
+        return (r < n_chunks) | ((r < max_rounds) & jnp.any(todo))
 
     def body(carry):
-        r, state, spent, one = carry
-        in_first = r < n_chunks
-        (left,) = jnp.nonzero(todo(state, spent), size=chunk, fill_value=n_pad)
-        idx = jnp.where(in_first, r * chunk + jnp.arange(chunk), left)
-        k = jnp.where(in_first, first, later)
+        r, state, spent, todo, one = carry
+        idx = jax.lax.cond(  # only O(n) bookkeeping per later round, O(chunk) per first round
+            r < n_chunks,
+            lambda: r * chunk + jnp.arange(chunk),
+            lambda: jnp.nonzero(todo, size=chunk, fill_value=n_pad)[0],
+        )
+        k = jnp.where(r < n_chunks, first, later)
         sub = iterate(_take(state, idx), one, m, k)
         state = _put(state, idx, sub)
-        spent = spent.at[idx].add(k, mode="drop")
-        return r + 1, state, spent, one
+        spent_sub = jnp.take(spent, idx, mode="clip") + k
+        spent = spent.at[idx].set(spent_sub, mode="drop")
+        todo = todo.at[idx].set(busy(sub, m) & (spent_sub < max_sweeps), mode="drop")
+        return r + 1, state, spent, todo, one
 
-    _, state, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), state, spent, one))
+    carry = (jnp.int32(0), state, spent, pending, one)
+    _, state, _, _, _ = jax.lax.while_loop(cond, body, carry)
     re, im, done = extract(from_hessenberg_entries(state.h, m))
     re, im = jnp.stack(re)[:, :n], jnp.stack(im)[:, :n]
     done = jnp.broadcast_to(jnp.asarray(done), (n_pad,))[:n]  # a Python bool for m = 2
