@@ -30,33 +30,11 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jifem.eig import eigvals, min_gap  # noqa: E402
+from jifem import paper  # noqa: E402
+from jifem.section_fits import sensor_matrix, shear_ratios  # noqa: E402
 
-# --- application-like matrices (local helper, as in tests/test_eig.py) -------------------------
-R, NU, K2, E = 13.0, 0.3, 0.531, 75000.0
-G, T_WALL = E / 2.6, 1.5
-AREA = np.pi * (R**2 - (R - T_WALL) ** 2)
-INERTIA = np.pi / 4 * (R**4 - (R - T_WALL) ** 4)
-M_Y = M_Z = E * INERTIA / (K2 * G * AREA)
-
-
-def _t_row(th, b):
-    c, s = np.cos(b), np.sin(b)
-    a = c * c - NU * s * s
-    return np.stack(
-        [a, a * R * np.sin(th), a * R * np.cos(th), c * s * np.cos(th), -c * s * np.sin(th),
-         c * s * R * np.ones_like(th)], -1)  # fmt: skip
-
-
-def _h(x, form):
-    z, o = np.zeros_like(x), np.ones_like(x)
-    if form == 6:
-        rows = [[o, z, z, z, z, z], [z, x, z, o, z, z], [z, z, x, z, o, z],
-                [z, M_Y * o, z, z, z, z], [z, z, M_Z * o, z, z, z], [z, z, z, z, z, o]]  # fmt: skip
-    else:
-        rows = [[o, z, z, z, z, z, z, z], [z, x * x, x, o, z, z, z, z],
-                [z, z, z, z, x * x, x, o, z], [z, 2 * M_Y * x, M_Y * o, z, z, z, z, z],
-                [z, z, z, z, 2 * M_Z * x, M_Z * o, z, z], [z, z, z, z, z, z, z, o]]  # fmt: skip
-    return np.stack([np.stack(r, -1) for r in rows], -2)
+# --- application-like matrices: the library's own sensor map on the paper's tube -------------
+_M_Y, _M_Z = shear_ratios(paper.section(), paper.material())
 
 
 def random_layouts(rng, n, form):
@@ -65,7 +43,8 @@ def random_layouts(rng, n, form):
     th = rng.uniform(-np.pi, np.pi, (n, form))
     b = np.zeros((n, form))
     b[np.arange(n), rng.integers(0, form, n)] = np.pi / 4
-    return np.einsum("...i,...ij->...j", _t_row(th, b), _h(x, form))
+    return np.asarray(sensor_matrix(x, th, b, "end" if form == 6 else "distributed",
+                                    radius=paper.RADIUS, nu=paper.POISSON, m_y=_M_Y, m_z=_M_Z))
 
 
 def gap_np(w):
