@@ -125,3 +125,19 @@ def test_dtype_is_preserved():
 def test_non_square_gap_raises():
     with pytest.raises(ValueError, match="square"):
         criteria.eig_gap(jnp.ones((8, 6)))
+
+
+def test_paper_sign_typo_changes_the_gap_as_the_readme_states():
+    """README: with the paper's printed +sin(theta) on e5 (eq. 13), C1's gap would read 2.85."""
+    from jifem.section_fits import basis
+    from jifem.sensors import strain_row
+
+    s = paper.layout_sites("C1")
+    t = strain_row(s.theta, s.beta, SEC.R, MAT.nu)
+    t_typo = t.at[:, 4].multiply(-1.0)
+    h = basis(s.x, "end", M_Y, M_Z)
+    A = jnp.einsum("ik,ikp->ip", t, h)
+    A_typo = jnp.einsum("ik,ikp->ip", t_typo, h)
+    np.testing.assert_allclose(A, sites_matrix(s, SEC, MAT, "end"), rtol=1e-13)
+    assert float(criteria.eig_gap(A)) == pytest.approx(1.203, abs=5e-4)
+    assert float(criteria.eig_gap(A_typo)) == pytest.approx(2.85, abs=5e-3)
