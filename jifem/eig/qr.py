@@ -91,10 +91,12 @@ def eig_soa(
 ) -> tuple[Array, Array, Array]:
     """Eigenvalues of a batch of real matrices laid out batch-last.
 
-    The batch is padded to whole chunks of ``chunk`` matrices. The first ``n / chunk`` rounds sweep
-    one chunk each ``first`` times; every later round gathers up to ``chunk`` matrices that are
-    still unreduced (and under budget), sweeps them ``later`` times and scatters them back, until
-    none is left. One sweep loop is compiled, and it runs on a cache-sized chunk.
+    The batch is padded to whole chunks of ``chunk`` matrices. The first ``n / chunk`` rounds each
+    prepare one chunk (:func:`prepare`) and sweep it ``first`` times; every later round gathers up
+    to ``chunk`` matrices that are still unreduced (and under budget), sweeps them ``later`` times
+    and scatters them back, until none is left. One preparation and one sweep loop are compiled,
+    and both run on a cache-sized chunk (preparing the whole batch at once streams it through
+    memory: 1.4 us instead of 0.76 us per 6 x 6 matrix at a batch of 16384, measured).
 
     Args:
       a: (m, m, n) real.
@@ -114,7 +116,8 @@ def eig_soa(
     n_pad = n_chunks * chunk
     if n_pad > n:  # zero matrices: reduced at once
         a = jnp.concatenate([a, jnp.zeros((m, m, n_pad - n), a.dtype)], axis=2)
-    state = prepare(a, one, balance_sweeps)
+    h0 = prepare(a[:, :, :1], one, balance_sweeps)  # shapes and dtypes of the state
+    state = jax.tree_util.tree_map(lambda x: jnp.zeros((n_pad,), x.dtype), h0)
     spent = jnp.zeros((n_pad,), jnp.int32)
     pending = jnp.ones((n_pad,), bool)  # unreduced at the end of its last round (or not yet run)
     max_rounds = n_chunks + n_chunks * (-(-max(max_sweeps - first, 0) // max(later, 1)))
@@ -131,7 +134,13 @@ def eig_soa(
             lambda: jnp.nonzero(todo, size=chunk, fill_value=n_pad)[0],
         )
         k = jnp.where(r < n_chunks, first, later)
-        sub = iterate(_take(state, idx), one, m, k)
+        sub = jax.lax.cond(
+            r < n_chunks,
+            lambda: prepare(jax.lax.dynamic_slice_in_dim(a, r * chunk, chunk, 2), one,
+                            balance_sweeps),
+            lambda: _take(state, idx),
+        )  # fmt: skip
+        sub = iterate(sub, one, m, k)
         state = _put(state, idx, sub)
         spent_sub = jnp.take(spent, idx, mode="clip") + k
         spent = spent.at[idx].set(spent_sub, mode="drop")
