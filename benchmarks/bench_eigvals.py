@@ -8,7 +8,10 @@ each is the full gap evaluation, min over pairs of |w_j - w_k|. ``median_s`` is 
 several steady-state repeats, ``compile_s`` the first call minus one steady call. Accuracy lines
 (``bench="eig_gap_accuracy"``, ``--size full`` or ``--accuracy N``) give the fraction of random
 layouts whose gap agrees with LAPACK to 1e-9 relative, the fraction flagged unconverged, and the
-fraction both wrong and unflagged, plus LAPACK's own reproducibility (LAPACK on A^T vs on A).
+fraction both wrong and unflagged, plus LAPACK's own reproducibility (LAPACK on A^T vs on A), and
+the first-order error bound of the gap (``jifem.eig.gap_error_bound``): the fraction of layouts where
+two correct solvers may differ beyond 1e-9 (twice the bound exceeds it), the fraction wrong beyond
+1e-9 although the bound says they should agree, and the largest disagreement over the bound.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jifem.eig import eigvals, min_gap  # noqa: E402
+from jifem.eig import eigvals, gap_error_bound, min_gap  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.section_fits import sensor_matrix, shear_ratios  # noqa: E402
 
@@ -106,11 +109,20 @@ def accuracy(size, form, n):
     g_t = gap_np(np.linalg.eigvals(np.swapaxes(a, -1, -2)))
     rel = np.abs(g - g_ref) / g_ref
     agree = rel <= 1e-9
+    # first-order error bound of the gap (jifem.eig.gap_error_bound), in chunks to bound memory
+    bound_fn = jax.jit(gap_error_bound)
+    step = min(n, 10_000)
+    bound = np.concatenate([np.asarray(bound_fn(jnp.asarray(a[i:i + step]), jnp.asarray(w[i:i + step])))
+                            for i in range(0, n, step)])  # fmt: skip
+    uncertain = 2 * bound > 1e-9 * g_ref  # two correct solvers may differ beyond 1e-9 here
     _emit(
         bench="eig_gap_accuracy", size=size, batch=n, m=form, method="jifem_qr",
         frac_agree_1e9=float(agree.mean()), frac_flagged=float((~ok).mean()),
         frac_wrong_unflagged=float((~agree & ok).mean()),
         frac_agree_1e6=float((rel <= 1e-6).mean()), max_rel_unflagged=float(rel[ok].max()),
+        frac_bound_uncertain_1e9=float(uncertain.mean()),
+        frac_wrong_not_flagged_by_bound=float((~agree & ok & ~uncertain).mean()),
+        max_diff_over_bound=float(np.max(np.abs(g - g_ref)[ok] / bound[ok])),
         lapack_AT_vs_A_frac_agree_1e9=float((np.abs(g_t - g_ref) <= 1e-9 * g_ref).mean()),
         device=str(jax.devices()[0]), jax_version=jax.__version__, dtype="float64",
     )  # fmt: skip

@@ -8,7 +8,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from jifem.eig import eigvals, eigvals_lapack, min_gap  # noqa: E402
+from jifem.eig import eigvals, eigvals_lapack, gap_error_bound, min_gap  # noqa: E402
+from jifem.eig.condition import balanced  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.section_fits import sensor_matrix, shear_ratios  # noqa: E402
 
@@ -117,6 +118,51 @@ def test_gap_of_8x8_layouts_agrees_with_lapack_to_its_own_reproducibility(batch8
     assert (rel <= 1e-9).mean() >= (rel_lapack <= 1e-9).mean()
     assert (rel[ok] <= 1e-6).mean() >= 0.999
     assert np.all(rel[ok] <= 1e-4)
+
+
+def test_every_disagreement_with_lapack_lies_within_twice_the_gap_error_bound(batch6, batch8):
+    # Two backward-stable solvers may differ by up to twice the first-order bound; so may LAPACK
+    # on A and on A^T. A disagreement beyond 1e-9 is therefore always flagged by the bound.
+    bound_fn = jax.jit(gap_error_bound)
+    for a, w, ok in [(batch6[0][:N_RANDOM], batch6[1][:N_RANDOM], batch6[2][:N_RANDOM]),
+                     (batch8[0][:N_RANDOM], batch8[1][:N_RANDOM], batch8[2][:N_RANDOM])]:  # fmt: skip
+        bound = np.asarray(bound_fn(jnp.asarray(a), jnp.asarray(w)))
+        g, g_ref = gap_np(w), gap_np(np.linalg.eigvals(a))
+        g_t = gap_np(np.linalg.eigvals(np.swapaxes(a, -1, -2)))
+        assert ok.all() and np.all(np.isfinite(bound)) and np.all(bound > 0)
+        assert np.all(np.abs(g - g_ref) <= 2 * bound)
+        assert np.all(np.abs(g_t - g_ref) <= 2 * bound)
+        flagged = 2 * bound > 1e-9 * g_ref
+        assert np.all((np.abs(g - g_ref) <= 1e-9 * g_ref) | flagged)
+    # measured: 0.3 % of the 6 x 6 gaps are not certain to 1e-9, so the bound is not vacuous there
+    assert (2 * np.asarray(bound_fn(jnp.asarray(batch6[0][:N_RANDOM]), jnp.asarray(batch6[1][:N_RANDOM])))
+            > 1e-9 * gap_np(batch6[1][:N_RANDOM])).mean() < 0.01  # fmt: skip
+
+
+def test_gap_error_bound_closed_form_and_lapack_condition_numbers():
+    eps = np.finfo(float).eps
+    # [[1, 1], [-0.75, 3]] (already balanced): eigenvalues 1.5 and 2.5, right vectors (2, 1),
+    # (2, 3), left vectors (3, -2), (1, -2): s = 4 / sqrt(65) for both; ||B||_F^2 = 11.5625
+    a = jnp.array([[1.0, 1.0], [-0.75, 3.0]])
+    np.testing.assert_allclose(float(gap_error_bound(a, jnp.array([1.5 + 0j, 2.5 + 0j]))),
+                               eps * np.sqrt(11.5625) * np.sqrt(65) / 2, rtol=1e-9)  # fmt: skip
+    # non-normal matrices: eps ||B||_F (1 / s_j + 1 / s_k) with LAPACK's eigenvectors of B
+    rng = np.random.default_rng(7)
+    a = rng.normal(size=(50, 5, 5)) + np.triu(rng.normal(size=(50, 5, 5)) * 5, 1)
+    w = np.linalg.eigvals(a)
+    got = np.asarray(gap_error_bound(jnp.asarray(a), jnp.asarray(w)))
+    b = np.asarray(balanced(jnp.asarray(a)))
+    wb, xr = np.linalg.eig(b)
+    yl = np.conj(np.linalg.inv(xr)).swapaxes(-1, -2)  # columns: y_i with y_i^H B = w_i y_i^H
+    s = np.abs(np.sum(np.conj(yl) * xr, axis=-2)) / (np.linalg.norm(yl, axis=-2)
+                                                     * np.linalg.norm(xr, axis=-2))  # fmt: skip
+    iu = np.triu_indices(5, 1)
+    p = np.abs(wb[:, iu[0]] - wb[:, iu[1]]).argmin(-1)
+    r = np.arange(50)
+    want = eps * np.linalg.norm(b, axis=(-2, -1)) * (1 / s[r, iu[0][p]] + 1 / s[r, iu[1][p]])
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    with pytest.raises(ValueError, match="m >= 2"):
+        gap_error_bound(jnp.ones((3, 3)), jnp.ones(2))
 
 
 def test_named_layouts_match_lapack(batch6, batch8):
