@@ -5,8 +5,10 @@ measurement. Speed lines (``bench="eig_gap_speed"``) compare, in the same run an
 matrices, the jifem kernel (``method="jifem_qr"``), ``jnp.linalg.eigvals`` under jit
 (``"jnp_lapack"``) and numpy's batched ``np.linalg.eigvals`` on a (B, m, m) array (``"numpy"``):
 each is the full gap evaluation, min over pairs of |w_j - w_k|. ``median_s`` is the median of
-several steady-state repeats, ``compile_s`` the first call minus one steady call. Accuracy lines
-(``bench="eig_gap_accuracy"``, ``--size full`` or ``--accuracy N``) give the fraction of random
+several steady-state repeats, ``compile_s`` the first call minus one steady call.
+``--devices N`` adds numpy in N threads (``numpy_threads``) and the kernel under ``shard_map`` over
+N CPU devices (``jifem_qr_sharded``); ``devices`` in each line says how many the rate used. Accuracy
+lines (``bench="eig_gap_accuracy"``, ``--size full`` or ``--accuracy N``) give the fraction of random
 layouts whose gap agrees with LAPACK to 1e-9 relative, the fraction flagged unconverged, and the
 fraction both wrong and unflagged, plus LAPACK's own reproducibility (LAPACK on A^T vs on A), and
 the first-order error bound of the gap (``jifem.eig.gap_error_bound``): the fraction of layouts where
@@ -28,6 +30,21 @@ sys.path.insert(1, os.path.dirname(os.path.dirname(os.path.abspath(__file__)))) 
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+
+
+def _devices_arg(argv) -> int:
+    """``--devices N`` read before JAX starts (the CPU device count is fixed at start-up)."""
+    for i, arg in enumerate(argv):
+        if arg == "--devices" and i + 1 < len(argv):
+            return int(argv[i + 1])
+        if arg.startswith("--devices="):
+            return int(arg.split("=", 1)[1])
+    return 1
+
+
+N_DEVICES = _devices_arg(sys.argv[1:])
+if N_DEVICES > 1:
+    jax.config.update("jax_num_cpu_devices", N_DEVICES)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
@@ -91,12 +108,43 @@ def speed(size, form, batch, repeats, methods):
     if "jifem_qr" in methods:
         g = jax.jit(lambda x: (lambda w, ok: (min_gap(w), ok))(*eigvals(x)))
         res["jifem_qr"] = _time(lambda: jax.block_until_ready(g(a)), repeats)
+    if N_DEVICES > 1:
+        res.update(_on_cores(a_np, repeats))
     for method, (c, med) in res.items():
         _emit(
-            **common, method=method, evals_per_s=batch / med, ratio_vs_numpy=t_np / med,
+            **common, method=method, devices=N_DEVICES if method in _MULTI else 1,
+            evals_per_s=batch / med, ratio_vs_numpy=t_np / med,
             ratio_vs_jnp_lapack=(res["jnp_lapack"][1] / med) if "jnp_lapack" in res else None,
             compile_s=c, median_s=med,
         )  # fmt: skip
+
+
+_MULTI = ("numpy_threads", "jifem_qr_sharded")
+
+
+def _on_cores(a_np, repeats):
+    """The same gap on N cores: numpy in N threads (LAPACK releases the GIL) and the jifem kernel
+    under ``shard_map`` over N CPU devices. jnp LAPACK is not sharded: a geev program on several
+    host devices hangs (docs/placement.md), and it did so here too."""
+    from concurrent.futures import ThreadPoolExecutor  # noqa: PLC0415
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: PLC0415
+
+    devs = jax.devices()[:N_DEVICES]
+    if len(a_np) % len(devs):
+        raise SystemExit(f"--devices {len(devs)} must divide the batch {len(a_np)}")
+    res = {}
+    with ThreadPoolExecutor(len(devs)) as pool:
+        parts = np.split(a_np, len(devs))
+        res["numpy_threads"] = _time(
+            lambda: list(pool.map(lambda x: gap_np(np.linalg.eigvals(x)), parts)), repeats)
+    mesh = Mesh(np.array(devs), ("batch",))
+    spec = PartitionSpec("batch")
+    a = jax.device_put(jnp.asarray(a_np), NamedSharding(mesh, spec))
+    # check_vma=False: the kernel's loop carries start as unsharded constants (no collectives)
+    f = jax.jit(jax.shard_map(lambda x: min_gap(eigvals(x)[0]), mesh=mesh, in_specs=spec,
+                              out_specs=spec, check_vma=False))  # fmt: skip
+    res["jifem_qr_sharded"] = _time(lambda: jax.block_until_ready(f(a)), repeats)
+    return res
 
 
 def accuracy(size, form, n):
@@ -133,6 +181,8 @@ def main(argv=None) -> int:
     p.add_argument("--size", choices=["tiny", "small", "full"], default="small")
     p.add_argument("--accuracy", type=int, default=None, help="layouts per form for accuracy")
     p.add_argument("--forms", default=None, help="comma-separated m values (default by size)")
+    p.add_argument("--devices", type=int, default=1,
+                   help="also time numpy in N threads and the kernel sharded over N CPU devices")
     args = p.parse_args(argv)
     batches = {"tiny": [1000], "small": [1000, 10_000, 100_000],
                "full": [1000, 10_000, 100_000, 1_000_000]}[args.size]  # fmt: skip
