@@ -158,7 +158,7 @@ def sweep(
       one: traced scalar 1.0; where given, each reflector is materialised once (see
         :func:`jifem.eig.hessenberg.pin`), which is faster on XLA:CPU.
       pin_state: with ``one``, also materialise the whole matrix every ``pin_state`` positions
-        (0: never); cuts XLA's recomputation (measured: 2 is fastest for m = 6).
+        (0: never); cuts XLA's recomputation (the kernel uses m // 2 for m <= 8, see qr.iterate).
 
     Returns:
       ``(h, z)``: the swept Hessenberg matrix and the deflation masks found before the sweep.

@@ -62,7 +62,9 @@ def iterate(state: QRState, one: Array, m: int, max_sweeps: int) -> QRState:
         i, st, _, one = carry
         hh = from_hessenberg_entries(st.h, m)
         exc = (st.its > 0) & (st.its % 10 == 0)  # stuck for 10 sweeps: LAPACK's ad hoc shift
-        hh, z = sweep(hh, exc, one, pin_state=2 if m <= 8 else 1)
+        # pin the matrix every m // 2 positions (measured at chunk 2048, one core: 6 x 6 204 ns
+        # per sweep and matrix against 217-235 ns every 2; 8 x 8 375-380 against 412-449 ns)
+        hh, z = sweep(hh, exc, one, pin_state=max(2, m // 2) if m <= 8 else 1)
         nnz = sum(jnp.where(z[k], 0, 1).astype(jnp.int32) for k in range(1, m))
         its = jnp.where(nnz < st.nnz, 0, st.its + 1)
         going = jnp.any(_busy(z, m, nnz.shape))
