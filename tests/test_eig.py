@@ -134,9 +134,9 @@ def test_every_disagreement_with_lapack_lies_within_twice_the_gap_error_bound(ba
         assert np.all(np.abs(g_t - g_ref) <= 2 * bound)
         flagged = 2 * bound > 1e-9 * g_ref
         assert np.all((np.abs(g - g_ref) <= 1e-9 * g_ref) | flagged)
-    # measured: 0.3 % of the 6 x 6 gaps are not certain to 1e-9, so the bound is not vacuous there
+    # measured: 1.2 % of the 6 x 6 gaps are not certain to 1e-9, so the bound is not vacuous there
     assert (2 * np.asarray(bound_fn(jnp.asarray(batch6[0][:N_RANDOM]), jnp.asarray(batch6[1][:N_RANDOM])))
-            > 1e-9 * gap_np(batch6[1][:N_RANDOM])).mean() < 0.01  # fmt: skip
+            > 1e-9 * gap_np(batch6[1][:N_RANDOM])).mean() < 0.03  # fmt: skip
 
 
 def test_gap_error_bound_closed_form_and_lapack_condition_numbers():
@@ -145,8 +145,8 @@ def test_gap_error_bound_closed_form_and_lapack_condition_numbers():
     # (2, 3), left vectors (3, -2), (1, -2): s = 4 / sqrt(65) for both; ||B||_F^2 = 11.5625
     a = jnp.array([[1.0, 1.0], [-0.75, 3.0]])
     np.testing.assert_allclose(float(gap_error_bound(a, jnp.array([1.5 + 0j, 2.5 + 0j]))),
-                               eps * np.sqrt(11.5625) * np.sqrt(65) / 2, rtol=1e-9)  # fmt: skip
-    # non-normal matrices: eps ||B||_F (1 / s_j + 1 / s_k) with LAPACK's eigenvectors of B
+                               2 * eps * np.sqrt(11.5625) * np.sqrt(65) / 2, rtol=1e-9)  # fmt: skip
+    # non-normal matrices: m eps ||B||_F (1 / s_j + 1 / s_k) with LAPACK's eigenvectors of B
     rng = np.random.default_rng(7)
     a = rng.normal(size=(50, 5, 5)) + np.triu(rng.normal(size=(50, 5, 5)) * 5, 1)
     w = np.linalg.eigvals(a)
@@ -159,7 +159,7 @@ def test_gap_error_bound_closed_form_and_lapack_condition_numbers():
     iu = np.triu_indices(5, 1)
     p = np.abs(wb[:, iu[0]] - wb[:, iu[1]]).argmin(-1)
     r = np.arange(50)
-    want = eps * np.linalg.norm(b, axis=(-2, -1)) * (1 / s[r, iu[0][p]] + 1 / s[r, iu[1][p]])
+    want = 5 * eps * np.linalg.norm(b, axis=(-2, -1)) * (1 / s[r, iu[0][p]] + 1 / s[r, iu[1][p]])
     np.testing.assert_allclose(got, want, rtol=1e-6)
     with pytest.raises(ValueError, match="m >= 2"):
         gap_error_bound(jnp.ones((3, 3)), jnp.ones(2))

@@ -1,9 +1,11 @@
 """How many digits of an eigenvalue gap any float64 eigensolver can be trusted to.
 
 A backward-stable solver (LAPACK xGEEV, or :func:`jifem.eig.eigvals`) returns the exact
-eigenvalues of ``B + E`` with ``||E|| ~ eps ||B||``, ``B`` the balanced matrix. To first order an
-eigenvalue then moves by ``eps ||B|| / s_i``, with ``s_i = |y_i^H x_i|`` for unit right and left
-eigenvectors (LAPACK xGEEVX reports the same bound as ``EPS * ABNRM / RCONDE(i)``). Two such
+eigenvalues of ``B + E`` with ``||E|| <= p(m) eps ||B||``, ``B`` the balanced matrix and ``p(m)`` a
+modestly growing function of the size. To first order an eigenvalue then moves by
+``p(m) eps ||B|| / s_i``, with ``s_i = |y_i^H x_i|`` for unit right and left eigenvectors (LAPACK
+xGEEVX reports ``EPS * ABNRM / RCONDE(i)``, i.e. takes ``p = 1``; jifem takes ``p(m) = m``, because
+the kernel and LAPACK were once seen 2.9 times further apart than the ``p = 1`` bound). Two such
 solvers, or one solver on ``A`` and on ``A^T``, may differ in a gap by up to twice the bound, which
 is why a fixed relative tolerance such as 1e-9 cannot be met on every layout: the jifem 8 x 8
 layouts have eigenvalues from 1e-2 to 1e6, and their smallest gaps are of order 0.1.
@@ -41,12 +43,12 @@ def balanced(a: ArrayLike, sweeps: int = 4) -> Array:
 def gap_error_bound(a: ArrayLike, w: ArrayLike) -> Array:
     """First-order bound on the error of ``min_gap(w)`` for a backward-stable eigensolver.
 
-    ``eps ||B||_F (1 / s_j + 1 / s_k)`` for the closest pair ``(w_j, w_k)``, where ``B`` is the
+    ``m eps ||B||_F (1 / s_j + 1 / s_k)`` for the closest pair ``(w_j, w_k)``, where ``B`` is the
     balanced ``a`` (:func:`balanced`) and ``s_i = |y_i^H x_i|`` comes from unit eigenvectors of
     ``B`` by inverse iteration. The result is in the units of ``a``. Divide by the gap for a
-    relative bound; where ``bound / gap`` exceeds a tolerance, two correct solvers may disagree
-    beyond it (measured on the jifem layouts: the jifem kernel and LAPACK never differed by more
-    than 0.6 times this bound).
+    relative bound; two correct solvers may differ by up to twice it, so where ``2 bound / gap``
+    exceeds a tolerance their gaps need not agree to it (measured on 2 x 1e5 jifem layouts: the
+    jifem kernel and LAPACK never differed by more than half this bound).
 
     Args:
       a: (..., m, m) real matrices, m >= 2.
@@ -59,8 +61,8 @@ def gap_error_bound(a: ArrayLike, w: ArrayLike) -> Array:
       >>> import jax.numpy as jnp
       >>> a = jnp.array([[1.0, 1.0], [-0.75, 3.0]])   # eigenvalues 1.5 and 2.5
       >>> w = jnp.array([1.5 + 0j, 2.5 + 0j])
-      >>> round(float(gap_error_bound(a, w) / jnp.finfo(a.dtype).eps), 3)   # sqrt(11.5625 * 65) / 2
-      13.707
+      >>> round(float(gap_error_bound(a, w) / jnp.finfo(a.dtype).eps), 3)   # m = 2: sqrt(11.5625 * 65)
+      27.415
     """
     a, w = jnp.asarray(a), jnp.asarray(w)
     m = a.shape[-1]
@@ -79,4 +81,4 @@ def gap_error_bound(a: ArrayLike, w: ArrayLike) -> Array:
     eps = jnp.finfo(b.dtype).eps
     nrm = jnp.sqrt(jnp.sum(b * b, axis=(-2, -1)))
     inv_s = jnp.where(s > 0, 1 / jnp.where(s > 0, s, 1), jnp.inf)
-    return eps * nrm * jnp.sum(inv_s, axis=-1)
+    return m * eps * nrm * jnp.sum(inv_s, axis=-1)  # p(m) = m

@@ -1,4 +1,4 @@
-"""Householder reduction of a small SoA matrix to upper Hessenberg form (unrolled, static m)."""
+"""Householder reduction of a batch of small matrices to upper Hessenberg form (unrolled, static m)."""
 
 from __future__ import annotations
 
@@ -40,43 +40,39 @@ def householder(alpha: Array, xs: list[Array]) -> tuple[Array, list[Array], list
     return tau, v, tv, jnp.where(nz, beta, alpha)
 
 
-def hessenberg(
-    a: list[list[Array]], one: Array | None = None, pin_state: int = 0
-) -> list[list[Array | None]]:
-    """Reduce ``a`` to upper Hessenberg form by Householder similarity (same eigenvalues).
+def hessenberg(h: Array, one: Array) -> Array:
+    """Reduce ``h`` to upper Hessenberg form by Householder similarity (same eigenvalues).
+
+    Dense ``(m, m, n)`` array, batch last: each step updates a whole trailing block at once, and
+    the matrix is materialised once per step (division by the traced ``one``). Measured on one core
+    at a chunk of 2048: 196 ns per 6 x 6 and 621 ns per 8 x 8 matrix, against 241-300 ns and
+    1.1 us for the same reflectors applied entry by entry on nested lists (XLA:CPU recomputes
+    shared values across the many small loops of that form).
 
     Args:
-      a: nested lists (m, m) of arrays of the batch shape.
-      one: traced scalar 1.0 used to pin each reflector (see :func:`pin`); ``None``: no pinning.
-      pin_state: with ``one``, also pin the whole matrix every ``pin_state`` steps (0: never).
+      h: (m, m, n) real.
+      one: traced scalar 1.0 (see :func:`pin`).
 
     Returns:
-      Nested lists (m, m); entries below the subdiagonal are ``None`` (zero).
+      (m, m, n), zero below the subdiagonal.
     """
-    m = len(a)
-    h: list[list[Array | None]] = [list(row) for row in a]
+    m = h.shape[0]
     for k in range(m - 2):
-        if one is not None and pin_state and k > 0 and k % pin_state == 0:
-            flat = pin(one, *(x for row in h for x in row if x is not None))
-            it = iter(flat)
-            h = [[None if x is None else next(it) for x in row] for row in h]
-        rows = list(range(k + 1, m))
-        tau, v, tv, beta = householder(h[k + 1][k], [h[i][k] for i in rows[1:]])
-        if one is not None:
-            p = pin(one, tau, *v, *tv, beta)
-            n = len(v)
-            tau, v, tv, beta = p[0], list(p[1:1 + n]), list(p[1 + n:1 + 2 * n]), p[-1]
-        v = [None] + v
-        tv = [tau] + tv
-        h[k + 1][k] = beta
-        for i in rows[1:]:
-            h[i][k] = None
-        for j in range(k + 1, m):  # from the left: rows k+1.., columns k+1..
-            w = h[k + 1][j] + sum(v[t] * h[rows[t]][j] for t in range(1, len(rows)))
-            for t in range(len(rows)):
-                h[rows[t]][j] = h[rows[t]][j] - tv[t] * w
-        for r in range(m):  # from the right: all rows, columns k+1..
-            w = h[r][k + 1] + sum(h[r][rows[t]] * v[t] for t in range(1, len(rows)))
-            for t in range(len(rows)):
-                h[r][rows[t]] = h[r][rows[t]] - w * tv[t]
+        tau, v, tv, beta = householder(h[k + 1, k], [h[i, k] for i in range(k + 2, m)])
+        p = pin(one, tau, *v, *tv, beta)
+        nv = len(v)
+        tau, v, tv, beta = p[0], p[1:1 + nv], p[1 + nv:1 + 2 * nv], p[-1]
+        tv = jnp.stack([tau, *tv])  # (L, n) with L = m - k - 1 rows k+1..m-1
+        blk = h[k + 1:, k + 1:]  # from the left: rows k+1.., columns k+1..
+        w = blk[0]
+        for t in range(1, blk.shape[0]):
+            w = w + v[t - 1] * blk[t]
+        h = h.at[k + 1:, k + 1:].set(blk - tv[:, None] * w[None])
+        h = h.at[k + 1:, k].set(jnp.concatenate([beta[None], jnp.zeros_like(jnp.stack(v))]))
+        cols = h[:, k + 1:]  # from the right: all rows, columns k+1..
+        w = cols[:, 0]
+        for t in range(1, cols.shape[1]):
+            w = w + cols[:, t] * v[t - 1]
+        h = h.at[:, k + 1:].set(cols - w[:, None] * tv[None])
+        h = h / one
     return h

@@ -39,10 +39,10 @@ def _busy(z: list, m: int, shape) -> Array:
 def prepare(a: Array, one: Array, balance_sweeps: int = 4) -> QRState:
     """Isolate, balance and reduce to Hessenberg form; a: (m, m, n)."""
     m, n = a.shape[0], a.shape[2]
-    h = hessenberg(balance(isolate(unstack(a)), balance_sweeps), one, pin_state=2)
-    return QRState(
-        hessenberg_entries(h), jnp.full((n,), m - 1, jnp.int32), jnp.zeros((n,), jnp.int32)
-    )
+    b = balance(isolate(unstack(a)), balance_sweeps)
+    h = hessenberg(jnp.stack([jnp.stack(row) for row in b]), one)
+    return QRState(hessenberg_entries(unstack(h)), jnp.full((n,), m - 1, jnp.int32),
+                   jnp.zeros((n,), jnp.int32))  # fmt: skip
 
 
 def busy(state: QRState, m: int) -> Array:
