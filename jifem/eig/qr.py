@@ -118,8 +118,9 @@ def eig_soa(
     n_pad = n_chunks * chunk
     if n_pad > n:  # zero matrices: reduced at once
         a = jnp.concatenate([a, jnp.zeros((m, m, n_pad - n), a.dtype)], axis=2)
-    h0 = prepare(a[:, :, :1], one, balance_sweeps)  # shapes and dtypes of the state
-    state = jax.tree_util.tree_map(lambda x: jnp.zeros((n_pad,), x.dtype), h0)
+    n_entries = sum(m - max(i - 1, 0) for i in range(m))  # upper Hessenberg part, row by row
+    zeros = jnp.zeros((n_pad,), jnp.int32)
+    state = QRState(tuple(jnp.zeros((n_pad,), a.dtype) for _ in range(n_entries)), zeros, zeros)
     spent = jnp.zeros((n_pad,), jnp.int32)
     pending = jnp.ones((n_pad,), bool)  # unreduced at the end of its last round (or not yet run)
     max_rounds = n_chunks + n_chunks * (-(-max(max_sweeps - first, 0) // max(later, 1)))
