@@ -143,13 +143,18 @@ SHARDED = textwrap.dedent("""
 """)
 
 
-def test_sharded_run_equals_unsharded_on_two_host_devices():
+def _run_on_two_host_devices(script: str, timeout: int) -> None:
+    """Run ``script`` in a fresh interpreter with 2 forced CPU devices; it must print OK."""
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
                JAX_PLATFORMS="cpu")
-    out = subprocess.run([sys.executable, "-c", SHARDED], capture_output=True, text=True,
-                         env=env, timeout=120)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         env=env, timeout=timeout)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "OK" in out.stdout
+
+
+def test_sharded_run_equals_unsharded_on_two_host_devices():
+    _run_on_two_host_devices(SHARDED, timeout=120)
 
 
 SHARDED_KERNEL = textwrap.dedent("""
@@ -157,10 +162,6 @@ SHARDED_KERNEL = textwrap.dedent("""
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
     import jax, jax.numpy as jnp, numpy as np
     jax.config.update("jax_enable_x64", True)
-    try:
-        from jifem.eig import eigvals  # noqa: F401
-    except ImportError:
-        print("SKIP"); raise SystemExit(0)
     from jifem.placement import criteria as crit, layout as lay
     from jifem.optim import pso
     space = lay.layout_space(6)
@@ -181,11 +182,4 @@ SHARDED_KERNEL = textwrap.dedent("""
                     reason="the plain-jnp eigenvalue kernel takes ~1 min to compile on 2 CPU "
                            "cores; set JIFEM_SLOW=1")
 def test_sharded_kernel_gap_equals_unsharded():
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
-               JAX_PLATFORMS="cpu")
-    out = subprocess.run([sys.executable, "-c", SHARDED_KERNEL], capture_output=True, text=True,
-                         env=env, timeout=600)
-    assert out.returncode == 0, out.stderr[-3000:]
-    if "SKIP" in out.stdout:
-        pytest.skip("jifem.eig (plain-jnp eigenvalue kernel) not available yet")
-    assert "OK" in out.stdout
+    _run_on_two_host_devices(SHARDED_KERNEL, timeout=600)

@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array
+from jifem.eig._soa import unstack
 
 
 def isolate(a: list[list[Array]], passes: int = 2) -> list[list[Array]]:
@@ -105,3 +106,9 @@ def balance(a: list[list[Array]], sweeps: int = 4) -> list[list[Array]]:
 
     flat = jax.lax.fori_loop(0, sweeps, body, flat)
     return [list(flat[i * m:(i + 1) * m]) for i in range(m)]
+
+
+def balanced_stack(a: Array, sweeps: int = 4) -> Array:
+    """:func:`isolate` then :func:`balance` on a dense batch-last array: (m, m, n) -> (m, m, n)."""
+    b = balance(isolate(unstack(a)), sweeps)
+    return jnp.stack([jnp.stack(row) for row in b])

@@ -18,8 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.eig._soa import unstack
-from jifem.eig.balance import balance, isolate
+from jifem.eig.balance import balanced_stack
 from jifem.eig.eigvec import eigvecs
 
 
@@ -36,8 +35,7 @@ def balanced(a: ArrayLike, sweeps: int = 4) -> Array:
     a = jnp.asarray(a)
     m = a.shape[-1]
     at = jnp.moveaxis(a.reshape(-1, m, m), 0, -1)  # (m, m, n)
-    b = balance(isolate(unstack(at)), sweeps)
-    return jnp.moveaxis(jnp.stack([jnp.stack(row) for row in b]), -1, 0).reshape(a.shape)
+    return jnp.moveaxis(balanced_stack(at, sweeps), -1, 0).reshape(a.shape)
 
 
 def gap_error_bound(a: ArrayLike, w: ArrayLike) -> Array:

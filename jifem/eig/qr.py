@@ -16,7 +16,7 @@ import jax.numpy as jnp
 
 from jifem._typing import Array
 from jifem.eig._soa import from_hessenberg_entries, hessenberg_entries, unstack
-from jifem.eig.balance import balance, isolate
+from jifem.eig.balance import balanced_stack
 from jifem.eig.francis import deflate, extract, sweep
 from jifem.eig.hessenberg import hessenberg
 
@@ -39,8 +39,7 @@ def _busy(z: list, m: int, shape) -> Array:
 def prepare(a: Array, one: Array, balance_sweeps: int = 4) -> QRState:
     """Isolate, balance and reduce to Hessenberg form; a: (m, m, n)."""
     m, n = a.shape[0], a.shape[2]
-    b = balance(isolate(unstack(a)), balance_sweeps)
-    h = hessenberg(jnp.stack([jnp.stack(row) for row in b]), one)
+    h = hessenberg(balanced_stack(a, balance_sweeps), one)
     return QRState(hessenberg_entries(unstack(h)), jnp.full((n,), m - 1, jnp.int32),
                    jnp.zeros((n,), jnp.int32))  # fmt: skip
 
