@@ -4,9 +4,9 @@ The matrices are the sensor maps A of random layouts (x in [L/5, 4L/5], theta un
 grating at 45 deg), 6x6 (end-load form, 6 gratings) and 8x8 (distributed form, 8 gratings), built
 once with jifem.sensor_matrix; the benchmark times the criterion on a batch of B of them:
 
-- ``jifem-kernel``: criteria.eig_gap(A, method="kernel") (jifem.eig, batched plain jnp), jitted;
+- ``jifem-kernel``: conditioning.eig_gap(A, method="kernel") (jifem.eig, batched plain jnp), jitted;
   skipped (with a note) while jifem.eig does not exist yet;
-- ``jifem-lapack``: criteria.eig_gap(A, method="lapack") (jnp.linalg.eigvals = LAPACK geev), jitted;
+- ``jifem-lapack``: conditioning.eig_gap(A, method="lapack") (jnp.linalg.eigvals = LAPACK geev), jitted;
 - ``numpy-batched``: np.linalg.eigvals on the (B, m, m) stack + the same min gap in numpy
   (the baseline every ratio is taken against);
 - ``numpy-loop``: one np.linalg.eigvals per matrix in a Python loop, timed on at most
@@ -82,7 +82,7 @@ def main(argv=None) -> int:
     jax = C.setup_jax()
     import jax.numpy as jnp  # noqa: PLC0415
 
-    from jifem import criteria  # noqa: PLC0415
+    from jifem import conditioning  # noqa: PLC0415
 
     rep = C.Reporter("criterion", args.size, args.out)
     repeats = args.repeats or REPEATS[args.size]
@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     for form in FORMS[args.size]:
         A_all = random_matrices(jax.random.key(0), form, max(batches))
         m = A_all.shape[-1]
-        fns = {impl: jax.jit(lambda A, meth=impl.split("-")[1]: criteria.eig_gap(A, meth))
+        fns = {impl: jax.jit(lambda A, meth=impl.split("-")[1]: conditioning.eig_gap(A, meth))
                for impl in impls}
         for B in batches:
             A = A_all[:B]

@@ -6,7 +6,7 @@ misplaces every grating (dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg),
 forward strains at the actual sites (thin-wall shear flow), adds 3 sigma = 5 % noise and
 reconstructs the tip with the nominal operator.
 
-- ``jifem``: jifem.studies.montecarlo.draw_outputs (random numbers + strains + G eps, vmapped
+- ``jifem``: jifem.montecarlo.draw_outputs (random numbers + strains + G eps, vmapped
   over draws, one jit);
 - ``numpy-loop``: the same maths per draw in a Python loop: numpy polynomial fields of the
   forward solution at the perturbed sites, the shear-flow strain, the noise, then one
@@ -100,15 +100,15 @@ def main(argv=None) -> int:
     jax = C.setup_jax()
 
     from jifem import paper  # noqa: PLC0415
-    from jifem import robustness as rob  # noqa: PLC0415
-    from jifem.studies.montecarlo import draw_outputs  # noqa: PLC0415
-    from jifem.studies.robustness import cantilever_reference, cantilever_setup  # noqa: PLC0415
+    from jifem.perturbation import Perturbation, draw as jifem_draw  # noqa: PLC0415
+    from jifem.montecarlo import draw_outputs  # noqa: PLC0415
+    from jifem.studies.cantilever import cantilever_reference, cantilever_setup  # noqa: PLC0415
 
     cfg = SIZES[args.size]
     repeats = args.repeats or cfg["repeats"]
     rep = C.Reporter("robustness", args.size, args.out)
     ref = cantilever_reference(cfg["elements"], cases=("A",))
-    pert = rob.Perturbation()
+    pert = Perturbation()
     for name in cfg["layouts"]:
         form = paper.LAYOUT_FORM[name]
         setup = cantilever_setup(ref, "A", paper.layout_sites(name), form)
@@ -118,7 +118,7 @@ def main(argv=None) -> int:
             comp, med, out = C.time_jax(lambda: draw_outputs(key, setup, pert, D), repeats,
                                         min_time=0.0 if args.size == "tiny" else 0.5)
             out = np.asarray(out)
-            draws = rob.draw(key, D, setup.s.shape[0], setup.s.dtype)
+            draws = jifem_draw(key, D, setup.s.shape[0], setup.s.dtype)
             u, z = np.asarray(draws.u), np.asarray(draws.z)
             n_loop = min(D, cfg["loop_cap"])
             loop_s, loop_out = C.time_numpy(lambda: npmc.loop(u[:n_loop], z[:n_loop]),

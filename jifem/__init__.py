@@ -5,14 +5,14 @@ float64 is never switched on at import: call :func:`jifem.config.enable_x64` fir
 """
 
 from jifem import config as config
-from jifem import criteria as criteria
+from jifem import conditioning as conditioning
 from jifem import eig as eig
 from jifem import forward as forward
 from jifem import inverse as inverse
 from jifem import optim as optim
 from jifem import paper as paper
 from jifem import placement as placement
-from jifem import robustness as robustness
+from jifem import perturbation as perturbation
 from jifem import studies as studies
 from jifem.frame import Frame as Frame
 from jifem.frame import make_frame as make_frame

@@ -22,14 +22,14 @@ import jax
 import numpy as np
 
 from jifem import __version__, paper
-from jifem import robustness as rob
+from jifem import perturbation as pert
 from jifem.config import x64_enabled
 from jifem.forward.builders import cantilever_inverse_frame, wing_loads
 from jifem.forward.recovery import chain_state, site_strains_on_chain
 from jifem.forward.solve import solve
 from jifem.inverse.cases import cantilever_tip
 from jifem.inverse import build_operator, reconstruct
-from jifem.studies import robustness as rstudy
+from jifem.studies import cantilever as rstudy
 from jifem.studies import wing as wstudy
 
 DOFS = rstudy.DOFS
@@ -165,7 +165,7 @@ def study_robustness(key, reference: rstudy.CantileverReference, draws: int,
       errors[case][layout] = (n_draws,) |(dv, dw)| tip errors, mm.
     """
     layouts = rstudy.paper_layouts() if layouts is None else layouts
-    runs = rstudy.run_layouts(key, reference, layouts, CASES, draws, rob.Perturbation(), operators)
+    runs = rstudy.run_layouts(key, reference, layouts, CASES, draws, pert.Perturbation(), operators)
     results, errors = {}, {}
     for case, per in runs.items():
         results[case], errors[case] = {}, {}
@@ -288,7 +288,7 @@ def run_studies(config: PaperConfig, log: Callable[[str], None] = _stderr,
         "jax": jax.__version__, "backend": jax.default_backend(), "workers": workers,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "seconds": seconds, "perturbation": {k: float(v) for k, v in
-                                             rob.Perturbation()._asdict().items()},
+                                             pert.Perturbation()._asdict().items()},
     }
     return results, figdata
 
@@ -502,7 +502,7 @@ def studies_markdown(results: dict) -> str:
         f"`jifem robustness --case A --layout C3 --draws {meta['draws']} --seed {meta['seed']}` "
         "(add `--json` for the worst/mean/p95 object).\n\n"
         "## Tables 5-7: worst case over the draws, ours / paper\n\n"
-        "Perturbation model (paper eq. 29, `jifem.robustness`): every grating misplaced by "
+        "Perturbation model (paper eq. 29, `jifem.perturbation`): every grating misplaced by "
         "dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg while the solver assumes the "
         "nominal sites; Gaussian strain noise, 3 sigma = 5 % of the value. Strains at the actual "
         "sites come from the forward model's exact fields (thin-wall shear flow); the "

@@ -90,7 +90,7 @@ def test_02_paper_reproduced(tmp_path, monkeypatch):
 
 def test_03_placement_study(tmp_path, monkeypatch):
     """The refined gap is no worse than the swarm's and is the gap of the printed layout."""
-    from jifem import criteria, paper
+    from jifem import conditioning, paper
     from jifem.section_fits import sites_matrix
     from jifem.sensors import sites_from_degrees
 
@@ -99,7 +99,7 @@ def test_03_placement_study(tmp_path, monkeypatch):
     assert np.isfinite(refined) and refined >= pso - 1e-12 * abs(pso), (refined, pso)
     sites = sites_from_degrees(json.loads(out["LAYOUT"]), paper.LENGTH)
     A = sites_matrix(sites, paper.section(), paper.material(), "end")
-    assert float(criteria.eig_gap(A)) == pytest.approx(refined, rel=1e-7)
+    assert float(conditioning.eig_gap(A)) == pytest.approx(refined, rel=1e-7)
 
 
 def test_04_realtime_monitoring(tmp_path, monkeypatch):

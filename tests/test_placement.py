@@ -10,23 +10,23 @@ import pytest
 
 jax.config.update("jax_enable_x64", True)
 
-from jifem import criteria as base  # noqa: E402
+from jifem import conditioning as base  # noqa: E402
 from jifem import paper  # noqa: E402
-from jifem.placement import criteria as crit  # noqa: E402
+from jifem.placement import registry  # noqa: E402
 from jifem.placement import layout as lay  # noqa: E402
-from jifem.placement import robust as rob  # noqa: E402
+from jifem.placement import robust_criterion  # noqa: E402
 from jifem.placement.search import place  # noqa: E402
 from jifem.section_fits import sites_matrix  # noqa: E402
 from jifem.sensors import Sites  # noqa: E402
 
 SPACE6 = lay.layout_space(6)
-END = crit.make_problem("end")
+END = registry.make_problem("end")
 
 
 @pytest.fixture(scope="module")
 def robust_problem():
-    rm = rob.robust_model(jax.random.key(11), "end", 6, n_draws=8, n_elements=10)
-    return crit.make_problem("end", robust=rm)
+    rm = robust_criterion.robust_model(jax.random.key(11), "end", 6, n_draws=8, n_elements=10)
+    return registry.make_problem("end", robust=rm)
 
 
 def random_z(key, space, n=None):
@@ -55,7 +55,7 @@ def test_decode_encode_round_trip_and_paper_layout_choice():
     back = lay.decode(z, SPACE6, c)
     for a, b in ((back.x, s.x), (back.theta, s.theta), (back.beta, s.beta)):
         np.testing.assert_allclose(a, b)
-    value = crit.get("gap").value(back, END)
+    value = registry.get("gap").value(back, END)
     assert float(value) == pytest.approx(float(base.eig_gap(sites_matrix(
         s, paper.section(), paper.material(), "end"))))
 
@@ -86,8 +86,8 @@ def _brute(z, m, slot):
 @pytest.mark.parametrize("m", [6, 8])
 def test_slot_handling_is_exact_brute_force_over_rows(m):
     space = lay.layout_space(m)
-    problem = crit.make_problem("end" if m == 6 else "distributed")
-    entry = crit.get("gap")
+    problem = registry.make_problem("end" if m == 6 else "distributed")
+    entry = registry.get("gap")
     objective = jax.jit(lay.make_objective(lambda s: entry.value(s, problem), space, "max"))
     zs = random_z(jax.random.key(m), space, 2)
     for z in zs:
@@ -101,7 +101,7 @@ def test_slot_handling_is_exact_brute_force_over_rows(m):
 
 @pytest.mark.parametrize("name", ["cond", "sigma_min", "logdet"])
 def test_order_invariant_criteria_need_one_slot(name):
-    entry = crit.get(name)
+    entry = registry.get(name)
     assert entry.order_invariant
     z = random_z(jax.random.key(1), SPACE6)
     s3 = lay.decode(z, SPACE6, 3)
@@ -116,14 +116,14 @@ def test_robust_estimate_is_exactly_row_order_invariant(robust_problem):
     s = lay.decode(z, SPACE6, 2)
     perm = np.array([5, 2, 0, 1, 4, 3])
     sp = Sites(x=s.x[perm], theta=s.theta[perm], beta=s.beta[perm], member=s.member)
-    f = jax.jit(crit.get("robust").value)
+    f = jax.jit(registry.get("robust").value)
     assert float(f(sp, robust_problem)) == pytest.approx(float(f(s, robust_problem)), rel=1e-10)
 
 
 def test_min_spacing_makes_stacked_gratings_infeasible():
     space = lay.layout_space(6, min_spacing=5.0)
     z = np.array(random_z(jax.random.key(3), space))
-    entry = crit.get("cond")
+    entry = registry.get("cond")
     obj = lay.make_objective(lambda s: entry.value(s, END), space, "min", False)
     assert np.isfinite(float(obj(jnp.asarray(z)))) == bool(lay.feasible(jnp.asarray(z), space))
     z[1], z[7] = z[0] + 1.0, z[6] + 0.05  # 1 mm and 0.65 mm of arc away
@@ -135,9 +135,9 @@ def _problem(name, robust_problem):
     return robust_problem if name == "robust" else END
 
 
-@pytest.mark.parametrize("name", sorted(crit.CRITERIA))
+@pytest.mark.parametrize("name", sorted(registry.CRITERIA))
 def test_registry_api_jit_vmap_and_gradients(name, robust_problem):
-    entry = crit.get(name)
+    entry = registry.get(name)
     problem = _problem(name, robust_problem)
     assert entry.sense in ("max", "min")
     zs = random_z(jax.random.key(5), SPACE6, 3)
@@ -164,8 +164,8 @@ def test_registry_api_jit_vmap_and_gradients(name, robust_problem):
 def test_smoothed_variants_track_true_values():
     z = random_z(jax.random.key(6), SPACE6)
     s = lay.decode(z, SPACE6, 0)
-    v = {n: float(crit.get(n).value(s, END)) for n in ("gap", "cond", "sigma_min", "logdet")}
-    sm = {n: float(crit.get(n).smooth(s, END)) for n in ("gap", "cond", "sigma_min", "logdet")}
+    v = {n: float(registry.get(n).value(s, END)) for n in ("gap", "cond", "sigma_min", "logdet")}
+    sm = {n: float(registry.get(n).smooth(s, END)) for n in ("gap", "cond", "sigma_min", "logdet")}
     assert v["gap"] - 0.1 * np.log(15) - 1e-6 <= sm["gap"] <= v["gap"] + 1e-6
     assert np.log(v["cond"]) - 1e-9 <= sm["cond"] <= np.log(v["cond"]) + np.log(6) / 8 + 1e-9
     assert sm["sigma_min"] <= v["sigma_min"] + 1e-12

@@ -162,11 +162,11 @@ SHARDED_KERNEL = textwrap.dedent("""
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
     import jax, jax.numpy as jnp, numpy as np
     jax.config.update("jax_enable_x64", True)
-    from jifem.placement import criteria as crit, layout as lay
+    from jifem.placement import registry, layout as lay
     from jifem.optim import pso
     space = lay.layout_space(6)
-    problem = crit.make_problem("end", eig_method="kernel")
-    entry = crit.get("gap")
+    problem = registry.make_problem("end", eig_method="kernel")
+    entry = registry.get("gap")
     obj = lay.make_objective(lambda s: entry.value(s, problem), space, "max")
     lo, up = lay.bounds(space)
     assert not pso.uses_host_eig(obj, 12)

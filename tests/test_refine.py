@@ -9,7 +9,7 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 from jifem.optim import refine as rf  # noqa: E402
-from jifem.placement import criteria as crit  # noqa: E402
+from jifem.placement import registry  # noqa: E402
 from jifem.placement import layout as lay  # noqa: E402
 
 LO, UP = -jnp.ones(2), jnp.ones(2)
@@ -53,8 +53,8 @@ def test_refine_nan_gradients_do_not_poison_state():
 
 def test_refine_gap_at_fixed_slot_does_not_get_worse():
     space = lay.layout_space(6)
-    problem = crit.make_problem("end")
-    entry = crit.get("gap")
+    problem = registry.make_problem("end")
+    entry = registry.get("gap")
     lo, up = lay.bounds(space)
     true = lambda z: -entry.value(lay.decode(z, space, 4), problem)  # noqa: E731
     smooth = lambda z: -entry.smooth(lay.decode(z, space, 4), problem)  # noqa: E731

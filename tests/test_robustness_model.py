@@ -9,36 +9,36 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 from jifem import paper  # noqa: E402
-from jifem import robustness as rob  # noqa: E402
+from jifem import perturbation as pert  # noqa: E402
 
 N_DRAWS, N_SITES = 4000, 8
 
 
 @pytest.fixture(scope="module")
 def draws():
-    return rob.draw(jax.random.key(0), N_DRAWS, N_SITES)
+    return pert.draw(jax.random.key(0), N_DRAWS, N_SITES)
 
 
 def test_defaults_are_the_papers():
-    p = rob.Perturbation()
+    p = pert.Perturbation()
     assert p.dx_over_L == paper.PERTURBATION["dx_over_L"]
     assert p.dtheta == pytest.approx(np.deg2rad(9.0))
     assert p.dbeta == pytest.approx(np.deg2rad(9.0))
     assert p.noise_3sigma == 0.05
     assert p.gauge_sigma == 0.0 and p.temperature_sigma == 0.0
-    assert rob.paper_perturbation(0.01, 2e-6).gauge_sigma == 0.01
+    assert pert.paper_perturbation(0.01, 2e-6).gauge_sigma == 0.01
 
 
 def test_draws_reproducible_and_shaped(draws):
-    again = rob.draw(jax.random.key(0), N_DRAWS, N_SITES)
-    other = rob.draw(jax.random.key(1), N_DRAWS, N_SITES)
+    again = pert.draw(jax.random.key(0), N_DRAWS, N_SITES)
+    other = pert.draw(jax.random.key(1), N_DRAWS, N_SITES)
     np.testing.assert_array_equal(draws.u, again.u)
     assert not np.array_equal(draws.u, other.u)
     assert draws.u.shape == (N_DRAWS, N_SITES, 3) and draws.z.shape == (N_DRAWS, N_SITES)
     assert draws.tau.shape == (N_DRAWS,) and draws.u.dtype == jnp.float64
     assert draws.n_draws == N_DRAWS
     with pytest.raises(ValueError):
-        rob.draw(jax.random.key(0), 0, 3)
+        pert.draw(jax.random.key(0), 0, 3)
 
 
 def test_standardised_draws_match_their_distributions(draws):
@@ -54,10 +54,10 @@ def test_standardised_draws_match_their_distributions(draws):
 
 
 def test_scaled_offsets_and_noise_match_the_stated_model(draws):
-    p = rob.Perturbation()
+    p = pert.Perturbation()
     L = paper.LENGTH
     sites = paper.layout_sites("C4")
-    act = rob.perturb_sites(sites, draws, p, L)
+    act = pert.perturb_sites(sites, draws, p, L)
     dx = np.asarray(act.x - sites.x)
     dt = np.asarray(act.theta - sites.theta)
     db = np.asarray(act.beta - sites.beta)
@@ -67,7 +67,7 @@ def test_scaled_offsets_and_noise_match_the_stated_model(draws):
         assert np.abs(d).max() <= np.deg2rad(9) + 1e-15
         assert d.std() == pytest.approx(np.deg2rad(9) / np.sqrt(3), rel=0.03)
     eps = jnp.full((N_DRAWS, N_SITES), 1e-3)
-    rel = np.asarray(rob.noisy(eps, draws, p)) / 1e-3 - 1
+    rel = np.asarray(pert.noisy(eps, draws, p)) / 1e-3 - 1
     assert rel.std() == pytest.approx(0.05 / 3, rel=0.03)  # 3 sigma = 5 % of the value
     assert np.mean(np.abs(rel) <= 0.05) == pytest.approx(0.9973, abs=0.003)
     assert act.x.shape == (N_DRAWS, N_SITES) and act.member.shape == (N_DRAWS, N_SITES)
@@ -75,37 +75,37 @@ def test_scaled_offsets_and_noise_match_the_stated_model(draws):
 
 def test_gauge_factor_and_common_temperature_drift(draws):
     eps = jnp.full((N_DRAWS, N_SITES), 2e-4)
-    drift = rob.Perturbation(0.0, 0.0, 0.0, 0.0, 0.0, 1e-5)
-    d = np.asarray(rob.noisy(eps, draws, drift) - eps)
+    drift = pert.Perturbation(0.0, 0.0, 0.0, 0.0, 0.0, 1e-5)
+    d = np.asarray(pert.noisy(eps, draws, drift) - eps)
     np.testing.assert_allclose(d, d[:, :1] * np.ones((1, N_SITES)))  # one drift per fibre
     assert d[:, 0].std() == pytest.approx(1e-5, rel=0.05)
-    gauge = rob.Perturbation(0.0, 0.0, 0.0, 0.0, 0.02, 0.0)
-    r = np.asarray(rob.noisy(eps, draws, gauge)) / 2e-4 - 1
+    gauge = pert.Perturbation(0.0, 0.0, 0.0, 0.0, 0.02, 0.0)
+    r = np.asarray(pert.noisy(eps, draws, gauge)) / 2e-4 - 1
     assert r.std() == pytest.approx(0.02, rel=0.05)
     # leading axes (load cases) broadcast
-    assert rob.noisy(jnp.ones((3, N_DRAWS, N_SITES)), draws, rob.Perturbation()).shape == (
+    assert pert.noisy(jnp.ones((3, N_DRAWS, N_SITES)), draws, pert.Perturbation()).shape == (
         3, N_DRAWS, N_SITES)
 
 
 def test_zero_perturbation_gives_the_noise_free_answer(draws):
     sites = paper.layout_sites("C4")
     small = jax.tree_util.tree_map(lambda a: a[:5], draws)
-    act = rob.perturb_sites(sites, small, rob.NO_PERTURBATION, paper.LENGTH)
+    act = pert.perturb_sites(sites, small, pert.NO_PERTURBATION, paper.LENGTH)
     for a, b in ((act.x, sites.x), (act.theta, sites.theta), (act.beta, sites.beta)):
         np.testing.assert_array_equal(np.asarray(a), np.broadcast_to(np.asarray(b), (5, 8)))
     eps = jax.random.normal(jax.random.key(3), (5, 8))
-    np.testing.assert_array_equal(rob.noisy(eps, small, rob.NO_PERTURBATION), eps)
+    np.testing.assert_array_equal(pert.noisy(eps, small, pert.NO_PERTURBATION), eps)
 
 
 def test_robust_criterion_without_perturbation_is_the_noise_free_error():
     from jifem.forward.recovery import site_strains_on_chain
     from jifem.inverse import cantilever_tip_operator
-    from jifem.placement import robust
+    from jifem.placement import robust_criterion
 
-    rm = robust.robust_model(jax.random.key(0), "end", 6, n_draws=3, n_elements=10,
-                             perturbation=rob.NO_PERTURBATION)
+    rm = robust_criterion.robust_model(jax.random.key(0), "end", 6, n_draws=3, n_elements=10,
+                             perturbation=pert.NO_PERTURBATION)
     sites = paper.layout_sites("C3")
-    mag, ok = jax.jit(robust.tip_errors)(sites, rm)
+    mag, ok = jax.jit(robust_criterion.tip_errors)(sites, rm)
     assert bool(ok)
     op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=paper.LENGTH,
                                  section=paper.section(), material=paper.material(), form="end")

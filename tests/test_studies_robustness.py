@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from jifem import paper
-from jifem import robustness as rob
+from jifem import perturbation as pert
 from jifem.cli import main
 from jifem.cli.robustness import read_layout_file
 from jifem.forward import cantilever_inverse_frame
 from jifem.inverse import build_operator
-from jifem.studies import montecarlo as mc
-from jifem.studies import robustness as study
+from jifem import montecarlo as mc
+from jifem.studies import cantilever as study
 
 jax.config.update("jax_enable_x64", True)
 
@@ -32,7 +32,7 @@ def setup_c3(reference):
 
 
 def test_zero_perturbation_gives_the_noise_free_answer(setup_c3):
-    res = study.run_robustness(jax.random.key(1), setup_c3, rob.NO_PERTURBATION, n_draws=16)
+    res = study.run_robustness(jax.random.key(1), setup_c3, pert.NO_PERTURBATION, n_draws=16)
     np.testing.assert_allclose(res.values, jnp.broadcast_to(res.nominal, res.values.shape),
                                rtol=1e-13, atol=1e-15)
     s = study.summarize(res)
@@ -53,16 +53,16 @@ def test_nominal_equals_the_inverse_operator_path(reference, setup_c3):
 
 def test_vmap_over_draws_equals_a_loop(setup_c3):
     key = jax.random.key(7)
-    pert = rob.Perturbation(gauge_sigma=0.01, temperature_sigma=2e-6)
-    np.testing.assert_allclose(mc.draw_outputs(key, setup_c3, pert, 16)[:4],
-                               mc.loop_outputs(key, setup_c3, pert, 16, first=4), rtol=1e-12,
+    perturbation = pert.Perturbation(gauge_sigma=0.01, temperature_sigma=2e-6)
+    np.testing.assert_allclose(mc.draw_outputs(key, setup_c3, perturbation, 16)[:4],
+                               mc.loop_outputs(key, setup_c3, perturbation, 16, first=4), rtol=1e-12,
                                atol=1e-14)
 
 
 def test_misplacements_are_uniform_with_the_stated_bounds(setup_c3):
     n = 4000
-    draws = rob.draw(jax.random.key(3), n, setup_c3.s.shape[0])
-    actual = rob.perturb_sites(mc._nominal_sites(setup_c3), draws, rob.Perturbation(),
+    draws = pert.draw(jax.random.key(3), n, setup_c3.s.shape[0])
+    actual = pert.perturb_sites(mc._nominal_sites(setup_c3), draws, pert.Perturbation(),
                                setup_c3.length)
     d = {"x": np.asarray(actual.x - setup_c3.s), "theta": np.asarray(actual.theta - setup_c3.theta),
          "beta": np.asarray(actual.beta - setup_c3.beta)}
@@ -76,9 +76,9 @@ def test_misplacements_are_uniform_with_the_stated_bounds(setup_c3):
 
 def test_strain_noise_is_gaussian_with_3_sigma_5_percent(setup_c3):
     n = 4000
-    pert = rob.Perturbation(0.0, 0.0, 0.0, 0.05, 0.0, 0.0)  # noise only
-    draws = rob.draw(jax.random.key(4), n, setup_c3.s.shape[0])
-    eps = mc.measured_strains(draws, setup_c3, pert)
+    perturbation = pert.Perturbation(0.0, 0.0, 0.0, 0.05, 0.0, 0.0)  # noise only
+    draws = pert.draw(jax.random.key(4), n, setup_c3.s.shape[0])
+    eps = mc.measured_strains(draws, setup_c3, perturbation)
     rel = np.asarray(eps / mc.nominal_strains(setup_c3) - 1.0)  # (n, n_sites)
     np.testing.assert_allclose(rel.std(), 0.05 / 3, rtol=0.03)
     np.testing.assert_allclose(rel.mean(), 0.0, atol=3e-4)

@@ -82,14 +82,14 @@ def _progress(total: int, t0: float):
 
 
 def run(args) -> int:
-    from jifem.placement import criteria as crit  # noqa: PLC0415
+    from jifem.placement import registry  # noqa: PLC0415
     from jifem.placement import layout as lay  # noqa: PLC0415
-    from jifem.placement import robust as rob  # noqa: PLC0415
+    from jifem.placement import robust_criterion  # noqa: PLC0415
     from jifem.placement.search import place  # noqa: PLC0415
 
     t0 = time.perf_counter()
     name = args.criterion
-    crit.get(name)  # validates the name
+    registry.get(name)  # validates the name
     n_params = FORMS[args.form]
     m = n_params if args.sensors is None else args.sensors
     if m < n_params:
@@ -116,8 +116,8 @@ def run(args) -> int:
     k_search, k_draws, k_report = jax.random.split(key, 3)
     robust = None
     if robust_name:
-        robust = rob.robust_model(k_draws, args.form, m, n_draws=args.draws)
-    problem = crit.make_problem(args.form, eig_method=method, robust=robust)
+        robust = robust_criterion.robust_model(k_draws, args.form, m, n_draws=args.draws)
+    problem = registry.make_problem(args.form, eig_method=method, robust=robust)
     space = lay.layout_space(m, min_spacing=args.min_spacing)
     result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
                    n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
@@ -126,17 +126,17 @@ def run(args) -> int:
 
     report = problem
     if args.report_draws > 0:
-        report = crit.make_problem(args.form, eig_method=method, robust=rob.robust_model(
+        report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
             k_report, args.form, m, n_draws=args.report_draws))
-    names = [n for n in crit.CRITERIA if not (n == "gap" and m != n_params)]
-    values = crit.evaluate_all(result.sites, report, names)
+    names = [n for n in registry.CRITERIA if not (n == "gap" and m != n_params)]
+    values = registry.evaluate_all(result.sites, report, names)
     rows = lay.layout_rows(result.sites, paper.LENGTH)
     seconds = time.perf_counter() - t0
     if args.json:
         print_json({"best": result.value, "layout": rows, "criteria": values,
                     "evaluations": result.evaluations, "seconds": seconds})
         return 0
-    entry = crit.get(name)
+    entry = registry.get(name)
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
           f"{iterations} iterations, {refine} refinement steps, seed {args.seed}")

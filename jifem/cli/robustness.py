@@ -18,12 +18,12 @@ import jax
 import numpy as np
 
 from jifem import __version__, paper
-from jifem import robustness as rob
+from jifem import perturbation as pert
 from jifem.cli._common import format_table, print_json
 from jifem.config import x64_enabled
 from jifem.section_fits import FORMS
 from jifem.sensors import Sites, sites_from_degrees
-from jifem.studies import robustness as study
+from jifem.studies import cantilever as study
 
 #: Default form by number of gratings.
 FORM_BY_COUNT = {6: "end", 8: "distributed"}
@@ -118,25 +118,25 @@ def robustness_case(case: str, layout: str, *, draws: int = 1000, seed: int = 0,
     Args:
       case: load case; layout: C1..C4 or a file; draws, seed: Monte Carlo; form: override.
       n_elements: forward mesh; gauge_sigma: fraction; drift: mm/mm.
-      reference: a prebuilt :class:`~jifem.studies.robustness.CantileverReference` (reused).
+      reference: a prebuilt :class:`~jifem.studies.cantilever.CantileverReference` (reused).
     """
     if draws < 1:
         raise ValueError(f"--draws must be >= 1, got {draws}")
     name, sites, form, rows = resolve_layout(layout, form)
     reference = reference or study.cantilever_reference(n_elements, cases=(case,))
     setup = study.cantilever_setup(reference, case, sites, form)
-    pert = rob.paper_perturbation(gauge_sigma=gauge_sigma, temperature_sigma=drift)
+    perturbation = pert.paper_perturbation(gauge_sigma=gauge_sigma, temperature_sigma=drift)
     t0 = time.perf_counter()
-    res = study.run_robustness(jax.random.key(seed), setup, pert, draws)
+    res = study.run_robustness(jax.random.key(seed), setup, perturbation, draws)
     jax.block_until_ready(res.values)
     first = time.perf_counter() - t0
     t0 = time.perf_counter()
-    jax.block_until_ready(study.run_robustness(jax.random.key(seed), setup, pert, draws).values)
+    jax.block_until_ready(study.run_robustness(jax.random.key(seed), setup, perturbation, draws).values)
     steady = time.perf_counter() - t0
     summ = study.summarize(res)
     return study.robustness_json(
         summ, case=case, layout=name, form=form, rows=rows.tolist(), draws=int(draws),
-        seed=int(seed), perturbation={k: float(v) for k, v in pert._asdict().items()},
+        seed=int(seed), perturbation={k: float(v) for k, v in perturbation._asdict().items()},
         n_elements=int(np.asarray(reference.model.frame.members).shape[0]),
         paper_worst=paper.PAPER_WORST.get(case, {}).get(name),
         seconds={"first_call": first, "steady_state": steady},

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jifem import criteria, paper
+from jifem import conditioning, paper
 from jifem.cli._common import format_table, print_json
 from jifem.section_fits import sites_matrix
 
@@ -18,15 +18,15 @@ def table1(method: str | None = None) -> dict:
     for name in sorted(paper.LAYOUTS):
         A = sites_matrix(paper.layout_sites(name), paper.section(), paper.material(),
                          paper.LAYOUT_FORM[name])
-        w, _ = criteria.eigenvalues(A, method)
+        w, _ = conditioning.eigenvalues(A, method)
         w = np.asarray(w)
         w = w[np.lexsort((w.imag, np.abs(w)))]
         out[name] = {
-            "gap": float(criteria.eig_gap(A, method)),
-            "cond": float(criteria.cond_raw(A)),
-            "cond_scaled": float(criteria.cond(A)),
-            "sigma_min": float(criteria.sigma_min(A)),
-            "logdet": float(criteria.logdet(A)),
+            "gap": float(conditioning.eig_gap(A, method)),
+            "cond": float(conditioning.cond_raw(A)),
+            "cond_scaled": float(conditioning.cond(A)),
+            "sigma_min": float(conditioning.sigma_min(A)),
+            "logdet": float(conditioning.logdet(A)),
             "form": paper.LAYOUT_FORM[name],
             "paper_gap": paper.PAPER_GAP[name],
             "eigenvalues": [[float(z.real), float(z.imag)] for z in w],
@@ -38,7 +38,7 @@ def register(sub) -> None:
     p = sub.add_parser("table1", help="eigenvalue gap of the paper's layouts C1-C4 (Table 1)",
                        description=__doc__)
     p.add_argument("--json", action="store_true", help="print one JSON object keyed C1..C4")
-    p.add_argument("--eig", choices=criteria.EIG_METHODS, default=None,
+    p.add_argument("--eig", choices=conditioning.EIG_METHODS, default=None,
                    help="eigenvalue back end (default: the library default)")
     p.set_defaults(func=run)
 

@@ -1,10 +1,10 @@
 """Strain-grating placement: layout parametrisation, criteria registry, PSO + optax search."""
 
-from jifem.placement.criteria import CRITERIA as CRITERIA
-from jifem.placement.criteria import Criterion as Criterion
-from jifem.placement.criteria import Problem as Problem
-from jifem.placement.criteria import evaluate_all as evaluate_all
-from jifem.placement.criteria import make_problem as make_problem
+from jifem.placement.registry import CRITERIA as CRITERIA
+from jifem.placement.registry import Criterion as Criterion
+from jifem.placement.registry import Problem as Problem
+from jifem.placement.registry import evaluate_all as evaluate_all
+from jifem.placement.registry import make_problem as make_problem
 from jifem.placement.layout import LayoutSpace as LayoutSpace
 from jifem.placement.layout import best_choice as best_choice
 from jifem.placement.layout import bounds as bounds

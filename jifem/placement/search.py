@@ -21,7 +21,7 @@ from jifem._typing import Array
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
 from jifem.placement import layout as lay
-from jifem.placement.criteria import Problem, evaluate_all, get
+from jifem.placement.registry import Problem, evaluate_all, get
 from jifem.sensors import Sites
 
 
@@ -67,7 +67,7 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
     Args:
       key: PRNG key (split: swarms, refinement).
       criterion: registry name ("gap", "cond", "sigma_min", "logdet", "robust").
-      problem: :class:`~jifem.placement.criteria.Problem`.
+      problem: :class:`~jifem.placement.registry.Problem`.
       space: :class:`~jifem.placement.layout.LayoutSpace`; its ``n_sensors`` must match
         the problem's form for the gap (a square A).
       n_swarms, n_particles, n_iterations: PSO sizes (per swarm).
@@ -92,7 +92,7 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
     entry = get(criterion)
     if criterion == "robust" and problem.robust is None:
         raise ValueError("the robust criterion needs a robust model: "
-                         "make_problem(..., robust=jifem.placement.robust.robust_model(...))")
+                         "make_problem(..., robust=jifem.placement.robust_criterion.robust_model(...))")
     sign = _sign(entry.sense)
     all_choices = not entry.order_invariant
     n_choices = lay.tilt_choices(space).shape[0] if all_choices else 1

@@ -3,18 +3,18 @@ and the wing frame (Tables 8-9). Each study is a set of pure functions over preb
 setups (NamedTuples of arrays), so that one jit covers every draw; :mod:`jifem.report` runs them all.
 """
 
-from jifem.studies.montecarlo import MonteCarloSetup as MonteCarloSetup
-from jifem.studies.montecarlo import draw_outputs as draw_outputs
-from jifem.studies.montecarlo import measured_strains as measured_strains
-from jifem.studies.robustness import DOFS as DOFS
-from jifem.studies.robustness import CantileverReference as CantileverReference
-from jifem.studies.robustness import RobustnessResult as RobustnessResult
-from jifem.studies.robustness import RobustnessSummary as RobustnessSummary
-from jifem.studies.robustness import cantilever_reference as cantilever_reference
-from jifem.studies.robustness import cantilever_setup as cantilever_setup
-from jifem.studies.robustness import run_robustness as run_robustness
-from jifem.studies.robustness import robustness_json as robustness_json
-from jifem.studies.robustness import summarize as summarize
+from jifem.montecarlo import MonteCarloSetup as MonteCarloSetup
+from jifem.montecarlo import draw_outputs as draw_outputs
+from jifem.montecarlo import measured_strains as measured_strains
+from jifem.studies.cantilever import DOFS as DOFS
+from jifem.studies.cantilever import CantileverReference as CantileverReference
+from jifem.studies.cantilever import RobustnessResult as RobustnessResult
+from jifem.studies.cantilever import RobustnessSummary as RobustnessSummary
+from jifem.studies.cantilever import cantilever_reference as cantilever_reference
+from jifem.studies.cantilever import cantilever_setup as cantilever_setup
+from jifem.studies.cantilever import run_robustness as run_robustness
+from jifem.studies.cantilever import robustness_json as robustness_json
+from jifem.studies.cantilever import summarize as summarize
 from jifem.studies.wing import WingResult as WingResult
 from jifem.studies.wing import WingStudy as WingStudy
 from jifem.studies.wing import make_wing_study as make_wing_study

@@ -27,8 +27,8 @@ from jifem.forward.solve import ForwardModel, build_model, solve
 from jifem.frame import member_axes
 from jifem.inverse import InverseOperator, build_operator
 from jifem.sensors import Sites, make_sites
-from jifem import robustness as rob
-from jifem.studies.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
+from jifem import perturbation as pert
+from jifem.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
 
 #: Load steps of Table 8: (kind, label, kg).
 ROMAN = ("i", "ii", "iii", "iv", "v", "vi")
@@ -157,7 +157,7 @@ def wing_setup(study: WingStudy, solution, name: str, reference: Array,
       solves: solve names, in output order.
 
     Returns:
-      :class:`~jifem.studies.montecarlo.MonteCarloSetup` with n_out = len(solves) * n_eval * 3.
+      :class:`~jifem.montecarlo.MonteCarloSetup` with n_out = len(solves) * n_eval * 3.
     """
     sites, _ = study.sites[name]
     lengths = jnp.asarray(member_axes(study.inverse.frame)[0])
@@ -219,7 +219,7 @@ def run_wing(study: WingStudy, key=None, n_draws: int = 0, perturbation=None,
     """
     if n_draws > 0 and key is None:
         raise ValueError("run_wing: a PRNG key is needed for noisy draws")
-    perturbation = rob.Perturbation() if perturbation is None else perturbation
+    perturbation = pert.Perturbation() if perturbation is None else perturbation
     x_eval = jnp.asarray(study.inverse.eval_x)
     refs, recon, err, noisy = [], {}, {}, {}
     for kind, _, kg in steps:

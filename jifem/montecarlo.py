@@ -6,7 +6,7 @@ operator built at the nominal layout maps them to the outputs (the solver assume
 sites, as in the paper). Draws are ``jax.vmap`` over ``jax.random.split(key, n_draws)``: one jit.
 
 The perturbation model (standardised draws, how they act on sites and strains) is
-:mod:`jifem.robustness`'s; this module only wires it to a forward solution and an operator.
+:mod:`jifem.perturbation`'s; this module only wires it to a forward solution and an operator.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jifem import robustness as rob
+from jifem import perturbation as pert
 from jifem._typing import Array, ArrayLike
 from jifem.forward.recovery import Chain, site_strains_on_chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
@@ -62,53 +62,53 @@ def _nominal_sites(setup: MonteCarloSetup) -> Sites:
                  member=jnp.zeros(setup.s.shape, jnp.int32))
 
 
-def measured_strains(draws: rob.Draws, setup: MonteCarloSetup,
-                     perturbation: rob.Perturbation) -> Array:
-    """Strains the perturbed measurements give (:mod:`jifem.robustness`'s model).
+def measured_strains(draws: pert.Draws, setup: MonteCarloSetup,
+                     perturbation: pert.Perturbation) -> Array:
+    """Strains the perturbed measurements give (:mod:`jifem.perturbation`'s model).
 
     Args:
-      draws: standardised draws (:func:`jifem.robustness.draw`), leading axis (n_draws,).
+      draws: standardised draws (:func:`jifem.perturbation.draw`), leading axis (n_draws,).
       setup: :class:`MonteCarloSetup`.
-      perturbation: :class:`jifem.robustness.Perturbation`.
+      perturbation: :class:`jifem.perturbation.Perturbation`.
 
     Returns:
       (n_draws, n_sites) measured strains, mm/mm: exact (forward fields, thin-wall shear flow)
       at the misplaced sites, then with noise, gauge-factor error and drift.
     """
-    actual = rob.perturb_sites(_nominal_sites(setup), draws, perturbation, setup.length)
+    actual = pert.perturb_sites(_nominal_sites(setup), draws, perturbation, setup.length)
     eps = site_strains_on_chain(setup.model, setup.solution, setup.chain, actual.x, actual.theta,
                                 actual.beta)  # (n_draws, n_sites)
-    return rob.noisy(eps, draws, perturbation)
+    return pert.noisy(eps, draws, perturbation)
 
 
 @functools.partial(jax.jit, static_argnames=("n_draws",))
-def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: rob.Perturbation,
+def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation,
                  n_draws: int) -> Array:
     """Outputs of ``n_draws`` perturbed measurements through the fixed operator (one jit).
 
-    The draws are vmapped over ``jax.random.split(key, n_draws)`` (:func:`jifem.robustness.draw`).
+    The draws are vmapped over ``jax.random.split(key, n_draws)`` (:func:`jifem.perturbation.draw`).
 
     Args:
       key: PRNG key.
       setup: :class:`MonteCarloSetup`.
-      perturbation: :class:`jifem.robustness.Perturbation` (a pytree of scalars).
+      perturbation: :class:`jifem.perturbation.Perturbation` (a pytree of scalars).
       n_draws: number of draws (static).
 
     Returns:
       (n_draws, n_out) outputs G eps of each draw (mm, rad).
     """
-    draws = rob.draw(key, n_draws, setup.s.shape[0], setup.s.dtype)
+    draws = pert.draw(key, n_draws, setup.s.shape[0], setup.s.dtype)
     eps = measured_strains(draws, setup, perturbation)  # (n_draws, n_sites)
     return jnp.einsum("os,ds->do", setup.G, eps)
 
 
-def loop_outputs(key: Array, setup: MonteCarloSetup, perturbation: rob.Perturbation,
+def loop_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation,
                  n_draws: int, first: int | None = None) -> Array:
     """:func:`draw_outputs` one draw at a time in a Python loop (reference for the vmap test);
     ``first`` stops after that many of the ``n_draws`` draws. Returns (first or n_draws, n_out)."""
     out = []
     for k in jax.random.split(key, n_draws)[:first]:
-        d = rob.draw_one(k, setup.s.shape[0], setup.s.dtype)
+        d = pert.draw_one(k, setup.s.shape[0], setup.s.dtype)
         one = jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], d)  # a batch of one draw
         out.append(setup.G @ measured_strains(one, setup, perturbation)[0])
     return jnp.stack(out)

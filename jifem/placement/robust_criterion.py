@@ -1,6 +1,6 @@
 """The direct placement criterion: tip reconstruction error under perturbations (SPEC sections 4, 7).
 
-For a nominal layout, every Monte-Carlo draw misplaces the gratings (:mod:`jifem.robustness`),
+For a nominal layout, every Monte-Carlo draw misplaces the gratings (:mod:`jifem.perturbation`),
 reads the forward solver's exact strains at the actual sites (thin-wall shear flow, mean of the
 two sides at a node), adds noise, and maps them through the fixed tip operator of the NOMINAL
 layout (``jifem.inverse.cantilever_tip_operator``: the solver assumes the nominal
@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 
 from jifem import paper
-from jifem import robustness as rob
+from jifem import perturbation as pert
 from jifem._typing import Array
 from jifem.materials import Material
 from jifem.sections import CrossSection
@@ -50,8 +50,8 @@ class RobustModel:
       solutions: forward solutions stacked over the load cases (leading axis n_cases).
       chain: the cantilever mesh as a chain (positions = x along the tube, mm).
       reference: (n_cases, 2) forward tip (v, w), mm.
-      draws: :class:`~jifem.robustness.Draws`, fixed, (n_draws, n_sites).
-      perturbation: :class:`~jifem.robustness.Perturbation`.
+      draws: :class:`~jifem.perturbation.Draws`, fixed, (n_draws, n_sites).
+      perturbation: :class:`~jifem.perturbation.Perturbation`.
       section, material: of the tube (for the tip operator).
       length: tube length L, mm.
     """
@@ -63,8 +63,8 @@ class RobustModel:
     solutions: object
     chain: object
     reference: Array
-    draws: rob.Draws
-    perturbation: rob.Perturbation
+    draws: pert.Draws
+    perturbation: pert.Perturbation
     section: CrossSection
     material: Material
     length: Array
@@ -72,7 +72,7 @@ class RobustModel:
 
 def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_DRAWS,
                  cases=("A", "B", "C"), n_elements: int = paper.N_ELEMENTS,
-                 perturbation: rob.Perturbation | None = None, statistic: str = "quantile",
+                 perturbation: pert.Perturbation | None = None, statistic: str = "quantile",
                  quantile: float = QUANTILE) -> RobustModel:
     """Build the robust criterion's model for the paper's cantilever (build time).
 
@@ -83,7 +83,7 @@ def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_D
       n_draws: Monte-Carlo draws (common random numbers).
       cases: load cases (paper: A, B, C).
       n_elements: forward mesh (paper: 200).
-      perturbation: :class:`~jifem.robustness.Perturbation` (default: the paper's).
+      perturbation: :class:`~jifem.perturbation.Perturbation` (default: the paper's).
       statistic: "quantile" or "mean".
       quantile: the quantile when statistic is "quantile".
 
@@ -106,8 +106,8 @@ def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_D
     f = jnp.result_type(float)
     return RobustModel(statistic=statistic, form=form, quantile=jnp.asarray(quantile, f),
                        model=model, solutions=stacked, chain=make_chain(frame), reference=ref,
-                       draws=rob.draw(key, n_draws, n_sites),
-                       perturbation=rob.Perturbation() if perturbation is None else perturbation,
+                       draws=pert.draw(key, n_draws, n_sites),
+                       perturbation=pert.Perturbation() if perturbation is None else perturbation,
                        section=paper.section(), material=paper.material(),
                        length=jnp.asarray(paper.LENGTH, f))
 
@@ -130,14 +130,14 @@ def tip_errors(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
     # Draw columns follow the gratings' x order: exact invariance under row permutations.
     rank = jnp.argsort(jnp.argsort(jax.lax.stop_gradient(sites.x)))
     d = rm.draws
-    draws = rob.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
-    actual = rob.perturb_sites(sites, draws, rm.perturbation, rm.length)  # (n_draws, n_sites)
+    draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
+    actual = pert.perturb_sites(sites, draws, rm.perturbation, rm.length)  # (n_draws, n_sites)
 
     def case(sol):
         return site_strains_on_chain(rm.model, sol, rm.chain, actual.x, actual.theta, actual.beta)
 
     eps = jax.vmap(case)(rm.solutions)  # (n_cases, n_draws, n_sites)
-    eps = rob.noisy(eps, draws, rm.perturbation)
+    eps = pert.noisy(eps, draws, rm.perturbation)
     tip = jnp.einsum("os,cds->cdo", op.G[1:3], eps)  # (n_cases, n_draws, 2): v, w
     err = tip - rm.reference[:, None, :]
     mag = jnp.sqrt(jnp.sum(err * err, axis=-1) + jnp.finfo(err.dtype).tiny)
@@ -186,7 +186,7 @@ def worst_case(sites: Sites, rm: RobustModel) -> Array:
 def _model(problem) -> RobustModel:
     if problem.robust is None:
         raise ValueError("the robust criterion needs a RobustModel: make_problem(form, "
-                         "robust=jifem.placement.robust.robust_model(key, form, n_sites))")
+                         "robust=jifem.placement.robust_criterion.robust_model(key, form, n_sites))")
     if problem.robust.form != problem.form:
         raise ValueError(f"robust model built for form {problem.robust.form!r}, problem has "
                          f"{problem.form!r}")

@@ -3,7 +3,7 @@
 Names: ``gap`` (the paper's eq. 24, in its convention: mm, rows in sensor order), ``cond``,
 ``sigma_min``, ``logdet`` (on the column-scaled A: order- and unit-free) and ``robust`` (the
 95th percentile of the tip error under the perturbation model of SPEC section 7, worst over the
-paper's loads A-C; see :mod:`jifem.placement.robust`).
+paper's loads A-C; see :mod:`jifem.placement.robust_criterion`).
 
 Each entry gives the true value ``value(sites, problem)``, the smoothed ``smooth(sites,
 problem)`` used by gradient refinement (same sense), the ``sense`` ("max" or "min") and whether
@@ -18,7 +18,7 @@ from typing import Any, Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jifem import criteria as crit
+from jifem import conditioning
 from jifem import paper
 from jifem._typing import Array
 from jifem.materials import Material
@@ -37,7 +37,7 @@ class Problem:
       eig_method: eigenvalue back end of the gap, "lapack" or "kernel" (static).
       radius: outer radius R, mm. nu: Poisson's ratio. m_y, m_z: shear ratios, mm^2.
       length: member length L, mm.
-      robust: the robust criterion's model (:class:`jifem.placement.robust.RobustModel`), or
+      robust: the robust criterion's model (:class:`jifem.placement.robust_criterion.RobustModel`), or
         None when the robust criterion is not used.
     """
 
@@ -60,9 +60,9 @@ def make_problem(form: str, *, section: CrossSection | None = None,
       ValueError: on an unknown form or eigenvalue method.
     """
     check_form(form)
-    eig_method = crit.default_eig_method() if eig_method is None else eig_method
-    if eig_method not in crit.EIG_METHODS:
-        raise ValueError(f"unknown eigenvalue method {eig_method!r}; choose from {crit.EIG_METHODS}")
+    eig_method = conditioning.default_eig_method() if eig_method is None else eig_method
+    if eig_method not in conditioning.EIG_METHODS:
+        raise ValueError(f"unknown eigenvalue method {eig_method!r}; choose from {conditioning.EIG_METHODS}")
     section = paper.section() if section is None else section
     material = paper.material() if material is None else material
     m_y, m_z = shear_ratios(section, material)
@@ -99,43 +99,43 @@ class Criterion(NamedTuple):
 
 
 def _gap(s, p):
-    return crit.eig_gap(matrix(s, p), p.eig_method)
+    return conditioning.eig_gap(matrix(s, p), p.eig_method)
 
 
 def _soft_gap(s, p):
-    return crit.soft_gap(matrix(s, p), method=p.eig_method)
+    return conditioning.soft_gap(matrix(s, p), method=p.eig_method)
 
 
 def _cond(s, p):
-    return crit.cond(matrix(s, p))
+    return conditioning.cond(matrix(s, p))
 
 
 def _soft_log_cond(s, p):
-    return crit.soft_log_cond(matrix(s, p))
+    return conditioning.soft_log_cond(matrix(s, p))
 
 
 def _sigma_min(s, p):
-    return crit.sigma_min(matrix(s, p))
+    return conditioning.sigma_min(matrix(s, p))
 
 
 def _soft_sigma_min(s, p):
-    return crit.soft_sigma_min(matrix(s, p))
+    return conditioning.soft_sigma_min(matrix(s, p))
 
 
 def _logdet(s, p):
-    return crit.logdet(matrix(s, p))
+    return conditioning.logdet(matrix(s, p))
 
 
 def _robust(s, p):
-    from jifem.placement import robust  # noqa: PLC0415 (needs the forward and inverse models)
+    from jifem.placement import robust_criterion  # noqa: PLC0415 (needs the forward and inverse models)
 
-    return robust.robust_value(s, p)
+    return robust_criterion.robust_value(s, p)
 
 
 def _soft_robust(s, p):
-    from jifem.placement import robust  # noqa: PLC0415
+    from jifem.placement import robust_criterion  # noqa: PLC0415
 
-    return robust.robust_smooth(s, p)
+    return robust_criterion.robust_smooth(s, p)
 
 
 CRITERIA: dict[str, Criterion] = {
@@ -147,7 +147,7 @@ CRITERIA: dict[str, Criterion] = {
                            "smallest singular value of the column-scaled A"),
     "logdet": Criterion(_logdet, _logdet, "max", True, "-",
                         "log det((AD)^T AD), D-optimal"),
-    # Exactly row-order invariant: draws follow the gratings' x order (jifem.placement.robust).
+    # Exactly row-order invariant: draws follow the gratings' x order (jifem.placement.robust_criterion).
     "robust": Criterion(_robust, _soft_robust, "min", True, "mm",
                         "95th percentile of the tip error |(dv, dw)| under misplacement and "
                         "noise, worst over loads A-C"),

@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jifem import criteria, paper
+from jifem import conditioning, paper
 from jifem.section_fits import sensor_matrix, shear_ratios, sites_matrix
 
 SEC, MAT = paper.section(), paper.material()
@@ -30,14 +30,14 @@ def _numpy_gap(A):
     return d.min()
 
 
-VALUE_FNS = [criteria.eig_gap, criteria.soft_gap, criteria.cond, criteria.sigma_min, criteria.logdet,
-             criteria.soft_log_cond, criteria.soft_sigma_min]
+VALUE_FNS = [conditioning.eig_gap, conditioning.soft_gap, conditioning.cond, conditioning.sigma_min, conditioning.logdet,
+             conditioning.soft_log_cond, conditioning.soft_sigma_min]
 
 
 def test_gap_matches_numpy_on_paper_layouts():
     for name in paper.LAYOUTS:
         A = sites_matrix(paper.layout_sites(name), SEC, MAT, paper.LAYOUT_FORM[name])
-        assert float(criteria.eig_gap(A)) == pytest.approx(_numpy_gap(A), rel=1e-10)
+        assert float(conditioning.eig_gap(A)) == pytest.approx(_numpy_gap(A), rel=1e-10)
 
 
 @pytest.mark.parametrize("fn", VALUE_FNS, ids=lambda f: f.__name__)
@@ -53,8 +53,8 @@ def test_gap_depends_on_row_order_but_scaled_criteria_do_not():
     A = sites_matrix(paper.layout_sites("C3"), SEC, MAT, "end")
     perm = jnp.array([5, 3, 1, 0, 2, 4])
     Ap = A[perm]
-    assert abs(float(criteria.eig_gap(Ap)) - float(criteria.eig_gap(A))) > 0.1  # order matters
-    for fn in (criteria.cond, criteria.sigma_min, criteria.logdet):
+    assert abs(float(conditioning.eig_gap(Ap)) - float(conditioning.eig_gap(A))) > 0.1  # order matters
+    for fn in (conditioning.cond, conditioning.sigma_min, conditioning.logdet):
         assert float(fn(Ap)) == pytest.approx(float(fn(A)), rel=1e-10)
 
 
@@ -62,8 +62,8 @@ def test_gap_depends_on_length_unit_but_scaled_criteria_do_not():
     s = paper.layout_sites("C3")
     A_mm = _A(s.x, s.theta, s.beta)
     A_m = _A(s.x / 1000, s.theta, s.beta, radius=SEC.R / 1000, m=(M_Y / 1e6, M_Z / 1e6))
-    assert abs(float(criteria.eig_gap(A_m)) - float(criteria.eig_gap(A_mm))) > 1.0
-    for fn in (criteria.cond, criteria.sigma_min, criteria.logdet):
+    assert abs(float(conditioning.eig_gap(A_m)) - float(conditioning.eig_gap(A_mm))) > 1.0
+    for fn in (conditioning.cond, conditioning.sigma_min, conditioning.logdet):
         assert float(fn(A_m)) == pytest.approx(float(fn(A_mm)), rel=1e-9)
 
 
@@ -71,24 +71,24 @@ def test_gap_is_blind_to_a_near_zero_eigenvalue():
     # a well-separated spectrum with one eigenvalue at ~0 has a good gap but a huge condition number
     V = jnp.asarray(np.random.default_rng(5).normal(size=(6, 6))) + 3 * jnp.eye(6)
     A = V @ jnp.diag(jnp.array([1e-9, 10.0, 20.0, 30.0, 40.0, 50.0])) @ jnp.linalg.inv(V)
-    assert float(criteria.eig_gap(A)) == pytest.approx(10.0)
-    assert float(criteria.cond(A)) > 1e9
+    assert float(conditioning.eig_gap(A)) == pytest.approx(10.0)
+    assert float(conditioning.cond(A)) > 1e9
 
 
 def test_smoothed_criteria_bound_the_true_ones():
     x, th, be = _random_layouts(20, seed=1)
     As = _A(x, th, be)
-    gap, sg = criteria.eig_gap(As), criteria.soft_gap(As)
+    gap, sg = conditioning.eig_gap(As), conditioning.soft_gap(As)
     assert bool(jnp.all(sg <= gap + 1e-9)) and bool(jnp.all(sg >= gap - 0.1 * np.log(15) - 1e-6))
-    lc = jnp.log(criteria.cond(As))
-    slc = criteria.soft_log_cond(As)
+    lc = jnp.log(conditioning.cond(As))
+    slc = conditioning.soft_log_cond(As)
     assert bool(jnp.all(slc >= lc - 1e-9)) and bool(jnp.all(slc <= lc + np.log(6) / 8 + 1e-9))
-    smin = criteria.sigma_min(As)
-    assert bool(jnp.all(criteria.soft_sigma_min(As) <= smin + 1e-12))
+    smin = conditioning.sigma_min(As)
+    assert bool(jnp.all(conditioning.soft_sigma_min(As) <= smin + 1e-12))
 
 
-@pytest.mark.parametrize("fn", [criteria.soft_gap, criteria.soft_log_cond, criteria.soft_sigma_min,
-                                criteria.logdet], ids=lambda f: f.__name__)
+@pytest.mark.parametrize("fn", [conditioning.soft_gap, conditioning.soft_log_cond, conditioning.soft_sigma_min,
+                                conditioning.logdet], ids=lambda f: f.__name__)
 def test_gradients_of_smoothed_criteria_match_finite_differences(fn):
     x, th, be = _random_layouts(3, seed=2)
     for i in range(3):
@@ -100,8 +100,8 @@ def test_gradients_of_smoothed_criteria_match_finite_differences(fn):
         np.testing.assert_allclose(g, fd, rtol=2e-4, atol=1e-6 * float(jnp.abs(g).max()))
 
 
-@pytest.mark.parametrize("fn", [criteria.soft_gap, criteria.soft_log_cond, criteria.soft_sigma_min,
-                                criteria.logdet], ids=lambda f: f.__name__)
+@pytest.mark.parametrize("fn", [conditioning.soft_gap, conditioning.soft_log_cond, conditioning.soft_sigma_min,
+                                conditioning.logdet], ids=lambda f: f.__name__)
 def test_smoothed_gradients_finite_at_degenerate_points(fn):
     for A in (jnp.eye(6), jnp.diag(jnp.array([1.0, 1.0, 2.0, 2.0, 3.0, 3.0]))):
         g = jax.grad(fn)(A)
@@ -111,20 +111,20 @@ def test_smoothed_gradients_finite_at_degenerate_points(fn):
 def test_singular_layout_values():
     s = paper.layout_sites("C3")
     A = _A(s.x, s.theta, jnp.zeros(6))
-    assert float(criteria.cond(A)) > 1e12 or not np.isfinite(float(criteria.cond(A)))
-    assert float(criteria.logdet(A)) < -25
-    assert float(criteria.sigma_min(A)) < 1e-6
+    assert float(conditioning.cond(A)) > 1e12 or not np.isfinite(float(conditioning.cond(A)))
+    assert float(conditioning.logdet(A)) < -25
+    assert float(conditioning.sigma_min(A)) < 1e-6
 
 
 def test_dtype_is_preserved():
     A32 = jnp.asarray(np.random.default_rng(0).normal(size=(6, 6)), jnp.float32)
-    for fn in (criteria.cond, criteria.sigma_min, criteria.logdet, criteria.soft_log_cond):
+    for fn in (conditioning.cond, conditioning.sigma_min, conditioning.logdet, conditioning.soft_log_cond):
         assert fn(A32).dtype == jnp.float32
 
 
 def test_non_square_gap_raises():
     with pytest.raises(ValueError, match="square"):
-        criteria.eig_gap(jnp.ones((8, 6)))
+        conditioning.eig_gap(jnp.ones((8, 6)))
 
 
 def test_paper_sign_typo_changes_the_gap_as_the_readme_states():
@@ -139,5 +139,5 @@ def test_paper_sign_typo_changes_the_gap_as_the_readme_states():
     A = jnp.einsum("ik,ikp->ip", t, h)
     A_typo = jnp.einsum("ik,ikp->ip", t_typo, h)
     np.testing.assert_allclose(A, sites_matrix(s, SEC, MAT, "end"), rtol=1e-13)
-    assert float(criteria.eig_gap(A)) == pytest.approx(1.203, abs=5e-4)
-    assert float(criteria.eig_gap(A_typo)) == pytest.approx(2.85, abs=5e-3)
+    assert float(conditioning.eig_gap(A)) == pytest.approx(1.203, abs=5e-4)
+    assert float(conditioning.eig_gap(A_typo)) == pytest.approx(2.85, abs=5e-3)

@@ -30,8 +30,8 @@ from jifem.forward.solve import ForwardModel, ForwardSolution, build_model, solv
 from jifem.frame import DOF_NAMES
 from jifem.inverse import cantilever_tip_operator
 from jifem.sensors import Sites
-from jifem import robustness as rob
-from jifem.studies.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
+from jifem import perturbation as pert
+from jifem.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
 
 #: Tip dof names, in output order.
 DOFS = DOF_NAMES
@@ -75,7 +75,7 @@ def cantilever_reference(n_elements: int = paper.N_ELEMENTS,
 
 def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
                      form: str, G=None) -> MonteCarloSetup:
-    """:class:`~jifem.studies.montecarlo.MonteCarloSetup` of a layout under a load case.
+    """:class:`~jifem.montecarlo.MonteCarloSetup` of a layout under a load case.
 
     Args:
       reference: from :func:`cantilever_reference`.
@@ -152,7 +152,7 @@ def run_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
     References:
       Zhao et al. 2018, eq. 29 and Tables 5-7.
     """
-    perturbation = rob.Perturbation() if perturbation is None else perturbation
+    perturbation = pert.Perturbation() if perturbation is None else perturbation
     values = draw_outputs(key, setup, perturbation, int(n_draws))
     return RobustnessResult(values=values, errors=values - setup.reference,
                             reference=setup.reference, nominal=nominal_outputs(setup))
