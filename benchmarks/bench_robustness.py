@@ -102,7 +102,8 @@ def main(argv=None) -> int:
     from jifem import paper  # noqa: PLC0415
     from jifem.perturbation import Perturbation, draw as jifem_draw  # noqa: PLC0415
     from jifem.montecarlo import draw_outputs  # noqa: PLC0415
-    from jifem.studies.cantilever import cantilever_reference, cantilever_setup  # noqa: PLC0415
+    from jifem.forward.reference import cantilever_reference  # noqa: PLC0415
+    from jifem.studies.cantilever import cantilever_setup  # noqa: PLC0415
 
     cfg = SIZES[args.size]
     repeats = args.repeats or cfg["repeats"]

@@ -26,6 +26,7 @@ from jifem import perturbation as pert
 from jifem.config import x64_enabled
 from jifem.forward.builders import cantilever_inverse_frame, wing_loads
 from jifem.forward.recovery import chain_state, site_strains_on_chain
+from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.forward.solve import solve
 from jifem.inverse.cases import cantilever_tip
 from jifem.inverse import build_operator, reconstruct
@@ -112,7 +113,7 @@ def study_table1() -> dict:
     return table1()
 
 
-def study_noise_free(reference: rstudy.CantileverReference, n_points: int,
+def study_noise_free(reference: CantileverReference, n_points: int,
                      official: bool = True) -> tuple[dict, dict, dict]:
     """Tables 2-4: exact strains at the nominal sites through the inverse operator
     (:func:`jifem.inverse.build_operator` + :func:`jifem.inverse.reconstruct`, the
@@ -156,7 +157,7 @@ def study_noise_free(reference: rstudy.CantileverReference, n_points: int,
     return results, curves, tip_ops
 
 
-def study_robustness(key, reference: rstudy.CantileverReference, draws: int,
+def study_robustness(key, reference: CantileverReference, draws: int,
                      layouts: dict | None = None, operators: dict | None = None) -> tuple[dict, dict]:
     """Tables 5-7 (common random numbers: the same key for every case and layout).
 
@@ -251,7 +252,7 @@ def run_studies(config: PaperConfig, log: Callable[[str], None] = _stderr,
         return out
 
     def cantilever():
-        ref = timed("forward", rstudy.cantilever_reference, config.n_elements, CASES)
+        ref = timed("forward", cantilever_reference, config.n_elements, CASES)
         nf, curves, tip_ops = timed("tables 2-4", study_noise_free, ref, config.n_points,
                                     not config.quick)
         rb, errs = timed("tables 5-7", study_robustness, k_rob, ref, config.draws, None, tip_ops)

@@ -12,6 +12,7 @@ from jifem import perturbation as pert
 from jifem.cli import main
 from jifem.cli.robustness import read_layout_file
 from jifem.forward import cantilever_inverse_frame
+from jifem.forward.reference import cantilever_reference
 from jifem.inverse import build_operator
 from jifem import montecarlo as mc
 from jifem.studies import cantilever as study
@@ -23,7 +24,7 @@ N_ELEMENTS = 20  # a coarse forward mesh keeps compilation cheap; the same total
 
 @pytest.fixture(scope="module")
 def reference():
-    return study.cantilever_reference(N_ELEMENTS, cases=("A", "B"))
+    return cantilever_reference(N_ELEMENTS, cases=("A", "B"))
 
 
 @pytest.fixture(scope="module")

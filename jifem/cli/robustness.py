@@ -21,6 +21,7 @@ from jifem import __version__, paper
 from jifem import perturbation as pert
 from jifem.cli._common import format_table, print_json
 from jifem.config import x64_enabled
+from jifem.forward.reference import cantilever_reference
 from jifem.section_fits import FORMS
 from jifem.sensors import Sites, sites_from_degrees
 from jifem.studies import cantilever as study
@@ -118,12 +119,12 @@ def robustness_case(case: str, layout: str, *, draws: int = 1000, seed: int = 0,
     Args:
       case: load case; layout: C1..C4 or a file; draws, seed: Monte Carlo; form: override.
       n_elements: forward mesh; gauge_sigma: fraction; drift: mm/mm.
-      reference: a prebuilt :class:`~jifem.studies.cantilever.CantileverReference` (reused).
+      reference: a prebuilt :class:`~jifem.forward.reference.CantileverReference` (reused).
     """
     if draws < 1:
         raise ValueError(f"--draws must be >= 1, got {draws}")
     name, sites, form, rows = resolve_layout(layout, form)
-    reference = reference or study.cantilever_reference(n_elements, cases=(case,))
+    reference = reference or cantilever_reference(n_elements, cases=(case,))
     setup = study.cantilever_setup(reference, case, sites, form)
     perturbation = pert.paper_perturbation(gauge_sigma=gauge_sigma, temperature_sigma=drift)
     t0 = time.perf_counter()

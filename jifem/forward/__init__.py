@@ -39,6 +39,8 @@ from jifem.forward.recovery import make_chain as make_chain
 from jifem.forward.recovery import member_state as member_state
 from jifem.forward.recovery import site_strains as site_strains
 from jifem.forward.recovery import site_strains_on_chain as site_strains_on_chain
+from jifem.forward.reference import CantileverReference as CantileverReference
+from jifem.forward.reference import cantilever_reference as cantilever_reference
 from jifem.forward.solve import ForwardModel as ForwardModel
 from jifem.forward.solve import ForwardSolution as ForwardSolution
 from jifem.forward.solve import build_model as build_model

@@ -24,9 +24,7 @@ import numpy as np
 
 from jifem import paper
 from jifem._typing import Array
-from jifem.forward.builders import cantilever_loads, paper_cantilever
-from jifem.forward.recovery import Chain, make_chain
-from jifem.forward.solve import ForwardModel, ForwardSolution, build_model, solve
+from jifem.forward.reference import CantileverReference
 from jifem.frame import DOF_NAMES
 from jifem.inverse import cantilever_tip_operator
 from jifem.sensors import Sites
@@ -42,43 +40,12 @@ ZERO_REL = 1e-9
 QUANTILE = 0.95
 
 
-class CantileverReference(NamedTuple):
-    """The forward reference of the cantilever (build once, reuse for every case and layout).
-
-    Attributes:
-      model: factored forward model of the ``n_elements`` mesh.
-      chain: the mesh as one chain (beam-level positions = x along the tube, mm).
-      solutions: load case name -> :class:`~jifem.forward.solve.ForwardSolution`.
-      tip: load case name -> (6,) tip (u, v, w, theta_x, theta_y, theta_z), mm and rad.
-    """
-
-    model: ForwardModel
-    chain: Chain
-    solutions: dict
-    tip: dict
-
-
-def cantilever_reference(n_elements: int = paper.N_ELEMENTS,
-                         cases=tuple(paper.LOAD_CASES)) -> CantileverReference:
-    """Build and solve the paper's cantilever for the load cases (build time).
-
-    Args:
-      n_elements: forward mesh (paper: 200; fewer for quick tests, same total loads).
-      cases: load case names ("A", "B", "C").
-    """
-    frame = paper_cantilever(n_elements)
-    model = build_model(frame)
-    sols = {c: solve(model, cantilever_loads(frame, c)) for c in cases}
-    tip = {c: sols[c].displacements[-1] for c in cases}
-    return CantileverReference(model=model, chain=make_chain(frame), solutions=sols, tip=tip)
-
-
 def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
                      form: str, G=None) -> MonteCarloSetup:
     """:class:`~jifem.montecarlo.MonteCarloSetup` of a layout under a load case.
 
     Args:
-      reference: from :func:`cantilever_reference`.
+      reference: from :func:`jifem.forward.reference.cantilever_reference`.
       case: load case name.
       sites: the nominal layout on the tube (member 0, x mm, rad).
       form: "end" or "distributed" section-strain form of the inverse fit.
@@ -144,6 +111,7 @@ def run_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
 
     Examples:
       >>> import jax
+      >>> from jifem.forward.reference import cantilever_reference
       >>> ref = cantilever_reference(20, cases=("A",))
       >>> setup = cantilever_setup(ref, "A", paper.layout_sites("C3"), "end")
       >>> run_robustness(jax.random.key(0), setup, n_draws=8).values.shape
@@ -247,7 +215,7 @@ def run_layouts(key: Array, reference: CantileverReference, layouts: dict, cases
 
     Args:
       key: PRNG key, reused for every (case, layout) so that layouts meet the same draws.
-      reference: from :func:`cantilever_reference`.
+      reference: from :func:`jifem.forward.reference.cantilever_reference`.
       layouts: name -> (sites, form).
       cases: load case names.
       operators: optional name -> (6, n_sites) tip operator (see :func:`cantilever_setup`).
