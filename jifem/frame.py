@@ -163,6 +163,35 @@ def make_frame(nodes: ArrayLike, members: ArrayLike,
                  fixed=fixed)
 
 
+def line_frame(x: ArrayLike, section: CrossSection | Sequence[CrossSection],
+               material: Material | Sequence[Material], supports: dict | None = None) -> Frame:
+    """A straight chain of members along global X through the nodes at ``x`` (mm), member i from
+    node i to node i + 1 (local y = Y, local z = Z); ``supports`` as in :func:`make_frame`."""
+    x = np.asarray(x, float)
+    nodes = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+    members = np.stack([np.arange(x.size - 1), np.arange(1, x.size)], axis=1)
+    return make_frame(nodes, members, section, material, supports=supports)
+
+
+def span_boundaries(span: float, n_sections: int, section_length: float | None = None) -> np.ndarray:
+    """Boundaries (n_sections + 1,) of ``n_sections`` sections along a span, mm: span k /
+    n_sections, or multiples of ``section_length`` with the last section taking the rest.
+
+    Raises:
+      ValueError: on span <= 0, n_sections < 1, or sections that do not fit the span.
+    """
+    if n_sections < 1 or span <= 0:
+        raise ValueError(f"need span > 0 and n_sections >= 1, got {span}, {n_sections}")
+    if section_length is None:
+        return np.linspace(0.0, span, n_sections + 1)
+    b = np.arange(n_sections + 1) * float(section_length)
+    if b[-2] >= span:
+        raise ValueError(f"{n_sections} sections of {section_length} mm do not fit a "
+                         f"{span} mm span")
+    b[-1] = span
+    return b
+
+
 def member_axes(frame: Frame, xp=jnp) -> tuple[Array, Array]:
     """Length and local axes of every member.
 

@@ -24,12 +24,12 @@ import numpy as np
 from jifem import __version__, paper
 from jifem import perturbation as pert
 from jifem.config import x64_enabled
-from jifem.forward.builders import cantilever_inverse_frame, wing_loads
+from jifem.forward.builders import wing_loads
 from jifem.forward.recovery import chain_state, site_strains_on_chain
 from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.forward.solve import solve
 from jifem.inverse.cases import cantilever_tip
-from jifem.inverse import build_operator, reconstruct
+from jifem.inverse import build_operator, cantilever_inverse_frame, reconstruct
 from jifem.studies import cantilever as rstudy
 from jifem.studies import wing as wstudy
 

@@ -18,6 +18,7 @@ import pytest  # noqa: E402
 from jifem import forward as fw  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.frame import make_frame, member_axes  # noqa: E402
+from jifem.inverse import cantilever_inverse_frame  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
 
 L = paper.LENGTH
@@ -236,7 +237,7 @@ def test_site_at_a_loaded_node_reads_the_mean_of_both_sides():
     frame = fw.paper_cantilever(10)
     model = fw.build_model(frame)
     sol = fw.solve(model, fw.cantilever_loads(frame, "B"))
-    coarse = fw.cantilever_inverse_frame()
+    coarse = cantilever_inverse_frame()
     sites = fw.locate_sites(frame, coarse, make_sites([330.0, 330.0], [0.3, -2.0], [0.7, 0.7]))
     np.testing.assert_array_equal(np.asarray(sites.member), [5, 5])
     np.testing.assert_allclose(np.asarray(sites.x), 0.0, atol=1e-9)
@@ -261,7 +262,7 @@ def test_site_at_a_loaded_node_reads_the_mean_of_both_sides():
 def test_locate_sites_checks_the_fine_member():
     frame = fw.paper_cantilever(10)
     layout = paper.layout_sites("C4")
-    sites = fw.locate_sites(frame, fw.cantilever_inverse_frame(), layout)
+    sites = fw.locate_sites(frame, cantilever_inverse_frame(), layout)
     beam_x = np.asarray(sites.x) + 66.0 * np.asarray(sites.member)
     np.testing.assert_allclose(beam_x, np.asarray(layout.x), atol=1e-9)
     twisted = make_frame([[0, 0, 0], [L, 0, 0]], [[0, 1]], SEC, MAT, orientation=[0, 0, 1],

@@ -11,6 +11,7 @@ import pytest  # noqa: E402
 from jifem import forward as fw  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.frame import make_frame, member_axes  # noqa: E402
+from jifem.inverse import wing_inverse_frame  # noqa: E402
 from jifem.sensors import make_sites  # noqa: E402
 
 SEC, MAT = paper.section(), paper.material()
@@ -112,7 +113,7 @@ def test_wing_tip_load_deflects_the_main_spar_less_than_alone(wing):
     f, m = _balance(w.frame, loads, sol)
     assert np.max(np.abs(f)) < 1e-9 * W and np.max(np.abs(m)) < 1e-9 * W * 2000
     # the main spar as a chain: fields at the inverse model's evaluation points
-    inv = fw.wing_inverse_frame()
+    inv = wing_inverse_frame()
     assert inv.frame.n_members == 3 and inv.eval_x.shape == (16,) and inv.eval_x[-1] == 2000.0
     chain = fw.make_chain(w.frame, w.main_members)
     st = fw.chain_state(model, sol, chain, inv.eval_x)

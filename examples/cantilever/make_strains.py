@@ -11,8 +11,9 @@ enable_x64()
 
 import numpy as np  # noqa: E402
 
-from jifem.forward import (build_model, cantilever_inverse_frame, cantilever_loads,  # noqa: E402
-                           locate_sites, paper_cantilever, site_strains, solve)
+from jifem.forward import (build_model, cantilever_loads, locate_sites,  # noqa: E402
+                           paper_cantilever, site_strains, solve)
+from jifem.inverse import cantilever_inverse_frame  # noqa: E402
 from jifem.forward.assembly import Loads  # noqa: E402
 from jifem.frame import DOF_NAMES  # noqa: E402
 from jifem.inverse.io import load_model  # noqa: E402

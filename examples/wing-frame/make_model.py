@@ -5,7 +5,7 @@ paper's 16 evaluation points (x = 125 mm .. 2000 mm)."""
 import pathlib
 
 from jifem import paper
-from jifem.forward import wing_inverse_frame
+from jifem.inverse import wing_inverse_frame
 
 here = pathlib.Path(__file__).parent
 inv = wing_inverse_frame()

@@ -14,7 +14,8 @@ import numpy as np  # noqa: E402
 
 from jifem import paper  # noqa: E402
 from jifem.forward import (build_model, locate_sites, site_strains, solve, wing_frame,  # noqa: E402
-                           wing_inverse_frame, wing_loads)
+                           wing_loads)
+from jifem.inverse import wing_inverse_frame  # noqa: E402
 from jifem.inverse.io import load_model  # noqa: E402
 
 here = pathlib.Path(__file__).parent

@@ -35,6 +35,7 @@ def forward_case(case: str, elements: int = paper.N_ELEMENTS, layout: str | None
                  shear_model: str = "flow") -> dict:
     """The numbers behind the command: {"tip": {dof: value}, "strains": [...] (with a layout)}."""
     from jifem import forward as fw
+    from jifem.inverse import cantilever_inverse_frame
 
     frame = fw.paper_cantilever(elements)
     model = fw.build_model(frame)
@@ -42,7 +43,7 @@ def forward_case(case: str, elements: int = paper.N_ELEMENTS, layout: str | None
     tip = [float(v) for v in sol.displacements[-1]]
     out = {"tip": dict(zip(DOF_NAMES, tip))}
     if layout is not None:
-        sites = fw.locate_sites(frame, fw.cantilever_inverse_frame(), paper.layout_sites(layout))
+        sites = fw.locate_sites(frame, cantilever_inverse_frame(), paper.layout_sites(layout))
         eps = fw.site_strains(model, sol, sites, shear_model=shear_model)
         out["strains"] = [float(v) for v in eps]
     return out

@@ -7,7 +7,8 @@ checks, one Cholesky factorisation), then solve and recover strains under jit/vm
     frame = paper_cantilever()                     # 200 elements
     model = build_model(frame)                     # checks + factor
     sol = solve(model, cantilever_loads(frame, "A"))
-    eps = site_strains(model, sol, locate_sites(frame, cantilever_inverse_frame(), sites))
+    inverse = cantilever_inverse_frame()           # jifem.inverse: the frame of the sites
+    eps = site_strains(model, sol, locate_sites(frame, inverse, sites))
 """
 
 from jifem.forward.assembly import Loads as Loads
@@ -16,12 +17,9 @@ from jifem.forward.assembly import assemble_stiffness as assemble_stiffness
 from jifem.forward.assembly import check_frame as check_frame
 from jifem.forward.assembly import make_loads as make_loads
 from jifem.forward.builders import Wing as Wing
-from jifem.forward.builders import WingInverse as WingInverse
-from jifem.forward.builders import cantilever_inverse_frame as cantilever_inverse_frame
 from jifem.forward.builders import cantilever_loads as cantilever_loads
 from jifem.forward.builders import paper_cantilever as paper_cantilever
 from jifem.forward.builders import wing_frame as wing_frame
-from jifem.forward.builders import wing_inverse_frame as wing_inverse_frame
 from jifem.forward.builders import wing_loads as wing_loads
 from jifem.forward.element import local_equivalent_loads as local_equivalent_loads
 from jifem.forward.element import local_stiffness as local_stiffness

@@ -22,22 +22,10 @@ from typing import NamedTuple
 import numpy as np
 
 from jifem import paper
-from jifem._typing import Array
 from jifem.forward.assembly import Loads
-from jifem.frame import Frame, make_frame
+from jifem.frame import Frame, line_frame, make_frame, span_boundaries
 from jifem.materials import Material
-from jifem.sections import CrossSection, tube
-
-
-def _line_frame(length: float, n_elements: int, section: CrossSection,
-                material: Material) -> Frame:
-    n = int(n_elements)
-    if n < 1:
-        raise ValueError(f"n_elements must be >= 1, got {n_elements}")
-    x = np.linspace(0.0, float(length), n + 1)
-    nodes = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
-    members = np.stack([np.arange(n), np.arange(1, n + 1)], axis=1)
-    return make_frame(nodes, members, section, material, supports={0: "clamped"})
+from jifem.sections import tube
 
 
 def paper_cantilever(n_elements: int = paper.N_ELEMENTS) -> Frame:
@@ -47,13 +35,11 @@ def paper_cantilever(n_elements: int = paper.N_ELEMENTS) -> Frame:
     Raises:
       ValueError: if n_elements < 1.
     """
-    return _line_frame(paper.LENGTH, n_elements, paper.section(), paper.material())
-
-
-def cantilever_inverse_frame() -> Frame:
-    """The same cantilever as ONE member of 660 mm (nodes 0 and 1), clamped at node 0: the frame
-    the inverse model and the layouts' sites refer to (member 0, x in mm)."""
-    return paper_cantilever(1)
+    n = int(n_elements)
+    if n < 1:
+        raise ValueError(f"n_elements must be >= 1, got {n_elements}")
+    return line_frame(np.linspace(0.0, paper.LENGTH, n + 1), paper.section(), paper.material(),
+                      supports={0: "clamped"})
 
 
 def cantilever_loads(frame: Frame, case: str) -> Loads:
@@ -114,19 +100,6 @@ class Wing(NamedTuple):
     boundaries: np.ndarray
 
 
-def _boundaries(span, n_sections, section_length):
-    if n_sections < 1 or span <= 0:
-        raise ValueError(f"need span > 0 and n_sections >= 1, got {span}, {n_sections}")
-    if section_length is None:
-        return np.linspace(0.0, span, n_sections + 1)
-    b = np.arange(n_sections + 1) * float(section_length)
-    if b[-2] >= span:
-        raise ValueError(f"{n_sections} sections of {section_length} mm do not fit a "
-                         f"{span} mm span")
-    b[-1] = span
-    return b
-
-
 def wing_frame(span: float = paper.WING["span"], n_sections: int = paper.WING["n_sections"],
                section_length: float | None = None, chord: float = 200.0,
                elements_per_section: int = 20, main_radius: float = paper.WING["main_radius"],
@@ -153,7 +126,7 @@ def wing_frame(span: float = paper.WING["span"], n_sections: int = paper.WING["n
     Raises:
       ValueError: on inconsistent dimensions.
     """
-    b = _boundaries(float(span), int(n_sections), section_length)
+    b = span_boundaries(float(span), int(n_sections), section_length)
     n_el = int(elements_per_section)
     if n_el < 1 or rib_elements < 1 or chord <= 0:
         raise ValueError("elements_per_section, rib_elements and chord must be positive")
@@ -224,33 +197,3 @@ def wing_loads(wing: Wing, kind: str, kg: float, member_load: bool = False) -> L
     else:
         raise ValueError(f"unknown wing load kind {kind!r}; choose 'tip' or 'distributed'")
     return Loads(nodal=nodal, member_uniform=uniform)
-
-
-class WingInverse(NamedTuple):
-    """The inverse model of the wing's main spar.
-
-    Attributes:
-      frame: the main spar as one member per section, clamped at the root.
-      eval_x: (n_eval,) positions along the main spar for the RMSD (paper eq. 31), mm.
-    """
-
-    frame: Frame
-    eval_x: Array
-
-
-def wing_inverse_frame(span: float = paper.WING["span"],
-                       n_sections: int = paper.WING["n_sections"],
-                       section_length: float | None = None, n_eval: int = 16,
-                       main_radius: float = paper.WING["main_radius"],
-                       thickness: float = paper.WING["thickness"],
-                       material: Material | None = None) -> WingInverse:
-    """The main spar as ``n_sections`` members (~666 mm), clamped at the root, with ``n_eval``
-    evaluation points x = span k / n_eval, k = 1..n_eval (the paper's 16 nodes; the clamped root,
-    where every displacement is zero, is left out). Same boundaries as :func:`wing_frame`."""
-    b = _boundaries(float(span), int(n_sections), section_length)
-    nodes = np.stack([b, np.zeros_like(b), np.zeros_like(b)], axis=1)
-    members = np.stack([np.arange(b.size - 1), np.arange(1, b.size)], axis=1)
-    frame = make_frame(nodes, members, tube(main_radius, thickness), material or paper.material(),
-                       supports={0: "clamped"})
-    eval_x = float(span) * np.arange(1, n_eval + 1) / n_eval
-    return WingInverse(frame=frame, eval_x=eval_x)

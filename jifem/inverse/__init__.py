@@ -7,6 +7,9 @@ from jifem.inverse.elements import default_stations as default_stations
 from jifem.inverse.elements import element_matrices as element_matrices
 from jifem.inverse.elements import shape_rows as shape_rows
 from jifem.inverse.elements import strain_weights as strain_weights
+from jifem.inverse.meshes import WingInverse as WingInverse
+from jifem.inverse.meshes import cantilever_inverse_frame as cantilever_inverse_frame
+from jifem.inverse.meshes import wing_inverse_frame as wing_inverse_frame
 from jifem.inverse.operator import SOLVES as SOLVES
 from jifem.inverse.operator import SOURCES as SOURCES
 from jifem.inverse.operator import InverseOperator as InverseOperator

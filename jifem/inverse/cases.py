@@ -52,7 +52,8 @@ def cantilever_tip(case: str, layout: str, solve: str = "global", n_elements: in
     Raises:
       ValueError: on an unknown case, layout, solve or shear model.
     """
-    from jifem.forward import (build_model, cantilever_inverse_frame, cantilever_loads,
+    from jifem.inverse.meshes import cantilever_inverse_frame
+    from jifem.forward import (build_model, cantilever_loads,
                                locate_sites, paper_cantilever, site_strains, solve as fsolve)
     sites = paper.layout_sites(layout)
     fine = paper_cantilever(n_elements)
@@ -103,8 +104,9 @@ def wing_spar(loads=None, layout: str = "C4", shear_model: str = "flow",
         last step of each kind).
       elements: inverse element per member (default the layout form's).
     """
+    from jifem.inverse.meshes import wing_inverse_frame
     from jifem.forward import (build_model, locate_sites, site_strains, solve as fsolve,
-                               wing_frame, wing_inverse_frame, wing_loads)
+                               wing_frame, wing_loads)
     loads = loads or [("tip", paper.WING_TIP_KG[0]), ("tip", paper.WING_TIP_KG[-1]),
                       ("distributed", paper.WING_DISTRIBUTED_KG[0]),
                       ("distributed", paper.WING_DISTRIBUTED_KG[-1])]

@@ -21,11 +21,11 @@ import numpy as np
 
 from jifem import paper
 from jifem._typing import Array
-from jifem.forward.builders import Wing, WingInverse, wing_frame, wing_inverse_frame, wing_loads
+from jifem.forward.builders import Wing, wing_frame, wing_loads
 from jifem.forward.recovery import Chain, chain_state, make_chain
 from jifem.forward.solve import ForwardModel, build_model, solve
 from jifem.frame import member_axes
-from jifem.inverse import InverseOperator, build_operator
+from jifem.inverse import InverseOperator, WingInverse, build_operator, wing_inverse_frame
 from jifem.sensors import Sites, make_sites
 from jifem import perturbation as pert
 from jifem.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
@@ -59,7 +59,7 @@ def wing_sites(pattern: str, inverse: WingInverse) -> tuple[Sites, str]:
     Args:
       pattern: "C3" (6 per section, "end" form) or "C4" (8 per section, "distributed"); any
         Table 1 layout works, with its form.
-      inverse: from :func:`jifem.forward.wing_inverse_frame` (one member per section).
+      inverse: from :func:`jifem.inverse.wing_inverse_frame` (one member per section).
 
     Returns:
       (sites, form): sites on the inverse frame's members (x from each section's start, mm),
