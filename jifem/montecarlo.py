@@ -1,9 +1,12 @@
-"""Monte-Carlo core shared by the robustness and wing studies (SPEC section 7, paper eq. 29).
+"""Monte-Carlo chain shared by the robustness and wing studies and the robust placement
+criterion (paper eq. 29; docs/studies.md).
 
 One draw: every grating is misplaced (the forward solver's exact fields are read at the actual
 sites, with the thin-wall shear flow), the strains get measurement errors, and the FIXED inverse
 operator built at the nominal layout maps them to the outputs (the solver assumes the nominal
-sites, as in the paper). Draws are ``jax.vmap`` over ``jax.random.split(key, n_draws)``: one jit.
+sites, as in the paper). :func:`outputs` is that chain for given standardised draws (pure,
+vmappable over load cases, differentiable in the layout and the operator);
+:func:`draw_outputs` draws them from a key (``jax.random.split(key, n_draws)``) under one jit.
 
 The perturbation model (standardised draws, how they act on sites and strains) is
 :mod:`jifem.perturbation`'s; this module only wires it to a forward solution and an operator.
@@ -18,11 +21,14 @@ import jax
 import jax.numpy as jnp
 
 from jifem import perturbation as pert
-from jifem._typing import Array, ArrayLike
+from jifem._typing import Array
 from jifem.forward.recovery import Chain, site_strains_on_chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
 from jifem.sensors import Sites
 
+#: Quantile of the error over the draws: reported besides the mean (Tables 5-7) and the robust
+#: placement criterion's default statistic.
+QUANTILE = 0.95
 
 class MonteCarloSetup(NamedTuple):
     """Everything one draw needs, as arrays (a pytree: pass it to jitted functions).
@@ -81,6 +87,21 @@ def measured_strains(draws: pert.Draws, setup: MonteCarloSetup,
     return pert.noisy(eps, draws, perturbation)
 
 
+def outputs(draws: pert.Draws, setup: MonteCarloSetup, perturbation: pert.Perturbation) -> Array:
+    """Outputs G eps of the perturbed measurements of given draws (pure; no jit of its own).
+
+    Args:
+      draws: standardised draws, leading axis (n_draws,), columns in ``setup``'s site order.
+      setup: :class:`MonteCarloSetup` (its sites may be traced: differentiable in them).
+      perturbation: :class:`jifem.perturbation.Perturbation`.
+
+    Returns:
+      (n_draws, n_out) outputs of each draw (mm, rad); subtract ``setup.reference`` for errors.
+    """
+    eps = measured_strains(draws, setup, perturbation)  # (n_draws, n_sites)
+    return jnp.einsum("os,ds->do", setup.G, eps)
+
+
 @functools.partial(jax.jit, static_argnames=("n_draws",))
 def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation,
                  n_draws: int) -> Array:
@@ -97,9 +118,7 @@ def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturba
     Returns:
       (n_draws, n_out) outputs G eps of each draw (mm, rad).
     """
-    draws = pert.draw(key, n_draws, setup.s.shape[0], setup.s.dtype)
-    eps = measured_strains(draws, setup, perturbation)  # (n_draws, n_sites)
-    return jnp.einsum("os,ds->do", setup.G, eps)
+    return outputs(pert.draw(key, n_draws, setup.s.shape[0], setup.s.dtype), setup, perturbation)
 
 
 def loop_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation,
@@ -118,7 +137,3 @@ def nominal_outputs(setup: MonteCarloSetup) -> Array:
     """Noise-free outputs G eps(nominal sites); (n_out,)."""
     return setup.G @ nominal_strains(setup)
 
-
-def as_array(x: ArrayLike) -> Array:
-    """float array of the default float dtype."""
-    return jnp.asarray(x, jnp.result_type(float))

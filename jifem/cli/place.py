@@ -19,6 +19,7 @@ import numpy as np
 
 from jifem import paper
 from jifem.cli._common import format_table, print_json
+from jifem.placement.robust_criterion import SEARCH_DRAWS
 from jifem.section_fits import FORMS
 
 #: Defaults, measured on 2 shared CPU cores: about 25 s of search for the gap, plus the 1000-draw
@@ -29,8 +30,7 @@ DEFAULT_ITERATIONS = 200
 DEFAULT_REFINE = 100
 #: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
 ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30)
-#: Draws of the robust criterion inside the search and in the final report.
-SEARCH_DRAWS = 64
+#: Draws of the robust criterion in the final report (inside the search: SEARCH_DRAWS).
 REPORT_DRAWS = 1000
 CHUNK = 25
 

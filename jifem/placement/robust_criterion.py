@@ -8,8 +8,11 @@ sites). The error of a draw is |(v, w)_reconstructed - (v, w)_forward| at the ti
 criterion is its 95th percentile over the draws (or the mean), worst over the load cases (paper:
 A, B, C); minimise.
 
-The draws are fixed (common random numbers), so the criterion is a deterministic function of the
-layout, differentiable end to end (tip operator, forward fields at the perturbed sites, noise).
+The chain of one draw (perturb -> strains -> noise -> operator) is :func:`jifem.montecarlo.outputs`,
+the same as the robustness study's; the forward reference is
+:func:`jifem.forward.reference.cantilever_reference`. The draws are fixed (common random
+numbers), so the criterion is a deterministic function of the layout, differentiable end to end
+(tip operator, forward fields at the perturbed sites, noise).
 Draw columns are assigned to the gratings in order of increasing x (not row order), so the
 estimate is exactly invariant under a permutation of the rows, like the quantity it estimates;
 the search can then fix the tilted grating's row (see :mod:`jifem.placement.layout`).
@@ -22,17 +25,20 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from jifem import montecarlo as mc
 from jifem import paper
 from jifem import perturbation as pert
 from jifem._typing import Array
+from jifem.forward.reference import cantilever_reference
+from jifem.inverse import cantilever_tip_operator
 from jifem.materials import Material
+from jifem.montecarlo import QUANTILE
 from jifem.sections import CrossSection
 from jifem.sensors import Sites
 
-#: Default quantile of the error over the draws.
-QUANTILE = 0.95
-#: Draws used inside the search (the final report uses 1000, as the paper).
-SEARCH_DRAWS = 128
+#: Draws used inside the search (the final report uses 1000, as the paper): 64, the value
+#: ``jifem place --draws`` has always defaulted to, so its outputs do not change.
+SEARCH_DRAWS = 64
 #: Temperature of the soft maximum over load cases in the smoothed criterion, mm.
 SOFT_MAX_TAU = 0.05
 
@@ -90,22 +96,17 @@ def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_D
     Raises:
       ValueError: on an unknown statistic or a quantile outside [0, 1].
     """
-    from jifem.forward.builders import cantilever_loads, paper_cantilever  # noqa: PLC0415
-    from jifem.forward.recovery import make_chain  # noqa: PLC0415
-    from jifem.forward.solve import build_model, solve  # noqa: PLC0415
-
     if statistic not in ("quantile", "mean"):
         raise ValueError(f"statistic must be 'quantile' or 'mean', got {statistic!r}")
     if not 0.0 <= quantile <= 1.0:
         raise ValueError(f"quantile must lie in [0, 1], got {quantile}")
-    frame = paper_cantilever(n_elements)
-    model = build_model(frame)
-    sols = [solve(model, cantilever_loads(frame, c)) for c in cases]
+    ref = cantilever_reference(n_elements, tuple(cases))
+    sols = [ref.solutions[c] for c in cases]
     stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *sols)
-    ref = jnp.stack([jnp.asarray(s.displacements[-1, 1:3]) for s in sols])
+    tip = jnp.stack([jnp.asarray(ref.tip[c][1:3]) for c in cases])
     f = jnp.result_type(float)
     return RobustModel(statistic=statistic, form=form, quantile=jnp.asarray(quantile, f),
-                       model=model, solutions=stacked, chain=make_chain(frame), reference=ref,
+                       model=ref.model, solutions=stacked, chain=ref.chain, reference=tip,
                        draws=pert.draw(key, n_draws, n_sites),
                        perturbation=pert.Perturbation() if perturbation is None else perturbation,
                        section=paper.section(), material=paper.material(),
@@ -113,7 +114,7 @@ def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_D
 
 
 def tip_errors(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
-    """Tip error magnitudes of every draw and load case, and the layout's status.
+    """Tip error magnitude |(dv, dw)| of every draw and load case, and the layout's status.
 
     Args:
       sites: nominal layout (fields (n_sites,), mm, rad).
@@ -122,24 +123,21 @@ def tip_errors(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
     Returns:
       ((n_cases, n_draws) |(dv, dw)|, mm; () bool: the tip operator is usable).
     """
-    from jifem.forward.recovery import site_strains_on_chain  # noqa: PLC0415
-    from jifem.inverse import cantilever_tip_operator  # noqa: PLC0415
-
     op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=rm.length,
                                  section=rm.section, material=rm.material, form=rm.form)
     # Draw columns follow the gratings' x order: exact invariance under row permutations.
     rank = jnp.argsort(jnp.argsort(jax.lax.stop_gradient(sites.x)))
     d = rm.draws
     draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
-    actual = pert.perturb_sites(sites, draws, rm.perturbation, rm.length)  # (n_draws, n_sites)
+    length = jnp.broadcast_to(rm.length, sites.x.shape)
 
-    def case(sol):
-        return site_strains_on_chain(rm.model, sol, rm.chain, actual.x, actual.theta, actual.beta)
+    def case(sol, reference):
+        setup = mc.MonteCarloSetup(model=rm.model, solution=sol, chain=rm.chain, s=sites.x,
+                                   theta=sites.theta, beta=sites.beta, length=length,
+                                   G=op.G[1:3], reference=reference)
+        return mc.outputs(draws, setup, rm.perturbation) - reference  # (n_draws, 2): v, w
 
-    eps = jax.vmap(case)(rm.solutions)  # (n_cases, n_draws, n_sites)
-    eps = pert.noisy(eps, draws, rm.perturbation)
-    tip = jnp.einsum("os,cds->cdo", op.G[1:3], eps)  # (n_cases, n_draws, 2): v, w
-    err = tip - rm.reference[:, None, :]
+    err = jax.vmap(case)(rm.solutions, rm.reference)  # (n_cases, n_draws, 2)
     mag = jnp.sqrt(jnp.sum(err * err, axis=-1) + jnp.finfo(err.dtype).tiny)
     return mag, op.ok
 
