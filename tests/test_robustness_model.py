@@ -105,7 +105,7 @@ def test_robust_criterion_without_perturbation_is_the_noise_free_error():
     rm = robust_criterion.robust_model(jax.random.key(0), "end", 6, n_draws=3, n_elements=10,
                              perturbation=pert.NO_PERTURBATION)
     sites = paper.layout_sites("C3")
-    mag, ok = jax.jit(robust_criterion.tip_errors)(sites, rm)
+    mag, ok = jax.jit(robust_criterion.tip_error_norms)(sites, rm)
     assert bool(ok)
     op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=paper.LENGTH,
                                  section=paper.section(), material=paper.material(), form="end")

@@ -113,7 +113,7 @@ def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_D
                        length=jnp.asarray(paper.LENGTH, f))
 
 
-def tip_errors(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
+def tip_error_norms(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
     """Tip error magnitude |(dv, dw)| of every draw and load case, and the layout's status.
 
     Args:
@@ -143,7 +143,7 @@ def tip_errors(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
 
 
 def _per_case(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
-    mag, ok = tip_errors(sites, rm)
+    mag, ok = tip_error_norms(sites, rm)
     if rm.statistic == "mean":
         stat = jnp.mean(mag, axis=-1)
     else:
@@ -177,7 +177,7 @@ def robust_smooth(sites: Sites, problem) -> Array:
 
 def worst_case(sites: Sites, rm: RobustModel) -> Array:
     """Largest tip error over all draws and load cases, mm (the paper's "worst case")."""
-    mag, ok = tip_errors(sites, rm)
+    mag, ok = tip_error_norms(sites, rm)
     return jnp.where(ok, jnp.max(mag), jnp.nan)
 
 
