@@ -1,4 +1,4 @@
-"""Placement criteria on the sensor-to-parameter map A (SPEC section 4).
+"""Placement criteria on the sensor-to-parameter map A: functions of A alone (docs/placement.md).
 
 Every criterion is a pure function of A (..., m, n) that works under jit, vmap and grad:
 
@@ -21,14 +21,15 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from jifem import eig
 from jifem._typing import Array, ArrayLike
 from jifem.section_fits import column_scales
 
-#: Eigenvalue back ends for the gap: "lapack" (jnp.linalg.eigvals, a host call per matrix) or
-#: "kernel" (jifem.eig, batched plain-jnp QR with a convergence flag).
-EIG_METHODS = ("kernel", "lapack")
+#: Eigenvalue back ends for the gap (one list, :data:`jifem.eig.METHODS`): "lapack"
+#: (jnp.linalg.eigvals, a host call per matrix) or "kernel" (jifem.eig, batched plain-jnp QR with a
+#: convergence flag).
+EIG_METHODS = eig.METHODS
 
 
 def default_eig_method() -> str:
@@ -48,27 +49,16 @@ def eigenvalues(A: ArrayLike, method: str | None = None) -> tuple[Array, Array]:
     Args:
       A: (..., m, m) real matrices.
       method: "lapack", "kernel" or None for :func:`default_eig_method`.
+
+    Raises:
+      ValueError: if A is not square or the method is unknown.
     """
     method = default_eig_method() if method is None else method
     A = jnp.asarray(A)
     if A.shape[-1] != A.shape[-2]:
         raise ValueError(f"the eigenvalue gap needs a square A (as many gratings as parameters), "
                          f"got shape {A.shape}")
-    if method == "lapack":
-        w = jnp.linalg.eigvals(A)
-        return w, jnp.all(jnp.isfinite(w), axis=-1)
-    if method == "kernel":
-        from jifem import eig  # noqa: PLC0415 (optional fast path)
-
-        return eig.eigvals(A)
-    raise ValueError(f"unknown eigenvalue method {method!r}; choose from {EIG_METHODS}")
-
-
-def _pair_gaps(w: Array) -> Array:
-    """|w_j - w_k| for j < k; (..., m (m - 1) / 2)."""
-    m = w.shape[-1]
-    j, k = np.triu_indices(m, 1)
-    return jnp.abs(w[..., j] - w[..., k])
+    return eig.eigvals(A, method=method)
 
 
 def eig_gap(A: ArrayLike, method: str | None = None) -> Array:
@@ -85,7 +75,7 @@ def eig_gap(A: ArrayLike, method: str | None = None) -> Array:
       Zhao et al. 2018, eq. 24; Huh and Stein (eigenvalue spread).
     """
     w, ok = eigenvalues(A, method)
-    return jnp.where(ok, jnp.min(_pair_gaps(w), axis=-1), jnp.nan)
+    return jnp.where(ok, eig.min_gap(w), jnp.nan)
 
 
 def soft_gap(A: ArrayLike, tau: float = 0.1, delta: float = 1e-6, method: str | None = None) -> Array:
@@ -95,10 +85,7 @@ def soft_gap(A: ArrayLike, tau: float = 0.1, delta: float = 1e-6, method: str | 
     eigenvalues are distinct (and a smooth |.|, so |lambda_j - lambda_k| = 0 is not a kink).
     """
     w, ok = eigenvalues(A, method)
-    m = w.shape[-1]
-    j, k = np.triu_indices(m, 1)
-    d = w[..., j] - w[..., k]
-    g = jnp.sqrt(d.real**2 + d.imag**2 + delta**2)
+    g = jnp.sqrt(eig.pair_sq_distances(w) + delta**2)
     val = -tau * jax.nn.logsumexp(-g / tau, axis=-1)
     return jnp.where(ok, val, jnp.nan)
 
@@ -160,26 +147,27 @@ def _log_trace_power(M: Array, q: int) -> Array:
     return jnp.log(jnp.trace(out, axis1=-2, axis2=-1)) + q * jnp.log(scale[..., 0, 0])
 
 
+def _gram_and_inverse(A: ArrayLike) -> tuple[Array, Array, Array]:
+    """(sign of det M, M or I where singular, symmetrised M^-1) for M = (AD)^T AD."""
+    M = _gram(A)
+    sign, _ = jnp.linalg.slogdet(M)
+    safe = jnp.where((sign > 0)[..., None, None], M, jnp.eye(M.shape[-1], dtype=M.dtype))
+    Minv = jnp.linalg.inv(safe)
+    return sign, safe, 0.5 * (Minv + jnp.swapaxes(Minv, -1, -2))
+
+
 def soft_log_cond(A: ArrayLike, q: int = 8) -> Array:
     """Smooth upper bound of log cond(AD): (log tr(M^q) + log tr(M^-q)) / (2 q), M = (AD)^T AD.
 
     Exact as q -> inf; at q = 8 it overestimates log cond by at most log(n) / 8. Differentiable
     wherever A has full rank, including at repeated singular values. NaN-free: +inf if singular.
     """
-    M = _gram(A)
-    sign, _ = jnp.linalg.slogdet(M)
-    safe = jnp.where((sign > 0)[..., None, None], M, jnp.eye(M.shape[-1], dtype=M.dtype))
-    Minv = jnp.linalg.inv(safe)
-    Minv = 0.5 * (Minv + jnp.swapaxes(Minv, -1, -2))
+    sign, safe, Minv = _gram_and_inverse(A)
     val = (_log_trace_power(safe, q) + _log_trace_power(Minv, q)) / (2 * q)
     return jnp.where(sign > 0, val, jnp.inf)
 
 
 def soft_sigma_min(A: ArrayLike, q: int = 8) -> Array:
     """Smooth lower bound of sigma_min(AD): tr(M^-q)^(-1/(2q)); 0 at a singular layout."""
-    M = _gram(A)
-    sign, _ = jnp.linalg.slogdet(M)
-    safe = jnp.where((sign > 0)[..., None, None], M, jnp.eye(M.shape[-1], dtype=M.dtype))
-    Minv = jnp.linalg.inv(safe)
-    Minv = 0.5 * (Minv + jnp.swapaxes(Minv, -1, -2))
+    sign, safe, Minv = _gram_and_inverse(A)
     return jnp.where(sign > 0, jnp.exp(-_log_trace_power(Minv, q) / (2 * q)), 0.0)

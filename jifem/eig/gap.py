@@ -13,6 +13,23 @@ def _safe_sqrt(x: Array) -> Array:
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1)), 0)
 
 
+def pair_sq_distances(w: ArrayLike) -> Array:
+    """Squared distances ``|w_j - w_k|^2`` of the ``m (m - 1) / 2`` pairs j < k, (..., m (m - 1) / 2).
+
+    Pure jnp (no gather), so it vectorises and is differentiable everywhere.
+
+    Raises:
+      ValueError: if ``m < 2``.
+    """
+    w = jnp.asarray(w)
+    m = w.shape[-1]
+    if m < 2:
+        raise ValueError(f"the eigenvalue gap needs at least 2 values, got shape {w.shape}")
+    re, im = jnp.real(w), jnp.imag(w)
+    return jnp.stack([(re[..., j] - re[..., k]) ** 2 + (im[..., j] - im[..., k]) ** 2
+                      for j in range(m) for k in range(j + 1, m)], axis=-1)
+
+
 def min_gap(w: ArrayLike) -> Array:
     """Smallest distance ``min_{j<k} |w_j - w_k|`` between the entries of ``w``.
 
@@ -33,14 +50,4 @@ def min_gap(w: ArrayLike) -> Array:
       >>> float(min_gap(jnp.array([0.0, 3.0, 1.0 + 1.0j])))
       1.4142135623730951
     """
-    w = jnp.asarray(w)
-    m = w.shape[-1]
-    if m < 2:
-        raise ValueError(f"min_gap needs at least 2 values, got shape {w.shape}")
-    re, im = jnp.real(w), jnp.imag(w)
-    d2 = None
-    for j in range(m):
-        for k in range(j + 1, m):
-            e = (re[..., j] - re[..., k]) ** 2 + (im[..., j] - im[..., k]) ** 2
-            d2 = e if d2 is None else jnp.minimum(d2, e)
-    return _safe_sqrt(d2)
+    return _safe_sqrt(jnp.min(pair_sq_distances(w), axis=-1))

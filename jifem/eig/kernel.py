@@ -19,7 +19,8 @@ from jifem._typing import Array, ArrayLike
 from jifem.eig.eigvec import eigvecs
 from jifem.eig.qr import eig_soa
 
-METHODS = ("qr", "lapack")
+#: Back ends: "kernel" (the plain-jnp QR kernel of this package) or "lapack" (jnp.linalg.eigvals).
+METHODS = ("kernel", "lapack")
 
 
 def _budget(m: int, max_sweeps: int | None) -> tuple[int, int, int]:
@@ -67,11 +68,11 @@ def _eigvals_qr_jvp(max_sweeps, chunk, primals, tangents):
 
 
 def eigvals(
-    a: ArrayLike, *, max_sweeps: int | None = None, method: str = "qr", chunk: int = 2048
+    a: ArrayLike, *, max_sweeps: int | None = None, method: str = "kernel", chunk: int = 2048
 ) -> tuple[Array, Array]:
     """Eigenvalues of a batch of small real non-symmetric matrices, with a convergence flag.
 
-    ``method="qr"`` runs the jnp kernel described in the module docstring: no LAPACK custom call
+    ``method="kernel"`` runs the jnp kernel described in the module docstring: no LAPACK custom call
     and no host callback, so it jits on CPU and GPU and vectorises across the batch. The
     derivative (forward and reverse mode) is ``dw_i = y_i^H dA x_i / (y_i^H x_i)`` with right and
     left eigenvectors from inverse iteration; it holds where the eigenvalues are distinct, and it
@@ -82,7 +83,7 @@ def eigvals(
         float64 is the target dtype; float32 runs with float32 accuracy.
       max_sweeps: Francis sweep budget of one matrix (default ``8 m``; about 6 are needed on
         average for m = 6 and fewer than 20 for any of 1e5 jifem layouts).
-      method: ``"qr"`` (this kernel) or ``"lapack"`` (:func:`eigvals_lapack`).
+      method: ``"kernel"`` (this kernel) or ``"lapack"`` (:func:`eigvals_lapack`).
       chunk: matrices swept together (a cache-sized working set on CPU); static.
 
     Returns:
