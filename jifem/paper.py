@@ -10,6 +10,7 @@ import types
 
 import numpy as np
 
+from jifem.frame import DOF_NAMES
 from jifem.materials import Material, isotropic
 from jifem.sections import CrossSection, tube
 from jifem.sensors import Sites, sites_from_degrees
@@ -46,6 +47,9 @@ LAYOUTS = {
     "C4": ((0.2, -120, 0), (0.2, 0, 0), (0.2, 120, 0), (0.5, -120, 0), (0.5, 0, 0),
            (0.8, -120, 0), (0.8, 0, 45), (0.8, 120, 0)),
 }
+
+#: The paper's column order of the layouts in its tables (Tables 1-7).
+LAYOUT_ORDER = ("C1", "C3", "C2", "C4")
 
 #: Which section-strain form each layout is meant for ("end": 6 parameters, "distributed": 8).
 LAYOUT_FORM = {"C1": "end", "C3": "end", "C2": "distributed", "C4": "distributed"}
@@ -86,7 +90,6 @@ PAPER_TIP = {
 }
 
 #: The paper's iFEM tip values, noise-free (Tables 2-4): PAPER_IFEM[case][layout][dof].
-_DOFS = ("u", "v", "w", "theta_x", "theta_y", "theta_z")
 PAPER_IFEM = {
     "A": {"C1": (0, -14.88, 11.90, 0, -0.03, -0.03), "C3": (0, -14.68, 11.74, 0, -0.03, -0.03),
           "C2": (0, -17.25, 14.80, 0, -0.03, -0.03), "C4": (0, -14.67, 11.74, 0, -0.03, -0.03)},
@@ -95,7 +98,7 @@ PAPER_IFEM = {
     "C": {"C1": (0, 9.46, 36.04, 0, -0.07, 0.02), "C3": (0, 11.21, 44.41, 0, -0.09, 0.02),
           "C2": (0, 10.77, 45.13, 0, -0.1, 0.02), "C4": (0, 11.05, 43.91, 0, -0.09, 0.02)},
 }
-PAPER_IFEM = {c: {k: dict(zip(_DOFS, v)) for k, v in d.items()} for c, d in PAPER_IFEM.items()}
+PAPER_IFEM = {c: {k: dict(zip(DOF_NAMES, v)) for k, v in d.items()} for c, d in PAPER_IFEM.items()}
 
 #: The paper's worst-case tip values under perturbations (Tables 5-7): iFEM value per dof.
 PAPER_WORST = {
@@ -106,7 +109,7 @@ PAPER_WORST = {
     "C": {"C1": (0.06, 54.35, -12.94, 0, -0.06, 0.01), "C3": (0.26, 1.02, 36.47, -0.05, -0.08, -0.01),
           "C2": (0, -125.23, 342.9, 0, -0.87, -0.23), "C4": (0.04, -0.44, 40.95, 0, -0.09, 0)},
 }
-PAPER_WORST = {c: {k: dict(zip(_DOFS, v)) for k, v in d.items()} for c, d in PAPER_WORST.items()}
+PAPER_WORST = {c: {k: dict(zip(DOF_NAMES, v)) for k, v in d.items()} for c, d in PAPER_WORST.items()}
 
 #: Perturbation model of the robustness study (eq. 29): half-widths of the uniform misplacement
 #: (x as a fraction of L, angles in degrees) and the noise level (3 sigma as a fraction of strain).

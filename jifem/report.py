@@ -29,9 +29,11 @@ from jifem.forward.recovery import chain_state, site_strains_on_chain
 from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.forward.solve import solve
 from jifem.inverse.cases import cantilever_tip
+from jifem.jsonable import to_jsonable
 from jifem.inverse import build_operator, cantilever_inverse_frame, reconstruct
 from jifem.studies import cantilever as rstudy
 from jifem.studies import wing as wstudy
+from jifem.studies.table1 import table1
 
 DOFS = rstudy.DOFS
 LAYOUT_ORDER = ("C1", "C3", "C2", "C4")  # the paper's column order
@@ -108,8 +110,6 @@ def _pct_dict(err, ref) -> dict:
 
 def study_table1() -> dict:
     """Table 1 as ``jifem table1`` computes it."""
-    from jifem.cli.table1 import table1  # noqa: PLC0415
-
     return table1()
 
 
@@ -612,8 +612,6 @@ def write_report(results: dict, figdata: dict, out_dir, figures: bool = True) ->
     out.mkdir(parents=True, exist_ok=True)
     files, note = make_figures(results, figdata, out) if figures else ([], "figures: off")
     results["meta"]["figures"] = [pathlib.Path(f).name for f in files]
-    from jifem.cli._common import to_jsonable  # noqa: PLC0415
-
     (out / "results.json").write_text(json.dumps(to_jsonable(results), indent=1) + "\n")
     path = out / "report.md"
     path.write_text(render_markdown(results, files, note))

@@ -82,7 +82,7 @@ def test_01_quickstart(tmp_path, monkeypatch):
 
 def test_02_paper_reproduced(tmp_path, monkeypatch):
     """C3's gap in the notebook's Table 1 equals ``jifem table1``'s."""
-    from jifem.cli.table1 import table1
+    from jifem.studies.table1 import table1
 
     gap = float(run_notebook("02_paper_reproduced", tmp_path, monkeypatch)["KEY"])
     assert gap == pytest.approx(table1()["C3"]["gap"], rel=1e-12)

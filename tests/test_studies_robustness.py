@@ -10,9 +10,9 @@ import pytest
 from jifem import paper
 from jifem import perturbation as pert
 from jifem.cli import main
-from jifem.cli.robustness import read_layout_file
 from jifem.forward.reference import cantilever_reference
 from jifem.inverse import build_operator, cantilever_inverse_frame
+from jifem.layout_file import read_layout_file
 from jifem import montecarlo as mc
 from jifem.studies import cantilever as study
 

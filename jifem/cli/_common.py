@@ -7,21 +7,7 @@ import sys
 
 import numpy as np
 
-
-def to_jsonable(obj):
-    """Convert numpy/jax scalars and arrays (recursively) to plain Python for json.dumps."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if hasattr(obj, "shape") or isinstance(obj, (np.generic,)):
-        arr = np.asarray(obj)
-        if np.iscomplexobj(arr):
-            return to_jsonable(np.stack([arr.real, arr.imag], axis=-1).tolist())
-        return arr.tolist() if arr.ndim else arr.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None if np.isnan(obj) else (1e308 if obj > 0 else -1e308)
-    return obj
+from jifem.jsonable import to_jsonable
 
 
 def print_json(obj) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from jifem import paper
 from jifem.cli._common import format_table, print_json
 from jifem.frame import DOF_NAMES
+from jifem.studies.cantilever import forward_case
 
 
 def register(subparsers) -> None:
@@ -29,24 +30,6 @@ def register(subparsers) -> None:
                    help="grating shear model (default flow: thin-wall shear flow)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
-
-
-def forward_case(case: str, elements: int = paper.N_ELEMENTS, layout: str | None = None,
-                 shear_model: str = "flow") -> dict:
-    """The numbers behind the command: {"tip": {dof: value}, "strains": [...] (with a layout)}."""
-    from jifem import forward as fw
-    from jifem.inverse import cantilever_inverse_frame
-
-    frame = fw.paper_cantilever(elements)
-    model = fw.build_model(frame)
-    sol = fw.solve(model, fw.cantilever_loads(frame, case))
-    tip = [float(v) for v in sol.displacements[-1]]
-    out = {"tip": dict(zip(DOF_NAMES, tip))}
-    if layout is not None:
-        sites = fw.locate_sites(frame, cantilever_inverse_frame(), paper.layout_sites(layout))
-        eps = fw.site_strains(model, sol, sites, shear_model=shear_model)
-        out["strains"] = [float(v) for v in eps]
-    return out
 
 
 def run(args) -> int:

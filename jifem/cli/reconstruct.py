@@ -6,7 +6,8 @@ from __future__ import annotations
 from jifem import paper
 from jifem.cli._common import format_table, print_json
 from jifem.frame import DOF_NAMES
-from jifem.inverse.operator import SOLVES
+from jifem.inverse import SOLVES
+from jifem.studies.cantilever import reconstruct_tip
 
 
 def register(sub) -> None:
@@ -24,8 +25,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from jifem.inverse.cases import cantilever_tip
-    res = cantilever_tip(args.case, args.layout, solve=args.solve, shear_model=args.shear_model)
+    res = reconstruct_tip(args.case, args.layout, solve=args.solve, shear_model=args.shear_model)
     if args.json:
         print_json(res._asdict())
         return 0

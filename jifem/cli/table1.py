@@ -2,36 +2,9 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from jifem import conditioning, paper
 from jifem.cli._common import format_table, print_json
-from jifem.section_fits import sites_matrix
-
-ORDER = ("C1", "C3", "C2", "C4")  # the paper's column order
-
-
-def table1(method: str | None = None) -> dict:
-    """Gap, condition numbers and eigenvalues of the paper's layouts (paper convention: mm, k2 = 0.531,
-    rows in the printed sensor order)."""
-    out = {}
-    for name in sorted(paper.LAYOUTS):
-        A = sites_matrix(paper.layout_sites(name), paper.section(), paper.material(),
-                         paper.LAYOUT_FORM[name])
-        w, _ = conditioning.eigenvalues(A, method)
-        w = np.asarray(w)
-        w = w[np.lexsort((w.imag, np.abs(w)))]
-        out[name] = {
-            "gap": float(conditioning.eig_gap(A, method)),
-            "cond": float(conditioning.cond_raw(A)),
-            "cond_scaled": float(conditioning.cond(A)),
-            "sigma_min": float(conditioning.sigma_min(A)),
-            "logdet": float(conditioning.logdet(A)),
-            "form": paper.LAYOUT_FORM[name],
-            "paper_gap": paper.PAPER_GAP[name],
-            "eigenvalues": [[float(z.real), float(z.imag)] for z in w],
-        }
-    return out
+from jifem.studies.table1 import table1
 
 
 def register(sub) -> None:
@@ -49,12 +22,12 @@ def run(args) -> int:
         print_json(res)
         return 0
     rows = [(n, res[n]["form"], res[n]["gap"], res[n]["paper_gap"], res[n]["cond"],
-             res[n]["cond_scaled"]) for n in ORDER]
+             res[n]["cond_scaled"]) for n in paper.LAYOUT_ORDER]
     print("Table 1: eigenvalue gap f(A) = min |lambda_j - lambda_k| (paper convention: mm, k2 = 0.531,"
           " sensor order)")
     print(format_table(("layout", "form", "gap", "paper gap", "cond(A)", "cond(AD)"), rows))
     print("\neigenvalues of A (re, im):")
-    for n in ORDER:
+    for n in paper.LAYOUT_ORDER:
         ev = ", ".join(f"{re:.4g}{im:+.3g}j" if abs(im) > 0 else f"{re:.4g}"
                        for re, im in res[n]["eigenvalues"])
         print(f"  {n}: {ev}")

@@ -16,6 +16,7 @@ Percentage errors are ``None`` (JSON null) where the reference is ~0 (u and thet
 from __future__ import annotations
 
 import functools
+import time
 from typing import NamedTuple
 
 import jax
@@ -24,9 +25,12 @@ import numpy as np
 
 from jifem import paper
 from jifem._typing import Array
-from jifem.forward.reference import CantileverReference
+from jifem.forward.recovery import site_strains_on_chain
+from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.frame import DOF_NAMES
-from jifem.inverse import cantilever_tip_operator
+from jifem.inverse import (InverseOperator, Reconstruction, build_operator,
+                           cantilever_inverse_frame, cantilever_tip_operator, reconstruct)
+from jifem.layout_file import resolve_layout
 from jifem.sensors import Sites
 from jifem import perturbation as pert
 from jifem.montecarlo import QUANTILE, MonteCarloSetup, draw_outputs, nominal_outputs
@@ -119,9 +123,32 @@ def run_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
       Zhao et al. 2018, eq. 29 and Tables 5-7.
     """
     perturbation = pert.Perturbation() if perturbation is None else perturbation
-    values = draw_outputs(key, setup, perturbation, int(n_draws))
+    return _robustness_result(setup, draw_outputs(key, setup, perturbation, int(n_draws)))
+
+
+def _robustness_result(setup: MonteCarloSetup, values: Array) -> RobustnessResult:
     return RobustnessResult(values=values, errors=values - setup.reference,
                             reference=setup.reference, nominal=nominal_outputs(setup))
+
+
+def timed_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
+                     n_draws: int = 1000) -> tuple[RobustnessResult, dict]:
+    """:func:`run_robustness` with its timing, from one run of the draws.
+
+    The draws are compiled ahead of time (``lower(...).compile()``), then run once: the first
+    call of :func:`run_robustness` costs compilation plus one run, every later call one run.
+
+    Returns:
+      (result, seconds): seconds = {"first_call": compilation + run, "steady_state": run}, s.
+    """
+    perturbation = pert.Perturbation() if perturbation is None else perturbation
+    t0 = time.perf_counter()
+    compiled = draw_outputs.lower(key, setup, perturbation, n_draws=int(n_draws)).compile()
+    t1 = time.perf_counter()
+    values = jax.block_until_ready(compiled(key, setup, perturbation))
+    t2 = time.perf_counter()
+    return (_robustness_result(setup, values),
+            {"first_call": t2 - t0, "steady_state": t2 - t1})
 
 
 class RobustnessSummary(NamedTuple):
@@ -241,3 +268,109 @@ def tip_error_norm(result: RobustnessResult) -> Array:
     """(n_draws,) Euclidean norm of the (v, w) tip error of each draw, mm (for histograms)."""
     return jnp.linalg.norm(result.errors[:, 1:3], axis=-1)
 
+
+
+def robustness_case(case: str, layout: str, *, draws: int = 1000, seed: int = 0,
+                    form: str | None = None, n_elements: int = paper.N_ELEMENTS,
+                    gauge_sigma: float = 0.0, drift: float = 0.0,
+                    reference: CantileverReference | None = None) -> dict:
+    """One robustness run as the ``jifem robustness --json`` object (less the program's
+    "x64" and "version"): :func:`robustness_json` plus the run's inputs and its timing.
+
+    Args:
+      case: load case name; layout: "C1".."C4" or a layout file
+        (:func:`jifem.layout_file.resolve_layout`); form: override of the layout's form.
+      draws, seed: Monte-Carlo draws and PRNG seed (``jax.random.key(seed)``).
+      n_elements: forward mesh (paper: 200); gauge_sigma: fraction; drift: mm/mm.
+      reference: a prebuilt :class:`~jifem.forward.reference.CantileverReference` (reused).
+
+    Raises:
+      ValueError: draws < 1, an unknown case or an unusable layout.
+    """
+    if draws < 1:
+        raise ValueError(f"--draws must be >= 1, got {draws}")
+    name, sites, form, rows = resolve_layout(layout, form)
+    reference = reference or cantilever_reference(n_elements, cases=(case,))
+    setup = cantilever_setup(reference, case, sites, form)
+    perturbation = pert.paper_perturbation(gauge_sigma=gauge_sigma, temperature_sigma=drift)
+    res, seconds = timed_robustness(jax.random.key(seed), setup, perturbation, draws)
+    return robustness_json(
+        summarize(res), case=case, layout=name, form=form, rows=rows.tolist(), draws=int(draws),
+        seed=int(seed), perturbation={k: float(v) for k, v in perturbation._asdict().items()},
+        n_elements=int(np.asarray(reference.model.frame.members).shape[0]),
+        paper_worst=paper.PAPER_WORST.get(case, {}).get(name), seconds=seconds)
+
+
+# --------------------------------------------------------------------------- noise-free (Tables 2-4)
+
+def layout_strains(reference: CantileverReference, case: str, sites: Sites,
+                   shear_model: str = "flow") -> Array:
+    """Exact grating strains of the forward reference under ``case`` at sites on the tube
+    (member 0, x mm, rad); (n_sites,), mm/mm. ``shear_model``: "flow" or "kinematic"."""
+    return site_strains_on_chain(reference.model, reference.solutions[case], reference.chain,
+                                 sites.x, sites.theta, sites.beta, shear_model)
+
+
+def forward_case(case: str, elements: int = paper.N_ELEMENTS, layout: str | None = None,
+                 shear_model: str = "flow") -> dict:
+    """The ``jifem forward --json`` object: {"tip": {dof: value}} of the ``elements`` mesh
+    under ``case`` (mm, rad), plus "strains" (mm/mm, one per site in layout order) at the sites
+    of a Table 1 ``layout``."""
+    reference = cantilever_reference(elements, cases=(case,))
+    out = {"tip": dict(zip(DOF_NAMES, (float(v) for v in reference.tip[case])))}
+    if layout is not None:
+        eps = layout_strains(reference, case, paper.layout_sites(layout), shear_model)
+        out["strains"] = [float(v) for v in eps]
+    return out
+
+
+class TipResult(NamedTuple):
+    """Noise-free tip of the cantilever: iFEM, reference and errors, dicts by dof name (mm, rad).
+
+    pct_error is 100 |ifem - ref| / |ref| (paper eq. 28), None where the reference is ~0
+    (:func:`pct_scale`).
+    """
+
+    ifem: dict
+    reference: dict
+    abs_error: dict
+    pct_error: dict
+
+
+def tip_result(ifem: Array, reference: Array) -> TipResult:
+    """:class:`TipResult` of a (6,) reconstructed tip against the (6,) forward tip."""
+    ifem, ref = np.asarray(ifem, float), np.asarray(reference, float)
+    err = np.abs(ifem - ref)
+    pct = err * pct_scale(ref)
+
+    def by_dof(a):
+        return {d: (float(v) if np.isfinite(v) else None) for d, v in zip(DOF_NAMES, a)}
+
+    return TipResult(ifem=by_dof(ifem), reference=by_dof(ref), abs_error=by_dof(err),
+                     pct_error=by_dof(pct))
+
+
+def reconstruct_layout(reference: CantileverReference, case: str, sites: Sites,
+                       operator: InverseOperator, shear_model: str = "flow") -> Reconstruction:
+    """Noise-free reconstruction (Tables 2-4): the reference's exact strains under ``case`` at
+    the nominal ``sites`` through ``operator`` (built on
+    :func:`jifem.inverse.cantilever_inverse_frame` for those sites)."""
+    return reconstruct(operator, layout_strains(reference, case, sites, shear_model))
+
+
+def reconstruct_tip(case: str, layout: str, solve: str = "global",
+                    n_elements: int = paper.N_ELEMENTS, shear_model: str = "flow",
+                    reference: CantileverReference | None = None) -> TipResult:
+    """Tables 2-4: the ``jifem reconstruct --json`` object of a Table 1 ``layout`` under ``case``.
+
+    One inverse element of 660 mm in the layout's form (:data:`jifem.paper.LAYOUT_FORM`),
+    clamped at x = 0; strains from the forward reference of ``n_elements`` elements.
+
+    Raises:
+      ValueError: on an unknown layout, solve or shear model.
+    """
+    sites = paper.layout_sites(layout)
+    reference = reference or cantilever_reference(n_elements, cases=(case,))
+    op = build_operator(cantilever_inverse_frame(), sites, paper.LAYOUT_FORM[layout], solve=solve)
+    rec = reconstruct_layout(reference, case, sites, op, shear_model)
+    return tip_result(rec.nodes[-1], reference.tip[case])
