@@ -61,7 +61,7 @@ class NumpySolve:
 
         from jifem.frame import member_axes  # noqa: PLC0415
         from jifem.inverse.assembly import assemble, element_system  # noqa: PLC0415
-        from jifem.inverse.operator import make_plan  # noqa: PLC0415
+        from jifem.inverse.plan import make_plan  # noqa: PLC0415
         from jifem.section_fits import basis, sensor_matrix, shear_ratios  # noqa: PLC0415
 
         plan = make_plan(frame, sites, forms)

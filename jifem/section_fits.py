@@ -175,6 +175,26 @@ def fit_operator(A: ArrayLike, weights: ArrayLike | None = None) -> FitOperator:
     return FitOperator(P=P, cond=cond, ok=ok)
 
 
+def section_strain_map(sites: Sites, section: CrossSection, material: Material, form: str,
+                       x: ArrayLike) -> tuple[Array, FitOperator]:
+    """Linear map from the gratings' strains to the fitted section strains at ``x``.
+
+    The grating fit of ``form`` (:func:`sites_matrix`, :func:`fit_operator`) followed by its
+    basis (:func:`basis`): e(x) = einsum("xks,s->xk", E, eps). Pure jnp (jit, vmap, grad).
+
+    Args:
+      sites: the gratings of one member (mm, rad). section, material: that member's.
+      form: ``"end"`` or ``"distributed"``. x: (n_x,) positions along the member, mm.
+
+    Returns:
+      (E (n_x, 6, n_sites), :class:`FitOperator` of the fit).
+    """
+    fo = fit_operator(sites_matrix(sites, section, material, form))
+    m_y, m_z = shear_ratios(section, material)
+    H = basis(x, form, m_y, m_z)  # (n_x, 6, n_par)
+    return jnp.einsum("xkp,ps->xks", H, fo.P), fo
+
+
 class FitResult(NamedTuple):
     """Parameters fitted to measured strains.
 

@@ -10,11 +10,11 @@ from jifem._typing import Array, ArrayLike
 from jifem.inverse.elements import (DEFAULT_STATIONS, check_element, check_stations,
                                     default_stations, element_matrices, spd_solve,
                                     strain_weights)
-from jifem.inverse.operator import DEFAULT_ELEMENT
+from jifem.inverse.plan import default_element
 from jifem.materials import Material
-from jifem.section_fits import (basis, check_form, cond_limit, fit_operator, sensor_matrix,
-                                shear_ratios)
+from jifem.section_fits import check_form, cond_limit, section_strain_map
 from jifem.sections import CrossSection
+from jifem.sensors import Sites
 
 
 class TipOperator(NamedTuple):
@@ -49,15 +49,12 @@ def cantilever_tip_operator(x: ArrayLike, theta: ArrayLike, beta: ArrayLike, *, 
       ValueError: on an unknown form/element or too few stations (static checks only).
     """
     check_form(form)
-    element = check_element(element or DEFAULT_ELEMENT[form])
+    element = check_element(element or default_element(form))
     st = jnp.asarray(check_stations(element, default_stations(n_stations)))
     x = jnp.asarray(x, dtype=jnp.result_type(float))
-    m_y, m_z = shear_ratios(section, material)
-    A = sensor_matrix(x, theta, beta, form, radius=section.R, nu=material.nu, m_y=m_y, m_z=m_z)
-    fo = fit_operator(A)
+    sites = Sites(x=x, theta=theta, beta=beta, member=jnp.zeros(x.shape, jnp.int32))
+    E, fo = section_strain_map(sites, section, material, form, st * length)  # (n_st, 6, n_sites)
     em = element_matrices(element, length, st, strain_weights(section))
-    H = basis(st * length, form, m_y, m_z)  # (n_st, 6, n_par)
-    E = jnp.einsum("xkp,ps->xks", H, fo.P)  # (n_st, 6, n_sites)
     F = jnp.einsum("ixk,xks->is", em.s, E)  # (12, n_sites)
     G, kcond = spd_solve(em.k[6:, 6:], F[6:])
     lim = cond_limit(G.dtype)

@@ -48,7 +48,8 @@ from typing import NamedTuple
 import numpy as np
 
 from jifem.frame import DOF_NAMES, Frame, make_frame
-from jifem.inverse.operator import InverseOperator, build_operator
+from jifem.inverse.operator import build_operator
+from jifem.inverse.plan import InverseOperator
 from jifem.materials import isotropic
 from jifem.sections import solid_circle, tube
 from jifem.sensors import Sites, make_sites, wavelength_to_strain

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import ArrayLike
 from jifem.frame import Frame, member_axes
-from jifem.inverse.assembly import frame_numbering
-from jifem.inverse.elements import check_element, check_stations, default_stations
-from jifem.inverse.operator import (SOLVES, InverseOperator, InversePlan, Reconstruction,
-                                    _at_top_level, _per_member, _points, reconstruct, solve_maps)
-from jifem.inverse.sequential import sequential_blocks, sequential_order
+from jifem.inverse.elements import default_stations
+from jifem.inverse.operator import Reconstruction, reconstruct, solve_maps
+from jifem.inverse.plan import (InverseOperator, InversePlan, at_top_level, check_operator,
+                                is_traced, station_plan)
 from jifem.section_fits import cond_limit
 
 
@@ -34,26 +32,12 @@ def solve_station_strains(frame: Frame, strains: ArrayLike, elements, *,
     """
     e = jnp.asarray(strains)
     n_members, n_st = e.shape[-3], e.shape[-2]
-    elements = tuple(check_element(k) for k in _per_member(elements, n_members, "elements"))
     st = np.broadcast_to(default_stations(n_st) if stations is None else np.asarray(stations, float),
                          (n_members, n_st))
-    for m in range(n_members):
-        check_stations(elements[m], st[m])
-    dofs, free, n_dof = frame_numbering(frame)
-    blocks = (tuple(sequential_blocks(frame, dofs, sequential_order(frame)))
-              if solve == "sequential" else None)
-    if solve not in SOLVES:
-        raise ValueError(f"unknown solve {solve!r}; choose from {SOLVES}")
-    length = np.asarray(member_axes(frame)[0])
-    pm, px = _points(points, length)
-    plan = InversePlan(forms=("stations",) * n_members, elements=elements, site_groups=(),
-                       station_groups=(), stations=st, station_mask=np.ones(st.shape, bool),
-                       n_sites=0, dofs=dofs, free=free, n_dof=n_dof, solve=solve, blocks=blocks,
-                       point_member=pm, point_x=px)
-    op = _at_top_level(station_operator, plan, frame)
-    if not isinstance(op.cond, jax.core.Tracer) and not float(op.cond) < cond_limit(op.G.dtype):
-        raise ValueError(f"the inverse frame keeps rigid-body modes: the reduced k is singular "
-                         f"(scaled condition number {float(op.cond):.3g}); support it (frame.fixed)")
+    plan = station_plan(frame, elements, st, solve=solve, points=points)
+    op = at_top_level(station_operator, plan, frame)
+    if not is_traced(op):
+        check_operator(op, plan)
     return reconstruct(op, e.reshape(e.shape[:-3] + (-1,)))
 
 

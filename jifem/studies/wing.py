@@ -86,7 +86,7 @@ class WingStudy(NamedTuple):
       chain: the main spar as one chain (positions from the root, mm).
       inverse: the inverse frame (one member per section) and the 16 evaluation positions.
       sites: layout name -> (sites on the inverse frame, form).
-      operators: (layout, solve) -> :class:`~jifem.inverse.operator.InverseOperator` with the
+      operators: (layout, solve) -> :class:`~jifem.inverse.InverseOperator` with the
         evaluation points.
     """
 
