@@ -216,15 +216,34 @@ def member_axes(frame: Frame, xp=jnp) -> tuple[Array, Array]:
     return length, xp.stack([ex, ey, ez], axis=1)
 
 
-def member_dofs(frame: Frame) -> np.ndarray:
+def transformation(rot: ArrayLike) -> Array:
+    """Block-diagonal rotation T of a member's 12 dof, ``u_local = T @ u_global``.
+
+    Args:
+      rot: (..., 3, 3) rows = local x, y, z unit vectors in global axes (:func:`member_axes`).
+
+    Returns:
+      (..., 12, 12).
+    """
+    rot = jnp.asarray(rot)
+    zero = jnp.zeros_like(rot)
+    rows = [[rot if i == j else zero for j in range(4)] for i in range(4)]
+    return jnp.concatenate([jnp.concatenate(r, axis=-1) for r in rows], axis=-2)
+
+
+def member_dofs(frame: Frame, xp=np) -> np.ndarray:
     """Global dof indices of each member's 12 end dof (start node's 6, then end node's 6).
+
+    Args:
+      frame: the frame.
+      xp: array namespace: ``numpy`` (default; build-time index arrays) or ``jax.numpy``
+        (works on traced members, e.g. inside a jitted assembly).
 
     Returns:
       int array (n_members, 12).
     """
-    m = np.asarray(frame.members)
-    base = 6 * m  # (n_members, 2)
-    return (base[:, :, None] + np.arange(6)).reshape(-1, 12)
+    m = xp.asarray(frame.members)
+    return (6 * m[:, :, None] + xp.arange(6)).reshape(-1, 12)
 
 
 def free_dofs(frame: Frame) -> np.ndarray:

@@ -17,7 +17,7 @@ import pytest  # noqa: E402
 
 from jifem import forward as fw  # noqa: E402
 from jifem import paper  # noqa: E402
-from jifem.frame import make_frame, member_axes  # noqa: E402
+from jifem.frame import free_dofs, make_frame, member_axes  # noqa: E402
 from jifem.inverse import cantilever_inverse_frame  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
 
@@ -287,7 +287,7 @@ def test_jit_equals_no_jit_and_vmap_equals_loop(beam3):
     # the factored, masked solve equals a plain numpy solve on the free dof
     K = np.asarray(model.K)
     f = np.asarray(fw.assemble_loads(frame, loads))
-    free = np.flatnonzero(~np.asarray(frame.fixed).ravel())
+    free = free_dofs(frame)
     u = np.zeros(24)
     u[free] = np.linalg.solve(K[np.ix_(free, free)], f[free])
     assert _rel(sol.displacements.reshape(-1), u) < 1e-12

@@ -13,7 +13,7 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.forward.element import local_equivalent_loads, member_stiffness
-from jifem.frame import Frame, check_topology, member_axes
+from jifem.frame import Frame, check_topology, member_axes, member_dofs
 
 
 class Loads(NamedTuple):
@@ -146,14 +146,14 @@ def check_frame(frame: Frame) -> None:
                              "(too few supports)")
 
 
-def element_dofs(frame: Frame) -> Array:
-    """Global dof indices of each member's 12 end dof (jnp, works on traced members).
-
-    Returns:
-      int array (n_members, 12).
-    """
-    m = jnp.asarray(frame.members)
-    return (6 * m[:, :, None] + jnp.arange(6)).reshape(m.shape[0], 12)
+def scatter_stiffness(frame: Frame, k_global: ArrayLike) -> Array:
+    """Global stiffness (n_dof, n_dof) by scatter-add of member stiffnesses (n_members, 12, 12),
+    global axes, no supports applied (jnp, works on traced members)."""
+    k_global = jnp.asarray(k_global)
+    dofs = member_dofs(frame, jnp)  # (n_members, 12)
+    n_dof = 6 * jnp.shape(frame.nodes)[0]
+    K = jnp.zeros((n_dof, n_dof), k_global.dtype)
+    return K.at[dofs[:, :, None], dofs[:, None, :]].add(k_global)
 
 
 @jax.jit
@@ -167,10 +167,7 @@ def assemble_stiffness(frame: Frame) -> Array:
       (n_dof, n_dof) symmetric, singular (rigid-body modes) until supports are applied.
     """
     _, k_global, _ = member_stiffness(frame)  # (n_members, 12, 12)
-    dofs = element_dofs(frame)  # (n_members, 12)
-    n_dof = 6 * jnp.shape(frame.nodes)[0]
-    K = jnp.zeros((n_dof, n_dof), k_global.dtype)
-    return K.at[dofs[:, :, None], dofs[:, None, :]].add(k_global)
+    return scatter_stiffness(frame, k_global)
 
 
 def member_equivalent_loads(frame: Frame, member_uniform: ArrayLike) -> tuple[Array, Array]:
@@ -204,4 +201,4 @@ def assemble_loads(frame: Frame, loads: Loads) -> Array:
     """
     _, _, f_glob = member_equivalent_loads(frame, loads.member_uniform)
     f = jnp.asarray(loads.nodal).reshape(-1)
-    return f.at[element_dofs(frame)].add(f_glob)
+    return f.at[member_dofs(frame, jnp)].add(f_glob)

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.frame import Frame, member_axes
+from jifem.frame import Frame, member_axes, transformation
 from jifem.materials import Material
 from jifem.sections import CrossSection
 
@@ -125,21 +125,6 @@ def local_equivalent_loads(length: ArrayLike, q_local: ArrayLike) -> Array:
     L = jnp.asarray(length)[..., None]
     q = jnp.asarray(q_local)
     return (q @ _Q_FORCE.T) * (L / 2) + (q @ _Q_MOMENT.T) * (L * L / 12)
-
-
-def transformation(rot: ArrayLike) -> Array:
-    """Block-diagonal rotation T of a member's 12 dof, ``u_local = T @ u_global``.
-
-    Args:
-      rot: (..., 3, 3) rows = local x, y, z unit vectors in global axes.
-
-    Returns:
-      (..., 12, 12).
-    """
-    rot = jnp.asarray(rot)
-    zero = jnp.zeros_like(rot)
-    rows = [[rot if i == j else zero for j in range(4)] for i in range(4)]
-    return jnp.concatenate([jnp.concatenate(r, axis=-1) for r in rows], axis=-2)
 
 
 def member_stiffness(frame: Frame) -> tuple[Array, Array, Array]:

@@ -16,10 +16,10 @@ import jax.scipy.linalg as jsl
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.forward.assembly import (Loads, assemble_loads, check_frame, element_dofs,
-                                    member_equivalent_loads)
+from jifem.forward.assembly import (Loads, assemble_loads, check_frame, member_equivalent_loads,
+                                    scatter_stiffness)
 from jifem.forward.element import member_stiffness
-from jifem.frame import Frame, member_axes
+from jifem.frame import Frame, member_axes, member_dofs
 
 
 class ForwardModel(NamedTuple):
@@ -113,10 +113,7 @@ def factor(frame: Frame, next_member: ArrayLike | None = None,
       :class:`ForwardModel`.
     """
     k_local, k_global, T = member_stiffness(frame)
-    dofs = element_dofs(frame)  # (n_members, 12)
-    n_dof = 6 * jnp.shape(frame.nodes)[0]
-    K = jnp.zeros((n_dof, n_dof), k_global.dtype)
-    K = K.at[dofs[:, :, None], dofs[:, None, :]].add(k_global)  # (n_dof, n_dof)
+    K = scatter_stiffness(frame, k_global)  # (n_dof, n_dof)
     fixed = jnp.asarray(frame.fixed).reshape(-1)
     scale = jnp.mean(jnp.abs(jnp.diag(K)))
     keep = ~fixed
@@ -194,7 +191,7 @@ def solve(model: ForwardModel, loads: Loads) -> ForwardSolution:
     u = solve_vectors(model, f)  # (n_dof,)
     fixed = jnp.asarray(frame.fixed).reshape(-1)
     reactions = jnp.where(fixed, model.K @ u - f, 0.0)
-    u_loc = jnp.einsum("mij,mj->mi", model.T, u[element_dofs(frame)])  # (n_members, 12)
+    u_loc = jnp.einsum("mij,mj->mi", model.T, u[member_dofs(frame, jnp)])  # (n_members, 12)
     end_forces = jnp.einsum("mij,mj->mi", model.k_local, u_loc) - f_eq_local  # (n_members, 12)
     n_nodes = jnp.shape(frame.nodes)[0]
     coeffs = field_coefficients(frame, model.rot, end_forces, u_loc, q_local)

@@ -16,9 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.frame import Frame, member_axes, member_dofs
-from jifem.inverse.elements import (element_matrices, shape_rows, spd_solve, strain_weights,
-                                    transformation)
+from jifem.frame import Frame, member_axes, transformation
+from jifem.inverse.elements import element_matrices, shape_rows, spd_solve, strain_weights
 
 
 class InverseSystem(NamedTuple):
@@ -44,7 +43,7 @@ def _batch_elements(kind, length, stations, weights, station_weights):
 
 
 def kind_index(elements) -> dict:
-    """{kind: member indices} and, per member, its position in its kind's batch (build time)."""
+    """{kind: indices of the members of that element kind}, kinds sorted (build time)."""
     return {k: np.array([m for m, e in enumerate(elements) if e == k]) for k in sorted(set(elements))}
 
 
@@ -90,11 +89,6 @@ def assemble(system: InverseSystem, dofs: np.ndarray, n_dof: int, F: ArrayLike) 
     K = jnp.zeros((n_dof, n_dof), system.k.dtype).at[dofs[:, :, None], dofs[:, None, :]].add(system.k)
     R = jnp.zeros((n_dof, F.shape[-1]), F.dtype).at[dofs].add(F)
     return K, R
-
-
-def scaled_cond(K: ArrayLike) -> Array:
-    """Condition-number estimate of the Jacobi-scaled symmetric K (inf when singular); ()."""
-    return spd_solve(K, jnp.zeros(jnp.shape(K)[:-1] + (1,), jnp.asarray(K).dtype))[1]
 
 
 def solve_global(system: InverseSystem, dofs: np.ndarray, free: np.ndarray, n_dof: int,
@@ -146,9 +140,3 @@ def point_operator(frame: Frame, system: InverseSystem, elements, dofs: np.ndarr
         u = jnp.concatenate([R @ u_loc[:, :3], R @ u_loc[:, 3:]], axis=1)
         out = out.at[sel].set(u)
     return out
-
-
-def frame_numbering(frame: Frame) -> tuple[np.ndarray, np.ndarray, int]:
-    """(dofs (n_members, 12), free (n_free,), n_dof) at build time."""
-    free = np.flatnonzero(~np.asarray(frame.fixed, bool).ravel())
-    return member_dofs(frame), free, frame.n_dof

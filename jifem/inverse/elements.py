@@ -268,25 +268,3 @@ def spd_solve(K: ArrayLike, B: ArrayLike) -> tuple[Array, Array]:
     good = jnp.isfinite(pmin) & (pmin > 0) & (dg > 0).all(axis=-1)
     cond = jnp.where(good, pmax / jnp.where(good, pmin, 1.0), jnp.inf)
     return d[..., :, None] * x, cond
-
-
-def transformation(rot: ArrayLike) -> Array:
-    """12 x 12 block-diagonal rotation, local = T @ global, from a member's (3, 3) axes
-    (:func:`jifem.frame.member_axes`); shape (..., 12, 12) for rot (..., 3, 3)."""
-    rot = jnp.asarray(rot)
-    z = jnp.zeros_like(rot)
-    rows = [[rot if i == j else z for j in range(4)] for i in range(4)]
-    return jnp.concatenate([jnp.concatenate(r, axis=-1) for r in rows], axis=-2)
-
-
-def interior_rows(kind: str, xi: ArrayLike, length: ArrayLike, em: ElementMatrices) \
-        -> tuple[Array, Array]:
-    """Local displacements at xi in terms of the nodal dof and the station strains.
-
-    Returns:
-      (Na, Ne): (6, 12) and (6, n_stations, 6), u_local(xi) = Na @ a + einsum(Ne, e).
-    """
-    N, _ = shape_rows(kind, xi, length)
-    Na = N[:, :12] - N[:, 12:] @ em.r_a
-    Ne = jnp.einsum("db,bik->dik", N[:, 12:], em.r_e)
-    return Na, Ne
