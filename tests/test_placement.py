@@ -204,3 +204,22 @@ def test_cli_place_rejects_bad_input(capsys):
     assert main(["place", "--criterion", "nope"]) == 2
     assert main(["place", "--form", "end", "--sensors", "7", "--criterion", "gap"]) == 2
     assert "square" in capsys.readouterr().err
+
+
+def test_sensor_count_rules_per_form_and_criterion():
+    assert registry.check_sensor_count("end", None, "gap") == 6
+    assert registry.check_sensor_count("distributed", None, "cond") == 8
+    assert registry.check_sensor_count("end", 9, "cond") == 9
+    with pytest.raises(ValueError, match="at least 8"):
+        registry.check_sensor_count("distributed", 7, "cond")
+    with pytest.raises(ValueError, match="square"):
+        registry.check_sensor_count("end", 7, "gap")
+    with pytest.raises(ValueError, match="unknown criterion"):
+        registry.check_sensor_count("end", 6, "nope")
+    with pytest.raises(ValueError, match="square"):  # the library search checks it too
+        place(jax.random.key(0), "gap", END, lay.layout_space(7), n_swarms=1, n_particles=2,
+              n_iterations=1)
+    # A non-square A has no gap: evaluate_all leaves it out, keeps the rest.
+    s7 = lay.decode(random_z(jax.random.key(4), lay.layout_space(7)), lay.layout_space(7), 0)
+    values = registry.evaluate_all(s7, END)
+    assert set(values) == {"cond", "sigma_min", "logdet"} and np.all(np.isfinite(list(values.values())))

@@ -19,7 +19,11 @@ import numpy as np
 
 from jifem import paper
 from jifem.cli._common import format_table, print_json
+from jifem.placement import layout as lay
+from jifem.placement import registry
+from jifem.placement import robust_criterion
 from jifem.placement.robust_criterion import SEARCH_DRAWS
+from jifem.placement.search import place, summary
 from jifem.section_fits import FORMS
 
 #: Defaults, measured on 2 shared CPU cores: about 25 s of search for the gap, plus the 1000-draw
@@ -82,22 +86,9 @@ def _progress(total: int, t0: float):
 
 
 def run(args) -> int:
-    from jifem.placement import registry  # noqa: PLC0415
-    from jifem.placement import layout as lay  # noqa: PLC0415
-    from jifem.placement import robust_criterion  # noqa: PLC0415
-    from jifem.placement.search import place  # noqa: PLC0415
-
     t0 = time.perf_counter()
     name = args.criterion
-    registry.get(name)  # validates the name
-    n_params = FORMS[args.form]
-    m = n_params if args.sensors is None else args.sensors
-    if m < n_params:
-        raise ValueError(f"the {args.form} form has {n_params} parameters: need --sensors >= "
-                         f"{n_params}, got {m}")
-    if name == "gap" and m != n_params:
-        raise ValueError(f"the gap needs a square sensor map: --sensors {n_params} for the "
-                         f"{args.form} form, got {m}")
+    m = registry.check_sensor_count(args.form, args.sensors, name)
     robust_name = name == "robust"
     swarms = args.swarms or (ROBUST_DEFAULTS["swarms"] if robust_name else DEFAULT_SWARMS)
     particles = args.particles or (ROBUST_DEFAULTS["particles"] if robust_name else DEFAULT_PARTICLES)
@@ -128,14 +119,12 @@ def run(args) -> int:
     if args.report_draws > 0:
         report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
             k_report, args.form, m, n_draws=args.report_draws))
-    names = [n for n in registry.CRITERIA if not (n == "gap" and m != n_params)]
-    values = registry.evaluate_all(result.sites, report, names)
-    rows = lay.layout_rows(result.sites, paper.LENGTH)
-    seconds = time.perf_counter() - t0
+    out = summary(result, report, paper.LENGTH)
+    out["seconds"] = seconds = time.perf_counter() - t0  # the whole command, report included
     if args.json:
-        print_json({"best": result.value, "layout": rows, "criteria": values,
-                    "evaluations": result.evaluations, "seconds": seconds})
+        print_json(out)
         return 0
+    rows, values = out["layout"], out["criteria"]
     entry = registry.get(name)
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "

@@ -22,7 +22,7 @@ from jifem import conditioning
 from jifem import paper
 from jifem._typing import Array
 from jifem.materials import Material
-from jifem.section_fits import check_form, sensor_matrix, shear_ratios
+from jifem.section_fits import FORMS, check_form, sensor_matrix, shear_ratios
 from jifem.sections import CrossSection
 from jifem.sensors import Sites
 
@@ -88,6 +88,7 @@ class Criterion(NamedTuple):
       order_invariant: the value does not change when rows are permuted.
       unit: unit of the value, for tables.
       description: one line.
+      needs_square: defined only for a square A (as many gratings as the form has parameters).
     """
 
     value: Callable[[Sites, Problem], Array]
@@ -96,6 +97,7 @@ class Criterion(NamedTuple):
     order_invariant: bool
     unit: str
     description: str
+    needs_square: bool = False
 
 
 def _gap(s, p):
@@ -140,7 +142,8 @@ def _soft_robust(s, p):
 
 CRITERIA: dict[str, Criterion] = {
     "gap": Criterion(_gap, _soft_gap, "max", False, "mm^-1 scale (paper units)",
-                     "min |lambda_j - lambda_k| of A (paper eq. 24, mm, sensor order)"),
+                     "min |lambda_j - lambda_k| of A (paper eq. 24, mm, sensor order)",
+                     needs_square=True),
     "cond": Criterion(_cond, _soft_log_cond, "min", True, "-",
                       "2-norm condition number of the column-scaled A"),
     "sigma_min": Criterion(_sigma_min, _soft_sigma_min, "max", True, "-",
@@ -168,15 +171,52 @@ def get(name: str) -> Criterion:
     return CRITERIA[name]
 
 
+def check_sensor_count(form: str, n_sensors: int | None, criterion: str) -> int:
+    """The number of gratings of a search with ``criterion`` in ``form`` (build time).
+
+    Args:
+      form: "end" (6 parameters) or "distributed" (8).
+      n_sensors: number of gratings m, or None for the form's parameter count.
+      criterion: registry name.
+
+    Returns:
+      m: at least the form's parameter count (the fit needs it), and exactly it for a criterion
+      that needs a square A (the gap).
+
+    Raises:
+      ValueError: on an unknown form or criterion, or a count the criterion cannot use.
+    """
+    check_form(form)
+    entry = get(criterion)
+    n_params = FORMS[form]
+    m = n_params if n_sensors is None else int(n_sensors)
+    if m < n_params:
+        raise ValueError(f"the {form} form has {n_params} parameters: need at least {n_params} "
+                         f"gratings, got {m}")
+    if entry.needs_square and m != n_params:
+        raise ValueError(f"the {criterion} needs a square sensor map: {n_params} gratings for the "
+                         f"{form} form, got {m}")
+    return m
+
+
+def _applies(name: str, sites: Sites, problem: Problem) -> bool:
+    """Whether criterion ``name`` is defined at this layout and problem (outside jit): a square
+    A where it needs one, a robust model for the robust criterion."""
+    if name == "robust" and problem.robust is None:
+        return False
+    return not (get(name).needs_square and int(sites.x.shape[0]) != FORMS[problem.form])
+
+
 def evaluate_all(sites: Sites, problem: Problem, names=None) -> dict[str, float]:
     """Every registry criterion at one layout (outside jit), as floats.
 
-    The robust criterion is skipped (absent from the dict) when ``problem.robust`` is None.
+    A criterion that does not apply (the gap of a non-square A, the robust
+    criterion when ``problem.robust`` is None) is skipped (absent from the dict).
     """
     names = list(CRITERIA) if names is None else list(names)
     out = {}
     for name in names:
-        if name == "robust" and problem.robust is None:
+        if not _applies(name, sites, problem):
             continue
         out[name] = float(jax.jit(get(name).value)(sites, problem))
     return out

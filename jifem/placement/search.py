@@ -21,7 +21,7 @@ from jifem._typing import Array
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
 from jifem.placement import layout as lay
-from jifem.placement.registry import Problem, evaluate_all, get
+from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get
 from jifem.sensors import Sites
 
 
@@ -68,8 +68,8 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
       key: PRNG key (split: swarms, refinement).
       criterion: registry name ("gap", "cond", "sigma_min", "logdet", "robust").
       problem: :class:`~jifem.placement.registry.Problem`.
-      space: :class:`~jifem.placement.layout.LayoutSpace`; its ``n_sensors`` must match
-        the problem's form for the gap (a square A).
+      space: :class:`~jifem.placement.layout.LayoutSpace`; its ``n_sensors`` must suit the
+        criterion and the problem's form (:func:`~jifem.placement.registry.check_sensor_count`).
       n_swarms, n_particles, n_iterations: PSO sizes (per swarm).
       refine_steps: Adam steps per refined start (0: no refinement).
       n_refine: number of best particles refined.
@@ -86,13 +86,15 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
       :class:`PlacementResult`.
 
     Raises:
-      ValueError: unknown criterion, or robust criterion without a robust model.
+      ValueError: unknown criterion, a sensor count it cannot use, or the robust criterion
+        without a robust model.
     """
     t0 = time.perf_counter()
     entry = get(criterion)
+    check_sensor_count(problem.form, space.n_sensors, criterion)
     if criterion == "robust" and problem.robust is None:
         raise ValueError("the robust criterion needs a robust model: "
-                         "make_problem(..., robust=jifem.placement.robust_criterion.robust_model(...))")
+                         "make_problem(..., robust=jifem.placement.robust_model(...))")
     sign = _sign(entry.sense)
     all_choices = not entry.order_invariant
     n_choices = lay.tilt_choices(space).shape[0] if all_choices else 1
@@ -183,7 +185,20 @@ def _refine_many(entry, problem, space, starts, choices, lower, upper, n_steps, 
 
 
 def summary(result: PlacementResult, problem: Problem, length: float) -> dict:
-    """The JSON summary of the command line: best, layout rows, every criterion, counts."""
+    """The ``jifem place --json`` object of a search (JSON-able).
+
+    Args:
+      result: from :func:`place`.
+      problem: the problem every criterion is evaluated on (e.g. one whose robust model has
+        more, fresh draws than the search's).
+      length: member length L, mm (the layout rows give x / L).
+
+    Returns:
+      {"best": the search's value, "layout": rows [x/L, theta deg, beta deg]
+      (:func:`~jifem.placement.layout.layout_rows`), "criteria": every registry criterion that
+      applies (:func:`~jifem.placement.registry.evaluate_all`), "evaluations": criterion
+      evaluations, "seconds": the search's wall time, s}.
+    """
     return {"best": result.value,
             "layout": lay.layout_rows(result.sites, length),
             "criteria": evaluate_all(result.sites, problem),
