@@ -216,6 +216,13 @@ def member_axes(frame: Frame, xp=jnp) -> tuple[Array, Array]:
     return length, xp.stack([ex, ey, ez], axis=1)
 
 
+def member_properties(frame: Frame, m: int) -> tuple[CrossSection, Material]:
+    """(section, material) of member ``m``, scalar fields (jnp; works on a traced frame)."""
+    take = lambda a: jnp.asarray(a)[m]  # noqa: E731
+    return (jax.tree_util.tree_map(take, frame.section),
+            jax.tree_util.tree_map(take, frame.material))
+
+
 def transformation(rot: ArrayLike) -> Array:
     """Block-diagonal rotation T of a member's 12 dof, ``u_local = T @ u_global``.
 

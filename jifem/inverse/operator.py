@@ -13,25 +13,16 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 
 from jifem._typing import Array, ArrayLike
-from jifem.frame import Frame, member_axes
+from jifem.frame import Frame, member_axes, member_properties
 from jifem.inverse.assembly import element_system, member_loads, point_operator, solve_global
 from jifem.inverse.plan import (InverseOperator, InversePlan, at_top_level, check_operator,
                                 make_plan)
 from jifem.inverse.sequential import solve_sequential
-from jifem.materials import Material
 from jifem.section_fits import cond_limit, fit_operator, section_strain_map
-from jifem.sections import CrossSection
 from jifem.sensors import Sites, strain_row
-
-
-def _member_props(frame: Frame, m: int) -> tuple[CrossSection, Material]:
-    take = lambda a: jnp.asarray(a)[m]  # noqa: E731
-    return (jax.tree_util.tree_map(take, frame.section),
-            jax.tree_util.tree_map(take, frame.material))
 
 
 def strain_map(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
@@ -51,7 +42,7 @@ def strain_map(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
     stations = jnp.asarray(plan.stations, x.dtype)
     conds, oks = [], []
     for m in range(n_members):
-        sec, mat = _member_props(frame, m)
+        sec, mat = member_properties(frame, m)
         g = plan.site_groups[m]
         if plan.forms[m] == "stations":
             cm, om = [], []
