@@ -1,0 +1,152 @@
+"""The package's import graph: no circles, no library module above the command line, layers kept.
+
+Every ``import``/``from ... import`` of a ``jifem`` module in the package's sources is read with
+:mod:`ast`, lazy imports inside functions included, so the test fails as soon as a module reaches
+up a layer, whether or not that import runs at import time.
+"""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import jifem
+
+ROOT = pathlib.Path(jifem.__file__).parent
+
+#: Layers, lowest first: a module may import its own layer and the layers below, never above.
+#: (The package roots ``jifem`` and ``jifem.<sub>`` re-export; they are checked as their layer.)
+LAYERS = (
+    ("base", lambda m: m in {"jifem._typing", "jifem.config"}),
+    ("eig", lambda m: m.split(".")[1] == "eig"),
+    ("core", lambda m: m.count(".") == 1 and m.split(".")[1] not in
+     {"montecarlo", "report", "plotting", "__main__", "cli"}
+     and not (ROOT / m.split(".")[1]).is_dir()),
+    ("solvers", lambda m: m.split(".")[1] in {"forward", "inverse", "optim"}),
+    ("montecarlo", lambda m: m == "jifem.montecarlo"),
+    ("placement", lambda m: m.split(".")[1] == "placement"),
+    ("studies", lambda m: m.split(".")[1] == "studies"),
+    ("report", lambda m: m.split(".")[1] in {"report", "plotting"}),
+    ("cli", lambda m: m.split(".")[1] in {"cli", "__main__"}),
+)
+
+
+def module_name(path: pathlib.Path) -> str:
+    rel = path.relative_to(ROOT.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES = {module_name(p): p for p in ROOT.rglob("*.py")}
+
+
+def resolve(name: str) -> str | None:
+    """The jifem module that ``name`` refers to (a module, or a package's ``__init__``)."""
+    while name and name not in MODULES:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def imports_of(module: str) -> set[str]:
+    path = MODULES[module]
+    tree = ast.parse(path.read_text(), filename=str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1]
+                                + ([base] if base else []))
+            # "from jifem import paper" imports the submodule jifem.paper
+            names = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base
+                     for a in node.names]
+        else:
+            continue
+        for n in names:
+            if n == "jifem" or n.startswith("jifem."):
+                target = resolve(n)
+                if target and target != module:
+                    found.add(target)
+    return found
+
+
+GRAPH = {m: imports_of(m) for m in MODULES}
+
+
+def layer(module: str) -> int:
+    if module == "jifem":
+        return len(LAYERS) - 2  # the top-level package re-exports every layer but the CLI's
+    for i, (_, test) in enumerate(LAYERS):
+        if test(module):
+            return i
+    raise AssertionError(f"module {module} is in no layer: add it to LAYERS")
+
+
+def test_every_module_is_in_a_layer():
+    for m in MODULES:
+        layer(m)
+
+
+def test_no_library_module_imports_the_command_line():
+    offenders = {m: sorted(t for t in deps if t.startswith("jifem.cli"))
+                 for m, deps in GRAPH.items() if layer(m) < len(LAYERS) - 1}
+    assert not {m: t for m, t in offenders.items() if t}
+
+
+def test_no_module_imports_a_higher_layer():
+    bad = []
+    for m, deps in GRAPH.items():
+        for t in deps:
+            if t == "jifem":
+                continue  # e.g. ``from jifem import __version__``
+            if layer(t) > layer(m):
+                bad.append(f"{m} ({LAYERS[layer(m)][0]}) imports {t} ({LAYERS[layer(t)][0]})")
+    assert not bad, "\n".join(sorted(bad))
+
+
+def test_no_import_circles():
+    # Tarjan's strongly connected components over the module graph (package roots excluded: they
+    # only re-export, and Python imports a package before its modules anyway).
+    graph = {m: {t for t in deps if not MODULES[t].name == "__init__.py"}
+             for m, deps in GRAPH.items() if MODULES[m].name != "__init__.py"}
+    index, low, stack, on, cycles, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                cycles.append(sorted(comp))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    assert not cycles, f"import circles: {cycles}"
+
+
+def test_the_graph_is_read():
+    # The test can fail: the graph sees the imports it should (guards against a parser that
+    # silently finds nothing).
+    assert "jifem.forward.solve" in GRAPH["jifem.forward.recovery"]
+    assert "jifem.cli" in GRAPH["jifem.__main__"]
+    assert layer("jifem.cli.place") == len(LAYERS) - 1
