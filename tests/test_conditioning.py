@@ -127,17 +127,44 @@ def test_non_square_gap_raises():
         conditioning.eig_gap(jnp.ones((8, 6)))
 
 
-def test_paper_sign_typo_changes_the_gap_as_the_readme_states():
-    """README: with the paper's printed +sin(theta) on e5 (eq. 13), C1's gap would read 2.85."""
-    from jifem.section_fits import basis
-    from jifem.sensors import strain_row
+def _numpy_end_form_map(rows, e5_sign=-1.0):
+    """The end-load sensor map A written out in numpy from the formulas of docs/reference.md
+    sections 2-3 (independent of jifem's strain_row, basis and sensor_matrix): tube of outer radius
+    13 mm, wall 1.5 mm, E = 75000 MPa, nu = 0.3, G = E / 2.6, k^2 = 0.531, x = x/L * 660 mm."""
+    R, t, E, nu, k2, L = 13.0, 1.5, 75000.0, 0.3, 0.531, 660.0
+    G = E / 2.6
+    area = np.pi * (R**2 - (R - t) ** 2)
+    inertia = np.pi / 4 * (R**4 - (R - t) ** 4)
+    m = E * inertia / (k2 * G * area)
+    A = []
+    for x_over_l, theta_deg, beta_deg in rows:
+        x, th, be = x_over_l * L, np.radians(theta_deg), np.radians(beta_deg)
+        c, s = np.cos(be), np.sin(be)
+        ax = c**2 - nu * s**2
+        row = np.array([ax, ax * R * np.sin(th), ax * R * np.cos(th),
+                        c * s * np.cos(th), e5_sign * c * s * np.sin(th), c * s * R])
+        H = np.zeros((6, 6))  # e = H p, p = (a1..a6)
+        H[0, 0] = 1
+        H[1, 1], H[1, 3] = x, 1
+        H[2, 2], H[2, 4] = x, 1
+        H[3, 1] = m
+        H[4, 2] = m
+        H[5, 5] = 1
+        A.append(row @ H)
+    return np.array(A)
 
-    s = paper.layout_sites("C1")
-    t = strain_row(s.theta, s.beta, SEC.R, MAT.nu)
-    t_typo = t.at[:, 4].multiply(-1.0)
-    h = basis(s.x, "end", M_Y, M_Z)
-    A = jnp.einsum("ik,ikp->ip", t, h)
-    A_typo = jnp.einsum("ik,ikp->ip", t_typo, h)
-    np.testing.assert_allclose(A, sites_matrix(s, SEC, MAT, "end"), rtol=1e-13)
-    assert float(conditioning.eig_gap(A)) == pytest.approx(1.203, abs=5e-4)
-    assert float(conditioning.eig_gap(A_typo)) == pytest.approx(2.85, abs=5e-3)
+
+@pytest.mark.parametrize("name", ["C1", "C3"])
+def test_gap_of_the_paper_layouts_against_an_independent_numpy_map(name):
+    """jifem's A and gap equal a numpy re-derivation with the corrected -sin(theta) on e5, and the
+    paper's printed +sin(theta) (a typo, docs/reference.md section 2) gives a different gap."""
+    rows = paper.LAYOUTS[name]
+    A_np = _numpy_end_form_map(rows)
+    A = sites_matrix(paper.layout_sites(name), SEC, MAT, "end")
+    np.testing.assert_allclose(A, A_np, rtol=1e-12, atol=1e-12)
+    assert float(conditioning.eig_gap(A)) == pytest.approx(_numpy_gap(A_np), rel=1e-10)
+    typo = _numpy_gap(_numpy_end_form_map(rows, e5_sign=+1.0))
+    if name == "C1":  # its 45-degree grating has sin(theta) != 0; C3's has sin(theta) = 0
+        assert abs(typo - _numpy_gap(A_np)) > 0.5 * _numpy_gap(A_np)
+    else:
+        assert typo == pytest.approx(_numpy_gap(A_np), rel=1e-12)
