@@ -25,12 +25,11 @@ from jifem import __version__, paper
 from jifem import perturbation as pert
 from jifem.config import x64_enabled
 from jifem.forward.builders import wing_loads
-from jifem.forward.recovery import chain_state, site_strains_on_chain
+from jifem.forward.recovery import chain_state
 from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.forward.solve import solve
-from jifem.inverse.cases import cantilever_tip
 from jifem.jsonable import to_jsonable
-from jifem.inverse import build_operator, cantilever_inverse_frame, reconstruct
+from jifem.inverse import build_operator, cantilever_inverse_frame
 from jifem.studies import cantilever as rstudy
 from jifem.studies import wing as wstudy
 from jifem.studies.table1 import table1
@@ -100,12 +99,6 @@ def _dof_dict(v) -> dict:
     return {d: float(x) for d, x in zip(DOFS, np.asarray(v, float))}
 
 
-def _pct_dict(err, ref) -> dict:
-    scale = rstudy.pct_scale(np.asarray(ref, float))
-    out = np.abs(np.asarray(err, float)) * scale
-    return {d: (float(x) if np.isfinite(x) else None) for d, x in zip(DOFS, out)}
-
-
 # --------------------------------------------------------------------------- studies
 
 def study_table1() -> dict:
@@ -113,11 +106,10 @@ def study_table1() -> dict:
     return table1()
 
 
-def study_noise_free(reference: CantileverReference, n_points: int,
-                     official: bool = True) -> tuple[dict, dict, dict]:
-    """Tables 2-4: exact strains at the nominal sites through the inverse operator
-    (:func:`jifem.inverse.build_operator` + :func:`jifem.inverse.reconstruct`, the
-    ``jifem reconstruct`` path), tip values and deflection curves.
+def study_noise_free(reference: CantileverReference, n_points: int) -> tuple[dict, dict, dict]:
+    """Tables 2-4: exact strains at the nominal sites through the inverse operator, the path of
+    ``jifem reconstruct`` (:func:`jifem.studies.cantilever.reconstruct_layout`), with
+    ``n_points`` output points along the tube for the deflection curves.
 
     Returns:
       (results, curves, tip_operators): results[case][layout] = {"ifem", "abs", "pct"} per dof,
@@ -127,31 +119,19 @@ def study_noise_free(reference: CantileverReference, n_points: int,
     frame = cantilever_inverse_frame()
     xs = np.linspace(0.0, paper.LENGTH, n_points)
     points = [(0, float(x)) for x in xs]
-    ops = {n: build_operator(frame, s, f, points=points)
-           for n, (s, f) in rstudy.paper_layouts().items()}
+    layouts = rstudy.paper_layouts()
+    ops = {n: build_operator(frame, s, f, points=points) for n, (s, f) in layouts.items()}
     results, curves = {}, {}
     for case in CASES:
         sol = reference.solutions[case]
-        ref_tip = np.asarray(reference.tip[case])
         ref_curve = np.asarray(chain_state(reference.model, sol, reference.chain,
                                            xs).displacement_global)
-        results[case] = {"reference": _dof_dict(ref_tip)}
+        results[case] = {"reference": _dof_dict(reference.tip[case])}
         curves[case] = {"x": xs, "reference": ref_curve}
         for name in LAYOUT_ORDER:
-            sites, _ = rstudy.paper_layouts()[name]
-            eps = site_strains_on_chain(reference.model, sol, reference.chain, sites.x,
-                                        sites.theta, sites.beta)
-            rec = reconstruct(ops[name], eps)
-            # The table values come from `jifem reconstruct`'s own path
-            # (jifem.inverse.cases.cantilever_tip); the curves from the same operator with points.
-            tip = np.asarray(rec.nodes[-1])
-            if official:
-                off = cantilever_tip(case, name, n_elements=int(reference.chain.members.shape[0]))
-                tip = np.asarray([off.ifem[d] for d in DOFS])
-            results[case][name] = {"ifem": _dof_dict(tip), "abs": _dof_dict(np.abs(tip - ref_tip)),
-                                   "pct": _pct_dict(tip - ref_tip, ref_tip),
-                                   "curve_path_tip_difference": float(np.max(np.abs(
-                                       np.asarray(rec.nodes[-1]) - tip)))}
+            rec = rstudy.reconstruct_layout(reference, case, layouts[name][0], ops[name])
+            tip = rstudy.tip_result(rec.nodes[-1], reference.tip[case])
+            results[case][name] = {"ifem": tip.ifem, "abs": tip.abs_error, "pct": tip.pct_error}
             curves[case][name] = np.asarray(rec.points[:, :3])
     tip_ops = {n: op.G[-6:] for n, op in ops.items()}  # the tip node's rows
     return results, curves, tip_ops
@@ -253,8 +233,7 @@ def run_studies(config: PaperConfig, log: Callable[[str], None] = _stderr,
 
     def cantilever():
         ref = timed("forward", cantilever_reference, config.n_elements, CASES)
-        nf, curves, tip_ops = timed("tables 2-4", study_noise_free, ref, config.n_points,
-                                    not config.quick)
+        nf, curves, tip_ops = timed("tables 2-4", study_noise_free, ref, config.n_points)
         rb, errs = timed("tables 5-7", study_robustness, k_rob, ref, config.draws, None, tip_ops)
         return ref, nf, curves, rb, errs
 

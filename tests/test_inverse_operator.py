@@ -19,17 +19,9 @@ from jifem.inverse import (build_operator, cantilever_tip_operator, inverse_oper
 from jifem.section_fits import section_strains, shear_ratios, sites_matrix  # noqa: E402
 from jifem.inverse.elements import default_stations, element_matrices, strain_weights  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
+from jifem.studies.wing import section_sites  # noqa: E402
 
 SPAR = [0.0, 666.0, 1332.0, 1998.0]
-
-
-def spar_sites(cuts, layout="C4"):
-    xs, th, be, mem = [], [], [], []
-    for m, Lm in enumerate(np.diff(cuts)):
-        s = paper.layout_sites(layout, Lm)
-        xs.append(s.x), th.append(s.theta), be.append(s.beta), mem.append(np.full(s.n_sites, m))
-    return make_sites(np.concatenate(xs), np.concatenate(th), np.concatenate(be),
-                      np.concatenate(mem))
 
 
 def grating_strains(strains, sites, cuts):
@@ -53,8 +45,8 @@ def test_end_element_converges_at_second_order_under_linear_load():
 
 @pytest.fixture(scope="module")
 def spar():
-    sites = spar_sites(SPAR)
     frame = line_frame(SPAR)
+    sites, _ = section_sites("C4", frame)
     return frame, sites
 
 
@@ -183,7 +175,7 @@ def test_errors_are_clear():
     two = make_frame([[0, 0, 0], [L, 0, 0], [2 * L, 0, 0]], [[0, 1], [1, 2]], SEC, MAT,
                      supports={2: "pinned"})
     with pytest.raises(ValueError, match="rigid-body"):  # hangs from a pin
-        build_operator(two, spar_sites([0.0, L, 2 * L]), "distributed", solve="sequential")
+        build_operator(two, section_sites("C4", two)[0], "distributed", solve="sequential")
     with pytest.raises(ValueError, match="unknown solve"):
         make_plan(line_frame([0.0, L]), sites, "distributed", solve="both")
 

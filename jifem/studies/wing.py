@@ -24,7 +24,7 @@ from jifem._typing import Array
 from jifem.forward.builders import Wing, wing_frame, wing_loads
 from jifem.forward.recovery import Chain, chain_state, make_chain
 from jifem.forward.solve import ForwardModel, build_model, solve
-from jifem.frame import member_axes
+from jifem.frame import Frame, member_axes
 from jifem.inverse import InverseOperator, WingInverse, build_operator, wing_inverse_frame
 from jifem.sensors import Sites, make_sites
 from jifem import perturbation as pert
@@ -53,28 +53,36 @@ PAPER_MAX_V = {
 }
 
 
-def wing_sites(pattern: str, inverse: WingInverse) -> tuple[Sites, str]:
-    """The gratings of a Table 1 pattern repeated on every section of the main spar.
+def section_sites(pattern: str, frame: Frame) -> tuple[Sites, str]:
+    """A Table 1 pattern repeated on every member of a frame (x as fractions of each member).
 
     Args:
-      pattern: "C3" (6 per section, "end" form) or "C4" (8 per section, "distributed"); any
-        Table 1 layout works, with its form.
-      inverse: from :func:`jifem.inverse.wing_inverse_frame` (one member per section).
+      pattern: a Table 1 layout name ("C3": 6 per member, "end" form; "C4": 8, "distributed").
+      frame: the inverse frame, one member per section (e.g. a spar's sections).
 
     Returns:
-      (sites, form): sites on the inverse frame's members (x from each section's start, mm),
-      section by section; the form of the pattern.
+      (sites, form): sites on the frame's members (x from each member's start, mm; angles rad),
+      member by member; the form of the pattern.
+
+    Raises:
+      ValueError: on an unknown pattern.
     """
     if pattern not in paper.LAYOUTS:
         raise ValueError(f"unknown pattern {pattern!r}; choose from {sorted(paper.LAYOUTS)}")
     rows = np.asarray(paper.LAYOUTS[pattern], float)  # (m, 3) x/L, deg, deg
-    lengths = np.asarray(member_axes(inverse.frame)[0])
+    lengths = np.asarray(member_axes(frame)[0])
     n_sec = lengths.size
     x = np.concatenate([rows[:, 0] * lengths[k] for k in range(n_sec)])
     th = np.tile(np.deg2rad(rows[:, 1]), n_sec)
     be = np.tile(np.deg2rad(rows[:, 2]), n_sec)
     member = np.repeat(np.arange(n_sec), rows.shape[0])
     return make_sites(x, th, be, member), paper.LAYOUT_FORM[pattern]
+
+
+def wing_sites(pattern: str, inverse: WingInverse) -> tuple[Sites, str]:
+    """The gratings of a Table 1 pattern repeated on every section of the wing's main spar
+    (:func:`section_sites` on ``inverse.frame``, from :func:`jifem.inverse.wing_inverse_frame`)."""
+    return section_sites(pattern, inverse.frame)
 
 
 class WingStudy(NamedTuple):
