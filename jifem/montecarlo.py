@@ -121,18 +121,6 @@ def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturba
     return outputs(pert.draw(key, n_draws, setup.s.shape[0], setup.s.dtype), setup, perturbation)
 
 
-def loop_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation,
-                 n_draws: int, first: int | None = None) -> Array:
-    """:func:`draw_outputs` one draw at a time in a Python loop (reference for the vmap test);
-    ``first`` stops after that many of the ``n_draws`` draws. Returns (first or n_draws, n_out)."""
-    out = []
-    for k in jax.random.split(key, n_draws)[:first]:
-        d = pert.draw_one(k, setup.s.shape[0], setup.s.dtype)
-        one = jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], d)  # a batch of one draw
-        out.append(setup.G @ measured_strains(one, setup, perturbation)[0])
-    return jnp.stack(out)
-
-
 def nominal_outputs(setup: MonteCarloSetup) -> Array:
     """Noise-free outputs G eps(nominal sites); (n_out,)."""
     return setup.G @ nominal_strains(setup)

@@ -47,11 +47,11 @@ def test_bounds_are_the_papers():
     assert np.all(np.sum(betas > 0, axis=1) == 1)
 
 
-def test_decode_encode_round_trip_and_paper_layout_choice():
+def test_decode_gives_the_paper_layout_at_its_tilt_choice():
     s = paper.layout_sites("C3")
-    z = lay.encode(s)
-    c = lay.choice_of(s, SPACE6)
-    assert c == 4  # C3 has its 45-degree grating in row 5
+    z = jnp.concatenate([s.x, s.theta])  # the search vector (x mm, theta rad)
+    c = 4  # C3 has its 45-degree grating in row 5
+    assert int(lay.tilt_choices(SPACE6)[c][0]) == int(np.argmax(np.asarray(s.beta)))
     back = lay.decode(z, SPACE6, c)
     for a, b in ((back.x, s.x), (back.theta, s.theta), (back.beta, s.beta)):
         np.testing.assert_allclose(a, b)

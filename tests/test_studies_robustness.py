@@ -51,11 +51,21 @@ def test_nominal_equals_the_inverse_operator_path(reference, setup_c3):
                                rtol=1e-3)
 
 
+def loop_outputs(key, setup, perturbation, n_draws, first):
+    """mc.draw_outputs one draw at a time in a Python loop, the first ``first`` of ``n_draws``."""
+    out = []
+    for k in jax.random.split(key, n_draws)[:first]:
+        d = pert.draw_one(k, setup.s.shape[0], setup.s.dtype)
+        one = jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], d)  # a batch of one draw
+        out.append(setup.G @ mc.measured_strains(one, setup, perturbation)[0])
+    return jnp.stack(out)
+
+
 def test_vmap_over_draws_equals_a_loop(setup_c3):
     key = jax.random.key(7)
     perturbation = pert.Perturbation(gauge_sigma=0.01, temperature_sigma=2e-6)
     np.testing.assert_allclose(mc.draw_outputs(key, setup_c3, perturbation, 16)[:4],
-                               mc.loop_outputs(key, setup_c3, perturbation, 16, first=4), rtol=1e-12,
+                               loop_outputs(key, setup_c3, perturbation, 16, first=4), rtol=1e-12,
                                atol=1e-14)
 
 

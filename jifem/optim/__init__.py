@@ -8,3 +8,6 @@ from jifem.optim.pso import pso_run as pso_run
 from jifem.optim.pso import pso_run_swarms as pso_run_swarms
 from jifem.optim.pso import pso_scan as pso_scan
 from jifem.optim.pso import pso_step as pso_step
+from jifem.optim.refine import RefineResult as RefineResult
+from jifem.optim.refine import RefineState as RefineState
+from jifem.optim.refine import make_refiner as make_refiner

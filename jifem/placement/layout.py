@@ -148,26 +148,6 @@ def decode(z: ArrayLike, space: LayoutSpace, choice: ArrayLike = 0) -> Sites:
     return Sites(x=z[:m], theta=z[m:], beta=beta, member=jnp.zeros((m,), jnp.int32))
 
 
-def encode(sites: Sites) -> Array:
-    """Search vector (x, theta) of :class:`Sites`; (2 m,)."""
-    return jnp.concatenate([jnp.asarray(sites.x), jnp.asarray(sites.theta)])
-
-
-def choice_of(sites: Sites, space: LayoutSpace) -> int:
-    """Index of the tilt choice that matches ``sites.beta`` (outside jit).
-
-    Raises:
-      ValueError: if the angles match no choice of the space.
-    """
-    betas = np.asarray(choice_betas(space))
-    hit = np.nonzero(np.all(np.isclose(betas, np.asarray(sites.beta)[None, :], atol=1e-9), axis=1))[0]
-    if hit.size == 0:
-        raise ValueError(f"grating angles {np.rad2deg(np.asarray(sites.beta))} deg match no tilt "
-                         f"choice of this space ({space.n_tilted} at "
-                         f"{float(np.rad2deg(space.beta_tilted))} deg)")
-    return int(hit[0])
-
-
 def min_distance(z: ArrayLike, space: LayoutSpace) -> Array:
     """Smallest surface distance between two gratings, mm: sqrt(dx^2 + (R dtheta)^2).
 

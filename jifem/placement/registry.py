@@ -22,6 +22,7 @@ from jifem import conditioning
 from jifem import paper
 from jifem._typing import Array
 from jifem.materials import Material
+from jifem.placement import robust_criterion
 from jifem.section_fits import FORMS, check_form, sensor_matrix, shear_ratios
 from jifem.sections import CrossSection
 from jifem.sensors import Sites
@@ -37,8 +38,8 @@ class Problem:
       eig_method: eigenvalue back end of the gap, "lapack" or "kernel" (static).
       radius: outer radius R, mm. nu: Poisson's ratio. m_y, m_z: shear ratios, mm^2.
       length: member length L, mm.
-      robust: the robust criterion's model (:class:`jifem.placement.robust_criterion.RobustModel`), or
-        None when the robust criterion is not used.
+      robust: the robust criterion's model (:class:`jifem.placement.robust_criterion.RobustModel`,
+        from :func:`jifem.placement.robust_model`), or None when the robust criterion is not used.
     """
 
     form: str = dataclasses.field(metadata=dict(static=True))
@@ -128,18 +129,6 @@ def _logdet(s, p):
     return conditioning.logdet(matrix(s, p))
 
 
-def _robust(s, p):
-    from jifem.placement import robust_criterion  # noqa: PLC0415 (needs the forward and inverse models)
-
-    return robust_criterion.robust_value(s, p)
-
-
-def _soft_robust(s, p):
-    from jifem.placement import robust_criterion  # noqa: PLC0415
-
-    return robust_criterion.robust_smooth(s, p)
-
-
 CRITERIA: dict[str, Criterion] = {
     "gap": Criterion(_gap, _soft_gap, "max", False, "mm^-1 scale (paper units)",
                      "min |lambda_j - lambda_k| of A (paper eq. 24, mm, sensor order)",
@@ -151,14 +140,11 @@ CRITERIA: dict[str, Criterion] = {
     "logdet": Criterion(_logdet, _logdet, "max", True, "-",
                         "log det((AD)^T AD), D-optimal"),
     # Exactly row-order invariant: draws follow the gratings' x order (jifem.placement.robust_criterion).
-    "robust": Criterion(_robust, _soft_robust, "min", True, "mm",
+    "robust": Criterion(robust_criterion.robust_value, robust_criterion.robust_smooth, "min", True,
+                        "mm",
                         "95th percentile of the tip error |(dv, dw)| under misplacement and "
                         "noise, worst over loads A-C"),
 }
-
-#: The paper's stopping threshold M (Section 3) applies to its gap.
-PAPER_THRESHOLD = {"gap": 1000.0}
-
 
 def get(name: str) -> Criterion:
     """Registry entry by name.

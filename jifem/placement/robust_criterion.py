@@ -175,16 +175,10 @@ def robust_smooth(sites: Sites, problem) -> Array:
     return jnp.where(ok, val, jnp.nan)
 
 
-def worst_case(sites: Sites, rm: RobustModel) -> Array:
-    """Largest tip error over all draws and load cases, mm (the paper's "worst case")."""
-    mag, ok = tip_error_norms(sites, rm)
-    return jnp.where(ok, jnp.max(mag), jnp.nan)
-
-
 def _model(problem) -> RobustModel:
     if problem.robust is None:
         raise ValueError("the robust criterion needs a RobustModel: make_problem(form, "
-                         "robust=jifem.placement.robust_criterion.robust_model(key, form, n_sites))")
+                         "robust=jifem.placement.robust_model(key, form, n_sites))")
     if problem.robust.form != problem.form:
         raise ValueError(f"robust model built for form {problem.robust.form!r}, problem has "
                          f"{problem.form!r}")
