@@ -1,5 +1,7 @@
-"""Perturbation model (SPEC section 7): zero perturbation is the noise-free answer, the draws
-have the stated distributions, keys reproduce draws."""
+"""Perturbation model (paper eq. 29): the defaults are the paper's, keys reproduce draws, the
+optional gauge-factor error and common drift act as stated, zero perturbation is the noise-free
+answer (also through the robust criterion). The distributions of the misplacements and of the
+strain noise are checked once, through the Monte-Carlo chain, in tests/test_studies_robustness.py."""
 
 import jax
 import jax.numpy as jnp
@@ -41,38 +43,6 @@ def test_draws_reproducible_and_shaped(draws):
         pert.draw(jax.random.key(0), 0, 3)
 
 
-def test_standardised_draws_match_their_distributions(draws):
-    u = np.asarray(draws.u).ravel()
-    assert u.min() >= -1 and u.max() <= 1
-    se = 1 / np.sqrt(u.size)
-    assert abs(u.mean()) < 5 * se * np.sqrt(1 / 3)
-    assert u.var() == pytest.approx(1 / 3, abs=5 * se * 0.3)  # var of U[-1,1]
-    for n in (np.asarray(draws.z).ravel(), np.asarray(draws.g).ravel()):
-        assert abs(n.mean()) < 5 / np.sqrt(n.size)
-        assert n.std() == pytest.approx(1.0, abs=5 * np.sqrt(0.5 / n.size))
-        assert np.mean(np.abs(n) < 1) == pytest.approx(0.6827, abs=0.01)
-
-
-def test_scaled_offsets_and_noise_match_the_stated_model(draws):
-    p = pert.Perturbation()
-    L = paper.LENGTH
-    sites = paper.layout_sites("C4")
-    act = pert.perturb_sites(sites, draws, p, L)
-    dx = np.asarray(act.x - sites.x)
-    dt = np.asarray(act.theta - sites.theta)
-    db = np.asarray(act.beta - sites.beta)
-    assert np.abs(dx).max() <= 0.05 * L and np.abs(dx).max() > 0.049 * L
-    assert dx.std() == pytest.approx(0.05 * L / np.sqrt(3), rel=0.03)
-    for d in (dt, db):
-        assert np.abs(d).max() <= np.deg2rad(9) + 1e-15
-        assert d.std() == pytest.approx(np.deg2rad(9) / np.sqrt(3), rel=0.03)
-    eps = jnp.full((N_DRAWS, N_SITES), 1e-3)
-    rel = np.asarray(pert.noisy(eps, draws, p)) / 1e-3 - 1
-    assert rel.std() == pytest.approx(0.05 / 3, rel=0.03)  # 3 sigma = 5 % of the value
-    assert np.mean(np.abs(rel) <= 0.05) == pytest.approx(0.9973, abs=0.003)
-    assert act.x.shape == (N_DRAWS, N_SITES) and act.member.shape == (N_DRAWS, N_SITES)
-
-
 def test_gauge_factor_and_common_temperature_drift(draws):
     eps = jnp.full((N_DRAWS, N_SITES), 2e-4)
     drift = pert.Perturbation(0.0, 0.0, 0.0, 0.0, 0.0, 1e-5)
@@ -93,6 +63,7 @@ def test_zero_perturbation_gives_the_noise_free_answer(draws):
     act = pert.perturb_sites(sites, small, pert.NO_PERTURBATION, paper.LENGTH)
     for a, b in ((act.x, sites.x), (act.theta, sites.theta), (act.beta, sites.beta)):
         np.testing.assert_array_equal(np.asarray(a), np.broadcast_to(np.asarray(b), (5, 8)))
+    assert act.member.shape == (5, 8)
     eps = jax.random.normal(jax.random.key(3), (5, 8))
     np.testing.assert_array_equal(pert.noisy(eps, small, pert.NO_PERTURBATION), eps)
 
