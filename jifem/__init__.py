@@ -4,6 +4,8 @@ The public surface is what this module re-exports; anything else is private and 
 float64 is never switched on at import: call :func:`jifem.config.enable_x64` first.
 """
 
+__version__ = "0.1.0"
+
 from jifem import config as config
 from jifem import conditioning as conditioning
 from jifem import eig as eig
@@ -37,5 +39,3 @@ from jifem.sensors import sites_from_degrees as sites_from_degrees
 from jifem.sensors import strain_row as strain_row
 from jifem.sensors import strain_to_wavelength as strain_to_wavelength
 from jifem.sensors import wavelength_to_strain as wavelength_to_strain
-
-__version__ = "0.1.0"

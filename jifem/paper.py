@@ -82,6 +82,10 @@ LOAD_CASES = {
                                                 for xl in (0.245, 0.495, 0.745, 0.995))}),
 }
 
+#: What each load case is, and the paper's tables of it.
+LOAD_CASE_NAMES = {"A": "end-node loads (Tables 2, 5)", "B": "uniform loads (Tables 3, 6)",
+                   "C": "complex loads (Tables 4, 7)"}
+
 #: The paper's ANSYS tip values (Tables 2-4), mm and rad.
 PAPER_TIP = {
     "A": {"u": 0.0, "v": -14.74, "w": 11.79, "theta_x": 0.0, "theta_y": -0.03, "theta_z": -0.03},

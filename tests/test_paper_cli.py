@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from jifem.cli import main
 
 
@@ -16,6 +18,12 @@ def test_paper_quick_writes_report_results_and_figures(tmp_path, capsys):
     assert meta["x64"] is True and meta["seed"] == 0 and meta["version"]
     assert set(results["robustness"]) == {"A", "B", "C"}
     assert set(results["robustness"]["A"]["C3"]) >= {"worst", "mean", "p95"}
+    # Tables 2-4 are `jifem reconstruct`'s numbers (one path)
+    assert main(["reconstruct", "--case", "B", "--layout", "C2", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out.splitlines()[-1])
+    for d, v in rec["ifem"].items():
+        assert abs(results["noise_free"]["B"]["C2"]["ifem"][d] - v) <= 1e-9 * max(1.0, abs(v))
+    assert results["noise_free"]["B"]["C2"]["pct"]["v"] == pytest.approx(rec["pct_error"]["v"])
     try:
         import matplotlib  # noqa: F401
     except ImportError:

@@ -3,10 +3,12 @@ PNG figures (Table 1, Tables 2-4, Tables 5-7, the placement search, the wing fra
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 
-from jifem import report
+from jifem.report import write_report
+from jifem.studies.suite import paper_config, run_studies
 
 
 def register(sub) -> None:
@@ -24,10 +26,10 @@ def register(sub) -> None:
 
 def run(args) -> int:
     t0 = time.perf_counter()
-    config = report.paper_config(quick=args.quick, seed=args.seed)
-    results, figdata = report.run_studies(config, workers=args.workers)
-    path = report.write_report(results, figdata, args.out, figures=not args.no_figures)
-    print(f"wrote {path} ({len(results['meta']['figures'])} figures) in "
+    studies = run_studies(paper_config(quick=args.quick, seed=args.seed), workers=args.workers)
+    path = write_report(studies, args.out, figures=not args.no_figures)
+    n_figures = len(json.loads((path.parent / "results.json").read_text())["meta"]["figures"])
+    print(f"wrote {path} ({n_figures} figures) in "
           f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
     print(path)
     return 0

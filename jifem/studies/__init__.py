@@ -1,6 +1,7 @@
 """Studies that reproduce and extend the paper's Section 4: robustness Monte Carlo (Tables 5-7)
 and the wing frame (Tables 8-9). Each study is a set of pure functions over prebuilt, fixed-shape
-setups (NamedTuples of arrays), so that one jit covers every draw; :mod:`jifem.report` runs them all.
+setups (NamedTuples of arrays), so that one jit covers every draw; :mod:`jifem.studies.suite`
+runs them all.
 """
 
 from jifem.montecarlo import MonteCarloSetup as MonteCarloSetup

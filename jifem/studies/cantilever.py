@@ -1,5 +1,5 @@
 """Robustness of the cantilever's layouts to misplaced gratings and noisy strains (paper Tables
-5-7, SPEC section 7).
+5-7, docs/reference.md section 7).
 
 Each draw misplaces every grating (dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg), reads
 the forward model's exact strains at the actual sites (thin-wall shear flow), adds Gaussian noise
@@ -301,7 +301,7 @@ def robustness_case(case: str, layout: str, *, draws: int = 1000, seed: int = 0,
         paper_worst=paper.PAPER_WORST.get(case, {}).get(name), seconds=seconds)
 
 
-# --------------------------------------------------------------------------- noise-free (Tables 2-4)
+# ------------------------------------------------------------------- noise-free (Tables 2-4)
 
 def layout_strains(reference: CantileverReference, case: str, sites: Sites,
                    shear_model: str = "flow") -> Array:

@@ -1,4 +1,5 @@
-"""The wing frame (paper Section 4.2, Tables 8-9; SPEC section 7), on our own simulated frame.
+"""The wing frame (paper Section 4.2, Tables 8-9; docs/reference.md section 7), on our own
+simulated frame.
 
 The paper's frame had thin plates besides its two spars and is stiffer than the bare two-tube
 frame simulated here (:func:`jifem.forward.wing_frame`: main spar R = 13, rear spar R = 11.5,
