@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import warnings
+
 import jax
+
+
+class Float32Warning(UserWarning):
+    """Numerics that need float64 are about to run in float32 (``jax_enable_x64`` is off)."""
 
 
 def enable_x64(enabled: bool = True) -> None:
@@ -17,3 +23,23 @@ def enable_x64(enabled: bool = True) -> None:
 def x64_enabled() -> bool:
     """Whether float64 is on."""
     return bool(jax.config.read("jax_enable_x64"))
+
+
+def warn_if_x32(where: str, stacklevel: int = 3) -> bool:
+    """Warn (:class:`Float32Warning`) when float64 is off; returns whether it warned.
+
+    Called where float32 changes the answer (building a model or an inverse operator, the
+    placement criteria): e.g. the README's cantilever tip v is -14.2508 mm in float32 instead of
+    -14.7325 mm. Python's default warning filter shows it once per calling line.
+
+    Args:
+      where: the public function that needs float64, for the message.
+      stacklevel: passed to :func:`warnings.warn`; the default points at the caller of the
+        function that calls this one.
+    """
+    if x64_enabled():
+        return False
+    warnings.warn(f"{where} runs in float32 because float64 is off; the inverse fits are "
+                  "ill-conditioned and float32 results can be off by several percent: call "
+                  "jifem.config.enable_x64() first", Float32Warning, stacklevel=stacklevel)
+    return True

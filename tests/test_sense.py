@@ -64,7 +64,7 @@ def test_wavelength_input_equals_microstrain(model, tmp_path):
     lam0 = 1530.0 + np.arange(len(model.names))
     for g, l0 in zip(d["gratings"], lam0):
         g["wavelength0"] = float(l0)
-    from jifem.inverse.io import parse_model
+    from jifem.inverse.model_file import parse_model
     m = parse_model(d)
     eps = np.random.default_rng(1).normal(scale=1e-4, size=(2, len(m.names)))
     lam = np.asarray(strain_to_wavelength(eps, lam0))

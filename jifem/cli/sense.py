@@ -1,11 +1,13 @@
 """``jifem sense MODEL STRAINS -o OUT.csv``: monitoring from files. A model file (TOML/JSON:
-frame, sections, material, supports, gratings, forms, output points) and a strain CSV (one column
-per grating, one row per sample; microstrain, strain, or wavelengths in nm) give the displacements
-of every node and output point per sample (mm, rad), through one fixed operator G."""
+frame, sections, material, supports, gratings, forms, output points; docs/model-file.md) and a
+strain CSV (one column per grating, one row per sample, comma-, semicolon- or tab-separated;
+microstrain, strain, or wavelengths in nm; label or time columns carried through) give the
+displacements of every node and output point per sample (mm, rad), through one fixed operator G."""
 
 from __future__ import annotations
 
 import sys
+import warnings
 
 
 def register(sub) -> None:
@@ -13,7 +15,18 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument("model", help="model file (.toml or .json)")
     p.add_argument("strains", help="strain CSV: header of grating names, one row per sample")
-    p.add_argument("-o", "--output", required=True, help="output CSV (written atomically)")
+    p.add_argument("-o", "--output", required=True,
+                   help="output CSV (written atomically; never one of the inputs)")
+    p.add_argument("--delimiter", default=None,
+                   help="column separator of the strain CSV: ',', ';' or 'tab' (default: detected "
+                        "from the header)")
+    p.add_argument("--index-column", action="append", default=[], metavar="NAME",
+                   help="a strain-file column carried to the output unchanged (a label or time; "
+                        "repeatable; a leading time/sample/load column is recognised without it)")
+    p.add_argument("--max-microstrain", type=float, default=2e4,
+                   help="plausible limit of |strain|, microstrain (default 2e4): a warning beyond it")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse implausible strains instead of warning")
     p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
@@ -23,7 +36,15 @@ def run(args) -> int:
     from jifem.inverse.io import sense
     if args.chunk < 1:
         raise ValueError(f"--chunk must be >= 1, got {args.chunk}")
-    n = sense(args.model, args.strains, args.output, chunk=args.chunk,
-              progress=False if args.no_progress else None)
+    if not args.max_microstrain > 0:
+        raise ValueError(f"--max-microstrain must be > 0, got {args.max_microstrain}")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        n = sense(args.model, args.strains, args.output, chunk=args.chunk,
+                  progress=False if args.no_progress else None, delimiter=args.delimiter,
+                  index_columns=args.index_column, strict=args.strict,
+                  max_microstrain=args.max_microstrain)
+    for w in caught:
+        print(f"jifem sense: warning: {w.message}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)
     return 0

@@ -1,204 +1,79 @@
 """Monitoring from files: a model file and a strain CSV -> displacements per sample (CSV).
 
-Model file (TOML, or JSON with the same keys)::
+The model file is read by :mod:`jifem.inverse.model_file` (docs/model-file.md). The strain CSV
+has a header naming the model's gratings (any order; plus the reference column if the model names
+one), one row per sample, separated by commas, semicolons or tabs (detected from the header, or
+given). Columns carried to the output unchanged (labels, time) are named in the model
+(``[strains] index_columns``) or by the caller; a leading column whose name starts with ``time``,
+``sample`` or ``load`` is recognised as one. Lines starting with ``#`` are comments, and
+``# unit = nm`` there overrides the model's unit; a UTF-8 byte-order mark is ignored.
 
-    solve = "global"                      # or "sequential"; optional
-    nodes = [[0, 0, 0], [660, 0, 0]]      # mm
-    [material]                            # E, nu in MPa; G optional (default E / (2 (1 + nu)))
-    E = 75000.0
-    nu = 0.3
-    [sections.spar]                       # tube: R, t (mm), optional k2; solid rod: R, solid = true
-    R = 13.0
-    t = 1.5
-    [[members]]                           # nodes, section name, form "end"/"distributed"/"stations",
-    nodes = [0, 1]                        # optional element, orientation
-    section = "spar"
-    form = "distributed"
-    [supports]                            # node index -> "clamped" / "pinned" / 6 booleans
-    0 = "clamped"
-    [[gratings]]                          # name, member, x (mm), theta, beta (deg), wavelength0 (nm)
-    name = "g1"
-    member = 0
-    x = 132.0
-    theta = -120.0
-    beta = 0.0
-    [strains]                             # unit: "microstrain" (default), "strain" or "nm";
-    unit = "microstrain"                  # for nm an optional free reference grating column
-    [[points]]                            # optional output points: name, member, x (mm)
-    name = "tip"
-    member = 0
-    x = 660.0
-
-Strain CSV: a header of grating names (any order; plus the reference column if the model names
-one), one row per sample; lines starting with ``#`` are comments, and ``# unit = nm`` there
-overrides the model's unit. Output CSV: ``sample`` then ``<node or point>.<dof>`` columns, mm and
-rad, global axes.
+Output CSV: ``sample`` (the input's ``sample`` column if it has one, else 0, 1, ...), the other
+carried columns, then ``<node or point>.<dof>`` columns, mm and rad, global axes.
 """
 
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
+import secrets
 import sys
-import tempfile
+import warnings
 from typing import NamedTuple
 
 import numpy as np
 
-from jifem.frame import DOF_NAMES, Frame, make_frame
-from jifem.inverse.operator import build_operator
-from jifem.inverse.plan import InverseOperator
-from jifem.materials import isotropic
-from jifem.sections import solid_circle, tube
-from jifem.sensors import Sites, make_sites, wavelength_to_strain
+from jifem.inverse.model_file import MonitorModel, UNITS, check_unit, load_model, model_operator
+from jifem.inverse.model_file import output_columns
+from jifem.sensors import wavelength_to_strain
 
-#: Strain units of the CSV and their factor to mm/mm ("nm" is converted through eq. 30).
-UNITS = {"microstrain": 1e-6, "strain": 1.0, "nm": None}
+#: Column separators a strain file may use, and their names (for ``delimiter``).
+DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}
+#: A leading column whose name starts with one of these is carried to the output, not read.
+INDEX_PREFIXES = ("time", "sample", "load")
+#: Beyond this |strain|, microstrain, a cell is implausible for a grating on a metal frame.
+MAX_MICROSTRAIN = 2e4
+#: Below this largest |strain| of a whole file, microstrain, the unit is likely wrong.
+MIN_MICROSTRAIN = 0.1
 
 
-class MonitorModel(NamedTuple):
-    """A model file, parsed and checked.
+class StrainRangeWarning(UserWarning):
+    """Strains in a strain file that are implausible for their unit."""
+
+
+class StrainColumns(NamedTuple):
+    """Where the strain file's columns go.
 
     Attributes:
-      frame: the inverse :class:`~jifem.frame.Frame`. sites: :class:`~jifem.sensors.Sites`.
-      names: grating names in site order. forms, elements: per member. solve: str.
-      points: (member, x_mm) list; point_names: their names.
-      unit: default unit of the strain file. wavelength0: (n_sites,) nm or None.
-      reference: name of the temperature-reference column or None; reference0: its nm.
+      delimiter: the column separator. header: column names, stripped.
+      order: column of each grating, in site order. reference: column of the reference grating
+        or None. index: columns carried to the output. sample: the carried column named
+        ``sample`` (written as the output's first column) or None.
     """
 
-    frame: Frame
-    sites: Sites
-    names: tuple
-    forms: tuple
-    elements: tuple | None
-    solve: str
-    points: list
-    point_names: tuple
-    unit: str
-    wavelength0: np.ndarray | None
-    reference: str | None
-    reference0: float | None
+    delimiter: str
+    header: list
+    order: list
+    reference: int | None
+    index: list
+    sample: int | None
 
 
-def _need(d, key, where):
-    if key not in d:
-        raise ValueError(f"model file: {where} needs {key!r}")
-    return d[key]
+def check_delimiter(delimiter: str | None) -> str | None:
+    """``delimiter`` as a character: ``","``, ``";"``, tab (``"\\t"``, ``"tab"``) or a name in
+    :data:`DELIMITERS`; None (detect) passes through. Raises ValueError on any other."""
+    if delimiter is None:
+        return None
+    names = {v: k for k, v in DELIMITERS.items()} | {"\\t": "\t", "tab": "\t"}
+    d = names.get(delimiter, delimiter)
+    if d not in DELIMITERS:
+        raise ValueError(f"unknown delimiter {delimiter!r}; choose from ',', ';', 'tab'")
+    return d
 
 
-def _number(v, what):
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"model file: {what} must be a number, got {v!r}") from None
-    if not math.isfinite(f):
-        raise ValueError(f"model file: {what} must be finite, got {v!r}")
-    return f
-
-
-def load_model(path: str) -> MonitorModel:
-    """Read a TOML or JSON model file (see the module docstring).
-
-    Raises:
-      ValueError: naming the entry that is missing or wrong; FileNotFoundError.
-    """
-    with open(path, "rb") as fh:
-        raw = fh.read()
-    if str(path).endswith(".json"):
-        d = json.loads(raw.decode())
-    else:
-        try:
-            import tomllib
-        except ModuleNotFoundError:  # Python < 3.11
-            import tomli as tomllib
-        try:
-            d = tomllib.loads(raw.decode())
-        except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"model file {path}: {err}") from None
-    return parse_model(d)
-
-
-def parse_model(d: dict) -> MonitorModel:
-    """:class:`MonitorModel` from a parsed model dict."""
-    mat = _need(d, "material", "the file")
-    material = isotropic(_number(_need(mat, "E", "[material]"), "material E"),
-                         _number(_need(mat, "nu", "[material]"), "material nu"),
-                         None if "G" not in mat else _number(mat["G"], "material G"))
-    sections = {}
-    for name, s in _need(d, "sections", "the file").items():
-        R = _number(_need(s, "R", f"section {name!r}"), f"section {name!r} R")
-        if s.get("solid", False):
-            sections[name] = solid_circle(R, *([s["k2"]] if "k2" in s else []))
-        else:
-            sections[name] = tube(R, _number(_need(s, "t", f"section {name!r}"), f"section {name!r} t"),
-                                  s.get("k2"))
-    members = _need(d, "members", "the file")
-    conn, secs, forms, elements, orient = [], [], [], [], []
-    for i, m in enumerate(members):
-        conn.append(_need(m, "nodes", f"member {i}"))
-        sname = _need(m, "section", f"member {i}")
-        if sname not in sections:
-            raise ValueError(f"model file: member {i} names unknown section {sname!r}")
-        secs.append(sections[sname])
-        forms.append(m.get("form", "distributed"))
-        elements.append(m.get("element"))
-        orient.append(m.get("orientation"))
-    orientation = None
-    if any(o is not None for o in orient):
-        from jifem.frame import default_orientation
-        nodes = np.asarray(d["nodes"], float)
-        orientation = [o if o is not None else
-                       default_orientation(nodes[c[1]] - nodes[c[0]]) for o, c in zip(orient, conn)]
-    supports = {int(k): v for k, v in d.get("supports", {}).items()}
-    frame = make_frame(_need(d, "nodes", "the file"), conn, secs, material, orientation, supports)
-    gr = _need(d, "gratings", "the file")
-    names = [str(_need(g, "name", f"grating {i}")) for i, g in enumerate(gr)]
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise ValueError(f"model file: duplicate grating name(s) {dup}")
-    num = lambda g, k: _number(_need(g, k, f"grating {g.get('name')!r}"), f"grating {g.get('name')!r} {k}")  # noqa: E731
-    sites = make_sites([num(g, "x") for g in gr], np.deg2rad([num(g, "theta") for g in gr]),
-                       np.deg2rad([num(g, "beta") for g in gr]),
-                       [int(_need(g, "member", f"grating {g['name']!r}")) for g in gr])
-    wl0 = None
-    if any("wavelength0" in g for g in gr):
-        wl0 = np.asarray([num(g, "wavelength0") for g in gr])
-    st = d.get("strains", {})
-    unit = st.get("unit", "microstrain")
-    check_unit(unit)
-    pts = d.get("points", [])
-    points = [(int(_need(p, "member", f"point {i}")), _number(_need(p, "x", f"point {i}"), f"point {i} x"))
-              for i, p in enumerate(pts)]
-    pnames = tuple(str(p.get("name", f"point{i}")) for i, p in enumerate(pts))
-    el = None if all(e is None for e in elements) else tuple(
-        e or {"end": "end"}.get(f, "distributed") for e, f in zip(elements, forms))
-    return MonitorModel(frame=frame, sites=sites, names=tuple(names), forms=tuple(forms),
-                        elements=el, solve=d.get("solve", "global"), points=points,
-                        point_names=pnames, unit=unit, wavelength0=wl0,
-                        reference=st.get("reference"), reference0=st.get("reference0"))
-
-
-def check_unit(unit: str) -> str:
-    """Return ``unit``; raise ValueError on an unknown one."""
-    if unit not in UNITS:
-        raise ValueError(f"unknown strain unit {unit!r}; choose from {sorted(UNITS)}")
-    return unit
-
-
-def model_operator(model: MonitorModel) -> InverseOperator:
-    """The checked :class:`InverseOperator` of a model (raises ValueError if unsolvable)."""
-    kw = {} if model.elements is None else {"elements": model.elements}
-    return build_operator(model.frame, model.sites, model.forms, points=model.points,
-                          solve=model.solve, **kw)
-
-
-def output_columns(model: MonitorModel) -> list:
-    """Names of the output columns after ``sample``."""
-    labels = [f"node{i}" for i in range(model.frame.n_nodes)] + list(model.point_names)
-    return [f"{lab}.{dof}" for lab in labels for dof in DOF_NAMES]
+def _split(line: str, delimiter: str) -> list:
+    return next(csv.reader([line], delimiter=delimiter))
 
 
 def _header(fh):
@@ -213,27 +88,60 @@ def _header(fh):
             if body.replace(" ", "").startswith("unit="):
                 unit = body.split("=", 1)[1].strip()
             continue
-        return next(csv.reader([line])), unit, line_no
+        return line, unit, line_no
     raise ValueError("strain file: no header row (one column per grating name)")
 
 
-def _columns(header, model: MonitorModel):
-    header = [h.strip() for h in header]
+def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
+                   index_columns=()) -> StrainColumns:
+    """Read the header line of a strain file.
+
+    Args:
+      line: the header line. model: the parsed model file.
+      delimiter: the separator, or None to take the one of :data:`DELIMITERS` that finds the most
+        grating names (comma on a tie).
+      index_columns: names of columns to carry to the output, besides the model's.
+
+    Raises:
+      ValueError: a missing, unexpected or duplicate column, or an index column not in the header.
+    """
     expected = list(model.names) + ([model.reference] if model.reference else [])
+    if delimiter is None:
+        delimiter = max(DELIMITERS, key=lambda d: (
+            len({c.strip() for c in _split(line, d)} & set(expected)), d == ","))
+    header = [h.strip() for h in _split(line, delimiter)]
+    wanted = list(model.index_columns) + [c for c in index_columns
+                                          if c not in model.index_columns]
+    absent = [c for c in wanted if c not in header]
+    if absent:
+        raise ValueError(f"strain file: index column(s) {absent} are not in the header "
+                         f"{header}")
+    if (header and header[0] not in expected and header[0] not in wanted
+            and header[0].lower().startswith(INDEX_PREFIXES)):
+        wanted.insert(0, header[0])
     missing = [n for n in expected if n not in header]
-    extra = [h for h in header if h not in expected]
+    extra = [h for h in header if h not in expected and h not in wanted]
     if missing:
-        raise ValueError(f"strain file: missing column(s) {missing} (the model's gratings are "
-                         f"{list(model.names)})")
+        hint = ""
+        if set(header) == {line.strip()} and any(d in line for d in DELIMITERS):
+            hint = "; is the delimiter right (--delimiter)?"
+        raise ValueError(f"strain file: missing column(s) {missing}"
+                         + (f", unexpected column(s) {extra}" if extra else "")
+                         + f" (the model's gratings are {list(model.names)}; columns are separated "
+                           f"by {DELIMITERS[delimiter]}s){hint}")
     if extra:
         raise ValueError(f"strain file: unexpected column(s) {extra}; the columns must be the "
-                         f"model's grating names {list(model.names)}")
+                         f"model's grating names {list(model.names)}, and label or time columns "
+                         "named in [strains] index_columns or by --index-column")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise ValueError(f"strain file: duplicate column(s) {dup}")
-    order = [header.index(n) for n in model.names]
-    ref = header.index(model.reference) if model.reference else None
-    return order, ref, len(header)
+    index = sorted((header.index(c) for c in wanted), key=lambda i: header[i].lower() != "sample")
+    sample = index[0] if index and header[index[0]].lower() == "sample" else None
+    return StrainColumns(delimiter=delimiter, header=header,
+                         order=[header.index(n) for n in model.names],
+                         reference=header.index(model.reference) if model.reference else None,
+                         index=index, sample=sample)
 
 
 def _to_strain(values, ref, unit, model):
@@ -255,88 +163,209 @@ def _progress(done, total, stream):
     stream.flush()
 
 
-def sense(model_path: str, strains_path: str, out_path: str, chunk: int = 4096,
-          progress: bool | None = None, stream=None) -> int:
+def check_output(out_path, inputs) -> str:
+    """The folder of ``out_path``, after checking that writing there loses nothing.
+
+    Args:
+      out_path: the output file. inputs: (what, path) of each input file.
+
+    Raises:
+      ValueError: the output is one of the inputs (also through a symbolic or hard link), a
+        folder, or in a folder that does not exist.
+    """
+    out = os.path.realpath(out_path)
+    for what, p in inputs:
+        same = os.path.realpath(p) == out or (
+            os.path.exists(out) and os.path.exists(p) and os.path.samefile(p, out))
+        if same:
+            raise ValueError(f"the output {os.fspath(out_path)!r} is the {what} "
+                             f"{os.fspath(p)!r}: writing it would destroy the input; choose "
+                             "another output file")
+    if os.path.isdir(out):
+        raise ValueError(f"the output {os.fspath(out_path)!r} is a folder; give a file name")
+    folder = os.path.dirname(out)
+    if not os.path.isdir(folder):
+        raise ValueError(f"the output folder {os.path.dirname(os.path.abspath(out_path))!r} does "
+                         "not exist; create it first")
+    return folder
+
+
+def _temporary(out_path, folder):
+    """A new hidden file beside the output, created with the user's umask (not 0600)."""
+    base = os.path.basename(os.fspath(out_path))
+    while True:
+        tmp = os.path.join(folder, f".{base}.{secrets.token_hex(4)}.tmp")
+        try:
+            return tmp, os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        except PermissionError:
+            raise ValueError(f"cannot write in the output folder {folder!r}: permission "
+                             "denied") from None
+
+
+class _Range(NamedTuple):
+    """Running plausibility record: cells beyond the limit, the first of them, the largest."""
+
+    n_over: int = 0
+    first: str = ""
+    largest: float = 0.0
+
+
+def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _Range:
+    over = np.abs(eps) > max_micro * 1e-6
+    largest = max(rec.largest, float(np.max(np.abs(eps), initial=0.0)))
+    if not over.any():
+        return rec._replace(largest=largest)
+    k, j = np.argwhere(over)[0]
+    col = cols.header[cols.order[j]]
+    value = f"{a[k, cols.order[j]]:.6g} {unit}"
+    if unit != "microstrain":
+        value += f" = {eps[k, j] * 1e6:.4g} microstrain"
+    where = (f"strain file line {lines[k]}, column {col!r}: {value} is beyond the plausible range "
+             f"(|strain| <= {max_micro:g} microstrain); is the unit right?")
+    if strict:
+        raise ValueError(where + " (refused by --strict)")
+    return _Range(rec.n_over + int(over.sum()), rec.first or where, largest)
+
+
+def sense(model_path, strains_path, out_path, chunk: int = 4096,
+          progress: bool | None = None, stream=None, *, delimiter: str | None = None,
+          index_columns=(), strict: bool = False,
+          max_microstrain: float = MAX_MICROSTRAIN) -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
-    to a temporary file that is renamed at the end: on any error no (partial) output is left.
+    to a temporary file beside it that is renamed at the end: on any error no (partial) output is
+    left, and the inputs are never written.
 
     Args:
-      model_path: TOML/JSON model file. strains_path: CSV. out_path: output CSV.
+      model_path: TOML/JSON model file. strains_path: CSV. out_path: output CSV (not an input).
       chunk: rows per chunk. progress: show a text bar on ``stream`` (default stderr) when the
         file has more than one chunk (None) or always (True) / never (False).
+      delimiter: ``","``, ``";"`` or tab; default detected from the header.
+      index_columns: names of columns carried to the output, besides the model's.
+      strict: refuse (ValueError) instead of warn on implausible strains.
+      max_microstrain: the plausible limit of |strain|, microstrain.
 
     Returns:
       The number of samples written.
 
+    Warns:
+      StrainRangeWarning: on cells beyond ``max_microstrain`` (naming the first by line and
+        column), or a file whose largest |strain| is below 0.1 microstrain.
+
     Raises:
-      ValueError: naming the row or column at fault (missing/extra column, non-numeric cell,
-        unknown unit, unsolvable layout); FileNotFoundError.
+      ValueError: naming the file, row or column at fault (missing/extra column, non-numeric cell,
+        unknown unit, unsolvable layout, output equal to an input or in a missing folder);
+        FileNotFoundError.
     """
     stream = stream or sys.stderr
+    delimiter = check_delimiter(delimiter)
+    folder = check_output(out_path, [("model file", model_path), ("strain file", strains_path)])
     model = load_model(model_path)
     op = model_operator(model)
     G = np.asarray(op.G)
     Gp = np.asarray(op.G_points).reshape(-1, G.shape[1])
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
-    with open(strains_path, newline="") as fh:
-        total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
-    out_dir = os.path.dirname(os.path.abspath(out_path))
-    fd, tmp = tempfile.mkstemp(prefix=".jifem-sense-", suffix=".csv", dir=out_dir)
+    with open(strains_path, newline="", encoding="utf-8-sig") as fh:
+        try:
+            total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
+        except UnicodeDecodeError as err:
+            raise ValueError(f"strain file {os.fspath(strains_path)!r} is not UTF-8 text ({err}); "
+                             "save it as CSV UTF-8") from None
     show = progress if progress is not None else total > chunk
-    n_done = 0
+    tmp, fd = _temporary(out_path, folder)
+    n_done, bar, rec = 0, False, _Range()
     try:
-        with open(strains_path, newline="") as fh, os.fdopen(fd, "w", newline="") as out:
-            header, unit, line_no = _header(fh)
+        with open(strains_path, newline="", encoding="utf-8-sig") as fh, \
+                os.fdopen(fd, "w", newline="") as out:
+            line, unit, line_no = _header(fh)
             unit = check_unit(unit or model.unit)
-            order, ref_col, n_cols = _columns(header, model)
+            cols = strain_columns(line, model, delimiter, index_columns)
             w = csv.writer(out)
-            w.writerow(["sample"] + output_columns(model))
-            rows = []
+            w.writerow((["sample"] if cols.sample is None else [])
+                       + [cols.header[i] for i in cols.index] + output_columns(model))
+            numeric = [c for c in range(len(cols.header)) if c not in cols.index]
+            rows, labels, lines = [], [], []
             for line in fh:
                 line_no += 1
                 s = line.strip()
                 if not s or s.startswith("#"):
                     continue
-                cells = next(csv.reader([line]))
-                if len(cells) != n_cols:
+                cells = _split(line, cols.delimiter)
+                if len(cells) != len(cols.header):
                     raise ValueError(f"strain file line {line_no}: {len(cells)} cells, the header "
-                                     f"has {n_cols}")
-                vals = []
-                for c, cell in enumerate(cells):
-                    try:
-                        v = float(cell)
-                    except ValueError:
-                        v = math.nan
-                    if not math.isfinite(v):
-                        raise ValueError(f"strain file line {line_no}, column {header[c].strip()!r}: "
-                                         f"{cell!r} is not a finite number")
-                    vals.append(v)
+                                     f"has {len(cols.header)}")
+                vals = [0.0] * len(cells)
+                for c in numeric:
+                    vals[c] = _cell(cells[c], line_no, cols.header[c], cols.delimiter)
                 rows.append(vals)
+                labels.append([cells[i].strip() for i in cols.index])
+                lines.append(line_no)
                 if len(rows) == chunk:
-                    n_done = _flush(rows, order, ref_col, unit, model, Gall, w, n_done)
-                    rows = []
+                    n_done, rec = _flush(rows, labels, lines, cols, unit, model, Gall, w, n_done,
+                                         max_microstrain, strict, rec)
+                    rows, labels, lines = [], [], []
                     if show:
                         _progress(n_done, total, stream)
+                        bar = True
             if rows:
-                n_done = _flush(rows, order, ref_col, unit, model, Gall, w, n_done)
+                n_done, rec = _flush(rows, labels, lines, cols, unit, model, Gall, w, n_done,
+                                     max_microstrain, strict, rec)
+            low = _too_small(rec, unit)
+            if low and strict:
+                raise ValueError(low + " (refused by --strict)")
             if show:
                 _progress(n_done, total, stream)
-                stream.write("\n")
+                bar = True
         os.replace(tmp, out_path)
     except BaseException:
+        if bar:
+            stream.write("\n")
+            stream.flush()
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    if bar:
+        stream.write("\n")
+        stream.flush()
+    if rec.n_over:
+        more = f" ({rec.n_over - 1} more cell(s) beyond it)" if rec.n_over > 1 else ""
+        warnings.warn(rec.first + more, StrainRangeWarning, stacklevel=2)
+    if low:
+        warnings.warn(low, StrainRangeWarning, stacklevel=2)
     return n_done
 
 
-def _flush(rows, order, ref_col, unit, model, Gall, writer, n_done):
+def _too_small(rec: _Range, unit: str) -> str:
+    if not 0.0 < rec.largest < MIN_MICROSTRAIN * 1e-6:
+        return ""
+    return (f"strain file: the largest |strain| is {rec.largest * 1e6:.3g} microstrain (read as "
+            f"{unit!r}), below {MIN_MICROSTRAIN:g} microstrain; is the unit right?")
+
+
+def _cell(cell: str, line_no: int, column: str, delimiter: str) -> float:
+    try:
+        v = float(cell)
+    except ValueError:
+        v = math.nan
+    if not math.isfinite(v):
+        hint = ""
+        if delimiter != "," and "," in cell:
+            hint = " (a decimal comma? write decimal points)"
+        raise ValueError(f"strain file line {line_no}, column {column!r}: {cell!r} is not a "
+                         f"finite number{hint}")
+    return v
+
+
+def _flush(rows, labels, lines, cols, unit, model, Gall, writer, n_done, max_micro, strict, rec):
     a = np.asarray(rows, float)
-    ref = None if ref_col is None else a[:, ref_col]
-    eps = _to_strain(a[:, order], ref, unit, model)  # (n_rows, n_sites) mm/mm
+    ref = None if cols.reference is None else a[:, cols.reference]
+    eps = _to_strain(a[:, cols.order], ref, unit, model)  # (n_rows, n_sites) mm/mm
+    rec = _check_range(eps, a, cols, lines, unit, max_micro, strict, rec)
     u = eps @ Gall.T  # (n_rows, n_out)
     for k, row in enumerate(u):
-        writer.writerow([n_done + k] + [f"{v:.10g}" for v in row])
-    return n_done + len(rows)
+        first = [] if cols.sample is not None else [n_done + k]
+        writer.writerow(first + labels[k] + [f"{v:.10g}" for v in row])
+    return n_done + len(rows), rec

@@ -1,0 +1,518 @@
+"""The model file of ``jifem sense``: its schema and a strict reader (docs/model-file.md).
+
+A model file (TOML, or JSON with the same keys) describes the inverse frame, its gratings and the
+strain file's unit. Every table and key is listed in :data:`SCHEMA`; the reader refuses anything
+else, naming the nearest valid name, and checks values against the stated units (lengths mm,
+moduli MPa, angles deg, wavelengths nm). Errors name the table and key as the user wrote them.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from jifem.config import warn_if_x32
+from jifem.frame import DOF_NAMES, SUPPORTS, Frame, default_orientation, make_frame
+from jifem.inverse import MIN_STATIONS, SOLVES, SOURCES, InverseOperator, build_operator
+from jifem.materials import isotropic
+from jifem.sections import solid_circle, tube
+from jifem.sensors import Sites, make_sites
+
+#: Strain units of the CSV and their factor to mm/mm ("nm" is converted through eq. 30).
+UNITS = {"microstrain": 1e-6, "strain": 1.0, "nm": None}
+#: Plausible Young's modulus, MPa (polymers to diamond); outside it the unit is likely wrong.
+E_RANGE_MPA = (1e2, 2e6)
+#: Largest relative difference of a given G from E / (2 (1 + nu)).
+G_TOLERANCE = 0.01
+#: Plausible Bragg wavelength, nm.
+WAVELENGTH_RANGE_NM = (200.0, 3000.0)
+#: Largest member length over outer radius; beyond it R is likely not in mm.
+MAX_SLENDERNESS = 1e4
+
+REQUIRED = "required"
+
+
+class Key(NamedTuple):
+    """One key of :data:`SCHEMA`: its type and unit as the docs write them, and its default
+    (:data:`REQUIRED`, None for optional without a default, or the value); ``shown`` is the
+    default as written in the docs when it is not a plain value."""
+
+    type: str
+    unit: str
+    default: Any
+    shown: str | None = None
+
+
+#: Every table of a model file and its keys, tables as written in TOML. ``NAME`` stands for a
+#: section name of the user's choice, ``NODE`` for a node index.
+SCHEMA = {
+    "(top level)": {
+        "solve": Key("string", "", "global"),
+        "nodes": Key("array of [x, y, z]", "mm", REQUIRED),
+    },
+    "[material]": {
+        "E": Key("number", "MPa", REQUIRED),
+        "nu": Key("number", "", REQUIRED),
+        "G": Key("number", "MPa", None, "E / (2 (1 + nu))"),
+    },
+    "[sections.NAME]": {
+        "R": Key("number", "mm", REQUIRED),
+        "t": Key("number", "mm", None, "required unless solid"),
+        "k2": Key("number", "", None, "0.531 (t/R <= 0.2), 0.62 (thicker), 0.887 (solid)"),
+        "solid": Key("boolean", "", False),
+    },
+    "[[members]]": {
+        "nodes": Key("[start, end] node indices", "", REQUIRED),
+        "section": Key("string", "", REQUIRED),
+        "form": Key("string", "", "distributed"),
+        "element": Key("string", "", None, "the form's"),
+        "orientation": Key("[x, y, z]", "", None, "global Y (Z for a member along Y)"),
+    },
+    "[supports]": {
+        "NODE": Key("string or 6 booleans", "", None, "free"),
+    },
+    "[[gratings]]": {
+        "name": Key("string", "", REQUIRED),
+        "member": Key("integer", "", REQUIRED),
+        "x": Key("number", "mm", REQUIRED),
+        "theta": Key("number", "deg", REQUIRED),
+        "beta": Key("number", "deg", REQUIRED),
+        "wavelength0": Key("number", "nm", None),
+    },
+    "[strains]": {
+        "unit": Key("string", "", "microstrain"),
+        "reference": Key("string", "", None),
+        "reference0": Key("number", "nm", None),
+        "index_columns": Key("string or array of strings", "", None),
+    },
+    "[[points]]": {
+        "name": Key("string", "", None, "point<i>"),
+        "member": Key("integer", "", REQUIRED),
+        "x": Key("number", "mm", REQUIRED),
+    },
+}
+
+#: Top-level key of each table -> its name in SCHEMA.
+_TABLES = {t.strip("[]").split(".")[0]: t for t in SCHEMA if t.startswith("[")}
+
+
+def schema_rows() -> list[tuple[str, str, str, str, str]]:
+    """(table, key, type, unit, default) of every key, as docs/model-file.md's table writes them."""
+    def shown(k: Key) -> str:
+        if k.shown is not None:
+            return k.shown
+        if k.default is None:
+            return "none"
+        return json.dumps(k.default)
+    return [(t, key, k.type, k.unit or "-", shown(k)) for t, keys in SCHEMA.items()
+            for key, k in keys.items()]
+
+
+class MonitorModel(NamedTuple):
+    """A model file, parsed and checked.
+
+    Attributes:
+      frame: the inverse :class:`~jifem.frame.Frame`. sites: :class:`~jifem.sensors.Sites`.
+      names: grating names in site order. forms: per member. elements: per member, None where
+        the file gives none (the inverse plan's default). solve: str.
+      points: (member, x_mm) list; point_names: their names.
+      unit: default unit of the strain file. wavelength0: (n_sites,) nm or None.
+      reference: name of the temperature-reference column or None; reference0: its nm.
+      index_columns: names of strain-file columns carried to the output (labels, time).
+      source: the file it was read from ("" when parsed from a dict).
+    """
+
+    frame: Frame
+    sites: Sites
+    names: tuple
+    forms: tuple
+    elements: tuple
+    solve: str
+    points: list
+    point_names: tuple
+    unit: str
+    wavelength0: np.ndarray | None
+    reference: str | None
+    reference0: float | None
+    index_columns: tuple = ()
+    source: str = ""
+
+
+def _bad(msg: str):
+    return ValueError(f"model file: {msg}")
+
+
+def _suggest(word: str, choices) -> str:
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _table(d, table: str, where: str) -> dict:
+    """``d`` checked as the table ``table`` of SCHEMA: no unknown key, every required one."""
+    if not isinstance(d, dict):
+        raise _bad(f"{where} must be a table, got {d!r}")
+    keys = SCHEMA[table]
+    for k in d:
+        if k not in keys:
+            top = (" (a top-level key must come before the first table)"
+                   if k in SCHEMA["(top level)"] else "")
+            raise _bad(f"{where} has no key {k!r}{_suggest(k, keys)} (its keys: "
+                       f"{', '.join(keys)}){top}")
+    for k, spec in keys.items():
+        if spec.default is REQUIRED and k not in d:
+            unit = f", {spec.unit}" if spec.unit else ""
+            raise _bad(f"{where} needs {k!r} ({spec.type}{unit})")
+    return d
+
+
+def _entries(d, key: str) -> list:
+    """The array of tables ``[[key]]``."""
+    v = d.get(key, [])
+    if not isinstance(v, list) or not all(isinstance(e, dict) for e in v):
+        raise _bad(f"{key!r} must be an array of tables [[{key}]], got {v!r}")
+    return v
+
+
+def _number(v, where: str, key: str, unit: str = "") -> float:
+    u = f" ({unit})" if unit else ""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise _bad(f"{where} {key} must be a number{u}, got {v!r}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise _bad(f"{where} {key} must be finite{u}, got {v!r}")
+    return f
+
+
+def _integer(v, where: str, key: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not float(v).is_integer():
+        raise _bad(f"{where} {key} must be an integer index, got {v!r}")
+    return int(v)
+
+
+def _string(v, where: str, key: str) -> str:
+    if not isinstance(v, str) or not v.strip():
+        raise _bad(f"{where} {key} must be a non-empty string, got {v!r}")
+    return v.strip()
+
+
+def _choice(v, choices, where: str, key: str) -> str:
+    v = _string(v, where, key)
+    if v not in choices:
+        raise _bad(f"{where} {key} = {v!r} is not one of {', '.join(map(repr, choices))}"
+                   f"{_suggest(v, choices)}")
+    return v
+
+
+def _vectors(v, n: int, where: str, key: str) -> np.ndarray:
+    """A list of length-``n`` numeric lists (or one of them), as float array."""
+    rows = v if isinstance(v, list) and v and isinstance(v[0], list) else [v]
+    for r in rows:
+        if not isinstance(r, list) or len(r) != n:
+            raise _bad(f"{where} {key} must hold [{', '.join('xyz'[:n]) if n == 3 else '...'}] "
+                       f"lists of {n} numbers, got {r!r}")
+        for c in r:
+            _number(c, where, key)
+    return np.asarray(rows, float)
+
+
+def _top(d: dict) -> None:
+    if not isinstance(d, dict):
+        raise _bad(f"expected a table of keys, got {type(d).__name__}")
+    keys = SCHEMA["(top level)"]
+    for k, v in d.items():
+        if k in keys or k in _TABLES:
+            continue
+        if isinstance(v, dict) or (isinstance(v, list) and v and isinstance(v[0], dict)):
+            written = f"[{k}]" if isinstance(v, dict) else f"[[{k}]]"
+            names = [t.replace(".NAME", ".<name>") for t in _TABLES.values()]
+            close = difflib.get_close_matches(k, list(_TABLES), n=1, cutoff=0.6)
+            hint = f"; did you mean {names[list(_TABLES).index(close[0])]}?" if close else ""
+            raise _bad(f"unknown table {written}{hint} (tables: {', '.join(names)})")
+        raise _bad(f"unknown top-level key {k!r}{_suggest(k, keys)} (top-level keys: "
+                   f"{', '.join(keys)})")
+    for k in keys:
+        if keys[k].default is REQUIRED and k not in d:
+            raise _bad(f"the file needs the top-level key {k!r} ({keys[k].type}, {keys[k].unit})")
+    for t in ("material", "sections", "members", "gratings"):
+        if t not in d:
+            raise _bad(f"the file needs the table {_TABLES[t].replace('.NAME', '.<name>')}")
+
+
+def _material(m: dict):
+    m = _table(m, "[material]", "[material]")
+    E = _number(m["E"], "[material]", "E", "MPa")
+    nu = _number(m["nu"], "[material]", "nu")
+    lo, hi = E_RANGE_MPA
+    if not lo <= E <= hi:
+        guess = ("; it looks like Pa: write E = {:.6g} (MPa)".format(E / 1e6) if lo <= E / 1e6 <= hi
+                 else "; it looks like GPa: write E = {:.6g} (MPa)".format(E * 1e3)
+                 if lo <= E * 1e3 <= hi else "")
+        raise _bad(f"[material] E = {E:.6g} MPa is not a plausible Young's modulus (moduli are in "
+                   f"MPa = N/mm^2, {lo:g} to {hi:g} MPa){guess}")
+    if not -1.0 < nu < 0.5:
+        raise _bad(f"[material] nu = {nu:g} must lie in (-1, 0.5) (Poisson's ratio, e.g. 0.3)")
+    G_iso = E / (2.0 * (1.0 + nu))
+    G = None
+    if "G" in m:
+        G = _number(m["G"], "[material]", "G", "MPa")
+        if not abs(G / G_iso - 1.0) <= G_TOLERANCE:
+            raise _bad(f"[material] G = {G:.6g} MPa contradicts E = {E:.6g} MPa and nu = {nu:g}, "
+                       f"which give G = E / (2 (1 + nu)) = {G_iso:.6g} MPa for an isotropic "
+                       f"material (more than {G_TOLERANCE:.0%} apart); correct G or leave it out "
+                       "to derive it")
+    return isotropic(E, nu, G)
+
+
+def _section(name: str, s: dict):
+    where = f"[sections.{name}]"
+    s = _table(s, "[sections.NAME]", where)
+    R = _number(s["R"], where, "R", "mm")
+    solid = s.get("solid", False)
+    if not isinstance(solid, bool):
+        raise _bad(f"{where} solid must be true or false, got {solid!r}")
+    k2 = None
+    if "k2" in s:
+        k2 = _number(s["k2"], where, "k2")
+        if not 0.0 < k2 <= 1.0:
+            raise _bad(f"{where} k2 = {k2:g} must lie in (0, 1] (shear correction factor)")
+    try:
+        if solid:
+            if "t" in s:
+                raise _bad(f"{where} is solid: it has no wall thickness t")
+            return solid_circle(R, *([k2] if k2 is not None else []))
+        if "t" not in s:
+            raise _bad(f"{where} needs 't' (wall thickness, mm), or solid = true for a rod")
+        return tube(R, _number(s["t"], where, "t", "mm"), k2)
+    except ValueError as err:
+        if str(err).startswith("model file:"):
+            raise
+        raise _bad(f"{where}: {err}") from None
+
+
+def _supports(sup, n_nodes: int) -> dict:
+    if not isinstance(sup, dict):
+        raise _bad(f"[supports] must be a table of node index = support, got {sup!r}")
+    out = {}
+    for k, v in sup.items():
+        if not (str(k).isdigit() and int(k) < n_nodes):
+            raise _bad(f"[supports] key {k!r} is not a node index (0 to {n_nodes - 1})")
+        if isinstance(v, str):
+            _choice(v, tuple(SUPPORTS), "[supports]", str(k))
+        elif not (isinstance(v, list) and len(v) == 6 and all(isinstance(b, bool) for b in v)):
+            raise _bad(f"[supports] {k} must be one of {', '.join(map(repr, SUPPORTS))} or 6 "
+                       f"booleans (u, v, w, theta_x, theta_y, theta_z held), got {v!r}")
+        out[int(k)] = v
+    return out
+
+
+def _on_member(x: float, member: int, lengths: np.ndarray, where: str) -> float:
+    L = float(lengths[member])
+    if not -1e-9 * L <= x <= L * (1 + 1e-9):
+        raise _bad(f"{where}: x = {x:g} mm lies outside member {member} (L = {L:.6g} mm); x is "
+                   "measured from the member's first node and must lie in 0 <= x <= L")
+    return min(max(x, 0.0), L)
+
+
+def _member_index(v, n_members: int, where: str) -> int:
+    m = _integer(v, where, "member")
+    if not 0 <= m < n_members:
+        raise _bad(f"{where}: member = {m} does not exist (the file has {n_members} [[members]], "
+                   f"0 to {n_members - 1})")
+    return m
+
+
+def _entry(table: str, i: int, e: dict) -> str:
+    name = e.get("name") if isinstance(e, dict) else None
+    return f"[[{table}]] entry {i}" + (f" (name = {name!r})" if isinstance(name, str) else "")
+
+
+def _wavelength(v, where: str, key: str) -> float:
+    lam = _number(v, where, key, "nm")
+    lo, hi = WAVELENGTH_RANGE_NM
+    if not lo <= lam <= hi:
+        raise _bad(f"{where} {key} = {lam:g} nm is not a plausible Bragg wavelength ({lo:g} to "
+                   f"{hi:g} nm); wavelengths are in nm")
+    return lam
+
+
+def parse_model(d: dict) -> MonitorModel:
+    """:class:`MonitorModel` from a parsed model dict (see :data:`SCHEMA`).
+
+    Raises:
+      ValueError: naming the table and key at fault: an unknown table or key (with the nearest
+        valid name), a missing one, a value of the wrong type, outside its member or implausible
+        for its unit, or contradicting another (G against E and nu).
+    """
+    warn_if_x32("jifem.inverse.io.load_model")
+    _top(d)
+    solve = _choice(d.get("solve", "global"), SOLVES, "the top-level key", "solve")
+    nodes = _vectors(d["nodes"], 3, "the top-level key", "nodes")
+    n_nodes = nodes.shape[0]
+    material = _material(d["material"])
+    if not isinstance(d["sections"], dict) or not d["sections"]:
+        raise _bad("the file needs at least one [sections.<name>] table")
+    sections = {name: _section(name, s) for name, s in d["sections"].items()}
+    members = _entries(d, "members")
+    if not members:
+        raise _bad("the file needs at least one [[members]] entry")
+    conn, secs, forms, elements, orient = [], [], [], [], []
+    for i, m in enumerate(members):
+        where = f"[[members]] entry {i}"
+        _table(m, "[[members]]", where)
+        c = m["nodes"]
+        if not (isinstance(c, list) and len(c) == 2):
+            raise _bad(f"{where} nodes must be [start, end] node indices, got {c!r}")
+        c = [_integer(n, where, "nodes") for n in c]
+        bad = [n for n in c if not 0 <= n < n_nodes]
+        if bad:
+            raise _bad(f"{where} nodes = {c}: no node {bad[0]} (nodes are 0 to {n_nodes - 1})")
+        conn.append(c)
+        sname = _string(m["section"], where, "section")
+        if sname not in sections:
+            raise _bad(f"{where} section = {sname!r} is not a [sections.<name>] table"
+                       f"{_suggest(sname, sections)} (sections: {', '.join(sections)})")
+        secs.append(sections[sname])
+        forms.append(_choice(m.get("form", "distributed"), SOURCES, where, "form"))
+        elements.append(None if "element" not in m
+                        else _choice(m["element"], tuple(MIN_STATIONS), where, "element"))
+        orient.append(None if "orientation" not in m
+                      else _vectors(m["orientation"], 3, where, "orientation")[0])
+    conn_a = np.asarray(conn)
+    lengths = np.linalg.norm(nodes[conn_a[:, 1]] - nodes[conn_a[:, 0]], axis=1)
+    for i, (L, s) in enumerate(zip(lengths, secs)):
+        if L > MAX_SLENDERNESS * float(s.R):
+            raise _bad(f"[[members]] entry {i}: R = {float(s.R):g} mm is implausibly small for a "
+                       f"member of L = {L:.6g} mm (L/R > {MAX_SLENDERNESS:g}); lengths are in mm")
+    orientation = None
+    if any(o is not None for o in orient):
+        orientation = [o if o is not None else default_orientation(nodes[c[1]] - nodes[c[0]])
+                       for o, c in zip(orient, conn)]
+    supports = _supports(d.get("supports", {}), n_nodes)
+    try:
+        frame = make_frame(nodes, conn, secs, material, orientation, supports)
+    except ValueError as err:
+        raise _bad(str(err)) from None
+
+    gr = _entries(d, "gratings")
+    if not gr:
+        raise _bad("the file needs at least one [[gratings]] entry")
+    names, x, theta, beta, member, wl0 = [], [], [], [], [], []
+    for i, g in enumerate(gr):
+        where = _entry("gratings", i, g)
+        _table(g, "[[gratings]]", where)
+        names.append(_string(g["name"], where, "name"))
+        member.append(_member_index(g["member"], len(members), where))
+        x.append(_on_member(_number(g["x"], where, "x", "mm"), member[-1], lengths, where))
+        theta.append(_number(g["theta"], where, "theta", "deg"))
+        beta.append(_number(g["beta"], where, "beta", "deg"))
+        wl0.append(None if "wavelength0" not in g else _wavelength(g["wavelength0"], where,
+                                                                   "wavelength0"))
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise _bad(f"[[gratings]]: duplicate name(s) {dup}")
+    given = [w is not None for w in wl0]
+    if any(given) and not all(given):
+        raise _bad(f"{_entry('gratings', given.index(False), gr[given.index(False)])} needs "
+                   "'wavelength0' (nm): give it on every grating or on none")
+    sites = make_sites(x, np.deg2rad(theta), np.deg2rad(beta), member)
+
+    st = _table(d.get("strains", {}), "[strains]", "[strains]")
+    unit = _choice(st.get("unit", "microstrain"), tuple(UNITS), "[strains]", "unit")
+    reference = None if "reference" not in st else _string(st["reference"], "[strains]",
+                                                           "reference")
+    reference0 = None if "reference0" not in st else _wavelength(st["reference0"], "[strains]",
+                                                                 "reference0")
+    idx = st.get("index_columns", [])
+    idx = [idx] if isinstance(idx, str) else idx
+    if not isinstance(idx, list):
+        raise _bad(f"[strains] index_columns must be a string or an array of strings, got {idx!r}")
+    idx = [_string(c, "[strains]", "index_columns") for c in idx]
+    clash = [c for c in idx + ([reference] if reference else []) if c in names]
+    if clash or len(set(idx)) != len(idx) or (reference and reference in idx):
+        raise _bad(f"[strains]: the reference and index columns must be distinct from each other "
+                   f"and from the grating names, got reference = {reference!r}, index_columns = "
+                   f"{idx}")
+
+    pts = _entries(d, "points")
+    points, pnames = [], []
+    for i, p in enumerate(pts):
+        where = _entry("points", i, p)
+        _table(p, "[[points]]", where)
+        pm = _member_index(p["member"], len(members), where)
+        points.append((pm, _on_member(_number(p["x"], where, "x", "mm"), pm, lengths, where)))
+        pnames.append(_string(p["name"], where, "name") if "name" in p else f"point{i}")
+    labels = [f"node{i}" for i in range(n_nodes)] + pnames
+    dup = sorted({n for n in labels if labels.count(n) > 1})
+    if dup:
+        raise _bad(f"[[points]]: name(s) {dup} used twice (nodes are named node0, node1, ...)")
+    return MonitorModel(frame=frame, sites=sites, names=tuple(names), forms=tuple(forms),
+                        elements=tuple(elements), solve=solve, points=points,
+                        point_names=tuple(pnames), unit=unit,
+                        wavelength0=None if not any(given) else np.asarray(wl0),
+                        reference=reference, reference0=reference0, index_columns=tuple(idx))
+
+
+def load_model(path) -> MonitorModel:
+    """Read a TOML or JSON model file (docs/model-file.md); a byte-order mark is ignored.
+
+    Raises:
+      ValueError: naming the file, table and key at fault (see :func:`parse_model`);
+      FileNotFoundError.
+    """
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    try:
+        text = raw.decode("utf-8-sig")
+        if str(path).endswith(".json"):
+            d = json.loads(text)
+        else:
+            try:
+                import tomllib
+            except ModuleNotFoundError:  # Python < 3.11
+                import tomli as tomllib
+            d = tomllib.loads(text)
+        return parse_model(d)._replace(source=str(path))
+    except ValueError as err:  # also UnicodeDecodeError, TOMLDecodeError, JSONDecodeError
+        msg = str(err)
+        msg = msg[len("model file:"):] if msg.startswith("model file:") else " " + msg
+        raise ValueError(f"model file {path}:{msg}") from None
+
+
+def check_unit(unit: str) -> str:
+    """Return ``unit``; raise ValueError on an unknown one (with the nearest valid name)."""
+    if unit not in UNITS:
+        raise ValueError(f"unknown strain unit {unit!r}{_suggest(unit, UNITS)}; choose from "
+                         f"{sorted(UNITS)}")
+    return unit
+
+
+def model_operator(model: MonitorModel) -> InverseOperator:
+    """The checked :class:`InverseOperator` of a model.
+
+    Raises:
+      ValueError: an unsolvable layout, or a frame that its ``[supports]`` do not hold (in the
+        model file's words).
+    """
+    try:
+        return build_operator(model.frame, model.sites, model.forms, elements=model.elements,
+                              points=model.points, solve=model.solve)
+    except ValueError as err:
+        msg, where = str(err), f"model file {model.source}:" if model.source else "model file:"
+        if "rigid-body" in msg:
+            held = np.flatnonzero(np.asarray(model.frame.fixed).any(axis=1)).tolist()
+            what = (f"[supports] (holding node(s) {held}) does not hold the frame" if held
+                    else "the file has no [supports] table, so nothing holds the frame")
+            raise ValueError(f"{where} {what}: it keeps rigid-body modes; hold enough nodes, e.g. "
+                             '0 = "clamped" (a node index = "clamped", "pinned" or 6 booleans)'
+                             ) from None
+        raise ValueError(f"{where} {msg}") from None
+
+
+def output_columns(model: MonitorModel) -> list:
+    """Names of the displacement columns of the output (after ``sample`` and any index columns)."""
+    labels = [f"node{i}" for i in range(model.frame.n_nodes)] + list(model.point_names)
+    return [f"{lab}.{dof}" for lab in labels for dof in DOF_NAMES]
