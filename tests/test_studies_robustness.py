@@ -11,6 +11,7 @@ from jifem import paper
 from jifem import perturbation as pert
 from jifem.cli import main
 from jifem.forward.reference import cantilever_reference
+from jifem.frame import DOF_NAMES
 from jifem.inverse import build_operator, cantilever_inverse_frame
 from jifem.layout_file import read_layout_file
 from jifem import montecarlo as mc
@@ -115,8 +116,8 @@ def test_robustness_json_has_exactly_the_specified_fields(capsys):
     assert {"worst", "mean", "p95"} <= set(out)
     assert out["case"] == "A" and out["layout"] == "C3" and out["draws"] == 16 and out["seed"] == 2
     for stat in ("worst", "mean", "p95"):
-        assert set(out[stat]) == set(study.DOFS)
-        for d in study.DOFS:
+        assert set(out[stat]) == set(DOF_NAMES)
+        for d in DOF_NAMES:
             keys = {"abs", "pct"} | ({"value", "draw"} if stat == "worst" else set())
             assert set(out[stat][d]) == keys
             assert out[stat][d]["abs"] >= 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 from jifem import __version__, paper
 from jifem.cli._common import format_table, print_json
 from jifem.config import x64_enabled
+from jifem.frame import DOF_NAMES
 from jifem.section_fits import FORMS
 from jifem.studies import cantilever as study
 
@@ -52,7 +53,7 @@ def run(args) -> int:
         return 0
     pw = out["paper_worst"]
     rows = []
-    for d in study.DOFS:
+    for d in DOF_NAMES:
         w, m, q = out["worst"][d], out["mean"][d], out["p95"][d]
         rows.append((d, _fmt(out["reference"][d]), _fmt(out["nominal"][d]), _fmt(w["value"]),
                      _fmt(w["abs"]), _fmt(w["pct"], "{:.1f}%"), _fmt(m["abs"]),

@@ -9,6 +9,7 @@ import numpy as np
 
 from jifem import paper
 from jifem.frame import DOF_NAMES
+from jifem.inverse import SOLVES
 from jifem.studies.cantilever import pct_scale
 from jifem.studies.wing import PAPER_MAX_V, PAPER_RMSD
 
@@ -149,11 +150,11 @@ def wing_tables(w: dict) -> str:
     kg = [f"{s['kg']}" for s in w["steps"]]
     rows = [("load (kg)", "", *kg)]
     for n in w["layouts"]:
-        for h in ("global", "sequential"):
+        for h in SOLVES:
             key = f"{n}/{h}"
             if key in w["rmsd"]:
                 rows.append((key, "v noise-free", *[f"{w['rmsd'][key][s]['v']:.4f}" for s in steps]))
-        for h in ("global", "sequential"):
+        for h in SOLVES:
             key = f"{n}/{h}"
             if key in w["rmsd_noisy"]:
                 for dof in ("v", "w"):

@@ -7,7 +7,6 @@ runs them all.
 from jifem.montecarlo import MonteCarloSetup as MonteCarloSetup
 from jifem.montecarlo import draw_outputs as draw_outputs
 from jifem.montecarlo import measured_strains as measured_strains
-from jifem.studies.cantilever import DOFS as DOFS
 from jifem.studies.cantilever import RobustnessResult as RobustnessResult
 from jifem.studies.cantilever import RobustnessSummary as RobustnessSummary
 from jifem.studies.cantilever import cantilever_setup as cantilever_setup

@@ -35,8 +35,6 @@ from jifem.sensors import Sites
 from jifem import perturbation as pert
 from jifem.montecarlo import QUANTILE, MonteCarloSetup, draw_outputs, nominal_outputs
 
-#: Tip dof names, in output order.
-DOFS = DOF_NAMES
 #: A reference value below this fraction of the largest of its kind (displacement or rotation)
 #: counts as zero: its percentage error is undefined (None).
 ZERO_REL = 1e-9
@@ -152,7 +150,7 @@ def timed_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
 
 
 class RobustnessSummary(NamedTuple):
-    """Per-dof statistics of a :class:`RobustnessResult` (numpy, each (6,) in DOFS order).
+    """Per-dof statistics of a :class:`RobustnessResult` (numpy, each (6,) in DOF_NAMES order).
 
     Attributes:
       worst_index: draw with the largest |error| of each dof.
@@ -222,19 +220,20 @@ def robustness_json(summary: RobustnessSummary, **extra) -> dict:
     out = {
         "worst": {d: {"value": _num(summary.worst_value[i]), "abs": _num(summary.worst_abs[i]),
                       "pct": _num(summary.worst_pct[i]), "draw": int(summary.worst_index[i])}
-                  for i, d in enumerate(DOFS)},
+                  for i, d in enumerate(DOF_NAMES)},
         "mean": {d: {"abs": _num(summary.mean_abs[i]), "pct": _num(summary.mean_pct[i])}
-                 for i, d in enumerate(DOFS)},
+                 for i, d in enumerate(DOF_NAMES)},
         "p95": {d: {"abs": _num(summary.p95_abs[i]), "pct": _num(summary.p95_pct[i])}
-                for i, d in enumerate(DOFS)},
-        "reference": {d: float(summary.reference[i]) for i, d in enumerate(DOFS)},
-        "nominal": {d: float(summary.nominal[i]) for i, d in enumerate(DOFS)},
+                for i, d in enumerate(DOF_NAMES)},
+        "reference": {d: float(summary.reference[i]) for i, d in enumerate(DOF_NAMES)},
+        "nominal": {d: float(summary.nominal[i]) for i, d in enumerate(DOF_NAMES)},
     }
     out.update(extra)
     return out
 
 
-def run_layouts(key: Array, reference: CantileverReference, layouts: dict, cases=("A", "B", "C"),
+def run_layouts(key: Array, reference: CantileverReference, layouts: dict,
+                cases=tuple(paper.LOAD_CASES),
                 n_draws: int = 1000, perturbation=None, operators: dict | None = None) -> dict:
     """Tables 5-7: every (case, layout) with common random numbers (the same key for all).
 
@@ -261,7 +260,7 @@ def run_layouts(key: Array, reference: CantileverReference, layouts: dict, cases
 
 def paper_layouts() -> dict:
     """name -> (sites, form) for Table 1's C1-C4."""
-    return {n: (paper.layout_sites(n), paper.LAYOUT_FORM[n]) for n in ("C1", "C3", "C2", "C4")}
+    return {n: (paper.layout_sites(n), paper.LAYOUT_FORM[n]) for n in paper.LAYOUT_ORDER}
 
 
 def tip_error_norm(result: RobustnessResult) -> Array:

@@ -26,7 +26,7 @@ from jifem.forward.builders import Wing, wing_frame, wing_loads
 from jifem.forward.recovery import Chain, chain_state, make_chain
 from jifem.forward.solve import ForwardModel, build_model, solve
 from jifem.frame import Frame, member_axes
-from jifem.inverse import InverseOperator, WingInverse, build_operator, wing_inverse_frame
+from jifem.inverse import SOLVES, WingInverse, build_operator, wing_inverse_frame
 from jifem.sensors import Sites, make_sites
 from jifem import perturbation as pert
 from jifem.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
@@ -35,7 +35,6 @@ from jifem.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
 ROMAN = ("i", "ii", "iii", "iv", "v", "vi")
 LOAD_STEPS = tuple(("tip", ROMAN[k], kg) for k, kg in enumerate(paper.WING_TIP_KG)) + tuple(
     ("distributed", ROMAN[k], kg) for k, kg in enumerate(paper.WING_DISTRIBUTED_KG))
-SOLVES = ("global", "sequential")
 #: The paper's Table 9 RMSD (mm), [layout][dof] -> 11 values (tip i-vi, distributed i-v), against
 #: NDI measurements of the paper's (stiffer, plated) frame.
 PAPER_RMSD = {
