@@ -16,6 +16,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from jifem._typing import Array, ArrayLike
+from jifem.config import warn_if_x32
 from jifem.frame import Frame, member_axes, member_properties
 from jifem.inverse.assembly import element_system, member_loads, point_operator, solve_global
 from jifem.inverse.plan import (InverseOperator, InversePlan, at_top_level, check_operator,
@@ -119,6 +120,7 @@ def build_operator(frame: Frame, sites: Sites, forms, **plan_kwargs) -> InverseO
     Raises:
       ValueError: see :func:`make_plan` and :func:`check_operator`.
     """
+    warn_if_x32("jifem.inverse.build_operator")
     plan = make_plan(frame, sites, forms, **plan_kwargs)
     op = at_top_level(inverse_operator, plan, frame, sites.x, sites.theta, sites.beta)
     return check_operator(op, plan)

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 from jifem import conditioning
 from jifem import paper
 from jifem._typing import Array
+from jifem.config import warn_if_x32
 from jifem.materials import Material
 from jifem.placement import robust_criterion
 from jifem.section_fits import FORMS, check_form, sensor_matrix, shear_ratios
@@ -60,6 +61,7 @@ def make_problem(form: str, *, section: CrossSection | None = None,
     Raises:
       ValueError: on an unknown form or eigenvalue method.
     """
+    warn_if_x32("jifem.placement.make_problem")
     check_form(form)
     eig_method = conditioning.default_eig_method() if eig_method is None else eig_method
     if eig_method not in conditioning.EIG_METHODS:
