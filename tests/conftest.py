@@ -1,13 +1,122 @@
-"""Test configuration: float64 on (the library never flips it at import), shared fixtures."""
+"""Test configuration: float64 on (the library never flips it at import), shared fixtures, and
+the closed-form Timoshenko cantilever the inverse tests check against (independent of
+jifem.forward; ``from conftest import ...``)."""
 
 import jax
+import numpy as np
 import pytest
+from numpy.polynomial import Polynomial as Poly
 
 from jifem.config import enable_x64
 
 enable_x64()
 
+from jifem import paper  # noqa: E402
+from jifem.frame import make_frame  # noqa: E402
+from jifem.inverse.elements import default_stations  # noqa: E402
+
 
 @pytest.fixture
 def key():
     return jax.random.key(0)
+
+
+SEC, MAT = paper.section(), paper.material()
+L = paper.LENGTH
+
+
+def cantilever_field(length=L, tip=(0.0, 0.0, 0.0), torque=0.0, q=(0.0, 0.0, 0.0), mx=0.0,
+                     sec=SEC, mat=MAT):
+    """Closed-form Timoshenko cantilever along x (clamped at 0), member axes.
+
+    Args:
+      tip: (Fx, Fy, Fz) force at x = L, N. torque: Mx at x = L, N mm.
+      q: (qx, qy, qz) distributed loads, N/mm, each a number or a Polynomial in x (mm).
+      mx: distributed torque, N mm / mm.
+
+    Returns:
+      (strains, disp): callables x -> (..., 6) section strains and (u, v, w, tx, ty, tz).
+    """
+    P = lambda c: c if isinstance(c, Poly) else Poly([float(c)])  # noqa: E731
+
+    def beyond(load, end):  # int_x^L load + end value
+        i = P(load).integ()
+        return Poly([end + i(length)]) - i
+
+    N, Qy, Qz, Mx = beyond(q[0], tip[0]), beyond(q[1], tip[1]), beyond(q[2], tip[2]), beyond(mx, torque)
+    m_v = Poly([Qy.integ()(length)]) - Qy.integ()  # int_x^L Qy
+    m_w = Poly([Qz.integ()(length)]) - Qz.integ()
+    E, G = mat.E, mat.G
+    e = [N / (E * sec.A), -m_w / (E * sec.Iy), -m_v / (E * sec.Iz), Qz / (sec.k2z * G * sec.A),
+         Qy / (sec.k2y * G * sec.A), Mx / (G * sec.J)]
+    ty, tz = e[1].integ(), -e[2].integ()
+    d = [e[0].integ(), (e[4] + tz).integ(), (e[3] - ty).integ(), e[5].integ(), ty, tz]
+    ev = lambda polys: lambda x: np.stack([p(np.asarray(x, float)) for p in polys], -1)  # noqa: E731
+    return ev(e), ev(d)
+
+
+def line_frame(cuts, axis=(1.0, 0.0, 0.0), orientation=None):
+    """Straight frame along ``axis`` with nodes at the positions ``cuts`` (mm), clamped at 0."""
+    cuts = np.asarray(cuts, float)
+    nodes = cuts[:, None] * np.asarray(axis)[None, :]
+    members = np.stack([np.arange(cuts.size - 1), np.arange(1, cuts.size)], 1)
+    return make_frame(nodes, members, SEC, MAT, orientation=orientation, supports={0: "clamped"})
+
+
+def station_strains(strains, cuts, n_st):
+    cuts = np.asarray(cuts, float)
+    xi = default_stations(n_st)
+    x = cuts[:-1, None] + xi[None, :] * np.diff(cuts)[:, None]  # (n_members, n_st)
+    return strains(x)
+
+
+def scaled_err(got, want):
+    """Max error per dof column divided by that column's largest exact value (at least 1e-6 of
+    the largest translation, resp. rotation, so that columns that are zero compare sensibly)."""
+    got, want = np.asarray(got), np.asarray(want)
+    col = np.abs(want.reshape(-1, 6)).max(axis=0)
+    floor = np.repeat([col[:3].max(), col[3:].max()], 3) * 1e-6
+    scale = np.maximum(np.maximum(col, floor), 1e-300)
+    return float((np.abs(got - want).max(axis=0) / scale).max())
+
+
+END_LOADS = dict(tip=(40.0, -100.0, 80.0), torque=2.0e3)
+UNIFORM = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.3, -1.0, 1.5), mx=4.0)
+#: Transverse uniform load only: the distributed grating fit has constant e1, e6 (SPEC section 3).
+TRANSVERSE = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.0, -1.0, 1.5))
+
+
+def numpy_end_form_map(rows, e5_sign=-1.0):
+    """The end-load sensor map A written out in numpy from the formulas of docs/reference.md
+    sections 2-3 (independent of jifem's strain_row, basis and sensor_matrix): tube of outer radius
+    13 mm, wall 1.5 mm, E = 75000 MPa, nu = 0.3, G = E / 2.6, k^2 = 0.531, x = x/L * 660 mm."""
+    R, t, E, nu, k2, L = 13.0, 1.5, 75000.0, 0.3, 0.531, 660.0
+    G = E / 2.6
+    area = np.pi * (R**2 - (R - t) ** 2)
+    inertia = np.pi / 4 * (R**4 - (R - t) ** 4)
+    m = E * inertia / (k2 * G * area)
+    A = []
+    for x_over_l, theta_deg, beta_deg in rows:
+        x, th, be = x_over_l * L, np.radians(theta_deg), np.radians(beta_deg)
+        c, s = np.cos(be), np.sin(be)
+        ax = c**2 - nu * s**2
+        row = np.array([ax, ax * R * np.sin(th), ax * R * np.cos(th),
+                        c * s * np.cos(th), e5_sign * c * s * np.sin(th), c * s * R])
+        H = np.zeros((6, 6))  # e = H p, p = (a1..a6)
+        H[0, 0] = 1
+        H[1, 1], H[1, 3] = x, 1
+        H[2, 2], H[2, 4] = x, 1
+        H[3, 1] = m
+        H[4, 2] = m
+        H[5, 5] = 1
+        A.append(row @ H)
+    return np.array(A)
+
+
+def numpy_gap(A):
+    """min |lambda_j - lambda_k| over the eigenvalues of A by numpy's LAPACK (paper eq. 24)."""
+    w = np.linalg.eigvals(np.asarray(A))
+    d = np.abs(w[:, None] - w[None])
+    d[np.diag_indices(len(w))] = np.inf
+    return d.min()
+

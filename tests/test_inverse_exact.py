@@ -14,78 +14,13 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from numpy.polynomial import Polynomial as Poly  # noqa: E402
 
 from jifem import paper  # noqa: E402
-from jifem.frame import make_frame  # noqa: E402
 from jifem.inverse import (build_operator, reconstruct, shape_rows,  # noqa: E402
                            solve_station_strains)
-from jifem.inverse.elements import default_stations  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
-
-SEC, MAT = paper.section(), paper.material()
-L = paper.LENGTH
-
-
-def cantilever_field(length=L, tip=(0.0, 0.0, 0.0), torque=0.0, q=(0.0, 0.0, 0.0), mx=0.0,
-                     sec=SEC, mat=MAT):
-    """Closed-form Timoshenko cantilever along x (clamped at 0), member axes.
-
-    Args:
-      tip: (Fx, Fy, Fz) force at x = L, N. torque: Mx at x = L, N mm.
-      q: (qx, qy, qz) distributed loads, N/mm, each a number or a Polynomial in x (mm).
-      mx: distributed torque, N mm / mm.
-
-    Returns:
-      (strains, disp): callables x -> (..., 6) section strains and (u, v, w, tx, ty, tz).
-    """
-    P = lambda c: c if isinstance(c, Poly) else Poly([float(c)])  # noqa: E731
-
-    def beyond(load, end):  # int_x^L load + end value
-        i = P(load).integ()
-        return Poly([end + i(length)]) - i
-
-    N, Qy, Qz, Mx = beyond(q[0], tip[0]), beyond(q[1], tip[1]), beyond(q[2], tip[2]), beyond(mx, torque)
-    m_v = Poly([Qy.integ()(length)]) - Qy.integ()  # int_x^L Qy
-    m_w = Poly([Qz.integ()(length)]) - Qz.integ()
-    E, G = mat.E, mat.G
-    e = [N / (E * sec.A), -m_w / (E * sec.Iy), -m_v / (E * sec.Iz), Qz / (sec.k2z * G * sec.A),
-         Qy / (sec.k2y * G * sec.A), Mx / (G * sec.J)]
-    ty, tz = e[1].integ(), -e[2].integ()
-    d = [e[0].integ(), (e[4] + tz).integ(), (e[3] - ty).integ(), e[5].integ(), ty, tz]
-    ev = lambda polys: lambda x: np.stack([p(np.asarray(x, float)) for p in polys], -1)  # noqa: E731
-    return ev(e), ev(d)
-
-
-def line_frame(cuts, axis=(1.0, 0.0, 0.0), orientation=None):
-    """Straight frame along ``axis`` with nodes at the positions ``cuts`` (mm), clamped at 0."""
-    cuts = np.asarray(cuts, float)
-    nodes = cuts[:, None] * np.asarray(axis)[None, :]
-    members = np.stack([np.arange(cuts.size - 1), np.arange(1, cuts.size)], 1)
-    return make_frame(nodes, members, SEC, MAT, orientation=orientation, supports={0: "clamped"})
-
-
-def station_strains(strains, cuts, n_st):
-    cuts = np.asarray(cuts, float)
-    xi = default_stations(n_st)
-    x = cuts[:-1, None] + xi[None, :] * np.diff(cuts)[:, None]  # (n_members, n_st)
-    return strains(x)
-
-
-def scaled_err(got, want):
-    """Max error per dof column divided by that column's largest exact value (at least 1e-6 of
-    the largest translation, resp. rotation, so that columns that are zero compare sensibly)."""
-    got, want = np.asarray(got), np.asarray(want)
-    col = np.abs(want.reshape(-1, 6)).max(axis=0)
-    floor = np.repeat([col[:3].max(), col[3:].max()], 3) * 1e-6
-    scale = np.maximum(np.maximum(col, floor), 1e-300)
-    return float((np.abs(got - want).max(axis=0) / scale).max())
-
-
-END_LOADS = dict(tip=(40.0, -100.0, 80.0), torque=2.0e3)
-UNIFORM = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.3, -1.0, 1.5), mx=4.0)
-#: Transverse uniform load only: the distributed grating fit has constant e1, e6 (SPEC section 3).
-TRANSVERSE = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.0, -1.0, 1.5))
+from conftest import (END_LOADS, MAT, SEC, TRANSVERSE, UNIFORM, L, cantilever_field,  # noqa: E402
+                      line_frame, scaled_err, station_strains)
 
 
 ONE, SEVERAL = [0.0, L], [0.0, 150.0, 400.0, L]

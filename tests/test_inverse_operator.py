@@ -9,16 +9,16 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from numpy.polynomial import Polynomial as Poly  # noqa: E402
-from test_inverse_exact import (MAT, SEC, TRANSVERSE, L, cantilever_field,  # noqa: E402
-                                line_frame, scaled_err, station_strains)
 
 from jifem import paper  # noqa: E402
 from jifem.frame import make_frame  # noqa: E402
-from jifem.inverse import (build_operator, cantilever_tip_operator, inverse_operator,  # noqa: E402
-                           make_plan, reconstruct, solve_station_strains)
+from jifem.inverse import (build_operator, cantilever_tip_operator, default_element,  # noqa: E402
+                           inverse_operator, make_plan, reconstruct, solve_station_strains)
 from jifem.section_fits import section_strains, shear_ratios, sites_matrix  # noqa: E402
 from jifem.inverse.elements import default_stations, element_matrices, strain_weights  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
+from conftest import (MAT, SEC, TRANSVERSE, L, cantilever_field, line_frame,  # noqa: E402
+                      scaled_err, station_strains)
 from jifem.studies.wing import section_sites  # noqa: E402
 
 SPAR = [0.0, 666.0, 1332.0, 1998.0]
@@ -178,6 +178,27 @@ def test_errors_are_clear():
         build_operator(two, section_sites("C4", two)[0], "distributed", solve="sequential")
     with pytest.raises(ValueError, match="unknown solve"):
         make_plan(line_frame([0.0, L]), sites, "distributed", solve="both")
+
+
+def test_default_element_is_one_rule_for_all_and_per_member():
+    """make_plan's element when none is given is default_element's: a stations member with 2
+    stations gets the end element, with 3 the distributed one; None per member means the same."""
+    assert [default_element(f) for f in ("end", "distributed")] == ["end", "distributed"]
+    assert [default_element("stations", n) for n in (2, 3)] == ["end", "distributed"]
+    c4 = paper.layout_sites("C4")
+    theta = np.linspace(0.0, 2 * np.pi, 6, endpoint=False)
+    beta = np.array([0.0, 0.7, -0.7, 0.0, 0.4, -0.4])
+    x0 = np.repeat([100.0, 300.0], 6)  # two stations of six gratings on member 0
+    sites = make_sites(np.concatenate([x0, c4.x]), np.concatenate([np.tile(theta, 2), c4.theta]),
+                       np.concatenate([np.tile(beta, 2), c4.beta]), [0] * 12 + [1] * 8)
+    frame = line_frame([0.0, L, 2 * L])
+    forms = ("stations", "distributed")
+    assert make_plan(frame, sites, forms).elements == ("end", "distributed")
+    assert make_plan(frame, sites, forms, elements=(None, "end")).elements == ("end", "end")
+    with pytest.raises(ValueError, match="at least 3 distinct stations"):
+        make_plan(frame, sites, forms, elements=("distributed", None))
+    with pytest.raises(ValueError, match="unknown section-strain source"):
+        default_element("ends")
 
 
 def test_reconstruct_cli_json(capsys):
