@@ -107,6 +107,8 @@ def schema_rows() -> list[tuple[str, str, str, str, str]]:
             return k.shown
         if k.default is None:
             return "none"
+        if k.default is REQUIRED:
+            return REQUIRED
         return json.dumps(k.default)
     return [(t, key, k.type, k.unit or "-", shown(k)) for t, keys in SCHEMA.items()
             for key, k in keys.items()]
@@ -147,8 +149,9 @@ def _bad(msg: str):
 
 
 def _suggest(word: str, choices) -> str:
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
+    lower = {str(c).lower(): str(c) for c in choices}
+    close = difflib.get_close_matches(str(word).lower(), list(lower), n=1, cutoff=0.6)
+    return f"; did you mean {lower[close[0]]!r}?" if close else ""
 
 
 def _table(d, table: str, where: str) -> dict:
@@ -229,7 +232,7 @@ def _top(d: dict) -> None:
         if isinstance(v, dict) or (isinstance(v, list) and v and isinstance(v[0], dict)):
             written = f"[{k}]" if isinstance(v, dict) else f"[[{k}]]"
             names = [t.replace(".NAME", ".<name>") for t in _TABLES.values()]
-            close = difflib.get_close_matches(k, list(_TABLES), n=1, cutoff=0.6)
+            close = difflib.get_close_matches(k.lower(), list(_TABLES), n=1, cutoff=0.6)
             hint = f"; did you mean {names[list(_TABLES).index(close[0])]}?" if close else ""
             raise _bad(f"unknown table {written}{hint} (tables: {', '.join(names)})")
         raise _bad(f"unknown top-level key {k!r}{_suggest(k, keys)} (top-level keys: "
@@ -271,6 +274,8 @@ def _section(name: str, s: dict):
     where = f"[sections.{name}]"
     s = _table(s, "[sections.NAME]", where)
     R = _number(s["R"], where, "R", "mm")
+    if not R > 0.0:
+        raise _bad(f"{where} R = {R:g} mm must be positive")
     solid = s.get("solid", False)
     if not isinstance(solid, bool):
         raise _bad(f"{where} solid must be true or false, got {solid!r}")
@@ -286,7 +291,11 @@ def _section(name: str, s: dict):
             return solid_circle(R, *([k2] if k2 is not None else []))
         if "t" not in s:
             raise _bad(f"{where} needs 't' (wall thickness, mm), or solid = true for a rod")
-        return tube(R, _number(s["t"], where, "t", "mm"), k2)
+        t = _number(s["t"], where, "t", "mm")
+        if not 0.0 < t < R:
+            raise _bad(f"{where} t = {t:g} mm must lie in 0 < t < R = {R:g} mm (for a solid rod "
+                       "write solid = true)")
+        return tube(R, t, k2)
     except ValueError as err:
         if str(err).startswith("model file:"):
             raise
@@ -347,7 +356,7 @@ def parse_model(d: dict) -> MonitorModel:
         valid name), a missing one, a value of the wrong type, outside its member or implausible
         for its unit, or contradicting another (G against E and nu).
     """
-    warn_if_x32("jifem.inverse.io.load_model")
+    warn_if_x32("jifem.inverse.model_file.parse_model")
     _top(d)
     solve = _choice(d.get("solve", "global"), SOLVES, "the top-level key", "solve")
     nodes = _vectors(d["nodes"], 3, "the top-level key", "nodes")
