@@ -59,7 +59,7 @@ class NumpySolve:
         import jax  # noqa: PLC0415
         import jax.numpy as jnp  # noqa: PLC0415
 
-        from jifem.frame import member_axes  # noqa: PLC0415
+        from jifem.frame import member_axes, member_properties  # noqa: PLC0415
         from jifem.inverse.assembly import assemble, element_system  # noqa: PLC0415
         from jifem.inverse.plan import make_plan  # noqa: PLC0415
         from jifem.section_fits import basis, sensor_matrix, shear_ratios  # noqa: PLC0415
@@ -78,10 +78,8 @@ class NumpySolve:
         self.s = np.asarray(system.s)  # (n_members, 12, n_st, 6)
         self.groups = [np.asarray(g) for g in plan.site_groups]
         self.A, self.H, self.square = [], [], []
-        take = lambda a, m: jnp.asarray(a)[m] if jnp.ndim(a) else jnp.asarray(a)  # noqa: E731
         for m in range(n_members):
-            sec = jax.tree_util.tree_map(lambda a: take(a, m), frame.section)
-            mat = jax.tree_util.tree_map(lambda a: take(a, m), frame.material)
+            sec, mat = member_properties(frame, m)
             m_y, m_z = shear_ratios(sec, mat)
             g = self.groups[m]
             form = plan.forms[m]

@@ -72,6 +72,7 @@ def main(argv=None) -> int:
     from jifem.forward import (assemble_loads, assemble_stiffness, build_model,  # noqa: PLC0415
                                cantilever_loads, paper_cantilever, solve)
     from jifem.inverse import build_operator  # noqa: PLC0415
+    from jifem.frame import free_dofs  # noqa: PLC0415
     from jifem.sensors import make_sites  # noqa: PLC0415
 
     cfg = SIZES[args.size]
@@ -95,7 +96,7 @@ def main(argv=None) -> int:
                                         min_time=0.0 if args.size == "tiny" else 0.3)
         K = np.asarray(assemble_stiffness(frame))
         f = np.asarray(assemble_loads(frame, loads))
-        free = ~np.asarray(frame.fixed).reshape(-1)
+        free = free_dofs(frame)
         Kf, ff = K[np.ix_(free, free)], f[free]
         mt = 0.0 if args.size == "tiny" else 0.3
         np_s, u = C.time_numpy(lambda: np.linalg.solve(Kf, ff), repeats, min_time=mt)
@@ -107,7 +108,7 @@ def main(argv=None) -> int:
             ab[bw - d, d:] = np.diagonal(Kf, d)
         sb_s, ub = C.time_numpy(lambda: sl.solveh_banded(ab, ff), repeats, min_time=mt)
         err = float(np.max(np.abs(u - np.asarray(sol.displacements).reshape(-1)[free])))
-        common = dict(case=f"forward cantilever, load A", elements=n, batch=n, n_dof=int(free.sum()),
+        common = dict(case=f"forward cantilever, load A", elements=n, batch=n, n_dof=int(free.size),
                       repeats=repeats)
         rep.emit(impl="numpy-solve", median_s=np_s, compile_s=0.0, ratio=1.0, **common)
         rep.emit(impl="scipy-cho", median_s=sp_s, compile_s=0.0, ratio=np_s / sp_s, **common)
