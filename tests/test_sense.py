@@ -8,6 +8,8 @@ import csv  # noqa: E402
 import io  # noqa: E402
 import os  # noqa: E402
 import pathlib  # noqa: E402
+import stat  # noqa: E402
+import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -116,3 +118,192 @@ def test_cli_sense_on_the_example_reproduces_the_forward_tip(tmp_path):
     v = got[:, header.index("tip.v")]
     v_ref = np.asarray([float(r["tip.v"]) for r in ref])
     np.testing.assert_allclose(v, v_ref, rtol=1e-4)  # C4 under A, B, C: < 0.01 % (Tables 2-4)
+
+
+def plain_output(tmp_path, model):
+    """Displacements of the example's strains through the plain (comma, no index) file."""
+    out = tmp_path / "plain_out.csv"
+    sense(MODEL, EXAMPLE / "strains.csv", out, progress=False)
+    return read_out(out)
+
+
+def example_rows():
+    with open(EXAMPLE / "strains.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], rows[1:]
+
+
+def write_rows(path, rows, delimiter=",", encoding="utf-8"):
+    with open(path, "w", newline="", encoding=encoding) as fh:
+        csv.writer(fh, delimiter=delimiter).writerows(rows)
+
+
+FORMS = {  # name -> (rows from (header, data), write kwargs, extra CLI args, carried header)
+    "byte-order mark": (lambda h, r: [h] + r, {"encoding": "utf-8-sig"}, [], []),
+    "semicolons": (lambda h, r: [h] + r, {"delimiter": ";"}, [], []),
+    "tabs": (lambda h, r: [h] + r, {"delimiter": "\t"}, [], []),
+    "semicolons named": (lambda h, r: [h] + r, {"delimiter": ";"}, ["--delimiter", ";"], []),
+    "time column": (lambda h, r: [["time"] + h] + [[f"{0.01 * i:.2f}"] + x for i, x in enumerate(r)],
+                    {}, [], ["time"]),
+    "load column, excel": (lambda h, r: [["Load case"] + h] + [[f"case {i}"] + x
+                                                             for i, x in enumerate(r)],
+                           {"encoding": "utf-8-sig", "delimiter": ";"}, [], ["Load case"]),
+    "named index column": (lambda h, r: [h[:3] + ["stamp"] + h[3:]]
+                           + [x[:3] + [f"2024-05-01T12:00:{i:02d}"] + x[3:] for i, x in enumerate(r)],
+                           {"delimiter": "\t"}, ["--index-column", "stamp"], ["stamp"]),
+}
+
+
+@pytest.mark.parametrize("form", list(FORMS))
+def test_real_world_strain_files_give_the_plain_files_displacements(model, tmp_path, form):
+    make, kw, args, carried = FORMS[form]
+    h, r = example_rows()
+    rows = make(h, r)
+    write_rows(tmp_path / "s.csv", rows, **kw)
+    out = tmp_path / "o.csv"
+    assert main(["sense", str(MODEL), str(tmp_path / "s.csv"), "-o", str(out)] + args) == 0
+    with open(out, newline="") as fh:
+        got = list(csv.reader(fh))
+    assert got[0] == ["sample"] + carried + output_columns(model)
+    col = [rows[0].index(c) for c in carried]
+    assert [g[1:1 + len(carried)] for g in got[1:]] == [[x[c] for c in col] for x in rows[1:]]
+    assert [g[0] for g in got[1:]] == [str(i) for i in range(len(r))]
+    _, want = plain_output(tmp_path, model)
+    np.testing.assert_array_equal(np.asarray([g[1 + len(carried):] for g in got[1:]], float),
+                                  want[:, 1:])
+
+
+def test_a_sample_column_of_the_input_becomes_the_outputs(model, tmp_path):
+    h, r = example_rows()
+    write_rows(tmp_path / "s.csv", [["sample"] + h] + [[str(100 + i)] + x for i, x in enumerate(r)])
+    sense(MODEL, tmp_path / "s.csv", tmp_path / "o.csv", progress=False)
+    header, got = read_out(tmp_path / "o.csv")
+    assert header == ["sample"] + output_columns(model)
+    np.testing.assert_array_equal(got[:, 0], 100 + np.arange(len(r)))
+    np.testing.assert_array_equal(got[:, 1:], plain_output(tmp_path, model)[1][:, 1:])
+
+
+def test_index_columns_named_in_the_model(model, tmp_path):
+    text = MODEL.read_text().replace('unit = "microstrain"',
+                                     'unit = "microstrain"\nindex_columns = ["run", "T_degC"]')
+    (tmp_path / "m.toml").write_text(text)
+    h, r = example_rows()
+    write_rows(tmp_path / "s.csv", [["run"] + h + ["T_degC"]] + [["r1"] + x + ["21.5"] for x in r])
+    sense(tmp_path / "m.toml", tmp_path / "s.csv", tmp_path / "o.csv", progress=False)
+    with open(tmp_path / "o.csv", newline="") as fh:
+        got = list(csv.reader(fh))
+    assert got[0][:3] == ["sample", "run", "T_degC"] and got[1][1:3] == ["r1", "21.5"]
+
+
+def snapshot(paths):
+    return {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in paths}
+
+
+def refused(tmp_path, capsys, argv, match, inputs):
+    """Run the CLI expecting exit 2 with ``match`` in the message; nothing written or changed."""
+    listing = sorted(p.name for p in tmp_path.iterdir())
+    before = snapshot(inputs)
+    assert main(["sense"] + [str(a) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert match in err, err
+    assert "Traceback" not in err and ".tmp" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == listing  # no output, no temporary
+    assert snapshot(inputs) == before
+    return err
+
+
+def copy_example(tmp_path):
+    (tmp_path / "m.toml").write_bytes(MODEL.read_bytes())
+    (tmp_path / "s.csv").write_bytes((EXAMPLE / "strains.csv").read_bytes())
+    return tmp_path / "m.toml", tmp_path / "s.csv"
+
+
+def test_the_output_may_not_be_an_input_even_through_a_link(tmp_path, capsys, monkeypatch):
+    m, s = copy_example(tmp_path)
+    refused(tmp_path, capsys, [m, s, "-o", s], "is the strain file", [m, s])
+    refused(tmp_path, capsys, [m, s, "-o", m], "is the model file", [m, s])
+    (tmp_path / "link.csv").symlink_to(s)
+    os.link(s, tmp_path / "hard.csv")
+    for other in ("link.csv", "hard.csv"):
+        refused(tmp_path, capsys, [m, s, "-o", tmp_path / other], "is the strain file", [m, s])
+    monkeypatch.chdir(tmp_path)
+    refused(tmp_path, capsys, ["m.toml", "./s.csv", "-o", "s.csv"], "is the strain file", [m, s])
+
+
+def test_a_missing_output_folder_is_named(tmp_path, capsys):
+    m, s = copy_example(tmp_path)
+    err = refused(tmp_path, capsys, [m, s, "-o", tmp_path / "nowhere" / "o.csv"],
+                  f"the output folder '{tmp_path / 'nowhere'}' does not exist", [m, s])
+    assert "jifem-sense" not in err
+    refused(tmp_path, capsys, [m, s, "-o", tmp_path], "is a folder", [m, s])
+
+
+@pytest.mark.parametrize("case", ["strict", "absent index", "delimiter", "wrong delimiter",
+                                  "decimal comma"])
+def test_refused_strain_files_name_row_and_column(tmp_path, capsys, case):
+    m, s = copy_example(tmp_path)
+    h, r = example_rows()
+    big = [x[:] for x in r]
+    big[3][4] = "1e9"
+    args, match = {
+        "strict": (["--strict"], "strain file line 5, column 'g5': 1e+09 microstrain is beyond the "
+                                 "plausible range (|strain| <= 20000 microstrain)"),
+        "absent index": (["--index-column", "time"], "index column(s) ['time'] are not in the "
+                                                     "header"),
+        "delimiter": (["--delimiter", "|"], "unknown delimiter '|'"),
+        "wrong delimiter": (["--delimiter", ","], "is the delimiter right (--delimiter)?"),
+        "decimal comma": ([], "'50,73814' is not a finite number (a decimal comma? write decimal "
+                              "points)"),
+    }[case]
+    if case == "strict":
+        write_rows(s, [h] + big)
+    elif case in ("wrong delimiter", "decimal comma"):
+        rows = [h] + ([[c.replace(".", ",") for c in x] for x in r] if case == "decimal comma"
+                      else r)
+        write_rows(s, rows, delimiter=";")
+    refused(tmp_path, capsys, [m, s, "-o", tmp_path / "o.csv"] + args, match, [m, s])
+
+
+def test_implausible_strains_are_warned_about_with_row_and_column(model, tmp_path, capsys):
+    m, s = copy_example(tmp_path)
+    h, r = example_rows()
+    big = [x[:] for x in r]
+    big[1][2], big[6][0] = "1e9", "-3e4"
+    write_rows(s, [h] + big)
+    assert main(["sense", str(m), str(s), "-o", str(tmp_path / "o.csv")]) == 0
+    err = capsys.readouterr().err
+    assert ("jifem sense: warning: strain file line 3, column 'g3': 1e+09 microstrain is beyond "
+            "the plausible range (|strain| <= 20000 microstrain); is the unit right? (1 more "
+            "cell(s) beyond it)") in err
+    write_rows(s, [h] + [[f"{float(c) * 1e-6:.6g}" for c in x] for x in r])  # strain, not micro
+    assert main(["sense", str(m), str(s), "-o", str(tmp_path / "o.csv")]) == 0
+    largest = max(abs(float(c)) for x in r for c in x) * 1e-6
+    assert f"the largest |strain| is {largest:.3g} microstrain (read as 'microstrain')" in \
+        capsys.readouterr().err
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sense(MODEL, EXAMPLE / "strains.csv", tmp_path / "o.csv", progress=False)  # none here
+
+
+def test_output_has_the_users_permissions(tmp_path):
+    old = os.umask(0o022)
+    try:
+        sense(MODEL, EXAMPLE / "strains.csv", tmp_path / "a.csv", progress=False)
+        os.umask(0o077)
+        sense(MODEL, EXAMPLE / "strains.csv", tmp_path / "b.csv", progress=False)
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.csv").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "b.csv").stat().st_mode) == 0o600
+
+
+def test_the_progress_line_is_ended_before_an_error(model, tmp_path):
+    h, r = example_rows()
+    rows = [h] + r + r
+    rows[15] = ["abc"] + rows[15][1:]
+    write_rows(tmp_path / "s.csv", rows)
+    bar = io.StringIO()
+    with pytest.raises(ValueError, match="line 16, column 'g1'"):
+        sense(MODEL, tmp_path / "s.csv", tmp_path / "o.csv", chunk=2, progress=True, stream=bar)
+    assert "8/18 samples" in bar.getvalue() and bar.getvalue().endswith("\n")
+    assert os.listdir(tmp_path) == ["s.csv"]
