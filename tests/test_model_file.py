@@ -13,8 +13,8 @@ import pytest
 from jifem.cli import main
 from jifem.config import Float32Warning, warn_if_x32
 from jifem.inverse import build_operator, default_element
-from jifem.inverse.model_file import (SCHEMA, load_model, model_operator, parse_model,
-                                      schema_rows)
+from jifem.inverse.model_file import load_model, model_operator, parse_model
+from jifem.inverse.model_schema import SCHEMA, schema_rows
 
 ROOT = pathlib.Path(__file__).parent.parent
 MODEL = ROOT / "examples" / "cantilever" / "model.toml"
@@ -162,8 +162,12 @@ REFUSED = [
     ("R-metres", sub(sub(BASE, "R = 13.0", "R = 0.013"), "t = 1.5", "t = 0.0015"),
      "R = 0.013 mm is implausibly small for a member of L = 660 mm"),
     ("t", sub(BASE, "t = 1.5", "t = 15.0"),
-     "[sections.tube] t = 15 mm must lie in 0 < t < R = 13 mm (for a solid rod write solid = true)"),
-    ("k2", sub(BASE, "\nk2 = 0.531", "\nk2 = 5.31"), "[sections.tube] k2 = 5.31 must lie in (0, 1]"),
+     "[sections.tube] t = 15 mm must lie in 0 < t < R = 13 mm (for a solid rod write "
+     "solid = true)"),
+    ("k2", sub(BASE, "\nk2 = 0.531", "\nk2 = 5.31"),
+     "[sections.tube] k2 = 5.31 must lie in (0, 1]"),
+    ("reference0", sub(BASE, 'unit = "microstrain"', 'unit = "nm"\nreference = "ref"'),
+     "[strains] reference = 'ref' needs reference0"),
     ("late-top-key", BASE + 'solve = "global"\n',
      "[[points]] entry 1 (name = 'tip') has no key 'solve'"),
     ("dup-grating", sub(BASE, 'name = "g2"', 'name = "g1"'), "duplicate name(s) ['g1']"),

@@ -143,13 +143,14 @@ FORMS = {  # name -> (rows from (header, data), write kwargs, extra CLI args, ca
     "semicolons": (lambda h, r: [h] + r, {"delimiter": ";"}, [], []),
     "tabs": (lambda h, r: [h] + r, {"delimiter": "\t"}, [], []),
     "semicolons named": (lambda h, r: [h] + r, {"delimiter": ";"}, ["--delimiter", ";"], []),
-    "time column": (lambda h, r: [["time"] + h] + [[f"{0.01 * i:.2f}"] + x for i, x in enumerate(r)],
-                    {}, [], ["time"]),
+    "time column": (lambda h, r: [["time"] + h] + [[f"{0.01 * i:.2f}"] + x
+                                                   for i, x in enumerate(r)], {}, [], ["time"]),
     "load column, excel": (lambda h, r: [["Load case"] + h] + [[f"case {i}"] + x
                                                              for i, x in enumerate(r)],
                            {"encoding": "utf-8-sig", "delimiter": ";"}, [], ["Load case"]),
     "named index column": (lambda h, r: [h[:3] + ["stamp"] + h[3:]]
-                           + [x[:3] + [f"2024-05-01T12:00:{i:02d}"] + x[3:] for i, x in enumerate(r)],
+                           + [x[:3] + [f"2024-05-01T12:00:{i:02d}"] + x[3:]
+                              for i, x in enumerate(r)],
                            {"delimiter": "\t"}, ["--index-column", "stamp"], ["stamp"]),
 }
 

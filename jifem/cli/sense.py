@@ -24,7 +24,7 @@ def register(sub) -> None:
                    help="a strain-file column carried to the output unchanged (a label or time; "
                         "repeatable; a leading time/sample/load column is recognised without it)")
     p.add_argument("--max-microstrain", type=float, default=2e4,
-                   help="plausible limit of |strain|, microstrain (default 2e4): a warning beyond it")
+                   help="plausible |strain|, microstrain (default 2e4): a warning beyond it")
     p.add_argument("--strict", action="store_true",
                    help="refuse implausible strains instead of warning")
     p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")

@@ -24,8 +24,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jifem.inverse.model_file import MonitorModel, UNITS, check_unit, load_model, model_operator
-from jifem.inverse.model_file import output_columns
+from jifem.inverse.model_file import (MonitorModel, check_unit, load_model, model_operator,
+                                      output_columns)
+from jifem.inverse.model_schema import UNITS
 from jifem.sensors import wavelength_to_strain
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
@@ -148,8 +149,6 @@ def _to_strain(values, ref, unit, model):
     if unit == "nm":
         if model.wavelength0 is None:
             raise ValueError("strain file in nm: the model's gratings need 'wavelength0' (nm)")
-        if ref is not None and model.reference0 is None:
-            raise ValueError("model file: [strains] reference0 (nm) is needed with a reference column")
         return np.asarray(wavelength_to_strain(values, model.wavelength0, ref, model.reference0))
     return values * UNITS[unit]
 

@@ -1,9 +1,10 @@
-"""The model file of ``jifem sense``: its schema and a strict reader (docs/model-file.md).
+"""The model file of ``jifem sense``: a strict reader (docs/model-file.md).
 
 A model file (TOML, or JSON with the same keys) describes the inverse frame, its gratings and the
-strain file's unit. Every table and key is listed in :data:`SCHEMA`; the reader refuses anything
-else, naming the nearest valid name, and checks values against the stated units (lengths mm,
-moduli MPa, angles deg, wavelengths nm). Errors name the table and key as the user wrote them.
+strain file's unit. Every table and key is listed in :data:`jifem.inverse.model_schema.SCHEMA`;
+the reader refuses anything else, naming the nearest valid name, and checks values against the
+stated units (lengths mm, moduli MPa, angles deg, wavelengths nm). Errors name the table and key
+as the user wrote them.
 """
 
 from __future__ import annotations
@@ -11,108 +12,18 @@ from __future__ import annotations
 import difflib
 import json
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from jifem.config import warn_if_x32
 from jifem.frame import DOF_NAMES, SUPPORTS, Frame, default_orientation, make_frame
 from jifem.inverse import MIN_STATIONS, SOLVES, SOURCES, InverseOperator, build_operator
+from jifem.inverse.model_schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED,
+                                        SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
 from jifem.materials import isotropic
 from jifem.sections import solid_circle, tube
 from jifem.sensors import Sites, make_sites
-
-#: Strain units of the CSV and their factor to mm/mm ("nm" is converted through eq. 30).
-UNITS = {"microstrain": 1e-6, "strain": 1.0, "nm": None}
-#: Plausible Young's modulus, MPa (polymers to diamond); outside it the unit is likely wrong.
-E_RANGE_MPA = (1e2, 2e6)
-#: Largest relative difference of a given G from E / (2 (1 + nu)).
-G_TOLERANCE = 0.01
-#: Plausible Bragg wavelength, nm.
-WAVELENGTH_RANGE_NM = (200.0, 3000.0)
-#: Largest member length over outer radius; beyond it R is likely not in mm.
-MAX_SLENDERNESS = 1e4
-
-REQUIRED = "required"
-
-
-class Key(NamedTuple):
-    """One key of :data:`SCHEMA`: its type and unit as the docs write them, and its default
-    (:data:`REQUIRED`, None for optional without a default, or the value); ``shown`` is the
-    default as written in the docs when it is not a plain value."""
-
-    type: str
-    unit: str
-    default: Any
-    shown: str | None = None
-
-
-#: Every table of a model file and its keys, tables as written in TOML. ``NAME`` stands for a
-#: section name of the user's choice, ``NODE`` for a node index.
-SCHEMA = {
-    "(top level)": {
-        "solve": Key("string", "", "global"),
-        "nodes": Key("array of [x, y, z]", "mm", REQUIRED),
-    },
-    "[material]": {
-        "E": Key("number", "MPa", REQUIRED),
-        "nu": Key("number", "", REQUIRED),
-        "G": Key("number", "MPa", None, "E / (2 (1 + nu))"),
-    },
-    "[sections.NAME]": {
-        "R": Key("number", "mm", REQUIRED),
-        "t": Key("number", "mm", None, "required unless solid"),
-        "k2": Key("number", "", None, "0.531 (t/R <= 0.2), 0.62 (thicker), 0.887 (solid)"),
-        "solid": Key("boolean", "", False),
-    },
-    "[[members]]": {
-        "nodes": Key("[start, end] node indices", "", REQUIRED),
-        "section": Key("string", "", REQUIRED),
-        "form": Key("string", "", "distributed"),
-        "element": Key("string", "", None, "the form's"),
-        "orientation": Key("[x, y, z]", "", None, "global Y (Z for a member along Y)"),
-    },
-    "[supports]": {
-        "NODE": Key("string or 6 booleans", "", None, "free"),
-    },
-    "[[gratings]]": {
-        "name": Key("string", "", REQUIRED),
-        "member": Key("integer", "", REQUIRED),
-        "x": Key("number", "mm", REQUIRED),
-        "theta": Key("number", "deg", REQUIRED),
-        "beta": Key("number", "deg", REQUIRED),
-        "wavelength0": Key("number", "nm", None),
-    },
-    "[strains]": {
-        "unit": Key("string", "", "microstrain"),
-        "reference": Key("string", "", None),
-        "reference0": Key("number", "nm", None),
-        "index_columns": Key("string or array of strings", "", None),
-    },
-    "[[points]]": {
-        "name": Key("string", "", None, "point<i>"),
-        "member": Key("integer", "", REQUIRED),
-        "x": Key("number", "mm", REQUIRED),
-    },
-}
-
-#: Top-level key of each table -> its name in SCHEMA.
-_TABLES = {t.strip("[]").split(".")[0]: t for t in SCHEMA if t.startswith("[")}
-
-
-def schema_rows() -> list[tuple[str, str, str, str, str]]:
-    """(table, key, type, unit, default) of every key, as docs/model-file.md's table writes them."""
-    def shown(k: Key) -> str:
-        if k.shown is not None:
-            return k.shown
-        if k.default is None:
-            return "none"
-        if k.default is REQUIRED:
-            return REQUIRED
-        return json.dumps(k.default)
-    return [(t, key, k.type, k.unit or "-", shown(k)) for t, keys in SCHEMA.items()
-            for key, k in keys.items()]
-
 
 class MonitorModel(NamedTuple):
     """A model file, parsed and checked.
@@ -227,13 +138,13 @@ def _top(d: dict) -> None:
         raise _bad(f"expected a table of keys, got {type(d).__name__}")
     keys = SCHEMA["(top level)"]
     for k, v in d.items():
-        if k in keys or k in _TABLES:
+        if k in keys or k in TABLES:
             continue
         if isinstance(v, dict) or (isinstance(v, list) and v and isinstance(v[0], dict)):
             written = f"[{k}]" if isinstance(v, dict) else f"[[{k}]]"
-            names = [t.replace(".NAME", ".<name>") for t in _TABLES.values()]
-            close = difflib.get_close_matches(k.lower(), list(_TABLES), n=1, cutoff=0.6)
-            hint = f"; did you mean {names[list(_TABLES).index(close[0])]}?" if close else ""
+            names = [t.replace(".NAME", ".<name>") for t in TABLES.values()]
+            close = difflib.get_close_matches(k.lower(), list(TABLES), n=1, cutoff=0.6)
+            hint = f"; did you mean {names[list(TABLES).index(close[0])]}?" if close else ""
             raise _bad(f"unknown table {written}{hint} (tables: {', '.join(names)})")
         raise _bad(f"unknown top-level key {k!r}{_suggest(k, keys)} (top-level keys: "
                    f"{', '.join(keys)})")
@@ -242,7 +153,7 @@ def _top(d: dict) -> None:
             raise _bad(f"the file needs the top-level key {k!r} ({keys[k].type}, {keys[k].unit})")
     for t in ("material", "sections", "members", "gratings"):
         if t not in d:
-            raise _bad(f"the file needs the table {_TABLES[t].replace('.NAME', '.<name>')}")
+            raise _bad(f"the file needs the table {TABLES[t].replace('.NAME', '.<name>')}")
 
 
 def _material(m: dict):
@@ -435,6 +346,9 @@ def parse_model(d: dict) -> MonitorModel:
                                                            "reference")
     reference0 = None if "reference0" not in st else _wavelength(st["reference0"], "[strains]",
                                                                  "reference0")
+    if reference is not None and reference0 is None:
+        raise _bad(f"[strains] reference = {reference!r} needs reference0, the reference grating's "
+                   "unstrained wavelength (nm)")
     idx = st.get("index_columns", [])
     idx = [idx] if isinstance(idx, str) else idx
     if not isinstance(idx, list):
