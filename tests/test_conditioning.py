@@ -2,6 +2,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import numpy_end_form_map, numpy_gap
 
 from jifem import conditioning, paper
 from jifem.section_fits import sensor_matrix, shear_ratios, sites_matrix
@@ -23,13 +24,6 @@ def _random_layouts(n, m=6, seed=0):
     return jnp.asarray(x), jnp.asarray(th), jnp.asarray(be)
 
 
-def _numpy_gap(A):
-    w = np.linalg.eigvals(np.asarray(A))
-    d = np.abs(w[:, None] - w[None])
-    d[np.diag_indices(len(w))] = np.inf
-    return d.min()
-
-
 VALUE_FNS = [conditioning.eig_gap, conditioning.soft_gap, conditioning.cond, conditioning.sigma_min, conditioning.logdet,
              conditioning.soft_log_cond, conditioning.soft_sigma_min]
 
@@ -37,7 +31,7 @@ VALUE_FNS = [conditioning.eig_gap, conditioning.soft_gap, conditioning.cond, con
 def test_gap_matches_numpy_on_paper_layouts():
     for name in paper.LAYOUTS:
         A = sites_matrix(paper.layout_sites(name), SEC, MAT, paper.LAYOUT_FORM[name])
-        assert float(conditioning.eig_gap(A)) == pytest.approx(_numpy_gap(A), rel=1e-10)
+        assert float(conditioning.eig_gap(A)) == pytest.approx(numpy_gap(A), rel=1e-10)
 
 
 @pytest.mark.parametrize("fn", VALUE_FNS, ids=lambda f: f.__name__)
@@ -127,44 +121,17 @@ def test_non_square_gap_raises():
         conditioning.eig_gap(jnp.ones((8, 6)))
 
 
-def _numpy_end_form_map(rows, e5_sign=-1.0):
-    """The end-load sensor map A written out in numpy from the formulas of docs/reference.md
-    sections 2-3 (independent of jifem's strain_row, basis and sensor_matrix): tube of outer radius
-    13 mm, wall 1.5 mm, E = 75000 MPa, nu = 0.3, G = E / 2.6, k^2 = 0.531, x = x/L * 660 mm."""
-    R, t, E, nu, k2, L = 13.0, 1.5, 75000.0, 0.3, 0.531, 660.0
-    G = E / 2.6
-    area = np.pi * (R**2 - (R - t) ** 2)
-    inertia = np.pi / 4 * (R**4 - (R - t) ** 4)
-    m = E * inertia / (k2 * G * area)
-    A = []
-    for x_over_l, theta_deg, beta_deg in rows:
-        x, th, be = x_over_l * L, np.radians(theta_deg), np.radians(beta_deg)
-        c, s = np.cos(be), np.sin(be)
-        ax = c**2 - nu * s**2
-        row = np.array([ax, ax * R * np.sin(th), ax * R * np.cos(th),
-                        c * s * np.cos(th), e5_sign * c * s * np.sin(th), c * s * R])
-        H = np.zeros((6, 6))  # e = H p, p = (a1..a6)
-        H[0, 0] = 1
-        H[1, 1], H[1, 3] = x, 1
-        H[2, 2], H[2, 4] = x, 1
-        H[3, 1] = m
-        H[4, 2] = m
-        H[5, 5] = 1
-        A.append(row @ H)
-    return np.array(A)
-
-
 @pytest.mark.parametrize("name", ["C1", "C3"])
 def test_gap_of_the_paper_layouts_against_an_independent_numpy_map(name):
     """jifem's A and gap equal a numpy re-derivation with the corrected -sin(theta) on e5, and the
     paper's printed +sin(theta) (a typo, docs/reference.md section 2) gives a different gap."""
     rows = paper.LAYOUTS[name]
-    A_np = _numpy_end_form_map(rows)
+    A_np = numpy_end_form_map(rows)
     A = sites_matrix(paper.layout_sites(name), SEC, MAT, "end")
     np.testing.assert_allclose(A, A_np, rtol=1e-12, atol=1e-12)
-    assert float(conditioning.eig_gap(A)) == pytest.approx(_numpy_gap(A_np), rel=1e-10)
-    typo = _numpy_gap(_numpy_end_form_map(rows, e5_sign=+1.0))
+    assert float(conditioning.eig_gap(A)) == pytest.approx(numpy_gap(A_np), rel=1e-10)
+    typo = numpy_gap(numpy_end_form_map(rows, e5_sign=+1.0))
     if name == "C1":  # its 45-degree grating has sin(theta) != 0; C3's has sin(theta) = 0
-        assert abs(typo - _numpy_gap(A_np)) > 0.5 * _numpy_gap(A_np)
+        assert abs(typo - numpy_gap(A_np)) > 0.5 * numpy_gap(A_np)
     else:
-        assert typo == pytest.approx(_numpy_gap(A_np), rel=1e-12)
+        assert typo == pytest.approx(numpy_gap(A_np), rel=1e-12)

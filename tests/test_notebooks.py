@@ -81,11 +81,14 @@ def test_01_quickstart(tmp_path, monkeypatch):
 
 
 def test_02_paper_reproduced(tmp_path, monkeypatch):
-    """C3's gap in the notebook's Table 1 equals ``jifem table1``'s."""
-    from jifem.studies.table1 import table1
+    """C3's gap in the notebook's Table 1 equals the gap of C3's sensor map written out in numpy
+    from the reference formulas (independent of jifem's sensor map and eigenvalue code)."""
+    from conftest import numpy_end_form_map, numpy_gap
+
+    from jifem import paper
 
     gap = float(run_notebook("02_paper_reproduced", tmp_path, monkeypatch)["KEY"])
-    assert gap == pytest.approx(table1()["C3"]["gap"], rel=1e-12)
+    assert gap == pytest.approx(numpy_gap(numpy_end_form_map(paper.LAYOUTS["C3"])), rel=1e-10)
 
 
 def test_03_placement_study(tmp_path, monkeypatch):
