@@ -2,7 +2,7 @@
 
 The matrices are the sensor maps A of random layouts (x in [L/5, 4L/5], theta uniform, exactly one
 grating at 45 deg), 6x6 (end-load form, 6 gratings) and 8x8 (distributed form, 8 gratings), built
-once with jifem.sensor_matrix; the benchmark times the criterion on a batch of B of them:
+once with jifem.section_fits.sensor_matrix; the benchmark times the criterion on a batch of B of them:
 
 - ``jifem-kernel``: conditioning.eig_gap(A, method="kernel") (jifem.eig, batched plain jnp), jitted;
   skipped (with a note) while jifem.eig does not exist yet;

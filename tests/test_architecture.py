@@ -150,3 +150,37 @@ def test_the_graph_is_read():
     assert "jifem.forward.solve" in GRAPH["jifem.forward.recovery"]
     assert "jifem.cli" in GRAPH["jifem.__main__"]
     assert layer("jifem.cli.place") == len(LAYERS) - 1
+
+
+def test_top_level_re_exports_modules_and_the_core_data_types_only():
+    """The curated surface (jifem/__init__): modules and subpackages, plus the data types every
+    layer passes around and their constructors, from the core modules that define them."""
+    import inspect
+    import types
+
+    core_types = {"jifem.frame", "jifem.materials", "jifem.sections", "jifem.sensors"}
+    for name, value in vars(jifem).items():
+        if name.startswith("_") or name in {"annotations"}:
+            continue
+        if isinstance(value, types.ModuleType):
+            assert value.__name__.startswith("jifem."), name
+            assert layer(value.__name__) < len(LAYERS) - 2, f"jifem.{name} is above the library"
+            continue
+        assert inspect.getmodule(value).__name__ in core_types, f"jifem.{name} is not a core type"
+
+
+def test_subpackages_export_only_their_own_names():
+    """A subpackage re-exports what its own modules define (jifem.forward no longer hands out the
+    inverse meshes; jifem.studies not the Monte-Carlo machinery)."""
+    import inspect
+    import types
+
+    for pkg in ("forward", "inverse", "eig", "optim", "placement", "studies"):
+        mod = getattr(jifem, pkg)
+        for name, value in vars(mod).items():
+            if name.startswith("_") or isinstance(value, types.ModuleType) or isinstance(
+                    value, (int, float, str, tuple, dict)):
+                continue
+            owner = inspect.getmodule(value)
+            assert owner is not None and owner.__name__.startswith(mod.__name__ + "."), (
+                f"jifem.{pkg}.{name} comes from {owner and owner.__name__}")

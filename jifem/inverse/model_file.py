@@ -18,7 +18,9 @@ import numpy as np
 
 from jifem.config import warn_if_x32
 from jifem.frame import DOF_NAMES, SUPPORTS, Frame, default_orientation, make_frame
-from jifem.inverse import MIN_STATIONS, SOLVES, SOURCES, InverseOperator, build_operator
+from jifem.inverse.elements import MIN_STATIONS
+from jifem.inverse.operator import build_operator
+from jifem.inverse.plan import SOLVES, SOURCES, InverseOperator
 from jifem.inverse.model_schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED,
                                         SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
 from jifem.materials import isotropic
