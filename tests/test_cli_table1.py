@@ -9,7 +9,9 @@ from jifem.cli import main
 def test_table1_json_interface(capsys):
     assert main(["table1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
+    units = out.pop("units")
     assert sorted(out) == ["C1", "C2", "C3", "C4"]
+    assert units["length"] == "mm" and set(units) >= {"gap", "cond", "cond_scaled", "eigenvalues"}
     for name, row in out.items():
         assert {"gap", "cond", "eigenvalues"} <= set(row)
         ev = np.array(row["eigenvalues"])

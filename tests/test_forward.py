@@ -343,9 +343,15 @@ def test_cli_forward_json_contract(capsys):
     from jifem.cli import main
     assert main(["forward", "--case", "A", "--elements", "3", "--layout", "C1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"tip", "strains"}
+    assert set(out) == {"tip", "strains", "units"}
+    assert out["units"] == {"length": "mm", "angle": "rad", "strain": "strain"}
     assert set(out["tip"]) == {"u", "v", "w", "theta_x", "theta_y", "theta_z"}
     assert len(out["strains"]) == 6
+    # the JSON's strains are mm/mm, the text table's the same values in microstrain
+    assert main(["forward", "--case", "A", "--elements", "3", "--layout", "C1"]) == 0
+    table = capsys.readouterr().out.split("micro-strain:")[1].splitlines()[3:]
+    assert [float(row.split()[-1]) for row in table] == pytest.approx(
+        [1e6 * e for e in out["strains"]], abs=1e-3)
     assert abs(out["tip"]["v"] - (-100 * L**3 / (3 * EI) - 100 * L / GA)) < 1e-9
     assert main(["forward", "--case", "B", "--elements", "3"]) == 0
     text = capsys.readouterr().out

@@ -114,6 +114,8 @@ def test_robustness_json_has_exactly_the_specified_fields(capsys):
                  "--elements", str(N_ELEMENTS), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert {"worst", "mean", "p95"} <= set(out)
+    assert out["units"]["length"] == "mm" and out["units"]["angle"] == "rad"
+    assert out["units"]["pct"] == "%" and out["units"]["strain"] == "strain"
     assert out["case"] == "A" and out["layout"] == "C3" and out["draws"] == 16 and out["seed"] == 2
     for stat in ("worst", "mean", "p95"):
         assert set(out[stat]) == set(DOF_NAMES)

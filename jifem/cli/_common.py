@@ -10,8 +10,19 @@ import numpy as np
 from jifem.jsonable import to_jsonable
 
 
-def print_json(obj) -> None:
-    """Print one JSON object on stdout."""
+def json_units(**fields) -> dict:
+    """The ``"units"`` object of a ``--json`` output: the library's lengths in mm and angles in rad
+    (docs/reference.md section 0), plus the units of the output's own fields (e.g.
+    ``strain="strain"`` for mm/mm, as the model file's ``[strains] unit`` names it; ``pct="%"``;
+    ``"1"`` for a pure number)."""
+    return {"length": "mm", "angle": "rad", **fields}
+
+
+def print_json(obj, units: dict | None = None) -> None:
+    """Print one JSON object on stdout, with ``units`` (from :func:`json_units`) as its
+    ``"units"`` field."""
+    if units is not None:
+        obj = {**obj, "units": units}
     json.dump(to_jsonable(obj), sys.stdout)
     sys.stdout.write("\n")
 

@@ -3,14 +3,15 @@
     jifem forward --case A|B|C [--elements N] [--layout C1|C2|C3|C4]
                   [--shear-model flow|kinematic] [--json]
 
-JSON (stable): {"tip": {"u", "v", "w", "theta_x", "theta_y", "theta_z"}, "strains": [...]}
-(strains only with --layout, one per site in layout order). Units mm, rad, mm/mm.
+JSON (stable): {"tip": {"u", "v", "w", "theta_x", "theta_y", "theta_z"}, "strains": [...],
+"units"} (strains only with --layout, one per site in layout order). Units mm, rad and strain
+(mm/mm; the text table prints microstrain), as "units" says.
 """
 
 from __future__ import annotations
 
 from jifem import paper
-from jifem.cli._common import format_table, print_json
+from jifem.cli._common import format_table, json_units, print_json
 from jifem.frame import DOF_NAMES
 from jifem.studies.cantilever import forward_case
 
@@ -28,7 +29,8 @@ def register(subparsers) -> None:
                    help="also print the strains at the sites of this Table 1 layout")
     p.add_argument("--shear-model", choices=("flow", "kinematic"), default="flow",
                    help="grating shear model (default flow: thin-wall shear flow)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object (strains in mm/mm, not microstrain: see its units)")
     p.set_defaults(func=run)
 
 
@@ -37,7 +39,7 @@ def run(args) -> int:
         raise ValueError(f"--elements must be >= 1, got {args.elements}")
     out = forward_case(args.case, args.elements, args.layout, args.shear_model)
     if args.json:
-        print_json(out)
+        print_json(out, units=json_units(strain="strain"))
         return 0
     ref = paper.PAPER_TIP[args.case]
     print(f"Load case {args.case}: cantilever L = {paper.LENGTH:g} mm, {args.elements} Timoshenko "

@@ -4,7 +4,7 @@ forward reference (200-element Timoshenko model, thin-wall shear-flow grating st
 from __future__ import annotations
 
 from jifem import paper
-from jifem.cli._common import format_table, print_json
+from jifem.cli._common import format_table, json_units, print_json
 from jifem.frame import DOF_NAMES
 from jifem.inverse import SOLVES
 from jifem.studies.cantilever import reconstruct_tip
@@ -20,14 +20,14 @@ def register(sub) -> None:
     p.add_argument("--shear-model", choices=("flow", "kinematic"), default="flow",
                    help="grating model of the forward strains (default: thin-wall shear flow)")
     p.add_argument("--json", action="store_true",
-                   help='print {"ifem", "reference", "abs_error", "pct_error"} by dof')
+                   help='print {"ifem", "reference", "abs_error", "pct_error"} by dof, and "units"')
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     res = reconstruct_tip(args.case, args.layout, solve=args.solve, shear_model=args.shear_model)
     if args.json:
-        print_json(res._asdict())
+        print_json(res._asdict(), units=json_units(pct_error="%"))
         return 0
     paper_vals = paper.PAPER_IFEM[args.case][args.layout]
     rows = []

@@ -10,7 +10,7 @@ draw (largest |error| of that dof: its value, absolute and percentage error), an
 from __future__ import annotations
 
 from jifem import __version__, paper
-from jifem.cli._common import format_table, print_json
+from jifem.cli._common import format_table, json_units, print_json
 from jifem.config import x64_enabled
 from jifem.frame import DOF_NAMES
 from jifem.section_fits import FORMS
@@ -35,7 +35,7 @@ def register(sub) -> None:
     p.add_argument("--drift-ue", type=float, default=0.0,
                    help="std of a common apparent strain (temperature drift), microstrain "
                         "(default 0: off)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true", help="print one JSON object (with its units)")
     p.set_defaults(func=run)
 
 
@@ -49,7 +49,9 @@ def run(args) -> int:
                                 gauge_sigma=args.gauge_sigma, drift=args.drift_ue * 1e-6)
     out.update(x64=x64_enabled(), version=__version__)
     if args.json:
-        print_json(out)
+        print_json(out, units=json_units(
+            strain="strain", pct="%", seconds="s", rows="[x/L, deg, deg]",
+            perturbation="dtheta, dbeta rad; temperature_sigma strain; the others fractions"))
         return 0
     pw = out["paper_worst"]
     rows = []

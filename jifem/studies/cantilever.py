@@ -274,7 +274,7 @@ def robustness_case(case: str, layout: str, *, draws: int = 1000, seed: int = 0,
                     gauge_sigma: float = 0.0, drift: float = 0.0,
                     reference: CantileverReference | None = None) -> dict:
     """One robustness run as the ``jifem robustness --json`` object (less the program's
-    "x64" and "version"): :func:`robustness_json` plus the run's inputs and its timing.
+    "x64", "version" and "units"): :func:`robustness_json` plus the run's inputs and its timing.
 
     Args:
       case: load case name; layout: "C1".."C4" or a layout file
@@ -312,9 +312,9 @@ def layout_strains(reference: CantileverReference, case: str, sites: Sites,
 
 def forward_case(case: str, elements: int = paper.N_ELEMENTS, layout: str | None = None,
                  shear_model: str = "flow") -> dict:
-    """The ``jifem forward --json`` object: {"tip": {dof: value}} of the ``elements`` mesh
-    under ``case`` (mm, rad), plus "strains" (mm/mm, one per site in layout order) at the sites
-    of a Table 1 ``layout``."""
+    """The ``jifem forward --json`` object (less its "units"): {"tip": {dof: value}} of the
+    ``elements`` mesh under ``case`` (mm, rad), plus "strains" (mm/mm, one per site in layout
+    order) at the sites of a Table 1 ``layout``."""
     reference = cantilever_reference(elements, cases=(case,))
     out = {"tip": dict(zip(DOF_NAMES, (float(v) for v in reference.tip[case])))}
     if layout is not None:
