@@ -13,6 +13,10 @@ from jifem.inverse import SOLVES
 from jifem.studies.cantilever import pct_scale
 from jifem.studies.wing import PAPER_MAX_V, PAPER_RMSD
 
+#: The sign of v against the paper's Table 8 (docs/reference.md section 0).
+_V_SIGN = ("our weights act along -Y, so our v is negative where the paper prints its NDI "
+           "deflections as positive numbers (docs/reference.md section 0)")
+
 
 def _md(header, rows) -> str:
     lines = ["| " + " | ".join(map(str, header)) + " |",
@@ -207,7 +211,7 @@ def _section_wing(res: dict) -> str:
         "problem only fixes its deformation, and the sequential solve reaches the same minimum "
         "as the global one (the global solve can only win on frames with closed loops of "
         "instrumented members).\n\n" + table + "\n\nMaximum v over the nodes (Table 8; "
-        "our frame is softer):\n\n" + maxt)
+        f"our frame is softer; {_V_SIGN}):\n\n" + maxt)
 
 
 def studies_markdown(results: dict) -> str:
@@ -220,9 +224,11 @@ def studies_markdown(results: dict) -> str:
         "# Studies: robustness (Tables 5-7) and the wing frame (Tables 8-9)\n\n"
         f"Produced by `{cmd}` (jifem {meta['version']}, x64 = {meta['x64']}, seed "
         f"{meta['seed']}, {meta['draws']} draws; the same tables are in its `report.md`, the "
-        "numbers in `results.json`). One case and layout at a time: "
+        "numbers in `results.json`). One case and layout at a time, "
         f"`jifem robustness --case A --layout C3 --draws {meta['draws']} --seed {meta['seed']}` "
-        "(add `--json` for the worst/mean/p95 object).\n\n"
+        "(add `--json` for the worst/mean/p95 object) runs the same model on other draws (its "
+        "key is `jax.random.key(seed)`; `jifem paper` splits its seed among its studies), so its "
+        "worst cases differ from these within the spread of the tail.\n\n"
         "## Tables 5-7: worst case over the draws, ours / paper\n\n"
         "Perturbation model (paper eq. 29, `jifem.perturbation`): every grating misplaced by "
         "dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg while the solver assumes the "
@@ -246,7 +252,7 @@ def studies_markdown(results: dict) -> str:
         "section whose minimum does not depend on the rigid motion passed on from the previous "
         "section; the sequential solve therefore reaches the same minimum. Errors do accumulate "
         "along the spar (the RMSD is dominated by the tip), in both solves alike.\n\n"
-        "Maximum v over the nodes (Table 8):\n\n" + maxt + "\n")
+        f"Maximum v over the nodes (Table 8; {_V_SIGN}):\n\n" + maxt + "\n")
 
 
 def render_markdown(results: dict, figures: list[str], figure_note: str = "") -> str:
