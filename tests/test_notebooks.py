@@ -6,6 +6,8 @@ independently, or against a closed form. nbclient is in the ``dev`` extra, so CI
 missing nbclient is an error, never a skip. The notebooks themselves must be stored clean.
 """
 
+import ast
+import importlib
 import json
 import math
 import os
@@ -34,13 +36,17 @@ def _read(name: str):
     return nbformat.read(NOTEBOOK_DIR / f"{name}.ipynb", as_version=4)
 
 
-def run_notebook(name: str, cwd: pathlib.Path, monkeypatch) -> dict:
-    """Execute a notebook with JIFEM_QUICK=1 (this checkout's jifem first on the path) in ``cwd``;
-    return the ``NAME=value`` lines its cells printed."""
+def run_notebook(name: str, cwd: pathlib.Path, monkeypatch, n_cells: int | None = None) -> dict:
+    """Execute a notebook (up to its ``n_cells``-th code cell; default all) with JIFEM_QUICK=1 (this
+    checkout's jifem first on the path) in ``cwd``; return the ``NAME=value`` lines its cells
+    printed."""
     monkeypatch.setenv("JIFEM_QUICK", "1")
     path = os.environ.get("PYTHONPATH")
     monkeypatch.setenv("PYTHONPATH", str(ROOT) + (os.pathsep + path if path else ""))
     nb = _read(name)
+    if n_cells is not None:
+        code = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"]
+        nb.cells = nb.cells[:code[n_cells - 1] + 1]
     nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
                             resources={"metadata": {"path": str(cwd)}}).execute()
     found = {}
@@ -48,8 +54,54 @@ def run_notebook(name: str, cwd: pathlib.Path, monkeypatch) -> dict:
         for out in cell.get("outputs", []):
             if out.get("output_type") == "stream" and out.get("name") == "stdout":
                 found.update(dict(_LINE.findall(out["text"])))
-    assert "KEY" in found, f"{name}: no KEY=<value> line in the outputs"
+    assert n_cells is not None or "KEY" in found, f"{name}: no KEY=<value> line in the outputs"
     return found
+
+
+def _jifem_names(source: str):
+    """Every dotted jifem name a notebook's code reaches: ``from jifem.x import y`` gives
+    "jifem.x.y", ``import jifem`` and ``from jifem import forward as fw`` make ``jifem.a.b`` and
+    ``fw.c`` give "jifem.a.b" and "jifem.forward.c"."""
+    tree = ast.parse(source)
+    alias, names = {}, []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] == "jifem":
+                    alias[a.asname or a.name.split(".")[0]] = a.name if a.asname else "jifem"
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "jifem":
+            for a in node.names:
+                alias[a.asname or a.name] = f"{node.module}.{a.name}"
+                names.append(f"{node.module}.{a.name}")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute):
+            chain, n = [], node
+            while isinstance(n, ast.Attribute):
+                chain.append(n.attr)
+                n = n.value
+            if isinstance(n, ast.Name) and n.id in alias:
+                names.append(".".join([alias[n.id], *reversed(chain)]))
+    return names
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)
+def test_notebooks_call_only_the_public_api(name):
+    """No private name (a leading underscore anywhere in the path), nothing from the report or the
+    command line above the library (jifem/__init__.py's public-surface rule), and every name
+    exists."""
+    source = "\n".join(c.source for c in _read(name).cells if c.cell_type == "code")
+    names = _jifem_names(source)
+    assert names, name
+    for dotted in names:
+        parts = dotted.split(".")
+        assert not any(p.startswith("_") for p in parts), f"{name}: private name {dotted}"
+        assert parts[1:2] not in (["report"], ["cli"]), f"{name}: {dotted} is above the library"
+        obj = importlib.import_module("jifem")
+        for i, p in enumerate(parts[1:], 2):
+            if not hasattr(obj, p):  # a submodule not imported by its package
+                obj = importlib.import_module(".".join(parts[:i]))
+            else:
+                obj = getattr(obj, p)
 
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
@@ -105,13 +157,15 @@ def test_03_placement_study(tmp_path, monkeypatch):
     assert float(conditioning.eig_gap(A)) == pytest.approx(refined, rel=1e-7)
 
 
-def test_04_realtime_monitoring(tmp_path, monkeypatch):
-    """The streamed tip v of the strain file's last sample equals its one-by-one reconstruction
-    (and the forward reference within 1 %)."""
+def test_04_realtime_monitoring(monkeypatch):
+    """Run as a user opens it (in notebooks/, JIFEM_EXAMPLES unset: the default ../examples): the
+    streamed tip v of the strain file's last sample equals its one-by-one reconstruction (and the
+    forward reference within 1 %)."""
     from jifem.inverse import reconstruct
     from jifem.inverse.io import load_model, model_operator
 
-    v = float(run_notebook("04_realtime_monitoring", tmp_path, monkeypatch)["KEY"])
+    monkeypatch.delenv("JIFEM_EXAMPLES", raising=False)
+    v = float(run_notebook("04_realtime_monitoring", NOTEBOOK_DIR, monkeypatch)["KEY"])
     ex = ROOT / "examples" / "cantilever"
     model = load_model(str(ex / "model.toml"))
     lines = [ln for ln in (ex / "strains.csv").read_text().splitlines() if ln.strip()]
@@ -122,3 +176,12 @@ def test_04_realtime_monitoring(tmp_path, monkeypatch):
     ref = (ex / "reference.csv").read_text().splitlines()
     ref_v = float(ref[-1].split(",")[ref[0].split(",").index("tip.v")])
     assert abs(v - ref_v) <= 0.01 * abs(ref_v), (v, ref_v)
+
+
+def test_04_finds_the_examples_named_by_jifem_examples(tmp_path, monkeypatch):
+    """JIFEM_EXAMPLES names the folder; one without the examples is refused with what to do."""
+    monkeypatch.setenv("JIFEM_EXAMPLES", str(ROOT / "examples"))
+    run_notebook("04_realtime_monitoring", tmp_path, monkeypatch, n_cells=3)  # loads the model
+    monkeypatch.setenv("JIFEM_EXAMPLES", str(tmp_path))
+    with pytest.raises(nbclient.exceptions.CellExecutionError, match="set JIFEM_EXAMPLES"):
+        run_notebook("04_realtime_monitoring", tmp_path, monkeypatch, n_cells=2)

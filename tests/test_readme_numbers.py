@@ -56,6 +56,14 @@ def check(printed, value, what):
     assert agrees(printed, value), f"{what}: the document says {printed}, the command gives {value}"
 
 
+def search(pattern: str, text: str):
+    """``re.search`` with every space of ``pattern`` matching any run of white space (so that a
+    sentence may be re-wrapped); asserts that the sentence is there."""
+    m = re.search(pattern.replace(" ", r"\s+"), text)
+    assert m, f"the documents no longer say {pattern!r}"
+    return m
+
+
 def table_rows(text: str, first: str) -> list[list[str]]:
     """The cells of the rows of the markdown table whose first cell is ``first``."""
     out = []
@@ -106,8 +114,7 @@ def test_table1_in_the_readme(cli):
 
 def test_the_printed_sin_theta_claim():
     """"with the paper's printed +sin θ, C1 would read 2.85 and C3 would not change"."""
-    m = re.search(rf"printed \+sin θ, C1 would read ({NUMBER}) and C3 would not\s+change", README)
-    assert m, "the README's +sin(theta) sentence moved"
+    m = search(rf"printed \+sin θ, C1 would read ({NUMBER}) and C3 would not change", README)
     check(m.group(1), numpy_gap(numpy_end_form_map(paper.LAYOUTS["C1"], e5_sign=+1.0)),
           "C1's gap with +sin(theta)")
     c3 = paper.LAYOUTS["C3"]
@@ -127,7 +134,7 @@ def test_forward_tips(cli, doc):
 
 
 def test_forward_mesh_and_wing_tips_in_forward_md(cli):
-    m = re.search(rf"C with 10\s+elements: v = ({NUMBER}), w = ({NUMBER}) mm", FORWARD_MD)
+    m = search(rf"C with 10 elements: v = ({NUMBER}), w = ({NUMBER}) mm", FORWARD_MD)
     tip = cli("forward", "--case", "C", "--elements", "10")["tip"]
     check(m.group(1), tip["v"], "case C, 10 elements, v")
     check(m.group(2), tip["w"], "case C, 10 elements, w")
@@ -160,12 +167,12 @@ def test_the_readme_s_claims_on_tables_2_4(cli):
                 for c in cases for d in dofs]
 
     every = ("v", "w", "theta_y", "theta_z")
-    m = re.search(rf"C4 within ({NUMBER}) % everywhere, C3\s+within ({NUMBER}) %", README)
+    m = search(rf"C4 within ({NUMBER}) % everywhere, C3 within ({NUMBER}) %", README)
     assert max(pct("C4", "ABC", every)) <= float(m.group(1))
     assert max(pct("C3", "ABC", every)) <= float(m.group(2))
-    lo, hi = re.search(r"C1 loses (\d+)-(\d+) % under B and C", README).groups()
+    lo, hi = search(r"C1 loses (\d+)-(\d+) % under B and C", README).groups()
     assert all(int(lo) - 0.5 <= p < int(hi) + 0.5 for p in pct("C1", "BC", ("v", "w")))
-    m = re.search(rf"C1 errs by ({NUMBER}) % although", README)
+    m = search(rf"C1 errs by ({NUMBER}) % although", README)
     for p in pct("C1", "A", ("v", "w")):
         check(m.group(1), p, "C1's error under A")
 
@@ -186,7 +193,7 @@ def test_tables_2_4_in_inverse_md(cli):
                     check(printed, value, f"docs/inverse.md Table {case}: {name} {d}")
                 n += 1
     assert n == 48
-    m = re.search(rf"largest \|theta_x\| = ({NUMBER}) rad, (C\d) under ([ABC])", INVERSE_MD)
+    m = search(rf"largest \|theta_x\| = ({NUMBER}) rad, (C\d) under ([ABC])", INVERSE_MD)
     twist = {(c, name): abs(cli("reconstruct", "--case", c, "--layout", name)["ifem"]["theta_x"])
              for c in paper.LOAD_CASES for name in paper.LAYOUT_ORDER}
     worst = max(twist, key=twist.get)
@@ -195,10 +202,9 @@ def test_tables_2_4_in_inverse_md(cli):
 
 
 def test_one_robustness_entry_in_the_readme(cli):
-    m = re.search(r"`(jifem robustness --case A --layout C3 --draws 1000 --seed 0)` runs"
-                  rf"(?s:.*?)for v it gives worst ({NUMBER}) mm \(AE ({NUMBER}),\s+PE ({NUMBER}) %\), "
-                  rf"mean AE ({NUMBER}), p95 AE ({NUMBER}) \(({NUMBER}) %\)", README)
-    assert m, "the README's jifem robustness sentence moved"
+    m = search(r"`(jifem robustness --case A --layout C3 --draws 1000 --seed 0)` runs"
+               rf"(?s:.*?)for v it gives worst ({NUMBER}) mm \(AE ({NUMBER}), PE ({NUMBER}) %\), "
+               rf"mean AE ({NUMBER}), p95 AE ({NUMBER}) \(({NUMBER}) %\)", README)
     out = cli(*m.group(1).split()[1:])
     got = (out["worst"]["v"]["value"], out["worst"]["v"]["abs"], out["worst"]["v"]["pct"],
            out["mean"]["v"]["abs"], out["p95"]["v"]["abs"], out["p95"]["v"]["pct"])
@@ -258,12 +264,12 @@ def test_wing_values_in_inverse_md_and_studies_md(wing_result):
         for step, (printed, value) in enumerate(zip(row[1:], values)):
             check(printed, value, f"docs/studies.md max v {label}, step {step}")
     for text in (STUDIES_MD, README):  # the sign of v against Table 8 (reference.md section 0)
-        assert re.search(r"our v is\s+negative where the paper", text)
+        search(r"our v is negative where the paper", text)
 
 
 def test_wing_tips_in_forward_md(wing_result):
-    m = re.search(rf"tip moves v = ({NUMBER}) mm under the 5.57 kg tip load and ({NUMBER}) mm "
-                  r"under the 6.02 kg\s+distributed load", FORWARD_MD)
+    m = search(rf"tip moves v = ({NUMBER}) mm under the 5.57 kg tip load and ({NUMBER}) mm under "
+               r"the 6.02 kg distributed load", FORWARD_MD)
     tip_vi = [s[:2] for s in wing.LOAD_STEPS].index(("tip", "vi"))
     dist_v = [s[:2] for s in wing.LOAD_STEPS].index(("distributed", "v"))
     check(m.group(1), wing_result.reference[tip_vi, -1, 1], "wing tip v, 5.57 kg")
