@@ -1,4 +1,4 @@
-"""Inverse frame elements, assembly and the real-time strain-to-shape operator (SPEC section 6)."""
+"""Inverse frame elements, assembly, the real-time strain-to-shape operator G (docs/reference.md section 6), and the model and strain files of `jifem sense`."""
 
 from jifem.inverse.elements import DEFAULT_STATIONS as DEFAULT_STATIONS
 from jifem.inverse.elements import MIN_STATIONS as MIN_STATIONS
@@ -25,3 +25,7 @@ from jifem.inverse.operator import inverse_operator as inverse_operator
 from jifem.inverse.operator import reconstruct as reconstruct
 from jifem.inverse.stations import solve_station_strains as solve_station_strains
 from jifem.inverse.stations import station_operator as station_operator
+from jifem.inverse.io import sense as sense
+from jifem.inverse.model_file import MonitorModel as MonitorModel
+from jifem.inverse.model_file import load_model as load_model
+from jifem.inverse.model_file import model_operator as model_operator

@@ -12,6 +12,7 @@ from jifem.placement.layout import LayoutSpace as LayoutSpace
 from jifem.placement.layout import best_choice as best_choice
 from jifem.placement.layout import bounds as bounds
 from jifem.placement.layout import decode as decode
+from jifem.placement.layout import layout_rows as layout_rows
 from jifem.placement.layout import layout_space as layout_space
 from jifem.placement.layout import make_objective as make_objective
 from jifem.placement.search import PlacementResult as PlacementResult
