@@ -1,6 +1,6 @@
 """Type aliases and the unit convention used throughout jifem.
 
-Units (SPEC section 0): lengths mm, forces N, moduli and stresses MPa, moments N*mm, angles rad.
+Units (docs/reference.md section 0): lengths mm, forces N, moduli and stresses MPa, moments N*mm, angles rad.
 Degrees appear only at the edges (command line, tables, plots).
 
 Shape names used in docstrings:

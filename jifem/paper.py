@@ -1,4 +1,4 @@
-"""The paper's data (Zhao et al., Sensors 2018), as SPEC section 7 states it.
+"""The paper's data (Zhao et al., Sensors 2018), as docs/reference.md section 7 states it.
 
 Lengths mm, forces N, moduli MPa. Layout rows are printed as (x/L, theta_deg, beta_deg); use
 :func:`layout_sites` to get :class:`~jifem.sensors.Sites` in mm and rad (the only conversion).
@@ -69,7 +69,7 @@ def layout_sites(name: str, length: float = LENGTH) -> Sites:
     return sites_from_degrees(LAYOUTS[name], length)
 
 
-#: Load cases (SPEC section 7). Forces in global axes (the tube runs along X from the clamp).
+#: Load cases (docs/reference.md section 7). Forces in global axes (the tube runs along X from the clamp).
 #: tip: force on the free end; per_node: force on each free node of the reference mesh;
 #: point: extra forces at the nodes nearest to x/L.
 LOAD_CASES = {
@@ -120,7 +120,7 @@ PAPER_WORST = {c: {k: dict(zip(DOF_NAMES, v)) for k, v in d.items()} for c, d in
 PERTURBATION = types.MappingProxyType(
     {"dx_over_L": 0.05, "dtheta_deg": 9.0, "dbeta_deg": 9.0, "noise_3sigma": 0.05})
 
-#: Wing frame (Section 4.2, SPEC section 7).
+#: Wing frame (Section 4.2, docs/reference.md section 7).
 WING = types.MappingProxyType({
     "span": 2000.0, "n_sections": 3, "section_length": 666.0,
     "main_radius": 13.0, "rear_radius": 11.5, "thickness": 1.5,

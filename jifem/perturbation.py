@@ -1,4 +1,4 @@
-"""Perturbation model of the robustness study (SPEC section 7, paper eq. 29), reusable.
+"""Perturbation model of the robustness study (docs/reference.md section 7, paper eq. 29), reusable.
 
 One draw perturbs every grating i independently:
 

@@ -1,4 +1,4 @@
-"""Section-strain forms H(x) and the sensor-to-parameter map A (paper eqs. 16-21, SPEC section 3).
+"""Section-strain forms H(x) and the sensor-to-parameter map A (paper eqs. 16-21, docs/reference.md section 3).
 
 Equilibrium ties shear strain to the slope of curvature, e4 = m_y e2', e5 = m_z e3', with
 m_y = E Iy / (k2z G A) and m_z = E Iz / (k2y G A) (mm^2). Two forms of the section strains:

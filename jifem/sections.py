@@ -9,7 +9,7 @@ import jax
 
 from jifem._typing import Array
 
-#: Shear correction factors k^2 (SPEC section 1; paper Section 3, after Gherlone et al.).
+#: Shear correction factors k^2 (docs/reference.md section 1; paper Section 3, after Gherlone et al.).
 K2_THIN_TUBE = 0.531
 K2_THICK_TUBE = 0.62
 K2_SOLID = 0.887

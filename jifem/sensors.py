@@ -1,6 +1,6 @@
 """Strain gratings on a circular member: sites, the strain-transfer row, FBG wavelengths.
 
-A site is (member, x, theta, beta) (SPEC section 0): x in mm from the member's start node, theta the
+A site is (member, x, theta, beta) (docs/reference.md section 0): x in mm from the member's start node, theta the
 circumferential angle from +y towards +z (surface point y = R cos theta, z = R sin theta), beta the
 grating's angle from the member axis, turning towards the +theta tangent.
 """
@@ -15,7 +15,7 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 
-#: Photo-elastic coefficient of silica fibre (SPEC section 7).
+#: Photo-elastic coefficient of silica fibre (docs/reference.md section 7).
 PHOTOELASTIC_SILICA = 0.22
 
 
@@ -84,7 +84,7 @@ def strain_row(theta: ArrayLike, beta: ArrayLike, radius: ArrayLike, nu: ArrayLi
     eps(theta, beta) = (c^2 - nu s^2)(e1 + R sin(theta) e2 + R cos(theta) e3)
                        + c s (cos(theta) e4 - sin(theta) e5 + R e6),  c = cos beta, s = sin beta.
 
-    The paper prints +sin(theta) on e5; the kinematics (SPEC section 1-2) give the minus sign.
+    The paper prints +sin(theta) on e5; the kinematics (docs/reference.md sections 1-2) give the minus sign.
     The hoop strain of the surface is -nu eps_x (uniaxial stress in the wall).
 
     Args:
@@ -115,7 +115,7 @@ def wavelength_to_strain(wavelength: ArrayLike, wavelength0: ArrayLike,
                          reference: ArrayLike | None = None,
                          reference0: ArrayLike | None = None,
                          photoelastic: float = PHOTOELASTIC_SILICA) -> Array:
-    """Strain of a fibre Bragg grating from its Bragg wavelength (paper eq. 30, SPEC section 7).
+    """Strain of a fibre Bragg grating from its Bragg wavelength (paper eq. 30, docs/reference.md section 7).
 
     The Bragg shift obeys dlambda/lambda0 = (1 - p_e) eps + (thermal term). This returns
     eps = (dlambda/lambda0 - dlambda_ref/lambda_ref0) / (1 - p_e): the relative shift of a

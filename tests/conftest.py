@@ -82,7 +82,7 @@ def scaled_err(got, want):
 
 END_LOADS = dict(tip=(40.0, -100.0, 80.0), torque=2.0e3)
 UNIFORM = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.3, -1.0, 1.5), mx=4.0)
-#: Transverse uniform load only: the distributed grating fit has constant e1, e6 (SPEC section 3).
+#: Transverse uniform load only: the distributed grating fit has constant e1, e6 (docs/reference.md section 3).
 TRANSVERSE = dict(tip=(10.0, 5.0, -20.0), torque=500.0, q=(0.0, -1.0, 1.5))
 
 

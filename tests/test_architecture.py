@@ -184,3 +184,23 @@ def test_subpackages_export_only_their_own_names():
             owner = inspect.getmodule(value)
             assert owner is not None and owner.__name__.startswith(mod.__name__ + "."), (
                 f"jifem.{pkg}.{name} comes from {owner and owner.__name__}")
+
+
+def test_no_document_or_docstring_cites_a_file_users_do_not_have():
+    """Citations point to the project's own docs/reference.md, never to the team's SPEC."""
+    import re
+
+    repo = ROOT.parent
+    paths = [repo / "README.md", *(repo / d for d in ("jifem", "docs", "notebooks", "examples",
+                                                        "benchmarks", "tests"))]
+    cited = []
+    for base in paths:
+        files = [base] if base.is_file() else [p for p in base.rglob("*") if p.suffix in
+                                               {".py", ".md", ".ipynb", ".toml"}]
+        for f in files:
+            if f.name == "test_architecture.py":
+                continue
+            for i, line in enumerate(f.read_text(errors="replace").splitlines(), 1):
+                if re.search(r"\bSPEC\b", line):
+                    cited.append(f"{f.relative_to(repo)}:{i}")
+    assert not cited, cited

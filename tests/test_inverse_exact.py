@@ -2,7 +2,7 @@
 
 The closed form (written here, independent of jifem.forward): a member along x, clamped at x = 0,
 with tip forces, a tip torque and polynomial distributed loads. Section forces follow from statics,
-section strains from the constitutive law (SPEC section 1), and the displacements by integrating
+section strains from the constitutive law (docs/reference.md section 1), and the displacements by integrating
 the strain definitions from the clamp: theta_y = int e2, theta_z = -int e3, v = int (e5 + theta_z),
 w = int (e4 - theta_y), u = int e1, theta_x = int e6.
 """

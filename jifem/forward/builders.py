@@ -1,13 +1,13 @@
 """The paper's structures for the forward model: the cantilever tube and a two-spar wing frame.
 
-Cantilever (SPEC section 7): along global X from a clamp at node 0, local y = Y, local z = Z.
+Cantilever (docs/reference.md section 7): along global X from a clamp at node 0, local y = Y, local z = Z.
 Load cases A, B, C as in :data:`jifem.paper.LOAD_CASES`. Cases B and C put a force on every free
 node of the paper's 200-element mesh; for ``n_elements != 200`` the per-node force is scaled by
 200 / n_elements, so that the total force (and, in the limit, its distribution) stays the paper's.
 C's four 150 N forces go to the nodes nearest x = 0.245 L, 0.495 L, 0.745 L, 0.995 L (on the
 200-element mesh these are nodes 49, 99, 149, 199 exactly).
 
-Wing (SPEC section 7, paper Section 4.2): main spar (R = 13) on the global X axis, rear spar
+Wing (docs/reference.md section 7, paper Section 4.2): main spar (R = 13) on the global X axis, rear spar
 (R = 11.5) parallel to it at z = chord, both t = 1.5, clamped at the root; ribs between the spars
 at the section boundaries. The section boundaries default to span * k / n_sections (three
 sections of 666.7 mm for the 2 m spar: the paper's "L = 666 mm", rounded so that the three
@@ -43,7 +43,7 @@ def paper_cantilever(n_elements: int = paper.N_ELEMENTS) -> Frame:
 
 
 def cantilever_loads(frame: Frame, case: str) -> Loads:
-    """Load case "A", "B" or "C" (SPEC section 7) on a cantilever from :func:`paper_cantilever`.
+    """Load case "A", "B" or "C" (docs/reference.md section 7) on a cantilever from :func:`paper_cantilever`.
 
     A: tip force F_Y = -100 N, F_Z = 80 N. B: F_Y = -1 N, F_Z = 1.5 N per free node. C: F_Y = +1 N
     per free node, plus F_Z = 150 N at the nodes nearest x = 0.245 L, 0.495 L, 0.745 L, 0.995 L.

@@ -2,7 +2,7 @@
 
 Local dof order of one member: (u1, v1, w1, theta_x1, theta_y1, theta_z1, u2, ..., theta_z2),
 all right-handed about the member's local axes (x along the member, y, z from
-:func:`jifem.frame.member_axes`). With the kinematics of SPEC section 1 (u_x = u + z theta_y -
+:func:`jifem.frame.member_axes`). With the kinematics of docs/reference.md section 1 (u_x = u + z theta_y -
 y theta_z), the Euler-Bernoulli limits are v' = theta_z and w' = -theta_y.
 
 Shear parameters, one per bending plane:

@@ -6,14 +6,14 @@ equilibrium of the part [0, x] (local axes, forces on the +x face):
     N = -F1x - qx x,  Qy = -F1y - qy x,  Qz = -F1z - qz x,  Mx = -M1x,
     My = -M1y - F1z x - qz x^2/2,  Mz = M1z - F1y x - qy x^2/2,
 
-where (F1, M1) act on the member at its start node and My, Mz are the SPEC section 1 resultants
+where (F1, M1) act on the member at its start node and My, Mz are the docs/reference.md section 1 resultants
 (My = int sigma z dA = EIy e2, Mz = int sigma y dA = EIz e3), so that My' = Qz and Mz' = Qy.
 The section strains are e = (N/EA, My/EIy, Mz/EIz, Qz/(k2z GA), Qy/(k2y GA), Mx/GJ), and the
 displacements integrate e1 = u', e2 = theta_y', e3 = -theta_z', e4 = w' + theta_y,
 e5 = v' - theta_z, e6 = theta_x' from the start node: exact (polynomials up to x^4) for nodal and
 uniform member loads.
 
-Two grating models (SPEC sections 2 and 7): "kinematic", the strain row of the section strains,
+Two grating models (docs/reference.md sections 2 and 7): "kinematic", the strain row of the section strains,
 and "flow", thin-wall shear flow from the section forces. Their axial parts agree; the shear
 parts differ by the factor 2 k2 (k2 G A against G pi R_mean t with A = 2 pi R_mean t).
 
@@ -47,7 +47,7 @@ class MemberState(NamedTuple):
     Attributes:
       displacement: (..., 3) (u, v, w) in the member's local axes, mm.
       rotation: (..., 3) (theta_x, theta_y, theta_z) local, rad.
-      forces: (..., 6) (N, Qy, Qz, Mx, My, Mz), N and N*mm (SPEC section 1 signs).
+      forces: (..., 6) (N, Qy, Qz, Mx, My, Mz), N and N*mm (docs/reference.md section 1 signs).
       strains: (..., 6) section strains e1..e6 (e2, e3, e6 in 1/mm).
       displacement_global: (..., 3) displacement in global axes, mm.
       rotation_global: (..., 3) rotation in global axes, rad.
@@ -152,8 +152,8 @@ def site_strains(model: ForwardModel, solution: ForwardSolution, sites: Sites,
       solution: one load case's :class:`~jifem.forward.solve.ForwardSolution`.
       sites: :class:`~jifem.sensors.Sites` on the members of ``model.frame`` (x local, mm; theta,
         beta rad); fields of any common shape (...,), traced allowed.
-      shear_model: "flow" (thin-wall shear flow from the section forces, SPEC section 7) or
-        "kinematic" (``strain_row @ e``, SPEC section 2).
+      shear_model: "flow" (thin-wall shear flow from the section forces, docs/reference.md section 7) or
+        "kinematic" (``strain_row @ e``, docs/reference.md section 2).
       side: at a node between two collinear members: "mean" of both sides, "left" (the member
         ending there) or "right" (the member starting there).
 

@@ -183,7 +183,7 @@ def solve(model: ForwardModel, loads: Loads) -> ForwardSolution:
       :class:`ForwardSolution`.
 
     References:
-      SPEC sections 1 and 7.
+      docs/reference.md sections 1 and 7.
     """
     frame = model.frame
     q_local, f_eq_local, _ = member_equivalent_loads(frame, loads.member_uniform)

@@ -1,4 +1,4 @@
-"""The two inverse Timoshenko frame elements (SPEC section 6; paper eqs. 4-12).
+"""The two inverse Timoshenko frame elements (docs/reference.md section 6; paper eqs. 4-12).
 
 Both are reconstructions that reproduce the exact Timoshenko solutions they are meant for; after
 exact static condensation of their interior dof each has 2 nodes x 6 dof in local axes,
@@ -158,7 +158,7 @@ def shape_rows(kind: str, xi: ArrayLike, length: ArrayLike) -> tuple[Array, Arra
 
     Returns:
       (N, B), each (..., 6, n_generalised): u(x) = N q (u, v, w mm; theta rad) and e(x) = B q, the
-      six section strains of SPEC section 1 (e1 = u', e2 = theta_y', e3 = -theta_z',
+      six section strains of docs/reference.md section 1 (e1 = u', e2 = theta_y', e3 = -theta_z',
       e4 = w' + theta_y, e5 = v' - theta_z, e6 = theta_x').
     """
     N0, N1, B0, B1 = _shape_tensors(check_element(kind))

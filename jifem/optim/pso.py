@@ -1,4 +1,4 @@
-"""Particle swarm optimisation as a pure step on a pytree state (paper eqs. 25-27, SPEC section 5).
+"""Particle swarm optimisation as a pure step on a pytree state (paper eqs. 25-27, docs/reference.md section 5).
 
 Minimisation: criteria that are maximised are negated by the caller (the placement registry does
 it). One iteration is

@@ -1,4 +1,4 @@
-"""Gradient refinement with optax inside a box (SPEC section 5).
+"""Gradient refinement with optax inside a box (docs/reference.md section 5).
 
 Minimisation of a smoothed cost under the bounds, through the sigmoid reparametrisation
 x = lower + (upper - lower) sigmoid(u), iterated by ``lax.scan``. The true (unsmoothed) cost is

@@ -1,4 +1,4 @@
-"""Layout parametrisation of the placement search (SPEC section 5, paper eq. 24).
+"""Layout parametrisation of the placement search (docs/reference.md section 5, paper eq. 24).
 
 A layout of m gratings on one member is the search vector z = (x_1..x_m, theta_1..theta_m)
 (mm, rad; 2 m dimensions) plus a discrete choice of which rows carry the tilted gratings

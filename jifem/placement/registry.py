@@ -1,8 +1,8 @@
-"""Registry of placement criteria (SPEC section 4): ``CRITERIA[name] -> Criterion``.
+"""Registry of placement criteria (docs/reference.md section 4): ``CRITERIA[name] -> Criterion``.
 
 Names: ``gap`` (the paper's eq. 24, in its convention: mm, rows in sensor order), ``cond``,
 ``sigma_min``, ``logdet`` (on the column-scaled A: order- and unit-free) and ``robust`` (the
-95th percentile of the tip error under the perturbation model of SPEC section 7, worst over the
+95th percentile of the tip error under the perturbation model of docs/reference.md section 7, worst over the
 paper's loads A-C; see :mod:`jifem.placement.robust_criterion`).
 
 Each entry gives the true value ``value(sites, problem)``, the smoothed ``smooth(sites,

@@ -1,4 +1,4 @@
-"""The direct placement criterion: tip reconstruction error under perturbations (SPEC sections 4, 7).
+"""The direct placement criterion: tip reconstruction error under perturbations (docs/reference.md sections 4, 7).
 
 For a nominal layout, every Monte-Carlo draw misplaces the gratings (:mod:`jifem.perturbation`),
 reads the forward solver's exact strains at the actual sites (thin-wall shear flow, mean of the
