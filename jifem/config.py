@@ -43,3 +43,47 @@ def warn_if_x32(where: str, stacklevel: int = 3) -> bool:
                   "ill-conditioned and float32 results can be off by several percent: call "
                   "jifem.config.enable_x64() first", Float32Warning, stacklevel=stacklevel)
     return True
+
+
+#: Environment variables of the persistent compilation cache (docs/placement.md).
+CACHE_DIR_ENV = "JIFEM_CACHE_DIR"
+NO_CACHE_ENV = "JIFEM_NO_CACHE"
+
+
+def compilation_cache_dir() -> str | None:
+    """Folder of jifem's persistent compilation cache, or None when it is switched off.
+
+    ``$JIFEM_CACHE_DIR`` if set (``off``, ``0``, ``none`` or empty: off); else
+    ``$XDG_CACHE_HOME/jifem`` or ``~/.cache/jifem``. ``JIFEM_NO_CACHE=1`` switches it off.
+    """
+    import os  # noqa: PLC0415
+
+    if os.environ.get(NO_CACHE_ENV, "").strip() not in ("", "0"):
+        return None
+    env = os.environ.get(CACHE_DIR_ENV)
+    if env is not None:
+        return None if env.strip().lower() in ("", "off", "0", "none") else os.path.expanduser(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "jifem")
+
+
+def enable_compilation_cache(path: str | None = None) -> str | None:
+    """Switch on JAX's persistent compilation cache (called by the CLI, never at import).
+
+    A second identical command then loads its compiled programs instead of compiling them again.
+    Every program is cached, however quick its compilation or small its executable
+    (``jax_persistent_cache_min_compile_time_secs = 0``, ``..._min_entry_size_bytes = -1``).
+
+    Args:
+      path: cache folder; None: :func:`compilation_cache_dir` (which may say off).
+
+    Returns:
+      The folder used, or None when the cache is off.
+    """
+    path = compilation_cache_dir() if path is None else path
+    if path is None:
+        return None
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    return path

@@ -299,7 +299,8 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
     False) the swarm axis is sharded over a 1-D mesh of all devices
     (``NamedSharding(mesh, P("swarm"))``); the number of swarms must then be a multiple of the
     device count. With ``chunk``, the iterations run in jitted chunks of that many (the results
-    are the same) and ``callback(iterations_done, state)`` is called after each (progress).
+    are the same) and ``callback(iterations_done, state)`` is called after each (progress); a
+    callback that returns True stops the run there (the history then ends at that chunk).
 
     Args:
       keys: (n_swarms,) PRNG keys.
@@ -309,7 +310,7 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
       n_particles, n_iterations: per swarm.
       shard: None: shard when more than one device exists; True/False force it.
       chunk: iterations per jitted call (None: all at once).
-      callback: called as ``callback(done, state)`` after each chunk, outside jit.
+      callback: called as ``callback(done, state)`` after each chunk, outside jit; True: stop.
 
     Returns:
       :class:`PSOResult` with a leading (n_swarms,) axis on every field.
@@ -353,8 +354,8 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
                                     jnp.asarray(done, jnp.int32), n, impl, sharding)
         histories.append(hist)
         done += n
-        if callback is not None:
-            callback(done, states)
+        if callback is not None and callback(done, states):
+            break
     history = histories[0] if len(histories) == 1 else jnp.concatenate(histories, axis=1)
     return PSOResult(state=states, history=history)
 

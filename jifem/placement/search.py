@@ -1,10 +1,14 @@
-"""Placement search: PSO swarms over layouts, then optax refinement of the best particles.
+"""Placement search: PSO swarms over layouts, then optax refinement and a Nelder-Mead polish.
 
 ``place(key, "gap", problem, space)`` runs ``n_swarms`` independent swarms (vmapped over keys,
-sharded over devices when there are several), takes the ``n_refine`` best personal bests of all
-swarms, refines each at its best tilt choice with Adam on the criterion's smoothed variant
-(sigmoid-bounded, keeping the best iterate by the true value), and returns the best layout by
-the true criterion with its tilt choice re-optimised over all choices.
+sharded over devices when there are several). For a criterion that depends on the row order
+(the gap) the tilt slot is a per-particle search variable (:mod:`jifem.placement.tilt_slot`: one
+evaluation per particle, not m). The swarms' bests (one per swarm: distinct starts) then get
+their best tilt choice over all choices, optionally ``refine_steps`` Adam steps on the smoothed
+criterion (:mod:`jifem.optim.refine`), and an exact polish of the true criterion by batched
+Nelder-Mead with successive halving (:mod:`jifem.placement.polish`). The best layout by the true
+criterion is returned with its tilt choice re-optimised over all choices. A threshold stops the
+swarms (at the next chunk), the refinement's selection and the polish as soon as it is reached.
 """
 
 from __future__ import annotations
@@ -18,9 +22,12 @@ import numpy as np
 import optax
 
 from jifem._typing import Array
+from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
 from jifem.placement import layout as lay
+from jifem.placement import polish as pl
+from jifem.placement import tilt_slot
 from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get
 from jifem.sensors import Sites
 
@@ -33,12 +40,15 @@ class PlacementResult(NamedTuple):
       z: (2 m,) its search vector.
       value: its true criterion value (in the criterion's own sense).
       choice: index of its tilt choice (:func:`jifem.placement.layout.tilt_choices`).
-      pso_value: best value found by the swarms alone (before refinement).
+      pso_value: best value found by the swarms alone (before refinement and polish).
+      polish_value: best value after the polish (the swarms' value when there is none).
       history: (n_swarms, n_iterations) best value of each swarm after each iteration, in the
         criterion's sense.
       iterations: (n_swarms,) iterations each swarm performed (fewer if it hit the threshold).
-      evaluations: number of (layout, tilt choice) criterion evaluations, refinement included.
+      evaluations: number of (layout, tilt choice) criterion evaluations, refinement and
+        polish included.
       seconds: wall time of the search (compilation included).
+      reached: whether the threshold was reached (False without one).
     """
 
     sites: Sites
@@ -46,10 +56,16 @@ class PlacementResult(NamedTuple):
     value: float
     choice: int
     pso_value: float
+    polish_value: float
     history: np.ndarray
     iterations: np.ndarray
     evaluations: int
     seconds: float
+    reached: bool
+
+
+#: Iterations per jitted chunk when a threshold may stop the swarms.
+CHUNK = 25
 
 
 def _sign(sense: str) -> float:
@@ -59,8 +75,10 @@ def _sign(sense: str) -> float:
 def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, *,
           n_swarms: int = 4, n_particles: int = pso.N_PARTICLES,
           n_iterations: int = pso.N_ITERATIONS, refine_steps: int = 200, n_refine: int = 8,
-          params: pso.PSOParams | None = None, threshold: float | None = None,
-          learning_rate: float = 0.02, shard: bool | None = None, chunk: int | None = None,
+          polish_steps: int = 0, n_polish: int | None = None, slot_search: bool = True,
+          params: pso.PSOParams | None = None, polish_params: nm.NMParams | None = None,
+          threshold: float | None = None, learning_rate: float = 0.02,
+          shard: bool | None = None, chunk: int | None = None,
           progress: Callable[[int, float], None] | None = None) -> PlacementResult:
     """Search the best layout of ``criterion`` (a registry name).
 
@@ -72,14 +90,23 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
         criterion and the problem's form (:func:`~jifem.placement.registry.check_sensor_count`).
       n_swarms, n_particles, n_iterations: PSO sizes (per swarm).
       refine_steps: Adam steps per refined start (0: no refinement).
-      n_refine: number of best particles refined.
+      n_refine: number of best starts refined by Adam.
+      polish_steps: Nelder-Mead steps of the first successive-halving round (0: no polish);
+        later rounds keep 1/8 of the starts for 4 times the steps
+        (:func:`~jifem.placement.polish.halving_rounds`).
+      n_polish: starts of the polish (default: one per swarm).
+      slot_search: for a criterion that depends on the row order, search the tilt slot as a
+        per-particle variable (one evaluation per particle) instead of evaluating every slot
+        at every particle (m evaluations). Ignored for order-invariant criteria (one slot).
       params: :class:`~jifem.optim.pso.PSOParams` (its threshold is overridden by ``threshold``).
-      threshold: stop a swarm once its best reaches this value, in the criterion's sense
-        (paper: M = 1000 for the gap); None: never stop.
+      polish_params: :class:`~jifem.optim.neldermead.NMParams` (threshold overridden too).
+      threshold: stop the whole search once its best reaches this value, in the criterion's
+        sense (paper: M = 1000 for the gap); None: never stop.
       learning_rate: Adam step on the sigmoid-reparametrised variables.
       shard: passed to :func:`~jifem.optim.pso.pso_run_swarms`; None: shard over several
         devices when the swarms divide evenly and the objective has no LAPACK ``eig`` call.
-      chunk: iterations per jitted call (for ``progress``).
+      chunk: iterations per jitted call (progress, and how soon a threshold stops the swarms;
+        default 25 with a threshold, else all at once).
       progress: called as ``progress(iterations_done, best_value_so_far)``.
 
     Returns:
@@ -97,66 +124,107 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
                          "make_problem(..., robust=jifem.placement.robust_model(...))")
     sign = _sign(entry.sense)
     all_choices = not entry.order_invariant
+    slots = all_choices and slot_search
     n_choices = lay.tilt_choices(space).shape[0] if all_choices else 1
     params = pso.PSOParams() if params is None else params
+    polish_params = nm.NMParams() if polish_params is None else polish_params
+    cut = -np.inf if threshold is None else sign * float(threshold)
     if threshold is not None:
-        params = params._replace(threshold=sign * float(threshold))
+        params = params._replace(threshold=cut)
+        polish_params = polish_params._replace(threshold=cut)
+        chunk = CHUNK if chunk is None else chunk
     lower, upper = lay.bounds(space)
 
     def value_fn(s):
         return entry.value(s, problem)
 
-    objective = lay.make_objective(value_fn, space, entry.sense, all_choices)
+    if slots:
+        objective = tilt_slot.make_slot_objective(value_fn, space, entry.sense)
+        s_lower, s_upper = tilt_slot.slot_bounds(space)
+    else:
+        objective = lay.make_objective(value_fn, space, entry.sense, all_choices)
+        s_lower, s_upper = lower, upper
     if shard is None and jax.device_count() > 1:
         # LAPACK geev hangs when sharded; several swarms that don't divide evenly can't shard.
         shard = (n_swarms % jax.device_count() == 0
-                 and not pso.uses_host_eig(objective, space.n_dims, lower.dtype))
+                 and not pso.uses_host_eig(objective, s_lower.shape[0], lower.dtype))
     k_swarm, _ = jax.random.split(key)
     keys = jax.random.split(k_swarm, n_swarms)
 
     cb = None
-    if progress is not None:
+    if progress is not None or threshold is not None:
         def cb(done, states):
-            progress(done, sign * float(jnp.min(states.global_best_value)))
+            best = float(jnp.min(states.global_best_value))
+            if progress is not None:
+                progress(done, sign * best)
+            return best <= cut  # stop every swarm once one reached the threshold
 
-    res = pso.pso_run_swarms(keys, objective, lower, upper, params, n_particles, n_iterations,
-                             shard=shard, chunk=chunk, callback=cb)
+    res = pso.pso_run_swarms(keys, objective, s_lower, s_upper, params, n_particles,
+                             n_iterations, shard=shard, chunk=chunk, callback=cb)
     st = res.state
     pso_cost = float(jnp.min(st.global_best_value))
     iterations = np.asarray(st.step)
-    evaluations = int(n_choices * n_particles * np.sum(1 + iterations))
+    per_point = 1 if slots else n_choices
+    evaluations = int(per_point * n_particles * np.sum(1 + iterations))
 
     choose = jax.jit(jax.vmap(lambda z: lay.best_choice(value_fn, z, space, entry.sense,
                                                         all_choices)))
-
-    # Starts: the n_refine best personal bests over all swarms (the global best included).
-    pos = st.best_position.reshape(-1, space.n_dims)
-    val = st.best_value.reshape(-1)
-    n_refine = int(min(n_refine, pos.shape[0]))
-    order = jnp.argsort(val)[:n_refine]
-    starts = pos[order]
-    best_z = st.global_best_position[jnp.argmin(st.global_best_value)]
+    n_dims = space.n_dims
+    best_z = st.global_best_position[jnp.argmin(st.global_best_value)][:n_dims]
     best_cost = pso_cost
 
-    if refine_steps > 0 and n_refine > 0 and np.isfinite(pso_cost):
-        choices = choose(starts)[0]
+    # Starts: each swarm's best (distinct), then the best other personal bests if more are asked.
+    n_starts = max(n_refine if refine_steps > 0 else 0,
+                   (n_polish or n_swarms) if polish_steps > 0 else 0)
+    g_order = jnp.argsort(st.global_best_value)
+    starts = st.global_best_position[g_order][:, :n_dims]
+    if n_starts > n_swarms:
+        pos = st.best_position.reshape(-1, st.best_position.shape[-1])[:, :n_dims]
+        val = st.best_value.reshape(-1)
+        extra = pos[jnp.argsort(val)[: n_starts - n_swarms]]
+        starts = jnp.concatenate([starts, extra])
+    starts = starts[:n_starts]
+    search_on = n_starts > 0 and np.isfinite(pso_cost) and not pso_cost <= cut
+    if search_on:
+        choices, vals = choose(starts)
+        costs = jnp.where(jnp.isfinite(vals), sign * vals, jnp.inf)
+        evaluations += int(n_starts * n_choices) if all_choices else 0
+
+    if search_on and refine_steps > 0 and n_refine > 0:
+        r = int(min(n_refine, n_starts))
         opt = optax.adam(learning_rate)
-        out = _refine_many(entry, problem, space, starts, choices, lower, upper, refine_steps, opt)
-        evaluations += int(n_refine * refine_steps)
-        # Re-optimise the tilt choice at the refined layouts.
-        costs = sign * choose(out.position)[1]
-        costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
+        out = _refine_many(entry, problem, space, starts[:r], choices[:r], lower, upper,
+                           refine_steps, opt)
+        evaluations += int(r * refine_steps)
+        starts = starts.at[:r].set(out.position)
+        costs = costs.at[:r].set(out.value)
+        search_on = not float(jnp.min(costs)) <= cut
+
+    if search_on and polish_steps > 0:
+        cost_fn = pl.make_fixed_cost(value_fn, space, entry.sense)
+        rounds = pl.halving_rounds(n_starts, polish_steps)
+        out = pl.polish(cost_fn, starts, choices, lower, upper, rounds, polish_params)
+        evaluations += out.evaluations
+        starts, costs = out.z[None], out.cost[None]
+
+    if search_on:
+        # Re-optimise the tilt choice at the best candidate.
         i = int(jnp.argmin(costs))
-        if float(costs[i]) <= best_cost:
-            best_cost, best_z = float(costs[i]), out.position[i]
+        c_best, v_best = choose(starts[i][None])
+        evaluations += n_choices if all_choices else 0
+        cost_i = sign * float(v_best[0])
+        if np.isfinite(cost_i) and cost_i <= best_cost:
+            best_cost, best_z = cost_i, starts[i]
 
     choice, value = choose(best_z[None])
     choice, value = int(choice[0]), value[0]
     sites = lay.decode(best_z, space, choice)
     return PlacementResult(sites=sites, z=best_z, value=float(value), choice=choice,
-                           pso_value=sign * pso_cost, history=sign * np.asarray(res.history),
+                           pso_value=sign * pso_cost, polish_value=sign * best_cost,
+                           history=sign * np.asarray(res.history),
                            iterations=iterations, evaluations=evaluations,
-                           seconds=time.perf_counter() - t0)
+                           seconds=time.perf_counter() - t0,
+                           reached=bool(sign * float(value) <= cut))
 
 
 def _refine_many(entry, problem, space, starts, choices, lower, upper, n_steps, opt) -> RefineResult:
