@@ -2,6 +2,8 @@
 the closed-form Timoshenko cantilever the inverse tests check against (independent of
 jifem.forward; ``from conftest import ...``)."""
 
+import os
+
 import jax
 import numpy as np
 import pytest
@@ -10,6 +12,9 @@ from numpy.polynomial import Polynomial as Poly
 from jifem.config import enable_x64
 
 enable_x64()
+# In-process CLI tests must not fill the user's compilation cache (a test that checks the cache
+# runs the CLI in a subprocess with its own JIFEM_CACHE_DIR).
+os.environ.setdefault("JIFEM_NO_CACHE", "1")
 
 from jifem import paper  # noqa: E402
 from jifem.frame import make_frame  # noqa: E402

@@ -174,13 +174,14 @@ def test_smoothed_variants_track_true_values():
 
 def test_place_returns_consistent_best_not_worse_than_swarms():
     res = place(jax.random.key(0), "gap", END, SPACE6, n_swarms=2, n_particles=6,
-                n_iterations=6, refine_steps=4, n_refine=2, threshold=1e9)
+                n_iterations=6, refine_steps=4, n_refine=2, threshold=1e9, slot_search=False)
     assert res.value >= res.pso_value
     assert res.history.shape == (2, 6) and np.all(np.diff(res.history, axis=1) >= 0)
     brute = [brute_force_gap(res.z, 6, s) for s in range(6)]
     assert res.value == pytest.approx(max(brute), rel=1e-12)
     assert int(lay.tilt_choices(SPACE6)[res.choice][0]) == int(np.argmax(brute))
-    assert res.evaluations == 6 * 6 * 2 * 7 + 2 * 4
+    # all 6 slots at every particle, 6 at each start, 4 Adam steps each, 6 at the final layout
+    assert res.evaluations == 6 * 6 * 2 * 7 + 2 * 6 + 2 * 4 + 6
 
 
 def test_cli_place_json(capsys):
@@ -190,7 +191,8 @@ def test_cli_place_json(capsys):
                "4", "--iterations", "3", "--refine-steps", "2", "--report-draws", "0", "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds"}
+    assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds", "search_seconds",
+                        "compile_seconds"}
     assert np.shape(out["layout"]) == (6, 3)
     assert sum(r[2] == 45.0 for r in out["layout"]) == 1
     assert {"gap", "cond", "sigma_min", "logdet"} <= set(out["criteria"])

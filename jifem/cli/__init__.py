@@ -1,7 +1,10 @@
 """The ``jifem`` command line: ``main(argv=None) -> int``, testable in-process.
 
 Each subcommand lives in its own module ``jifem.cli.<name>`` exposing ``register(subparsers)``,
-which adds its parser and sets ``func`` to a ``run(args) -> int``. float64 is switched on here.
+which adds its parser and sets ``func`` to a ``run(args) -> int``. float64 and the persistent
+compilation cache (``jifem.config.enable_compilation_cache``: ``$JIFEM_CACHE_DIR``, default
+``$XDG_CACHE_HOME/jifem`` or ``~/.cache/jifem``; ``JIFEM_CACHE_DIR=off`` or ``JIFEM_NO_CACHE=1``
+switch it off) are switched on here.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ import importlib
 import sys
 
 from jifem import __version__
-from jifem.config import enable_x64
+from jifem.config import enable_compilation_cache, enable_x64
 
 SUBCOMMANDS = ("table1", "forward", "reconstruct", "sense", "place", "robustness", "paper")
 
@@ -30,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0 ok, 2 bad input)."""
     enable_x64()
+    enable_compilation_cache()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -36,3 +36,25 @@ def format_table(header, rows, floatfmt="{:.4g}") -> str:
     lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
+
+
+_COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
+                   "/jax/core/compile/jaxpr_to_mlir_module_duration",
+                   "/jax/core/compile/backend_compile_duration")
+_compile_seconds = [0.0]
+_listening = [False]
+
+
+def compile_seconds() -> float:
+    """Seconds JAX has spent tracing, lowering and compiling (or loading from the persistent
+    cache) since the first call of this function in the process (JAX's monitoring events)."""
+    if not _listening[0]:
+        import jax  # noqa: PLC0415
+
+        def listen(event, duration, **kwargs):
+            if event in _COMPILE_EVENTS:
+                _compile_seconds[0] += float(duration)
+
+        jax.monitoring.register_event_duration_secs_listener(listen)
+        _listening[0] = True
+    return _compile_seconds[0]

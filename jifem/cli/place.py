@@ -3,10 +3,15 @@
     jifem place --form end --sensors 6 --criterion gap
 
 Runs S independent swarms of N particles for K iterations (vmapped; sharded when there are
-several devices), refines the best particles with Adam on the smoothed criterion, and prints the
-layout as the paper's Table 1 rows (x/L, theta deg, beta deg) with every registry criterion.
-Progress goes to stderr, only when it is a terminal. ``--json`` prints exactly
-{"best", "layout", "criteria", "evaluations", "seconds"}.
+several devices; for the gap the tilt slot is a per-particle variable), optionally refines the
+best particles with Adam on the smoothed criterion, polishes the swarms' bests with batched
+Nelder-Mead by successive halving, and prints the layout as the paper's Table 1 rows (x/L,
+theta deg, beta deg) with every registry criterion. ``--threshold V`` stops the whole search as
+soon as V is reached. Progress goes to stderr, only when it is a terminal. ``--json`` prints
+{"best", "layout", "criteria", "evaluations", "seconds", "search_seconds", "compile_seconds"}:
+``seconds`` is the whole command, ``search_seconds`` the search, ``compile_seconds`` the time JAX
+spent tracing and compiling (or loading compiled programs from the persistent cache,
+$JIFEM_CACHE_DIR, default ~/.cache/jifem; JIFEM_CACHE_DIR=off or JIFEM_NO_CACHE=1: no cache).
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import jax
 import numpy as np
 
 from jifem import paper
-from jifem.cli._common import format_table, print_json
+from jifem.cli._common import compile_seconds, format_table, print_json
 from jifem.placement import layout as lay
 from jifem.placement import registry
 from jifem.placement import robust_criterion
@@ -26,14 +31,16 @@ from jifem.placement.robust_criterion import SEARCH_DRAWS
 from jifem.placement.search import place, summary
 from jifem.section_fits import FORMS
 
-#: Defaults, measured on 2 shared CPU cores: about 25 s of search for the gap, plus the 1000-draw
-#: robust report (docs/placement.md). More swarms beat more iterations on this multimodal gap.
-DEFAULT_SWARMS = 8
-DEFAULT_PARTICLES = 50
-DEFAULT_ITERATIONS = 200
-DEFAULT_REFINE = 100
+#: Defaults (docs/placement.md): many short swarms (the gap is very multimodal: the best layout is
+#: the best of many basins), then a Nelder-Mead polish of every swarm's best by successive
+#: halving (the polish, not the swarm, climbs the gap's ridges).
+DEFAULT_SWARMS = 128
+DEFAULT_PARTICLES = 20
+DEFAULT_ITERATIONS = 100
+DEFAULT_REFINE = 0
+DEFAULT_POLISH = 200
 #: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
-ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30)
+ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30, polish=0)
 #: Draws of the robust criterion in the final report (inside the search: SEARCH_DRAWS).
 REPORT_DRAWS = 1000
 CHUNK = 25
@@ -56,8 +63,13 @@ def register(subparsers) -> None:
     p.add_argument("--refine-steps", type=int, default=None,
                    help=f"Adam steps per refined particle (default {DEFAULT_REFINE}; 0: none)")
     p.add_argument("--refine-particles", type=int, default=8, help="best particles refined (8)")
+    p.add_argument("--polish-steps", type=int, default=None,
+                   help=f"Nelder-Mead steps of the polish's first round, on every swarm's best "
+                        f"(default {DEFAULT_POLISH}, robust {ROBUST_DEFAULTS['polish']}; later "
+                        f"rounds keep 1/8 of the starts for 4x the steps; 0: no polish)")
     p.add_argument("--threshold", type=float, default=None,
-                   help="stop a swarm once its best reaches this value (paper: 1000 for the gap)")
+                   help="stop the whole search (swarms and polish) as soon as its best reaches "
+                        "this value (paper: 1000 for the gap)")
     p.add_argument("--min-spacing", type=float, default=0.0,
                    help="minimum surface distance between gratings, mm (default 0: none)")
     p.add_argument("--draws", type=int, default=SEARCH_DRAWS,
@@ -101,6 +113,11 @@ def run(args) -> int:
             raise ValueError(f"--{what} must be >= 1, got {v}")
     if refine < 0:
         raise ValueError(f"--refine-steps must be >= 0, got {refine}")
+    polish = args.polish_steps
+    if polish is None:
+        polish = ROBUST_DEFAULTS["polish"] if robust_name else DEFAULT_POLISH
+    if polish < 0:
+        raise ValueError(f"--polish-steps must be >= 0, got {polish}")
     method = args.eig
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
@@ -110,10 +127,12 @@ def run(args) -> int:
         robust = robust_criterion.robust_model(k_draws, args.form, m, n_draws=args.draws)
     problem = registry.make_problem(args.form, eig_method=method, robust=robust)
     space = lay.layout_space(m, min_spacing=args.min_spacing)
+    compile_before = compile_seconds()
     result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
                    n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
-                   threshold=args.threshold, chunk=CHUNK,
+                   polish_steps=polish, threshold=args.threshold, chunk=CHUNK,
                    progress=_progress(iterations, t0))
+    search_compile = compile_seconds() - compile_before
 
     report = problem
     if args.report_draws > 0:
@@ -122,14 +141,18 @@ def run(args) -> int:
     out = summary(result, report, paper.LENGTH)
     out["seconds"] = seconds = time.perf_counter() - t0  # the whole command, report included
     if args.json:
+        out["search_seconds"] = result.seconds
+        out["compile_seconds"] = search_compile
         print_json(out)
         return 0
     rows, values = out["layout"], out["criteria"]
     entry = registry.get(name)
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
-          f"{iterations} iterations, {refine} refinement steps, seed {args.seed}")
-    print(f"best {name} = {result.value:.6g} (PSO alone {result.pso_value:.6g}); "
+          f"{iterations} iterations, {refine} refinement steps, {polish} polish steps, "
+          f"seed {args.seed}")
+    print(f"best {name} = {result.value:.6g} (PSO alone {result.pso_value:.6g}"
+          f"{'; threshold reached' if result.reached else ''}); "
           f"tilted grating in row {int(lay.tilt_choices(space)[result.choice][0]) + 1}; "
           f"iterations reached {int(np.max(result.iterations))}")
     print(format_table(["sensor", "x/L", "theta (deg)", "beta (deg)"],
@@ -138,5 +161,6 @@ def run(args) -> int:
     if "robust" not in values:
         print("(robust criterion not reported: --report-draws 0)")
     print(format_table(["criterion", "value"], [[k, f"{v:.6g}"] for k, v in values.items()]))
-    print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s")
+    print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s (search "
+          f"{result.seconds:.1f} s, of which compilation {search_compile:.1f} s)")
     return 0
