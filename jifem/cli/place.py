@@ -38,7 +38,7 @@ DEFAULT_SWARMS = 128
 DEFAULT_PARTICLES = 20
 DEFAULT_ITERATIONS = 100
 DEFAULT_REFINE = 0
-DEFAULT_POLISH = 200
+DEFAULT_POLISH = 800
 #: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
 ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30, polish=0)
 #: Draws of the robust criterion in the final report (inside the search: SEARCH_DRAWS).
