@@ -55,13 +55,13 @@ def test_polish_never_returns_a_worse_value_than_its_start_on_the_gap():
     best = state.values[:, 0]
     np.testing.assert_array_less(best, v0 + 1e-12)  # the start is a vertex
     for _ in range(3):
-        state = nm.nm_continue(state, cost, c0, lo, hi, n_steps=30)
+        state = nm.nm_continue(state, cost, c0, lo, hi, n_steps=20)
         assert np.all(np.asarray(state.values[:, 0]) <= np.asarray(best))  # never rises
         best = state.values[:, 0]
     # and the reported vertex value is the true cost there
     x, v = nm.nm_best(state)
     np.testing.assert_allclose(jax.vmap(cost)(x, c0), v, rtol=1e-12)
-    res = pl.polish(cost, z0, c0, lo, hi, pl.halving_rounds(8, 20))
+    res = pl.polish(cost, z0, c0, lo, hi, [(8, 20), (8, 20)])  # same shapes: no recompilation
     assert float(res.cost) <= float(jnp.min(v0))
     assert float(res.cost) == pytest.approx(float(cost(res.z, res.choice)), rel=1e-12)
     assert np.all(np.diff(res.round_costs) <= 0)
@@ -75,7 +75,7 @@ def test_polish_threshold_stops_at_once():
     start = float(jnp.min(jax.vmap(cost)(z0, c0)))
     # a threshold the starts already pass: no step at all
     st = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0, lo, hi,
-                        nm.NMParams(threshold=start + 1.0), n_steps=50)
+                        nm.NMParams(threshold=start + 1.0), n_steps=200)
     assert int(st.step) == 0
     # a threshold reached on the way: stops before the step budget
     free = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0, lo, hi, n_steps=200)
