@@ -159,9 +159,14 @@ def test_top_level_re_exports_modules_and_the_core_data_types_only():
     import types
 
     core_types = {"jifem.frame", "jifem.materials", "jifem.sections", "jifem.sensors"}
-    for name, value in vars(jifem).items():
-        if name.startswith("_") or name in {"annotations"}:
-            continue
+    # The names jifem/__init__.py binds (vars(jifem) would also hold every submodule imported
+    # since, e.g. jifem.cli once a test ran the command line).
+    tree = ast.parse(MODULES["jifem"].read_text())
+    names = [a.asname or a.name for node in tree.body if isinstance(node, ast.ImportFrom)
+             for a in node.names]
+    assert names, "jifem/__init__.py re-exports nothing?"
+    for name in names:
+        value = getattr(jifem, name)
         if isinstance(value, types.ModuleType):
             assert value.__name__.startswith("jifem."), name
             assert layer(value.__name__) < len(LAYERS) - 2, f"jifem.{name} is above the library"
