@@ -6,7 +6,8 @@ sites, with the thin-wall shear flow), the strains get measurement errors, and t
 operator built at the nominal layout maps them to the outputs (the solver assumes the nominal
 sites, as in the paper). :func:`outputs` is that chain for given standardised draws (pure,
 vmappable over load cases, differentiable in the layout and the operator);
-:func:`draw_outputs` draws them from a key (``jax.random.split(key, n_draws)``) under one jit.
+:func:`draw_outputs` draws them from a key (``jax.random.split(key, n_draws)``) under one jit,
+split over the processes when there are several (:mod:`jifem.distributed`).
 
 The perturbation model (standardised draws, how they act on sites and strains) is
 :mod:`jifem.perturbation`'s; this module only wires it to a forward solution and an operator.
@@ -14,12 +15,12 @@ The perturbation model (standardised draws, how they act on sites and strains) i
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
+from jifem import distributed
 from jifem import perturbation as pert
 from jifem._typing import Array
 from jifem.forward.recovery import Chain, site_strains_on_chain
@@ -102,23 +103,59 @@ def outputs(draws: pert.Draws, setup: MonteCarloSetup, perturbation: pert.Pertur
     return jnp.einsum("os,ds->do", setup.G, eps)
 
 
-@functools.partial(jax.jit, static_argnames=("n_draws",))
 def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation,
                  n_draws: int) -> Array:
-    """Outputs of ``n_draws`` perturbed measurements through the fixed operator (one jit).
+    """Outputs of ``n_draws`` perturbed measurements through the fixed operator.
 
-    The draws are vmapped over ``jax.random.split(key, n_draws)`` (:func:`jifem.perturbation.draw`).
+    Draw i uses key i of ``jax.random.split(key, n_draws)`` (as :func:`jifem.perturbation.draw`).
+    With several processes (:mod:`jifem.distributed`) each evaluates its own block of the draws
+    and the outputs are gathered; alone, or traced, it is one jitted vmap over all the draws.
 
     Args:
       key: PRNG key.
       setup: :class:`MonteCarloSetup`.
       perturbation: :class:`jifem.perturbation.Perturbation` (a pytree of scalars).
-      n_draws: number of draws (static).
+      n_draws: number of draws (a Python int).
 
     Returns:
       (n_draws, n_out) outputs G eps of each draw (mm, rad).
+
+    Raises:
+      ValueError: if n_draws < 1.
     """
-    return outputs(pert.draw(key, n_draws, setup.s.shape[0], setup.s.dtype), setup, perturbation)
+    keys = draw_keys(key, n_draws)
+    return gather_draws(keyed_outputs(keys, setup, perturbation), n_draws)
+
+
+def draw_keys(key: Array, n_draws: int) -> Array:
+    """This process's block of the draw keys ``jax.random.split(key, n_draws)`` (all of them
+    when alone; :func:`jifem.distributed.take_block`)."""
+    if int(n_draws) < 1:
+        raise ValueError(f"need n_draws >= 1, got {n_draws}")
+    return distributed.take_block(jax.random.split(key, int(n_draws)))
+
+
+def gather_draws(values: Array, n_draws: int) -> Array:
+    """Every process's block of draw outputs, in draw order: (n_draws, n_out) on every process
+    (:func:`jifem.distributed.gather_blocks`; the identity when alone)."""
+    return distributed.gather_blocks(values, int(n_draws), "the Monte-Carlo draws")
+
+
+@jax.jit
+def keyed_outputs(keys: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation) -> Array:
+    """Outputs of the draws of given keys (one jit, vmapped over the keys, no collective).
+
+    Args:
+      keys: (n,) PRNG keys, one per draw (:func:`draw_keys`).
+      setup: :class:`MonteCarloSetup`.
+      perturbation: :class:`jifem.perturbation.Perturbation`.
+
+    Returns:
+      (n, n_out) outputs G eps (mm, rad).
+    """
+    n_sites, dtype = setup.s.shape[0], setup.s.dtype
+    draws = jax.vmap(lambda k: pert.draw_one(k, n_sites, dtype))(keys)
+    return outputs(draws, setup, perturbation)
 
 
 def nominal_outputs(setup: MonteCarloSetup) -> Array:

@@ -15,6 +15,7 @@ import sys
 
 from jifem import __version__
 from jifem.config import enable_compilation_cache, enable_x64
+from jifem.distributed import DistributedError
 
 SUBCOMMANDS = ("table1", "forward", "reconstruct", "sense", "place", "robustness", "paper")
 
@@ -41,6 +42,9 @@ def main(argv=None) -> int:
     except (ValueError, FileNotFoundError) as err:
         print(f"jifem {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except DistributedError as err:  # the other processes could not be joined
+        print(f"jifem {args.command}: error: {err}", file=sys.stderr)
+        return 1
     except BrokenPipeError:  # e.g. `jifem table1 --json | head`
         return 0
 

@@ -12,6 +12,8 @@ soon as V is reached. Progress goes to stderr, only when it is a terminal. ``--j
 ``seconds`` is the whole command, ``search_seconds`` the search, ``compile_seconds`` the time JAX
 spent tracing and compiling (or loading compiled programs from the persistent cache,
 $JIFEM_CACHE_DIR, default ~/.cache/jifem; JIFEM_CACHE_DIR=off or JIFEM_NO_CACHE=1: no cache).
+With --coordinator/--num-processes/--process-id (or under srun) N processes split the swarms and
+process 0 prints.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import jax
 import numpy as np
 
 from jifem import paper
+from jifem.cli import _distributed
 from jifem.cli._common import compile_seconds, format_table, print_json
 from jifem.placement import layout as lay
 from jifem.placement import registry
@@ -80,11 +83,12 @@ def register(subparsers) -> None:
                    help="eigenvalue back end of the gap (default lapack)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    _distributed.add_flags(p)
     p.set_defaults(func=run)
 
 
-def _progress(total: int, t0: float):
-    if not sys.stderr.isatty():
+def _progress(total: int, t0: float, main: bool = True):
+    if not sys.stderr.isatty() or not main:
         return None
 
     def show(done: int, best: float) -> None:
@@ -99,6 +103,7 @@ def _progress(total: int, t0: float):
 
 def run(args) -> int:
     t0 = time.perf_counter()
+    rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
     m = registry.check_sensor_count(args.form, args.sensors, name)
     robust_name = name == "robust"
@@ -131,7 +136,7 @@ def run(args) -> int:
     result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
                    n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
                    polish_steps=polish, threshold=args.threshold, chunk=CHUNK,
-                   progress=_progress(iterations, t0))
+                   progress=_progress(iterations, t0, rt.is_main))
     search_compile = compile_seconds() - compile_before
 
     report = problem
@@ -140,6 +145,8 @@ def run(args) -> int:
             k_report, args.form, m, n_draws=args.report_draws))
     out = summary(result, report, paper.LENGTH)
     out["seconds"] = seconds = time.perf_counter() - t0  # the whole command, report included
+    if not rt.is_main:
+        return 0
     if args.json:
         out["search_seconds"] = result.seconds
         out["compile_seconds"] = search_compile

@@ -4,12 +4,14 @@ Every draw misplaces each grating (dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9
 the forward model's exact strains at the actual sites and adds Gaussian noise (3 sigma = 5 %);
 the inverse operator of the NOMINAL layout reconstructs the tip. Reported per tip dof: the worst
 draw (largest |error| of that dof: its value, absolute and percentage error), and the mean and
-95th percentile of the absolute and percentage errors.
+95th percentile of the absolute and percentage errors. With --coordinator/--num-processes/
+--process-id (or under srun) N processes split the draws and process 0 prints.
 """
 
 from __future__ import annotations
 
 from jifem import __version__, paper
+from jifem.cli import _distributed
 from jifem.cli._common import format_table, json_units, print_json
 from jifem.config import x64_enabled
 from jifem.frame import DOF_NAMES
@@ -36,6 +38,7 @@ def register(sub) -> None:
                    help="std of a common apparent strain (temperature drift), microstrain "
                         "(default 0: off)")
     p.add_argument("--json", action="store_true", help="print one JSON object (with its units)")
+    _distributed.add_flags(p)
     p.set_defaults(func=run)
 
 
@@ -44,10 +47,13 @@ def _fmt(v, spec="{:.4g}"):
 
 
 def run(args) -> int:
+    rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     out = study.robustness_case(args.case, args.layout, draws=args.draws, seed=args.seed,
                                 form=args.form, n_elements=args.elements,
                                 gauge_sigma=args.gauge_sigma, drift=args.drift_ue * 1e-6)
     out.update(x64=x64_enabled(), version=__version__)
+    if not rt.is_main:
+        return 0
     if args.json:
         print_json(out, units=json_units(
             strain="strain", pct="%", seconds="s", rows="[x/L, deg, deg]",

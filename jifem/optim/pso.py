@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from jifem import distributed
 from jifem._typing import Array, ArrayLike
 
 #: Defaults of the paper's Section 3: 50 particles, 1000 iterations.
@@ -295,12 +296,16 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
                    callback: Callable[[int, PSOState], None] | None = None) -> PSOResult:
     """Independent swarms, one per key: ``vmap`` of :func:`pso_run`, sharded over devices.
 
-    Swarm s is exactly ``pso_run(keys[s], ...)``. With more than one device (and ``shard`` not
-    False) the swarm axis is sharded over a 1-D mesh of all devices
-    (``NamedSharding(mesh, P("swarm"))``); the number of swarms must then be a multiple of the
-    device count. With ``chunk``, the iterations run in jitted chunks of that many (the results
-    are the same) and ``callback(iterations_done, state)`` is called after each (progress); a
-    callback that returns True stops the run there (the history then ends at that chunk).
+    Swarm s is exactly ``pso_run(keys[s], ...)``. With several processes
+    (:mod:`jifem.distributed`), each runs its own block of the swarms on its own devices and the
+    per-swarm results are gathered afterwards (outside jit): every process returns all swarms.
+    With more than one local device (and ``shard`` not False) a process's swarm axis is sharded
+    over a 1-D mesh of its devices (``NamedSharding(mesh, P("swarm"))``); its number of swarms
+    must then be a multiple of the local device count. With ``chunk``, the iterations run in
+    jitted chunks of that many (the results are the same) and ``callback(iterations_done,
+    state)`` is called after each (progress; the state of this process's swarms); a callback
+    that returns True stops the run there (the history then ends at that chunk; with several
+    processes, all stop as soon as one process's callback returns True).
 
     Args:
       keys: (n_swarms,) PRNG keys.
@@ -318,12 +323,14 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
     Raises:
       ValueError: when sharding over several devices an objective that calls LAPACK ``eig``
         (use the plain-jnp eigenvalue kernel, criteria method "kernel"), or when the number of
-        swarms is not a multiple of the device count.
+        swarms is not a multiple of the local device count.
     """
     lower, upper = _box(lower, upper)
-    n_dev = jax.device_count()
+    n_dev = jax.local_device_count()
     shard = (n_dev > 1) if shard is None else bool(shard)
     shard = shard and n_dev > 1
+    n_all = keys.shape[0]
+    keys = distributed.take_block(keys)  # this process's swarms (all of them when alone)
     data = jax.random.key_data(keys)  # (n_swarms, ...) uint32
     impl = jax.random.key_impl(keys)
     n_swarms = data.shape[0]
@@ -338,13 +345,14 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
         if n_swarms % n_dev:
             raise ValueError(f"{n_swarms} swarms cannot be sharded evenly over {n_dev} devices; "
                              f"use a multiple of {n_dev} or shard=False")
-        mesh = Mesh(np.array(jax.devices()), ("swarm",))
+        mesh = Mesh(np.array(jax.local_devices()), ("swarm",))
         sharding = NamedSharding(mesh, PartitionSpec("swarm"))
         data = jax.device_put(data, sharding)
     if chunk == n_iterations and callback is None:
         states, history = _run_swarms(data, objective, n_particles, lower, upper, params,
                                       n_iterations, impl, sharding)
-        return PSOResult(state=states, history=history)
+        return distributed.gather_blocks(PSOResult(state=states, history=history), n_all,
+                                         "the swarms' results")
     states = _init_swarms(data, objective, n_particles, lower, upper, params, impl, sharding)
     histories = []
     done = 0
@@ -354,10 +362,12 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
                                     jnp.asarray(done, jnp.int32), n, impl, sharding)
         histories.append(hist)
         done += n
-        if callback is not None and callback(done, states):
+        # every process stops at the same chunk (a stop on the local swarms is agreed on)
+        if callback is not None and distributed.any_process(bool(callback(done, states))):
             break
     history = histories[0] if len(histories) == 1 else jnp.concatenate(histories, axis=1)
-    return PSOResult(state=states, history=history)
+    return distributed.gather_blocks(PSOResult(state=states, history=history), n_all,
+                                     "the swarms' results")
 
 
 def _constrain(tree, sharding):

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from jifem import distributed
 from jifem._typing import Array
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
@@ -144,9 +145,9 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
     else:
         objective = lay.make_objective(value_fn, space, entry.sense, all_choices)
         s_lower, s_upper = lower, upper
-    if shard is None and jax.device_count() > 1:
-        # LAPACK geev hangs when sharded; several swarms that don't divide evenly can't shard.
-        shard = (n_swarms % jax.device_count() == 0
+    if shard is None and jax.local_device_count() > 1:
+        # LAPACK geev hangs when sharded; this process's swarms must divide evenly to shard.
+        shard = (distributed.block(n_swarms).size % jax.local_device_count() == 0
                  and not pso.uses_host_eig(objective, s_lower.shape[0], lower.dtype))
     k_swarm, _ = jax.random.split(key)
     keys = jax.random.split(k_swarm, n_swarms)

@@ -33,7 +33,8 @@ from jifem.inverse import (InverseOperator, Reconstruction, build_operator,
 from jifem.layout_file import resolve_layout
 from jifem.sensors import Sites
 from jifem import perturbation as pert
-from jifem.montecarlo import QUANTILE, MonteCarloSetup, draw_outputs, nominal_outputs
+from jifem.montecarlo import (QUANTILE, MonteCarloSetup, draw_keys, draw_outputs, gather_draws,
+                              keyed_outputs, nominal_outputs)
 
 #: A reference value below this fraction of the largest of its kind (displacement or rotation)
 #: counts as zero: its percentage error is undefined (None).
@@ -135,17 +136,19 @@ def timed_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
 
     The draws are compiled ahead of time (``lower(...).compile()``), then run once: the first
     call of :func:`run_robustness` costs compilation plus one run, every later call one run.
+    With several processes, each times its own block of the draws (the gather is not timed).
 
     Returns:
       (result, seconds): seconds = {"first_call": compilation + run, "steady_state": run}, s.
     """
     perturbation = pert.Perturbation() if perturbation is None else perturbation
+    keys = draw_keys(key, n_draws)
     t0 = time.perf_counter()
-    compiled = draw_outputs.lower(key, setup, perturbation, n_draws=int(n_draws)).compile()
+    compiled = keyed_outputs.lower(keys, setup, perturbation).compile()
     t1 = time.perf_counter()
-    values = jax.block_until_ready(compiled(key, setup, perturbation))
+    values = jax.block_until_ready(compiled(keys, setup, perturbation))
     t2 = time.perf_counter()
-    return (_robustness_result(setup, values),
+    return (_robustness_result(setup, gather_draws(values, n_draws)),
             {"first_call": t2 - t0, "steady_state": t2 - t1})
 
 
