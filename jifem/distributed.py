@@ -14,7 +14,7 @@ With one process (the default: nothing initialised) both functions are the ident
 cost. Every wait on the other processes (the device-topology exchange after start-up, each
 gather) has a deadline: when it passes, the process writes which wait, its process id and the
 coordinator's address to stderr and exits with status 1, instead of hanging. The runtime's
-heartbeat (twice the timeout) is the backstop for a peer that dies while this process computes.
+heartbeat (twice the timeout, at least 100 s) is a backstop behind these deadlines.
 
 The runtime is process-global by nature (JAX holds it); :func:`initialize` records the one of
 this process so that the deadlines know it.
@@ -37,6 +37,10 @@ import numpy as np
 DEFAULT_TIMEOUT = 300.0
 #: Exit status of a process that gave up waiting on its peers.
 EXIT_STATUS = 1
+#: Seconds the runtime's own initialization timeout exceeds ours (it aborts without a message).
+_GRACE = 5
+#: Least heartbeat timeout, s (JAX's default): a backstop behind the deadlines, which come first.
+_HEARTBEAT = 100
 
 
 class DistributedError(RuntimeError):
@@ -78,9 +82,10 @@ def runtime() -> Runtime:
     return _runtime
 
 
-def detected_cluster() -> tuple[str, int] | None:
-    """(name, process count) of the cluster environment ``jax.distributed.initialize()`` would
-    detect on its own (SLURM, Open MPI, Kubernetes, TPU pods), or None.
+def detected_cluster() -> tuple[str, int, int] | None:
+    """(name, process count, process id) of the cluster environment that
+    ``jax.distributed.initialize()`` would detect on its own (SLURM, Open MPI, Kubernetes, TPU
+    pods), or None.
 
     This asks JAX's own detection table (``jax._src.clusters.ClusterEnv``, the classes that
     ``initialize`` tries in turn; the opt-in ones such as mpi4py are skipped, as ``initialize``
@@ -99,7 +104,7 @@ def detected_cluster() -> tuple[str, int] | None:
         except Exception:  # noqa: BLE001 - a probe that fails means "not this one"
             present = False
         if present:
-            return env.__name__, int(env.get_process_count())
+            return env.__name__, int(env.get_process_count()), int(env.get_process_id())
     return None
 
 
@@ -135,16 +140,19 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
       process_id: 0 .. N - 1.
       timeout: seconds: connecting to the coordinator and waiting for every process to join
         (``initialization_timeout``), the topology exchange and each gather (deadlines of this
-        module), and the final shutdown barrier; a peer silent for twice this is declared dead
-        by the runtime's heartbeat.
+        module), and the final shutdown barrier; a peer silent for twice this (at least 100 s)
+        is declared dead by the runtime's heartbeat, which aborts the process.
 
     Returns:
       This process's :class:`Runtime` (also kept for :func:`runtime`).
 
+    A process that has not joined within ``timeout`` (coordinator unreachable, a process
+    missing) writes why on stderr, naming its process id and the coordinator's address, and
+    exits with status 1 (:func:`deadline`; the runtime itself would abort without a message).
+
     Raises:
-      DistributedError: incomplete or invalid flags, or the coordinator could not be reached (or
-        not every process joined) within ``timeout``; the message names the address and the
-        process id.
+      DistributedError: incomplete or invalid flags, or the runtime refused to start (the
+        message names the address and the process id).
     """
     global _runtime
     _check(coordinator, num_processes, process_id)
@@ -163,48 +171,63 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
     seconds = max(1, math.ceil(timeout))
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     where = (f"process {process_id} of {num_processes} (coordinator {coordinator})"
-             if coordinator is not None else f"the process of {source}")
+             if coordinator is not None else
+             f"process {found[2]} of {found[1]} (coordinator from the {source})")
+    joining = "joining the other processes through the coordinator"
+    # The runtime aborts the process (no Python exception) when its own initialization timeout
+    # passes; our deadline, a few seconds earlier, gives the message instead.
     try:
-        jax.distributed.initialize(coordinator, num_processes, process_id,
-                                   initialization_timeout=seconds,
-                                   heartbeat_timeout_seconds=2 * seconds,
-                                   shutdown_timeout_seconds=seconds)
+        with deadline(joining, float(timeout), who=where):
+            jax.distributed.initialize(coordinator, num_processes, process_id,
+                                       initialization_timeout=seconds + _GRACE,
+                                       heartbeat_timeout_seconds=max(2 * seconds, _HEARTBEAT),
+                                       shutdown_timeout_seconds=seconds)
     except Exception as err:  # noqa: BLE001 - XLA raises its own runtime error types
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise DistributedError(
-            f"{where}: could not join the other processes through the coordinator within "
-            f"{timeout:g} s (is process 0 running, is the address reachable from here?): "
-            f"{first}") from err
-    state = jax._src.distributed.global_state  # noqa: SLF001 - what initialize settled on
-    _runtime = Runtime(num_processes=int(jax.process_count()), process_id=int(jax.process_index()),
-                       coordinator=getattr(state, "coordinator_address", coordinator),
-                       source=source, timeout=float(timeout))
-    with deadline("the exchange of devices with the other processes"):
+        raise DistributedError(f"{where}: {joining} failed: {first}") from err
+    with deadline("the exchange of devices with the other processes", float(timeout), who=where):
         jax.devices()  # creates the backend: every process publishes its devices
+    _runtime = Runtime(num_processes=int(jax.process_count()), process_id=int(jax.process_index()),
+                       coordinator=_settled_coordinator(coordinator), source=source,
+                       timeout=float(timeout))
     return _runtime
 
 
+def _settled_coordinator(default):
+    """The coordinator address ``jax.distributed.initialize`` settled on (it may have come from
+    the environment), for messages."""
+    try:
+        from jax._src import distributed as jd  # noqa: PLC0415
+        return jd.global_state.coordinator_address or default
+    except (ImportError, AttributeError):  # pragma: no cover - JAX internals moved
+        return default
+
+
 @contextlib.contextmanager
-def deadline(what: str, timeout: float | None = None):
+def deadline(what: str, timeout: float | None = None, who: str | None = None):
     """Give up (message on stderr, exit status 1) if the block waits longer than ``timeout``.
 
-    For the waits on other processes, which would otherwise block forever in the runtime when a
-    peer died. A no-op when this process runs alone.
+    For the waits on other processes, which would otherwise block in the runtime until it
+    aborts the process (or forever) when a peer died. A no-op when this process runs alone
+    (and ``who`` is not given).
 
     Args:
       what: the wait, for the message ("the gather of ...").
       timeout: seconds (default: the runtime's).
+      who: this process, for the message (default: the runtime's process id and coordinator).
     """
     rt = _runtime
-    if rt.num_processes <= 1:
+    if rt.num_processes <= 1 and who is None:
         yield
         return
     seconds = rt.timeout if timeout is None else float(timeout)
+    who = rt.describe() if who is None else who
 
     def give_up():
         sys.stderr.write(
-            f"jifem: error: {rt.describe()}: {what} did not complete within {seconds:g} s: "
-            "another process has probably died or stalled (see its log); giving up\n")
+            f"jifem: error: {who}: {what} did not complete within {seconds:g} s: another "
+            "process has died, stalled or not started, or the coordinator's address is not "
+            "reachable from here (see the other processes' logs); giving up\n")
         sys.stderr.flush()
         os._exit(EXIT_STATUS)
 
