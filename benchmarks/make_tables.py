@@ -90,6 +90,11 @@ def main(paths):
                                  "max_abs_diff"],
                           ["case", "draws", "impl", "median (s)", "compile (s)", "draws/s",
                            "speed-up vs numpy loop", "max |diff| vs jifem"]))
+        elif bench == "processes":
+            print(generic(rows, ["case", "impl", "median_s", "compile_s", "wall_s", "ratio",
+                                 "ratio_wall"],
+                          ["work", "impl", "median (s)", "first call (s)", "whole command (s)",
+                           "speed-up (steady)", "speed-up (whole command)"]))
         elif bench == "realtime":
             print(generic(rows, ["model", "batch", "impl", "median_s", "compile_s", "rate", "ratio"],
                           ["model", "batch", "impl", "median (s)", "compile (s)", "samples/s",
