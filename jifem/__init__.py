@@ -13,6 +13,7 @@ __version__ = "0.1.0"
 
 from jifem import conditioning as conditioning
 from jifem import config as config
+from jifem import distributed as distributed
 from jifem import eig as eig
 from jifem import forward as forward
 from jifem import frame as frame
