@@ -296,6 +296,24 @@ def take_block(items):
     return jax.tree_util.tree_map(lambda x: x[idx], items)
 
 
+def any_process(flag: bool, what: str = "a stop decision") -> bool:
+    """Whether ``flag`` is True on any process (every process gets the same answer): a decision
+    taken on this process's block (e.g. "my best swarm reached the threshold") made global, so
+    that all processes leave a loop at the same step. ``flag`` itself when alone.
+
+    Args:
+      flag: this process's decision (a Python bool, outside jit).
+      what: for the deadline's message.
+    """
+    if not is_split():
+        return bool(flag)
+    from jax.experimental import multihost_utils  # noqa: PLC0415
+
+    with deadline(f"the exchange of {what}"), _stdout_to_stderr():
+        flags = multihost_utils.process_allgather(np.array([bool(flag)]), tiled=True)
+    return bool(np.any(flags))
+
+
 def gather_blocks(tree, n: int, what: str = "results"):
     """Every process's block of ``tree`` (leading axis ``block(n).size``), concatenated in
     process order and cut to ``n`` rows: the whole result, on every process.

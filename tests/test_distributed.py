@@ -163,16 +163,22 @@ def _compare_one_and_two(cmd, tmp_path):
     assert sob == "", "only process 0 prints"
     assert "2 processes, coordinator 127.0.0.1" in se0
     a, b = json.loads(so1), json.loads(so0)  # stdout is pure JSON (gloo's chatter goes to stderr)
-    a.pop("seconds"), b.pop("seconds")
+    for out in (a, b):  # timings differ from run to run
+        for k in [k for k in out if k.endswith("seconds")]:
+            out.pop(k)
     assert a == b  # bitwise: every float as printed by repr
     return a
 
 
 @needs_processes
-def test_place_two_processes_equal_one(tmp_path):
+@pytest.mark.parametrize("extra", [["--iterations", "12"],
+                                   ["--iterations", "75", "--threshold", "25"]],
+                         ids=["plain", "threshold"])
+def test_place_two_processes_equal_one(tmp_path, extra):
     """3 swarms on 2 processes (2 + 1, padded): the same layout, values and evaluation count as
-    one process running all 3."""
-    out = _compare_one_and_two(["place", "--swarms", "3", "--particles", "8", "--iterations", "12",
+    one process running all 3. With a threshold that a swarm of one process reaches in a later
+    chunk (of 25 iterations), every process stops at that same chunk, as one process does."""
+    out = _compare_one_and_two(["place", "--swarms", "3", "--particles", "8", *extra,
                                 "--refine-steps", "5", "--report-draws", "0", "--json"], tmp_path)
     assert out["evaluations"] > 0 and len(out["layout"]) == 6
 
