@@ -1,9 +1,11 @@
 """Registry of placement criteria (SPEC section 4): ``CRITERIA[name] -> Criterion``.
 
 Names: ``gap`` (the paper's eq. 24, in its convention: mm, rows in sensor order), ``cond``,
-``sigma_min``, ``logdet`` (on the column-scaled A: order- and unit-free) and ``robust`` (the
-95th percentile of the tip error under the perturbation model of SPEC section 7, worst over the
-paper's loads A-C; see :mod:`jifem.placement.robust_criterion`).
+``sigma_min``, ``logdet`` (on the column-scaled A: order- and unit-free), ``robust`` (the
+95th percentile of the tip error under the perturbation model, worst over the paper's loads
+A-C; see :mod:`jifem.placement.robust_criterion`) and the per-entry ``robust_relative`` and
+``robust_ratio`` (worst over loads and tip dofs, relative to the reference or to a baseline
+layout; :mod:`jifem.placement.entry_criterion`).
 
 Each entry gives the true value ``value(sites, problem)``, the smoothed ``smooth(sites,
 problem)`` used by gradient refinement (same sense), the ``sense`` ("max" or "min") and whether
@@ -23,6 +25,7 @@ from jifem import paper
 from jifem._typing import Array
 from jifem.config import warn_if_x32
 from jifem.materials import Material
+from jifem.placement import entry_criterion
 from jifem.placement import robust_criterion
 from jifem.section_fits import FORMS, check_form, sensor_matrix, shear_ratios
 from jifem.sections import CrossSection
@@ -41,6 +44,8 @@ class Problem:
       length: member length L, mm.
       robust: the robust criterion's model (:class:`jifem.placement.robust_criterion.RobustModel`,
         from :func:`jifem.placement.robust_model`), or None when the robust criterion is not used.
+      entry: the per-entry criteria's model (:class:`jifem.placement.entry_criterion.EntryModel`),
+        or None.
     """
 
     form: str = dataclasses.field(metadata=dict(static=True))
@@ -51,11 +56,13 @@ class Problem:
     m_z: Array
     length: Array
     robust: Any = None
+    entry: Any = None
 
 
 def make_problem(form: str, *, section: CrossSection | None = None,
                  material: Material | None = None, length: float = paper.LENGTH,
-                 eig_method: str | None = None, robust: Any = None) -> Problem:
+                 eig_method: str | None = None, robust: Any = None,
+                 entry: Any = None) -> Problem:
     """A :class:`Problem` for one member (default: the paper's cantilever tube).
 
     Raises:
@@ -72,7 +79,8 @@ def make_problem(form: str, *, section: CrossSection | None = None,
     f = jnp.result_type(float)
     return Problem(form=form, eig_method=eig_method, radius=jnp.asarray(section.R, f),
                    nu=jnp.asarray(material.nu, f), m_y=jnp.asarray(m_y, f),
-                   m_z=jnp.asarray(m_z, f), length=jnp.asarray(length, f), robust=robust)
+                   m_z=jnp.asarray(m_z, f), length=jnp.asarray(length, f), robust=robust,
+                   entry=entry)
 
 
 def matrix(sites: Sites, problem: Problem) -> Array:
@@ -131,6 +139,15 @@ def _logdet(s, p):
     return conditioning.logdet(matrix(s, p))
 
 
+def _entry(against, smooth):
+    f = entry_criterion.soft_worst_ratio if smooth else entry_criterion.worst_ratio
+
+    def fn(s, p):
+        return f(s, entry_criterion.model_of(p, against), against)
+
+    return fn
+
+
 CRITERIA: dict[str, Criterion] = {
     "gap": Criterion(_gap, _soft_gap, "max", False, "mm^-1 scale (paper units)",
                      "min |lambda_j - lambda_k| of A (paper eq. 24, mm, sensor order)",
@@ -146,6 +163,13 @@ CRITERIA: dict[str, Criterion] = {
                         "mm",
                         "95th percentile of the tip error |(dv, dw)| under misplacement and "
                         "noise, worst over loads A-C"),
+    # Per entry (load case x tip dof), jifem.placement.entry_criterion; draws in x order as above.
+    "robust_relative": Criterion(_entry("reference", False), _entry("reference", True), "min",
+                                 True, "-", "worst over loads and tip dofs of the error "
+                                 "statistic (p95) / |reference displacement|"),
+    "robust_ratio": Criterion(_entry("baseline", False), _entry("baseline", True), "min", True,
+                              "-", "worst over loads and tip dofs of the error statistic (p95) "
+                              "/ the baseline layout's"),
 }
 
 def get(name: str) -> Criterion:
@@ -189,8 +213,12 @@ def check_sensor_count(form: str, n_sensors: int | None, criterion: str) -> int:
 
 def _applies(name: str, sites: Sites, problem: Problem) -> bool:
     """Whether criterion ``name`` is defined at this layout and problem (outside jit): a square
-    A where it needs one, a robust model for the robust criterion."""
+    A where it needs one, a robust model for the robust criterion, an entry model (with a
+    baseline for robust_ratio) for the per-entry ones."""
     if name == "robust" and problem.robust is None:
+        return False
+    if name in ("robust_relative", "robust_ratio") and (problem.entry is None or (
+            name == "robust_ratio" and problem.entry.baseline is None)):
         return False
     return not (get(name).needs_square and int(sites.x.shape[0]) != FORMS[problem.form])
 

@@ -113,6 +113,37 @@ def robust_model(key: Array, form: str, n_sites: int, *, n_draws: int = SEARCH_D
                        length=jnp.asarray(paper.LENGTH, f))
 
 
+def tip_error_components(sites: Sites, rm: RobustModel, reference: Array,
+                         dofs: tuple[int, ...] = (1, 2)) -> tuple[Array, Array]:
+    """Signed tip errors of every draw, load case and tip dof, and the layout's status.
+
+    Args:
+      sites: nominal layout (fields (n_sites,), mm, rad).
+      rm: :class:`RobustModel` (its draws, forward solutions and perturbation).
+      reference: (n_cases, len(dofs)) forward values of those tip dofs, mm or rad.
+      dofs: tip dof indices (0..5 = u, v, w, theta_x, theta_y, theta_z), static.
+
+    Returns:
+      ((n_cases, n_draws, len(dofs)) reconstructed - forward; () bool: the operator is usable).
+    """
+    op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=rm.length,
+                                 section=rm.section, material=rm.material, form=rm.form)
+    # Draw columns follow the gratings' x order: exact invariance under row permutations.
+    rank = jnp.argsort(jnp.argsort(jax.lax.stop_gradient(sites.x)))
+    d = rm.draws
+    draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
+    length = jnp.broadcast_to(rm.length, sites.x.shape)
+    G = op.G[jnp.asarray(dofs)]
+
+    def case(sol, ref):
+        setup = mc.MonteCarloSetup(model=rm.model, solution=sol, chain=rm.chain, s=sites.x,
+                                   theta=sites.theta, beta=sites.beta, length=length,
+                                   G=G, reference=ref)
+        return mc.outputs(draws, setup, rm.perturbation) - ref  # (n_draws, len(dofs))
+
+    return jax.vmap(case)(rm.solutions, reference), op.ok
+
+
 def tip_error_norms(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
     """Tip error magnitude |(dv, dw)| of every draw and load case, and the layout's status.
 
@@ -123,23 +154,9 @@ def tip_error_norms(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
     Returns:
       ((n_cases, n_draws) |(dv, dw)|, mm; () bool: the tip operator is usable).
     """
-    op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=rm.length,
-                                 section=rm.section, material=rm.material, form=rm.form)
-    # Draw columns follow the gratings' x order: exact invariance under row permutations.
-    rank = jnp.argsort(jnp.argsort(jax.lax.stop_gradient(sites.x)))
-    d = rm.draws
-    draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
-    length = jnp.broadcast_to(rm.length, sites.x.shape)
-
-    def case(sol, reference):
-        setup = mc.MonteCarloSetup(model=rm.model, solution=sol, chain=rm.chain, s=sites.x,
-                                   theta=sites.theta, beta=sites.beta, length=length,
-                                   G=op.G[1:3], reference=reference)
-        return mc.outputs(draws, setup, rm.perturbation) - reference  # (n_draws, 2): v, w
-
-    err = jax.vmap(case)(rm.solutions, rm.reference)  # (n_cases, n_draws, 2)
+    err, ok = tip_error_components(sites, rm, rm.reference, (1, 2))
     mag = jnp.sqrt(jnp.sum(err * err, axis=-1) + jnp.finfo(err.dtype).tiny)
-    return mag, op.ok
+    return mag, ok
 
 
 def _per_case(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
