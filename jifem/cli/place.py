@@ -19,10 +19,11 @@ import numpy as np
 
 from jifem import paper
 from jifem.cli._common import format_table, print_json
+from jifem.layout_file import resolve_layout
 from jifem.placement import layout as lay
 from jifem.placement import registry
-from jifem.placement import robust_criterion
-from jifem.placement.robust_criterion import SEARCH_DRAWS
+from jifem.placement import entry_criterion as ec
+from jifem.placement import robust_criterion, robust_search
 from jifem.placement.search import place, summary
 from jifem.section_fits import FORMS
 
@@ -32,10 +33,15 @@ DEFAULT_SWARMS = 8
 DEFAULT_PARTICLES = 50
 DEFAULT_ITERATIONS = 200
 DEFAULT_REFINE = 100
-#: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
-ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30)
-#: Draws of the robust criterion in the final report (inside the search: SEARCH_DRAWS).
+#: The robust search screens with the analytic error model (jifem.placement.robust_search).
+ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=40)
+#: Monte-Carlo draws that decide among the robust search's candidates, and in the report.
+DECIDE_DRAWS = 4000
 REPORT_DRAWS = 1000
+#: Criteria searched by screening and deciding; "robust" means robust_ratio against --baseline
+#: (robust_relative with --baseline none).
+ROBUST_CRITERIA = ("robust", "robust_ratio", "robust_relative")
+DOF_INDEX = {"u": 0, "v": 1, "w": 2, "theta_x": 3, "theta_y": 4, "theta_z": 5}
 CHUNK = 25
 
 
@@ -47,7 +53,21 @@ def register(subparsers) -> None:
     p.add_argument("--sensors", type=int, default=None,
                    help="number of gratings (default: the form's parameter count, 6 or 8)")
     p.add_argument("--criterion", default="gap",
-                   help="gap, cond, sigma_min, logdet or robust (default gap)")
+                   help="gap, cond, sigma_min, logdet, robust (the worst ratio of the p95 per "
+                        "entry to --baseline's), robust_ratio or robust_relative (default gap)")
+    p.add_argument("--baseline", default="paper",
+                   help="robust: layout to beat in every entry, C1..C4, a layout file, 'paper' "
+                        "(C3 for the end form, C4 for distributed) or 'none' (error relative to "
+                        "the reference displacement instead)")
+    p.add_argument("--tilted", type=int, default=1,
+                   help="number of gratings at 45 deg, the others at 0 (default 1, the paper's)")
+    p.add_argument("--statistic", choices=("quantile", "mean", "max"), default="quantile",
+                   help="robust: statistic of |error| per entry (default quantile)")
+    p.add_argument("--quantile", type=float, default=0.95, help="robust: the quantile (0.95)")
+    p.add_argument("--dofs", default="v,w",
+                   help="robust: tip dofs of the entries, comma-separated (default v,w)")
+    p.add_argument("--candidates", type=int, default=None,
+                   help="robust: layouts the Monte Carlo judges at the end (default 24)")
     p.add_argument("--swarms", type=int, default=None, help=f"independent swarms (default {DEFAULT_SWARMS})")
     p.add_argument("--particles", type=int, default=None,
                    help=f"particles per swarm (default {DEFAULT_PARTICLES}; paper 50)")
@@ -60,8 +80,9 @@ def register(subparsers) -> None:
                    help="stop a swarm once its best reaches this value (paper: 1000 for the gap)")
     p.add_argument("--min-spacing", type=float, default=0.0,
                    help="minimum surface distance between gratings, mm (default 0: none)")
-    p.add_argument("--draws", type=int, default=SEARCH_DRAWS,
-                   help=f"Monte-Carlo draws of the robust criterion in the search ({SEARCH_DRAWS})")
+    p.add_argument("--draws", type=int, default=DECIDE_DRAWS,
+                   help=f"robust: Monte-Carlo draws that decide among the candidates "
+                        f"({DECIDE_DRAWS})")
     p.add_argument("--report-draws", type=int, default=REPORT_DRAWS,
                    help=f"draws of the robust criterion in the report ({REPORT_DRAWS}; 0: skip)")
     p.add_argument("--eig", choices=("lapack", "kernel"), default=None,
@@ -89,7 +110,7 @@ def run(args) -> int:
     t0 = time.perf_counter()
     name = args.criterion
     m = registry.check_sensor_count(args.form, args.sensors, name)
-    robust_name = name == "robust"
+    robust_name = name in ROBUST_CRITERIA
     swarms = args.swarms or (ROBUST_DEFAULTS["swarms"] if robust_name else DEFAULT_SWARMS)
     particles = args.particles or (ROBUST_DEFAULTS["particles"] if robust_name else DEFAULT_PARTICLES)
     iterations = args.iterations or (ROBUST_DEFAULTS["iterations"] if robust_name else DEFAULT_ITERATIONS)
@@ -105,27 +126,47 @@ def run(args) -> int:
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
     k_search, k_draws, k_report = jax.random.split(key, 3)
-    robust = None
+    space = lay.layout_space(m, min_spacing=args.min_spacing, n_tilted=args.tilted)
+    entries = None
     if robust_name:
-        robust = robust_criterion.robust_model(k_draws, args.form, m, n_draws=args.draws)
-    problem = registry.make_problem(args.form, eig_method=method, robust=robust)
-    space = lay.layout_space(m, min_spacing=args.min_spacing)
-    result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
-                   n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
-                   threshold=args.threshold, chunk=CHUNK,
-                   progress=_progress(iterations, t0))
-
-    report = problem
-    if args.report_draws > 0:
-        report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
-            k_report, args.form, m, n_draws=args.report_draws))
+        name, make_entry = _robust_setup(args, m)
+        screen = registry.make_problem(args.form, eig_method=method,
+                                       entry=make_entry(k_draws, "analytic", 1))
+        decide = registry.make_problem(args.form, eig_method=method,
+                                       entry=make_entry(k_draws, "montecarlo", args.draws))
+        result = robust_search.place_robust(
+            k_search, name, screen, decide, space, n_swarms=swarms, n_particles=particles,
+            n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
+            n_candidates=args.candidates or robust_search.N_CANDIDATES, chunk=CHUNK,
+            progress=_progress(iterations, t0))
+        report = registry.make_problem(args.form, eig_method=method)
+        if args.report_draws > 0:
+            ent = make_entry(k_report, "montecarlo", args.report_draws)
+            report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
+                k_report, args.form, m, n_draws=args.report_draws), entry=ent)
+            entries = _entry_table(result.sites, ent)
+    else:
+        problem = registry.make_problem(args.form, eig_method=method)
+        result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
+                       n_iterations=iterations, refine_steps=refine,
+                       n_refine=args.refine_particles, threshold=args.threshold, chunk=CHUNK,
+                       progress=_progress(iterations, t0))
+        report = problem
+        if args.report_draws > 0:
+            report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
+                k_report, args.form, m, n_draws=args.report_draws))
     out = summary(result, report, paper.LENGTH)
     out["seconds"] = seconds = time.perf_counter() - t0  # the whole command, report included
+    if entries is not None:
+        out["criterion"], out["entries"] = name, entries
     if args.json:
         print_json(out)
         return 0
     rows, values = out["layout"], out["criteria"]
     entry = registry.get(name)
+    if robust_name:
+        print(f"(searched by the analytic model, decided by {args.draws} Monte-Carlo draws; "
+              f"best is that estimate, the criteria below use {args.report_draws} fresh draws)")
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
           f"{iterations} iterations, {refine} refinement steps, seed {args.seed}")
@@ -138,5 +179,48 @@ def run(args) -> int:
     if "robust" not in values:
         print("(robust criterion not reported: --report-draws 0)")
     print(format_table(["criterion", "value"], [[k, f"{v:.6g}"] for k, v in values.items()]))
+    if entries is not None:
+        print(format_table(["case", "dof", "p95 / mean / max", "reference", "baseline"],
+                           [[e["case"], e["dof"], f"{e['value']:.4g}", f"{e['reference']:.4g}",
+                             "-" if e["baseline"] is None else f"{e['baseline']:.4g}"]
+                            for e in entries]))
     print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s")
     return 0
+
+
+def _robust_setup(args, m: int):
+    """(criterion name, build(key, estimator, n_draws) -> EntryModel) of the robust flags."""
+    try:
+        dofs = tuple(DOF_INDEX[d.strip()] for d in args.dofs.split(",") if d.strip())
+    except KeyError as e:
+        raise ValueError(f"--dofs: unknown dof {e.args[0]!r}; choose from {list(DOF_INDEX)}") from None
+    baseline = None
+    if args.baseline != "none":
+        b = {"end": "C3", "distributed": "C4"}[args.form] if args.baseline == "paper" else args.baseline
+        _, b_sites, b_form, _ = resolve_layout(b, None)
+        baseline = (b_sites, b_form)
+    name = args.criterion
+    if name == "robust":
+        name = "robust_relative" if baseline is None else "robust_ratio"
+    if name == "robust_ratio" and baseline is None:
+        raise ValueError("robust_ratio needs a --baseline (not 'none')")
+
+    def make(key, estimator, n_draws):
+        return ec.entry_model(key, args.form, m, estimator=estimator, n_draws=n_draws,
+                              statistic=args.statistic, quantile=args.quantile, dofs=dofs,
+                              baseline=baseline if name == "robust_ratio" else None)
+
+    return name, make
+
+
+def _entry_table(sites, em) -> list[dict]:
+    """Per-entry rows {case, dof, value, reference, baseline} of a layout (fresh draws)."""
+    stat, _ = jax.jit(ec.entry_statistics)(sites, em)
+    names = {v: k for k, v in DOF_INDEX.items()}
+    stat = np.asarray(stat)
+    tip = np.asarray(em.tip)
+    base = None if em.baseline is None else np.asarray(em.baseline)
+    return [{"case": c, "dof": names[d], "value": float(stat[i, j]),
+             "reference": float(tip[i, d]),
+             "baseline": None if base is None else float(base[i, j])}
+            for i, c in enumerate(("A", "B", "C")) for j, d in enumerate(em.dofs)]
