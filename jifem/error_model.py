@@ -52,7 +52,7 @@ BISECTION_STEPS = 60
 QUADRATURE_NODES = (4, 3, 3)
 #: Skewness is clipped to this magnitude in the Edgeworth CDF.
 MAX_SKEWNESS = 0.5
-#: Error-model methods of :func:`chain_moments`.
+#: Error-model methods of :func:`moments` (and :func:`jifem.montecarlo.setup_moments`).
 METHODS = ("quadrature", "taylor")
 
 StrainFn = Callable[[Array, Array, Array], Array]  # (x mm, theta rad, beta rad) -> strain
@@ -246,46 +246,21 @@ def quadrature_moments(strain_fn: StrainFn, G: ArrayLike, x: ArrayLike, theta: A
     return Moments(bias=bias, cov=cov, kappa3=G ** 3 @ k3, kappa4=G ** 4 @ k4)
 
 
-def chain_moments(model, solution, chain, s: ArrayLike, theta: ArrayLike, beta: ArrayLike,
-                  length: ArrayLike, G: ArrayLike, reference: ArrayLike | None,
-                  perturbation: Perturbation, method: str = "quadrature",
-                  order: int = 2) -> Moments:
-    """Error moments of gratings on a chain of a forward solution (the Monte Carlo's twin).
-
-    Args:
-      model, solution, chain: forward model, one load case's solution, the chain of members
-        carrying the gratings (:func:`jifem.forward.recovery.site_strains_on_chain`).
-      s, theta, beta: (n_sites,) nominal sites along the chain, mm, rad, rad.
-      length: length the axial misplacement is a fraction of, mm; scalar or (n_sites,).
-      G: (n_out, n_sites) operator of the nominal layout; reference: (n_out,) true outputs.
-      perturbation: :class:`~jifem.perturbation.Perturbation`.
-      method: "quadrature" (:func:`quadrature_moments`) or "taylor" (:func:`output_moments` with
-        ``order``).
+def moments(strain_fn: StrainFn, G: ArrayLike, x: ArrayLike, theta: ArrayLike, beta: ArrayLike,
+            widths: ArrayLike, perturbation: Perturbation, reference: ArrayLike | None = None,
+            method: str = "quadrature", order: int = 2) -> Moments:
+    """Error moments of u = G eps by ``method``: "quadrature" (:func:`quadrature_moments`) or
+    "taylor" (:func:`site_sensitivities` then :func:`output_moments` with ``order``).
 
     Raises:
       ValueError: on an unknown method (static).
     """
-    from jifem.forward.recovery import site_strains_on_chain  # noqa: PLC0415 (keeps this module light)
-
-    def strain(x, t, b):
-        return site_strains_on_chain(model, solution, chain, x, t, b)
-
     if method not in METHODS:
         raise ValueError(f"unknown error-model method {method!r}; choose from {METHODS}")
-    widths = half_widths(perturbation, length, jnp.shape(s)[0])
     if method == "quadrature":
-        return quadrature_moments(strain, G, s, theta, beta, widths, perturbation, reference)
-    sens = site_sensitivities(strain, s, theta, beta)
+        return quadrature_moments(strain_fn, G, x, theta, beta, widths, perturbation, reference)
+    sens = site_sensitivities(strain_fn, x, theta, beta)
     return output_moments(G, sens, widths, perturbation, reference, order)
-
-
-def setup_moments(setup, perturbation: Perturbation, method: str = "quadrature",
-                  order: int = 2) -> Moments:
-    """:func:`chain_moments` of a :class:`~jifem.montecarlo.MonteCarloSetup` (same outputs as
-    :func:`jifem.montecarlo.draw_outputs`)."""
-    return chain_moments(setup.model, setup.solution, setup.chain, setup.s, setup.theta,
-                         setup.beta, setup.length, setup.G, setup.reference, perturbation,
-                         method, order)
 
 
 def _abs_cdf(q, mean, std, skew, exkurt):

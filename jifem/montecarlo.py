@@ -20,6 +20,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from jifem import error_model
 from jifem import perturbation as pert
 from jifem._typing import Array
 from jifem.forward.recovery import Chain, site_strains_on_chain
@@ -125,3 +126,20 @@ def nominal_outputs(setup: MonteCarloSetup) -> Array:
     """Noise-free outputs G eps(nominal sites); (n_out,)."""
     return setup.G @ nominal_strains(setup)
 
+
+def setup_moments(setup: MonteCarloSetup, perturbation: pert.Perturbation,
+                  method: str = "quadrature", order: int = 2) -> error_model.Moments:
+    """Analytic twin of :func:`draw_outputs`: mean, covariance and cumulants of the output errors
+    (:func:`jifem.error_model.moments`; no draws).
+
+    Args:
+      setup: :class:`MonteCarloSetup`.
+      perturbation: :class:`jifem.perturbation.Perturbation`.
+      method: "quadrature" or "taylor"; order: of the Taylor model (1 or 2).
+    """
+    def strain(x, t, b):
+        return site_strains_on_chain(setup.model, setup.solution, setup.chain, x, t, b)
+
+    widths = error_model.half_widths(perturbation, setup.length, setup.s.shape[0])
+    return error_model.moments(strain, setup.G, setup.s, setup.theta, setup.beta, widths,
+                               perturbation, setup.reference, method, order)

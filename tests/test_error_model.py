@@ -7,6 +7,7 @@ import pytest
 from scipy import stats
 
 from jifem import error_model as em
+from jifem import montecarlo as mc
 from jifem import paper
 from jifem import perturbation as pert
 from jifem.placement import entry_criterion as ec
@@ -24,7 +25,7 @@ def reference():
     return study.cantilever_reference(N_ELEMENTS)
 
 
-_moments = jax.jit(em.setup_moments, static_argnames=("method", "order"))
+_moments = jax.jit(mc.setup_moments, static_argnames=("method", "order"))
 
 
 @pytest.mark.parametrize("name", ["C1", "C3", "C2", "C4"])

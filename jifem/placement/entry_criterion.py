@@ -25,8 +25,10 @@ import jax
 import jax.numpy as jnp
 
 from jifem import error_model
+from jifem import montecarlo as mc
 from jifem import perturbation as pert
 from jifem._typing import Array
+from jifem.inverse import cantilever_tip_operator
 from jifem.placement import robust_criterion as rc
 from jifem.sensors import Sites
 
@@ -127,8 +129,11 @@ def entry_model(key: Array, form: str, n_sites: int, *, estimator: str = "montec
 
 def _analytic_case(sites: Sites, G: Array, sol, tip_c: Array, em: EntryModel) -> Array:
     rm = em.robust
-    mom = error_model.chain_moments(rm.model, sol, rm.chain, sites.x, sites.theta, sites.beta,
-                                    rm.length, G, tip_c, rm.perturbation, "quadrature")
+    setup = mc.MonteCarloSetup(model=rm.model, solution=sol, chain=rm.chain, s=sites.x,
+                               theta=sites.theta, beta=sites.beta,
+                               length=jnp.broadcast_to(rm.length, sites.x.shape), G=G,
+                               reference=tip_c)
+    mom = mc.setup_moments(setup, rm.perturbation)
     var = jnp.diagonal(mom.cov)
     if em.statistic == "mean":
         return error_model.folded_mean(mom.bias, var)
@@ -157,8 +162,6 @@ def entry_statistics(sites: Sites, em: EntryModel) -> tuple[Array, Array]:
         if em.statistic == "max":
             return jnp.max(mag, axis=1), ok
         return jnp.quantile(mag, em.quantile, axis=1), ok
-    from jifem.inverse import cantilever_tip_operator  # noqa: PLC0415
-
     op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=rm.length,
                                  section=rm.section, material=rm.material, form=rm.form)
     G = op.G[dofs]
