@@ -14,6 +14,7 @@ from jifem import conditioning as base  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.placement import registry  # noqa: E402
 from jifem.placement import layout as lay  # noqa: E402
+from jifem.placement import entry_criterion  # noqa: E402
 from jifem.placement import robust_criterion  # noqa: E402
 from jifem.placement.search import place  # noqa: E402
 from jifem.section_fits import sites_matrix  # noqa: E402
@@ -26,7 +27,9 @@ END = registry.make_problem("end")
 @pytest.fixture(scope="module")
 def robust_problem():
     rm = robust_criterion.robust_model(jax.random.key(11), "end", 6, n_draws=8, n_elements=10)
-    return registry.make_problem("end", robust=rm)
+    em = entry_criterion.entry_model(jax.random.key(11), "end", 6, estimator="analytic",
+                                     n_elements=10, baseline=(paper.layout_sites("C3"), "end"))
+    return registry.make_problem("end", robust=rm, entry=em)
 
 
 def random_z(key, space, n=None):
@@ -132,7 +135,7 @@ def test_min_spacing_makes_stacked_gratings_infeasible():
 
 
 def _problem(name, robust_problem):
-    return robust_problem if name == "robust" else END
+    return robust_problem if name.startswith("robust") else END
 
 
 @pytest.mark.parametrize("name", sorted(registry.CRITERIA))
@@ -145,7 +148,7 @@ def test_registry_api_jit_vmap_and_gradients(name, robust_problem):
     jitted = jax.jit(entry.value)
     looped = [float(jitted(s, problem)) for s in layouts]
     assert np.all(np.isfinite(looped))
-    if name != "robust":  # eager op-by-op is slow for the Monte-Carlo criterion
+    if not name.startswith("robust"):  # eager op-by-op is slow for the robust criteria
         assert float(entry.value(layouts[0], problem)) == pytest.approx(looped[0], rel=1e-10)
     batched = jax.jit(jax.vmap(lambda z: entry.value(lay.decode(z, SPACE6, 1), problem)))(zs)
     np.testing.assert_allclose(batched, looped, rtol=1e-10)
