@@ -30,12 +30,12 @@ _moments = jax.jit(mc.setup_moments, static_argnames=("method", "order"))
 
 @pytest.mark.parametrize("name", ["C1", "C3", "C2", "C4"])
 def test_analytic_std_matches_monte_carlo(reference, name):
-    """std of tip v, w within 10 % of a 4000-draw Monte Carlo (sampling error ~1.1 %), loads A-C."""
+    """std of tip v, w within 10 % of a 1000-draw Monte Carlo (sampling error ~2.2 %), loads A-C."""
     p = pert.Perturbation()
     for case in "ABC":
         setup = study.cantilever_setup(reference, case, paper.layout_sites(name),
                                        paper.LAYOUT_FORM[name])
-        err = np.asarray(study.run_robustness(jax.random.key(3), setup, p, 4000).errors)
+        err = np.asarray(study.run_robustness(jax.random.key(3), setup, p, 1000).errors)
         mom = _moments(setup, p)
         np.testing.assert_allclose(np.asarray(mom.std)[1:3], err.std(0)[1:3], rtol=0.10)
         np.testing.assert_allclose(np.asarray(mom.bias)[1:3], err.mean(0)[1:3],
@@ -135,15 +135,15 @@ def test_analytic_entry_criterion_jit_vmap_grad(entries):
 
 
 def test_search_estimate_agrees_with_fresh_draws():
+    """Screen, polish on 1000 draws, decide on 2000 others: the estimate holds on 2000 fresh."""
     base = (paper.layout_sites("C3"), "end")
     kw = dict(n_elements=N_ELEMENTS, baseline=base)
-    screen = registry.make_problem("end", entry=ec.entry_model(jax.random.key(1), "end", 6,
-                                                               estimator="analytic", **kw))
-    decide = registry.make_problem("end", entry=ec.entry_model(jax.random.key(1), "end", 6,
-                                                               n_draws=3000, **kw))
-    res = place_robust(jax.random.key(0), "robust_ratio", screen, decide, lay.layout_space(6),
-                       n_swarms=1, n_particles=8, n_iterations=4, refine_steps=3, n_refine=2,
-                       n_candidates=4)
-    fresh = ec.entry_model(jax.random.key(99), "end", 6, n_draws=3000, **kw)
+    polish = ec.entry_model(jax.random.key(2), "end", 6, n_draws=1000, **kw)
+    problems = [registry.make_problem("end", entry=e) for e in (
+        ec.entry_model(jax.random.key(1), "end", 6, estimator="analytic", like=polish, **kw),
+        polish, ec.entry_model(jax.random.key(1), "end", 6, n_draws=2000, like=polish, **kw))]
+    res = place_robust(jax.random.key(0), "robust_ratio", *problems, lay.layout_space(6),
+                       n_swarms=1, n_particles=8, n_iterations=4, polish_steps=3, n_polish=2)
+    fresh = ec.entry_model(jax.random.key(99), "end", 6, n_draws=2000, like=polish, **kw)
     value = float(jax.jit(ec.worst_ratio, static_argnums=2)(res.sites, fresh, "baseline"))
     assert value == pytest.approx(res.value, rel=0.05)

@@ -33,10 +33,13 @@ DEFAULT_SWARMS = 8
 DEFAULT_PARTICLES = 50
 DEFAULT_ITERATIONS = 200
 DEFAULT_REFINE = 100
-#: The robust search screens with the analytic error model (jifem.placement.robust_search).
-ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=40)
-#: Monte-Carlo draws that decide among the robust search's candidates, and in the report.
-DECIDE_DRAWS = 4000
+#: The robust search screens with the analytic error model, then polishes on the Monte Carlo
+#: (jifem.placement.robust_search); refine = Adam steps of the polish.
+ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=robust_search.POLISH_STEPS)
+#: Monte-Carlo draws of each of the robust search's three independent sets: the polish, the
+#: decision and the report (one shape: one compilation of each function).
+ROBUST_DRAWS = 2000
+#: Draws of the robust criterion in the report of the other criteria.
 REPORT_DRAWS = 1000
 #: Criteria searched by screening and deciding; "robust" means robust_ratio against --baseline
 #: (robust_relative with --baseline none).
@@ -66,25 +69,28 @@ def register(subparsers) -> None:
     p.add_argument("--quantile", type=float, default=0.95, help="robust: the quantile (0.95)")
     p.add_argument("--dofs", default="v,w",
                    help="robust: tip dofs of the entries, comma-separated (default v,w)")
-    p.add_argument("--candidates", type=int, default=None,
-                   help="robust: layouts the Monte Carlo judges at the end (default 24)")
+    p.add_argument("--candidates", type=int, default=robust_search.N_POLISH,
+                   help=f"robust: best swarm layouts polished on the Monte Carlo and judged "
+                        f"(default {robust_search.N_POLISH})")
     p.add_argument("--swarms", type=int, default=None, help=f"independent swarms (default {DEFAULT_SWARMS})")
     p.add_argument("--particles", type=int, default=None,
                    help=f"particles per swarm (default {DEFAULT_PARTICLES}; paper 50)")
     p.add_argument("--iterations", type=int, default=None,
                    help=f"PSO iterations (default {DEFAULT_ITERATIONS}; paper 1000)")
     p.add_argument("--refine-steps", type=int, default=None,
-                   help=f"Adam steps per refined particle (default {DEFAULT_REFINE}; 0: none)")
+                   help=f"Adam steps per refined particle (default {DEFAULT_REFINE}; robust: of "
+                        f"the Monte-Carlo polish, default {robust_search.POLISH_STEPS}; 0: none)")
     p.add_argument("--refine-particles", type=int, default=8, help="best particles refined (8)")
     p.add_argument("--threshold", type=float, default=None,
                    help="stop a swarm once its best reaches this value (paper: 1000 for the gap)")
     p.add_argument("--min-spacing", type=float, default=0.0,
                    help="minimum surface distance between gratings, mm (default 0: none)")
-    p.add_argument("--draws", type=int, default=DECIDE_DRAWS,
-                   help=f"robust: Monte-Carlo draws that decide among the candidates "
-                        f"({DECIDE_DRAWS})")
-    p.add_argument("--report-draws", type=int, default=REPORT_DRAWS,
-                   help=f"draws of the robust criterion in the report ({REPORT_DRAWS}; 0: skip)")
+    p.add_argument("--draws", type=int, default=ROBUST_DRAWS,
+                   help=f"robust: Monte-Carlo draws of the polish and, other draws, of the "
+                        f"decision ({ROBUST_DRAWS})")
+    p.add_argument("--report-draws", type=int, default=None,
+                   help=f"fresh draws of the robust criteria in the report (default: robust "
+                        f"--draws, others {REPORT_DRAWS}; 0: skip)")
     p.add_argument("--eig", choices=("lapack", "kernel"), default=None,
                    help="eigenvalue back end of the gap (default lapack)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -127,24 +133,25 @@ def run(args) -> int:
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
     k_search, k_draws, k_report = jax.random.split(key, 3)
     space = lay.layout_space(m, min_spacing=args.min_spacing, n_tilted=args.tilted)
-    entries = None
+    entries = robust_values = None
+    report_draws = args.report_draws
+    if report_draws is None:
+        report_draws = args.draws if robust_name else REPORT_DRAWS
     if robust_name:
         name, make_entry = _robust_setup(args, m)
-        screen = registry.make_problem(args.form, eig_method=method,
-                                       entry=make_entry(k_draws, "analytic", 1))
-        decide = registry.make_problem(args.form, eig_method=method,
-                                       entry=make_entry(k_draws, "montecarlo", args.draws))
+        k_polish, k_decide = jax.random.split(k_draws)
+        pol = make_entry(k_polish, "montecarlo", args.draws, None)  # the one forward solve
+        problems = [registry.make_problem(args.form, eig_method=method, entry=e) for e in (
+            make_entry(k_draws, "analytic", 1, pol), pol,
+            make_entry(k_decide, "montecarlo", args.draws, pol))]
         result = robust_search.place_robust(
-            k_search, name, screen, decide, space, n_swarms=swarms, n_particles=particles,
-            n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
-            n_candidates=args.candidates or robust_search.N_CANDIDATES, chunk=CHUNK,
+            k_search, name, *problems, space, n_swarms=swarms, n_particles=particles,
+            n_iterations=iterations, polish_steps=refine, n_polish=args.candidates, chunk=CHUNK,
             progress=_progress(iterations, t0))
         report = registry.make_problem(args.form, eig_method=method)
-        if args.report_draws > 0:
-            ent = make_entry(k_report, "montecarlo", args.report_draws)
-            report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
-                k_report, args.form, m, n_draws=args.report_draws), entry=ent)
-            entries = _entry_table(result.sites, ent)
+        if report_draws > 0:
+            ent = make_entry(k_report, "montecarlo", report_draws, pol)
+            entries, robust_values = _entry_table(result.sites, ent)
     else:
         problem = registry.make_problem(args.form, eig_method=method)
         result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
@@ -152,10 +159,12 @@ def run(args) -> int:
                        n_refine=args.refine_particles, threshold=args.threshold, chunk=CHUNK,
                        progress=_progress(iterations, t0))
         report = problem
-        if args.report_draws > 0:
+        if report_draws > 0:
             report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
-                k_report, args.form, m, n_draws=args.report_draws))
+                k_report, args.form, m, n_draws=report_draws))
     out = summary(result, report, paper.LENGTH)
+    if robust_values is not None:
+        out["criteria"].update(robust_values)
     out["seconds"] = seconds = time.perf_counter() - t0  # the whole command, report included
     if entries is not None:
         out["criterion"], out["entries"] = name, entries
@@ -165,8 +174,9 @@ def run(args) -> int:
     rows, values = out["layout"], out["criteria"]
     entry = registry.get(name)
     if robust_name:
-        print(f"(searched by the analytic model, decided by {args.draws} Monte-Carlo draws; "
-              f"best is that estimate, the criteria below use {args.report_draws} fresh draws)")
+        print(f"(screened by the analytic model, polished on {args.draws} Monte-Carlo draws and "
+              f"decided on {args.draws} others; best is that estimate, the robust criteria below "
+              f"use {report_draws} fresh draws)")
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
           f"{iterations} iterations, {refine} refinement steps, seed {args.seed}")
@@ -177,7 +187,7 @@ def run(args) -> int:
                        [[f"eps_{i + 1}", f"{r[0]:.4f}", f"{r[1]:.2f}", f"{r[2]:.0f}"]
                         for i, r in enumerate(rows)]))
     if "robust" not in values:
-        print("(robust criterion not reported: --report-draws 0)")
+        print("(robust criteria not reported: --report-draws 0)")
     print(format_table(["criterion", "value"], [[k, f"{v:.6g}"] for k, v in values.items()]))
     if entries is not None:
         print(format_table(["case", "dof", "p95 / mean / max", "reference", "baseline"],
@@ -189,7 +199,7 @@ def run(args) -> int:
 
 
 def _robust_setup(args, m: int):
-    """(criterion name, build(key, estimator, n_draws) -> EntryModel) of the robust flags."""
+    """(criterion name, build(key, estimator, n_draws, like) -> EntryModel) of the robust flags."""
     try:
         dofs = tuple(DOF_INDEX[d.strip()] for d in args.dofs.split(",") if d.strip())
     except KeyError as e:
@@ -205,22 +215,29 @@ def _robust_setup(args, m: int):
     if name == "robust_ratio" and baseline is None:
         raise ValueError("robust_ratio needs a --baseline (not 'none')")
 
-    def make(key, estimator, n_draws):
+    def make(key, estimator, n_draws, like):
         return ec.entry_model(key, args.form, m, estimator=estimator, n_draws=n_draws,
                               statistic=args.statistic, quantile=args.quantile, dofs=dofs,
-                              baseline=baseline if name == "robust_ratio" else None)
+                              baseline=baseline if name == "robust_ratio" else None, like=like)
 
     return name, make
 
 
-def _entry_table(sites, em) -> list[dict]:
-    """Per-entry rows {case, dof, value, reference, baseline} of a layout (fresh draws)."""
-    stat, _ = jax.jit(ec.entry_statistics)(sites, em)
+def _entry_table(sites, em) -> tuple[list[dict], dict]:
+    """Per-entry rows {case, dof, value, reference, baseline} of a layout and its robust criteria
+    {robust, robust_relative, robust_ratio (with a baseline)}, from one pass over fresh draws."""
+    stat, robust, ok = jax.jit(ec.entry_report)(sites, em)
     names = {v: k for k, v in DOF_INDEX.items()}
-    stat = np.asarray(stat)
+    stat = np.where(bool(ok), np.asarray(stat), np.nan)
     tip = np.asarray(em.tip)
+    ref = np.abs(tip[:, list(em.dofs)])
+    values = {"robust": float(robust) if bool(ok) else float("nan"),
+              "robust_relative": float(np.max(stat / np.maximum(ref, np.finfo(float).tiny)))}
     base = None if em.baseline is None else np.asarray(em.baseline)
-    return [{"case": c, "dof": names[d], "value": float(stat[i, j]),
+    if base is not None:
+        values["robust_ratio"] = float(np.max(stat / base))
+    rows = [{"case": c, "dof": names[d], "value": float(stat[i, j]),
              "reference": float(tip[i, d]),
              "baseline": None if base is None else float(base[i, j])}
             for i, c in enumerate(("A", "B", "C")) for j, d in enumerate(em.dofs)]
+    return rows, values

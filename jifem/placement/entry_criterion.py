@@ -75,7 +75,8 @@ def entry_model(key: Array, form: str, n_sites: int, *, estimator: str = "montec
                 quantile: float = rc.QUANTILE, dofs: tuple[int, ...] = DEFAULT_DOFS,
                 worst_of: int = 1000, cases=("A", "B", "C"), n_elements: int | None = None,
                 perturbation: pert.Perturbation | None = None,
-                baseline: tuple[Sites, str] | None = None) -> EntryModel:
+                baseline: tuple[Sites, str] | None = None,
+                like: EntryModel | None = None) -> EntryModel:
     """Build an :class:`EntryModel` for the paper's cantilever (build time).
 
     Args:
@@ -89,6 +90,10 @@ def entry_model(key: Array, form: str, n_sites: int, *, estimator: str = "montec
       perturbation: :class:`~jifem.perturbation.Perturbation` (default the paper's).
       baseline: (sites, form) of a baseline layout: its statistic per entry, with the same
         estimator and draws, becomes the denominator of ``robust_ratio``.
+      like: an entry model whose forward model and solutions are reused (no new forward
+        solve; ``cases``, ``n_elements`` and ``perturbation`` are then ``like``'s): only the
+        draws, the estimator, the statistic and the baseline are new (the analytic estimator
+        keeps ``like``'s draws, unused: nothing to draw or compile).
 
     Raises:
       ValueError: on an unknown estimator or statistic, a quantile outside (0, 1), bad dofs.
@@ -110,7 +115,12 @@ def entry_model(key: Array, form: str, n_sites: int, *, estimator: str = "montec
     draws = 1 if estimator == "analytic" else int(n_draws)
 
     def build(m, f, base):
-        rm = rc.robust_model(key, f, m, n_draws=draws, **kw)
+        if like is None:
+            rm = rc.robust_model(key, f, m, n_draws=draws, **kw)
+        else:
+            same = estimator == "analytic" and m == like.robust.draws.z.shape[1]
+            d = like.robust.draws if same else pert.draw(key, draws, m)  # analytic: unused
+            rm = dataclasses.replace(like.robust, form=f, draws=d)
         tip = jnp.asarray(rm.solutions.displacements[:, -1, :])
         return EntryModel(estimator=estimator, statistic=statistic, dofs=dofs,
                           worst_of=int(worst_of), quantile=jnp.asarray(quantile, tip.dtype),
@@ -120,7 +130,7 @@ def entry_model(key: Array, form: str, n_sites: int, *, estimator: str = "montec
     if baseline is not None:
         b_sites, b_form = baseline
         bm = build(int(jnp.shape(b_sites.x)[0]), b_form, None)
-        stat, ok = jax.jit(entry_statistics)(b_sites, bm)
+        stat, ok = entry_statistics_jit(b_sites, bm)
         if not bool(ok):
             raise ValueError("the baseline layout cannot be solved with its form")
         base = stat
@@ -141,6 +151,36 @@ def _analytic_case(sites: Sites, G: Array, sol, tip_c: Array, em: EntryModel) ->
     return error_model.abs_quantile(mom.bias, var, p, mom.kappa3, mom.kappa4)
 
 
+def _over_draws(mag: Array, em: EntryModel) -> Array:
+    """(n_cases, n_draws, n_dofs) |error| -> (n_cases, n_dofs) the entry statistic."""
+    if em.statistic == "mean":
+        return jnp.mean(mag, axis=1)
+    if em.statistic == "max":
+        return jnp.max(mag, axis=1)
+    return jnp.quantile(mag, em.quantile, axis=1)
+
+
+def entry_report(sites: Sites, em: EntryModel) -> tuple[Array, Array, Array]:
+    """Per-entry statistics and the ``robust`` criterion of the same Monte-Carlo draws, one pass.
+
+    Args:
+      sites: nominal layout.
+      em: Monte-Carlo :class:`EntryModel`.
+
+    Returns:
+      ((n_cases, len(dofs)) q_ck as :func:`entry_statistics`; () the ``robust`` criterion of
+      :mod:`jifem.placement.robust_criterion`: worst load of the statistic of |(dv, dw)|, mm;
+      () bool ok).
+    """
+    rm = em.robust
+    dofs = tuple(sorted(set(em.dofs) | {1, 2}))
+    err, ok = rc.tip_error_components(sites, rm, em.tip[:, jnp.asarray(dofs)], dofs)
+    stat = _over_draws(jnp.abs(err[..., jnp.asarray([dofs.index(d) for d in em.dofs])]), em)
+    vw = err[..., jnp.asarray([dofs.index(1), dofs.index(2)])]
+    norm = jnp.sqrt(jnp.sum(vw * vw, axis=-1) + jnp.finfo(err.dtype).tiny)
+    return stat, jnp.max(rc.case_statistic(norm, rm)), ok
+
+
 def entry_statistics(sites: Sites, em: EntryModel) -> tuple[Array, Array]:
     """The statistic q_ck of |error| of every load case and tip dof, and the layout's status.
 
@@ -156,17 +196,17 @@ def entry_statistics(sites: Sites, em: EntryModel) -> tuple[Array, Array]:
     rm = em.robust
     if em.estimator == "montecarlo":
         err, ok = rc.tip_error_components(sites, rm, ref, em.dofs)
-        mag = jnp.abs(err)  # (n_cases, n_draws, n_dofs)
-        if em.statistic == "mean":
-            return jnp.mean(mag, axis=1), ok
-        if em.statistic == "max":
-            return jnp.max(mag, axis=1), ok
-        return jnp.quantile(mag, em.quantile, axis=1), ok
+        return _over_draws(jnp.abs(err), em), ok
     op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=rm.length,
                                  section=rm.section, material=rm.material, form=rm.form)
     G = op.G[dofs]
     stat = jax.vmap(lambda sol, t: _analytic_case(sites, G, sol, t, em))(rm.solutions, ref)
     return stat, op.ok
+
+
+#: :func:`entry_statistics` under one jit, shared by the baselines, the search's decision and the
+#: report (one compilation per shape of the draws).
+entry_statistics_jit = jax.jit(entry_statistics)
 
 
 def entry_ratios(sites: Sites, em: EntryModel, against: str) -> tuple[Array, Array]:

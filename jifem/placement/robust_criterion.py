@@ -159,13 +159,16 @@ def tip_error_norms(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
     return mag, ok
 
 
+def case_statistic(mag: Array, rm: RobustModel) -> Array:
+    """The model's statistic (mean or quantile) over the last axis (the draws) of ``mag``."""
+    if rm.statistic == "mean":
+        return jnp.mean(mag, axis=-1)
+    return jnp.quantile(mag, rm.quantile, axis=-1)
+
+
 def _per_case(sites: Sites, rm: RobustModel) -> tuple[Array, Array]:
     mag, ok = tip_error_norms(sites, rm)
-    if rm.statistic == "mean":
-        stat = jnp.mean(mag, axis=-1)
-    else:
-        stat = jnp.quantile(mag, rm.quantile, axis=-1)
-    return stat, ok
+    return case_statistic(mag, rm), ok
 
 
 def robust_value(sites: Sites, problem) -> Array:

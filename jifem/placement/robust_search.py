@@ -1,16 +1,20 @@
-"""Robust placement search: the analytic error model screens and steers, the Monte Carlo decides.
+"""Robust placement search: the analytic error model screens, the Monte Carlo polishes and decides.
 
 1. PSO swarms (:func:`jifem.optim.pso.pso_run_swarms`) on a per-entry criterion evaluated by the
-   analytic estimator (``screen``: :mod:`jifem.error_model`, no draws), then Adam refinement of
-   the best particles on its smoothed variant (as :func:`jifem.placement.search.place`).
-2. The ``n_candidates`` best layouts (refined and swarm personal bests) are evaluated by the
-   Monte Carlo on many draws (``decide``, e.g. 4000, common random numbers with its baseline);
-   the best by that value is returned, with that value as the search's own estimate.
+   analytic estimator (``screen``: :mod:`jifem.error_model`, no draws).
+2. The ``n_polish`` best personal bests are polished by Adam on the smoothed criterion
+   evaluated by the Monte Carlo on fixed draws (``polish``: common random numbers, so the
+   criterion is a deterministic, differentiable function of the layout;
+   :func:`jifem.placement.search._refine_many`), keeping the best iterate by its true value.
+3. The polished layouts are judged on other draws (``decide``); the best by that value is
+   returned, with that value as the search's own estimate.
 
-Why both: the analytic model ranks layouts like the Monte Carlo (docs/placement.md) and costs no
+Why: the analytic model ranks layouts like the Monte Carlo (docs/placement.md) and costs no
 draws, but it is off by a few percent, the size of the margins near the optimum, and an optimiser
-finds such errors. The decision on many draws removes them; an honest report then measures the
-result on fresh draws, not used here.
+finds such errors (the analytic optimum is about 6 % optimistic). Polishing on the Monte Carlo
+removes them; the polish draws are then overfitted by about 1-2 %, so the decision and the
+estimate come from draws the polish did not see, and an honest report measures the result on
+fresh draws, used by neither.
 """
 
 from __future__ import annotations
@@ -28,33 +32,37 @@ from jifem.placement import layout as lay
 from jifem.placement.registry import Problem, get
 from jifem.placement.search import PlacementResult, _refine_many
 
-#: Layouts the Monte Carlo judges at the end of a search.
-N_CANDIDATES = 24
+#: Layouts polished on the Monte Carlo and judged at the end of a search; Adam steps each.
+N_POLISH = 8
+POLISH_STEPS = 40
+LEARNING_RATE = 0.02
 
 
-def place_robust(key, criterion: str, screen: Problem, decide: Problem, space: lay.LayoutSpace, *,
-                 n_swarms: int = 4, n_particles: int = 32, n_iterations: int = 60,
-                 refine_steps: int = 40, n_refine: int = 8, n_candidates: int = N_CANDIDATES,
-                 learning_rate: float = 0.01, params: pso.PSOParams | None = None,
-                 chunk: int | None = None,
+def place_robust(key, criterion: str, screen: Problem, polish: Problem, decide: Problem,
+                 space: lay.LayoutSpace, *, n_swarms: int = 4, n_particles: int = 32,
+                 n_iterations: int = 60, polish_steps: int = POLISH_STEPS,
+                 n_polish: int = N_POLISH, learning_rate: float = LEARNING_RATE,
+                 params: pso.PSOParams | None = None, chunk: int | None = None,
                  progress: Callable[[int, float], None] | None = None) -> PlacementResult:
-    """Screen with ``screen`` (analytic), decide with ``decide`` (Monte Carlo); minimise.
+    """Screen with ``screen`` (analytic), polish on ``polish`` and decide on ``decide`` (Monte
+    Carlo, different draws); minimise.
 
     Args:
       key: PRNG key of the swarms.
       criterion: an order-invariant, minimised registry name ("robust_ratio", "robust_relative").
       screen: problem whose entry model is analytic (or any cheap estimator).
-      decide: problem whose entry model is the Monte Carlo on many draws.
+      polish: problem whose entry model is the Monte Carlo on fixed draws (differentiated).
+      decide: problem whose entry model is the Monte Carlo on other draws.
       space: :class:`~jifem.placement.layout.LayoutSpace`.
-      n_swarms, n_particles, n_iterations: PSO sizes; refine_steps, n_refine: Adam refinement.
-      n_candidates: layouts judged by ``decide`` (the refined ones first, then the best personal
-        bests of the swarms).
+      n_swarms, n_particles, n_iterations: PSO sizes.
+      polish_steps, n_polish: Adam steps on ``polish`` of each of the ``n_polish`` best swarm
+        personal bests (0 steps: they are judged as the swarms left them).
       learning_rate: Adam step on the sigmoid-reparametrised variables.
       chunk, progress: as in :func:`jifem.placement.search.place`.
 
     Returns:
       :class:`~jifem.placement.search.PlacementResult`; ``value`` is the ``decide`` estimate,
-      ``pso_value`` the screening value of the returned layout.
+      ``pso_value`` the screening value of the returned layout's start.
 
     Raises:
       ValueError: on a criterion that is maximised or depends on the row order.
@@ -81,16 +89,14 @@ def place_robust(key, criterion: str, screen: Problem, decide: Problem, space: l
     evaluations = int(n_particles * np.sum(1 + iterations))
     pos = st.best_position.reshape(-1, space.n_dims)
     val = st.best_value.reshape(-1)
-    order = jnp.argsort(val)
-    cands = [pos[order[:n_candidates]]]
-    n_refine = int(min(n_refine, pos.shape[0]))
-    if refine_steps > 0 and n_refine > 0:
-        starts = pos[order[:n_refine]]
-        out = _refine_many(entry, screen, space, starts, jnp.zeros((n_refine,), jnp.int32),
-                           lower, upper, refine_steps, optax.adam(learning_rate))
-        evaluations += n_refine * refine_steps
-        cands.insert(0, out.position)
-    cands = jnp.concatenate(cands)[:max(n_candidates, 1)]
+    order = jnp.argsort(val)[:max(1, min(int(n_polish), pos.shape[0]))]
+    starts, screened = pos[order], np.asarray(val[order])
+    cands = starts
+    if polish_steps > 0:
+        out = _refine_many(entry, polish, space, starts, jnp.zeros((starts.shape[0],), jnp.int32),
+                           lower, upper, polish_steps, optax.adam(learning_rate))
+        evaluations += int(starts.shape[0] * polish_steps)
+        cands = out.position
 
     @jax.jit
     def judge(zs, problem):
@@ -103,10 +109,8 @@ def place_robust(key, criterion: str, screen: Problem, decide: Problem, space: l
     decided = np.asarray(judge(cands, decide))
     i = int(np.argmin(decided))
     best_z = cands[i]
-    sites = lay.decode(best_z, space, 0)
-    screened = float(jax.jit(screen_fn)(sites))
-    history = np.asarray(res.history)
-    return PlacementResult(sites=sites, z=best_z, value=float(decided[i]), choice=0,
-                           pso_value=screened, history=history, iterations=iterations,
+    return PlacementResult(sites=lay.decode(best_z, space, 0), z=best_z, value=float(decided[i]),
+                           choice=0, pso_value=float(screened[i]),
+                           history=np.asarray(res.history), iterations=iterations,
                            evaluations=evaluations + int(cands.shape[0]),
                            seconds=time.perf_counter() - t0)
