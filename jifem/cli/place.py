@@ -72,11 +72,11 @@ def register(subparsers) -> None:
     p.add_argument("--candidates", type=int, default=robust_search.N_POLISH,
                    help=f"robust: best swarm layouts polished on the Monte Carlo and judged "
                         f"(default {robust_search.N_POLISH})")
-    p.add_argument("--swarms", type=int, default=None, help=f"independent swarms (default {DEFAULT_SWARMS})")
+    p.add_argument("--swarms", type=int, default=None, help=f"independent swarms (default {DEFAULT_SWARMS}; robust {ROBUST_DEFAULTS['swarms']})")
     p.add_argument("--particles", type=int, default=None,
-                   help=f"particles per swarm (default {DEFAULT_PARTICLES}; paper 50)")
+                   help=f"particles per swarm (default {DEFAULT_PARTICLES}; robust {ROBUST_DEFAULTS['particles']}; paper 50)")
     p.add_argument("--iterations", type=int, default=None,
-                   help=f"PSO iterations (default {DEFAULT_ITERATIONS}; paper 1000)")
+                   help=f"PSO iterations (default {DEFAULT_ITERATIONS}; robust {ROBUST_DEFAULTS['iterations']}; paper 1000)")
     p.add_argument("--refine-steps", type=int, default=None,
                    help=f"Adam steps per refined particle (default {DEFAULT_REFINE}; robust: of "
                         f"the Monte-Carlo polish, default {robust_search.POLISH_STEPS}; 0: none)")
