@@ -1,18 +1,25 @@
 """``jifem place``: search a strain-grating layout on the paper's cantilever (PSO + optax).
 
     jifem place --form end --sensors 6 --criterion gap
+    jifem place --form end --sensors 6 --criterion robust
 
-Runs S independent swarms of N particles for K iterations (vmapped; sharded when there are
-several devices; for the gap the tilt slot is a per-particle variable), optionally refines the
-best particles with Adam on the smoothed criterion, polishes the swarms' bests with batched
-Nelder-Mead by successive halving, and prints the layout as the paper's Table 1 rows (x/L,
-theta deg, beta deg) with every registry criterion. ``--threshold V`` stops the whole search as
-soon as V is reached. Progress goes to stderr, only when it is a terminal. ``--json`` prints
-{"best", "layout", "criteria", "evaluations", "seconds", "search_seconds", "compile_seconds"}:
-``seconds`` is the whole command, ``search_seconds`` the search, ``compile_seconds`` the time JAX
-spent tracing and compiling (or loading compiled programs from the persistent cache,
-$JIFEM_CACHE_DIR, default ~/.cache/jifem; JIFEM_CACHE_DIR=off or JIFEM_NO_CACHE=1: no cache).
-With --coordinator/--num-processes/--process-id (or under srun) N processes split the swarms and
+Gap and the scaled criteria: S independent swarms of N particles for K iterations (vmapped;
+sharded when there are several devices; the tilt slot is a per-particle variable), optionally Adam
+steps on the smoothed criterion, then a batched Nelder-Mead polish of the swarms' bests by
+successive halving. Robust criteria ("robust" = the worst ratio of the p95 error per entry to
+--baseline's): swarms screen with the analytic error model, the best candidates are polished on a
+Monte Carlo with fixed draws and decided on other draws; the report uses fresh draws. The layout
+is printed as the paper's Table 1 rows (x/L, theta deg, beta deg) with every registry criterion.
+``--threshold V`` stops the whole search as soon as V is reached. Progress goes to stderr (a
+line every few seconds when stderr is not a terminal).
+
+``--json`` prints {"best", "layout", "criteria", "evaluations", "seconds", "search_seconds",
+"compile_seconds", "units"} (robust criteria add "criterion" and "entries"): ``best`` is the
+search's own estimate; ``criteria`` are measured on the report's (fresh) draws; ``seconds`` is the
+whole command, ``search_seconds`` the search, ``compile_seconds`` the time JAX spent tracing and
+compiling (or loading compiled programs from the persistent cache, $JIFEM_CACHE_DIR, default
+~/.cache/jifem; JIFEM_CACHE_DIR=off or JIFEM_NO_CACHE=1: no cache). With
+--coordinator/--num-processes/--process-id (or under srun) N processes split the swarms and
 process 0 prints.
 """
 
@@ -26,27 +33,39 @@ import numpy as np
 
 from jifem import paper
 from jifem.cli import _distributed
-from jifem.cli._common import compile_seconds, format_table, print_json
+from jifem.cli._common import compile_seconds, format_table, json_units, print_json
+from jifem.layout_file import resolve_layout
+from jifem.placement import entry_criterion as ec
 from jifem.placement import layout as lay
 from jifem.placement import registry
-from jifem.placement import robust_criterion
-from jifem.placement.robust_criterion import SEARCH_DRAWS
+from jifem.placement import robust_criterion, robust_search
 from jifem.placement.search import place, summary
 from jifem.section_fits import FORMS
 
-#: Defaults (docs/placement.md): many short swarms (the gap is very multimodal: the best layout is
-#: the best of many basins), then a Nelder-Mead polish of every swarm's best by successive
-#: halving (the polish, not the swarm, climbs the gap's ridges).
-DEFAULT_SWARMS = 128
-DEFAULT_PARTICLES = 20
-DEFAULT_ITERATIONS = 100
-DEFAULT_REFINE = 0
-DEFAULT_POLISH = 800
-#: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
-ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30, polish=0)
-#: Draws of the robust criterion in the final report (inside the search: SEARCH_DRAWS).
+#: Defaults of the gap and the scaled criteria (docs/placement.md): many short swarms (the gap is
+#: very multimodal: the best layout is the best of many basins), then a Nelder-Mead polish of every
+#: swarm's best by successive halving (the polish, not the swarm, climbs the gap's ridges).
+DEFAULTS = dict(swarms=128, particles=20, iterations=100, refine=0, polish=800)
+#: The robust search screens with the analytic error model, then polishes on the Monte Carlo
+#: (jifem.placement.robust_search); refine = Adam steps of that polish; no Nelder-Mead.
+ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=robust_search.POLISH_STEPS,
+                       polish=0)
+#: Monte-Carlo draws of each of the robust search's three independent sets: the polish, the
+#: decision and the report (one shape: one compilation of each function).
+ROBUST_DRAWS = 2000
+#: Draws of the robust criterion in the report of the other criteria.
 REPORT_DRAWS = 1000
+#: Criteria searched by screening and deciding; "robust" means robust_ratio against --baseline
+#: (robust_relative with --baseline none).
+ROBUST_CRITERIA = ("robust", "robust_ratio", "robust_relative")
+DOF_INDEX = {"u": 0, "v": 1, "w": 2, "theta_x": 3, "theta_y": 4, "theta_z": 5}
 CHUNK = 25
+#: Seconds between progress lines when stderr is not a terminal (a log file, a batch job).
+LOG_EVERY = 5.0
+
+
+def _default(what: str) -> str:
+    return f"default {DEFAULTS[what]}; robust {ROBUST_DEFAULTS[what]}"
 
 
 def register(subparsers) -> None:
@@ -57,28 +76,46 @@ def register(subparsers) -> None:
     p.add_argument("--sensors", type=int, default=None,
                    help="number of gratings (default: the form's parameter count, 6 or 8)")
     p.add_argument("--criterion", default="gap",
-                   help="gap, cond, sigma_min, logdet or robust (default gap)")
-    p.add_argument("--swarms", type=int, default=None, help=f"independent swarms (default {DEFAULT_SWARMS})")
+                   help="gap, cond, sigma_min, logdet, robust (the worst ratio of the p95 per "
+                        "entry to --baseline's), robust_ratio or robust_relative (default gap)")
+    p.add_argument("--baseline", default="paper",
+                   help="robust: layout to beat in every entry, C1..C4, a layout file, 'paper' "
+                        "(C3 for the end form, C4 for distributed) or 'none' (error relative to "
+                        "the reference displacement instead)")
+    p.add_argument("--tilted", type=int, default=1,
+                   help="number of gratings at 45 deg, the others at 0 (default 1, the paper's)")
+    p.add_argument("--statistic", choices=("quantile", "mean", "max"), default="quantile",
+                   help="robust: statistic of |error| per entry (default quantile)")
+    p.add_argument("--quantile", type=float, default=0.95, help="robust: the quantile (0.95)")
+    p.add_argument("--dofs", default="v,w",
+                   help="robust: tip dofs of the entries, comma-separated (default v,w)")
+    p.add_argument("--candidates", type=int, default=robust_search.N_POLISH,
+                   help=f"robust: best swarm layouts polished on the Monte Carlo and judged "
+                        f"(default {robust_search.N_POLISH})")
+    p.add_argument("--swarms", type=int, default=None, help=f"independent swarms ({_default('swarms')})")
     p.add_argument("--particles", type=int, default=None,
-                   help=f"particles per swarm (default {DEFAULT_PARTICLES}; paper 50)")
+                   help=f"particles per swarm ({_default('particles')}; paper 50)")
     p.add_argument("--iterations", type=int, default=None,
-                   help=f"PSO iterations (default {DEFAULT_ITERATIONS}; paper 1000)")
+                   help=f"PSO iterations ({_default('iterations')}; paper 1000)")
     p.add_argument("--refine-steps", type=int, default=None,
-                   help=f"Adam steps per refined particle (default {DEFAULT_REFINE}; 0: none)")
+                   help=f"Adam steps per refined particle ({_default('refine')}: robust's are "
+                        f"the Monte-Carlo polish; 0: none)")
     p.add_argument("--refine-particles", type=int, default=8, help="best particles refined (8)")
     p.add_argument("--polish-steps", type=int, default=None,
                    help=f"Nelder-Mead steps of the polish's first round, on every swarm's best "
-                        f"(default {DEFAULT_POLISH}, robust {ROBUST_DEFAULTS['polish']}; later "
-                        f"rounds keep 1/8 of the starts for 4x the steps; 0: no polish)")
+                        f"({_default('polish')}; later rounds keep 1/8 of the starts for 4x the "
+                        f"steps; 0: no polish)")
     p.add_argument("--threshold", type=float, default=None,
                    help="stop the whole search (swarms and polish) as soon as its best reaches "
                         "this value (paper: 1000 for the gap)")
     p.add_argument("--min-spacing", type=float, default=0.0,
                    help="minimum surface distance between gratings, mm (default 0: none)")
-    p.add_argument("--draws", type=int, default=SEARCH_DRAWS,
-                   help=f"Monte-Carlo draws of the robust criterion in the search ({SEARCH_DRAWS})")
-    p.add_argument("--report-draws", type=int, default=REPORT_DRAWS,
-                   help=f"draws of the robust criterion in the report ({REPORT_DRAWS}; 0: skip)")
+    p.add_argument("--draws", type=int, default=ROBUST_DRAWS,
+                   help=f"robust: Monte-Carlo draws of the polish and, other draws, of the "
+                        f"decision ({ROBUST_DRAWS})")
+    p.add_argument("--report-draws", type=int, default=None,
+                   help=f"fresh draws of the robust criteria in the report (default: robust "
+                        f"--draws, others {REPORT_DRAWS}; 0: skip)")
     p.add_argument("--eig", choices=("lapack", "kernel"), default=None,
                    help="eigenvalue back end of the gap (default lapack)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -88,17 +125,35 @@ def register(subparsers) -> None:
 
 
 def _progress(total: int, t0: float, main: bool = True):
-    if not sys.stderr.isatty() or not main:
+    """Progress on stderr: a rewritten line on a terminal, else a line every LOG_EVERY s."""
+    if not main:
         return None
+    tty = sys.stderr.isatty()
+    last = [-np.inf]
 
     def show(done: int, best: float) -> None:
-        sys.stderr.write(f"\r  PSO iteration {done:5d}/{total}  best {best:.6g}  "
-                         f"({time.perf_counter() - t0:.1f} s)")
+        now = time.perf_counter()
+        msg = f"  PSO iteration {done:5d}/{total}  best {best:.6g}  ({now - t0:.1f} s)"
+        if tty:
+            sys.stderr.write("\r" + msg + ("\n" if done >= total else ""))
+        elif done >= total or now - last[0] >= LOG_EVERY:
+            sys.stderr.write(msg + "\n")
+            last[0] = now
         sys.stderr.flush()
-        if done >= total:
-            sys.stderr.write("\n")
 
     return show
+
+
+def _setting(args, what: str, robust: bool, minimum: int) -> int:
+    """The flag's value, or the criterion's default; out-of-range values are refused, never
+    replaced by the default."""
+    v = getattr(args, {"refine": "refine_steps", "polish": "polish_steps"}.get(what, what))
+    if v is None:
+        v = (ROBUST_DEFAULTS if robust else DEFAULTS)[what]
+    if v < minimum:
+        flag = {"refine": "refine-steps", "polish": "polish-steps"}.get(what, what)
+        raise ValueError(f"--{flag} must be >= {minimum}, got {v}")
+    return int(v)
 
 
 def run(args) -> int:
@@ -106,68 +161,156 @@ def run(args) -> int:
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
     m = registry.check_sensor_count(args.form, args.sensors, name)
-    robust_name = name == "robust"
-    swarms = args.swarms or (ROBUST_DEFAULTS["swarms"] if robust_name else DEFAULT_SWARMS)
-    particles = args.particles or (ROBUST_DEFAULTS["particles"] if robust_name else DEFAULT_PARTICLES)
-    iterations = args.iterations or (ROBUST_DEFAULTS["iterations"] if robust_name else DEFAULT_ITERATIONS)
-    refine = args.refine_steps
-    if refine is None:
-        refine = ROBUST_DEFAULTS["refine"] if robust_name else DEFAULT_REFINE
-    for what, v in (("swarms", swarms), ("particles", particles), ("iterations", iterations)):
-        if v < 1:
-            raise ValueError(f"--{what} must be >= 1, got {v}")
-    if refine < 0:
-        raise ValueError(f"--refine-steps must be >= 0, got {refine}")
-    polish = args.polish_steps
-    if polish is None:
-        polish = ROBUST_DEFAULTS["polish"] if robust_name else DEFAULT_POLISH
-    if polish < 0:
-        raise ValueError(f"--polish-steps must be >= 0, got {polish}")
+    robust_name = name in ROBUST_CRITERIA
+    swarms, particles, iterations = (_setting(args, w, robust_name, 1)
+                                     for w in ("swarms", "particles", "iterations"))
+    refine, polish = (_setting(args, w, robust_name, 0) for w in ("refine", "polish"))
+    for flag, v, lo in (("--draws", args.draws, 1), ("--candidates", args.candidates, 1),
+                        ("--refine-particles", args.refine_particles, 1),
+                        ("--report-draws", args.report_draws, 0)):
+        if v is not None and v < lo:
+            raise ValueError(f"{flag} must be >= {lo}, got {v}")
+    if not 0 < args.quantile < 1:
+        raise ValueError(f"--quantile must lie in (0, 1), got {args.quantile}")
+    if not 0 <= args.tilted <= m:
+        raise ValueError(f"--tilted must lie in [0, {m}] for {m} gratings, got {args.tilted}")
+    if args.min_spacing < 0:
+        raise ValueError(f"--min-spacing must be >= 0 mm, got {args.min_spacing}")
     method = args.eig
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
     k_search, k_draws, k_report = jax.random.split(key, 3)
-    robust = None
-    if robust_name:
-        robust = robust_criterion.robust_model(k_draws, args.form, m, n_draws=args.draws)
-    problem = registry.make_problem(args.form, eig_method=method, robust=robust)
-    space = lay.layout_space(m, min_spacing=args.min_spacing)
+    space = lay.layout_space(m, min_spacing=args.min_spacing, n_tilted=args.tilted)
+    entries = robust_values = None
+    report_draws = args.report_draws
+    if report_draws is None:
+        report_draws = args.draws if robust_name else REPORT_DRAWS
+    progress = _progress(iterations, t0, rt.is_main)
     compile_before = compile_seconds()
-    result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
-                   n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
-                   polish_steps=polish, threshold=args.threshold, chunk=CHUNK,
-                   progress=_progress(iterations, t0, rt.is_main))
-    search_compile = compile_seconds() - compile_before
-
-    report = problem
-    if args.report_draws > 0:
-        report = registry.make_problem(args.form, eig_method=method, robust=robust_criterion.robust_model(
-            k_report, args.form, m, n_draws=args.report_draws))
+    if robust_name:
+        name, make_entry = _robust_setup(args, m)
+        k_polish, k_decide = jax.random.split(k_draws)
+        pol = make_entry(k_polish, "montecarlo", args.draws, None)  # the one forward solve
+        problems = [registry.make_problem(args.form, eig_method=method, entry=e) for e in (
+            make_entry(k_draws, "analytic", 1, pol), pol,
+            make_entry(k_decide, "montecarlo", args.draws, pol))]
+        result = robust_search.place_robust(
+            k_search, name, *problems, space, n_swarms=swarms, n_particles=particles,
+            n_iterations=iterations, polish_steps=refine, n_polish=args.candidates, chunk=CHUNK,
+            progress=progress)
+        search_compile = compile_seconds() - compile_before
+        report = registry.make_problem(args.form, eig_method=method)
+        if report_draws > 0:
+            ent = make_entry(k_report, "montecarlo", report_draws, pol)
+            entries, robust_values = _entry_table(result.sites, ent)
+    else:
+        problem = registry.make_problem(args.form, eig_method=method)
+        result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
+                       n_iterations=iterations, refine_steps=refine,
+                       n_refine=args.refine_particles, polish_steps=polish,
+                       threshold=args.threshold, chunk=CHUNK, progress=progress)
+        search_compile = compile_seconds() - compile_before
+        report = problem
+        if report_draws > 0:
+            report = registry.make_problem(args.form, eig_method=method,
+                                           robust=robust_criterion.robust_model(
+                                               k_report, args.form, m, n_draws=report_draws))
     out = summary(result, report, paper.LENGTH)
+    if robust_values is not None:
+        out["criteria"].update(robust_values)
     out["seconds"] = seconds = time.perf_counter() - t0  # the whole command, report included
     if not rt.is_main:
         return 0
+    if entries is not None:
+        out["criterion"], out["entries"] = name, entries
+    out["search_seconds"] = result.seconds
+    out["compile_seconds"] = search_compile
+    units = {c: registry.get(c).unit for c in out["criteria"]}
     if args.json:
-        out["search_seconds"] = result.seconds
-        out["compile_seconds"] = search_compile
-        print_json(out)
+        extra = {"entries": "mm"} if entries else {}
+        print_json(out, units=json_units(layout=["x/L", "deg", "deg"], best=registry.get(name).unit,
+                                         criteria=units, seconds="s", **extra))
         return 0
     rows, values = out["layout"], out["criteria"]
     entry = registry.get(name)
+    unit = f" {entry.unit}" if entry.unit and entry.unit != "1" else ""
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
           f"{iterations} iterations, {refine} refinement steps, {polish} polish steps, "
           f"seed {args.seed}")
-    print(f"best {name} = {result.value:.6g} (PSO alone {result.pso_value:.6g}"
-          f"{'; threshold reached' if result.reached else ''}); "
-          f"tilted grating in row {int(lay.tilt_choices(space)[result.choice][0]) + 1}; "
-          f"iterations reached {int(np.max(result.iterations))}")
+    if robust_name:
+        print(f"best {name} = {result.value:.6g}{unit}: the search's own estimate (screened by the "
+              f"analytic model, polished on {args.draws} Monte-Carlo draws, decided on "
+              f"{args.draws} others); the criteria below are measured on {report_draws} fresh "
+              f"draws, not used in the search")
+    else:
+        print(f"best {name} = {result.value:.6g}{unit} (PSO alone {result.pso_value:.6g}"
+              f"{'; threshold reached' if result.reached else ''}); "
+              f"tilted grating in row {int(lay.tilt_choices(space)[result.choice][0]) + 1}; "
+              f"iterations reached {int(np.max(result.iterations))}")
     print(format_table(["sensor", "x/L", "theta (deg)", "beta (deg)"],
                        [[f"eps_{i + 1}", f"{r[0]:.4f}", f"{r[1]:.2f}", f"{r[2]:.0f}"]
                         for i, r in enumerate(rows)]))
     if "robust" not in values:
-        print("(robust criterion not reported: --report-draws 0)")
-    print(format_table(["criterion", "value"], [[k, f"{v:.6g}"] for k, v in values.items()]))
+        print("(robust criteria not reported: --report-draws 0)")
+    elif not robust_name:
+        print(f"(robust: p95 of the tip error |(dv, dw)| over {report_draws} fresh draws, worst of "
+              f"loads A-C, mm)")
+    print(format_table(["criterion", "value", "unit"],
+                       [[k, f"{v:.6g}", units[k] or "-"] for k, v in values.items()]))
+    if entries is not None:
+        print(format_table(["case", "dof", f"{args.statistic} |error| (mm)", "reference (mm)",
+                            "baseline (mm)"],
+                           [[e["case"], e["dof"], f"{e['value']:.4g}", f"{e['reference']:.4g}",
+                             "-" if e["baseline"] is None else f"{e['baseline']:.4g}"]
+                            for e in entries]))
     print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s (search "
           f"{result.seconds:.1f} s, of which compilation {search_compile:.1f} s)")
     return 0
+
+
+def _robust_setup(args, m: int):
+    """(criterion name, build(key, estimator, n_draws, like) -> EntryModel) of the robust flags."""
+    try:
+        dofs = tuple(DOF_INDEX[d.strip()] for d in args.dofs.split(",") if d.strip())
+    except KeyError as e:
+        raise ValueError(f"--dofs: unknown dof {e.args[0]!r}; choose from {list(DOF_INDEX)}") from None
+    if not dofs:
+        raise ValueError(f"--dofs names no dof; choose from {list(DOF_INDEX)}")
+    baseline = None
+    if args.baseline != "none":
+        b = {"end": "C3", "distributed": "C4"}[args.form] if args.baseline == "paper" else args.baseline
+        _, b_sites, b_form, _ = resolve_layout(b, None)
+        baseline = (b_sites, b_form)
+    name = args.criterion
+    if name == "robust":
+        name = "robust_relative" if baseline is None else "robust_ratio"
+    if name == "robust_ratio" and baseline is None:
+        raise ValueError("robust_ratio needs a --baseline (not 'none')")
+
+    def make(key, estimator, n_draws, like):
+        return ec.entry_model(key, args.form, m, estimator=estimator, n_draws=n_draws,
+                              statistic=args.statistic, quantile=args.quantile, dofs=dofs,
+                              baseline=baseline if name == "robust_ratio" else None, like=like)
+
+    return name, make
+
+
+def _entry_table(sites, em) -> tuple[list[dict], dict]:
+    """Per-entry rows {case, dof, value, reference, baseline} of a layout and its robust criteria
+    {robust, robust_relative, robust_ratio (with a baseline)}, from one pass over fresh draws."""
+    stat, robust, ok = jax.jit(ec.entry_report)(sites, em)
+    names = {v: k for k, v in DOF_INDEX.items()}
+    stat = np.where(bool(ok), np.asarray(stat), np.nan)
+    tip = np.asarray(em.tip)
+    ref = np.abs(tip[:, list(em.dofs)])
+    values = {"robust": float(robust) if bool(ok) else float("nan"),
+              "robust_relative": float(np.max(stat / np.maximum(ref, np.finfo(float).tiny)))}
+    base = None if em.baseline is None else np.asarray(em.baseline)
+    if base is not None:
+        values["robust_ratio"] = float(np.max(stat / base))
+    rows = [{"case": c, "dof": names[d], "value": float(stat[i, j]),
+             "reference": float(tip[i, d]),
+             "baseline": None if base is None else float(base[i, j])}
+            for i, c in enumerate(paper.LOAD_CASES) for j, d in enumerate(em.dofs)]
+    return rows, values
