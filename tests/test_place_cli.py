@@ -1,0 +1,50 @@
+"""jifem place refuses out-of-range values (never replaces them by a default) and reports progress
+on stderr when it is not a terminal (a log file, a batch job)."""
+
+import io
+
+import pytest
+
+from jifem.cli import main
+from jifem.cli import place as cli_place
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--swarms", "0"], "--swarms must be >= 1, got 0"),
+    (["--iterations", "0"], "--iterations must be >= 1, got 0"),
+    (["--particles", "0"], "--particles must be >= 1, got 0"),
+    (["--refine-steps", "-1"], "--refine-steps must be >= 0, got -1"),
+    (["--polish-steps", "-3"], "--polish-steps must be >= 0, got -3"),
+    (["--criterion", "robust", "--swarms", "0"], "--swarms must be >= 1, got 0"),
+    (["--criterion", "robust", "--draws", "0"], "--draws must be >= 1, got 0"),
+    (["--quantile", "1.5"], "--quantile must lie in (0, 1)"),
+    (["--tilted", "7"], "--tilted must lie in [0, 6]"),
+    (["--min-spacing", "-1"], "--min-spacing must be >= 0 mm"),
+])
+def test_out_of_range_values_are_refused(flags, message, capsys):
+    assert main(["place", *flags]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+
+
+def test_help_shows_the_robust_defaults_beside_the_gap_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["place", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    d, r = cli_place.DEFAULTS, cli_place.ROBUST_DEFAULTS
+    assert f"default {d['swarms']}; robust {r['swarms']}" in out
+    assert f"default {d['iterations']}; robust {r['iterations']}" in out
+
+
+def test_progress_lines_when_stderr_is_not_a_terminal(monkeypatch):
+    buf = io.StringIO()  # not a tty
+    monkeypatch.setattr(cli_place.sys, "stderr", buf)
+    clock = iter([1.0, 3.0, 7.0, 20.0])  # seconds at each call (LOG_EVERY = 5 s)
+    monkeypatch.setattr(cli_place.time, "perf_counter", lambda: next(clock))
+    show = cli_place._progress(100, 0.0)
+    for done in (10, 20, 30, 100):
+        show(done, 1.5)
+    lines = buf.getvalue().splitlines()
+    # the first call, then once LOG_EVERY s have passed, and the last iteration; no "\r"
+    assert [ln.split()[2] for ln in lines] == ["10/100", "30/100", "100/100"]
+    assert "\r" not in buf.getvalue()
