@@ -123,6 +123,27 @@ def test_robust_estimate_is_exactly_row_order_invariant(robust_problem):
     assert float(f(sp, robust_problem)) == pytest.approx(float(f(s, robust_problem)), rel=1e-10)
 
 
+def test_free_beta_space_decodes_every_angle_within_its_bounds():
+    space = lay.layout_space(6, free_beta=True, beta_bounds_deg=(10.0, 80.0))
+    assert space.n_dims == 18 and lay.tilt_choices(space).shape == (1, 0)
+    lo, up = lay.bounds(space)
+    np.testing.assert_allclose(lo[12:], np.deg2rad(10.0))
+    np.testing.assert_allclose(up[12:], np.deg2rad(80.0))
+    s = paper.layout_sites("C3")
+    z = jnp.concatenate([s.x, s.theta, s.beta])
+    back = lay.decode(z, space)
+    for a, b in ((back.x, s.x), (back.theta, s.theta), (back.beta, s.beta)):
+        np.testing.assert_allclose(a, b)
+    # the spacing still reads x and theta only, not beta
+    assert float(lay.min_distance(z, space)) == pytest.approx(
+        float(lay.min_distance(z[:12], SPACE6)), rel=1e-12)
+    entry = registry.get("cond")
+    obj = lay.make_objective(lambda t: entry.value(t, END), space, "min", True)
+    assert float(obj(z)) == pytest.approx(float(entry.value(s, END)), rel=1e-10)
+    with pytest.raises(ValueError, match="beta bounds"):
+        lay.layout_space(6, free_beta=True, beta_bounds_deg=(45.0, 45.0))
+
+
 def test_min_spacing_makes_stacked_gratings_infeasible():
     space = lay.layout_space(6, min_spacing=5.0)
     z = np.array(random_z(jax.random.key(3), space))

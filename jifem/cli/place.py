@@ -7,9 +7,11 @@ Gap and the scaled criteria: S independent swarms of N particles for K iteration
 sharded when there are several devices; the tilt slot is a per-particle variable), optionally Adam
 steps on the smoothed criterion, then a batched Nelder-Mead polish of the swarms' bests by
 successive halving. Robust criteria ("robust" = the worst ratio of the p95 error per entry to
---baseline's): swarms screen with the analytic error model, the best candidates are polished on a
-Monte Carlo with fixed draws and decided on other draws; the report uses fresh draws. The layout
-is printed as the paper's Table 1 rows (x/L, theta deg, beta deg) with every registry criterion.
+--baseline's): swarms screen with the analytic error model, the best candidates are polished on
+that model corrected entry by entry by a Monte Carlo with fixed draws and decided on other draws;
+the report uses fresh draws. ``--beta free`` makes every grating's angle a search variable
+(bounded by ``--beta-bounds``) instead of the one-45-degree rule. The layout is printed as the
+paper's Table 1 rows (x/L, theta deg, beta deg) with every registry criterion.
 ``--threshold V`` stops the whole search as soon as V is reached. Progress goes to stderr (a
 line every few seconds when stderr is not a terminal).
 
@@ -46,13 +48,14 @@ from jifem.section_fits import FORMS
 #: very multimodal: the best layout is the best of many basins), then a Nelder-Mead polish of every
 #: swarm's best by successive halving (the polish, not the swarm, climbs the gap's ridges).
 DEFAULTS = dict(swarms=128, particles=20, iterations=100, refine=0, polish=800)
-#: The robust search screens with the analytic error model, then polishes on the Monte Carlo
-#: (jifem.placement.robust_search); refine = Adam steps of that polish; no Nelder-Mead.
+#: The robust search screens with the analytic error model, then polishes it corrected by the
+#: Monte Carlo (jifem.placement.robust_search); refine = Adam steps per round of that polish; no
+#: Nelder-Mead.
 ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=robust_search.POLISH_STEPS,
                        polish=0)
 #: Monte-Carlo draws of each of the robust search's three independent sets: the polish, the
 #: decision and the report (one shape: one compilation of each function).
-ROBUST_DRAWS = 2000
+ROBUST_DRAWS = 4000
 #: Draws of the robust criterion in the report of the other criteria.
 REPORT_DRAWS = 1000
 #: Criteria searched by screening and deciding; "robust" means robust_ratio against --baseline
@@ -84,14 +87,24 @@ def register(subparsers) -> None:
                         "the reference displacement instead)")
     p.add_argument("--tilted", type=int, default=1,
                    help="number of gratings at 45 deg, the others at 0 (default 1, the paper's)")
+    p.add_argument("--beta", choices=("rule", "free"), default="rule",
+                   help="grating angles: rule (--tilted gratings at 45 deg, the others at 0; "
+                        "default) or free (every angle a search variable in --beta-bounds; "
+                        "--tilted is then ignored)")
+    p.add_argument("--beta-bounds", default="0,90",
+                   help="--beta free: bounds of every grating's angle, deg (default 0,90)")
     p.add_argument("--statistic", choices=("quantile", "mean", "max"), default="quantile",
                    help="robust: statistic of |error| per entry (default quantile)")
     p.add_argument("--quantile", type=float, default=0.95, help="robust: the quantile (0.95)")
     p.add_argument("--dofs", default="v,w",
                    help="robust: tip dofs of the entries, comma-separated (default v,w)")
     p.add_argument("--candidates", type=int, default=robust_search.N_POLISH,
-                   help=f"robust: best swarm layouts polished on the Monte Carlo and judged "
+                   help=f"robust: best swarm layouts polished and judged "
                         f"(default {robust_search.N_POLISH})")
+    p.add_argument("--rounds", type=int, default=robust_search.POLISH_ROUNDS,
+                   help=f"robust: rounds of the polish, each one Monte-Carlo correction of the "
+                        f"analytic model and --refine-steps Adam steps on it (default "
+                        f"{robust_search.POLISH_ROUNDS})")
     p.add_argument("--swarms", type=int, default=None, help=f"independent swarms ({_default('swarms')})")
     p.add_argument("--particles", type=int, default=None,
                    help=f"particles per swarm ({_default('particles')}; paper 50)")
@@ -99,7 +112,7 @@ def register(subparsers) -> None:
                    help=f"PSO iterations ({_default('iterations')}; paper 1000)")
     p.add_argument("--refine-steps", type=int, default=None,
                    help=f"Adam steps per refined particle ({_default('refine')}: robust's are "
-                        f"the Monte-Carlo polish; 0: none)")
+                        f"per round of the corrected polish; 0: none)")
     p.add_argument("--refine-particles", type=int, default=8, help="best particles refined (8)")
     p.add_argument("--polish-steps", type=int, default=None,
                    help=f"Nelder-Mead steps of the polish's first round, on every swarm's best "
@@ -111,8 +124,8 @@ def register(subparsers) -> None:
     p.add_argument("--min-spacing", type=float, default=0.0,
                    help="minimum surface distance between gratings, mm (default 0: none)")
     p.add_argument("--draws", type=int, default=ROBUST_DRAWS,
-                   help=f"robust: Monte-Carlo draws of the polish and, other draws, of the "
-                        f"decision ({ROBUST_DRAWS})")
+                   help=f"robust: Monte-Carlo draws of the polish's corrections and, other "
+                        f"draws, of the decision ({ROBUST_DRAWS})")
     p.add_argument("--report-draws", type=int, default=None,
                    help=f"fresh draws of the robust criteria in the report (default: robust "
                         f"--draws, others {REPORT_DRAWS}; 0: skip)")
@@ -166,6 +179,7 @@ def run(args) -> int:
                                      for w in ("swarms", "particles", "iterations"))
     refine, polish = (_setting(args, w, robust_name, 0) for w in ("refine", "polish"))
     for flag, v, lo in (("--draws", args.draws, 1), ("--candidates", args.candidates, 1),
+                        ("--rounds", args.rounds, 0),
                         ("--refine-particles", args.refine_particles, 1),
                         ("--report-draws", args.report_draws, 0)):
         if v is not None and v < lo:
@@ -180,7 +194,9 @@ def run(args) -> int:
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
     k_search, k_draws, k_report = jax.random.split(key, 3)
-    space = lay.layout_space(m, min_spacing=args.min_spacing, n_tilted=args.tilted)
+    space = lay.layout_space(m, min_spacing=args.min_spacing, n_tilted=args.tilted,
+                             free_beta=args.beta == "free",
+                             beta_bounds_deg=_beta_bounds(args.beta_bounds))
     entries = robust_values = None
     report_draws = args.report_draws
     if report_draws is None:
@@ -196,7 +212,8 @@ def run(args) -> int:
             make_entry(k_decide, "montecarlo", args.draws, pol))]
         result = robust_search.place_robust(
             k_search, name, *problems, space, n_swarms=swarms, n_particles=particles,
-            n_iterations=iterations, polish_steps=refine, n_polish=args.candidates, chunk=CHUNK,
+            n_iterations=iterations, polish_steps=refine, polish_rounds=args.rounds,
+            n_polish=args.candidates, chunk=CHUNK,
             progress=progress)
         search_compile = compile_seconds() - compile_before
         report = registry.make_problem(args.form, eig_method=method)
@@ -240,16 +257,18 @@ def run(args) -> int:
           f"seed {args.seed}")
     if robust_name:
         print(f"best {name} = {result.value:.6g}{unit}: the search's own estimate (screened by the "
-              f"analytic model, polished on {args.draws} Monte-Carlo draws, decided on "
-              f"{args.draws} others); the criteria below are measured on {report_draws} fresh "
-              f"draws, not used in the search")
+              f"analytic model, polished on it corrected by {args.draws} Monte-Carlo draws, "
+              f"decided on {args.draws} others); the criteria below are measured on "
+              f"{report_draws} fresh draws, not used in the search")
     else:
+        rows_tilted = lay.tilt_choices(space)[result.choice]
+        tilt = (f"tilted grating in row {int(rows_tilted[0]) + 1}; " if rows_tilted.size else "")
         print(f"best {name} = {result.value:.6g}{unit} (PSO alone {result.pso_value:.6g}"
-              f"{'; threshold reached' if result.reached else ''}); "
-              f"tilted grating in row {int(lay.tilt_choices(space)[result.choice][0]) + 1}; "
+              f"{'; threshold reached' if result.reached else ''}); {tilt}"
               f"iterations reached {int(np.max(result.iterations))}")
+    b_digits = 2 if space.free_beta else 0
     print(format_table(["sensor", "x/L", "theta (deg)", "beta (deg)"],
-                       [[f"eps_{i + 1}", f"{r[0]:.4f}", f"{r[1]:.2f}", f"{r[2]:.0f}"]
+                       [[f"eps_{i + 1}", f"{r[0]:.4f}", f"{r[1]:.2f}", f"{r[2]:.{b_digits}f}"]
                         for i, r in enumerate(rows)]))
     if "robust" not in values:
         print("(robust criteria not reported: --report-draws 0)")
@@ -267,6 +286,18 @@ def run(args) -> int:
     print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s (search "
           f"{result.seconds:.1f} s, of which compilation {search_compile:.1f} s)")
     return 0
+
+
+def _beta_bounds(text: str) -> tuple[float, float]:
+    """(lower, upper) degrees of --beta-bounds "LO,HI"; refused unless -90 <= LO < HI <= 90."""
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--beta-bounds must be two numbers LO,HI in degrees, "
+                         f"got {text!r}") from None
+    if not -90.0 <= lo < hi <= 90.0:
+        raise ValueError(f"--beta-bounds must satisfy -90 <= LO < HI <= 90 deg, got {text!r}")
+    return lo, hi
 
 
 def _robust_setup(args, m: int):

@@ -13,6 +13,10 @@ choice is exact and m times cheaper (``order_invariant`` in the registry).
 
 Defaults (paper): x in [L/5, 4L/5], theta in [-180, 180] deg, one grating at 45 deg. The bounds,
 the counts and a minimum spacing between gratings are parameters.
+
+With ``free_beta`` every grating's angle is a search variable too, bounded (default [0, 90] deg):
+z = (x_1..x_m, theta_1..theta_m, beta_1..beta_m), 3 m dimensions, and there is a single
+"choice" (no tilted rows to choose).
 """
 
 from __future__ import annotations
@@ -46,6 +50,9 @@ class LayoutSpace:
       radius: member outer radius R, mm (arc length for the spacing).
       min_spacing: smallest distance between two gratings on the surface, mm; a layout that
         violates it is infeasible (worst value). 0: no constraint.
+      free_beta: every grating's angle is a search variable in ``beta_bounds`` (static;
+        ``n_tilted`` is then 0 and the two fixed angles are unused).
+      beta_bounds: (2,) bounds of a free angle, rad.
     """
 
     n_sensors: int = dataclasses.field(metadata=dict(static=True))
@@ -57,17 +64,20 @@ class LayoutSpace:
     beta_axial: Array
     radius: Array
     min_spacing: Array
+    free_beta: bool = dataclasses.field(default=False, metadata=dict(static=True))
+    beta_bounds: Array | None = None
 
     @property
     def n_dims(self) -> int:
-        return 2 * self.n_sensors
+        return (3 if self.free_beta else 2) * self.n_sensors
 
 
 def layout_space(n_sensors: int, *, length: float = paper.LENGTH, radius: float = paper.RADIUS,
                  x_bounds_over_L: tuple[float, float] = (0.2, 0.8),
                  theta_bounds_deg: tuple[float, float] = (-180.0, 180.0),
                  n_tilted: int = 1, beta_tilted_deg: float = 45.0, beta_axial_deg: float = 0.0,
-                 min_spacing: float = 0.0) -> LayoutSpace:
+                 min_spacing: float = 0.0, free_beta: bool = False,
+                 beta_bounds_deg: tuple[float, float] = (0.0, 90.0)) -> LayoutSpace:
     """Build a :class:`LayoutSpace` (defaults: the paper's constraints, eq. 24).
 
     Args:
@@ -78,6 +88,9 @@ def layout_space(n_sensors: int, *, length: float = paper.LENGTH, radius: float 
       n_tilted: number of gratings at ``beta_tilted_deg`` (0 <= n_tilted <= n_sensors).
       beta_tilted_deg, beta_axial_deg: the two grating angles, degrees.
       min_spacing: minimum surface distance between gratings, mm (0: none).
+      free_beta: search every grating's angle in ``beta_bounds_deg`` (``n_tilted`` must be 0
+        or is ignored: pass 0).
+      beta_bounds_deg: bounds of a free angle, degrees (default 0 to 90).
 
     Raises:
       ValueError: on empty or inverted bounds or impossible counts.
@@ -95,6 +108,11 @@ def layout_space(n_sensors: int, *, length: float = paper.LENGTH, radius: float 
         raise ValueError(f"theta bounds must satisfy lower < upper, got {theta_bounds_deg}")
     if min_spacing < 0:
         raise ValueError(f"min_spacing must be >= 0 mm, got {min_spacing}")
+    blo, bhi = beta_bounds_deg
+    if free_beta and not blo < bhi:
+        raise ValueError(f"beta bounds must satisfy lower < upper, got {beta_bounds_deg}")
+    if free_beta:
+        n_tilted = 0
     f = jnp.result_type(float)
     return LayoutSpace(
         n_sensors=int(n_sensors), n_tilted=int(n_tilted), length=jnp.asarray(length, f),
@@ -102,14 +120,17 @@ def layout_space(n_sensors: int, *, length: float = paper.LENGTH, radius: float 
         theta_bounds=jnp.deg2rad(jnp.asarray([tlo, thi], f)),
         beta_tilted=jnp.deg2rad(jnp.asarray(beta_tilted_deg, f)),
         beta_axial=jnp.deg2rad(jnp.asarray(beta_axial_deg, f)),
-        radius=jnp.asarray(radius, f), min_spacing=jnp.asarray(min_spacing, f))
+        radius=jnp.asarray(radius, f), min_spacing=jnp.asarray(min_spacing, f),
+        free_beta=bool(free_beta), beta_bounds=jnp.deg2rad(jnp.asarray([blo, bhi], f)))
 
 
 def bounds(space: LayoutSpace) -> tuple[Array, Array]:
-    """Box of the search vector z = (x (m,), theta (m,)): (lower, upper), each (2 m,)."""
+    """Box of the search vector z = (x (m,), theta (m,)[, beta (m,)]): (lower, upper), each
+    (n_dims,)."""
     m = space.n_sensors
-    lower = jnp.concatenate([jnp.full((m,), space.x_bounds[0]), jnp.full((m,), space.theta_bounds[0])])
-    upper = jnp.concatenate([jnp.full((m,), space.x_bounds[1]), jnp.full((m,), space.theta_bounds[1])])
+    blocks = [space.x_bounds, space.theta_bounds] + ([space.beta_bounds] if space.free_beta else [])
+    lower = jnp.concatenate([jnp.full((m,), b[0]) for b in blocks])
+    upper = jnp.concatenate([jnp.full((m,), b[1]) for b in blocks])
     return lower, upper
 
 
@@ -135,17 +156,20 @@ def decode(z: ArrayLike, space: LayoutSpace, choice: ArrayLike = 0) -> Sites:
     """Sites of search vector ``z`` with tilt choice ``choice``.
 
     Args:
-      z: (2 m,) (x in mm, theta in rad).
+      z: (n_dims,) (x in mm, theta in rad[, beta in rad with ``free_beta``]).
       space: the :class:`LayoutSpace`.
-      choice: int index into :func:`tilt_choices` (may be traced).
+      choice: int index into :func:`tilt_choices` (may be traced; unused with ``free_beta``).
 
     Returns:
       :class:`~jifem.sensors.Sites` on member 0, rows in order.
     """
     z = jnp.asarray(z)
     m = space.n_sensors
-    beta = choice_betas(space).astype(z.dtype)[choice]
-    return Sites(x=z[:m], theta=z[m:], beta=beta, member=jnp.zeros((m,), jnp.int32))
+    if space.free_beta:
+        beta = z[2 * m:3 * m]
+    else:
+        beta = choice_betas(space).astype(z.dtype)[choice]
+    return Sites(x=z[:m], theta=z[m:2 * m], beta=beta, member=jnp.zeros((m,), jnp.int32))
 
 
 def min_distance(z: ArrayLike, space: LayoutSpace) -> Array:
@@ -157,7 +181,7 @@ def min_distance(z: ArrayLike, space: LayoutSpace) -> Array:
     m = space.n_sensors
     if m < 2:
         return jnp.asarray(jnp.inf, z.dtype)
-    x, th = z[:m], z[m:]
+    x, th = z[:m], z[m:2 * m]
     j, k = np.triu_indices(m, 1)
     dth = jnp.angle(jnp.exp(1j * (th[j] - th[k])))
     return jnp.min(jnp.sqrt((x[j] - x[k]) ** 2 + (space.radius * dth) ** 2))
@@ -190,7 +214,7 @@ def best_choice(value_fn: ValueFn, z: ArrayLike, space: LayoutSpace, sense: str,
 
     Args:
       value_fn: Sites -> () criterion.
-      z: (2 m,) search vector.
+      z: (n_dims,) search vector.
       space: the space.
       sense: "max" or "min".
       all_choices: False: only choice 0 (exact for order-invariant criteria).
@@ -220,7 +244,7 @@ def make_objective(value_fn: ValueFn, space: LayoutSpace, sense: str,
       all_choices: evaluate every tilt choice (True) or only choice 0.
 
     Returns:
-      f(z) with z (2 m,) -> () cost; +inf where infeasible or non-finite.
+      f(z) with z (n_dims,) -> () cost; +inf where infeasible or non-finite.
     """
     _as_cost(jnp.zeros(()), sense)  # validate sense
 
