@@ -135,15 +135,19 @@ def test_analytic_entry_criterion_jit_vmap_grad(entries):
 
 
 def test_search_estimate_agrees_with_fresh_draws():
-    """Screen, polish on 1000 draws, decide on 2000 others: the estimate holds on 2000 fresh."""
+    """Screen, polish corrected by 1000 draws, decide on 1000 others (one shape: one compilation):
+    the estimate holds on 2000 fresh."""
     base = (paper.layout_sites("C3"), "end")
     kw = dict(n_elements=N_ELEMENTS, baseline=base)
     polish = ec.entry_model(jax.random.key(2), "end", 6, n_draws=1000, **kw)
     problems = [registry.make_problem("end", entry=e) for e in (
         ec.entry_model(jax.random.key(1), "end", 6, estimator="analytic", like=polish, **kw),
-        polish, ec.entry_model(jax.random.key(1), "end", 6, n_draws=2000, like=polish, **kw))]
+        polish, ec.entry_model(jax.random.key(1), "end", 6, n_draws=1000, like=polish, **kw))]
     res = place_robust(jax.random.key(0), "robust_ratio", *problems, lay.layout_space(6),
-                       n_swarms=1, n_particles=8, n_iterations=4, polish_steps=3, n_polish=2)
+                       n_swarms=1, n_particles=8, n_iterations=4, polish_steps=3,
+                       polish_rounds=2, n_polish=2)
+    worst = jax.jit(ec.worst_ratio, static_argnums=2)
+    assert res.polish_value == pytest.approx(float(worst(res.sites, polish, "baseline")), rel=1e-9)
     fresh = ec.entry_model(jax.random.key(99), "end", 6, n_draws=2000, like=polish, **kw)
-    value = float(jax.jit(ec.worst_ratio, static_argnums=2)(res.sites, fresh, "baseline"))
+    value = float(worst(res.sites, fresh, "baseline"))
     assert value == pytest.approx(res.value, rel=0.05)

@@ -20,6 +20,10 @@ from jifem.cli import place as cli_place
     (["--quantile", "1.5"], "--quantile must lie in (0, 1)"),
     (["--tilted", "7"], "--tilted must lie in [0, 6]"),
     (["--min-spacing", "-1"], "--min-spacing must be >= 0 mm"),
+    (["--criterion", "robust", "--rounds", "-1"], "--rounds must be >= 0, got -1"),
+    (["--beta", "free", "--beta-bounds", "60,30"], "--beta-bounds must satisfy"),
+    (["--beta", "free", "--beta-bounds", "0,100"], "--beta-bounds must satisfy"),
+    (["--beta", "free", "--beta-bounds", "x"], "--beta-bounds must be two numbers"),
 ])
 def test_out_of_range_values_are_refused(flags, message, capsys):
     assert main(["place", *flags]) == 2
@@ -34,6 +38,8 @@ def test_help_shows_the_robust_defaults_beside_the_gap_defaults(capsys):
     d, r = cli_place.DEFAULTS, cli_place.ROBUST_DEFAULTS
     assert f"default {d['swarms']}; robust {r['swarms']}" in out
     assert f"default {d['iterations']}; robust {r['iterations']}" in out
+    f = cli_place.FREE_BETA_DEFAULTS
+    assert f"robust {r['swarms']}, with --beta free {f['swarms']}" in out
 
 
 def test_progress_lines_when_stderr_is_not_a_terminal(monkeypatch):

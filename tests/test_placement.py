@@ -216,7 +216,7 @@ def test_cli_place_json(capsys):
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds", "search_seconds",
-                        "compile_seconds"}
+                        "compile_seconds", "units"}
     assert np.shape(out["layout"]) == (6, 3)
     assert sum(r[2] == 45.0 for r in out["layout"]) == 1
     assert {"gap", "cond", "sigma_min", "logdet"} <= set(out["criteria"])

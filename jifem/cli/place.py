@@ -53,6 +53,9 @@ DEFAULTS = dict(swarms=128, particles=20, iterations=100, refine=0, polish=800)
 #: Nelder-Mead.
 ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=robust_search.POLISH_STEPS,
                        polish=0)
+#: --beta free searches 3 m variables instead of 2 m: more swarms and iterations (the screen is
+#: the cheap analytic model; docs/placement.md).
+FREE_BETA_DEFAULTS = dict(ROBUST_DEFAULTS, swarms=8, iterations=120)
 #: Monte-Carlo draws of each of the robust search's three independent sets: the polish, the
 #: decision and the report (one shape: one compilation of each function).
 ROBUST_DRAWS = 4000
@@ -68,7 +71,10 @@ LOG_EVERY = 5.0
 
 
 def _default(what: str) -> str:
-    return f"default {DEFAULTS[what]}; robust {ROBUST_DEFAULTS[what]}"
+    text = f"default {DEFAULTS[what]}; robust {ROBUST_DEFAULTS[what]}"
+    if FREE_BETA_DEFAULTS[what] != ROBUST_DEFAULTS[what]:
+        text += f", with --beta free {FREE_BETA_DEFAULTS[what]}"
+    return text
 
 
 def register(subparsers) -> None:
@@ -158,11 +164,12 @@ def _progress(total: int, t0: float, main: bool = True):
 
 
 def _setting(args, what: str, robust: bool, minimum: int) -> int:
-    """The flag's value, or the criterion's default; out-of-range values are refused, never
-    replaced by the default."""
+    """The flag's value, or the criterion's default (robust with --beta free: its own);
+    out-of-range values are refused, never replaced by the default."""
     v = getattr(args, {"refine": "refine_steps", "polish": "polish_steps"}.get(what, what))
     if v is None:
-        v = (ROBUST_DEFAULTS if robust else DEFAULTS)[what]
+        table = FREE_BETA_DEFAULTS if args.beta == "free" else ROBUST_DEFAULTS
+        v = (table if robust else DEFAULTS)[what]
     if v < minimum:
         flag = {"refine": "refine-steps", "polish": "polish-steps"}.get(what, what)
         raise ValueError(f"--{flag} must be >= {minimum}, got {v}")
