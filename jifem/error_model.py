@@ -126,6 +126,56 @@ def half_widths(perturbation: Perturbation, length: ArrayLike, n_sites: int) -> 
                       jnp.full((n_sites,), perturbation.dbeta, f)], axis=-1)
 
 
+def reading_moments(sens: SiteSensitivity, widths: ArrayLike, perturbation: Perturbation,
+                    order: int = 2) -> tuple[Array, Array, Array]:
+    """Per-reading terms of the Taylor model (the sites independent; any leading batch axes).
+
+    Args:
+      sens: :class:`SiteSensitivity` (eps (..., n), jac (..., n, 3), hess (..., n, 3, 3)).
+      widths: (n, 3) half-widths (:func:`half_widths`).
+      perturbation: noise and gauge parameters. order: 0, 1 or 2 (see :func:`output_moments`).
+
+    Returns:
+      (v, shift, k4): v (..., n) variance of each reading, (mm/mm)^2; shift (..., n) its
+      second-order mean shift, mm/mm; k4 (..., n, 3) fourth cumulant of its uniform linear
+      parts per unit operator entry.
+    """
+    a2 = jnp.asarray(widths) ** 2
+    var_d = a2 / 3.0  # (n, 3)
+    eps, J, H = sens.eps, sens.jac, sens.hess
+    sn2 = (perturbation.noise_3sigma / 3.0) ** 2
+    v = eps * eps * (sn2 + perturbation.gauge_sigma ** 2)
+    shift = jnp.zeros_like(eps)
+    k4_site = jnp.zeros_like(J)
+    if order >= 1:
+        v = v + jnp.sum(J * J * var_d, axis=-1) * (1.0 + sn2)
+        k4_site = KAPPA4_UNIFORM * (J * J * a2) ** 2  # (n, 3) per unit G
+    if order >= 2:
+        hd = jnp.diagonal(H, axis1=-2, axis2=-1)  # (n, 3)
+        shift = 0.5 * jnp.sum(hd * var_d, axis=-1)
+        # Var(1/2 d^T H d), independent zero-mean d: 1/4 [sum H_kk^2 Var(d_k^2) + 2 sum_{k!=l}
+        # H_kl^2 var_k var_l], Var(d^2) = 4 a^4 / 45 for U[-a, a].
+        off = (H * H) * var_d[..., :, :, None] * var_d[..., :, None, :]
+        off = jnp.sum(off, axis=(-2, -1)) - jnp.sum(hd * hd * var_d * var_d, axis=-1)
+        v = v + 0.25 * (jnp.sum(hd * hd * 4.0 * a2 * a2 / 45.0, axis=-1) + 2.0 * off)
+    return v, shift, k4_site
+
+
+def output_variances(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
+    """Diagonal of the output covariance, G diag(v) G^T + T^2 (G 1)^2, without forming it.
+
+    Args:
+      G: (n_out, n) operator. v: (..., n) reading variances (:func:`reading_moments`).
+      perturbation: its ``temperature_sigma`` (common apparent strain T, mm/mm).
+
+    Returns:
+      (..., n_out) variance of each output, mm^2 or rad^2.
+    """
+    G = jnp.asarray(G)
+    g1 = jnp.sum(G, axis=1)
+    return jnp.asarray(v) @ (G * G).T + perturbation.temperature_sigma ** 2 * g1 * g1
+
+
 def output_moments(G: ArrayLike, sens: SiteSensitivity, widths: ArrayLike,
                    perturbation: Perturbation, reference: ArrayLike | None = None,
                    order: int = 2) -> Moments:
@@ -146,25 +196,8 @@ def output_moments(G: ArrayLike, sens: SiteSensitivity, widths: ArrayLike,
       :class:`Moments`.
     """
     G = jnp.asarray(G)
-    a2 = jnp.asarray(widths) ** 2
-    var_d = a2 / 3.0  # (n, 3)
-    eps, J, H = sens.eps, sens.jac, sens.hess
-    sn2 = (perturbation.noise_3sigma / 3.0) ** 2
-    v = eps * eps * (sn2 + perturbation.gauge_sigma ** 2)
-    shift = jnp.zeros_like(eps)
-    k4_site = jnp.zeros_like(J)
-    if order >= 1:
-        v = v + jnp.sum(J * J * var_d, axis=-1) * (1.0 + sn2)
-        k4_site = KAPPA4_UNIFORM * (J * J * a2) ** 2  # (n, 3) per unit G
-    if order >= 2:
-        hd = jnp.diagonal(H, axis1=-2, axis2=-1)  # (n, 3)
-        shift = 0.5 * jnp.sum(hd * var_d, axis=-1)
-        # Var(1/2 d^T H d), independent zero-mean d: 1/4 [sum H_kk^2 Var(d_k^2) + 2 sum_{k!=l}
-        # H_kl^2 var_k var_l], Var(d^2) = 4 a^4 / 45 for U[-a, a].
-        off = (H * H) * var_d[:, :, None] * var_d[:, None, :]
-        off = jnp.sum(off, axis=(-2, -1)) - jnp.sum(hd * hd * var_d * var_d, axis=-1)
-        v = v + 0.25 * (jnp.sum(hd * hd * 4.0 * a2 * a2 / 45.0, axis=-1) + 2.0 * off)
-    bias = G @ shift if reference is None else G @ (eps + shift) - jnp.asarray(reference)
+    v, shift, k4_site = reading_moments(sens, widths, perturbation, order)
+    bias = G @ shift if reference is None else G @ (sens.eps + shift) - jnp.asarray(reference)
     cov = (G * v) @ G.T
     g1 = jnp.sum(G, axis=1)
     cov = cov + perturbation.temperature_sigma ** 2 * jnp.outer(g1, g1)

@@ -27,6 +27,13 @@ def register(sub) -> None:
                    help="plausible |strain|, microstrain (default 2e4): a warning beyond it")
     p.add_argument("--strict", action="store_true",
                    help="refuse implausible strains instead of warning")
+    p.add_argument("--uncertainty", nargs="?", const="full", choices=("full", "noise"),
+                   default=None,
+                   help="add a <column>_std column per displacement column: its standard "
+                        "deviation under misplaced gratings (dx 5 %% of the member length, dtheta "
+                        "and dbeta 9 deg) and strain noise (3 sigma 5 %%) (full, the default of "
+                        "the bare flag), or the noise alone (noise); first order, from the "
+                        "sample's own strains (docs/inverse.md)")
     p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
@@ -43,7 +50,7 @@ def run(args) -> int:
         n = sense(args.model, args.strains, args.output, chunk=args.chunk,
                   progress=False if args.no_progress else None, delimiter=args.delimiter,
                   index_columns=args.index_column, strict=args.strict,
-                  max_microstrain=args.max_microstrain)
+                  max_microstrain=args.max_microstrain, uncertainty=args.uncertainty)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)

@@ -9,7 +9,12 @@ given). Columns carried to the output unchanged (labels, time) are named in the 
 ``# unit = nm`` there overrides the model's unit; a UTF-8 byte-order mark is ignored.
 
 Output CSV: ``sample`` (the input's ``sample`` column if it has one, else 0, 1, ...), the other
-carried columns, then ``<node or point>.<dof>`` columns, mm and rad, global axes.
+carried columns, then ``<node or point>.<dof>`` columns, mm and rad, global axes. With an
+``uncertainty`` ("full": misplaced gratings and strain noise; "noise": the noise alone), a
+``<node or point>.<dof>_std`` column per displacement column follows them, in the same order:
+the standard deviation of that value under the paper's perturbation model (dx = 5 % of the
+member length, dtheta = dbeta = 9 deg, 3 sigma noise = 5 %) from the sample's own strains
+(:mod:`jifem.inverse.uncertainty`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,11 @@ import numpy as np
 from jifem.inverse.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                       output_columns)
 from jifem.inverse.model_schema import UNITS
+from jifem.inverse.plan import make_plan
+from jifem.inverse.uncertainty import (check_uncertainty, measured_std, site_lengths,
+                                       strain_jacobian_map)
+from jifem import error_model
+from jifem.perturbation import Perturbation, paper_perturbation
 from jifem.sensors import wavelength_to_strain
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
@@ -231,7 +241,8 @@ def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _
 def sense(model_path, strains_path, out_path, chunk: int = 4096,
           progress: bool | None = None, stream=None, *, delimiter: str | None = None,
           index_columns=(), strict: bool = False,
-          max_microstrain: float = MAX_MICROSTRAIN) -> int:
+          max_microstrain: float = MAX_MICROSTRAIN, uncertainty: str | None = None,
+          perturbation: Perturbation | None = None) -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
@@ -246,6 +257,10 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
       index_columns: names of columns carried to the output, besides the model's.
       strict: refuse (ValueError) instead of warn on implausible strains.
       max_microstrain: the plausible limit of |strain|, microstrain.
+      uncertainty: None (no std columns: the output is as without it), "full" or "noise": a
+        ``<column>_std`` column per displacement column (:func:`sample_std`).
+      perturbation: the perturbation model of the std columns (default the paper's,
+        :func:`jifem.perturbation.paper_perturbation`).
 
     Returns:
       The number of samples written.
@@ -267,6 +282,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     G = np.asarray(op.G)
     Gp = np.asarray(op.G_points).reshape(-1, G.shape[1])
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
+    std = None if uncertainty is None else sample_std(model, Gall, uncertainty, perturbation)
     with open(strains_path, newline="", encoding="utf-8-sig") as fh:
         try:
             total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
@@ -284,7 +300,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             cols = strain_columns(line, model, delimiter, index_columns)
             w = csv.writer(out)
             w.writerow((["sample"] if cols.sample is None else [])
-                       + [cols.header[i] for i in cols.index] + output_columns(model))
+                       + [cols.header[i] for i in cols.index] + output_columns(model)
+                       + ([] if std is None else [f"{c}_std" for c in output_columns(model)]))
             numeric = [c for c in range(len(cols.header)) if c not in cols.index]
             rows, labels, lines = [], [], []
             for line in fh:
@@ -304,14 +321,14 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                 lines.append(line_no)
                 if len(rows) == chunk:
                     n_done, rec = _flush(rows, labels, lines, cols, unit, model, Gall, w, n_done,
-                                         max_microstrain, strict, rec)
+                                         max_microstrain, strict, rec, std)
                     rows, labels, lines = [], [], []
                     if show:
                         _progress(n_done, total, stream)
                         bar = True
             if rows:
                 n_done, rec = _flush(rows, labels, lines, cols, unit, model, Gall, w, n_done,
-                                     max_microstrain, strict, rec)
+                                     max_microstrain, strict, rec, std)
             low = _too_small(rec, unit)
             if low and strict:
                 raise ValueError(low + " (refused by --strict)")
@@ -358,12 +375,46 @@ def _cell(cell: str, line_no: int, column: str, delimiter: str) -> float:
     return v
 
 
-def _flush(rows, labels, lines, cols, unit, model, Gall, writer, n_done, max_micro, strict, rec):
+def sample_std(model: MonitorModel, G, uncertainty: str = "full",
+               perturbation: Perturbation | None = None):
+    """The standard deviations of a model's outputs as a function of a batch of strains.
+
+    Args:
+      model: the parsed model file. G: (n_out, n_sites) its operator (nodes, then points).
+      uncertainty: "full" or "noise" (:mod:`jifem.inverse.uncertainty`).
+      perturbation: default the paper's (dx = 5 % of each grating's member length, 9 deg, 9 deg,
+        3 sigma = 5 %).
+
+    Returns:
+      A function (n_rows, n_sites) strains, mm/mm -> (n_rows, n_out) numpy std, mm and rad.
+
+    Raises:
+      ValueError: on an unknown uncertainty.
+    """
+    check_uncertainty(uncertainty)
+    perturbation = paper_perturbation() if perturbation is None else perturbation
+    plan = make_plan(model.frame, model.sites, model.forms, elements=model.elements,
+                     points=model.points, solve=model.solve)
+    K = strain_jacobian_map(plan, model.frame, model.sites.x, model.sites.theta,
+                            model.sites.beta)
+    widths = error_model.half_widths(perturbation, site_lengths(model.frame, model.sites),
+                                     plan.n_sites)
+
+    def std(eps):
+        return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty))
+
+    return std
+
+
+def _flush(rows, labels, lines, cols, unit, model, Gall, writer, n_done, max_micro, strict, rec,
+           std=None):
     a = np.asarray(rows, float)
     ref = None if cols.reference is None else a[:, cols.reference]
     eps = _to_strain(a[:, cols.order], ref, unit, model)  # (n_rows, n_sites) mm/mm
     rec = _check_range(eps, a, cols, lines, unit, max_micro, strict, rec)
     u = eps @ Gall.T  # (n_rows, n_out)
+    if std is not None:
+        u = np.concatenate([u, std(eps)], axis=1)
     for k, row in enumerate(u):
         first = [] if cols.sample is not None else [n_done + k]
         writer.writerow(first + labels[k] + [f"{v:.10g}" for v in row])

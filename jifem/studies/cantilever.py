@@ -23,13 +23,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem import paper
+from jifem import error_model, paper
 from jifem._typing import Array
 from jifem.forward.recovery import site_strains_on_chain
 from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.frame import DOF_NAMES
 from jifem.inverse import (InverseOperator, Reconstruction, build_operator,
                            cantilever_inverse_frame, cantilever_tip_operator, reconstruct)
+from jifem.inverse.uncertainty import check_uncertainty
 from jifem.layout_file import resolve_layout
 from jifem.sensors import Sites
 from jifem import perturbation as pert
@@ -330,13 +331,15 @@ class TipResult(NamedTuple):
     """Noise-free tip of the cantilever: iFEM, reference and errors, dicts by dof name (mm, rad).
 
     pct_error is 100 |ifem - ref| / |ref| (paper eq. 28), None where the reference is ~0
-    (:func:`pct_scale`).
+    (:func:`pct_scale`). std: the standard deviation of each reconstructed dof under the
+    perturbation model (:func:`setup_std`; mm, rad), or None when not asked for.
     """
 
     ifem: dict
     reference: dict
     abs_error: dict
     pct_error: dict
+    std: dict | None = None
 
 
 def tip_result(ifem: Array, reference: Array) -> TipResult:
@@ -362,17 +365,85 @@ def reconstruct_layout(reference: CantileverReference, case: str, sites: Sites,
 
 def reconstruct_tip(case: str, layout: str, solve: str = "global",
                     n_elements: int = paper.N_ELEMENTS, shear_model: str = "flow",
-                    reference: CantileverReference | None = None) -> TipResult:
+                    reference: CantileverReference | None = None,
+                    uncertainty: str | None = "full", perturbation=None) -> TipResult:
     """Tables 2-4: the ``jifem reconstruct --json`` object of a Table 1 ``layout`` under ``case``.
 
     One inverse element of 660 mm in the layout's form (:data:`jifem.paper.LAYOUT_FORM`),
     clamped at x = 0; strains from the forward reference of ``n_elements`` elements.
 
+    Args:
+      uncertainty: "full" (misplacement and noise), "noise" (noise alone) or None: the
+        ``std`` of each tip dof (:func:`setup_std`, through the same tip operator; mm, rad).
+      perturbation: the perturbation model of ``std`` (default the paper's,
+        :func:`jifem.perturbation.paper_perturbation`).
+
     Raises:
-      ValueError: on an unknown layout, solve or shear model.
+      ValueError: on an unknown layout, solve, shear model or uncertainty.
     """
+    if uncertainty is not None:
+        check_uncertainty(uncertainty)
     sites = paper.layout_sites(layout)
     reference = reference or cantilever_reference(n_elements, cases=(case,))
     op = build_operator(cantilever_inverse_frame(), sites, paper.LAYOUT_FORM[layout], solve=solve)
     rec = reconstruct_layout(reference, case, sites, op, shear_model)
-    return tip_result(rec.nodes[-1], reference.tip[case])
+    res = tip_result(rec.nodes[-1], reference.tip[case])
+    if uncertainty is None:
+        return res
+    setup = cantilever_setup(reference, case, sites, paper.LAYOUT_FORM[layout], G=op.G[-6:])
+    std = setup_std(setup, perturbation, uncertainty, shear_model)
+    return res._replace(std={d: float(v) for d, v in zip(DOF_NAMES, np.asarray(std))})
+
+
+# ------------------------------------------------------------ uncertainty of a reconstruction
+
+def setup_std(setup: MonteCarloSetup, perturbation=None, uncertainty: str = "full",
+              shear_model: str = "flow") -> Array:
+    """Standard deviation of each output of a reconstruction under the perturbation model.
+
+    The outputs are u = G eps of the readings eps of perturbed gratings
+    (:mod:`jifem.perturbation`, through the FIXED nominal operator ``setup.G``), with the forward
+    model's strain at any site as the strain function of :mod:`jifem.error_model`:
+
+    - "full": misplacement and noise by :func:`jifem.error_model.quadrature_moments` (per-site
+      Gauss-Legendre expectations of the exact forward strain over the misplacement box). Not
+      the first-order (Taylor) model: under the nodal loads B and C the shear force is a
+      staircase, whose slope within an element is zero but over +-33 mm is not, and the Taylor
+      standard deviation of the tip v and w is 20-25 % low there (docs/placement.md).
+    - "noise": noise alone, the closed form sqrt(sum_i G_ki^2 eps_i^2 (sigma_n^2 +
+      sigma_g^2)) (+ the common drift), eps the nominal strains
+      (:func:`jifem.error_model.output_moments` with ``order=0``).
+
+    Pure and jitted (one compilation per layout size; jit/vmap/grad through ``setup``).
+
+    Args:
+      setup: :class:`~jifem.montecarlo.MonteCarloSetup` (:func:`cantilever_setup`).
+      perturbation: :class:`~jifem.perturbation.Perturbation` (default the paper's).
+      uncertainty: "full" or "noise" (:data:`jifem.inverse.uncertainty.UNCERTAINTIES`).
+      shear_model: grating model of the forward strains, "flow" or "kinematic".
+
+    Returns:
+      (n_out,) standard deviation of each output, mm or rad.
+
+    Raises:
+      ValueError: on an unknown uncertainty (static).
+    """
+    check_uncertainty(uncertainty)
+    perturbation = pert.paper_perturbation() if perturbation is None else perturbation
+    return _setup_std(setup, perturbation, uncertainty, shear_model)
+
+
+@functools.partial(jax.jit, static_argnames=("uncertainty", "shear_model"))
+def _setup_std(setup, perturbation, uncertainty, shear_model):
+    def strain(x, t, b):
+        return site_strains_on_chain(setup.model, setup.solution, setup.chain, x, t, b,
+                                     shear_model)
+
+    widths = error_model.half_widths(perturbation, setup.length, setup.s.shape[0])
+    if uncertainty == "noise":
+        eps = strain(setup.s, setup.theta, setup.beta)
+        sens = error_model.SiteSensitivity(eps=eps, jac=jnp.zeros(eps.shape + (3,), eps.dtype),
+                                           hess=jnp.zeros(eps.shape + (3, 3), eps.dtype))
+        return error_model.output_moments(setup.G, sens, widths, perturbation, order=0).std
+    return error_model.quadrature_moments(strain, setup.G, setup.s, setup.theta, setup.beta,
+                                          widths, perturbation).std
