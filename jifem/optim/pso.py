@@ -348,7 +348,10 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
         mesh = Mesh(np.array(jax.local_devices()), ("swarm",))
         sharding = NamedSharding(mesh, PartitionSpec("swarm"))
         data = jax.device_put(data, sharding)
-    if chunk == n_iterations and callback is None:
+    # The path taken must not depend on the callback where several processes split the swarms:
+    # process 0 may show progress while the others do not, and all must run the same chunks and
+    # exchange the same stop votes.
+    if chunk == n_iterations and callback is None and not distributed.is_split():
         states, history = _run_swarms(data, objective, n_particles, lower, upper, params,
                                       n_iterations, impl, sharding)
         return distributed.gather_blocks(PSOResult(state=states, history=history), n_all,
@@ -363,7 +366,8 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
         histories.append(hist)
         done += n
         # every process stops at the same chunk (a stop on the local swarms is agreed on)
-        if callback is not None and distributed.any_process(bool(callback(done, states))):
+        stop = callback is not None and bool(callback(done, states))
+        if distributed.any_process(stop):
             break
     history = histories[0] if len(histories) == 1 else jnp.concatenate(histories, axis=1)
     return distributed.gather_blocks(PSOResult(state=states, history=history), n_all,
