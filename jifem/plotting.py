@@ -25,26 +25,46 @@ def _plt():
     return plt
 
 
+#: Half-width of the uncertainty band of :func:`plot_deflection`, in standard deviations.
+BAND_SIGMAS = 2.0
+
+
 def plot_deflection(x: np.ndarray, curves: Mapping[str, np.ndarray], *, title: str = "",
-                    dofs=("v", "w"), markers: Mapping[str, tuple] | None = None):
-    """Deflection along a beam, one panel per dof.
+                    dofs=("v", "w"), markers: Mapping[str, tuple] | None = None,
+                    bands: Mapping[str, np.ndarray] | None = None):
+    """Deflection along a beam, one panel per dof, reconstructions with their uncertainty band.
 
     Args:
       x: (n_points,) positions along the beam, mm.
       curves: label -> (n_points, len(dofs)) displacements, mm (a line each).
       dofs: names of the columns.
       markers: optional label -> (x_points, values (n, len(dofs))) drawn as markers (e.g. RMSD nodes).
+      bands: optional label (of ``curves``) -> (n_points, len(dofs)) standard deviations, mm
+        (e.g. ``jifem sense --uncertainty``'s ``_std`` columns): the curve +-2 std is shaded in
+        its colour (:data:`BAND_SIGMAS`).
 
     Returns:
       (fig, axes).
+
+    Raises:
+      ValueError: a band whose label is not a curve's.
     """
     plt = _plt()
+    bands = dict(bands or {})
+    unknown = sorted(set(bands) - set(curves))
+    if unknown:
+        raise ValueError(f"bands {unknown} have no curve; curves are {sorted(curves)}")
     fig, axes = plt.subplots(1, len(dofs), figsize=(4.2 * len(dofs), 3.4), squeeze=False)
     axes = axes[0]
     for label, y in curves.items():
         y = np.asarray(y)
         for k, ax in enumerate(axes):
-            ax.plot(x, y[:, k], label=label, lw=1.6 if k == 0 else 1.6)
+            (line,) = ax.plot(x, y[:, k], label=label, lw=1.6)
+            if label in bands:
+                half = BAND_SIGMAS * np.asarray(bands[label])[:, k]
+                ax.fill_between(x, y[:, k] - half, y[:, k] + half, color=line.get_color(),
+                                alpha=0.2, lw=0, label=f"{label} +-{BAND_SIGMAS:g} std"
+                                if k == 0 else None)
     for label, (xp, yp) in (markers or {}).items():
         yp = np.asarray(yp)
         for k, ax in enumerate(axes):

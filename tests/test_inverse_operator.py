@@ -207,7 +207,7 @@ def test_reconstruct_cli_json(capsys):
     from jifem.cli import main
     assert main(["reconstruct", "--case", "A", "--layout", "C3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"ifem", "reference", "abs_error", "pct_error", "units"}
+    assert set(out) == {"ifem", "reference", "abs_error", "pct_error", "std", "units"}
     assert out["units"] == {"length": "mm", "angle": "rad", "pct_error": "%"}
     assert set(out["ifem"]) == {"u", "v", "w", "theta_x", "theta_y", "theta_z"}
     assert out["pct_error"]["u"] is None and out["pct_error"]["theta_x"] is None
