@@ -26,8 +26,10 @@ Every function is pure jnp: deterministic, jit/vmap/grad. No draws, nothing to o
 Use: :func:`site_sensitivities` (eps, J, H of any per-site strain function), then
 :func:`output_moments` (operator, sensitivities, half-widths -> :class:`Moments`), then
 :func:`abs_quantile` or :func:`folded_mean`. For a reconstruction with measured strains pass the
-measured eps; with ``order=0`` (noise alone) J and H are not used. docs/placement.md has the
-validation against the Monte Carlo.
+measured eps; with ``order=0`` (noise alone) J and H are not used. For the standard deviations
+alone of many outputs (no covariance matrix): :func:`reading_moments` then
+:func:`output_variances` (``jifem sense --uncertainty``, :mod:`jifem.inverse.uncertainty`).
+docs/placement.md has the validation against the Monte Carlo.
 """
 
 from __future__ import annotations
