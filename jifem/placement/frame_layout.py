@@ -1,0 +1,254 @@
+"""Layout spaces over a whole inverse frame: gratings on several members, chosen together.
+
+A frame layout is rows (member, x, theta, beta): member an index of the inverse frame, x from
+the member's first node (mm), theta and beta in rad. A :class:`FrameSpace` fixes everything
+discrete about it: which members carry gratings and how many each (the member assignment), each
+member's axial bounds and its tilt rule (the first ``n_tilted`` rows of a member sit at
+``beta_tilted``, the others at ``beta_axial``: exact for criteria that do not depend on the row
+order within a member, as with :mod:`jifem.placement.layout`). The search vector is z = (x (n,),
+theta (n,)) with every grating's x in its own member's box.
+
+The member assignment is discrete and handled exactly: :func:`count_splits` enumerates every
+vector of counts per member (each at least its minimum, summing to the total) and
+:func:`frame_spaces` gives one space per vector; a search runs each. Every inverse member fits its
+section strains from its own gratings, so each needs at least its form's parameter count (6 for
+"end", 8 for "distributed"): the default minimum.
+
+:func:`decode` clips every x into its member's bounds, so a decoded layout never leaves its
+members, whatever z is.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem._typing import Array, ArrayLike
+from jifem.frame import Frame, member_axes
+from jifem.section_fits import FORMS
+from jifem.sensors import Sites, make_sites
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class FrameSpace:
+    """Search space of a frame layout with a fixed count per member.
+
+    Attributes:
+      members: inverse member index of each carrying member (static), in row order.
+      counts: gratings on each of ``members`` (static).
+      n_tilted: tilted gratings on each of ``members`` (static).
+      length: (n_carrying,) member lengths L, mm.
+      x_bounds: (n_carrying, 2) axial bounds of each carrying member, mm.
+      theta_bounds: (2,) circumferential bounds, rad.
+      beta_tilted, beta_axial: the two grating angles, rad.
+    """
+
+    members: tuple = dataclasses.field(metadata=dict(static=True))
+    counts: tuple = dataclasses.field(metadata=dict(static=True))
+    n_tilted: tuple = dataclasses.field(metadata=dict(static=True))
+    length: Array
+    x_bounds: Array
+    theta_bounds: Array
+    beta_tilted: Array
+    beta_axial: Array
+
+    @property
+    def n_sites(self) -> int:
+        return int(sum(self.counts))
+
+    @property
+    def n_dims(self) -> int:
+        return 2 * self.n_sites
+
+    def site_member(self) -> np.ndarray:
+        """(n_sites,) inverse member of every row (numpy)."""
+        return np.repeat(np.asarray(self.members, np.int32), self.counts)
+
+    def site_group(self) -> np.ndarray:
+        """(n_sites,) index into ``members`` of every row (numpy)."""
+        return np.repeat(np.arange(len(self.members)), self.counts)
+
+
+def count_splits(total: int, min_counts, max_counts=None) -> list[tuple[int, ...]]:
+    """Every vector of counts c with min_counts <= c <= max_counts and sum(c) = total, in
+    lexicographic order (build time).
+
+    Raises:
+      ValueError: if no vector exists.
+    """
+    lo = [int(v) for v in min_counts]
+    hi = [total] * len(lo) if max_counts is None else [int(v) for v in max_counts]
+    spare = int(total) - sum(lo)
+    if spare < 0 or any(h < v for v, h in zip(lo, hi)):
+        raise ValueError(f"{total} gratings cannot be split over {len(lo)} member(s) with at "
+                         f"least {lo} each (the members' forms need that many)")
+    out = []
+    for extra in itertools.product(*[range(min(h - v, spare) + 1) for v, h in zip(lo, hi)]):
+        if sum(extra) == spare:
+            out.append(tuple(v + e for v, e in zip(lo, extra)))
+    if not out:
+        raise ValueError(f"{total} gratings cannot be split over the members within {lo}..{hi}")
+    return out
+
+
+def _per_member(value, members, name, cast):
+    if isinstance(value, dict):
+        return [cast(value.get(m, value.get("default"))) for m in members]
+    if np.ndim(value) == 0 or (name == "x_bounds_over_L" and np.ndim(value) == 1):
+        return [cast(value)] * len(members)
+    value = list(value)
+    if len(value) != len(members):
+        raise ValueError(f"{name}: need one entry per carrying member ({len(members)}), got "
+                         f"{len(value)}")
+    return [cast(v) for v in value]
+
+
+def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_counts=None,
+                 max_counts=None, x_bounds_over_L=(0.2, 0.8),
+                 theta_bounds_deg=(-180.0, 180.0), n_tilted=1, beta_tilted_deg: float = 45.0,
+                 beta_axial_deg: float = 0.0) -> list[FrameSpace]:
+    """One :class:`FrameSpace` per split of ``n_gratings`` over the carrying members.
+
+    Args:
+      frame: the inverse frame. forms: its members' forms (one name, or one per member).
+      n_gratings: total number of gratings.
+      members: inverse members that carry gratings (default all). Every member of the inverse
+        frame fits its section strains from its own gratings, so a member left out makes the
+        inverse model unsolvable; the argument exists for frames whose other members are fitted
+        otherwise, and is checked against the forms.
+      min_counts, max_counts: per carrying member (a number, a sequence or a {member: n} dict);
+        default minimum the form's parameter count, no maximum.
+      x_bounds_over_L: axial bounds as fractions of each member's L, (lo, hi) for all or one
+        pair per carrying member.
+      theta_bounds_deg: circumferential bounds, deg.
+      n_tilted: tilted gratings per carrying member (number, sequence or dict; paper: 1).
+      beta_tilted_deg, beta_axial_deg: the two grating angles, deg.
+
+    Raises:
+      ValueError: an unknown member or form, bounds outside [0, 1] or inverted, a member the
+        forms need but that carries nothing, impossible counts.
+    """
+    n_members = frame.n_members
+    forms = (forms,) * n_members if isinstance(forms, str) else tuple(forms)
+    if len(forms) != n_members or any(f not in FORMS for f in forms):
+        raise ValueError(f"forms: need one of {sorted(FORMS)} per member ({n_members}), got "
+                         f"{forms}")
+    members = list(range(n_members)) if members is None else [int(m) for m in members]
+    bad = [m for m in members if not 0 <= m < n_members]
+    if bad or len(set(members)) != len(members):
+        raise ValueError(f"members {members}: member indices must be distinct, 0 to "
+                         f"{n_members - 1}")
+    left = [m for m in range(n_members) if m not in members]
+    if left:
+        raise ValueError(f"member(s) {left} carry no gratings, but the inverse model fits every "
+                         "member's section strains from its own gratings")
+    lo_c = ([FORMS[forms[m]] for m in members] if min_counts is None
+            else _per_member(min_counts, members, "min_counts", int))
+    lo_c = [max(c, FORMS[forms[m]]) for c, m in zip(lo_c, members)]
+    hi_c = None if max_counts is None else _per_member(max_counts, members, "max_counts", int)
+    xb = np.asarray(_per_member(x_bounds_over_L, members, "x_bounds_over_L",
+                                lambda v: tuple(map(float, v))), float)
+    if np.any(xb[:, 0] < 0) or np.any(xb[:, 1] > 1) or np.any(xb[:, 0] >= xb[:, 1]):
+        raise ValueError(f"x bounds must satisfy 0 <= lower < upper <= 1 (fractions of L), got "
+                         f"{xb.tolist()}")
+    tlo, thi = theta_bounds_deg
+    if not tlo < thi:
+        raise ValueError(f"theta bounds must satisfy lower < upper, got {theta_bounds_deg}")
+    tilt = _per_member(n_tilted, members, "n_tilted", int)
+    length = np.asarray(member_axes(frame, np)[0])[members]
+    f = jnp.result_type(float)
+    spaces = []
+    for counts in count_splits(n_gratings, lo_c, hi_c):
+        if any(not 0 <= t <= c for t, c in zip(tilt, counts)):
+            raise ValueError(f"n_tilted {tilt} must lie in [0, count] per member (counts {counts})")
+        spaces.append(FrameSpace(
+            members=tuple(members), counts=tuple(counts), n_tilted=tuple(tilt),
+            length=jnp.asarray(length, f), x_bounds=jnp.asarray(xb * length[:, None], f),
+            theta_bounds=jnp.deg2rad(jnp.asarray([tlo, thi], f)),
+            beta_tilted=jnp.deg2rad(jnp.asarray(beta_tilted_deg, f)),
+            beta_axial=jnp.deg2rad(jnp.asarray(beta_axial_deg, f))))
+    return spaces
+
+
+def bounds(space: FrameSpace) -> tuple[Array, Array]:
+    """Box of z = (x (n,), theta (n,)): (lower, upper), each (2 n,); x in each row's member."""
+    g = jnp.asarray(space.site_group())
+    n = space.n_sites
+    lower = jnp.concatenate([space.x_bounds[g, 0], jnp.full((n,), space.theta_bounds[0])])
+    upper = jnp.concatenate([space.x_bounds[g, 1], jnp.full((n,), space.theta_bounds[1])])
+    return lower, upper
+
+
+def _tilted_rows(space: FrameSpace) -> np.ndarray:
+    mask = np.zeros(space.n_sites, bool)
+    start = 0
+    for c, t in zip(space.counts, space.n_tilted):
+        mask[start:start + t] = True
+        start += c
+    return mask
+
+
+def decode(z: ArrayLike, space: FrameSpace) -> Sites:
+    """Sites of search vector z (jit/vmap/grad): x clipped into each row's member bounds, the
+    first ``n_tilted`` rows of each member tilted. Rows member by member, in ``space.members``
+    order."""
+    z = jnp.asarray(z)
+    n = space.n_sites
+    g = jnp.asarray(space.site_group())
+    x = jnp.clip(z[:n], space.x_bounds[g, 0], space.x_bounds[g, 1])
+    beta = jnp.where(jnp.asarray(_tilted_rows(space)), space.beta_tilted, space.beta_axial)
+    return Sites(x=x, theta=z[n:], beta=beta.astype(z.dtype),
+                 member=jnp.asarray(space.site_member()))
+
+
+def encode(sites: Sites, space: FrameSpace) -> Array:
+    """z of a layout whose rows follow ``space`` (the inverse of :func:`decode` in the box)."""
+    return jnp.concatenate([jnp.asarray(sites.x), jnp.asarray(sites.theta)])
+
+
+def layout_rows(sites: Sites, frame: Frame) -> list[list[float]]:
+    """Rows [member, x_over_L, theta_deg, beta_deg] of a frame layout (JSON-able)."""
+    length = np.asarray(member_axes(frame, np)[0])
+    m = np.asarray(sites.member, int)
+    x = np.asarray(sites.x) / length[m]
+    th, be = np.rad2deg(np.asarray(sites.theta)), np.rad2deg(np.asarray(sites.beta))
+    return [[int(a), float(b), float(c), float(d)] for a, b, c, d in zip(m, x, th, be)]
+
+
+def sites_from_rows(rows, frame: Frame, where: str = "layout") -> Sites:
+    """Sites of rows [member, x_over_L, theta_deg, beta_deg] on ``frame``, checked (numpy).
+
+    Raises:
+      ValueError: a row that is not four numbers, a member index that does not exist, or a
+        grating outside its member (x_over_L outside [0, 1]).
+    """
+    arr = np.asarray(rows, float) if len(rows) else np.zeros((0, 4))
+    if arr.ndim != 2 or arr.shape[1] != 4 or arr.shape[0] < 1:
+        raise ValueError(f"{where}: need rows [member, x_over_L, theta_deg, beta_deg], got shape "
+                         f"{arr.shape}")
+    m = arr[:, 0]
+    n = frame.n_members
+    bad = np.flatnonzero((m != np.round(m)) | (m < 0) | (m >= n))
+    if bad.size:
+        raise ValueError(f"{where}: row {int(bad[0])} names member {rows[bad[0]][0]!r}, which does "
+                         f"not exist (the frame has members 0 to {n - 1})")
+    out = np.flatnonzero((arr[:, 1] < 0) | (arr[:, 1] > 1))
+    if out.size:
+        i = int(out[0])
+        raise ValueError(f"{where}: row {i} puts a grating outside its member {int(m[i])} "
+                         f"(x_over_L = {arr[i, 1]:g}; it must lie in [0, 1])")
+    length = np.asarray(member_axes(frame, np)[0])
+    mi = m.astype(int)
+    return make_sites(arr[:, 1] * length[mi], np.deg2rad(arr[:, 2]), np.deg2rad(arr[:, 3]), mi)
+
+
+def sort_by_member(sites: Sites) -> Sites:
+    """The same layout with its rows grouped by member (stable), as a plan expects them."""
+    order = np.argsort(np.asarray(sites.member), kind="stable")
+    return Sites(x=jnp.asarray(sites.x)[order], theta=jnp.asarray(sites.theta)[order],
+                 beta=jnp.asarray(sites.beta)[order], member=jnp.asarray(sites.member)[order])
