@@ -64,6 +64,10 @@ def every_key_model():
     for i, g in enumerate(d["gratings"]):
         g["wavelength0"] = 1530.0 + i
     d["strains"].update(reference="ref", reference0=1560.0, index_columns=["time"])
+    d["forward"] = {"nodes": [[660.0, 0.0, 100.0]], "elements": 1, "supports": {"2": "free"}}
+    d["forward_members"] = [{"nodes": [1, 2], "section": "tube", "elements": 1}]
+    d["loads"] = [{"name": "tip", "nodal": [[1, 0.0, -100.0, 80.0]],
+                   "distributed": [[0, 0.0, 0.0, 0.0]]}]
     return d
 
 
@@ -74,7 +78,8 @@ def test_every_documented_key_is_accepted_and_neutral_values_change_nothing():
     for k, t in tables.items():
         written |= {(t, "NODE" if t == "[supports]" else key) for key in d[k]}
     written |= {("[sections.NAME]", key) for s in d["sections"].values() for key in s}
-    for k in ("members", "gratings", "points"):
+    written |= {("[forward]", key) for key in d["forward"]}
+    for k in ("members", "gratings", "points", "forward_members", "loads"):
         written |= {(f"[[{k}]]", key) for e in d[k] for key in e}
     assert written == {(t, k) for t, keys in SCHEMA.items() for k in keys}
     m = parse_model(d)
@@ -222,3 +227,25 @@ def test_float32_is_warned_about_naming_enable_x64():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         parse_model(example())  # silent in float64
+
+
+def test_a_model_file_round_trips_with_its_forward_frame_and_loads(tmp_path):
+    from jifem.inverse.model_writer import write_model
+    wing = ROOT / "examples" / "wing-frame" / "model.toml"
+    for src in (wing, MODEL):
+        a = load_model(src)
+        for name in ("m.toml", "m.json"):
+            write_model(a, tmp_path / name)
+            b = load_model(tmp_path / name)
+            leaves = jax.tree_util.tree_leaves
+            for x, y in zip(leaves((a.frame, a.sites, tuple(a.forward[:3]), a.forward.elements,
+                                    [tuple(c[1:]) for c in a.loads])),
+                            leaves((b.frame, b.sites, tuple(b.forward[:3]), b.forward.elements,
+                                    [tuple(c[1:]) for c in b.loads]))):
+                np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-14, atol=1e-14)
+            for f in ("names", "forms", "elements", "solve", "points", "point_names", "unit",
+                      "reference", "supports", "section_names"):
+                assert getattr(a, f) == getattr(b, f), f
+            assert a.forward.supports == b.forward.supports
+            assert [c.name for c in a.loads] == [c.name for c in b.loads]
+    assert len(load_model(wing).loads) == 11 and load_model(wing).forward.members.shape == (7, 2)

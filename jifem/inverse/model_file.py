@@ -19,6 +19,7 @@ import numpy as np
 from jifem.config import warn_if_x32
 from jifem.frame import DOF_NAMES, SUPPORTS, Frame, default_orientation, make_frame
 from jifem.inverse import MIN_STATIONS, SOLVES, SOURCES, InverseOperator, build_operator
+from jifem.inverse.model_forward import DEFAULT_ELEMENTS, ForwardSpec, LoadCase
 from jifem.inverse.model_schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED,
                                         SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
 from jifem.materials import isotropic
@@ -37,6 +38,11 @@ class MonitorModel(NamedTuple):
       reference: name of the temperature-reference column or None; reference0: its nm.
       index_columns: names of strain-file columns carried to the output (labels, time).
       source: the file it was read from ("" when parsed from a dict).
+      supports: {node: support} as written in ``[supports]``.
+      section_names: per inverse member, its ``[sections.<name>]``.
+      forward: :class:`~jifem.inverse.model_forward.ForwardSpec` (the forward tables; empty
+        extras when the file has none: the forward frame is the inverse one, cut into elements).
+      loads: tuple of :class:`~jifem.inverse.model_forward.LoadCase` (``[[loads]]``).
     """
 
     frame: Frame
@@ -53,6 +59,10 @@ class MonitorModel(NamedTuple):
     reference0: float | None
     index_columns: tuple = ()
     source: str = ""
+    supports: dict | None = None
+    section_names: tuple = ()
+    forward: ForwardSpec | None = None
+    loads: tuple = ()
 
 
 def _bad(msg: str):
@@ -279,7 +289,7 @@ def parse_model(d: dict) -> MonitorModel:
     members = _entries(d, "members")
     if not members:
         raise _bad("the file needs at least one [[members]] entry")
-    conn, secs, forms, elements, orient = [], [], [], [], []
+    conn, secs, forms, elements, orient, snames = [], [], [], [], [], []
     for i, m in enumerate(members):
         where = f"[[members]] entry {i}"
         _table(m, "[[members]]", where)
@@ -296,6 +306,7 @@ def parse_model(d: dict) -> MonitorModel:
             raise _bad(f"{where} section = {sname!r} is not a [sections.<name>] table"
                        f"{_suggest(sname, sections)} (sections: {', '.join(sections)})")
         secs.append(sections[sname])
+        snames.append(sname)
         forms.append(_choice(m.get("form", "distributed"), SOURCES, where, "form"))
         elements.append(None if "element" not in m
                         else _choice(m["element"], tuple(MIN_STATIONS), where, "element"))
@@ -372,11 +383,91 @@ def parse_model(d: dict) -> MonitorModel:
     dup = sorted({n for n in labels if labels.count(n) > 1})
     if dup:
         raise _bad(f"[[points]]: name(s) {dup} used twice (nodes are named node0, node1, ...)")
-    return MonitorModel(frame=frame, sites=sites, names=tuple(names), forms=tuple(forms),
+    forward = _forward(d, n_nodes, len(members), sections)
+    loads = _loads(d, n_nodes + forward.nodes.shape[0], forward.elements.size)
+    return MonitorModel(supports=supports, section_names=tuple(snames), forward=forward,
+                        loads=loads,
+                        frame=frame, sites=sites, names=tuple(names), forms=tuple(forms),
                         elements=tuple(elements), solve=solve, points=points,
                         point_names=tuple(pnames), unit=unit,
                         wavelength0=None if not any(given) else np.asarray(wl0),
                         reference=reference, reference0=reference0, index_columns=tuple(idx))
+
+
+def _count(v, where: str, key: str) -> int:
+    n = _integer(v, where, key)
+    if n < 1:
+        raise _bad(f"{where} {key} = {n} must be a positive number of elements")
+    return n
+
+
+def _forward(d: dict, n_nodes: int, n_inverse: int, sections: dict) -> ForwardSpec:
+    """The ``[forward]`` and ``[[forward_members]]`` tables (empty extras when absent)."""
+    fw = _table(d.get("forward", {}), "[forward]", "[forward]")
+    extra = (np.zeros((0, 3)) if "nodes" not in fw
+             else _vectors(fw["nodes"], 3, "[forward]", "nodes"))
+    n_all = n_nodes + extra.shape[0]
+    default = _count(fw.get("elements", DEFAULT_ELEMENTS), "[forward]", "elements")
+    sup = _supports(fw.get("supports", {}), n_all)
+    conn, secs, names, elements = [], [], [], [default] * n_inverse
+    for i, m in enumerate(_entries(d, "forward_members")):
+        where = f"[[forward_members]] entry {i}"
+        _table(m, "[[forward_members]]", where)
+        c = m["nodes"]
+        if not (isinstance(c, list) and len(c) == 2):
+            raise _bad(f"{where} nodes must be [start, end] node indices, got {c!r}")
+        c = [_integer(n, where, "nodes") for n in c]
+        bad = [n for n in c if not 0 <= n < n_all]
+        if bad:
+            raise _bad(f"{where} nodes = {c}: no node {bad[0]} (nodes are 0 to {n_all - 1}: the "
+                       "top-level nodes, then [forward] nodes)")
+        sname = _string(m["section"], where, "section")
+        if sname not in sections:
+            raise _bad(f"{where} section = {sname!r} is not a [sections.<name>] table"
+                       f"{_suggest(sname, sections)} (sections: {', '.join(sections)})")
+        conn.append(c)
+        secs.append(sections[sname])
+        names.append(sname)
+        elements.append(_count(m.get("elements", default), where, "elements"))
+    return ForwardSpec(nodes=extra, members=np.asarray(conn, np.int64).reshape(-1, 2),
+                       sections=tuple(secs), section_names=tuple(names),
+                       elements=np.asarray(elements, np.int64), supports=sup)
+
+
+def _rows(v, where: str, key: str, widths, n_index: int, what: str, unit: str) -> np.ndarray:
+    """Rows [index, numbers...] of a load key, each of a length in ``widths``."""
+    if not isinstance(v, list) or not all(isinstance(r, list) for r in v):
+        raise _bad(f"{where} {key} must be an array of rows, got {v!r}")
+    out = []
+    for r in v:
+        if len(r) not in widths:
+            raise _bad(f"{where} {key}: row {r!r} must hold {' or '.join(map(str, widths))} "
+                       f"numbers ([{what}, ...] in {unit})")
+        i = _integer(r[0], where, key)
+        if not 0 <= i < n_index:
+            raise _bad(f"{where} {key}: {what} {i} does not exist ({what}s are 0 to "
+                       f"{n_index - 1})")
+        out.append([float(i)] + [_number(c, where, key, unit) for c in r[1:]]
+                   + [0.0] * (max(widths) - len(r)))
+    return np.asarray(out, float).reshape(-1, max(widths))
+
+
+def _loads(d: dict, n_nodes: int, n_members: int) -> tuple:
+    """The ``[[loads]]`` entries (members: the [[members]] first, then [[forward_members]])."""
+    cases = []
+    for i, e in enumerate(_entries(d, "loads")):
+        where = _entry("loads", i, e)
+        _table(e, "[[loads]]", where)
+        nodal = _rows(e.get("nodal", []), where, "nodal", (4, 7), n_nodes, "node", "N, N mm")
+        dist = _rows(e.get("distributed", []), where, "distributed", (4,), n_members, "member",
+                     "N/mm")
+        cases.append(LoadCase(name=_string(e["name"], where, "name"), nodal=nodal,
+                              distributed=dist))
+    names = [c.name for c in cases]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise _bad(f"[[loads]]: duplicate name(s) {dup}")
+    return tuple(cases)
 
 
 def load_model(path) -> MonitorModel:

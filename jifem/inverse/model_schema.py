@@ -78,6 +78,22 @@ SCHEMA = {
         "member": Key("integer", "", REQUIRED),
         "x": Key("number", "mm", REQUIRED),
     },
+    "[forward]": {
+        "nodes": Key("array of [x, y, z]", "mm", None, "none"),
+        "elements": Key("integer", "", 20),
+        "supports": Key("table of NODE = support", "", None, "none"),
+    },
+    "[[forward_members]]": {
+        "nodes": Key("[start, end] node indices", "", REQUIRED),
+        "section": Key("string", "", REQUIRED),
+        "elements": Key("integer", "", None, "[forward] elements"),
+    },
+    "[[loads]]": {
+        "name": Key("string", "", REQUIRED),
+        "nodal": Key("array of [node, Fx, Fy, Fz] or [node, Fx, Fy, Fz, Mx, My, Mz]",
+                     "N, N mm", None, "none"),
+        "distributed": Key("array of [member, qx, qy, qz]", "N/mm", None, "none"),
+    },
 }
 
 #: Top-level key of each table -> its name in SCHEMA.

@@ -1,0 +1,148 @@
+"""Write a model file back: :class:`~jifem.inverse.model_file.MonitorModel` -> dict -> TOML
+(read -> write -> read gives the same model). Values are written in the file's units (mm, MPa,
+deg, nm, N, N/mm) with Python's shortest round-tripping float text."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from jifem.frame import SUPPORTS, default_orientation, member_axes
+
+
+def _support(row):
+    row = tuple(bool(b) for b in row)
+    for name, spec in SUPPORTS.items():
+        if row == spec:
+            return name
+    return list(row)
+
+
+def model_dict(model) -> dict:
+    """The model as the dict :func:`~jifem.inverse.model_file.parse_model` reads."""
+    frame = model.frame
+    sec, mat = frame.section, frame.material
+    d = {"solve": model.solve, "nodes": np.asarray(frame.nodes, float).tolist(),
+         "material": {"E": float(np.ravel(mat.E)[0]), "nu": float(np.ravel(mat.nu)[0]),
+                      "G": float(np.ravel(mat.G)[0])}}
+    sections = {}
+
+    def put(name, s):
+        R, t, k2 = float(s.R), float(s.t), float(s.k2y)
+        sections[name] = ({"R": R, "solid": True, "k2": k2} if t >= R
+                          else {"R": R, "t": t, "k2": k2})
+
+    n = frame.n_members
+    for m in range(n):
+        put(model.section_names[m], type(sec)(**{f: np.asarray(getattr(sec, f))[m]
+                                                 for f in sec.__dataclass_fields__}))
+    fw = model.forward
+    for name, s in zip(fw.section_names, fw.sections):
+        put(name, s)
+    d["sections"] = sections
+    _, rot = member_axes(frame, np)
+    members = []
+    for m in range(n):
+        e = {"nodes": [int(v) for v in np.asarray(frame.members)[m]],
+             "section": model.section_names[m], "form": model.forms[m]}
+        if model.elements[m] is not None:
+            e["element"] = model.elements[m]
+        o = np.asarray(frame.orientation)[m]
+        if not np.allclose(o, default_orientation(rot[m, 0])):
+            e["orientation"] = o.tolist()
+        members.append(e)
+    d["members"] = members
+    fixed = np.asarray(frame.fixed)
+    d["supports"] = {str(i): _support(fixed[i]) for i in np.flatnonzero(fixed.any(axis=1))}
+    st = {"unit": model.unit}
+    if model.reference is not None:
+        st.update(reference=model.reference, reference0=float(model.reference0))
+    if model.index_columns:
+        st["index_columns"] = list(model.index_columns)
+    d["strains"] = st
+    s = model.sites
+    gr = []
+    for i, name in enumerate(model.names):
+        g = {"name": name, "member": int(s.member[i]), "x": float(s.x[i]),
+             "theta": float(np.rad2deg(s.theta[i])), "beta": float(np.rad2deg(s.beta[i]))}
+        if model.wavelength0 is not None:
+            g["wavelength0"] = float(model.wavelength0[i])
+        gr.append(g)
+    d["gratings"] = gr
+    pts = [{"name": nm, "member": int(m), "x": float(x)}
+           for nm, (m, x) in zip(model.point_names, model.points)]
+    if pts:
+        d["points"] = pts
+    n_el = np.asarray(fw.elements)
+    default = int(n_el[0]) if n_el.size else 20
+    f = {"elements": default}
+    if fw.nodes.size:
+        f["nodes"] = np.asarray(fw.nodes, float).tolist()
+    if fw.supports:
+        f["supports"] = {str(k): v for k, v in fw.supports.items()}
+    d["forward"] = f
+    fm = [{"nodes": [int(a), int(b)], "section": nm, "elements": int(k)}
+          for (a, b), nm, k in zip(fw.members, fw.section_names, n_el[n:])]
+    if fm:
+        d["forward_members"] = fm
+    loads = []
+    for c in model.loads:
+        e = {"name": c.name}
+        if len(c.nodal):
+            e["nodal"] = [[int(r[0])] + [float(v) for v in r[1:]] for r in c.nodal]
+        if len(c.distributed):
+            e["distributed"] = [[int(r[0])] + [float(v) for v in r[1:]] for r in c.distributed]
+        loads.append(e)
+    if loads:
+        d["loads"] = loads
+    return d
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
+    return "[" + ", ".join(_value(x) for x in v) + "]"
+
+
+def _key(k: str) -> str:
+    return k if k.replace("_", "").isalnum() else json.dumps(k)
+
+
+def dumps_toml(d: dict, header: str = "") -> str:
+    """TOML text of a model dict: top-level keys, tables, then arrays of tables."""
+    lines = [f"# {h}" for h in header.splitlines()] if header else []
+    plain = {k: v for k, v in d.items() if not isinstance(v, dict) and not (
+        isinstance(v, list) and v and isinstance(v[0], dict))}
+    lines += [f"{_key(k)} = {_value(v)}" for k, v in plain.items()]
+    for k, v in d.items():
+        if k in plain:
+            continue
+        if isinstance(v, dict):
+            nested = {a: b for a, b in v.items() if isinstance(b, dict) and k == "sections"}
+            if nested:
+                for a, b in nested.items():
+                    lines += ["", f"[{k}.{_key(a)}]"] + [f"{_key(x)} = {_value(y)}"
+                                                        for x, y in b.items()]
+                continue
+            lines += ["", f"[{k}]"] + [f"{_key(x)} = {_value(y)}" for x, y in v.items()]
+        else:
+            for e in v:
+                lines += ["", f"[[{k}]]"] + [f"{_key(x)} = {_value(y)}" for x, y in e.items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_model(model, path, header: str = "") -> None:
+    """Write ``model`` as TOML (or JSON for a ``.json`` path)."""
+    d = model_dict(model)
+    text = json.dumps(d, indent=1) if str(path).endswith(".json") else dumps_toml(d, header)
+    with open(path, "w") as fh:
+        fh.write(text)
