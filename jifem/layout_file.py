@@ -19,8 +19,9 @@ from jifem.sensors import Sites, sites_from_degrees
 FORM_BY_COUNT = {n: form for form, n in FORMS.items()}
 
 
-def read_layout_file(path: str) -> np.ndarray:
-    """(n, 3) rows [x_over_L, theta_deg, beta_deg] from a JSON or CSV file.
+def read_layout_file(path: str, width: int = 3) -> np.ndarray:
+    """(n, 3) rows [x_over_L, theta_deg, beta_deg] from a JSON or CSV file (``width = 4``:
+    frame layouts, rows [member, x_over_L, theta_deg, beta_deg]).
 
     JSON: an object with a "layout" list (as ``jifem place --json`` prints it), or a bare list of
     rows. CSV (or whitespace-separated text): one row per grating; lines that do not parse as
@@ -53,11 +54,13 @@ def read_layout_file(path: str) -> np.ndarray:
                 vals = [float(v) for v in rec if v.strip()]
             except ValueError:
                 continue
-            if len(vals) == 3:
+            if len(vals) == width:
                 rows.append(vals)
     arr = np.asarray(rows, float)
-    if arr.ndim != 2 or arr.shape[1] != 3 or arr.shape[0] == 0:
-        raise ValueError(f"{path}: expected rows of [x_over_L, theta_deg, beta_deg], got shape "
+    if arr.ndim != 2 or arr.shape[1] != width or arr.shape[0] == 0:
+        what = "member, x_over_L, theta_deg, beta_deg" if width == 4 else \
+            "x_over_L, theta_deg, beta_deg"
+        raise ValueError(f"{path}: expected rows of [{what}], got shape "
                          f"{arr.shape}")
     return arr
 

@@ -19,6 +19,8 @@ import numpy as np
 
 from jifem import paper
 from jifem.cli._common import format_table, print_json
+from jifem.cli._frame import add_model_arguments
+from jifem.cli._frame import run_place as run_frame_place
 from jifem.layout_file import resolve_layout
 from jifem.placement import layout as lay
 from jifem.placement import registry
@@ -89,6 +91,7 @@ def register(subparsers) -> None:
                    help="eigenvalue back end of the gap (default lapack)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_model_arguments(p, place=True)
     p.set_defaults(func=run)
 
 
@@ -107,6 +110,8 @@ def _progress(total: int, t0: float):
 
 
 def run(args) -> int:
+    if args.model is not None:
+        return run_frame_place(args)
     t0 = time.perf_counter()
     name = args.criterion
     m = registry.check_sensor_count(args.form, args.sensors, name)

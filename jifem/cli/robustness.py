@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from jifem import __version__, paper
 from jifem.cli._common import format_table, print_json
+from jifem.cli._frame import add_model_arguments
+from jifem.cli._frame import run_robustness as run_frame_robustness
 from jifem.config import x64_enabled
 from jifem.frame import DOF_NAMES
 from jifem.section_fits import FORMS
@@ -36,6 +38,7 @@ def register(sub) -> None:
                    help="std of a common apparent strain (temperature drift), microstrain "
                         "(default 0: off)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_model_arguments(p, place=False)
     p.set_defaults(func=run)
 
 
@@ -44,6 +47,8 @@ def _fmt(v, spec="{:.4g}"):
 
 
 def run(args) -> int:
+    if args.model is not None:
+        return run_frame_robustness(args)
     out = study.robustness_case(args.case, args.layout, draws=args.draws, seed=args.seed,
                                 form=args.form, n_elements=args.elements,
                                 gauge_sigma=args.gauge_sigma, drift=args.drift_ue * 1e-6)

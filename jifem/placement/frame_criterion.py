@@ -62,11 +62,15 @@ class FrameProblem(NamedTuple):
       inverse: the inverse frame (the sites' members). forms, elements: per inverse member.
       points: (member, x_mm) evaluation points on the inverse frame. solve: "global" or
         "sequential".
-      model: the forward model. solutions: its solutions, stacked over the load cases.
-      load_names: names of the load cases.
+      model: the forward model. solutions: its solutions, stacked over the distinct load
+        shapes (load cases that are multiples of an earlier one share its shape: the chain is
+        linear in the load, so their errors are that multiple of the shape's, draw by draw).
+      load_names: names of the load cases. load_shape: (n_loads,) shape of each load case;
+        load_scale: (n_loads,) its multiple of that shape.
       chain: the forward chain under the inverse frame; offsets: (n_inverse,) each inverse
         member's start along it, mm.
-      reference: (n_loads, n_points, 3) forward u, v, w at the points (global), mm.
+      reference: (n_shapes, n_points, 3) forward u, v, w at the points (global) under each
+        shape, mm.
     """
 
     inverse: Frame
@@ -77,9 +81,31 @@ class FrameProblem(NamedTuple):
     model: ForwardModel
     solutions: ForwardSolution
     load_names: tuple
+    load_shape: np.ndarray
+    load_scale: np.ndarray
     chain: Chain
     offsets: np.ndarray
     reference: np.ndarray
+
+
+def load_shapes(loads) -> tuple[np.ndarray, np.ndarray, list]:
+    """(shape index (n,), scale (n,), shape indices into ``loads``): load case i is
+    scale[i] times the loads[shapes[shape[i]]] (to 1e-12), the first of its kind."""
+    vecs = [np.concatenate([np.ravel(ld.nodal), np.ravel(ld.member_uniform)]) for ld in loads]
+    shape, scale, firsts = [], [], []
+    for v in vecs:
+        for k, j in enumerate(firsts):
+            u = vecs[j]
+            c = float(v @ u) / max(float(u @ u), 1e-300)
+            if np.linalg.norm(v - c * u) <= 1e-12 * max(np.linalg.norm(v), 1e-300) and c > 0:
+                shape.append(k)
+                scale.append(c)
+                break
+        else:
+            shape.append(len(firsts))
+            scale.append(1.0)
+            firsts.append(len(shape) - 1)
+    return np.asarray(shape), np.asarray(scale), firsts
 
 
 def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_names=None, *,
@@ -103,8 +129,10 @@ def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_nam
     forms = (forms,) * inverse.n_members if isinstance(forms, str) else tuple(forms)
     elements = (None,) * inverse.n_members if elements is None else tuple(elements)
     model = build_model(forward)
-    stacked = Loads(nodal=jnp.stack([jnp.asarray(ld.nodal) for ld in loads]),
-                    member_uniform=jnp.stack([jnp.asarray(ld.member_uniform) for ld in loads]))
+    shape, scale, firsts = load_shapes(loads)
+    distinct = [loads[j] for j in firsts]
+    stacked = Loads(nodal=jnp.stack([jnp.asarray(ld.nodal) for ld in distinct]),
+                    member_uniform=jnp.stack([jnp.asarray(ld.member_uniform) for ld in distinct]))
     sols = solve_batch(model, stacked)
     chain, offsets = member_chain(forward, inverse)
     pts = tuple((int(m), float(x)) for m, x in points)
@@ -113,7 +141,8 @@ def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_nam
     names = tuple(load_names) if load_names is not None else tuple(
         f"load{i}" for i in range(len(loads)))
     return FrameProblem(inverse=inverse, forms=forms, elements=elements, points=pts, solve=solve,
-                        model=model, solutions=sols, load_names=names, chain=chain,
+                        model=model, solutions=sols, load_names=names, load_shape=shape,
+                        load_scale=scale, chain=chain,
                         offsets=offsets, reference=np.asarray(ref))
 
 
@@ -129,7 +158,8 @@ class FrameModel:
       inverse, model, solutions, chain: as in :class:`FrameProblem`.
       offsets: (n_inverse,) mm. lengths: (n_inverse,) inverse member lengths, mm (the axial
         misplacement is a fraction of the carrying member's).
-      reference: (n_loads, n_points, 3) mm.
+      reference: (n_shapes, n_points, 3) mm. load_shape: (n_loads,) int; load_scale:
+        (n_loads,), as in :class:`FrameProblem`.
       draws: fixed :class:`~jifem.perturbation.Draws` (n_draws, n_sites).
       perturbation: :class:`~jifem.perturbation.Perturbation`.
       baseline: (n_loads, 3) the baseline layout's statistic, or None.
@@ -145,6 +175,8 @@ class FrameModel:
     offsets: Array
     lengths: Array
     reference: Array
+    load_shape: Array
+    load_scale: Array
     draws: pert.Draws
     perturbation: pert.Perturbation
     baseline: Array | None = None
@@ -192,6 +224,8 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
             chain=problem.chain, offsets=jnp.asarray(problem.offsets, f),
             lengths=jnp.asarray(member_axes(problem.inverse, np)[0], f),
             reference=jnp.asarray(problem.reference, f),
+            load_shape=jnp.asarray(problem.load_shape, jnp.int32),
+            load_scale=jnp.asarray(problem.load_scale, f),
             draws=pert.draw(key, 1 if estimator == "analytic" else int(n_draws), member.size),
             perturbation=pert.Perturbation() if perturbation is None else perturbation,
             baseline=base)
@@ -252,7 +286,8 @@ def rmsd_statistics(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:
         def one(sol, ref):
             mom = mc.setup_moments(_setup(sites, fm, G, sol, ref), fm.perturbation)
             return _analytic_rmsd(mom, n_pts, fm.quantile)
-        return jax.vmap(one)(fm.solutions, fm.reference), op.ok
+        stat = jax.vmap(one)(fm.solutions, fm.reference)
+        return stat[fm.load_shape] * fm.load_scale[:, None], op.ok
     rmsd, ok = rmsd_draws(sites, fm)
     return jnp.quantile(rmsd, fm.quantile, axis=1), ok
 
@@ -273,7 +308,8 @@ def rmsd_draws(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:
         err = (mc.outputs(draws, setup, fm.perturbation) - setup.reference).reshape(-1, n_pts, 3)
         return jnp.sqrt(jnp.mean(err * err, axis=1))  # (n_draws, 3)
 
-    return jax.vmap(one)(fm.solutions, fm.reference), op.ok
+    rmsd = jax.vmap(one)(fm.solutions, fm.reference)
+    return rmsd[fm.load_shape] * fm.load_scale[:, None, None], op.ok
 
 
 def entry_ratios(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:

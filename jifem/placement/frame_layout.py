@@ -206,9 +206,21 @@ def decode(z: ArrayLike, space: FrameSpace) -> Sites:
                  member=jnp.asarray(space.site_member()))
 
 
-def encode(sites: Sites, space: FrameSpace) -> Array:
-    """z of a layout whose rows follow ``space`` (the inverse of :func:`decode` in the box)."""
-    return jnp.concatenate([jnp.asarray(sites.x), jnp.asarray(sites.theta)])
+def encode(sites: Sites, space: FrameSpace) -> Array | None:
+    """z of a concrete layout in ``space`` (rows reordered: each member's tilted rows first), or
+    None when its counts or tilted counts per member are not the space's (numpy)."""
+    m, beta = np.asarray(sites.member), np.asarray(sites.beta)
+    tilted = np.isclose(beta, float(space.beta_tilted))
+    order = []
+    for mem, c, t in zip(space.members, space.counts, space.n_tilted):
+        rows = np.flatnonzero(m == mem)
+        if rows.size != c or int(tilted[rows].sum()) != t:
+            return None
+        order += list(rows[np.argsort(~tilted[rows], kind="stable")])
+    if len(order) != m.size:
+        return None
+    order = np.asarray(order)
+    return jnp.concatenate([jnp.asarray(sites.x)[order], jnp.asarray(sites.theta)[order]])
 
 
 def layout_rows(sites: Sites, frame: Frame) -> list[list[float]]:

@@ -1,0 +1,130 @@
+"""The ``--model`` branches of ``jifem place`` and ``jifem robustness``: placement over a model
+file's whole frame (:mod:`jifem.placement.frame_search`) and the Monte Carlo of a frame layout
+(:mod:`jifem.studies.frame`)."""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import numpy as np
+
+from jifem.cli._common import format_table, print_json
+from jifem.inverse.model_file import load_model
+from jifem.placement import frame_criterion as fc
+from jifem.placement import frame_layout as fl
+from jifem.placement import frame_setup as fs
+from jifem.placement.frame_search import place_frame
+from jifem.studies.frame import DOFS, frame_robustness, summarize
+
+#: Frame search defaults, per member assignment.
+FRAME_DEFAULTS = dict(swarms=2, particles=24, iterations=40, refine=40)
+
+
+def add_model_arguments(p, place: bool) -> None:
+    """The ``--model`` flags of a subcommand."""
+    p.add_argument("--model", default=None,
+                   help="a model file with [[loads]] and [[points]] (docs/model-file.md): work "
+                        "on its whole frame")
+    p.add_argument("--forms", default=None, choices=("end", "distributed"),
+                   help="--model: one section-strain form for every member (default: the "
+                        "model's; robustness: the pattern's)")
+    if place:
+        p.add_argument("--gratings", type=int, default=None,
+                       help="--model: total number of gratings over the frame")
+
+
+def _rows_table(rows):
+    return format_table(["member", "x/L", "theta (deg)", "beta (deg)"],
+                        [[r[0], f"{r[1]:.4f}", f"{r[2]:.2f}", f"{r[3]:.0f}"] for r in rows])
+
+
+def run_place(args) -> int:
+    """``jifem place --model M.toml --gratings N --criterion robust``."""
+    t0 = time.perf_counter()
+    if args.criterion not in ("robust", "robust_ratio"):
+        raise ValueError(f"--model searches the robust criterion (the worst RMSD ratio to "
+                         f"--baseline), got --criterion {args.criterion}")
+    if args.gratings is None:
+        raise ValueError("--model needs --gratings N (the total number over the frame)")
+    model = load_model(args.model)
+    forms = fs.layout_forms(model, None, args.forms) if args.forms else model.forms
+    b = args.baseline
+    if b == "none":
+        raise ValueError("--model needs a --baseline layout to beat (C1..C4, a file or 'paper')")
+    if b == "paper":
+        b = "C4" if all(f == "distributed" for f in forms) else "C3"
+    _, base, _ = fs.resolve_frame_layout(b, model)
+    problem = fs.model_problem(model, forms)
+    spaces = fl.frame_spaces(model.frame, forms, args.gratings, n_tilted=args.tilted,
+                             min_counts=None)
+    g = FRAME_DEFAULTS
+    key = jax.random.key(args.seed)
+    k_search, k_report = jax.random.split(key)
+    refine = g["refine"] if args.refine_steps is None else args.refine_steps
+    res = place_frame(k_search, problem, spaces, base,
+                      decide_draws=args.draws,
+                      n_swarms=args.swarms or g["swarms"], n_particles=args.particles or
+                      g["particles"], n_iterations=args.iterations or g["iterations"],
+                      refine_steps=refine, n_refine=args.refine_particles,
+                      n_candidates=args.candidates or 12)
+    n_rep = max(int(args.report_draws), 1)
+
+    def report(sites):
+        fm = fc.frame_model(problem, np.asarray(sites.member), k_report, estimator="montecarlo",
+                            n_draws=n_rep)
+        return np.asarray(jax.jit(fc.rmsd_draws)(sites, fm)[0])
+
+    found, ref = summarize(report(res.sites), problem.load_names), None
+    # The baseline on the same fresh draws (its own forms if they differ).
+    fb = fs.layout_forms(model, base, None if args.forms is None else args.forms)
+    pb = problem if tuple(fb) == tuple(problem.forms) else fs.model_problem(model, fb)
+    fmb = fc.frame_model(pb, np.asarray(base.member), k_report, estimator="montecarlo",
+                         n_draws=n_rep)
+    ref = summarize(np.asarray(jax.jit(fc.rmsd_draws)(base, fmb)[0]), problem.load_names)
+    ratio = {d: found["rmsd"][d]["p95"] / ref["rmsd"][d]["p95"] for d in DOFS}
+    out = {"best": res.value,
+           "layout": fl.layout_rows(res.sites, model.frame),
+           "criteria": {"worst_ratio_decided": res.value, "worst_ratio_analytic": res.screened,
+                        "p95_ratio_to_baseline": ratio, "baseline": b,
+                        "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in DOFS},
+                        "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in DOFS},
+                        "forms": list(forms), "counts": list(res.space.counts),
+                        "report_draws": n_rep, "search_seconds": res.seconds},
+           "evaluations": res.evaluations,
+           "seconds": time.perf_counter() - t0}
+    if args.json:
+        print_json(out)
+        return 0
+    print(f"jifem place --model {args.model}: {args.gratings} gratings over "
+          f"{model.frame.n_members} members (counts {list(res.space.counts)}, forms "
+          f"{list(forms)}), against {b} repeated; seed {args.seed}")
+    print(f"best worst ratio {res.value:.4g} ({args.draws} deciding draws; analytic "
+          f"{res.screened:.4g})")
+    print(_rows_table(out["layout"]))
+    print(format_table(["dof", "p95 RMSD found (mm)", f"p95 RMSD {b} (mm)", "ratio"],
+                       [[d, f"{found['rmsd'][d]['p95']:.4g}", f"{ref['rmsd'][d]['p95']:.4g}",
+                         f"{ratio[d]:.3f}"] for d in DOFS]))
+    print(f"(worst load case of each; {n_rep} fresh draws) {res.evaluations} evaluations, "
+          f"{out['seconds']:.1f} s")
+    return 0
+
+
+def run_robustness(args) -> int:
+    """``jifem robustness --model M.toml --layout FILE|C3|C4``."""
+    model = load_model(args.model)
+    out = frame_robustness(model, args.layout, draws=args.draws, seed=args.seed,
+                           forms=args.forms)
+    if args.json:
+        print_json({k: out[k] for k in ("rmsd", "per_load")})
+        return 0
+    print(f"robustness --model {args.model}: layout {out['layout']} (forms {out['forms']}), "
+          f"{out['draws']} draws, seed {out['seed']}; RMSD over the points (mm)")
+    rows = [[p["load"]] + [f"{p[d][s]:.4g}" for d in DOFS for s in ("p95", "mean", "worst")]
+            for p in out["per_load"]]
+    rows.append(["worst"] + [f"{out['rmsd'][d][s]:.4g}" for d in DOFS
+                             for s in ("p95", "mean", "worst")])
+    print(format_table(["load"] + [f"{d} {s}" for d in DOFS for s in ("p95", "mean", "worst")],
+                       rows))
+    print(f"{out['seconds']:.1f} s")
+    return 0

@@ -1,0 +1,82 @@
+"""A model file's frame placement problem: its inverse frame, forward frame, load cases and
+evaluation points (:mod:`jifem.inverse.model_forward`) as a
+:class:`~jifem.placement.frame_criterion.FrameProblem`, and the paper's baseline layouts over it."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from jifem import paper
+from jifem.inverse.model_forward import model_forward
+from jifem.layout_file import read_layout_file
+from jifem.placement import frame_criterion as fc
+from jifem.placement import frame_layout as fl
+from jifem.section_fits import FORMS
+
+
+def model_problem(model, forms=None) -> fc.FrameProblem:
+    """The :class:`~jifem.placement.frame_criterion.FrameProblem` of a
+    :class:`~jifem.inverse.model_file.MonitorModel` (build time).
+
+    Raises:
+      ValueError: a model without ``[[loads]]`` or without ``[[points]]``, naming the file.
+
+    ``forms`` (one per member) replaces the model's.
+    """
+    where = f"model file {model.source}" if model.source else "model file"
+    if not model.loads:
+        raise ValueError(f"{where} has no [[loads]]: placement over a frame needs its load cases "
+                         "(docs/model-file.md)")
+    if not model.points:
+        raise ValueError(f"{where} has no [[points]]: placement over a frame needs evaluation "
+                         "points for the RMSD")
+    forward, loads = model_forward(model)
+    forms = model.forms if forms is None else forms
+    return fc.frame_problem(model.frame, forms, model.points, forward, loads,
+                            [c.name for c in model.loads], solve=model.solve,
+                            elements=model.elements)
+
+
+def repeated_pattern(pattern: str, model) -> tuple:
+    """A Table 1 pattern ("C1".."C4") repeated on every inverse member (x as fractions of each
+    member, the paper's way for the wing), and its form.
+
+    Raises:
+      ValueError: an unknown pattern.
+    """
+    if pattern not in paper.LAYOUTS:
+        raise ValueError(f"unknown pattern {pattern!r}; choose from {sorted(paper.LAYOUTS)}, or "
+                         "give a layout file")
+    rows = [[m, *r] for m in range(model.frame.n_members) for r in paper.LAYOUTS[pattern]]
+    return fl.sites_from_rows(np.asarray(rows, float), model.frame), paper.LAYOUT_FORM[pattern]
+
+
+def layout_forms(model, sites, forms=None) -> tuple:
+    """Forms per inverse member for a layout: ``forms`` (one name, or one per member) when
+    given, else the model's where the member carries enough gratings for it, else "end"."""
+    n = model.frame.n_members
+    if forms is not None:
+        return (forms,) * n if isinstance(forms, str) else tuple(forms)
+    counts = np.bincount(np.asarray(sites.member), minlength=n)
+    return tuple(f if counts[m] >= FORMS[f] else "end" for m, f in enumerate(model.forms))
+
+
+def resolve_frame_layout(layout: str, model) -> tuple[str, object, str | None]:
+    """(label, sites grouped by member, pattern form or None) of ``--layout``: "C1".."C4" (the
+    pattern repeated per member) or a file of rows [member, x_over_L, theta_deg, beta_deg] (the
+    JSON ``jifem place --model --json`` prints, or CSV).
+
+    Raises:
+      ValueError: an unknown name, a member index that does not exist, a grating outside its
+        member; FileNotFoundError.
+    """
+    if layout in paper.LAYOUTS:
+        sites, form = repeated_pattern(layout, model)
+        return f"{layout} repeated", sites, form
+    if not pathlib.Path(layout).exists():
+        raise FileNotFoundError(f"layout {layout!r}: neither a Table 1 name "
+                                f"({', '.join(sorted(paper.LAYOUTS))}) nor a file")
+    rows = read_layout_file(layout, width=4)
+    return layout, fl.sort_by_member(fl.sites_from_rows(rows, model.frame, layout)), None
