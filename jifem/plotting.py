@@ -172,3 +172,50 @@ def save(fig, path) -> str:
     fig.savefig(path, dpi=150)
     plt.close(fig)
     return str(path)
+
+
+def plot_frame_layouts(segments: np.ndarray, layouts: Mapping[str, tuple], span_errors:
+                       Mapping[str, tuple], *, dof_names=("u", "v", "w"), title: str = ""):
+    """Frame layouts on a plan view and unrolled, and the error along the span.
+
+    Args:
+      segments: (n_members, 2, 2) member end points in the plan (e.g. global x, z), mm.
+      layouts: name -> (x (n,) along the span, mm; theta (n,) deg; beta (n,) deg).
+      span_errors: name -> (x_points (n_pts,) mm, (n_pts, 3) error statistic, mm).
+
+    Returns:
+      (fig, axes): plan view, unrolled theta-x view, one error panel per dof.
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(2 + len(dof_names), 1, figsize=(8, 3 + 1.8 * (2 + len(dof_names))),
+                             sharex=True)
+    ax = axes[0]
+    for (a, b) in np.asarray(segments):
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="0.6", lw=2, zorder=1)
+    marks = ["o", "s", "^", "D"]
+    offs = np.linspace(-12, 12, max(len(layouts), 1))
+    for k, (name, (x, th, be)) in enumerate(layouts.items()):
+        be = np.asarray(be)
+        c = f"C{k}"
+        ax.scatter(x, np.full_like(np.asarray(x, float), offs[k]), marker=marks[k % 4], s=18,
+                   color=c, label=name, zorder=3)
+        axes[1].scatter(x, th, marker=marks[k % 4], s=np.where(be > 1, 50, 18), color=c,
+                        label=f"{name} (large: 45 deg)", alpha=0.8)
+    ax.set_ylabel("z (mm)")
+    ax.set_title(title or "gratings on the frame (plan view)")
+    ax.legend(fontsize=8, loc="upper right")
+    axes[1].set_ylabel("theta (deg)")
+    axes[1].set_ylim(-190, 190)
+    axes[1].legend(fontsize=7, loc="upper right")
+    for j, d in enumerate(dof_names):
+        axj = axes[2 + j]
+        for k, (name, (xp, err)) in enumerate(span_errors.items()):
+            axj.plot(xp, np.asarray(err)[:, j], "-o", ms=3, color=f"C{k}", label=name)
+        axj.set_ylabel(f"p95 |error {d}| (mm)")
+        axj.grid(alpha=0.3)
+    axes[2].legend(fontsize=8)
+    axes[-1].set_xlabel("x along the span (mm)")
+    for a in axes[:2]:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig, axes

@@ -81,8 +81,6 @@ def test_one_member_frame_gives_the_single_tube_criterion(estimator):
     ref, ok_ref = jax.jit(ec.entry_statistics)(sites, em)
     assert bool(ok) and bool(ok_ref)
     np.testing.assert_allclose(np.asarray(stat), np.asarray(ref), rtol=1e-6)
-    if estimator == "montecarlo":
-        return  # draws follow the positions along the chain; C3's tied x keep their row order
     perm = np.array([3, 1, 0, 5, 2, 4])
     shuffled = type(sites)(x=sites.x[perm], theta=sites.theta[perm], beta=sites.beta[perm],
                            member=sites.member[perm])

@@ -32,6 +32,9 @@ def add_model_arguments(p, place: bool) -> None:
     if place:
         p.add_argument("--gratings", type=int, default=None,
                        help="--model: total number of gratings over the frame")
+        p.add_argument("--x-bounds", default="0.2,0.8",
+                       help="--model: axial bounds of every member, fractions of its L "
+                            "(default 0.2,0.8, the paper's)")
 
 
 def _rows_table(rows):
@@ -56,8 +59,14 @@ def run_place(args) -> int:
         b = "C4" if all(f == "distributed" for f in forms) else "C3"
     _, base, _ = fs.resolve_frame_layout(b, model)
     problem = fs.model_problem(model, forms)
+    try:
+        xb = tuple(float(v) for v in args.x_bounds.split(","))
+    except ValueError:
+        xb = ()
+    if len(xb) != 2:
+        raise ValueError(f"--x-bounds must be two fractions lo,hi, got {args.x_bounds!r}")
     spaces = fl.frame_spaces(model.frame, forms, args.gratings, n_tilted=args.tilted,
-                             min_counts=None)
+                             x_bounds_over_L=xb)
     g = FRAME_DEFAULTS
     key = jax.random.key(args.seed)
     k_search, k_report = jax.random.split(key)
@@ -90,6 +99,7 @@ def run_place(args) -> int:
                         "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in DOFS},
                         "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in DOFS},
                         "forms": list(forms), "counts": list(res.space.counts),
+                        "x_bounds_over_L": list(xb),
                         "report_draws": n_rep, "search_seconds": res.seconds},
            "evaluations": res.evaluations,
            "seconds": time.perf_counter() - t0}

@@ -14,7 +14,8 @@ MonteCarloSetup` s built as the wing study builds them, the forward fields read 
 :func:`jifem.forward.member_chain.member_chain` of the inverse frame.
 
 Two estimators: ``"montecarlo"`` (fixed draws, common random numbers; draw columns follow the
-gratings' positions along the chain, so the estimate does not depend on the row order) and
+gratings' positions along the chain, ties by theta and beta, so the estimate does not depend on
+the row order) and
 ``"analytic"`` (:func:`jifem.montecarlo.setup_moments`, no draws). The analytic quantile of the
 RMSD: for one point it is the folded quantile of |error| (:func:`jifem.error_model.abs_quantile`,
 so a one-member, one-point frame gives exactly the per-entry criterion's value); for several,
@@ -292,24 +293,32 @@ def rmsd_statistics(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:
     return jnp.quantile(rmsd, fm.quantile, axis=1), ok
 
 
-def rmsd_draws(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:
-    """RMSD of u, v, w of every Monte-Carlo draw and load case: ((n_loads, n_draws, 3) mm,
-    () ok). Draw columns follow the gratings' positions along the chain (row-order free)."""
+def point_errors(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:
+    """Reconstructed minus forward u, v, w at every point, draw and load case: ((n_loads,
+    n_draws, n_points, 3) mm, () ok). Draw columns follow the gratings' positions along the
+    chain, ties by theta then beta, so the rows' order does not matter."""
     op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
     n_pts = op.G_points.shape[0]
     G = op.G_points[:, :3, :].reshape(n_pts * 3, -1)
     s = fm.offsets[jnp.asarray(sites.member)] + sites.x
-    rank = jnp.argsort(jnp.argsort(jax.lax.stop_gradient(s)))
+    sg = jax.lax.stop_gradient
+    rank = jnp.argsort(jnp.lexsort((sg(sites.beta), sg(sites.theta), sg(s))))
     d = fm.draws
     draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
 
     def one(sol, ref):
         setup = _setup(sites, fm, G, sol, ref)
-        err = (mc.outputs(draws, setup, fm.perturbation) - setup.reference).reshape(-1, n_pts, 3)
-        return jnp.sqrt(jnp.mean(err * err, axis=1))  # (n_draws, 3)
+        return (mc.outputs(draws, setup, fm.perturbation) - setup.reference).reshape(-1, n_pts, 3)
 
-    rmsd = jax.vmap(one)(fm.solutions, fm.reference)
-    return rmsd[fm.load_shape] * fm.load_scale[:, None, None], op.ok
+    err = jax.vmap(one)(fm.solutions, fm.reference)
+    return err[fm.load_shape] * fm.load_scale[:, None, None, None], op.ok
+
+
+def rmsd_draws(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:
+    """RMSD (eq. 31) of u, v, w of every Monte-Carlo draw and load case: ((n_loads, n_draws, 3)
+    mm, () ok), from :func:`point_errors`."""
+    err, ok = point_errors(sites, fm)
+    return jnp.sqrt(jnp.mean(err * err, axis=2)), ok
 
 
 def entry_ratios(sites: Sites, fm: FrameModel) -> tuple[Array, Array]:

@@ -247,7 +247,7 @@ def sites_from_rows(rows, frame: Frame, where: str = "layout") -> Sites:
     n = frame.n_members
     bad = np.flatnonzero((m != np.round(m)) | (m < 0) | (m >= n))
     if bad.size:
-        raise ValueError(f"{where}: row {int(bad[0])} names member {rows[bad[0]][0]!r}, which does "
+        raise ValueError(f"{where}: row {int(bad[0])} names member {m[bad[0]]:g}, which does "
                          f"not exist (the frame has members 0 to {n - 1})")
     out = np.flatnonzero((arr[:, 1] < 0) | (arr[:, 1] > 1))
     if out.size:

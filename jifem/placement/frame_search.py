@@ -84,6 +84,8 @@ def _search_space(key, space, screen, n_swarms, n_particles, n_iterations, refin
             starts = jnp.concatenate([start[None], starts])
         cands.insert(0, refine(starts))
         evaluations += starts.shape[0] * refine_steps
+    elif start is not None:
+        cands.insert(0, start[None])
     return jnp.concatenate(cands)[:max(n_candidates, 1)], evaluations
 
 

@@ -1,0 +1,53 @@
+"""docs/figures/wing_placement.png: the wing with a chosen frame layout (the JSON of
+``jifem place --model examples/wing-frame/model.toml --json``) beside the paper's pattern
+repeated per section, and the p95 |error| of u, v, w along the span at the worst load step
+(1000 fresh draws, seed 1).
+
+    python benchmarks/figure_wing_placement.py LAYOUT.json C4 docs/figures/wing_placement.png
+"""
+
+import sys
+
+from jifem.config import enable_x64
+
+enable_x64()
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jifem import plotting  # noqa: E402
+from jifem.inverse.model_file import load_model  # noqa: E402
+from jifem.inverse.model_forward import model_forward  # noqa: E402
+from jifem.placement import frame_criterion as fc  # noqa: E402
+from jifem.placement import frame_setup as fs  # noqa: E402
+
+MODEL = "examples/wing-frame/model.toml"
+
+
+def main(layout, baseline, out, draws=1000, seed=1):
+    model = load_model(MODEL)
+    forward, _ = model_forward(model)
+    nodes, conn = np.asarray(forward.nodes), np.asarray(forward.members)
+    segs = nodes[conn][:, :, [0, 2]]
+    lay, span = {}, {}
+    for name in (baseline, layout):
+        label, sites, form = fs.resolve_frame_layout(name, model)
+        forms = fs.layout_forms(model, sites, form)
+        prob = fs.model_problem(model, forms)
+        fm = fc.frame_model(prob, np.asarray(sites.member), jax.random.key(seed),
+                            estimator="montecarlo", n_draws=draws)
+        err = np.abs(np.asarray(jax.jit(fc.point_errors)(sites, fm)[0]))  # (L, D, P, 3)
+        p95 = np.quantile(err, 0.95, axis=1)  # (L, P, 3)
+        worst = int(np.argmax(np.quantile(np.sqrt((err ** 2).mean(2)), 0.95, axis=1)[:, 1]))
+        x = np.asarray(prob.offsets)[np.asarray(sites.member)] + np.asarray(sites.x)
+        key = "chosen" if name == layout else label
+        lay[key] = (x, np.rad2deg(np.asarray(sites.theta)), np.rad2deg(np.asarray(sites.beta)))
+        xp = [prob.offsets[m] + xx for m, xx in prob.points]
+        span[f"{key} ({prob.load_names[worst]})"] = (np.asarray(xp), p95[worst])
+    fig, _ = plotting.plot_frame_layouts(segs, lay, span,
+                                         title=f"wing: chosen layout vs {baseline} repeated")
+    print(plotting.save(fig, out))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:4])

@@ -1,0 +1,109 @@
+"""jifem place --model and jifem robustness --model on a small frame of the user's own: JSON
+fields exactly as documented, layouts from place's JSON, clear errors."""
+
+import json
+import pathlib
+
+import pytest
+
+from jifem.cli import main
+
+ROOT = pathlib.Path(__file__).parent.parent
+#: Two 330 mm members along X (clamped at x = 0), a tip force and a distributed load, 2 points;
+#: the forward frame adds nothing but is cut into 4 elements per member.
+MODEL = """
+nodes = [[0.0, 0.0, 0.0], [330.0, 0.0, 0.0], [660.0, 0.0, 0.0]]
+[material]
+E = 75000.0
+nu = 0.3
+[sections.tube]
+R = 13.0
+t = 1.5
+[[members]]
+nodes = [0, 1]
+section = "tube"
+form = "end"
+[[members]]
+nodes = [1, 2]
+section = "tube"
+form = "end"
+[supports]
+0 = "clamped"
+[forward]
+elements = 4
+""" + "".join(f"""
+[[gratings]]
+name = "g{m}{i}"
+member = {m}
+x = {x}
+theta = {th}
+beta = {be}
+""" for m in (0, 1) for i, (x, th, be) in enumerate(
+    [(66.0, -120, 0), (66.0, 0, 0), (66.0, 120, 0), (264.0, 0, 0), (264.0, 45, 45),
+     (264.0, 120, 0)])) + """
+[[points]]
+member = 0
+x = 330.0
+[[points]]
+member = 1
+x = 330.0
+"""
+LOADS = """
+[[loads]]
+name = "tip"
+nodal = [[2, 0.0, -100.0, 80.0]]
+[[loads]]
+name = "spread"
+distributed = [[0, 0.0, 0.1, 0.0], [1, 0.0, 0.1, 0.0]]
+"""
+SMALL = ["--swarms", "1", "--particles", "2", "--iterations", "1", "--refine-steps", "0",
+         "--refine-particles", "1", "--candidates", "2", "--draws", "16", "--report-draws", "16"]
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    p = tmp_path_factory.mktemp("frame") / "m.toml"
+    p.write_text(MODEL + LOADS)
+    return p
+
+
+def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
+    assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
+                 "--baseline", "C3", "--json", *SMALL]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds"}
+    rows = out["layout"]
+    assert len(rows) == 12 and [r[0] for r in rows] == [0] * 6 + [1] * 6
+    assert all(0.2 - 1e-9 <= r[1] <= 0.8 + 1e-9 and len(r) == 4 for r in rows)
+    assert out["criteria"]["counts"] == [6, 6] and out["best"] <= 1.0 + 1e-12  # C3 is a start
+    f = tmp_path / "layout.json"
+    f.write_text(json.dumps(out))
+    assert main(["robustness", "--model", str(model), "--layout", str(f), "--draws", "50",
+                 "--seed", "3", "--json"]) == 0
+    rob = json.loads(capsys.readouterr().out)
+    assert set(rob) == {"rmsd", "per_load"}
+    assert set(rob["rmsd"]) == {"u", "v", "w"}
+    assert set(rob["rmsd"]["v"]) == {"p95", "mean", "worst"}
+    assert [p["load"] for p in rob["per_load"]] == ["tip", "spread"]
+    for d in "uvw":
+        s = rob["rmsd"][d]
+        assert 0 < s["mean"] <= s["p95"] <= s["worst"]
+        assert s["p95"] == max(p[d]["p95"] for p in rob["per_load"])
+
+
+@pytest.mark.parametrize("rows, match", [([[2, 0.5, 0.0, 0.0]], "member 2, which does not exist"),
+                                         ([[1, 1.5, 0.0, 0.0]], "outside its member 1")])
+def test_layouts_off_the_frame_are_refused(model, tmp_path, capsys, rows, match):
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps({"layout": [[0, 0.5, 0.0, 45.0]] * 6 + rows}))
+    assert main(["robustness", "--model", str(model), "--layout", str(f), "--json"]) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_a_model_without_loads_is_refused(tmp_path, capsys):
+    p = tmp_path / "m.toml"
+    p.write_text(MODEL)
+    assert main(["robustness", "--model", str(p), "--layout", "C3"]) == 2
+    assert "has no [[loads]]" in capsys.readouterr().err
+    assert main(["place", "--model", str(p), "--gratings", "12", "--criterion", "robust"]) == 2
+    assert "has no [[loads]]" in capsys.readouterr().err
