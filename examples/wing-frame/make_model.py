@@ -6,19 +6,24 @@ load steps of Table 8 (tip: the weight on the main spar's tip node; distributed:
 a uniform load along the main spar, N/mm)."""
 
 import pathlib
+import sys
 
 from jifem import paper
 from jifem.inverse import wing_inverse_frame
 from jifem.studies.wing import LOAD_STEPS
 
 here = pathlib.Path(__file__).parent
+#: ``python make_model.py 7.67`` writes model-calibrated.toml: E (and G) times this stiffness
+#: factor, fitted to Table 8's NDI maximum deflections (docs/placement.md).
+factor = float(sys.argv[1]) if len(sys.argv) > 1 else 1.0
+E = 75000.0 * factor
 inv = wing_inverse_frame()
 xs = [float(n[0]) for n in inv.frame.nodes]
 span, chord = xs[-1], 200.0
 lines = ["# Wing frame main spar (Zhao et al. 2018, Section 4.2): 3 sections, 8 gratings each (C4).",
          "# Written by make_model.py.", 'solve = "global"',
          "nodes = [" + ", ".join(f"[{x!r}, 0.0, 0.0]" for x in xs) + "]", "",
-         "[material]", "E = 75000.0", "nu = 0.3", "G = 28846.153846153847", "",
+         "[material]", f"E = {E!r}", "nu = 0.3", "G = 28846.153846153847" if factor == 1.0 else f"G = {E / 2.6!r}", "",
          "[sections.main]", "R = 13.0", "t = 1.5", "k2 = 0.531", "",
          "[sections.rear]", "R = 11.5", "t = 1.5", "k2 = 0.531", ""]
 for m in range(len(xs) - 1):
@@ -54,5 +59,8 @@ for kind, label, kg in LOAD_STEPS:
     else:
         lines.append("distributed = [" + ", ".join(f"[{m}, 0.0, {-W / span!r}, 0.0]"
                                                    for m in range(n - 1)) + "]")
-(here / "model.toml").write_text("\n".join(lines) + "\n")
-print(f"wrote {here / 'model.toml'}")
+if factor != 1.0:
+    lines.insert(2, f"# Calibrated: E times {factor:g} (a stiffness factor fitted to Table 8's NDI).")
+name = "model.toml" if factor == 1.0 else "model-calibrated.toml"
+(here / name).write_text("\n".join(lines) + "\n")
+print(f"wrote {here / name}")
