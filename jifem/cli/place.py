@@ -34,6 +34,8 @@ import numpy as np
 from jifem import paper
 from jifem.cli import _distributed
 from jifem.cli._common import compile_seconds, format_table, json_units, print_json
+from jifem.cli._frame import add_model_arguments
+from jifem.cli._frame import run_place as run_frame_place
 from jifem.layout_file import resolve_layout
 from jifem.placement import entry_criterion as ec
 from jifem.placement import layout as lay
@@ -121,6 +123,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _distributed.add_flags(p)
+    add_model_arguments(p, place=True)
     p.set_defaults(func=run)
 
 
@@ -157,6 +160,8 @@ def _setting(args, what: str, robust: bool, minimum: int) -> int:
 
 
 def run(args) -> int:
+    if args.model is not None:
+        return run_frame_place(args)
     t0 = time.perf_counter()
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
