@@ -1,0 +1,54 @@
+"""Proximal epigraph steps for max-min objectives (jifem.optim.maxmin)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.optimize import minimize
+
+from jifem import conditioning, eig
+from jifem.optim import maxmin as mm
+from jifem.placement import layout as lay
+from jifem.placement import registry
+
+END = registry.make_problem("end")
+SPACE6 = lay.layout_space(6)
+
+
+def test_dual_weights_solve_the_simplex_qp():
+    rng = np.random.default_rng(0)
+    d = 100.0 + rng.normal(size=8) * 1e-2
+    G = rng.normal(size=(8, 5)) * 400.0  # badly conditioned, as on the gap
+    rho = 1e-5
+    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho))
+    obj = lambda v: v @ d + rho / 2 * np.sum((G.T @ v) ** 2)  # noqa: E731
+    ref = minimize(obj, np.ones(8) / 8, method="SLSQP", bounds=[(0, 1)] * 8,
+                   constraints=[{"type": "eq", "fun": lambda v: v.sum() - 1}],
+                   options=dict(ftol=1e-15, maxiter=1000))
+    assert abs(lam.sum() - 1) < 1e-12 and lam.min() >= 0
+    assert obj(lam) <= obj(ref.x) + 1e-9
+
+
+def test_maxmin_climbs_the_gap_and_never_decreases():
+    lo, hi = lay.bounds(SPACE6)
+
+    def pieces(z, c):
+        w, _ = conditioning.eigenvalues(registry.matrix(lay.decode(z, SPACE6, c), END))
+        return jnp.sqrt(eig.pair_sq_distances(w))
+
+    z0 = lo + (hi - lo) * jax.random.uniform(jax.random.key(5), (3, SPACE6.n_dims))
+    c0 = jnp.array([0, 2, 5])
+    st = mm.maxmin_init_jit(pieces, z0, c0, lo, hi)
+    v0 = np.asarray(st.value)
+    np.testing.assert_allclose(v0, np.min(np.asarray(jax.vmap(pieces)(z0, c0)), axis=1))
+    periodic = jnp.arange(SPACE6.n_dims) >= SPACE6.n_sensors
+    prev = v0
+    for _ in range(3):
+        st = mm.maxmin_continue(st, pieces, c0, lo, hi, periodic=periodic, n_steps=20)
+        assert np.all(np.asarray(st.value) >= prev)
+        prev = np.asarray(st.value)
+    assert np.all(prev > v0)  # every start climbed
+    x = mm.maxmin_position(st, lo, hi)
+    np.testing.assert_allclose(np.min(np.asarray(jax.vmap(pieces)(x, c0)), axis=1), prev,
+                               rtol=1e-12)
