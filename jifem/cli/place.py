@@ -4,8 +4,9 @@
 
 Runs S independent swarms of N particles for K iterations (vmapped; sharded when there are
 several devices; for the gap the tilt slot is a per-particle variable), optionally refines the
-best particles with Adam on the smoothed criterion, polishes the swarms' bests with batched
-Nelder-Mead by successive halving, and prints the layout as the paper's Table 1 rows (x/L,
+best particles with Adam on the smoothed criterion, polishes the swarms' bests (optionally
+by batched Nelder-Mead, and for the gap by proximal epigraph steps on the closest eigenvalue
+pairs, each by successive halving), and prints the layout as the paper's Table 1 rows (x/L,
 theta deg, beta deg) with every registry criterion. ``--threshold V`` stops the whole search as
 soon as V is reached. Progress goes to stderr, only when it is a terminal. ``--json`` prints
 {"best", "layout", "criteria", "evaluations", "seconds", "search_seconds", "compile_seconds"}:
@@ -32,15 +33,18 @@ from jifem.placement.search import place, summary
 from jifem.section_fits import FORMS
 
 #: Defaults (docs/placement.md): many short swarms (the gap is very multimodal: the best layout is
-#: the best of many basins), then a Nelder-Mead polish of every swarm's best by successive
-#: halving (the polish, not the swarm, climbs the gap's ridges).
-DEFAULT_SWARMS = 128
+#: the best of many basins), then an epigraph polish of every swarm's best by successive
+#: halving (the polish, not the swarm, climbs the gap's ridges, where several eigenvalue pairs
+#: are equally close and Nelder-Mead stalls).
+DEFAULT_SWARMS = 256
 DEFAULT_PARTICLES = 20
 DEFAULT_ITERATIONS = 100
 DEFAULT_REFINE = 0
-DEFAULT_POLISH = 800
+DEFAULT_POLISH = 0
+#: Epigraph steps of the first round on every swarm's best (a max-min criterion: the gap).
+DEFAULT_EPIGRAPH = 100
 #: The robust criterion is about 1000 times dearer per evaluation: smaller defaults.
-ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30, polish=0)
+ROBUST_DEFAULTS = dict(swarms=2, particles=24, iterations=60, refine=30, polish=0, epigraph=0)
 #: Draws of the robust criterion in the final report (inside the search: SEARCH_DRAWS).
 REPORT_DRAWS = 1000
 CHUNK = 25
@@ -67,6 +71,11 @@ def register(subparsers) -> None:
                    help=f"Nelder-Mead steps of the polish's first round, on every swarm's best "
                         f"(default {DEFAULT_POLISH}, robust {ROBUST_DEFAULTS['polish']}; later "
                         f"rounds keep 1/8 of the starts for 4x the steps; 0: no polish)")
+    p.add_argument("--epigraph-steps", type=int, default=None,
+                   help=f"for the gap: proximal epigraph steps (steps on the closest eigenvalue "
+                        f"pairs) of the first round, on every swarm's best (default "
+                        f"{DEFAULT_EPIGRAPH}; a second round keeps 1/8 of them for 4x the steps; "
+                        f"0: none)")
     p.add_argument("--threshold", type=float, default=None,
                    help="stop the whole search (swarms and polish) as soon as its best reaches "
                         "this value (paper: 1000 for the gap)")
@@ -118,6 +127,11 @@ def run(args) -> int:
         polish = ROBUST_DEFAULTS["polish"] if robust_name else DEFAULT_POLISH
     if polish < 0:
         raise ValueError(f"--polish-steps must be >= 0, got {polish}")
+    epigraph = args.epigraph_steps
+    if epigraph is None:
+        epigraph = ROBUST_DEFAULTS["epigraph"] if robust_name else DEFAULT_EPIGRAPH
+    if epigraph < 0:
+        raise ValueError(f"--epigraph-steps must be >= 0, got {epigraph}")
     method = args.eig
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
@@ -130,7 +144,8 @@ def run(args) -> int:
     compile_before = compile_seconds()
     result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
                    n_iterations=iterations, refine_steps=refine, n_refine=args.refine_particles,
-                   polish_steps=polish, threshold=args.threshold, chunk=CHUNK,
+                   polish_steps=polish, epigraph_steps=epigraph, n_epigraph=swarms,
+                   threshold=args.threshold, chunk=CHUNK,
                    progress=_progress(iterations, t0))
     search_compile = compile_seconds() - compile_before
 
@@ -149,7 +164,7 @@ def run(args) -> int:
     entry = registry.get(name)
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
-          f"{iterations} iterations, {refine} refinement steps, {polish} polish steps, "
+          f"{iterations} iterations, {refine} refinement steps, {polish} polish steps, {epigraph} epigraph steps, "
           f"seed {args.seed}")
     print(f"best {name} = {result.value:.6g} (PSO alone {result.pso_value:.6g}"
           f"{'; threshold reached' if result.reached else ''}); "

@@ -36,6 +36,9 @@ Pieces = Callable[[Array, Any], Array]
 
 #: Interior-point iterations of the dual QP per step.
 QP_ITERATIONS = 30
+#: Pieces in the QP of a step: the smallest ones (a step that moves the others past them is
+#: rejected by the trust region).
+N_ACTIVE = 12
 #: First proximal step, as a fraction of the box width along the steepest piece.
 INITIAL_STEP = 1e-3
 
@@ -177,6 +180,9 @@ def maxmin_step(state: MaxMinState, pieces: Pieces, aux, lower: ArrayLike, upper
         ok = jnp.all(jnp.isfinite(G)) & jnp.all(jnp.isfinite(d))
         G = jnp.where(ok, G, 0.0)
         d = jnp.where(ok, d, 0.0)
+        if d.shape[0] > N_ACTIVE:  # the QP on the smallest pieces only (the others are slack)
+            _, idx = jax.lax.top_k(-d, N_ACTIVE)
+            d, G = d[idx], G[idx]
         # bounds: a coordinate on a (non-periodic) bound that the step pushes out is held
         # fixed and the QP solved again without it
         lam = dual_weights(d, G, rho)

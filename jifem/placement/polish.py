@@ -13,9 +13,12 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jifem._typing import Array
+from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.placement import layout as lay
 
@@ -23,6 +26,8 @@ from jifem.placement import layout as lay
 #: size is one more compilation).
 HALVING_FACTOR = 8
 STEP_GROWTH = 4
+#: Rounds of the epigraph polish (a third round of 1/64 of the starts paid nothing measured).
+EPIGRAPH_ROUNDS = 2
 
 
 class PolishResult(NamedTuple):
@@ -36,6 +41,7 @@ class PolishResult(NamedTuple):
       round_costs: best cost after each round (list of floats).
       evaluations: criterion evaluations spent (int).
       reached: whether the threshold was reached.
+      survivors: (z (k, 2 m), choice (k,), cost (k,)) the last round's starts, best first.
     """
 
     z: Array
@@ -45,6 +51,7 @@ class PolishResult(NamedTuple):
     round_costs: list
     evaluations: int
     reached: bool
+    survivors: tuple = ()
 
 
 def halving_rounds(n_starts: int, steps: int, factor: int = HALVING_FACTOR,
@@ -113,9 +120,60 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
         if best <= float(params.threshold):
             break
     spent += int(jnp.sum(state.evaluations))
-    b = int(jnp.argmin(state.values[:, 0]))
+    order = jnp.argsort(state.values[:, 0])
+    b = int(order[0])
     cost_b = state.values[b, 0]
     return PolishResult(z=state.simplex[b, 0], choice=choices[b], cost=cost_b,
                         start_cost=start_cost, round_costs=round_costs, evaluations=spent,
-                        reached=bool(cost_b <= float(params.threshold)))
+                        reached=bool(cost_b <= float(params.threshold)),
+                        survivors=(state.simplex[order, 0], choices[order],
+                                   state.values[order, 0]))
 
+
+def make_fixed_pieces(pieces_fn, space: lay.LayoutSpace):
+    """(z, choice) -> (k,) pieces of a max-min criterion at one tilt choice (registry
+    ``pieces``); -inf everywhere where infeasible (the minimum is then the worst)."""
+
+    def pieces(z, choice):
+        p = pieces_fn(lay.decode(z, space, choice))
+        return jnp.where(lay.feasible(z, space), p, -jnp.inf)
+
+    return pieces
+
+
+def periodic_mask(space: lay.LayoutSpace) -> np.ndarray:
+    """(2 m,) bool: the angles wrap when their box is a whole turn (the paper's [-pi, pi])."""
+    m = space.n_sensors
+    turn = abs(float(space.theta_bounds[1] - space.theta_bounds[0]) - 2 * np.pi) < 1e-9
+    return np.arange(2 * m) >= m if turn else np.zeros(2 * m, bool)
+
+
+def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: Array,
+                    periodic, rounds: list[tuple[int, int]], sense: str,
+                    params: mm.MaxMinParams = mm.MaxMinParams()) -> tuple[Array, Array, Array, int]:
+    """Polish ``starts`` (B, 2 m) at fixed ``choices`` by proximal epigraph steps
+    (:mod:`jifem.optim.maxmin`) on the pieces of a max-min criterion (maximised), by
+    successive halving: ``rounds`` [(starts kept, steps), ...] as in :func:`polish`.
+
+    Returns:
+      (z (k, 2 m), choices (k,), cost (k,) in the minimisation sense, evaluations): the last
+      round's points, best first; every cost <= its start's.
+    """
+    if sense != "max":
+        raise ValueError("the epigraph polish maximises a minimum: sense must be 'max'")
+    state = mm.maxmin_init_jit(pieces, starts, choices, lower, upper, params)
+    periodic = jnp.asarray(periodic)
+    spent = 0
+    for n_keep, steps in rounds:
+        order = jnp.argsort(-state.value)[:min(n_keep, state.value.shape[0])]
+        spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
+        state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
+        choices = choices[order]
+        state = mm.maxmin_continue(state, pieces, choices, lower, upper, params,
+                                   periodic=periodic, n_steps=steps)
+        if float(jnp.max(state.value)) >= float(params.threshold):
+            break
+    spent += int(jnp.sum(state.evaluations))
+    order = jnp.argsort(-state.value)
+    z = mm.maxmin_position(state, lower, upper)[order]
+    return z, choices[order], -state.value[order], spent

@@ -18,7 +18,7 @@ from typing import Any, Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jifem import conditioning
+from jifem import conditioning, eig
 from jifem import paper
 from jifem._typing import Array
 from jifem.config import warn_if_x32
@@ -92,6 +92,9 @@ class Criterion(NamedTuple):
       unit: unit of the value, for tables.
       description: one line.
       needs_square: defined only for a square A (as many gratings as the form has parameters).
+      pieces: (sites, problem) -> (k,) for a max-min criterion, the pieces whose minimum is the
+        value (the gap: every pairwise eigenvalue distance), for the epigraph polish
+        (:mod:`jifem.optim.maxmin`); None for the others.
     """
 
     value: Callable[[Sites, Problem], Array]
@@ -101,10 +104,16 @@ class Criterion(NamedTuple):
     unit: str
     description: str
     needs_square: bool = False
+    pieces: Callable[[Sites, Problem], Array] | None = None
 
 
 def _gap(s, p):
     return conditioning.eig_gap(matrix(s, p), p.eig_method)
+
+
+def _gap_pieces(s, p):
+    w, ok = conditioning.eigenvalues(matrix(s, p), p.eig_method)
+    return jnp.where(ok, jnp.sqrt(eig.pair_sq_distances(w)), jnp.nan)
 
 
 def _soft_gap(s, p):
@@ -134,7 +143,7 @@ def _logdet(s, p):
 CRITERIA: dict[str, Criterion] = {
     "gap": Criterion(_gap, _soft_gap, "max", False, "mm^-1 scale (paper units)",
                      "min |lambda_j - lambda_k| of A (paper eq. 24, mm, sensor order)",
-                     needs_square=True),
+                     needs_square=True, pieces=_gap_pieces),
     "cond": Criterion(_cond, _soft_log_cond, "min", True, "-",
                       "2-norm condition number of the column-scaled A"),
     "sigma_min": Criterion(_sigma_min, _soft_sigma_min, "max", True, "-",

@@ -22,6 +22,7 @@ import numpy as np
 import optax
 
 from jifem._typing import Array
+from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
@@ -75,7 +76,8 @@ def _sign(sense: str) -> float:
 def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, *,
           n_swarms: int = 4, n_particles: int = pso.N_PARTICLES,
           n_iterations: int = pso.N_ITERATIONS, refine_steps: int = 200, n_refine: int = 8,
-          polish_steps: int = 0, n_polish: int | None = None, slot_search: bool = True,
+          polish_steps: int = 0, n_polish: int | None = None, epigraph_steps: int = 0,
+          n_epigraph: int = 16, slot_search: bool = True,
           params: pso.PSOParams | None = None, polish_params: nm.NMParams | None = None,
           threshold: float | None = None, learning_rate: float = 0.02,
           shard: bool | None = None, chunk: int | None = None,
@@ -95,6 +97,10 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
         later rounds keep 1/8 of the starts for 4 times the steps
         (:func:`~jifem.placement.polish.halving_rounds`).
       n_polish: starts of the polish (default: one per swarm).
+      epigraph_steps: for a max-min criterion (the gap), proximal epigraph steps
+        (:mod:`jifem.optim.maxmin`) of the first round on the ``n_epigraph`` best starts (after
+        the Nelder-Mead polish if there is one); a second round keeps 1/8 of them for 4 times
+        the steps (0: none).
       slot_search: for a criterion that depends on the row order, search the tilt slot as a
         per-particle variable (one evaluation per particle) instead of evaluating every slot
         at every particle (m evaluations). Ignored for order-invariant criteria (one slot).
@@ -175,7 +181,8 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
 
     # Starts: each swarm's best (distinct), then the best other personal bests if more are asked.
     n_starts = max(n_refine if refine_steps > 0 else 0,
-                   (n_polish or n_swarms) if polish_steps > 0 else 0)
+                   (n_polish or n_swarms) if polish_steps > 0 else 0,
+                   n_epigraph if epigraph_steps > 0 and entry.pieces is not None else 0)
     g_order = jnp.argsort(st.global_best_value)
     starts = st.global_best_position[g_order][:, :n_dims]
     if n_starts > n_swarms:
@@ -205,7 +212,21 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
         rounds = pl.halving_rounds(n_starts, polish_steps)
         out = pl.polish(cost_fn, starts, choices, lower, upper, rounds, polish_params)
         evaluations += out.evaluations
-        starts, costs = out.z[None], out.cost[None]
+        starts, choices, costs = out.survivors
+
+    if (search_on and epigraph_steps > 0 and n_epigraph > 0 and entry.pieces is not None
+            and not float(jnp.min(costs)) <= cut):
+        order = jnp.argsort(costs)[:n_epigraph]
+        pieces = pl.make_fixed_pieces(lambda s: entry.pieces(s, problem), space)
+        mp = mm.MaxMinParams(threshold=np.inf if threshold is None else float(threshold))
+        z_e, c_e, cost_e, ev = pl.epigraph_polish(pieces, starts[order], choices[order], lower,
+                                                  upper, pl.periodic_mask(space),
+                                                  pl.halving_rounds(int(order.shape[0]),
+                                                                    epigraph_steps)
+                                                  [:pl.EPIGRAPH_ROUNDS],
+                                                  entry.sense, mp)
+        evaluations += ev
+        starts, choices, costs = z_e, c_e, cost_e
 
     if search_on:
         # Re-optimise the tilt choice at the best candidate.
