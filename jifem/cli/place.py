@@ -5,8 +5,9 @@
 
 Gap and the scaled criteria: S independent swarms of N particles for K iterations (vmapped;
 sharded when there are several devices; the tilt slot is a per-particle variable), optionally Adam
-steps on the smoothed criterion, then a batched Nelder-Mead polish of the swarms' bests by
-successive halving. Robust criteria ("robust" = the worst ratio of the p95 error per entry to
+steps on the smoothed criterion, an optional batched Nelder-Mead polish, and for the gap
+proximal epigraph steps on the closest eigenvalue pairs of the swarms' bests, by successive
+halving (Nelder-Mead stalls where several pairs are equally close). Robust criteria ("robust" = the worst ratio of the p95 error per entry to
 --baseline's): swarms screen with the analytic error model, the best candidates are polished on a
 Monte Carlo with fixed draws and decided on other draws; the report uses fresh draws. The layout
 is printed as the paper's Table 1 rows (x/L, theta deg, beta deg) with every registry criterion.
@@ -45,13 +46,14 @@ from jifem.placement.search import place, summary
 from jifem.section_fits import FORMS
 
 #: Defaults of the gap and the scaled criteria (docs/placement.md): many short swarms (the gap is
-#: very multimodal: the best layout is the best of many basins), then a Nelder-Mead polish of every
-#: swarm's best by successive halving (the polish, not the swarm, climbs the gap's ridges).
-DEFAULTS = dict(swarms=128, particles=20, iterations=100, refine=0, polish=800)
+#: very multimodal: the best layout is the best of many basins), then, for the gap, proximal
+#: epigraph steps on every swarm's best by successive halving (they, not the swarms, climb the
+#: gap's ridges, where several eigenvalue pairs are equally close and Nelder-Mead stalls).
+DEFAULTS = dict(swarms=256, particles=20, iterations=100, refine=0, polish=0, epigraph=100)
 #: The robust search screens with the analytic error model, then polishes on the Monte Carlo
 #: (jifem.placement.robust_search); refine = Adam steps of that polish; no Nelder-Mead.
 ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=robust_search.POLISH_STEPS,
-                       polish=0)
+                       polish=0, epigraph=0)
 #: Monte-Carlo draws of each of the robust search's three independent sets: the polish, the
 #: decision and the report (one shape: one compilation of each function).
 ROBUST_DRAWS = 2000
@@ -107,6 +109,10 @@ def register(subparsers) -> None:
                    help=f"Nelder-Mead steps of the polish's first round, on every swarm's best "
                         f"({_default('polish')}; later rounds keep 1/8 of the starts for 4x the "
                         f"steps; 0: no polish)")
+    p.add_argument("--epigraph-steps", type=int, default=None,
+                   help=f"for the gap: proximal epigraph steps (steps on the closest eigenvalue "
+                        f"pairs) of the first round, on every swarm's best ({_default('epigraph')}; "
+                        f"a second round keeps 1/8 of them for 4x the steps; 0: none)")
     p.add_argument("--threshold", type=float, default=None,
                    help="stop the whole search (swarms and polish) as soon as its best reaches "
                         "this value (paper: 1000 for the gap)")
@@ -150,12 +156,12 @@ def _progress(total: int, t0: float, main: bool = True):
 def _setting(args, what: str, robust: bool, minimum: int) -> int:
     """The flag's value, or the criterion's default; out-of-range values are refused, never
     replaced by the default."""
-    v = getattr(args, {"refine": "refine_steps", "polish": "polish_steps"}.get(what, what))
+    flags = {"refine": "refine-steps", "polish": "polish-steps", "epigraph": "epigraph-steps"}
+    v = getattr(args, flags.get(what, what).replace("-", "_"))
     if v is None:
         v = (ROBUST_DEFAULTS if robust else DEFAULTS)[what]
     if v < minimum:
-        flag = {"refine": "refine-steps", "polish": "polish-steps"}.get(what, what)
-        raise ValueError(f"--{flag} must be >= {minimum}, got {v}")
+        raise ValueError(f"--{flags.get(what, what)} must be >= {minimum}, got {v}")
     return int(v)
 
 
@@ -169,7 +175,8 @@ def run(args) -> int:
     robust_name = name in ROBUST_CRITERIA
     swarms, particles, iterations = (_setting(args, w, robust_name, 1)
                                      for w in ("swarms", "particles", "iterations"))
-    refine, polish = (_setting(args, w, robust_name, 0) for w in ("refine", "polish"))
+    refine, polish, epigraph = (_setting(args, w, robust_name, 0)
+                                for w in ("refine", "polish", "epigraph"))
     for flag, v, lo in (("--draws", args.draws, 1), ("--candidates", args.candidates, 1),
                         ("--refine-particles", args.refine_particles, 1),
                         ("--report-draws", args.report_draws, 0)):
@@ -213,6 +220,7 @@ def run(args) -> int:
         result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
                        n_iterations=iterations, refine_steps=refine,
                        n_refine=args.refine_particles, polish_steps=polish,
+                       epigraph_steps=epigraph, n_epigraph=swarms,
                        threshold=args.threshold, chunk=CHUNK, progress=progress)
         search_compile = compile_seconds() - compile_before
         report = problem
@@ -242,7 +250,7 @@ def run(args) -> int:
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
           f"{iterations} iterations, {refine} refinement steps, {polish} polish steps, "
-          f"seed {args.seed}")
+          f"{epigraph} epigraph steps, seed {args.seed}")
     if robust_name:
         print(f"best {name} = {result.value:.6g}{unit}: the search's own estimate (screened by the "
               f"analytic model, polished on {args.draws} Monte-Carlo draws, decided on "
