@@ -5,13 +5,15 @@
 
 Gap and the scaled criteria: S independent swarms of N particles for K iterations (vmapped;
 sharded when there are several devices; the tilt slot is a per-particle variable), optionally Adam
-steps on the smoothed criterion, then a batched Nelder-Mead polish of the swarms' bests by
-successive halving. Robust criteria ("robust" = the worst ratio of the p95 error per entry to
---baseline's): swarms screen with the analytic error model, the best candidates are polished on
-that model corrected entry by entry by a Monte Carlo with fixed draws and decided on other draws;
-the report uses fresh draws. ``--beta free`` makes every grating's angle a search variable
-(bounded by ``--beta-bounds``) instead of the one-45-degree rule. The layout is printed as the
-paper's Table 1 rows (x/L, theta deg, beta deg) with every registry criterion.
+steps on the smoothed criterion, an optional batched Nelder-Mead polish, and for the gap
+proximal epigraph steps on the closest eigenvalue pairs of the swarms' bests, by successive
+halving (Nelder-Mead stalls where several pairs are equally close). Robust criteria ("robust" =
+the worst ratio of the p95 error per entry to --baseline's): swarms screen with the analytic
+error model, the best candidates are polished on that model corrected entry by entry by a Monte
+Carlo with fixed draws and decided on other draws; the report uses fresh draws. ``--beta free``
+makes every grating's angle a search variable (bounded by ``--beta-bounds``) instead of the
+one-45-degree rule. The layout is printed as the paper's Table 1 rows (x/L, theta deg, beta deg)
+with every registry criterion.
 ``--threshold V`` stops the whole search as soon as V is reached. Progress goes to stderr (a
 line every few seconds when stderr is not a terminal).
 
@@ -36,6 +38,8 @@ import numpy as np
 from jifem import paper
 from jifem.cli import _distributed
 from jifem.cli._common import compile_seconds, format_table, json_units, print_json
+from jifem.cli._frame import add_model_arguments
+from jifem.cli._frame import run_place as run_frame_place
 from jifem.layout_file import resolve_layout
 from jifem.placement import entry_criterion as ec
 from jifem.placement import layout as lay
@@ -45,14 +49,15 @@ from jifem.placement.search import place, summary
 from jifem.section_fits import FORMS
 
 #: Defaults of the gap and the scaled criteria (docs/placement.md): many short swarms (the gap is
-#: very multimodal: the best layout is the best of many basins), then a Nelder-Mead polish of every
-#: swarm's best by successive halving (the polish, not the swarm, climbs the gap's ridges).
-DEFAULTS = dict(swarms=128, particles=20, iterations=100, refine=0, polish=800)
+#: very multimodal: the best layout is the best of many basins), then, for the gap, proximal
+#: epigraph steps on every swarm's best by successive halving (they, not the swarms, climb the
+#: gap's ridges, where several eigenvalue pairs are equally close and Nelder-Mead stalls).
+DEFAULTS = dict(swarms=256, particles=20, iterations=100, refine=0, polish=0, epigraph=100)
 #: The robust search screens with the analytic error model, then polishes it corrected by the
 #: Monte Carlo (jifem.placement.robust_search); refine = Adam steps per round of that polish; no
 #: Nelder-Mead.
 ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=robust_search.POLISH_STEPS,
-                       polish=0)
+                       polish=0, epigraph=0)
 #: --beta free searches 3 m variables instead of 2 m: more swarms and iterations (the screen is
 #: the cheap analytic model; docs/placement.md).
 FREE_BETA_DEFAULTS = dict(ROBUST_DEFAULTS, swarms=8, iterations=120)
@@ -124,6 +129,10 @@ def register(subparsers) -> None:
                    help=f"Nelder-Mead steps of the polish's first round, on every swarm's best "
                         f"({_default('polish')}; later rounds keep 1/8 of the starts for 4x the "
                         f"steps; 0: no polish)")
+    p.add_argument("--epigraph-steps", type=int, default=None,
+                   help=f"for the gap: proximal epigraph steps (steps on the closest eigenvalue "
+                        f"pairs) of the first round, on every swarm's best ({_default('epigraph')}; "
+                        f"a second round keeps 1/8 of them for 4x the steps; 0: none)")
     p.add_argument("--threshold", type=float, default=None,
                    help="stop the whole search (swarms and polish) as soon as its best reaches "
                         "this value (paper: 1000 for the gap)")
@@ -140,6 +149,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _distributed.add_flags(p)
+    add_model_arguments(p, place=True)
     p.set_defaults(func=run)
 
 
@@ -166,17 +176,19 @@ def _progress(total: int, t0: float, main: bool = True):
 def _setting(args, what: str, robust: bool, minimum: int) -> int:
     """The flag's value, or the criterion's default (robust with --beta free: its own);
     out-of-range values are refused, never replaced by the default."""
-    v = getattr(args, {"refine": "refine_steps", "polish": "polish_steps"}.get(what, what))
+    flags = {"refine": "refine-steps", "polish": "polish-steps", "epigraph": "epigraph-steps"}
+    v = getattr(args, flags.get(what, what).replace("-", "_"))
     if v is None:
         table = FREE_BETA_DEFAULTS if args.beta == "free" else ROBUST_DEFAULTS
         v = (table if robust else DEFAULTS)[what]
     if v < minimum:
-        flag = {"refine": "refine-steps", "polish": "polish-steps"}.get(what, what)
-        raise ValueError(f"--{flag} must be >= {minimum}, got {v}")
+        raise ValueError(f"--{flags.get(what, what)} must be >= {minimum}, got {v}")
     return int(v)
 
 
 def run(args) -> int:
+    if args.model is not None:
+        return run_frame_place(args)
     t0 = time.perf_counter()
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
@@ -184,7 +196,8 @@ def run(args) -> int:
     robust_name = name in ROBUST_CRITERIA
     swarms, particles, iterations = (_setting(args, w, robust_name, 1)
                                      for w in ("swarms", "particles", "iterations"))
-    refine, polish = (_setting(args, w, robust_name, 0) for w in ("refine", "polish"))
+    refine, polish, epigraph = (_setting(args, w, robust_name, 0)
+                                for w in ("refine", "polish", "epigraph"))
     for flag, v, lo in (("--draws", args.draws, 1), ("--candidates", args.candidates, 1),
                         ("--rounds", args.rounds, 0),
                         ("--refine-particles", args.refine_particles, 1),
@@ -232,6 +245,7 @@ def run(args) -> int:
         result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
                        n_iterations=iterations, refine_steps=refine,
                        n_refine=args.refine_particles, polish_steps=polish,
+                       epigraph_steps=epigraph, n_epigraph=swarms,
                        threshold=args.threshold, chunk=CHUNK, progress=progress)
         search_compile = compile_seconds() - compile_before
         report = problem
@@ -261,7 +275,7 @@ def run(args) -> int:
     print(f"jifem place: {name} ({'maximise' if entry.sense == 'max' else 'minimise'}), "
           f"{args.form} form, {m} gratings; {swarms} swarms x {particles} particles x "
           f"{iterations} iterations, {refine} refinement steps, {polish} polish steps, "
-          f"seed {args.seed}")
+          f"{epigraph} epigraph steps, seed {args.seed}")
     if robust_name:
         print(f"best {name} = {result.value:.6g}{unit}: the search's own estimate (screened by the "
               f"analytic model, polished on it corrected by {args.draws} Monte-Carlo draws, "

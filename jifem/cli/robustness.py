@@ -13,6 +13,8 @@ from __future__ import annotations
 from jifem import __version__, paper
 from jifem.cli import _distributed
 from jifem.cli._common import format_table, json_units, print_json
+from jifem.cli._frame import add_model_arguments
+from jifem.cli._frame import run_robustness as run_frame_robustness
 from jifem.config import x64_enabled
 from jifem.frame import DOF_NAMES
 from jifem.section_fits import FORMS
@@ -39,6 +41,7 @@ def register(sub) -> None:
                         "(default 0: off)")
     p.add_argument("--json", action="store_true", help="print one JSON object (with its units)")
     _distributed.add_flags(p)
+    add_model_arguments(p, place=False)
     p.set_defaults(func=run)
 
 
@@ -47,6 +50,8 @@ def _fmt(v, spec="{:.4g}"):
 
 
 def run(args) -> int:
+    if args.model is not None:
+        return run_frame_robustness(args)
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     out = study.robustness_case(args.case, args.layout, draws=args.draws, seed=args.seed,
                                 form=args.form, n_elements=args.elements,

@@ -1,0 +1,71 @@
+"""Proximal epigraph steps for max-min objectives (jifem.optim.maxmin)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy.optimize import minimize
+
+from jifem import conditioning, eig
+from jifem.optim import maxmin as mm
+from jifem.placement import layout as lay
+from jifem.placement import registry
+
+END = registry.make_problem("end")
+SPACE6 = lay.layout_space(6)
+
+
+def test_dual_weights_solve_the_simplex_qp():
+    rng = np.random.default_rng(0)
+    d = 100.0 + rng.normal(size=8) * 1e-2
+    G = rng.normal(size=(8, 5)) * 400.0  # badly conditioned, as on the gap
+    rho = 1e-5
+    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho))
+    obj = lambda v: v @ d + rho / 2 * np.sum((G.T @ v) ** 2)  # noqa: E731
+    ref = minimize(obj, np.ones(8) / 8, method="SLSQP", bounds=[(0, 1)] * 8,
+                   constraints=[{"type": "eq", "fun": lambda v: v.sum() - 1}],
+                   options=dict(ftol=1e-15, maxiter=1000))
+    assert abs(lam.sum() - 1) < 1e-12 and lam.min() >= 0
+    assert obj(lam) <= obj(ref.x) + 1e-9
+
+
+def test_maxmin_climbs_the_gap_and_never_decreases():
+    lo, hi = lay.bounds(SPACE6)
+
+    def pieces(z, c):
+        w, _ = conditioning.eigenvalues(registry.matrix(lay.decode(z, SPACE6, c), END))
+        return jnp.sqrt(eig.pair_sq_distances(w))
+
+    z0 = lo + (hi - lo) * jax.random.uniform(jax.random.key(5), (3, SPACE6.n_dims))
+    c0 = jnp.array([0, 2, 5])
+    st = mm.maxmin_init_jit(pieces, z0, c0, lo, hi)
+    v0 = np.asarray(st.value)
+    np.testing.assert_allclose(v0, np.min(np.asarray(jax.vmap(pieces)(z0, c0)), axis=1))
+    periodic = jnp.arange(SPACE6.n_dims) >= SPACE6.n_sensors
+    prev = v0
+    for _ in range(3):
+        st = mm.maxmin_continue(st, pieces, c0, lo, hi, periodic=periodic, n_steps=20)
+        assert np.all(np.asarray(st.value) >= prev)
+        prev = np.asarray(st.value)
+    assert np.all(prev > v0)  # every start climbed
+    x = mm.maxmin_position(st, lo, hi)
+    np.testing.assert_allclose(np.min(np.asarray(jax.vmap(pieces)(x, c0)), axis=1), prev,
+                               rtol=1e-12)
+
+
+def test_place_epigraph_polish_reproducible_never_worse_and_stopped_by_threshold():
+    from jifem.placement.search import place
+
+    args = dict(n_swarms=4, n_particles=8, n_iterations=10, refine_steps=0, polish_steps=0)
+    plain = place(jax.random.key(2), "gap", END, SPACE6, **args)
+    a = place(jax.random.key(2), "gap", END, SPACE6, epigraph_steps=10, n_epigraph=4, **args)
+    b = place(jax.random.key(2), "gap", END, SPACE6, epigraph_steps=10, n_epigraph=4, **args)
+    assert a.value == b.value and np.array_equal(np.asarray(a.z), np.asarray(b.z))
+    assert a.pso_value == plain.pso_value and a.value >= plain.value - 1e-9
+    assert a.value > a.pso_value  # the epigraph steps climbed
+    # a threshold between the swarms' value and the polished one stops the epigraph rounds
+    cut = 0.5 * (a.pso_value + a.value)
+    stop = place(jax.random.key(2), "gap", END, SPACE6, epigraph_steps=10, n_epigraph=4,
+                 threshold=cut, **args)
+    assert stop.reached and stop.value >= cut and stop.evaluations < a.evaluations
