@@ -95,6 +95,18 @@ def _table(d, table: str, where: str) -> dict:
     return d
 
 
+
+def _member_nodes(m: dict, where: str, n_nodes: int, which: str) -> list[int]:
+    """A member's [start, end] node indices, checked against the n_nodes nodes there are."""
+    c = m["nodes"]
+    if not (isinstance(c, list) and len(c) == 2):
+        raise _bad(f"{where} nodes must be [start, end] node indices, got {c!r}")
+    c = [_integer(n, where, "nodes") for n in c]
+    bad = [n for n in c if not 0 <= n < n_nodes]
+    if bad:
+        raise _bad(f"{where} nodes = {c}: no node {bad[0]} (nodes are 0 to {n_nodes - 1}{which})")
+    return c
+
 def _entries(d, key: str) -> list:
     """The array of tables ``[[key]]``."""
     v = d.get(key, [])
@@ -295,13 +307,7 @@ def parse_model(d: dict) -> MonitorModel:
     for i, m in enumerate(members):
         where = f"[[members]] entry {i}"
         _table(m, "[[members]]", where)
-        c = m["nodes"]
-        if not (isinstance(c, list) and len(c) == 2):
-            raise _bad(f"{where} nodes must be [start, end] node indices, got {c!r}")
-        c = [_integer(n, where, "nodes") for n in c]
-        bad = [n for n in c if not 0 <= n < n_nodes]
-        if bad:
-            raise _bad(f"{where} nodes = {c}: no node {bad[0]} (nodes are 0 to {n_nodes - 1})")
+        c = _member_nodes(m, where, n_nodes, "")
         conn.append(c)
         sname = _string(m["section"], where, "section")
         if sname not in sections:
@@ -415,14 +421,7 @@ def _forward(d: dict, n_nodes: int, n_inverse: int, sections: dict) -> ForwardSp
     for i, m in enumerate(_entries(d, "forward_members")):
         where = f"[[forward_members]] entry {i}"
         _table(m, "[[forward_members]]", where)
-        c = m["nodes"]
-        if not (isinstance(c, list) and len(c) == 2):
-            raise _bad(f"{where} nodes must be [start, end] node indices, got {c!r}")
-        c = [_integer(n, where, "nodes") for n in c]
-        bad = [n for n in c if not 0 <= n < n_all]
-        if bad:
-            raise _bad(f"{where} nodes = {c}: no node {bad[0]} (nodes are 0 to {n_all - 1}: the "
-                       "top-level nodes, then [forward] nodes)")
+        c = _member_nodes(m, where, n_all, ": the top-level nodes, then [forward] nodes")
         sname = _string(m["section"], where, "section")
         if sname not in sections:
             raise _bad(f"{where} section = {sname!r} is not a [sections.<name>] table"
