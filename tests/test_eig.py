@@ -240,6 +240,33 @@ def test_gradient_is_finite_at_repeated_eigenvalues():
     assert np.all(np.isfinite(np.asarray(g)))
 
 
+def _lapack_gap_sum(a):
+    return jnp.sum(min_gap(eigvals_lapack(a)[0]))
+
+
+@pytest.mark.parametrize("m", [6, 8])
+def test_lapack_derivative_matches_finite_differences_and_jax_rule(m):
+    rng = np.random.default_rng(4)
+    a = jnp.asarray(random_layouts(rng, 3, m))
+    d = jnp.asarray(rng.normal(size=a.shape)) * jnp.abs(a)
+    g = jax.grad(_lapack_gap_sum)(a)
+    h = 1e-6
+    fd = (_lapack_gap_sum(a + h * d) - _lapack_gap_sum(a - h * d)) / (2 * h)
+    np.testing.assert_allclose(float(jnp.sum(g * d)), float(fd), rtol=1e-5)
+    # the Jacobian of the eigenvalues equals JAX's own rule for eigvals
+    w_of = lambda x: eigvals_lapack(x)[0]  # noqa: E731
+    j_ours = jax.jvp(w_of, (a,), (d,))[1]
+    j_jax = jax.jvp(jnp.linalg.eigvals, (a,), (d,))[1]
+    np.testing.assert_allclose(np.asarray(j_ours), np.asarray(j_jax), rtol=1e-8, atol=1e-10)
+
+
+def test_lapack_derivative_is_finite_at_repeated_eigenvalues():
+    jordan = np.diag([2.0, 2.0, 2.0, 3.0, 4.0, 5.0]) + np.diag([1.0, 1.0, 0, 0, 0], 1)
+    a = jnp.asarray(np.stack([np.diag([1.0, 1.0, 2.0, 3.0, 4.0, 5.0]), jordan]))
+    g = jax.grad(lambda x: jnp.sum(jnp.abs(eigvals_lapack(x)[0])))(a)
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
 def test_lowering_has_no_lapack_call_or_callback():
     x = jnp.ones((8, 6, 6)) + jnp.eye(6)
     text = jax.jit(eigvals).lower(x).as_text().lower()

@@ -30,6 +30,23 @@ def test_dual_weights_solve_the_simplex_qp():
     assert obj(lam) <= obj(ref.x) + 1e-9
 
 
+def test_dual_weights_converged_in_the_default_iterations():
+    """The default Newton budget gives the weights of a much longer run (vmapped, varied
+    conditioning), and the Newton systems' Cholesky solve equals a dense solve."""
+    k1, k2, k3 = jax.random.split(jax.random.key(1), 3)
+    d = jnp.abs(jax.random.normal(k1, (64, 12))) * 10
+    G = jax.random.normal(k2, (64, 12, 12)) * 10 ** jax.random.uniform(k3, (64, 1, 1), minval=-2,
+                                                                       maxval=3)
+    rho = jnp.full((64,), 1e-2)
+    lam = jax.vmap(mm.dual_weights)(d, G, rho)
+    ref = jax.vmap(lambda a, b, r: mm.dual_weights(a, b, r, 4 * mm.QP_ITERATIONS))(d, G, rho)
+    np.testing.assert_allclose(np.asarray(lam), np.asarray(ref), atol=1e-6)
+    M = np.asarray(G[0] @ G[0].T) + np.eye(12)
+    R = np.asarray(jax.random.normal(k1, (12, 2)))
+    np.testing.assert_allclose(np.asarray(mm._cholesky_solve(jnp.asarray(M), jnp.asarray(R))),
+                               np.linalg.solve(M, R), rtol=1e-9)
+
+
 def test_maxmin_climbs_the_gap_and_never_decreases():
     lo, hi = lay.bounds(SPACE6)
 

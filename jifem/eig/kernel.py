@@ -133,5 +133,29 @@ def eigvals_lapack(a: ArrayLike) -> tuple[Array, Array]:
       ``(w, converged)``: complex (..., m) and bool (...,), true where ``w`` is finite (LAPACK
       itself reports failure as NaN).
     """
-    w = jnp.linalg.eigvals(jnp.asarray(a))
+    w = _geev(jnp.asarray(a))
     return w, jnp.all(jnp.isfinite(w), axis=-1)
+
+
+@jax.custom_jvp
+def _geev(a: Array) -> Array:
+    return jnp.linalg.eigvals(a)
+
+
+@_geev.defjvp
+def _geev_jvp(primals, tangents):
+    """dw_i = y_i^H dA x_i with the left vectors y_i^H the rows of X^{-1} (so y_i^H x_i = 1).
+
+    JAX's own rule for ``eigvals`` is correct but, batched over many tangents (``jax.jacfwd``
+    of a placement criterion), took 20 ms a matrix for m >= 7 on CPU against 0.1 ms here
+    (benchmarks/README.md): the decomposition is done once and the tangents are only matmuls.
+    As in the kernel's rule, the derivative of an eigenvalue whose condition number
+    |y_i| |x_i| / |y_i^H x_i| exceeds 1 / (1e3 eps) is 0, not inf or NaN.
+    """
+    (a,), (da,) = primals, tangents
+    w, x = jnp.linalg.eig(a)  # columns of x: unit right vectors
+    yh = jnp.linalg.inv(x)
+    num = jnp.einsum("...ij,...jk,...ki->...i", yh, da.astype(w.dtype), x)
+    cond = jnp.linalg.norm(yh, axis=-1)
+    safe = jnp.isfinite(cond) & (cond < 1.0 / (1e3 * jnp.finfo(a.dtype).eps))
+    return w, jnp.where(safe, num, 0)

@@ -35,7 +35,7 @@ from jifem._typing import Array, ArrayLike
 Pieces = Callable[[Array, Any], Array]
 
 #: Interior-point iterations of the dual QP per step.
-QP_ITERATIONS = 30
+QP_ITERATIONS = 16
 #: Pieces in the QP of a step: the smallest ones (a step that moves the others past them is
 #: rejected by the trust region).
 N_ACTIVE = 12
@@ -97,14 +97,42 @@ def _project_simplex(v: Array) -> Array:
     return jnp.maximum(v - theta, 0.0)
 
 
+def _cholesky_solve(M: Array, R: Array) -> Array:
+    """Solve M X = R for a small symmetric positive definite M (k, k), R (k, r).
+
+    A Cholesky factorisation unrolled over the static k in plain jnp: under ``vmap`` every
+    operation is one vector operation across the batch, where a LAPACK solve is one call per
+    matrix (for k = 12 and 30 interior-point iterations that call was most of a step's time).
+    """
+    k = M.shape[-1]
+    L = jnp.zeros_like(M)
+    for j in range(k):
+        d = jnp.sqrt(M[j, j] - jnp.dot(L[j, :j], L[j, :j]))
+        L = L.at[j, j].set(d)
+        if j + 1 < k:
+            L = L.at[j + 1:, j].set((M[j + 1:, j] - L[j + 1:, :j] @ L[j, :j]) / d)
+    Y = jnp.zeros_like(R)
+    for i in range(k):  # L Y = R
+        Y = Y.at[i].set((R[i] - L[i, :i] @ Y[:i]) / L[i, i])
+    X = jnp.zeros_like(R)
+    for i in reversed(range(k)):  # L^T X = Y
+        X = X.at[i].set((Y[i] - L[i + 1:, i] @ X[i + 1:]) / L[i, i])
+    return X
+
+
+@functools.partial(jax.jit, static_argnames=("n_iter",))
 def dual_weights(d: Array, G: Array, rho: Array, n_iter: int = QP_ITERATIONS) -> Array:
     """Weights lam (k,) of min_{lam in simplex} lam . d + rho/2 |G^T lam|^2.
 
     A primal-dual interior-point method with a fixed number of Newton iterations (the QP is
     small, k pieces, and badly conditioned: first-order methods need thousands of iterations).
+    Each Newton system [[H + S / Lam, -1], [1^T, 0]] is solved through its positive definite
+    block H + S / Lam (:func:`_cholesky_solve`, two right-hand sides) and the scalar Schur
+    complement of the simplex constraint.
 
     Args:
       d: (k,) piece values. G: (k, n) their gradients. rho: () proximal parameter.
+      n_iter: Newton iterations (static).
     """
     k = d.shape[0]
     H = rho * (G @ G.T)
@@ -122,11 +150,12 @@ def dual_weights(d: Array, G: Array, rho: Array, n_iter: int = QP_ITERATIONS) ->
         r_d = H @ lam + c - nu - s
         r_p = jnp.sum(lam) - 1.0
         r_c = lam * s - 0.1 * mu
-        K = jnp.zeros((k + 1, k + 1), d.dtype)
-        K = K.at[:k, :k].set(H + jnp.diag(s / lam)).at[:k, k].set(-one).at[k, :k].set(one)
-        rhs = jnp.concatenate([-r_d - r_c / lam, -r_p[None]])
-        sol = jnp.linalg.solve(K, rhs)
-        dlam, dnu = sol[:k], sol[k]
+        # [[M, -1], [1^T, 0]] [dlam; dnu] = [rhs; -r_p], M = H + S / Lam
+        rhs = -r_d - r_c / lam
+        ab = _cholesky_solve(H + jnp.diag(s / lam), jnp.stack([rhs, one], axis=-1))
+        a, b = ab[:, 0], ab[:, 1]
+        dnu = (-r_p - jnp.sum(a)) / jnp.sum(b)
+        dlam = a + dnu * b
         ds = (-r_c - s * dlam) / lam
 
         def most(v, dv):
