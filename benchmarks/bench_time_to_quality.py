@@ -254,8 +254,13 @@ def main(argv=None) -> int:
             extra = cfg["jifem_args"] + ["--threshold", repr(target)]
             for s in cfg["jifem_seeds"]:
                 thr = jifem_cmd(form, s, extra, cache)
+                # DE's objective is compiled outside its timings: search_s - compile_seconds
+                # is jifem's time on the same footing (the tracing and the cache loads apart)
+                compute = thr["search_seconds"] - thr["compile_seconds"]
                 rep.emit(impl="jifem-to-target", form=form, seed=s, median_s=thr["seconds"],
-                         compile_s=0.0, best=thr["best"],
+                         compile_s=0.0, best=thr["best"], search_s=thr["search_seconds"],
+                         compile_seconds=thr["compile_seconds"], wall_s=thr["wall_s"],
+                         search_minus_compile_s=compute, ratio_to_de_search=budget / compute,
                          reaches_target=bool(thr["best"] >= target),
                          ratio_to_de=budget / thr["seconds"], ratio=budget / thr["seconds"],
                          evaluations=thr["evaluations"], case=case, target=target)

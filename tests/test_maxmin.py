@@ -31,18 +31,33 @@ def test_dual_weights_solve_the_simplex_qp():
 
 
 def test_dual_weights_converged_in_the_default_iterations():
-    """The default Newton budget gives the weights of a much longer run (vmapped, varied
-    conditioning), and the Newton systems' Cholesky solve equals a dense solve."""
-    k1, k2, k3 = jax.random.split(jax.random.key(1), 3)
-    d = jnp.abs(jax.random.normal(k1, (64, 12))) * 10
-    G = jax.random.normal(k2, (64, 12, 12)) * 10 ** jax.random.uniform(k3, (64, 1, 1), minval=-2,
-                                                                       maxval=3)
-    rho = jnp.full((64,), 1e-2)
+    """On the gap's own QPs (8 gratings, random layouts: the 12 closest pairs, box-scaled
+    gradients) the default Newton budget reaches the value of a much longer run; and the Newton
+    systems' Cholesky solve equals a dense solve."""
+    space = lay.layout_space(8)
+    problem = registry.make_problem("distributed")
+    lo, hi = lay.bounds(space)
+    z = lo + (hi - lo) * jax.random.uniform(jax.random.key(0), (64, space.n_dims))
+
+    def pieces(z):
+        w, _ = conditioning.eigenvalues(registry.matrix(lay.decode(z, space, 0), problem))
+        return jnp.sqrt(eig.pair_sq_distances(w))
+
+    d = jax.vmap(pieces)(z)
+    G = jax.vmap(jax.jacfwd(pieces))(z) * (hi - lo)
+    idx = jnp.argsort(d, axis=-1)[:, :mm.N_ACTIVE]
+    d, G = jnp.take_along_axis(d, idx, -1), jnp.take_along_axis(G, idx[..., None], 1)
+    rho = jnp.full((64,), 1e-3)
+
+    def value(lam):
+        return jnp.sum(lam * d, -1) + rho / 2 * jnp.sum(jnp.einsum("bk,bkn->bn", lam, G) ** 2, -1)
+
     lam = jax.vmap(mm.dual_weights)(d, G, rho)
-    ref = jax.vmap(lambda a, b, r: mm.dual_weights(a, b, r, 4 * mm.QP_ITERATIONS))(d, G, rho)
-    np.testing.assert_allclose(np.asarray(lam), np.asarray(ref), atol=1e-6)
-    M = np.asarray(G[0] @ G[0].T) + np.eye(12)
-    R = np.asarray(jax.random.normal(k1, (12, 2)))
+    ref = jax.vmap(lambda a, b, r: mm.dual_weights(a, b, r, 3 * mm.QP_ITERATIONS))(d, G, rho)
+    assert np.all(np.asarray(value(lam) - value(ref)) <= 1e-6 * np.abs(np.asarray(value(ref))))
+    A = np.random.default_rng(0).normal(size=(mm.N_ACTIVE, mm.N_ACTIVE))
+    M = A @ A.T + 0.1 * np.eye(mm.N_ACTIVE)  # condition number about 1e4
+    R = np.asarray(jax.random.normal(jax.random.key(1), (mm.N_ACTIVE, 2)))
     np.testing.assert_allclose(np.asarray(mm._cholesky_solve(jnp.asarray(M), jnp.asarray(R))),
                                np.linalg.solve(M, R), rtol=1e-9)
 

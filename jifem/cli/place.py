@@ -52,7 +52,7 @@ from jifem.section_fits import FORMS
 #: very multimodal: the best layout is the best of many basins), then, for the gap, proximal
 #: epigraph steps on every swarm's best by successive halving (they, not the swarms, climb the
 #: gap's ridges, where several eigenvalue pairs are equally close and Nelder-Mead stalls).
-DEFAULTS = dict(swarms=256, particles=20, iterations=100, refine=0, polish=0, epigraph=100)
+DEFAULTS = dict(swarms=256, particles=20, iterations=25, refine=0, polish=0, epigraph=100)
 #: The robust search screens with the analytic error model, then polishes it corrected by the
 #: Monte Carlo (jifem.placement.robust_search); refine = Adam steps per round of that polish; no
 #: Nelder-Mead.

@@ -34,8 +34,9 @@ from jifem._typing import Array, ArrayLike
 #: (x (n,), aux) -> (k,) pieces d_p; f = min_p d_p is maximised.
 Pieces = Callable[[Array, Any], Array]
 
-#: Interior-point iterations of the dual QP per step.
-QP_ITERATIONS = 16
+#: Interior-point iterations of the dual QP per step (on the 8-grating gap's QPs at random
+#: layouts 16 leave some values 10x off the optimum, 24 within 2e-4, 30 within 2e-10).
+QP_ITERATIONS = 30
 #: Pieces in the QP of a step: the smallest ones (a step that moves the others past them is
 #: rejected by the trust region).
 N_ACTIVE = 12
@@ -102,7 +103,8 @@ def _cholesky_solve(M: Array, R: Array) -> Array:
 
     A Cholesky factorisation unrolled over the static k in plain jnp: under ``vmap`` every
     operation is one vector operation across the batch, where a LAPACK solve is one call per
-    matrix (for k = 12 and 30 interior-point iterations that call was most of a step's time).
+    matrix (for k = 12 that call was most of a step's time: 2.9-4.7x slower,
+    benchmarks/bench_epigraph_step.py).
     """
     k = M.shape[-1]
     L = jnp.zeros_like(M)
