@@ -30,6 +30,24 @@ def test_dual_weights_solve_the_simplex_qp():
     assert obj(lam) <= obj(ref.x) + 1e-9
 
 
+def test_dual_weights_with_tied_pieces():
+    """Conjugate eigenvalue pairs give equal pieces with equal gradients: the Newton systems are
+    then nearly singular, and the weights must still solve the QP (no NaN, no uniform
+    fallback)."""
+    rng = np.random.default_rng(2)
+    d = 1.0 + rng.uniform(size=6) * 1e-3
+    G = rng.normal(size=(6, 5)) * 300.0
+    d, G = np.concatenate([d, d]), np.concatenate([G, G])  # every piece twice
+    rho = 1e-4
+    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho))
+    obj = lambda v: v @ d + rho / 2 * np.sum((G.T @ v) ** 2)  # noqa: E731
+    ref = minimize(obj, np.ones(12) / 12, method="SLSQP", bounds=[(0, 1)] * 12,
+                   constraints=[{"type": "eq", "fun": lambda v: v.sum() - 1}],
+                   options=dict(ftol=1e-15, maxiter=1000))
+    assert np.all(np.isfinite(lam)) and abs(lam.sum() - 1) < 1e-12
+    assert obj(lam) <= obj(ref.x) + 1e-9 * abs(obj(ref.x))
+
+
 def test_dual_weights_converged_in_the_default_iterations():
     """On the gap's own QPs (8 gratings, random layouts: the 12 closest pairs, box-scaled
     gradients) the default Newton budget reaches the value of a much longer run; and the Newton

@@ -126,6 +126,10 @@ def eigvals(
 def eigvals_lapack(a: ArrayLike) -> tuple[Array, Array]:
     """:func:`jnp.linalg.eigvals` (LAPACK xGEEV on CPU) with the ``(w, converged)`` signature.
 
+    Differentiable with this package's own rule, dw_i = y_i^H dA x_i with y_i^H the rows of
+    X^{-1} (the kernel's formula; JAX's rule for ``eigvals`` costs up to 20 ms a matrix when
+    batched over many tangents on CPU), 0 for an eigenvalue too ill-conditioned to trust.
+
     Args:
       a: real matrices; shape (..., m, m).
 

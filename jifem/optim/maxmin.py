@@ -37,6 +37,8 @@ Pieces = Callable[[Array, Any], Array]
 #: Interior-point iterations of the dual QP per step (on the 8-grating gap's QPs at random
 #: layouts 16 leave some values 10x off the optimum, 24 within 2e-4, 30 within 2e-10).
 QP_ITERATIONS = 30
+#: Smallest Cholesky pivot of a Newton system, relative to its largest diagonal entry.
+PIVOT_FLOOR = 1e-14
 #: Pieces in the QP of a step: the smallest ones (a step that moves the others past them is
 #: rejected by the trust region).
 N_ACTIVE = 12
@@ -108,8 +110,11 @@ def _cholesky_solve(M: Array, R: Array) -> Array:
     """
     k = M.shape[-1]
     L = jnp.zeros_like(M)
+    floor = PIVOT_FLOOR * jnp.max(jnp.abs(jnp.diag(M))) + jnp.finfo(M.dtype).tiny
     for j in range(k):
-        d = jnp.sqrt(M[j, j] - jnp.dot(L[j, :j], L[j, :j]))
+        # a pivot lost to rounding (M nearly singular: the gap's conjugate pairs give equal
+        # rows of G) is floored instead of turning the step into NaN
+        d = jnp.sqrt(jnp.maximum(M[j, j] - jnp.dot(L[j, :j], L[j, :j]), floor))
         L = L.at[j, j].set(d)
         if j + 1 < k:
             L = L.at[j + 1:, j].set((M[j + 1:, j] - L[j + 1:, :j] @ L[j, :j]) / d)
