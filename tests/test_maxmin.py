@@ -16,18 +16,23 @@ END = registry.make_problem("end")
 SPACE6 = lay.layout_space(6)
 
 
+def _check_simplex_qp(d, G, rho):
+    """dual_weights against SLSQP on min_{lam in simplex} lam . d + rho/2 |G^T lam|^2."""
+    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho))
+    k = d.shape[0]
+    obj = lambda v: v @ d + rho / 2 * np.sum((G.T @ v) ** 2)  # noqa: E731
+    ref = minimize(obj, np.ones(k) / k, method="SLSQP", bounds=[(0, 1)] * k,
+                   constraints=[{"type": "eq", "fun": lambda v: v.sum() - 1}],
+                   options=dict(ftol=1e-15, maxiter=1000))
+    assert np.all(np.isfinite(lam)) and abs(lam.sum() - 1) < 1e-12 and lam.min() >= 0
+    assert obj(lam) <= obj(ref.x) + 1e-9 * abs(obj(ref.x))
+
+
 def test_dual_weights_solve_the_simplex_qp():
     rng = np.random.default_rng(0)
     d = 100.0 + rng.normal(size=8) * 1e-2
     G = rng.normal(size=(8, 5)) * 400.0  # badly conditioned, as on the gap
-    rho = 1e-5
-    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho))
-    obj = lambda v: v @ d + rho / 2 * np.sum((G.T @ v) ** 2)  # noqa: E731
-    ref = minimize(obj, np.ones(8) / 8, method="SLSQP", bounds=[(0, 1)] * 8,
-                   constraints=[{"type": "eq", "fun": lambda v: v.sum() - 1}],
-                   options=dict(ftol=1e-15, maxiter=1000))
-    assert abs(lam.sum() - 1) < 1e-12 and lam.min() >= 0
-    assert obj(lam) <= obj(ref.x) + 1e-9
+    _check_simplex_qp(d, G, 1e-5)
 
 
 def test_dual_weights_with_tied_pieces():
@@ -37,15 +42,7 @@ def test_dual_weights_with_tied_pieces():
     rng = np.random.default_rng(2)
     d = 1.0 + rng.uniform(size=6) * 1e-3
     G = rng.normal(size=(6, 5)) * 300.0
-    d, G = np.concatenate([d, d]), np.concatenate([G, G])  # every piece twice
-    rho = 1e-4
-    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho))
-    obj = lambda v: v @ d + rho / 2 * np.sum((G.T @ v) ** 2)  # noqa: E731
-    ref = minimize(obj, np.ones(12) / 12, method="SLSQP", bounds=[(0, 1)] * 12,
-                   constraints=[{"type": "eq", "fun": lambda v: v.sum() - 1}],
-                   options=dict(ftol=1e-15, maxiter=1000))
-    assert np.all(np.isfinite(lam)) and abs(lam.sum() - 1) < 1e-12
-    assert obj(lam) <= obj(ref.x) + 1e-9 * abs(obj(ref.x))
+    _check_simplex_qp(np.concatenate([d, d]), np.concatenate([G, G]), 1e-4)  # every piece twice
 
 
 def test_dual_weights_converged_in_the_default_iterations():

@@ -127,8 +127,8 @@ def eigvals_lapack(a: ArrayLike) -> tuple[Array, Array]:
     """:func:`jnp.linalg.eigvals` (LAPACK xGEEV on CPU) with the ``(w, converged)`` signature.
 
     Differentiable with this package's own rule, dw_i = y_i^H dA x_i with y_i^H the rows of
-    X^{-1} (the kernel's formula; JAX's rule for ``eigvals`` costs up to 20 ms a matrix when
-    batched over many tangents on CPU), 0 for an eigenvalue too ill-conditioned to trust.
+    X^{-1} (the kernel's formula; steadier than JAX's rule on shared CPU cores), 0 for an
+    eigenvalue too ill-conditioned to trust.
 
     Args:
       a: real matrices; shape (..., m, m).
@@ -150,9 +150,10 @@ def _geev(a: Array) -> Array:
 def _geev_jvp(primals, tangents):
     """dw_i = y_i^H dA x_i with the left vectors y_i^H the rows of X^{-1} (so y_i^H x_i = 1).
 
-    JAX's own rule for ``eigvals`` is correct but, batched over many tangents (``jax.jacfwd``
-    of a placement criterion), took 20 ms a matrix for m >= 7 on CPU against 0.1 ms here
-    (benchmarks/README.md): the decomposition is done once and the tangents are only matmuls.
+    JAX's own rule for ``eigvals`` is correct and as fast on a quiet CPU, but batched over many
+    tangents (``jax.jacfwd`` of a placement criterion) on shared cores it slowed to 1-20 ms a
+    matrix where this one stayed below 0.1 ms (benchmarks/README.md): here the decomposition
+    is done once and the tangents are only matmuls.
     As in the kernel's rule, the derivative of an eigenvalue whose condition number
     |y_i| |x_i| / |y_i^H x_i| exceeds 1 / (1e3 eps) is 0, not inf or NaN.
     """

@@ -105,7 +105,7 @@ def _cholesky_solve(M: Array, R: Array) -> Array:
 
     A Cholesky factorisation unrolled over the static k in plain jnp: under ``vmap`` every
     operation is one vector operation across the batch, where a LAPACK solve is one call per
-    matrix (for k = 12 that call was most of a step's time: 2.9-4.7x slower,
+    matrix (1.2-1.35x slower for k = 12 on a quiet CPU, 3-4x on shared cores:
     benchmarks/bench_epigraph_step.py).
     """
     k = M.shape[-1]
