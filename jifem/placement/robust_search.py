@@ -13,6 +13,9 @@
 3. The polished layouts are judged on other draws (``decide``); the best by that value is
    returned, with that value as the search's own estimate.
 
+Steps 2 and 3 are :func:`jifem.placement.corrected_polish.polish_and_decide`, shared with the
+frame search (:mod:`jifem.placement.frame_search`).
+
 Why: the analytic model ranks layouts like the Monte Carlo (docs/placement.md) and costs no
 draws, but it is off by a few percent per entry, the size of the margins near the optimum, and an
 optimiser finds such errors. The error varies slowly with the layout, so a per-entry factor
@@ -31,22 +34,20 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jifem.optim import pso
-from jifem.optim.refine import make_refiner
+from jifem.placement import corrected_polish as cp
 from jifem.placement import entry_criterion as ec
 from jifem.placement import layout as lay
 from jifem.placement.registry import Problem, get
 from jifem.placement.search import PlacementResult
 
-#: Layouts polished and judged at the end of a search; rounds of the corrected polish; Adam steps
-#: per round; the first round's step (on the sigmoid-reparametrised variables), halved each round.
+#: Layouts polished and judged at the end of a search. The polish's rounds, Adam steps per round
+#: and first step are :mod:`jifem.placement.corrected_polish`'s.
 N_POLISH = 8
-POLISH_ROUNDS = 4
-POLISH_STEPS = 60
-LEARNING_RATE = 0.02
-STEP_DECAY = 0.5
+POLISH_ROUNDS = cp.POLISH_ROUNDS
+POLISH_STEPS = cp.POLISH_STEPS
+LEARNING_RATE = cp.LEARNING_RATE
 #: What each per-entry criterion divides by (:func:`jifem.placement.entry_criterion.entry_ratios`).
 AGAINST = {"robust_ratio": "baseline", "robust_relative": "reference"}
 
@@ -110,59 +111,19 @@ def place_robust(key, criterion: str, screen: Problem, polish: Problem, decide: 
     val = st.best_value.reshape(-1)
     order = jnp.argsort(val)[:max(1, min(int(n_polish), pos.shape[0]))]
     starts, screened = pos[order], np.asarray(val[order])
-    n = starts.shape[0]
 
     def ratios_of(z, problem):
         r, ok = ec.entry_ratios(lay.decode(z, space, 0), problem.entry, against)
-        good = ok & lay.feasible(z, space) & jnp.all(jnp.isfinite(r))
-        return jnp.where(good, r, jnp.inf)
+        return r, ok & lay.feasible(z, space)
 
-    @jax.jit
-    def measure(zs, problem):  # (n, n_cases, n_dofs) per-entry ratios, inf where unusable
-        return jax.lax.map(lambda z: ratios_of(z, problem), zs)
-
-    @jax.jit
-    def steer(zs, corr, lr, problem):  # Adam on the corrected analytic ratios, per candidate
-        def one(x0, c):
-            def true_cost(z):
-                return jnp.max(c * ratios_of(z, problem))
-
-            def smooth_cost(z):
-                r, _ = ec.entry_ratios(lay.decode(z, space, 0), problem.entry, against)
-                return ec.SOFT_MAX_TAU * jax.nn.logsumexp(c * r / ec.SOFT_MAX_TAU)
-
-            init, update = make_refiner(true_cost, smooth_cost, lower, upper, optax.adam(lr))
-            s, _ = jax.lax.scan(lambda st_, _: update(st_), init(x0), None, length=polish_steps)
-            return s.best_position
-
-        return jax.vmap(one)(zs, corr)
-
-    def worst(r):
-        return np.max(np.asarray(r).reshape(n, -1), axis=1)
-
-    cands = starts
-    r_mc = r_best = measure(cands, polish)
-    best_v = worst(r_mc)
-    evaluations += n
-    if polish_steps > 0:
-        for k in range(int(polish_rounds)):
-            corr = r_mc / measure(cands, screen)
-            corr = jnp.where(jnp.isfinite(corr) & (corr > 0), corr, 1.0)
-            moved = steer(cands, corr, learning_rate * STEP_DECAY ** k, screen)
-            r_mc = measure(moved, polish)
-            v = worst(r_mc)
-            evaluations += n * (1 + int(polish_steps) + 1)
-            better = jnp.asarray(v < best_v)
-            cands = jnp.where(better[:, None], moved, cands)
-            r_mc = jnp.where(better[:, None, None], r_mc, r_best)
-            best_v = np.where(np.asarray(better), v, best_v)
-            r_best = r_mc
-
-    decided = worst(measure(cands, decide))
-    i = int(np.argmin(decided))
-    best_z = cands[i]
-    return PlacementResult(sites=lay.decode(best_z, space, 0), z=best_z, value=float(decided[i]),
-                           choice=0, pso_value=float(screened[i]), polish_value=float(best_v[i]),
-                           history=np.asarray(res.history), iterations=iterations,
-                           evaluations=evaluations + n, seconds=time.perf_counter() - t0,
-                           reached=False)
+    out = cp.polish_and_decide(ratios_of, starts, lower, upper, screen, polish, decide,
+                               polish_steps=polish_steps, polish_rounds=polish_rounds,
+                               learning_rate=learning_rate, tau=ec.SOFT_MAX_TAU)
+    evaluations += out.evaluations
+    i = int(np.argmin(out.decided))
+    best_z = out.z[i]
+    return PlacementResult(sites=lay.decode(best_z, space, 0), z=best_z,
+                           value=float(out.decided[i]), choice=0, pso_value=float(screened[i]),
+                           polish_value=float(out.polished[i]), history=np.asarray(res.history),
+                           iterations=iterations, evaluations=evaluations,
+                           seconds=time.perf_counter() - t0, reached=False)
