@@ -91,6 +91,19 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
         assert s["p95"] == max(p[d]["p95"] for p in rob["per_load"])
 
 
+def test_place_with_free_angles_keeps_them_in_their_bounds(model, capsys):
+    assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
+                 "--baseline", "C3", "--beta", "free", "--beta-bounds", "0,60", "--against",
+                 "dof", "--json", *SMALL]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["criteria"]["beta"] == "free" and out["criteria"]["against"] == "dof"
+    assert all(-1e-9 <= r[3] <= 60 + 1e-9 for r in out["layout"])
+    assert out["best"] <= 1.0 + 1e-12  # C3 (0 and 45 deg) is a start
+    assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
+                 "--beta", "free", "--beta-bounds", "60,10"]) == 2
+    assert "--beta-bounds" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("rows, match", [([[2, 0.5, 0.0, 0.0]], "member 2, which does not exist"),
                                          ([[1, 1.5, 0.0, 0.0]], "outside its member 1")])
 def test_layouts_off_the_frame_are_refused(model, tmp_path, capsys, rows, match):

@@ -14,6 +14,7 @@ from jifem.inverse import cantilever_inverse_frame, wing_inverse_frame
 from jifem.placement import entry_criterion as ec
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_layout as fl
+from jifem.placement import layout as lay
 
 
 def test_count_splits_enumerate_every_assignment_exactly():
@@ -25,9 +26,11 @@ def test_count_splits_enumerate_every_assignment_exactly():
         fl.count_splits(20, [8, 8, 8])
 
 
-def test_decoded_layouts_never_leave_their_members():
+@pytest.mark.parametrize("free_beta", [False, True])
+def test_decoded_layouts_never_leave_their_members(free_beta):
     inv = wing_inverse_frame().frame
-    spaces = fl.frame_spaces(inv, "end", 20, x_bounds_over_L=[(0.1, 0.9), (0.2, 0.8), (0.0, 1.0)])
+    spaces = fl.frame_spaces(inv, "end", 20, x_bounds_over_L=[(0.1, 0.9), (0.2, 0.8), (0.0, 1.0)],
+                             free_beta=free_beta, beta_bounds_deg=(10.0, 80.0))
     assert len(spaces) == 6
     L = np.asarray(spaces[0].length)
     for space in spaces:
@@ -41,12 +44,46 @@ def test_decoded_layouts_never_leave_their_members():
         lo_x, up_x = np.asarray(space.x_bounds)[space.site_group()].T
         assert np.all(x >= lo_x - 1e-9) and np.all(x <= up_x + 1e-9)
         assert np.all(x >= 0) and np.all(x <= L[space.site_group()])
-        tilted = np.asarray(sites.beta[0]) > 0
-        assert tilted.sum() == 3  # one per member
+        beta = np.rad2deg(np.asarray(sites.beta))
+        if free_beta:
+            assert space.n_dims == 3 * space.n_sites
+            assert np.all(beta >= 10.0 - 1e-9) and np.all(beta <= 80.0 + 1e-9)
+            inside = jax.random.uniform(jax.random.key(4), (space.n_dims,), minval=lo, maxval=up)
+            back = fl.encode(fl.decode(inside, space), space)
+            np.testing.assert_allclose(np.asarray(back), np.asarray(inside), rtol=1e-12)
+        else:
+            assert (beta[0] > 0).sum() == 3  # one tilted per member
     rows = fl.layout_rows(fl.decode(lo, spaces[0]), inv)
     assert [r[0] for r in rows] == spaces[0].site_member().tolist()
     back = fl.sites_from_rows(rows, inv)
     np.testing.assert_allclose(np.asarray(back.x), np.asarray(fl.decode(lo, spaces[0]).x))
+
+
+def test_one_member_free_beta_frame_is_the_tube_space_and_criterion():
+    inv = cantilever_inverse_frame()
+    (space,) = fl.frame_spaces(inv, "end", 6, free_beta=True, beta_bounds_deg=(0.0, 90.0))
+    tube = lay.layout_space(6, free_beta=True)
+    for a, b in zip(fl.bounds(space), lay.bounds(tube)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12)
+    lo, up = lay.bounds(tube)
+    z = jax.random.uniform(jax.random.key(8), (tube.n_dims,), minval=lo, maxval=up)
+    frame_sites, tube_sites = fl.decode(z, space), lay.decode(z, tube)
+    for f in ("x", "theta", "beta", "member"):
+        np.testing.assert_array_equal(np.asarray(getattr(frame_sites, f)),
+                                      np.asarray(getattr(tube_sites, f)))
+    n_el = 10
+    fine = paper_cantilever(n_el)
+    prob = fc.frame_problem(inv, "end", [(0, paper.LENGTH)], fine,
+                            [cantilever_loads(fine, c) for c in "ABC"], "ABC")
+    fm = fc.frame_model(prob, space.site_member())
+    em = ec.entry_model(jax.random.key(0), "end", 6, estimator="analytic", dofs=(0, 1, 2),
+                        n_elements=n_el)
+    stat, ok = jax.jit(fc.rmsd_statistics)(frame_sites, fm)
+    ref, ok_ref = jax.jit(ec.entry_statistics)(tube_sites, em)
+    assert bool(ok) and bool(ok_ref)
+    np.testing.assert_allclose(np.asarray(stat), np.asarray(ref), rtol=1e-6)
+    c3 = paper.layout_sites("C3")  # the rule's angles lie in [0, 90]: the baseline is a start
+    assert fl.encode(c3, space) is not None
 
 
 @pytest.mark.parametrize("row, match", [([3, 0.5, 0, 0], "member 3, which does not exist"),
@@ -98,6 +135,14 @@ def test_frame_ratio_is_one_at_the_baseline_and_differentiable():
     fm = fc.frame_model(prob, np.asarray(base.member), jax.random.key(2), estimator="montecarlo",
                         n_draws=8, baseline=base)
     assert float(jax.jit(fc.worst_ratio)(base, fm)) == pytest.approx(1.0, rel=1e-9)
+    # Against the baseline's worst load case per dof: 1 at the baseline's own worst entries.
+    fd = fc.frame_model(prob, np.asarray(base.member), jax.random.key(2), estimator="montecarlo",
+                        n_draws=8, baseline=base, against="dof")
+    r, _ = jax.jit(fc.entry_ratios)(base, fd)
+    np.testing.assert_allclose(np.max(np.asarray(r), axis=0), 1.0, rtol=1e-9)
+    assert np.all(np.asarray(r) <= 1.0 + 1e-12)
+    with pytest.raises(ValueError, match="against"):
+        fc.frame_model(prob, np.asarray(base.member), baseline=base, against="load")
     g = jax.jit(jax.grad(lambda x: fc.soft_worst_ratio(
         type(base)(x=x, theta=base.theta, beta=base.beta, member=base.member), fm)))(base.x)
     assert np.all(np.isfinite(np.asarray(g))) and np.any(np.asarray(g) != 0)

@@ -58,3 +58,15 @@ def compile_seconds() -> float:
         jax.monitoring.register_event_duration_secs_listener(listen)
         _listening[0] = True
     return _compile_seconds[0]
+
+
+def beta_bounds_arg(text: str) -> tuple[float, float]:
+    """(lower, upper) degrees of --beta-bounds "LO,HI"; refused unless -90 <= LO < HI <= 90."""
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--beta-bounds must be two numbers LO,HI in degrees, "
+                         f"got {text!r}") from None
+    if not -90.0 <= lo < hi <= 90.0:
+        raise ValueError(f"--beta-bounds must satisfy -90 <= LO < HI <= 90 deg, got {text!r}")
+    return lo, hi

@@ -9,15 +9,16 @@ import time
 import jax
 import numpy as np
 
-from jifem.cli._common import format_table, print_json
+from jifem.cli._common import beta_bounds_arg, format_table, print_json
 from jifem.inverse.model_file import load_model
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_layout as fl
 from jifem.placement import frame_setup as fs
-from jifem.placement.frame_search import place_frame
+from jifem.placement.frame_search import N_CANDIDATES, place_frame
 from jifem.studies.frame import DOFS, frame_robustness, summarize
 
-#: Frame search defaults, per member assignment.
+#: Frame search defaults, per member assignment (refine: Adam steps per round of the corrected
+#: polish, --rounds rounds).
 FRAME_DEFAULTS = dict(swarms=2, particles=24, iterations=40, refine=40)
 
 
@@ -35,11 +36,16 @@ def add_model_arguments(p, place: bool) -> None:
         p.add_argument("--x-bounds", default="0.2,0.8",
                        help="--model: axial bounds of every member, fractions of its L "
                             "(default 0.2,0.8, the paper's)")
+        p.add_argument("--against", choices=fc.AGAINST, default="entry",
+                       help="--model: divide each load case's p95 RMSD of u, v, w by the "
+                            "baseline's same entry (entry, default) or by the baseline's worst "
+                            "load case of that dof (dof: the worst load step's error against "
+                            "the baseline's worst)")
 
 
 def _rows_table(rows):
     return format_table(["member", "x/L", "theta (deg)", "beta (deg)"],
-                        [[r[0], f"{r[1]:.4f}", f"{r[2]:.2f}", f"{r[3]:.0f}"] for r in rows])
+                        [[r[0], f"{r[1]:.4f}", f"{r[2]:.2f}", f"{r[3]:.2f}"] for r in rows])
 
 
 def run_place(args) -> int:
@@ -65,8 +71,10 @@ def run_place(args) -> int:
         xb = ()
     if len(xb) != 2:
         raise ValueError(f"--x-bounds must be two fractions lo,hi, got {args.x_bounds!r}")
+    free = args.beta == "free"
     spaces = fl.frame_spaces(model.frame, forms, args.gratings, n_tilted=args.tilted,
-                             x_bounds_over_L=xb)
+                             x_bounds_over_L=xb, free_beta=free,
+                             beta_bounds_deg=beta_bounds_arg(args.beta_bounds))
     g = FRAME_DEFAULTS
     key = jax.random.key(args.seed)
     k_search, k_report = jax.random.split(key)
@@ -75,8 +83,8 @@ def run_place(args) -> int:
                       decide_draws=args.draws,
                       n_swarms=args.swarms or g["swarms"], n_particles=args.particles or
                       g["particles"], n_iterations=args.iterations or g["iterations"],
-                      refine_steps=refine, n_refine=args.refine_particles,
-                      n_candidates=args.candidates or 12)
+                      polish_steps=refine, polish_rounds=args.rounds,
+                      n_candidates=args.candidates or N_CANDIDATES, against=args.against)
     n_rep = max(int(args.report_draws), 1)
 
     def report(sites):
@@ -95,6 +103,8 @@ def run_place(args) -> int:
     out = {"best": res.value,
            "layout": fl.layout_rows(res.sites, model.frame),
            "criteria": {"worst_ratio_decided": res.value, "worst_ratio_analytic": res.screened,
+                        "worst_ratio_polished": res.polished, "against": args.against,
+                        "beta": args.beta,
                         "p95_ratio_to_baseline": ratio, "baseline": b,
                         "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in DOFS},
                         "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in DOFS},
@@ -110,7 +120,7 @@ def run_place(args) -> int:
           f"{model.frame.n_members} members (counts {list(res.space.counts)}, forms "
           f"{list(forms)}), against {b} repeated; seed {args.seed}")
     print(f"best worst ratio {res.value:.4g} ({args.draws} deciding draws; analytic "
-          f"{res.screened:.4g})")
+          f"{res.screened:.4g}; against the baseline's {args.against}; beta {args.beta})")
     print(_rows_table(out["layout"]))
     print(format_table(["dof", "p95 RMSD found (mm)", f"p95 RMSD {b} (mm)", "ratio"],
                        [[d, f"{found['rmsd'][d]['p95']:.4g}", f"{ref['rmsd'][d]['p95']:.4g}",

@@ -37,7 +37,8 @@ import numpy as np
 
 from jifem import paper
 from jifem.cli import _distributed
-from jifem.cli._common import compile_seconds, format_table, json_units, print_json
+from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
+                               print_json)
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_place as run_frame_place
 from jifem.layout_file import resolve_layout
@@ -216,7 +217,7 @@ def run(args) -> int:
     k_search, k_draws, k_report = jax.random.split(key, 3)
     space = lay.layout_space(m, min_spacing=args.min_spacing, n_tilted=args.tilted,
                              free_beta=args.beta == "free",
-                             beta_bounds_deg=_beta_bounds(args.beta_bounds))
+                             beta_bounds_deg=beta_bounds_arg(args.beta_bounds))
     entries = robust_values = None
     report_draws = args.report_draws
     if report_draws is None:
@@ -307,18 +308,6 @@ def run(args) -> int:
     print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s (search "
           f"{result.seconds:.1f} s, of which compilation {search_compile:.1f} s)")
     return 0
-
-
-def _beta_bounds(text: str) -> tuple[float, float]:
-    """(lower, upper) degrees of --beta-bounds "LO,HI"; refused unless -90 <= LO < HI <= 90."""
-    try:
-        lo, hi = (float(v) for v in text.split(","))
-    except ValueError:
-        raise ValueError(f"--beta-bounds must be two numbers LO,HI in degrees, "
-                         f"got {text!r}") from None
-    if not -90.0 <= lo < hi <= 90.0:
-        raise ValueError(f"--beta-bounds must satisfy -90 <= LO < HI <= 90 deg, got {text!r}")
-    return lo, hi
 
 
 def _robust_setup(args, m: int):

@@ -24,7 +24,10 @@ variance (2 tr C^2 + 4 b.Cb) / n^2) whose quantile is the Wilson-Hilferty one.
 
 Criteria (minimised, unit-free): :func:`worst_ratio` max_cd q_cd / q_cd(baseline), the worst
 ratio to a baseline layout (the paper's pattern repeated per section), and its soft maximum for
-gradients.
+gradients. With ``against="dof"`` every entry is divided by the baseline's worst load case of its
+dof instead, max_cd q_cd / max_c' q_c'd(baseline): for each of u, v, w the worst load case's
+statistic against the baseline's worst (the wing study's measure); then a load case whose errors
+are small for both layouts does not bind.
 """
 
 from __future__ import annotations
@@ -52,6 +55,9 @@ from jifem.sensors import Sites
 ESTIMATORS = ("analytic", "montecarlo")
 #: Displacement dofs of the RMSD (global u, v, w).
 DOFS = ("u", "v", "w")
+#: What each entry's statistic is divided by: the baseline's same entry, or the baseline's worst
+#: load case of the same dof.
+AGAINST = ("entry", "dof")
 #: Temperature of the soft maximum over entries (ratios, unit-free).
 SOFT_MAX_TAU = 0.01
 
@@ -163,7 +169,8 @@ class FrameModel:
         (n_loads,), as in :class:`FrameProblem`.
       draws: fixed :class:`~jifem.perturbation.Draws` (n_draws, n_sites).
       perturbation: :class:`~jifem.perturbation.Perturbation`.
-      baseline: (n_loads, 3) the baseline layout's statistic, or None.
+      baseline: (n_loads, 3) the denominators of :func:`entry_ratios` (the baseline layout's
+        statistic per entry, or per dof its worst over the load cases, broadcast), or None.
     """
 
     estimator: str = dataclasses.field(metadata=dict(static=True))
@@ -185,7 +192,8 @@ class FrameModel:
 
 def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str = "analytic",
                 n_draws: int = 1000, quantile: float = mc.QUANTILE,
-                perturbation: pert.Perturbation | None = None, baseline=None) -> FrameModel:
+                perturbation: pert.Perturbation | None = None, baseline=None,
+                against: str = "entry") -> FrameModel:
     """A :class:`FrameModel` for layouts whose rows sit on ``site_member`` (build time).
 
     Args:
@@ -197,13 +205,17 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
       perturbation: default the paper's eq. 29.
       baseline: a baseline layout (:class:`~jifem.sensors.Sites`, grouped by member): its
         statistic per entry, same estimator and draws, is the denominator of :func:`worst_ratio`.
+      against: "entry" (each entry against the baseline's same entry) or "dof" (against the
+        baseline's worst load case of the same dof).
 
     Raises:
-      ValueError: an unknown estimator, a quantile outside (0, 1), no key for the Monte Carlo,
+      ValueError: an unknown estimator or ``against``, a quantile outside (0, 1), no key for the Monte Carlo,
         a member without enough gratings for its form, an unsolvable baseline.
     """
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    if against not in AGAINST:
+        raise ValueError(f"against must be one of {AGAINST}, got {against!r}")
     if not 0.0 < quantile < 1.0:
         raise ValueError(f"quantile must lie in (0, 1), got {quantile}")
     if estimator == "montecarlo" and key is None:
@@ -237,7 +249,8 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
         stat, ok = jax.jit(rmsd_statistics)(baseline, bm)
         if not bool(ok):
             raise ValueError("the baseline layout cannot be solved with the members' forms")
-        base = stat
+        base = (stat if against == "entry"
+                else jnp.broadcast_to(jnp.max(stat, axis=0), stat.shape))
     return build(site_member, base)
 
 

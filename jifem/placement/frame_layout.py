@@ -6,7 +6,9 @@ discrete about it: which members carry gratings and how many each (the member as
 member's axial bounds and its tilt rule (the first ``n_tilted`` rows of a member sit at
 ``beta_tilted``, the others at ``beta_axial``: exact for criteria that do not depend on the row
 order within a member, as with :mod:`jifem.placement.layout`). The search vector is z = (x (n,),
-theta (n,)) with every grating's x in its own member's box.
+theta (n,)) with every grating's x in its own member's box. With ``free_beta`` (as
+:func:`jifem.placement.layout.layout_space`'s) every grating's angle is a search variable too,
+z = (x (n,), theta (n,), beta (n,)) with beta in ``beta_bounds``, and there is no tilt rule.
 
 The member assignment is discrete and handled exactly: :func:`count_splits` enumerates every
 vector of counts per member (each at least its minimum, summing to the total) and
@@ -45,7 +47,10 @@ class FrameSpace:
       length: (n_carrying,) member lengths L, mm.
       x_bounds: (n_carrying, 2) axial bounds of each carrying member, mm.
       theta_bounds: (2,) circumferential bounds, rad.
-      beta_tilted, beta_axial: the two grating angles, rad.
+      beta_tilted, beta_axial: the two grating angles, rad (unused with ``free_beta``).
+      free_beta: every grating's angle is a search variable in ``beta_bounds`` (static;
+        ``n_tilted`` is then all zeros).
+      beta_bounds: (2,) bounds of a free angle, rad.
     """
 
     members: tuple = dataclasses.field(metadata=dict(static=True))
@@ -56,6 +61,8 @@ class FrameSpace:
     theta_bounds: Array
     beta_tilted: Array
     beta_axial: Array
+    free_beta: bool = dataclasses.field(default=False, metadata=dict(static=True))
+    beta_bounds: Array | None = None
 
     @property
     def n_sites(self) -> int:
@@ -63,7 +70,7 @@ class FrameSpace:
 
     @property
     def n_dims(self) -> int:
-        return 2 * self.n_sites
+        return (3 if self.free_beta else 2) * self.n_sites
 
     def site_member(self) -> np.ndarray:
         """(n_sites,) inverse member of every row (numpy)."""
@@ -111,7 +118,8 @@ def _per_member(value, members, name, cast):
 def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_counts=None,
                  max_counts=None, x_bounds_over_L=(0.2, 0.8),
                  theta_bounds_deg=(-180.0, 180.0), n_tilted=1, beta_tilted_deg: float = 45.0,
-                 beta_axial_deg: float = 0.0) -> list[FrameSpace]:
+                 beta_axial_deg: float = 0.0, free_beta: bool = False,
+                 beta_bounds_deg=(0.0, 90.0)) -> list[FrameSpace]:
     """One :class:`FrameSpace` per split of ``n_gratings`` over the carrying members.
 
     Args:
@@ -128,10 +136,13 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
       theta_bounds_deg: circumferential bounds, deg.
       n_tilted: tilted gratings per carrying member (number, sequence or dict; paper: 1).
       beta_tilted_deg, beta_axial_deg: the two grating angles, deg.
+      free_beta: search every grating's angle in ``beta_bounds_deg`` instead of the tilt rule
+        (``n_tilted`` is then ignored).
+      beta_bounds_deg: bounds of a free angle, deg (default 0 to 90).
 
     Raises:
       ValueError: an unknown member or form, bounds outside [0, 1] or inverted, a member the
-        forms need but that carries nothing, impossible counts.
+        forms need but that carries nothing, impossible counts, inverted beta bounds.
     """
     n_members = frame.n_members
     forms = (forms,) * n_members if isinstance(forms, str) else tuple(forms)
@@ -159,7 +170,11 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
     tlo, thi = theta_bounds_deg
     if not tlo < thi:
         raise ValueError(f"theta bounds must satisfy lower < upper, got {theta_bounds_deg}")
-    tilt = _per_member(n_tilted, members, "n_tilted", int)
+    blo, bhi = beta_bounds_deg
+    if free_beta and not blo < bhi:
+        raise ValueError(f"beta bounds must satisfy lower < upper, got {beta_bounds_deg}")
+    tilt = ([0] * len(members) if free_beta
+            else _per_member(n_tilted, members, "n_tilted", int))
     length = np.asarray(member_axes(frame, np)[0])[members]
     f = jnp.result_type(float)
     spaces = []
@@ -171,16 +186,19 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
             length=jnp.asarray(length, f), x_bounds=jnp.asarray(xb * length[:, None], f),
             theta_bounds=jnp.deg2rad(jnp.asarray([tlo, thi], f)),
             beta_tilted=jnp.deg2rad(jnp.asarray(beta_tilted_deg, f)),
-            beta_axial=jnp.deg2rad(jnp.asarray(beta_axial_deg, f))))
+            beta_axial=jnp.deg2rad(jnp.asarray(beta_axial_deg, f)), free_beta=bool(free_beta),
+            beta_bounds=jnp.deg2rad(jnp.asarray([blo, bhi], f))))
     return spaces
 
 
 def bounds(space: FrameSpace) -> tuple[Array, Array]:
-    """Box of z = (x (n,), theta (n,)): (lower, upper), each (2 n,); x in each row's member."""
+    """Box of z = (x (n,), theta (n,)[, beta (n,)]): (lower, upper), each (n_dims,); x in each
+    row's member (mm), theta and beta in rad."""
     g = jnp.asarray(space.site_group())
     n = space.n_sites
-    lower = jnp.concatenate([space.x_bounds[g, 0], jnp.full((n,), space.theta_bounds[0])])
-    upper = jnp.concatenate([space.x_bounds[g, 1], jnp.full((n,), space.theta_bounds[1])])
+    angles = [space.theta_bounds] + ([space.beta_bounds] if space.free_beta else [])
+    lower = jnp.concatenate([space.x_bounds[g, 0]] + [jnp.full((n,), b[0]) for b in angles])
+    upper = jnp.concatenate([space.x_bounds[g, 1]] + [jnp.full((n,), b[1]) for b in angles])
     return lower, upper
 
 
@@ -195,22 +213,27 @@ def _tilted_rows(space: FrameSpace) -> np.ndarray:
 
 def decode(z: ArrayLike, space: FrameSpace) -> Sites:
     """Sites of search vector z (jit/vmap/grad): x clipped into each row's member bounds, the
-    first ``n_tilted`` rows of each member tilted. Rows member by member, in ``space.members``
-    order."""
+    first ``n_tilted`` rows of each member tilted (with ``free_beta``: beta = z[2n:], clipped
+    into ``beta_bounds``). Rows member by member, in ``space.members`` order."""
     z = jnp.asarray(z)
     n = space.n_sites
     g = jnp.asarray(space.site_group())
     x = jnp.clip(z[:n], space.x_bounds[g, 0], space.x_bounds[g, 1])
-    beta = jnp.where(jnp.asarray(_tilted_rows(space)), space.beta_tilted, space.beta_axial)
-    return Sites(x=x, theta=z[n:], beta=beta.astype(z.dtype),
+    if space.free_beta:
+        beta = jnp.clip(z[2 * n:3 * n], space.beta_bounds[0], space.beta_bounds[1])
+    else:
+        beta = jnp.where(jnp.asarray(_tilted_rows(space)), space.beta_tilted, space.beta_axial)
+    return Sites(x=x, theta=z[n:2 * n], beta=beta.astype(z.dtype),
                  member=jnp.asarray(space.site_member()))
 
 
 def encode(sites: Sites, space: FrameSpace) -> Array | None:
     """z of a concrete layout in ``space`` (rows reordered: each member's tilted rows first), or
-    None when its counts or tilted counts per member are not the space's (numpy)."""
+    None when its counts or tilted counts per member are not the space's, or (``free_beta``) an
+    angle lies outside ``beta_bounds`` (numpy)."""
     m, beta = np.asarray(sites.member), np.asarray(sites.beta)
-    tilted = np.isclose(beta, float(space.beta_tilted))
+    tilted = (np.zeros(beta.shape, bool) if space.free_beta
+              else np.isclose(beta, float(space.beta_tilted)))
     order = []
     for mem, c, t in zip(space.members, space.counts, space.n_tilted):
         rows = np.flatnonzero(m == mem)
@@ -220,7 +243,14 @@ def encode(sites: Sites, space: FrameSpace) -> Array | None:
     if len(order) != m.size:
         return None
     order = np.asarray(order)
-    return jnp.concatenate([jnp.asarray(sites.x)[order], jnp.asarray(sites.theta)[order]])
+    parts = [jnp.asarray(sites.x)[order], jnp.asarray(sites.theta)[order]]
+    if space.free_beta:
+        lo, hi = np.asarray(space.beta_bounds)
+        eps = 1e-9
+        if np.any(beta < lo - eps) or np.any(beta > hi + eps):
+            return None
+        parts.append(jnp.asarray(sites.beta)[order])
+    return jnp.concatenate(parts)
 
 
 def layout_rows(sites: Sites, frame: Frame) -> list[list[float]]:
