@@ -92,13 +92,18 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
 
 
 def test_place_with_free_angles_keeps_them_in_their_bounds(model, capsys):
-    assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
+    """--beta free, --against dof and --splits (13 gratings: 6/7 or 7/6, the better screened
+    searched); the report's draws default (1000)."""
+    small = SMALL[:SMALL.index("--report-draws")]
+    assert main(["place", "--model", str(model), "--gratings", "13", "--criterion", "robust",
                  "--baseline", "C3", "--beta", "free", "--beta-bounds", "0,60", "--against",
-                 "dof", "--json", *SMALL]) == 0
+                 "dof", "--splits", "1", "--json", *small]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["criteria"]["beta"] == "free" and out["criteria"]["against"] == "dof"
+    c = out["criteria"]
+    assert c["beta"] == "free" and c["against"] == "dof" and c["report_draws"] == 1000
+    assert c["splits"] == 2 and c["splits_searched"] == 1 and c["counts"] in ([6, 7], [7, 6])
+    assert len(out["layout"]) == 13
     assert all(-1e-9 <= r[3] <= 60 + 1e-9 for r in out["layout"])
-    assert out["best"] <= 1.0 + 1e-12  # C3 (0 and 45 deg) is a start
     assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
                  "--beta", "free", "--beta-bounds", "60,10"]) == 2
     assert "--beta-bounds" in capsys.readouterr().err

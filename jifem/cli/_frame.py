@@ -20,6 +20,8 @@ from jifem.studies.frame import DOFS, frame_robustness, summarize
 #: Frame search defaults, per member assignment (refine: Adam steps per round of the corrected
 #: polish, --rounds rounds).
 FRAME_DEFAULTS = dict(swarms=2, particles=24, iterations=40, refine=40)
+#: Fresh draws of the report (--report-draws).
+REPORT_DRAWS = 1000
 
 
 def add_model_arguments(p, place: bool) -> None:
@@ -41,6 +43,10 @@ def add_model_arguments(p, place: bool) -> None:
                             "baseline's same entry (entry, default) or by the baseline's worst "
                             "load case of that dof (dof: the worst load step's error against "
                             "the baseline's worst)")
+        p.add_argument("--splits", type=int, default=None,
+                       help="--model: search only the N best member assignments (vectors of "
+                            "counts per member) by a short analytic screen of each (default: "
+                            "search every one)")
 
 
 def _rows_table(rows):
@@ -71,6 +77,8 @@ def run_place(args) -> int:
         xb = ()
     if len(xb) != 2:
         raise ValueError(f"--x-bounds must be two fractions lo,hi, got {args.x_bounds!r}")
+    if args.splits is not None and args.splits < 1:
+        raise ValueError(f"--splits must be >= 1, got {args.splits}")
     free = args.beta == "free"
     spaces = fl.frame_spaces(model.frame, forms, args.gratings, n_tilted=args.tilted,
                              x_bounds_over_L=xb, free_beta=free,
@@ -84,8 +92,9 @@ def run_place(args) -> int:
                       n_swarms=args.swarms or g["swarms"], n_particles=args.particles or
                       g["particles"], n_iterations=args.iterations or g["iterations"],
                       polish_steps=refine, polish_rounds=args.rounds,
-                      n_candidates=args.candidates or N_CANDIDATES, against=args.against)
-    n_rep = max(int(args.report_draws), 1)
+                      n_candidates=args.candidates or N_CANDIDATES, against=args.against,
+                      n_spaces=args.splits)
+    n_rep = max(int(REPORT_DRAWS if args.report_draws is None else args.report_draws), 1)
 
     def report(sites):
         fm = fc.frame_model(problem, np.asarray(sites.member), k_report, estimator="montecarlo",
@@ -109,6 +118,7 @@ def run_place(args) -> int:
                         "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in DOFS},
                         "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in DOFS},
                         "forms": list(forms), "counts": list(res.space.counts),
+                        "splits": len(spaces), "splits_searched": res.n_spaces,
                         "x_bounds_over_L": list(xb),
                         "report_draws": n_rep, "search_seconds": res.seconds},
            "evaluations": res.evaluations,

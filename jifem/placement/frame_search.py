@@ -39,7 +39,8 @@ class FramePlacement(NamedTuple):
         :class:`~jifem.placement.frame_layout.FrameSpace`.
       value: its Monte-Carlo worst ratio to the baseline (the decision's draws).
       screened: its analytic worst ratio. polished: its worst ratio on the polish's draws.
-      evaluations: criterion evaluations (PSO, refinement, decision).
+      n_spaces: member assignments searched (after the screen, if any).
+      evaluations: criterion evaluations (screen, PSO, polish, decision).
       seconds: wall time, compilation included.
     """
 
@@ -48,6 +49,7 @@ class FramePlacement(NamedTuple):
     value: float
     screened: float
     polished: float
+    n_spaces: int
     evaluations: int
     seconds: float
 
@@ -76,12 +78,41 @@ def _starts(key, space, screen, n_swarms, n_particles, n_iterations, n_starts, p
     return starts, screened, evaluations
 
 
+def rank_spaces(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *,
+                n_swarms: int = 1, n_particles: int = 16, n_iterations: int = 20,
+                against: str = "entry",
+                params: pso.PSOParams | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Screen member assignments cheaply: a short PSO on the analytic worst ratio per space.
+
+    Args:
+      key: PRNG key of the swarms (folded with each space's index).
+      problem, spaces, baseline, against: as in :func:`place_frame`.
+      n_swarms, n_particles, n_iterations: the short PSO's sizes per space.
+
+    Returns:
+      (order (n_spaces,) of the spaces, best first; their best analytic worst ratio (n_spaces,)
+      in ``spaces`` order; evaluations).
+    """
+    params = pso.PSOParams() if params is None else params
+    values, evaluations = [], 0
+    for i, space in enumerate(spaces):
+        screen = fc.frame_model(problem, space.site_member(), baseline=baseline, against=against)
+        _, screened, n_eval = _starts(jax.random.fold_in(key, i), space, screen, n_swarms,
+                                      n_particles, n_iterations, 1, params,
+                                      fl.encode(baseline, space))
+        values.append(float(np.min(screened)))
+        evaluations += n_eval
+    values = np.asarray(values)
+    return np.argsort(values, kind="stable"), values, evaluations
+
+
 def place_frame(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *,
                 decide_draws: int = 2000, polish_draws: int | None = None, n_swarms: int = 2,
                 n_particles: int = 24, n_iterations: int = 30,
                 polish_steps: int = cp.POLISH_STEPS, polish_rounds: int = cp.POLISH_ROUNDS,
                 n_candidates: int = N_CANDIDATES, learning_rate: float = cp.LEARNING_RATE,
-                against: str = "entry", params: pso.PSOParams | None = None) -> FramePlacement:
+                against: str = "entry", n_spaces: int | None = None,
+                params: pso.PSOParams | None = None) -> FramePlacement:
     """Search the frame layout that minimises the worst RMSD ratio to ``baseline``.
 
     Args:
@@ -100,6 +131,8 @@ def place_frame(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *
       learning_rate: Adam step of the first round, halved each round.
       against: what each entry is divided by, "entry" or "dof"
         (:func:`~jifem.placement.frame_criterion.frame_model`).
+      n_spaces: search only this many member assignments, the best by :func:`rank_spaces`'s
+        short screen (None: every one; the screen is skipped when there are no more).
 
     Returns:
       :class:`FramePlacement`.
@@ -109,6 +142,11 @@ def place_frame(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *
     k_search, k_polish, k_decide = jax.random.split(key, 3)
     polish_draws = decide_draws if polish_draws is None else polish_draws
     best, evaluations = None, 0
+    spaces = list(spaces)
+    if n_spaces is not None and len(spaces) > n_spaces:
+        order, _, evaluations = rank_spaces(jax.random.fold_in(k_search, len(spaces)), problem,
+                                            spaces, baseline, against=against, params=params)
+        spaces = [spaces[i] for i in sorted(order[:max(int(n_spaces), 1)])]
     for i, space in enumerate(spaces):
         member = space.site_member()
         screen = fc.frame_model(problem, member, baseline=baseline, against=against)
@@ -135,5 +173,5 @@ def place_frame(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *
                     float(jax.jit(fc.worst_ratio)(sites, screen)), float(out.polished[j]))
     value, sites, space, screened, polished = best
     return FramePlacement(sites=sites, space=space, value=value, screened=screened,
-                          polished=polished, evaluations=evaluations,
+                          polished=polished, n_spaces=len(spaces), evaluations=evaluations,
                           seconds=time.perf_counter() - t0)
