@@ -109,6 +109,19 @@ def test_place_with_free_angles_keeps_them_in_their_bounds(model, capsys):
     assert "--beta-bounds" in capsys.readouterr().err
 
 
+def test_robustness_uses_the_forms_a_layout_was_searched_with(model, tmp_path):
+    from jifem.inverse.model_file import load_model
+    from jifem.studies.frame import frame_robustness
+    rows = [[m, x, th, be] for m in (0, 1) for x, th, be in
+            [(0.2, -120, 0), (0.2, 0, 0), (0.2, 120, 0), (0.5, 60, 45), (0.8, 0, 0),
+             (0.8, 45, 45), (0.8, 120, 0), (0.5, -60, 0)]]
+    f = tmp_path / "searched.json"
+    f.write_text(json.dumps({"layout": rows, "criteria": {"forms": ["distributed", "end"]}}))
+    assert frame_robustness(load_model(model), str(f), draws=8)["forms"] == ["distributed", "end"]
+    f.write_text(json.dumps({"layout": rows}))  # no record: the model's forms
+    assert frame_robustness(load_model(model), str(f), draws=8)["forms"] == ["end", "end"]
+
+
 @pytest.mark.parametrize("rows, match", [([[2, 0.5, 0.0, 0.0]], "member 2, which does not exist"),
                                          ([[1, 1.5, 0.0, 0.0]], "outside its member 1")])
 def test_layouts_off_the_frame_are_refused(model, tmp_path, capsys, rows, match):

@@ -143,6 +143,16 @@ def test_frame_ratio_is_one_at_the_baseline_and_differentiable():
     assert np.all(np.asarray(r) <= 1.0 + 1e-12)
     with pytest.raises(ValueError, match="against"):
         fc.frame_model(prob, np.asarray(base.member), baseline=base, against="load")
+    # A baseline in its own form (C4, distributed) against layouts fitted in the end form.
+    c4, _ = section_sites("C4", inv.frame)
+    prob_d = fc.frame_problem(inv.frame, "distributed", _eval_points(inv), wing.frame,
+                              [wing_loads(wing, "tip", 2.0), wing_loads(wing, "distributed", 3.0)])
+    mixed = fc.frame_model(prob, np.asarray(c4.member), jax.random.key(2),
+                           estimator="montecarlo", n_draws=8, baseline=c4, baseline_problem=prob_d)
+    own = fc.frame_model(prob_d, np.asarray(c4.member), jax.random.key(2),
+                         estimator="montecarlo", n_draws=8)
+    np.testing.assert_allclose(np.asarray(mixed.baseline),
+                               np.asarray(jax.jit(fc.rmsd_statistics)(c4, own)[0]), rtol=1e-12)
     g = jax.jit(jax.grad(lambda x: fc.soft_worst_ratio(
         type(base)(x=x, theta=base.theta, beta=base.beta, member=base.member), fm)))(base.x)
     assert np.all(np.isfinite(np.asarray(g))) and np.any(np.asarray(g) != 0)

@@ -69,8 +69,11 @@ def run_place(args) -> int:
         raise ValueError("--model needs a --baseline layout to beat (C1..C4, a file or 'paper')")
     if b == "paper":
         b = "C4" if all(f == "distributed" for f in forms) else "C3"
-    _, base, _ = fs.resolve_frame_layout(b, model)
+    _, base, base_form = fs.resolve_frame_layout(b, model)
     problem = fs.model_problem(model, forms)
+    # The baseline in its own forms (C4: distributed), whatever --forms the layouts get.
+    fb = fs.layout_forms(model, base, base_form)
+    pb = problem if tuple(fb) == tuple(problem.forms) else fs.model_problem(model, fb)
     try:
         xb = tuple(float(v) for v in args.x_bounds.split(","))
     except ValueError:
@@ -93,7 +96,7 @@ def run_place(args) -> int:
                       g["particles"], n_iterations=args.iterations or g["iterations"],
                       polish_steps=refine, polish_rounds=args.rounds,
                       n_candidates=args.candidates or N_CANDIDATES, against=args.against,
-                      n_spaces=args.splits)
+                      n_spaces=args.splits, baseline_problem=pb)
     n_rep = max(int(REPORT_DRAWS if args.report_draws is None else args.report_draws), 1)
 
     def report(sites):
@@ -102,9 +105,7 @@ def run_place(args) -> int:
         return np.asarray(jax.jit(fc.rmsd_draws)(sites, fm)[0])
 
     found, ref = summarize(report(res.sites), problem.load_names), None
-    # The baseline on the same fresh draws (its own forms if they differ).
-    fb = fs.layout_forms(model, base, None if args.forms is None else args.forms)
-    pb = problem if tuple(fb) == tuple(problem.forms) else fs.model_problem(model, fb)
+    # The baseline on the same fresh draws, in its own forms.
     fmb = fc.frame_model(pb, np.asarray(base.member), k_report, estimator="montecarlo",
                          n_draws=n_rep)
     ref = summarize(np.asarray(jax.jit(fc.rmsd_draws)(base, fmb)[0]), problem.load_names)
@@ -117,7 +118,8 @@ def run_place(args) -> int:
                         "p95_ratio_to_baseline": ratio, "baseline": b,
                         "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in DOFS},
                         "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in DOFS},
-                        "forms": list(forms), "counts": list(res.space.counts),
+                        "forms": list(forms), "baseline_forms": list(fb),
+                        "counts": list(res.space.counts),
                         "splits": len(spaces), "splits_searched": res.n_spaces,
                         "x_bounds_over_L": list(xb),
                         "report_draws": n_rep, "search_seconds": res.seconds},

@@ -193,7 +193,8 @@ class FrameModel:
 def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str = "analytic",
                 n_draws: int = 1000, quantile: float = mc.QUANTILE,
                 perturbation: pert.Perturbation | None = None, baseline=None,
-                against: str = "entry") -> FrameModel:
+                against: str = "entry",
+                baseline_problem: FrameProblem | None = None) -> FrameModel:
     """A :class:`FrameModel` for layouts whose rows sit on ``site_member`` (build time).
 
     Args:
@@ -207,6 +208,9 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
         statistic per entry, same estimator and draws, is the denominator of :func:`worst_ratio`.
       against: "entry" (each entry against the baseline's same entry) or "dof" (against the
         baseline's worst load case of the same dof).
+      baseline_problem: the problem the baseline is evaluated on, when its forms differ from
+        ``problem``'s (e.g. C4 in the distributed form against layouts fitted in the end form);
+        the same structure, load cases and points. Default ``problem``.
 
     Raises:
       ValueError: an unknown estimator or ``against``, a quantile outside (0, 1), no key for the Monte Carlo,
@@ -222,7 +226,7 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
         raise ValueError("the Monte-Carlo estimator needs a PRNG key")
     key = jax.random.key(0) if key is None else key
 
-    def build(member, base):
+    def build(member, base, problem=problem):
         member = np.asarray(member, np.int32)
         if np.any(np.diff(member) < 0):
             raise ValueError("frame layouts must list their rows grouped by member, in order")
@@ -245,7 +249,8 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
 
     base = None
     if baseline is not None:
-        bm = build(np.asarray(baseline.member), None)
+        bm = build(np.asarray(baseline.member), None,
+                   problem if baseline_problem is None else baseline_problem)
         stat, ok = jax.jit(rmsd_statistics)(baseline, bm)
         if not bool(ok):
             raise ValueError("the baseline layout cannot be solved with the members' forms")

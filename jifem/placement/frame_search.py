@@ -80,13 +80,13 @@ def _starts(key, space, screen, n_swarms, n_particles, n_iterations, n_starts, p
 
 def rank_spaces(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *,
                 n_swarms: int = 1, n_particles: int = 16, n_iterations: int = 20,
-                against: str = "entry",
+                against: str = "entry", baseline_problem: fc.FrameProblem | None = None,
                 params: pso.PSOParams | None = None) -> tuple[np.ndarray, np.ndarray, int]:
     """Screen member assignments cheaply: a short PSO on the analytic worst ratio per space.
 
     Args:
       key: PRNG key of the swarms (folded with each space's index).
-      problem, spaces, baseline, against: as in :func:`place_frame`.
+      problem, spaces, baseline, against, baseline_problem: as in :func:`place_frame`.
       n_swarms, n_particles, n_iterations: the short PSO's sizes per space.
 
     Returns:
@@ -96,7 +96,8 @@ def rank_spaces(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *
     params = pso.PSOParams() if params is None else params
     values, evaluations = [], 0
     for i, space in enumerate(spaces):
-        screen = fc.frame_model(problem, space.site_member(), baseline=baseline, against=against)
+        screen = fc.frame_model(problem, space.site_member(), baseline=baseline, against=against,
+                                baseline_problem=baseline_problem)
         _, screened, n_eval = _starts(jax.random.fold_in(key, i), space, screen, n_swarms,
                                       n_particles, n_iterations, 1, params,
                                       fl.encode(baseline, space))
@@ -112,6 +113,7 @@ def place_frame(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *
                 polish_steps: int = cp.POLISH_STEPS, polish_rounds: int = cp.POLISH_ROUNDS,
                 n_candidates: int = N_CANDIDATES, learning_rate: float = cp.LEARNING_RATE,
                 against: str = "entry", n_spaces: int | None = None,
+                baseline_problem: fc.FrameProblem | None = None,
                 params: pso.PSOParams | None = None) -> FramePlacement:
     """Search the frame layout that minimises the worst RMSD ratio to ``baseline``.
 
@@ -133,6 +135,8 @@ def place_frame(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *
         (:func:`~jifem.placement.frame_criterion.frame_model`).
       n_spaces: search only this many member assignments, the best by :func:`rank_spaces`'s
         short screen (None: every one; the screen is skipped when there are no more).
+      baseline_problem: the problem the baseline is evaluated on when its forms differ from
+        ``problem``'s (:func:`~jifem.placement.frame_criterion.frame_model`).
 
     Returns:
       :class:`FramePlacement`.
@@ -145,15 +149,17 @@ def place_frame(key: Array, problem: fc.FrameProblem, spaces, baseline: Sites, *
     spaces = list(spaces)
     if n_spaces is not None and len(spaces) > n_spaces:
         order, _, evaluations = rank_spaces(jax.random.fold_in(k_search, len(spaces)), problem,
-                                            spaces, baseline, against=against, params=params)
+                                            spaces, baseline, against=against, params=params,
+                                            baseline_problem=baseline_problem)
         spaces = [spaces[i] for i in sorted(order[:max(int(n_spaces), 1)])]
     for i, space in enumerate(spaces):
         member = space.site_member()
-        screen = fc.frame_model(problem, member, baseline=baseline, against=against)
+        kw = dict(baseline=baseline, against=against, baseline_problem=baseline_problem)
+        screen = fc.frame_model(problem, member, **kw)
         polish = fc.frame_model(problem, member, k_polish, estimator="montecarlo",
-                                n_draws=polish_draws, baseline=baseline, against=against)
+                                n_draws=polish_draws, **kw)
         decide = fc.frame_model(problem, member, k_decide, estimator="montecarlo",
-                                n_draws=decide_draws, baseline=baseline, against=against)
+                                n_draws=decide_draws, **kw)
         starts, screened, n_eval = _starts(jax.random.fold_in(k_search, i), space, screen,
                                            n_swarms, n_particles, n_iterations, n_candidates,
                                            params, fl.encode(baseline, space))

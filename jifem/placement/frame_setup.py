@@ -4,6 +4,7 @@ evaluation points (:mod:`jifem.inverse.model_forward`) as a
 
 from __future__ import annotations
 
+import json
 import pathlib
 
 import numpy as np
@@ -63,10 +64,25 @@ def layout_forms(model, sites, forms=None) -> tuple:
     return tuple(f if counts[m] >= FORMS[f] else "end" for m, f in enumerate(model.forms))
 
 
-def resolve_frame_layout(layout: str, model) -> tuple[str, object, str | None]:
-    """(label, sites grouped by member, pattern form or None) of ``--layout``: "C1".."C4" (the
-    pattern repeated per member) or a file of rows [member, x_over_L, theta_deg, beta_deg] (the
-    JSON ``jifem place --model --json`` prints, or CSV).
+def _file_forms(path: str, n_members: int) -> tuple | None:
+    """The forms a ``jifem place --model --json`` file was searched with (its criteria's
+    "forms", one per inverse member), or None (CSV, other JSON)."""
+    try:
+        obj = json.loads(pathlib.Path(path).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    forms = obj.get("criteria", {}).get("forms") if isinstance(obj, dict) else None
+    if (isinstance(forms, list) and len(forms) == n_members
+            and all(f in FORMS for f in forms)):
+        return tuple(forms)
+    return None
+
+
+def resolve_frame_layout(layout: str, model) -> tuple[str, object, str | tuple | None]:
+    """(label, sites grouped by member, forms or None) of ``--layout``: "C1".."C4" (the pattern
+    repeated per member, and its form) or a file of rows [member, x_over_L, theta_deg,
+    beta_deg] (the JSON ``jifem place --model --json`` prints, with the forms per member it was
+    searched with, or CSV: None).
 
     Raises:
       ValueError: an unknown name, a member index that does not exist, a grating outside its
@@ -79,4 +95,5 @@ def resolve_frame_layout(layout: str, model) -> tuple[str, object, str | None]:
         raise FileNotFoundError(f"layout {layout!r}: neither a Table 1 name "
                                 f"({', '.join(sorted(paper.LAYOUTS))}) nor a file")
     rows = read_layout_file(layout, width=4)
-    return layout, fl.sort_by_member(fl.sites_from_rows(rows, model.frame, layout)), None
+    sites = fl.sort_by_member(fl.sites_from_rows(rows, model.frame, layout))
+    return layout, sites, _file_forms(layout, model.frame.n_members)
