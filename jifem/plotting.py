@@ -219,8 +219,9 @@ def plot_frame_layouts(segments: np.ndarray, layouts: Mapping[str, tuple], span_
         c = f"C{k}"
         ax.scatter(x, np.full_like(np.asarray(x, float), offs[k]), marker=marks[k % 4], s=18,
                    color=c, label=name, zorder=3)
-        axes[1].scatter(x, th, marker=marks[k % 4], s=np.where(be > 1, 50, 18), color=c,
-                        label=f"{name} (large: 45 deg)", alpha=0.8)
+        size = 18 + 62 * np.clip(np.abs(be), 0, 90) / 90  # 0 deg: 18, 45: 49, 90: 80
+        axes[1].scatter(x, th, marker=marks[k % 4], s=size, color=c,
+                        label=f"{name} (size: |beta|, 0-90 deg)", alpha=0.8)
     ax.set_ylabel("z (mm)")
     ax.set_title(title or "gratings on the frame (plan view)")
     ax.legend(fontsize=8, loc="upper right")
