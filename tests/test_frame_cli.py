@@ -91,6 +91,37 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
         assert s["p95"] == max(p[d]["p95"] for p in rob["per_load"])
 
 
+def test_place_with_free_angles_keeps_them_in_their_bounds(model, capsys):
+    """--beta free, --against dof and --splits (13 gratings: 6/7 or 7/6, the better screened
+    searched); the report's draws default (1000)."""
+    small = SMALL[:SMALL.index("--report-draws")]
+    assert main(["place", "--model", str(model), "--gratings", "13", "--criterion", "robust",
+                 "--baseline", "C3", "--beta", "free", "--beta-bounds", "0,60", "--against",
+                 "dof", "--splits", "1", "--json", *small]) == 0
+    out = json.loads(capsys.readouterr().out)
+    c = out["criteria"]
+    assert c["beta"] == "free" and c["against"] == "dof" and c["report_draws"] == 1000
+    assert c["splits"] == 2 and c["splits_searched"] == 1 and c["counts"] in ([6, 7], [7, 6])
+    assert len(out["layout"]) == 13
+    assert all(-1e-9 <= r[3] <= 60 + 1e-9 for r in out["layout"])
+    assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
+                 "--beta", "free", "--beta-bounds", "60,10"]) == 2
+    assert "--beta-bounds" in capsys.readouterr().err
+
+
+def test_robustness_uses_the_forms_a_layout_was_searched_with(model, tmp_path):
+    from jifem.inverse.model_file import load_model
+    from jifem.studies.frame import frame_robustness
+    rows = [[m, x, th, be] for m in (0, 1) for x, th, be in
+            [(0.2, -120, 0), (0.2, 0, 0), (0.2, 120, 0), (0.5, 60, 45), (0.8, 0, 0),
+             (0.8, 45, 45), (0.8, 120, 0), (0.5, -60, 0)]]
+    f = tmp_path / "searched.json"
+    f.write_text(json.dumps({"layout": rows, "criteria": {"forms": ["distributed", "end"]}}))
+    assert frame_robustness(load_model(model), str(f), draws=8)["forms"] == ["distributed", "end"]
+    f.write_text(json.dumps({"layout": rows}))  # no record: the model's forms
+    assert frame_robustness(load_model(model), str(f), draws=8)["forms"] == ["end", "end"]
+
+
 @pytest.mark.parametrize("rows, match", [([[2, 0.5, 0.0, 0.0]], "member 2, which does not exist"),
                                          ([[1, 1.5, 0.0, 0.0]], "outside its member 1")])
 def test_layouts_off_the_frame_are_refused(model, tmp_path, capsys, rows, match):
