@@ -9,7 +9,8 @@ Measured per layout, on a batch of random layouts (one tilted row), float64:
   tangent) against the same with ``jnp.linalg.eigvals`` (JAX's derivative rule): the baseline.
 - ``qp``: ``jifem.optim.maxmin.dual_weights`` (unrolled Cholesky of the Newton systems'
   positive definite block) against the same interior-point iterations with a dense
-  ``jnp.linalg.solve`` of the whole Newton system (the previous version): the baseline. Inputs: the 12 closest pairs and their gradients at the random layouts.
+  ``jnp.linalg.solve`` of the whole Newton system (``newton="dense"``, the previous version):
+  the baseline. Inputs: the 12 closest pairs and their gradients at the random layouts.
 - ``step``: one whole ``maxmin_step`` (no baseline; ``ratio`` 1).
 - ``search``: a whole ``jifem place --criterion gap`` command (``SEARCH`` sizes), a second
   command with the compilation cache warm, once with jifem's derivative and once with JAX's rule
@@ -62,44 +63,6 @@ def place_command(rule: str, form: str, m: int, sizes, cache: str) -> dict:
     return json.loads(r.stdout)
 
 
-def dense_dual_weights(d, G, rho, n_iter=30):  # 30 = jifem.optim.maxmin.QP_ITERATIONS
-    """The previous QP solve: the same interior-point iterations, a dense LU of the whole
-    (k + 1) Newton system each time."""
-    import jax  # noqa: PLC0415
-    import jax.numpy as jnp  # noqa: PLC0415
-
-    k = d.shape[0]
-    H = rho * (G @ G.T)
-    scale = jnp.maximum(jnp.max(jnp.abs(H)), jnp.max(d) - jnp.min(d))
-    scale = jnp.where(scale > 0, scale, 1.0)
-    H, c = H / scale, (d - jnp.min(d)) / scale
-    one = jnp.ones((k,), d.dtype)
-    lam = one / k
-    nu = jnp.min(c + H @ lam) - 1.0
-    s = c + H @ lam - nu
-
-    def body(_, carry):
-        lam, nu, s = carry
-        mu = jnp.dot(lam, s) / k
-        r_d = H @ lam + c - nu - s
-        r_p = jnp.sum(lam) - 1.0
-        r_c = lam * s - 0.1 * mu
-        K = jnp.zeros((k + 1, k + 1), d.dtype)
-        K = K.at[:k, :k].set(H + jnp.diag(s / lam)).at[:k, k].set(-one).at[k, :k].set(one)
-        sol = jnp.linalg.solve(K, jnp.concatenate([-r_d - r_c / lam, -r_p[None]]))
-        dlam, dnu = sol[:k], sol[k]
-        ds = (-r_c - s * dlam) / lam
-
-        def most(v, dv):
-            return jnp.min(jnp.where(dv < 0, -v / jnp.where(dv < 0, dv, -1.0), jnp.inf))
-
-        a = jnp.minimum(1.0, 0.99 * jnp.minimum(most(lam, dlam), most(s, ds)))
-        return lam + a * dlam, nu + a * dnu, s + a * ds
-
-    lam, _, _ = jax.lax.fori_loop(0, n_iter, body, (lam, nu, jnp.maximum(s, 1e-3)))
-    return lam / jnp.sum(lam)
-
-
 def main(argv=None) -> int:
     args = C.parser(__doc__.splitlines()[0]).parse_args(argv)
     jax = C.setup_jax()
@@ -145,18 +108,21 @@ def main(argv=None) -> int:
         G_a = jnp.take_along_axis(G, idx[..., None], axis=1) * (upper - lower)
         rho = jnp.full((B,), 1e-3)
         new = jax.jit(jax.vmap(mm.dual_weights))
-        old = jax.jit(jax.vmap(dense_dual_weights))
+        old = jax.jit(jax.vmap(lambda d, G, r: mm.dual_weights(d, G, r, newton="dense")))
         c_n, t_n, lam_n = C.time_jax(lambda: new(d_a, G_a, rho), repeats, min_time=0.2)
         c_d, t_d, lam_d = C.time_jax(lambda: old(d_a, G_a, rho), repeats, min_time=0.2)
         def qp_value(lam):  # the weights are not unique (conjugate pairs tie): compare values
             return jnp.sum(lam * d_a, -1) + rho / 2 * jnp.sum(
                 jnp.einsum("bk,bkn->bn", lam, G_a) ** 2, -1)
 
+        # a minimisation: jifem's value above the baseline's would be jifem's error (the
+        # dense LU is the one that fails on nearly singular systems: NaN or far too high)
         ok = jnp.all(jnp.isfinite(lam_d), -1)
-        rel = jnp.abs(qp_value(lam_n) - qp_value(lam_d)) / jnp.abs(qp_value(lam_d))
+        excess = (qp_value(lam_n) - qp_value(lam_d)) / jnp.abs(qp_value(lam_d))
         rep.emit(impl="jifem-dual-weights", part="qp", form=form, batch=B, case=case,
                  median_s=t_n, compile_s=c_n, per_layout_us=1e6 * t_n / B, ratio=t_d / t_n,
-                 max_rel_value_difference=float(jnp.max(jnp.where(ok, rel, 0.0))),
+                 max_rel_excess_over_baseline=float(jnp.max(jnp.where(ok, excess, -jnp.inf))),
+                 baseline_worse=float(jnp.mean(ok & (excess < -1e-9))),
                  finite=float(jnp.mean(jnp.all(jnp.isfinite(lam_n), -1))),
                  baseline_finite=float(jnp.mean(ok)), iterations=mm.QP_ITERATIONS)
         rep.emit(impl="dense-lu", part="qp", form=form, batch=B, case=case, median_s=t_d,

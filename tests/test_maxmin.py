@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from scipy.optimize import minimize
 
 from jifem import conditioning, eig
@@ -16,9 +17,9 @@ END = registry.make_problem("end")
 SPACE6 = lay.layout_space(6)
 
 
-def _check_simplex_qp(d, G, rho):
+def _check_simplex_qp(d, G, rho, newton="cholesky"):
     """dual_weights against SLSQP on min_{lam in simplex} lam . d + rho/2 |G^T lam|^2."""
-    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho))
+    lam = np.asarray(mm.dual_weights(jnp.asarray(d), jnp.asarray(G), rho, newton=newton))
     k = d.shape[0]
     obj = lambda v: v @ d + rho / 2 * np.sum((G.T @ v) ** 2)  # noqa: E731
     ref = minimize(obj, np.ones(k) / k, method="SLSQP", bounds=[(0, 1)] * k,
@@ -28,11 +29,12 @@ def _check_simplex_qp(d, G, rho):
     assert obj(lam) <= obj(ref.x) + 1e-9 * abs(obj(ref.x))
 
 
-def test_dual_weights_solve_the_simplex_qp():
+@pytest.mark.parametrize("newton", sorted(mm.NEWTON))
+def test_dual_weights_solve_the_simplex_qp(newton):
     rng = np.random.default_rng(0)
     d = 100.0 + rng.normal(size=8) * 1e-2
     G = rng.normal(size=(8, 5)) * 400.0  # badly conditioned, as on the gap
-    _check_simplex_qp(d, G, 1e-5)
+    _check_simplex_qp(d, G, 1e-5, newton)
 
 
 def test_dual_weights_with_tied_pieces():

@@ -127,8 +127,35 @@ def _cholesky_solve(M: Array, R: Array) -> Array:
     return X
 
 
-@functools.partial(jax.jit, static_argnames=("n_iter",))
-def dual_weights(d: Array, G: Array, rho: Array, n_iter: int = QP_ITERATIONS) -> Array:
+def _dense_newton(H: Array, s: Array, lam: Array, rhs: Array, r_p: Array) -> tuple[Array, Array]:
+    """(dlam, dnu) from one LU solve of the whole (k + 1) Newton system (the former way; kept
+    as the baseline of benchmarks/bench_epigraph_step.py)."""
+    k = lam.shape[0]
+    one = jnp.ones((k,), lam.dtype)
+    K = jnp.zeros((k + 1, k + 1), lam.dtype)
+    K = K.at[:k, :k].set(H + jnp.diag(s / lam)).at[:k, k].set(-one).at[k, :k].set(one)
+    sol = jnp.linalg.solve(K, jnp.concatenate([rhs, -r_p[None]]))
+    return sol[:k], sol[k]
+
+
+def _cholesky_newton(H: Array, s: Array, lam: Array, rhs: Array, r_p: Array
+                     ) -> tuple[Array, Array]:
+    """(dlam, dnu) of [[M, -1], [1^T, 0]] [dlam; dnu] = [rhs; -r_p], M = H + S / Lam, through
+    M's Cholesky factor (two right-hand sides) and the scalar Schur complement."""
+    one = jnp.ones_like(lam)
+    ab = _cholesky_solve(H + jnp.diag(s / lam), jnp.stack([rhs, one], axis=-1))
+    a, b = ab[:, 0], ab[:, 1]
+    dnu = (-r_p - jnp.sum(a)) / jnp.sum(b)
+    return a + dnu * b, dnu
+
+
+#: Newton-system solvers of :func:`dual_weights`.
+NEWTON = {"cholesky": _cholesky_newton, "dense": _dense_newton}
+
+
+@functools.partial(jax.jit, static_argnames=("n_iter", "newton"))
+def dual_weights(d: Array, G: Array, rho: Array, n_iter: int = QP_ITERATIONS,
+                 newton: str = "cholesky") -> Array:
     """Weights lam (k,) of min_{lam in simplex} lam . d + rho/2 |G^T lam|^2.
 
     A primal-dual interior-point method with a fixed number of Newton iterations (the QP is
@@ -140,7 +167,9 @@ def dual_weights(d: Array, G: Array, rho: Array, n_iter: int = QP_ITERATIONS) ->
     Args:
       d: (k,) piece values. G: (k, n) their gradients. rho: () proximal parameter.
       n_iter: Newton iterations (static).
+      newton: "cholesky" (default) or "dense" (an LU of the whole system), static.
     """
+    solve = NEWTON[newton]
     k = d.shape[0]
     H = rho * (G @ G.T)
     scale = jnp.maximum(jnp.max(jnp.abs(H)), jnp.max(d) - jnp.min(d))
@@ -157,12 +186,7 @@ def dual_weights(d: Array, G: Array, rho: Array, n_iter: int = QP_ITERATIONS) ->
         r_d = H @ lam + c - nu - s
         r_p = jnp.sum(lam) - 1.0
         r_c = lam * s - 0.1 * mu
-        # [[M, -1], [1^T, 0]] [dlam; dnu] = [rhs; -r_p], M = H + S / Lam
-        rhs = -r_d - r_c / lam
-        ab = _cholesky_solve(H + jnp.diag(s / lam), jnp.stack([rhs, one], axis=-1))
-        a, b = ab[:, 0], ab[:, 1]
-        dnu = (-r_p - jnp.sum(a)) / jnp.sum(b)
-        dlam = a + dnu * b
+        dlam, dnu = solve(H, s, lam, -r_d - r_c / lam, r_p)
         ds = (-r_c - s * dlam) / lam
 
         def most(v, dv):
