@@ -4,6 +4,10 @@ step) of u, v, w on fresh draws (``jifem robustness --model``'s numbers), on the
 on the calibrated one (E times the fitted stiffness factor).
 
     python benchmarks/wing_placement_table.py P24.json C4 P18.json C3 [--seeds 1,2] [--draws 1000]
+
+A layout written ``FILE@spar`` is evaluated on the spar variant of each model (one inverse member
+spanning the main spar: model-spar.toml, model-spar-calibrated.toml), its baseline on the model
+itself; each seed gives both the same draws.
 """
 
 import argparse
@@ -17,6 +21,9 @@ from jifem.studies.frame import DOFS, frame_robustness  # noqa: E402
 
 MODELS = {"bare": "examples/wing-frame/model.toml",
           "calibrated": "examples/wing-frame/model-calibrated.toml"}
+#: The variants a layout may name after "@".
+VARIANTS = {"spar": {"bare": "examples/wing-frame/model-spar.toml",
+                     "calibrated": "examples/wing-frame/model-spar-calibrated.toml"}}
 
 
 def main():
@@ -33,9 +40,11 @@ def main():
     for mname in a.models.split(","):
         model = load_model(MODELS[mname])
         for f, base in zip(a.pairs[::2], a.pairs[1::2]):
+            f, _, variant = f.partition("@")
+            on = load_model(VARIANTS[variant][mname]) if variant else model
             for seed in seeds:
                 b = frame_robustness(model, base, draws=a.draws, seed=seed)
-                c = frame_robustness(model, f, draws=a.draws, seed=seed)
+                c = frame_robustness(on, f, draws=a.draws, seed=seed)
                 for r, name in ((b, f"{base} repeated"), (c, f"chosen ({f})")):
                     p = [r["rmsd"][d]["p95"] for d in DOFS]
                     ratio = [r["rmsd"][d]["p95"] / b["rmsd"][d]["p95"] for d in DOFS]

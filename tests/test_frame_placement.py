@@ -10,6 +10,7 @@ import pytest
 from jifem import paper
 from jifem.forward import cantilever_loads, paper_cantilever, wing_frame
 from jifem.forward.member_chain import member_chain, subdivide
+from jifem.frame import member_axes
 from jifem.inverse import cantilever_inverse_frame, wing_inverse_frame
 from jifem.placement import entry_criterion as ec
 from jifem.placement import frame_criterion as fc
@@ -26,13 +27,27 @@ def test_count_splits_enumerate_every_assignment_exactly():
         fl.count_splits(20, [8, 8, 8])
 
 
-@pytest.mark.parametrize("free_beta", [False, True])
-def test_decoded_layouts_never_leave_their_members(free_beta):
+def _in_segments(x, space):
+    """Whether every x lies in one of its member's allowed intervals (the pieces' bounds)."""
+    seg = np.asarray(space.x_segments)[space.site_group()]  # (n, K, 2)
+    return np.any((x[..., None] >= seg[None, :, :, 0] - 1e-9)
+                  & (x[..., None] <= seg[None, :, :, 1] + 1e-9), axis=-1)
+
+
+@pytest.mark.parametrize("free_beta,cut", [(False, False), (True, False), (True, True)])
+def test_decoded_layouts_never_leave_their_members(free_beta, cut):
     inv = wing_inverse_frame().frame
+    L0 = float(np.asarray(member_axes(inv, np)[0])[0])
+    # cut: member 1 has joints at 0.3 L and 0.55 L (three pieces), member 2 one at 0.5 L
+    pieces = ([(0.0, L0), (0.0, 0.3 * L0, 0.55 * L0, L0), (0.0, 0.5 * L0, L0)] if cut
+              else None)
     spaces = fl.frame_spaces(inv, "end", 20, x_bounds_over_L=[(0.1, 0.9), (0.2, 0.8), (0.0, 1.0)],
-                             free_beta=free_beta, beta_bounds_deg=(10.0, 80.0))
+                             free_beta=free_beta, beta_bounds_deg=(10.0, 80.0), pieces=pieces)
     assert len(spaces) == 6
     L = np.asarray(spaces[0].length)
+    if cut:  # member 1's intervals: 0.2-0.8 of each piece, in mm
+        np.testing.assert_allclose(np.asarray(spaces[0].x_segments)[1] / L0,
+                                   [[0.06, 0.24], [0.35, 0.5], [0.64, 0.91]], rtol=1e-12)
     for space in spaces:
         lo, up = fl.bounds(space)
         z = jax.random.uniform(jax.random.key(3), (200, space.n_dims), minval=-5e3, maxval=5e3)
@@ -41,9 +56,12 @@ def test_decoded_layouts_never_leave_their_members(free_beta):
         m = np.asarray(sites.member)
         assert np.all(m == space.site_member()[None])
         x = np.asarray(sites.x)
-        lo_x, up_x = np.asarray(space.x_bounds)[space.site_group()].T
-        assert np.all(x >= lo_x - 1e-9) and np.all(x <= up_x + 1e-9)
+        assert np.all(_in_segments(x, space))
         assert np.all(x >= 0) and np.all(x <= L[space.site_group()])
+        if cut:  # every piece of member 1 is reached, and no x falls between them
+            on1 = x[:, space.site_group() == 1].ravel() / L0
+            for a, b in [(0.06, 0.24), (0.35, 0.5), (0.64, 0.91)]:
+                assert np.any((on1 > a + 1e-3) & (on1 < b - 1e-3))
         beta = np.rad2deg(np.asarray(sites.beta))
         if free_beta:
             assert space.n_dims == 3 * space.n_sites

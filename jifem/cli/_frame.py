@@ -36,13 +36,19 @@ def add_model_arguments(p, place: bool) -> None:
         p.add_argument("--gratings", type=int, default=None,
                        help="--model: total number of gratings over the frame")
         p.add_argument("--x-bounds", default="0.2,0.8",
-                       help="--model: axial bounds of every member, fractions of its L "
-                            "(default 0.2,0.8, the paper's)")
+                       help="--model: axial bounds of every member, fractions of its L, or of "
+                            "each piece of a member cut at joints (default 0.2,0.8, the "
+                            "paper's)")
         p.add_argument("--against", choices=fc.AGAINST, default="entry",
                        help="--model: divide each load case's p95 RMSD of u, v, w by the "
                             "baseline's same entry (entry, default) or by the baseline's worst "
                             "load case of that dof (dof: the worst load step's error against "
                             "the baseline's worst)")
+        p.add_argument("--baseline-model", default=None,
+                       help="--model: evaluate --baseline on this model file instead (the same "
+                            "load cases and points; e.g. C3 repeated on a model of one inverse "
+                            "member per section, against layouts on a model whose one inverse "
+                            "member spans the sections)")
         p.add_argument("--splits", type=int, default=None,
                        help="--model: search only the N best member assignments (vectors of "
                             "counts per member) by a short analytic screen of each (default: "
@@ -69,11 +75,14 @@ def run_place(args) -> int:
         raise ValueError("--model needs a --baseline layout to beat (C1..C4, a file or 'paper')")
     if b == "paper":
         b = "C4" if all(f == "distributed" for f in forms) else "C3"
-    _, base, base_form = fs.resolve_frame_layout(b, model)
+    bmodel = model if args.baseline_model is None else load_model(args.baseline_model)
+    _, base, base_form = fs.resolve_frame_layout(b, bmodel)
     problem = fs.model_problem(model, forms)
     # The baseline in its own forms (C4: distributed), whatever --forms the layouts get.
-    fb = fs.layout_forms(model, base, base_form)
-    pb = problem if tuple(fb) == tuple(problem.forms) else fs.model_problem(model, fb)
+    fb = fs.layout_forms(bmodel, base, base_form)
+    pb = (problem if bmodel is model and tuple(fb) == tuple(problem.forms)
+          else fs.model_problem(bmodel, fb))
+    fs.check_same_cases(problem, pb, args.model, args.baseline_model)
     try:
         xb = tuple(float(v) for v in args.x_bounds.split(","))
     except ValueError:
@@ -85,7 +94,8 @@ def run_place(args) -> int:
     free = args.beta == "free"
     spaces = fl.frame_spaces(model.frame, forms, args.gratings, n_tilted=args.tilted,
                              x_bounds_over_L=xb, free_beta=free,
-                             beta_bounds_deg=beta_bounds_arg(args.beta_bounds))
+                             beta_bounds_deg=beta_bounds_arg(args.beta_bounds),
+                             pieces=problem.pieces)
     g = FRAME_DEFAULTS
     key = jax.random.key(args.seed)
     k_search, k_report = jax.random.split(key)
@@ -116,6 +126,7 @@ def run_place(args) -> int:
                         "worst_ratio_polished": res.polished, "against": args.against,
                         "beta": args.beta,
                         "p95_ratio_to_baseline": ratio, "baseline": b,
+                        "baseline_model": args.baseline_model or args.model,
                         "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in DOFS},
                         "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in DOFS},
                         "forms": list(forms), "baseline_forms": list(fb),
@@ -130,7 +141,9 @@ def run_place(args) -> int:
         return 0
     print(f"jifem place --model {args.model}: {args.gratings} gratings over "
           f"{model.frame.n_members} members (counts {list(res.space.counts)}, forms "
-          f"{list(forms)}), against {b} repeated; seed {args.seed}")
+          f"{list(forms)}), against {b} repeated"
+          + ("" if args.baseline_model is None else f" on {args.baseline_model}")
+          + f"; seed {args.seed}")
     print(f"best worst ratio {res.value:.4g} ({args.draws} deciding draws; analytic "
           f"{res.screened:.4g}; against the baseline's {args.against}; beta {args.beta})")
     print(_rows_table(out["layout"]))

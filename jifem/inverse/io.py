@@ -31,6 +31,7 @@ import numpy as np
 
 from jifem.inverse.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                       output_columns)
+from jifem.inverse.model_forward import model_pieces
 from jifem.inverse.model_schema import UNITS
 from jifem.inverse.plan import make_plan
 from jifem.inverse.uncertainty import (check_uncertainty, measured_std, site_lengths,
@@ -397,7 +398,8 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
                      points=model.points, solve=model.solve)
     K = strain_jacobian_map(plan, model.frame, model.sites.x, model.sites.theta,
                             model.sites.beta)
-    widths = error_model.half_widths(perturbation, site_lengths(model.frame, model.sites),
+    widths = error_model.half_widths(perturbation, site_lengths(model.frame, model.sites,
+                                                                model_pieces(model)),
                                      plan.n_sites)
 
     def std(eps):

@@ -96,10 +96,19 @@ def _jac(row, x, theta, beta, g, P):
     return jnp.einsum("ipk,pj->ikj", d, P)
 
 
-def site_lengths(frame: Frame, sites: Sites) -> np.ndarray:
-    """(n_sites,) length of the member that carries each grating, mm (what dx is a fraction of)."""
-    length = np.asarray(member_axes(frame, np)[0])
-    return length[np.asarray(sites.member, int)]
+def site_lengths(frame: Frame, sites: Sites, pieces=None) -> np.ndarray:
+    """(n_sites,) length of the member that carries each grating, or of its piece where the
+    member is cut at joints (``pieces``: per member (0, joints..., L), mm,
+    :func:`jifem.inverse.model_forward.model_pieces`), mm: what dx is a fraction of."""
+    m = np.asarray(sites.member, int)
+    if pieces is None:
+        return np.asarray(member_axes(frame, np)[0])[m]
+    out = np.empty(m.size)
+    for i, (mi, xi) in enumerate(zip(m, np.asarray(sites.x, float))):
+        p = np.asarray(pieces[mi], float)
+        k = int(np.clip(np.searchsorted(p, xi, side="right") - 1, 0, p.size - 2))
+        out[i] = p[k + 1] - p[k]
+    return out
 
 
 def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,

@@ -78,6 +78,9 @@ class FrameProblem(NamedTuple):
         member's start along it, mm.
       reference: (n_shapes, n_points, 3) forward u, v, w at the points (global) under each
         shape, mm.
+      pieces: per inverse member, its pieces' boundaries (0, joints..., L), mm
+        (:func:`jifem.inverse.model_forward.member_pieces`): the axial misplacement is a
+        fraction of the piece a grating lies on.
     """
 
     inverse: Frame
@@ -93,6 +96,7 @@ class FrameProblem(NamedTuple):
     chain: Chain
     offsets: np.ndarray
     reference: np.ndarray
+    pieces: tuple = ()
 
 
 def load_shapes(loads) -> tuple[np.ndarray, np.ndarray, list]:
@@ -116,7 +120,7 @@ def load_shapes(loads) -> tuple[np.ndarray, np.ndarray, list]:
 
 
 def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_names=None, *,
-                  solve: str = "global", elements=None) -> FrameProblem:
+                  solve: str = "global", elements=None, pieces=None) -> FrameProblem:
     """Build a :class:`FrameProblem` (build time: forward factorisation and solutions).
 
     Args:
@@ -125,9 +129,12 @@ def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_nam
       loads: list of :class:`~jifem.forward.assembly.Loads` on ``forward``.
       load_names: their names (default "load0", ...).
       solve: "global" or "sequential". elements: inverse elements (None: the forms' default).
+      pieces: per inverse member, its pieces' boundaries (0, ..., L) in mm (default: each
+        member one piece; a model's are :func:`jifem.inverse.model_forward.model_pieces`).
 
     Raises:
-      ValueError: no loads, no points, or an inverse member with no forward chain along it.
+      ValueError: no loads, no points, an inverse member with no forward chain along it, or
+        pieces that do not run from 0 to the member's length.
     """
     if not loads:
         raise ValueError("a frame criterion needs at least one load case")
@@ -147,10 +154,29 @@ def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_nam
     ref = jax.vmap(lambda sol: chain_state(model, sol, chain, s).displacement_global)(sols)
     names = tuple(load_names) if load_names is not None else tuple(
         f"load{i}" for i in range(len(loads)))
+    L = np.asarray(member_axes(inverse, np)[0])
+    pieces = (tuple((0.0, float(v)) for v in L) if pieces is None
+              else tuple(tuple(float(b) for b in p) for p in pieces))
+    if len(pieces) != inverse.n_members or any(
+            len(p) < 2 or abs(p[0]) > 1e-9 * L[m] or abs(p[-1] - L[m]) > 1e-6 * L[m]
+            or np.any(np.diff(p) <= 0) for m, p in enumerate(pieces)):
+        raise ValueError("pieces: one increasing (0, ..., L) per inverse member, got "
+                         f"{pieces}")
     return FrameProblem(inverse=inverse, forms=forms, elements=elements, points=pts, solve=solve,
                         model=model, solutions=sols, load_names=names, load_shape=shape,
                         load_scale=scale, chain=chain,
-                        offsets=offsets, reference=np.asarray(ref))
+                        offsets=offsets, reference=np.asarray(ref), pieces=pieces)
+
+
+def piece_table(problem: FrameProblem) -> tuple[np.ndarray, np.ndarray]:
+    """(start along the chain (n_pieces,), length (n_pieces,)) of every piece, mm, in chain
+    order (numpy)."""
+    start, length = [], []
+    for m, p in enumerate(problem.pieces):
+        p = np.asarray(p)
+        start += list(problem.offsets[m] + p[:-1])
+        length += list(np.diff(p))
+    return np.asarray(start), np.asarray(length)
 
 
 @jax.tree_util.register_dataclass
@@ -163,8 +189,9 @@ class FrameModel:
         rows sit on which member).
       quantile: the quantile of the RMSD (e.g. 0.95).
       inverse, model, solutions, chain: as in :class:`FrameProblem`.
-      offsets: (n_inverse,) mm. lengths: (n_inverse,) inverse member lengths, mm (the axial
-        misplacement is a fraction of the carrying member's).
+      offsets: (n_inverse,) mm. piece_start, piece_length: (n_pieces,) every piece's start
+        along the chain and length, mm (:func:`piece_table`; the axial misplacement is a
+        fraction of the length of the piece a grating lies on).
       reference: (n_shapes, n_points, 3) mm. load_shape: (n_loads,) int; load_scale:
         (n_loads,), as in :class:`FrameProblem`.
       draws: fixed :class:`~jifem.perturbation.Draws` (n_draws, n_sites).
@@ -181,7 +208,8 @@ class FrameModel:
     solutions: ForwardSolution
     chain: Chain
     offsets: Array
-    lengths: Array
+    piece_start: Array
+    piece_length: Array
     reference: Array
     load_shape: Array
     load_scale: Array
@@ -235,11 +263,12 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
         plan = make_plan(problem.inverse, dummy, problem.forms, elements=problem.elements,
                          points=list(problem.points), solve=problem.solve)
         f = jnp.result_type(float)
+        start, length = piece_table(problem)
         return FrameModel(
             estimator=estimator, plan=plan, quantile=jnp.asarray(quantile, f),
             inverse=problem.inverse, model=problem.model, solutions=problem.solutions,
             chain=problem.chain, offsets=jnp.asarray(problem.offsets, f),
-            lengths=jnp.asarray(member_axes(problem.inverse, np)[0], f),
+            piece_start=jnp.asarray(start, f), piece_length=jnp.asarray(length, f),
             reference=jnp.asarray(problem.reference, f),
             load_shape=jnp.asarray(problem.load_shape, jnp.int32),
             load_scale=jnp.asarray(problem.load_scale, f),
@@ -259,11 +288,18 @@ def frame_model(problem: FrameProblem, site_member, key=None, *, estimator: str 
     return build(site_member, base)
 
 
+def site_piece_lengths(s: Array, fm: FrameModel) -> Array:
+    """(n_sites,) length of the piece at each chain position ``s`` (mm; no gradient)."""
+    k = jnp.searchsorted(fm.piece_start, jax.lax.stop_gradient(s), side="right") - 1
+    return fm.piece_length[jnp.clip(k, 0, fm.piece_length.shape[0] - 1)]
+
+
 def _setup(sites: Sites, fm: FrameModel, G: Array, sol, ref) -> mc.MonteCarloSetup:
     member = jnp.asarray(sites.member)
-    return mc.MonteCarloSetup(model=fm.model, solution=sol, chain=fm.chain,
-                              s=fm.offsets[member] + sites.x, theta=sites.theta, beta=sites.beta,
-                              length=fm.lengths[member], G=G, reference=ref.reshape(-1))
+    s = fm.offsets[member] + sites.x
+    return mc.MonteCarloSetup(model=fm.model, solution=sol, chain=fm.chain, s=s,
+                              theta=sites.theta, beta=sites.beta,
+                              length=site_piece_lengths(s, fm), G=G, reference=ref.reshape(-1))
 
 
 def _analytic_rmsd(mom: error_model.Moments, n_points: int, p: Array) -> Array:

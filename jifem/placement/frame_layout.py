@@ -45,7 +45,12 @@ class FrameSpace:
       counts: gratings on each of ``members`` (static).
       n_tilted: tilted gratings on each of ``members`` (static).
       length: (n_carrying,) member lengths L, mm.
-      x_bounds: (n_carrying, 2) axial bounds of each carrying member, mm.
+      x_segments: (n_carrying, K, 2) the axial intervals each carrying member allows, mm from
+        its start: one per piece (the stretch between two joints,
+        :func:`jifem.inverse.model_forward.member_pieces`), padded with empty ones.
+      x_starts: (n_carrying, K) where each interval starts in the search coordinate: a
+        member's intervals laid end to end from its first interval's lower bound (padding:
+        +inf). With one piece the coordinate is x itself.
       theta_bounds: (2,) circumferential bounds, rad.
       beta_tilted, beta_axial: the two grating angles, rad (unused with ``free_beta``).
       free_beta: every grating's angle is a search variable in ``beta_bounds`` (static;
@@ -57,7 +62,8 @@ class FrameSpace:
     counts: tuple = dataclasses.field(metadata=dict(static=True))
     n_tilted: tuple = dataclasses.field(metadata=dict(static=True))
     length: Array
-    x_bounds: Array
+    x_segments: Array
+    x_starts: Array
     theta_bounds: Array
     beta_tilted: Array
     beta_axial: Array
@@ -119,7 +125,7 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
                  max_counts=None, x_bounds_over_L=(0.2, 0.8),
                  theta_bounds_deg=(-180.0, 180.0), n_tilted=1, beta_tilted_deg: float = 45.0,
                  beta_axial_deg: float = 0.0, free_beta: bool = False,
-                 beta_bounds_deg=(0.0, 90.0)) -> list[FrameSpace]:
+                 beta_bounds_deg=(0.0, 90.0), pieces=None) -> list[FrameSpace]:
     """One :class:`FrameSpace` per split of ``n_gratings`` over the carrying members.
 
     Args:
@@ -131,14 +137,17 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
         otherwise, and is checked against the forms.
       min_counts, max_counts: per carrying member (a number, a sequence or a {member: n} dict);
         default minimum the form's parameter count, no maximum.
-      x_bounds_over_L: axial bounds as fractions of each member's L, (lo, hi) for all or one
-        pair per carrying member.
+      x_bounds_over_L: axial bounds as fractions of each piece's length (of each member's L
+        where it is one piece), (lo, hi) for all or one pair per carrying member.
       theta_bounds_deg: circumferential bounds, deg.
       n_tilted: tilted gratings per carrying member (number, sequence or dict; paper: 1).
       beta_tilted_deg, beta_axial_deg: the two grating angles, deg.
       free_beta: search every grating's angle in ``beta_bounds_deg`` instead of the tilt rule
         (``n_tilted`` is then ignored).
       beta_bounds_deg: bounds of a free angle, deg (default 0 to 90).
+      pieces: per inverse member, its pieces' boundaries (0, joints..., L), mm (default: each
+        member one piece; :func:`jifem.inverse.model_forward.model_pieces`). A member cut at
+        joints allows the bounds on every piece: a grating keeps off the joints.
 
     Raises:
       ValueError: an unknown member or form, bounds outside [0, 1] or inverted, a member the
@@ -176,6 +185,7 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
     tilt = ([0] * len(members) if free_beta
             else _per_member(n_tilted, members, "n_tilted", int))
     length = np.asarray(member_axes(frame, np)[0])[members]
+    segments, starts = _segments(frame, members, xb, pieces)
     f = jnp.result_type(float)
     spaces = []
     for counts in count_splits(n_gratings, lo_c, hi_c):
@@ -183,7 +193,8 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
             raise ValueError(f"n_tilted {tilt} must lie in [0, count] per member (counts {counts})")
         spaces.append(FrameSpace(
             members=tuple(members), counts=tuple(counts), n_tilted=tuple(tilt),
-            length=jnp.asarray(length, f), x_bounds=jnp.asarray(xb * length[:, None], f),
+            length=jnp.asarray(length, f), x_segments=jnp.asarray(segments, f),
+            x_starts=jnp.asarray(starts, f),
             theta_bounds=jnp.deg2rad(jnp.asarray([tlo, thi], f)),
             beta_tilted=jnp.deg2rad(jnp.asarray(beta_tilted_deg, f)),
             beta_axial=jnp.deg2rad(jnp.asarray(beta_axial_deg, f)), free_beta=bool(free_beta),
@@ -191,14 +202,72 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
     return spaces
 
 
+def _segments(frame: Frame, members, xb, pieces) -> tuple[np.ndarray, np.ndarray]:
+    """(x_segments (n_carrying, K, 2), x_starts (n_carrying, K)) of :class:`FrameSpace`."""
+    L = np.asarray(member_axes(frame, np)[0])
+    pieces = [(0.0, float(v)) for v in L] if pieces is None else list(pieces)
+    if len(pieces) != frame.n_members:
+        raise ValueError(f"pieces: need one (0, ..., L) per member ({frame.n_members}), got "
+                         f"{len(pieces)}")
+    per = []
+    for (lo, hi), m in zip(xb, members):
+        p = np.asarray(pieces[m], float)
+        per.append(np.stack([p[:-1] + lo * np.diff(p), p[:-1] + hi * np.diff(p)], -1))
+    K = max(len(s) for s in per)
+    segments = np.zeros((len(per), K, 2))
+    starts = np.full((len(per), K), np.inf)
+    for i, seg in enumerate(per):
+        segments[i, :len(seg)] = seg
+        segments[i, len(seg):] = seg[-1, 1]
+        width = seg[:, 1] - seg[:, 0]
+        starts[i, :len(seg)] = seg[0, 0] + np.concatenate([[0.0], np.cumsum(width[:-1])])
+    return segments, starts
+
+
+def _x_box(space: FrameSpace) -> tuple[Array, Array]:
+    """(lower, upper) of each carrying member's search coordinate of x, mm."""
+    width = jnp.sum(space.x_segments[..., 1] - space.x_segments[..., 0], axis=-1)
+    return space.x_starts[:, 0], space.x_starts[:, 0] + width
+
+
+def _x_of(t: Array, space: FrameSpace, g: Array) -> Array:
+    """x (mm along the member) of search coordinates ``t`` of rows in groups ``g``: clipped
+    into the member's box, then mapped interval by interval (slope 1)."""
+    lo, hi = _x_box(space)
+    t = jnp.clip(t, lo[g], hi[g])
+    if space.x_segments.shape[1] == 1:
+        return t
+    starts = space.x_starts[g]
+    k = jnp.sum(t[:, None] >= starts[:, 1:], axis=1)
+    rows = jnp.arange(t.shape[0])
+    return space.x_segments[g][rows, k, 0] + t - starts[rows, k]
+
+
+def _t_of(x: np.ndarray, space: FrameSpace, g: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`_x_of` (numpy): an x between intervals goes to the nearest one."""
+    seg, starts = np.asarray(space.x_segments), np.asarray(space.x_starts)
+    if seg.shape[1] == 1:
+        return np.asarray(x, float)
+    out = np.empty(len(x))
+    for i, (xi, gi) in enumerate(zip(np.asarray(x, float), g)):
+        ok = np.isfinite(starts[gi])
+        lo, hi = seg[gi, ok, 0], seg[gi, ok, 1]
+        dist = np.maximum(lo - xi, 0.0) + np.maximum(xi - hi, 0.0)
+        k = int(np.argmin(dist))
+        out[i] = starts[gi, k] + np.clip(xi, lo[k], hi[k]) - lo[k]
+    return out
+
+
 def bounds(space: FrameSpace) -> tuple[Array, Array]:
-    """Box of z = (x (n,), theta (n,)[, beta (n,)]): (lower, upper), each (n_dims,); x in each
-    row's member (mm), theta and beta in rad."""
+    """Box of z = (x (n,), theta (n,)[, beta (n,)]): (lower, upper), each (n_dims,); x's search
+    coordinate in each row's member (mm: x itself on a member of one piece, else its allowed
+    intervals laid end to end), theta and beta in rad."""
     g = jnp.asarray(space.site_group())
     n = space.n_sites
+    xlo, xhi = _x_box(space)
     angles = [space.theta_bounds] + ([space.beta_bounds] if space.free_beta else [])
-    lower = jnp.concatenate([space.x_bounds[g, 0]] + [jnp.full((n,), b[0]) for b in angles])
-    upper = jnp.concatenate([space.x_bounds[g, 1]] + [jnp.full((n,), b[1]) for b in angles])
+    lower = jnp.concatenate([xlo[g]] + [jnp.full((n,), b[0]) for b in angles])
+    upper = jnp.concatenate([xhi[g]] + [jnp.full((n,), b[1]) for b in angles])
     return lower, upper
 
 
@@ -212,13 +281,14 @@ def _tilted_rows(space: FrameSpace) -> np.ndarray:
 
 
 def decode(z: ArrayLike, space: FrameSpace) -> Sites:
-    """Sites of search vector z (jit/vmap/grad): x clipped into each row's member bounds, the
-    first ``n_tilted`` rows of each member tilted (with ``free_beta``: beta = z[2n:], clipped
-    into ``beta_bounds``). Rows member by member, in ``space.members`` order."""
+    """Sites of search vector z (jit/vmap/grad): x clipped into each row's member bounds (on a
+    member cut at joints, mapped onto its pieces' intervals), the first ``n_tilted`` rows of
+    each member tilted (with ``free_beta``: beta = z[2n:], clipped into ``beta_bounds``). Rows
+    member by member, in ``space.members`` order."""
     z = jnp.asarray(z)
     n = space.n_sites
     g = jnp.asarray(space.site_group())
-    x = jnp.clip(z[:n], space.x_bounds[g, 0], space.x_bounds[g, 1])
+    x = _x_of(z[:n], space, g)
     if space.free_beta:
         beta = jnp.clip(z[2 * n:3 * n], space.beta_bounds[0], space.beta_bounds[1])
     else:
@@ -243,7 +313,8 @@ def encode(sites: Sites, space: FrameSpace) -> Array | None:
     if len(order) != m.size:
         return None
     order = np.asarray(order)
-    parts = [jnp.asarray(sites.x)[order], jnp.asarray(sites.theta)[order]]
+    t = _t_of(np.asarray(sites.x)[order], space, space.site_group())
+    parts = [jnp.asarray(t, jnp.asarray(sites.x).dtype), jnp.asarray(sites.theta)[order]]
     if space.free_beta:
         lo, hi = np.asarray(space.beta_bounds)
         eps = 1e-9

@@ -10,7 +10,8 @@ import pathlib
 import numpy as np
 
 from jifem import paper
-from jifem.inverse.model_forward import model_forward
+from jifem.frame import member_axes
+from jifem.inverse.model_forward import model_forward, model_pieces
 from jifem.layout_file import read_layout_file
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_layout as fl
@@ -37,12 +38,35 @@ def model_problem(model, forms=None) -> fc.FrameProblem:
     forms = model.forms if forms is None else forms
     return fc.frame_problem(model.frame, forms, model.points, forward, loads,
                             [c.name for c in model.loads], solve=model.solve,
-                            elements=model.elements)
+                            elements=model.elements, pieces=model_pieces(model))
+
+
+def check_same_cases(problem: fc.FrameProblem, other: fc.FrameProblem, where: str = "model",
+                     other_where: str = "baseline model") -> None:
+    """Check that two problems share their load cases and evaluation points (by name and
+    count; the baseline of one judged on the other's inverse frame).
+
+    Raises:
+      ValueError: naming what differs.
+    """
+    if tuple(problem.load_names) != tuple(other.load_names):
+        raise ValueError(f"{other_where} has load cases {list(other.load_names)}, {where} has "
+                         f"{list(problem.load_names)}: a baseline from another model needs the "
+                         "same [[loads]]")
+    if len(problem.points) != len(other.points):
+        raise ValueError(f"{other_where} has {len(other.points)} [[points]], {where} has "
+                         f"{len(problem.points)}: a baseline from another model needs the same "
+                         "evaluation points")
+    if not np.allclose(problem.reference, other.reference, rtol=1e-6, atol=1e-9):
+        raise ValueError(f"{other_where} and {where} give different forward displacements at "
+                         "the points: a baseline from another model needs the same structure, "
+                         "loads and points")
 
 
 def repeated_pattern(pattern: str, model) -> tuple:
-    """A Table 1 pattern ("C1".."C4") repeated on every inverse member (x as fractions of each
-    member, the paper's way for the wing), and its form.
+    """A Table 1 pattern ("C1".."C4") repeated on every piece of every inverse member (x as
+    fractions of each piece, the paper's way for the wing: on a model of one member per
+    section, once per member), and its form.
 
     Raises:
       ValueError: an unknown pattern.
@@ -50,7 +74,10 @@ def repeated_pattern(pattern: str, model) -> tuple:
     if pattern not in paper.LAYOUTS:
         raise ValueError(f"unknown pattern {pattern!r}; choose from {sorted(paper.LAYOUTS)}, or "
                          "give a layout file")
-    rows = [[m, *r] for m in range(model.frame.n_members) for r in paper.LAYOUTS[pattern]]
+    L = np.asarray(member_axes(model.frame, np)[0])
+    rows = [[m, (p[k] + r[0] * (p[k + 1] - p[k])) / L[m], *r[1:]]
+            for m, p in enumerate(model_pieces(model)) for k in range(len(p) - 1)
+            for r in paper.LAYOUTS[pattern]]
     return fl.sites_from_rows(np.asarray(rows, float), model.frame), paper.LAYOUT_FORM[pattern]
 
 
