@@ -231,8 +231,10 @@ def test_float32_is_warned_about_naming_enable_x64():
 
 def test_a_model_file_round_trips_with_its_forward_frame_and_loads(tmp_path):
     from jifem.inverse.model_writer import write_model
+    from jifem.inverse.model_forward import model_pieces
     wing = ROOT / "examples" / "wing-frame" / "model.toml"
-    for src in (wing, MODEL):
+    spar = ROOT / "examples" / "wing-frame" / "model-spar.toml"  # one member cut at 2 joints
+    for src in (wing, spar, MODEL):
         a = load_model(src)
         for name in ("m.toml", "m.json"):
             write_model(a, tmp_path / name)
@@ -248,4 +250,5 @@ def test_a_model_file_round_trips_with_its_forward_frame_and_loads(tmp_path):
                 assert getattr(a, f) == getattr(b, f), f
             assert a.forward.supports == b.forward.supports
             assert [c.name for c in a.loads] == [c.name for c in b.loads]
+            assert model_pieces(a) == model_pieces(b)
     assert len(load_model(wing).loads) == 11 and load_model(wing).forward.members.shape == (7, 2)
