@@ -4,6 +4,12 @@ repeated per section, and the p95 |error| of u, v, w along the span at the worst
 (1000 fresh draws, seed 1).
 
     python benchmarks/figure_wing_placement.py LAYOUT.json C4 docs/figures/wing_placement.png
+
+``LAYOUT.json@spar`` reads the layout on examples/wing-frame/model-spar.toml (one inverse element
+over the main spar), the baseline still on model.toml:
+
+    python benchmarks/figure_wing_placement.py examples/wing-frame/layout-18-spar.json@spar C3 \
+        docs/figures/wing_placement_18.png
 """
 
 import sys
@@ -22,15 +28,18 @@ from jifem.placement import frame_criterion as fc  # noqa: E402
 from jifem.placement import frame_setup as fs  # noqa: E402
 
 MODEL = "examples/wing-frame/model.toml"
+VARIANTS = {"spar": "examples/wing-frame/model-spar.toml"}
 
 
 def main(layout, baseline, out, draws=1000, seed=1):
-    model = load_model(MODEL)
-    forward, _ = model_forward(model)
+    base_model = load_model(MODEL)
+    layout, _, variant = layout.partition("@")
+    forward, _ = model_forward(base_model)
     nodes, conn = np.asarray(forward.nodes), np.asarray(forward.members)
     segs = nodes[conn][:, :, [0, 2]]
     lay, span = {}, {}
     for name in (baseline, layout):
+        model = load_model(VARIANTS[variant]) if name == layout and variant else base_model
         label, sites, form = fs.resolve_frame_layout(name, model)
         forms = fs.layout_forms(model, sites, form)
         prob = fs.model_problem(model, forms)
@@ -44,8 +53,9 @@ def main(layout, baseline, out, draws=1000, seed=1):
         lay[key] = (x, np.rad2deg(np.asarray(sites.theta)), np.rad2deg(np.asarray(sites.beta)))
         xp = [prob.offsets[m] + xx for m, xx in prob.points]
         span[f"{key} ({prob.load_names[worst]})"] = (np.asarray(xp), p95[worst])
+    on = " (one inverse element over the spar)" if variant else ""
     fig, _ = plotting.plot_frame_layouts(segs, lay, span,
-                                         title=f"wing: chosen layout vs {baseline} repeated")
+                                         title=f"wing: chosen layout{on} vs {baseline} repeated")
     print(plotting.save(fig, out))
 
 
