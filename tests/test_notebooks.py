@@ -144,12 +144,19 @@ def test_02_paper_reproduced(tmp_path, monkeypatch):
 
 
 def test_03_placement_study(tmp_path, monkeypatch):
-    """The refined gap is no worse than the swarm's and is the gap of the printed layout."""
+    """The refined gap is no worse than the swarm's and is the gap of the printed layout; the
+    wing's 18 gratings: the layout chosen on one spar element beats the one chosen on three
+    sections, which beats C3 repeated, in u, v and w (200 draws)."""
     from jifem import conditioning, paper
     from jifem.section_fits import sites_matrix
     from jifem.sensors import sites_from_degrees
 
+    monkeypatch.setenv("JIFEM_EXAMPLES", str(ROOT / "examples"))
     out = run_notebook("03_placement_study", tmp_path, monkeypatch)
+    wing = json.loads(out["WING"])
+    for d in "uvw":
+        assert wing["C3 repeated (3 sections)"][d] == 1.0
+        assert wing["chosen on one spar element"][d] < wing["chosen on 3 sections"][d] < 1.0, d
     refined, pso = float(out["KEY"]), float(out["PSO"])
     assert np.isfinite(refined) and refined >= pso - 1e-12 * abs(pso), (refined, pso)
     sites = sites_from_degrees(json.loads(out["LAYOUT"]), paper.LENGTH)
