@@ -11,15 +11,6 @@ float64 is never switched on at import: call :func:`jifem.config.enable_x64` fir
 
 __version__ = "0.1.0"
 
-import os as _os
-
-# XLA's CPU backend calls LAPACK (scipy's OpenBLAS) from its own worker threads; OpenBLAS's thread
-# server then deadlocks now and then (seen: a 4 x 32-particle swarm on an 18-grating distributed-form
-# fit, stuck with every thread idle, reproducibly; fine with one OpenBLAS thread). XLA already
-# runs those calls in parallel, so one OpenBLAS thread per call costs nothing. Only effective if
-# numpy/scipy are not loaded yet; a value the user set is kept (docs/architecture.md).
-_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
 from jifem import conditioning as conditioning
 from jifem import config as config
 from jifem import distributed as distributed

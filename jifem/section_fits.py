@@ -142,6 +142,28 @@ def cond_limit(dtype) -> float:
     return 1e-3 / float(jnp.finfo(dtype).eps)
 
 
+#: Singular values of one fit matrix; under vmap a loop of single-matrix SVDs. jaxlib's batched
+#: LAPACK SVD splits its batch over XLA's CPU worker pool and waits on it from a worker of that
+#: pool: with two such SVDs running side by side on a 2-thread pool both workers waited and the
+#: process hung (a 4 x 32-particle swarm over an 18-grating, one-member distributed-form fit, three
+#: times in three). One matrix at a time never waits on the pool; the values are the same.
+#: They only feed the fit's status: their derivative is zero (custom_jvp, so that linearize and
+#: grad never differentiate the loop).
+_sequential_svd = jax.custom_batching.sequential_vmap(
+    lambda B: jnp.linalg.svd(B, compute_uv=False))
+
+
+@jax.custom_jvp
+def _singular_values(B):
+    return _sequential_svd(B)
+
+
+@_singular_values.defjvp
+def _singular_values_jvp(primals, tangents):
+    s = _sequential_svd(primals[0])
+    return s, jnp.zeros_like(s)
+
+
 def fit_operator(A: ArrayLike, weights: ArrayLike | None = None) -> FitOperator:
     """Least-squares fit operator for A p = eps, weighted by ``weights`` (jit-able, no raising).
 
@@ -165,7 +187,7 @@ def fit_operator(A: ArrayLike, weights: ArrayLike | None = None) -> FitOperator:
     # QR keeps the accuracy of the scaled problem and is differentiable wherever B has full rank
     # (the robust criterion differentiates through this map); the SVD only feeds the status.
     q, r = jnp.linalg.qr(B)
-    s = jax.lax.stop_gradient(jnp.linalg.svd(B, compute_uv=False))
+    s = _singular_values(B)
     good = s[..., -1] > s[..., 0] * jnp.finfo(A.dtype).eps * max(A.shape[-2:])
     r_safe = jnp.where(good[..., None, None], r, jnp.eye(r.shape[-1], dtype=r.dtype))
     rinv_qt = jax.scipy.linalg.solve_triangular(r_safe, jnp.swapaxes(q, -1, -2), lower=False)

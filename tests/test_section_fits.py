@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from jifem import paper
+from jifem import section_fits as sf
 from jifem.section_fits import FORMS, basis, fit_operator, fit_parameters, section_strains, \
     sensor_matrix, shear_ratios, sites_matrix, solve_parameters
 from jifem.sensors import make_sites
@@ -109,3 +110,32 @@ def test_unknown_form_raises():
         basis(1.0, "cubic", 1.0, 1.0)
     with pytest.raises(ValueError):
         make_sites([], [], [])
+
+
+def _svd_operands(jaxpr):
+    """Shapes of every svd operand in a jaxpr, sub-jaxprs (loops, custom rules) included."""
+    out = []
+    for eqn in jaxpr.eqns:
+        if eqn.primitive.name == "svd":
+            out.append(tuple(eqn.invars[0].aval.shape))
+        for p in eqn.params.values():
+            for sub in (p if isinstance(p, (list, tuple)) else [p]):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    out += _svd_operands(inner)
+    return out
+
+
+def test_the_fit_status_never_runs_a_batched_svd():
+    """Under vmap the status SVD is a loop of single-matrix SVDs (jaxlib's batched SVD waits on
+    XLA's CPU pool from inside it and hung a frame search on 2 cores), with the same values, and
+    it adds nothing to the gradient."""
+    A = jax.random.normal(jax.random.key(1), (2, 3, 18, 8))
+    fit = jax.vmap(jax.vmap(sf.fit_operator))
+    shapes = _svd_operands(jax.make_jaxpr(fit)(A).jaxpr)
+    assert shapes and all(len(s) == 2 for s in shapes), shapes
+    B = np.asarray(A) / np.linalg.norm(np.asarray(A), axis=-2, keepdims=True)  # unit columns
+    s = np.linalg.svd(B, compute_uv=False)
+    np.testing.assert_allclose(np.asarray(fit(A).cond), s[..., 0] / s[..., -1], rtol=1e-10)
+    g = jax.grad(lambda a: jnp.sum(jax.vmap(jax.vmap(lambda b: sf.fit_operator(b).P))(a) ** 2))(A)
+    assert np.all(np.isfinite(np.asarray(g)))
