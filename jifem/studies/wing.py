@@ -23,7 +23,8 @@ import numpy as np
 from jifem import paper
 from jifem._typing import Array
 from jifem.forward.builders import Wing, wing_frame, wing_loads
-from jifem.forward.recovery import Chain, chain_state, make_chain
+from jifem.forward.member_chain import member_chain
+from jifem.forward.recovery import Chain, chain_state
 from jifem.forward.solve import ForwardModel, build_model, solve
 from jifem.frame import Frame, member_axes
 from jifem.inverse import SOLVES, WingInverse, build_operator, wing_inverse_frame
@@ -127,8 +128,8 @@ def make_wing_study(layouts=("C3", "C4"), elements_per_section: int = 20, chord:
     """
     wing = wing_frame(chord=chord, elements_per_section=elements_per_section)
     model = build_model(wing.frame)
-    chain = make_chain(wing.frame, wing.main_members)
     inverse = wing_inverse_frame(n_eval=n_eval)
+    chain, _ = member_chain(wing.frame, inverse.frame)  # the main spar, root to tip
     points = _eval_points(inverse)
     sites, ops = {}, {}
     for name in layouts:
