@@ -12,6 +12,21 @@ from numpy.polynomial import Polynomial as Poly
 from jifem.config import enable_x64
 
 enable_x64()
+# One persistent compilation cache for the whole session, in a fresh temporary folder (never the
+# user's cache; removed at exit): a test that builds the same program again (the same search run
+# twice for reproducibility, a CLI run after the library call it wraps) loads it instead of
+# compiling it again; every program is still compiled once per session, from scratch. It must be
+# set before the first compilation. JIFEM_TEST_SESSION_CACHE=0 switches it off.
+if os.environ.get("JIFEM_TEST_SESSION_CACHE", "1").strip() != "0":
+    import atexit
+    import shutil
+    import tempfile
+
+    _SESSION_CACHE = tempfile.mkdtemp(prefix="jifem-test-cache-")
+    atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
+    jax.config.update("jax_compilation_cache_dir", _SESSION_CACHE)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
 # In-process CLI tests must not fill the user's compilation cache (a test that checks the cache
 # runs the CLI in a subprocess with its own JIFEM_CACHE_DIR).
 os.environ.setdefault("JIFEM_NO_CACHE", "1")
