@@ -36,6 +36,26 @@ from jifem.frame import make_frame  # noqa: E402
 from jifem.inverse.elements import default_stations  # noqa: E402
 
 
+def _is_bench_smoke(item) -> bool:
+    return item.path.name == "test_benchmarks_smoke.py"
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(config, items):
+    """The benchmark smoke tests run last: their scripts run meanwhile in the background."""
+    items[:] = [i for i in items if not _is_bench_smoke(i)] + [i for i in items if _is_bench_smoke(i)]
+
+
+def pytest_collection_finish(session):
+    """Start the benchmark scripts as soon as the tests that read them are collected."""
+    if session.config.option.collectonly:
+        return
+    for item in session.items:
+        if _is_bench_smoke(item) and item.name.startswith("test_bench_tiny"):
+            item.module.start_runs()
+            return
+
+
 @pytest.fixture
 def key():
     return jax.random.key(0)

@@ -1,13 +1,22 @@
 """Every benchmark script runs at --size tiny and prints parseable JSON lines with the fields the
-README tables read (STYLE section 9). The scripts run as subprocesses, all at once (they are
-mostly compile time, single-threaded), so the whole test stays within about a minute."""
+README tables read (STYLE section 9). The scripts run as subprocesses (mostly compile time,
+single-threaded): in a whole session they start in the background as soon as the tests are
+collected (two at a time, at a lower priority: they use the core the in-process tests leave idle)
+and their tests run last (tests/conftest.py); the scripts not yet started when the first of
+these tests runs start then, all at once, and every script must end within TIMEOUT of that
+moment (a hang fails there)."""
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -26,7 +35,11 @@ def _has_rate(row) -> bool:
 TIMEOUT = 240
 
 
-def _env(tmp: Path) -> dict:
+#: Scripts run at once in the background, and how much nicer than this process they run.
+BACKGROUND_WORKERS, BACKGROUND_NICE = 2, 10
+
+
+def _env() -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env.pop("OUT", None)
@@ -34,23 +47,82 @@ def _env(tmp: Path) -> dict:
     return env
 
 
+class _Runs:
+    """The scripts at --size tiny as subprocesses in a temporary folder, their output in files
+    (a full pipe cannot block them): ``BACKGROUND_WORKERS`` at a time, niced, until
+    :meth:`results` starts the rest at once and waits for all."""
+
+    def __init__(self):
+        self.tmp = Path(tempfile.mkdtemp(prefix="jifem-bench-smoke-"))
+        self.pending, self.procs = list(SCRIPTS), {}
+        self.lock = threading.Lock()
+        atexit.register(self._stop)
+        for _ in range(BACKGROUND_WORKERS):
+            threading.Thread(target=self._work, daemon=True).start()
+
+    def _start(self, name: str, nice: int) -> subprocess.Popen:
+        with open(self.tmp / f"{name}.out", "w") as so, open(self.tmp / f"{name}.err", "w") as se:
+            p = subprocess.Popen([sys.executable, str(BENCH / name), "--size", "tiny"],
+                                 cwd=self.tmp, env=_env(), stdout=so, stderr=se, text=True)
+        if nice and hasattr(os, "setpriority"):
+            try:
+                now = os.getpriority(os.PRIO_PROCESS, 0)
+                os.setpriority(os.PRIO_PROCESS, p.pid, min(19, now + nice))
+            except OSError:
+                pass
+        self.procs[name] = p
+        return p
+
+    def _work(self):
+        while True:
+            with self.lock:
+                if not self.pending:
+                    return
+                p = self._start(self.pending.pop(0), BACKGROUND_NICE)
+            p.wait()
+
+    def results(self, timeout: float) -> dict:
+        """{script: (returncode, stdout, stderr)}; a script still running ``timeout`` s after
+        this call is killed (its returncode then is not 0)."""
+        with self.lock:
+            while self.pending:
+                self._start(self.pending.pop(0), 0)
+        t0, out = time.monotonic(), {}
+        for name in SCRIPTS:
+            p = self.procs[name]
+            try:
+                p.wait(timeout=max(1.0, timeout - (time.monotonic() - t0)))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            out[name] = (p.returncode, (self.tmp / f"{name}.out").read_text(),
+                         (self.tmp / f"{name}.err").read_text())
+        return out
+
+    def _stop(self):
+        with self.lock:
+            self.pending.clear()
+            for p in self.procs.values():
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+_RUNS: _Runs | None = None
+
+
+def start_runs() -> _Runs:
+    """Start the scripts (once per session; tests/conftest.py calls it after collection)."""
+    global _RUNS
+    if _RUNS is None:
+        _RUNS = _Runs()
+    return _RUNS
+
+
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("bench")
-    procs = {}
-    for name in SCRIPTS:
-        cmd = [sys.executable, str(BENCH / name), "--size", "tiny"]
-        procs[name] = subprocess.Popen(cmd, cwd=tmp, env=_env(tmp), stdout=subprocess.PIPE,
-                                       stderr=subprocess.PIPE, text=True)
-    out = {}
-    for name, p in procs.items():
-        try:
-            so, se = p.communicate(timeout=TIMEOUT)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            so, se = p.communicate()
-        out[name] = (p.returncode, so, se)
-    return out
+def runs():
+    return start_runs().results(TIMEOUT)
 
 
 def test_scripts_found():
@@ -83,7 +155,7 @@ def test_gpu_script_runs_tiny_on_cpu(tmp_path):
         pytest.skip("bash script")
     if os.environ.get("JIFEM_BENCH_GPU_SCRIPT") != "1":
         pytest.skip("reruns two benchmarks (~30 s); set JIFEM_BENCH_GPU_SCRIPT=1 to check it")
-    env = _env(tmp_path)
+    env = _env()
     env["OUT"] = str(tmp_path / "out")
     env["PYTHON"] = sys.executable
     r = subprocess.run(["bash", str(BENCH / "bench_gpu.sh"), "tiny"], cwd=ROOT, env=env,
