@@ -207,7 +207,9 @@ def test_jit_equals_no_jit_and_any_batch_shape(batch6):
 
 
 def test_vmap_equals_loop(batch6):
-    a = jnp.asarray(batch6[0][:64]).reshape(2, 32, 6, 6)
+    # slices of 64: the shape test_jit_equals_no_jit_and_any_batch_shape compiled (the kernel
+    # takes seconds to compile per batch shape)
+    a = jnp.asarray(batch6[0][:128]).reshape(2, 64, 6, 6)
     wv, okv = jax.vmap(eigvals)(a)
     for i in range(2):
         wi, oki = eigvals(a[i])
