@@ -171,13 +171,18 @@ def _compare_one_and_two(cmd, tmp_path):
 
 
 @needs_processes
-@pytest.mark.parametrize("extra", [["--iterations", "12"],
+@pytest.mark.parametrize("extra", [["--iterations", "12", "--epigraph-steps", "0"],
                                    ["--iterations", "75", "--threshold", "25"]],
                          ids=["plain", "threshold"])
 def test_place_two_processes_equal_one(tmp_path, extra):
     """3 swarms on 2 processes (2 + 1, padded): the same layout, values and evaluation count as
     one process running all 3. With a threshold that a swarm of one process reaches in a later
-    chunk (of 25 iterations), every process stops at that same chunk, as one process does."""
+    chunk (of 25 iterations), every process stops at that same chunk, as one process does.
+
+    The refinement after the swarms starts from the gathered swarms' bests and from personal
+    bests beyond them (8 starts for 3 swarms): it sees every gathered array. The epigraph steps
+    that would follow (the gap's default) start from its output and split nothing over the
+    processes, so they are left out (each process would compile them: ~10 s)."""
     out = _compare_one_and_two(["place", "--swarms", "3", "--particles", "8", *extra,
                                 "--refine-steps", "5", "--report-draws", "0", "--json"], tmp_path)
     assert out["evaluations"] > 0 and len(out["layout"]) == 6
