@@ -60,8 +60,9 @@ def test_dual_weights_converged_in_the_default_iterations():
         w, _ = conditioning.eigenvalues(registry.matrix(lay.decode(z, space, 0), problem))
         return jnp.sqrt(eig.pair_sq_distances(w))
 
-    d = jax.vmap(pieces)(z)
-    G = jax.vmap(jax.jacfwd(pieces))(z) * (hi - lo)
+    # jitted: one compilation each instead of one per operation (eager vmap)
+    d = jax.jit(jax.vmap(pieces))(z)
+    G = jax.jit(jax.vmap(jax.jacfwd(pieces)))(z) * (hi - lo)
     idx = jnp.argsort(d, axis=-1)[:, :mm.N_ACTIVE]
     d, G = jnp.take_along_axis(d, idx, -1), jnp.take_along_axis(G, idx[..., None], 1)
     rho = jnp.full((64,), 1e-3)
@@ -75,8 +76,9 @@ def test_dual_weights_converged_in_the_default_iterations():
     A = np.random.default_rng(0).normal(size=(mm.N_ACTIVE, mm.N_ACTIVE))
     M = A @ A.T + 0.1 * np.eye(mm.N_ACTIVE)  # condition number about 1e4
     R = np.asarray(jax.random.normal(jax.random.key(1), (mm.N_ACTIVE, 2)))
-    np.testing.assert_allclose(np.asarray(mm._cholesky_solve(jnp.asarray(M), jnp.asarray(R))),
-                               np.linalg.solve(M, R), rtol=1e-9)
+    # jitted, as dual_weights runs it (eager, its unrolled loops compile op by op: seconds)
+    X = jax.jit(mm._cholesky_solve)(jnp.asarray(M), jnp.asarray(R))
+    np.testing.assert_allclose(np.asarray(X), np.linalg.solve(M, R), rtol=1e-9)
 
 
 def test_maxmin_climbs_the_gap_and_never_decreases():
