@@ -98,10 +98,11 @@ def entries():
 def test_entry_criteria_against_numpy(entries):
     mc, _ = entries
     sites = paper.layout_sites("C1")
-    err, ok = rc.tip_error_components(sites, mc.robust, mc.tip[:, 1:3], (1, 2))
+    errors = jax.jit(rc.tip_error_components, static_argnums=3)  # eager: 6 s op by op
+    err, ok = errors(sites, mc.robust, mc.tip[:, 1:3], (1, 2))
     q = np.quantile(np.abs(np.asarray(err)), 0.95, axis=1)  # (3, 2)
     tip = np.asarray(mc.tip)[:, 1:3]
-    base_err, _ = rc.tip_error_components(paper.layout_sites("C3"), mc.robust, mc.tip[:, 1:3], (1, 2))
+    base_err, _ = errors(paper.layout_sites("C3"), mc.robust, mc.tip[:, 1:3], (1, 2))
     base = np.quantile(np.abs(np.asarray(base_err)), 0.95, axis=1)
     problem = registry.make_problem("end", entry=mc)
     rel = float(jax.jit(registry.get("robust_relative").value)(sites, problem))
@@ -130,7 +131,8 @@ def test_analytic_entry_criterion_jit_vmap_grad(entries):
     h, i = 1e-3, 1
     e = np.zeros(6)
     e[i] = h
-    fd = (float(f(c3.x + e)) - float(f(c3.x - e))) / (2 * h)
+    fj = jax.jit(f)  # eager, the entry model runs op by op: ~10 s of small compilations
+    fd = (float(fj(c3.x + e)) - float(fj(c3.x - e))) / (2 * h)
     assert g[i] == pytest.approx(fd, rel=1e-3, abs=1e-7)
 
 
