@@ -1,7 +1,7 @@
 """Every benchmark script runs at --size tiny and prints parseable JSON lines with the fields the
 README tables read (STYLE section 9). The scripts run as subprocesses (mostly compile time,
 single-threaded): in a whole session they start in the background as soon as the tests are
-collected (two at a time, at a lower priority: they use the core the in-process tests leave idle)
+collected (one at a time, at a lower priority: they use the core the in-process tests leave idle)
 and their tests run last (tests/conftest.py); the scripts not yet started when the first of
 these tests runs start then, all at once, and every script must end within TIMEOUT of that
 moment (a hang fails there)."""
@@ -35,8 +35,10 @@ def _has_rate(row) -> bool:
 TIMEOUT = 240
 
 
-#: Scripts run at once in the background, and how much nicer than this process they run.
-BACKGROUND_WORKERS, BACKGROUND_NICE = 2, 10
+#: Scripts run at once in the background (JIFEM_TEST_BENCH_BACKGROUND, default 1; 0: none, all
+#: start when the first of their tests runs), and how much nicer than this process they run.
+BACKGROUND_WORKERS = int(os.environ.get("JIFEM_TEST_BENCH_BACKGROUND", "1"))
+BACKGROUND_NICE = 10
 
 
 def _env() -> dict:
