@@ -141,16 +141,17 @@ def test_every_disagreement_with_lapack_lies_within_twice_the_gap_error_bound(ba
 
 def test_gap_error_bound_closed_form_and_lapack_condition_numbers():
     eps = np.finfo(float).eps
+    bound_fn = jax.jit(gap_error_bound)  # eager, its inverse iterations compile op by op: 10 s
     # [[1, 1], [-0.75, 3]] (already balanced): eigenvalues 1.5 and 2.5, right vectors (2, 1),
     # (2, 3), left vectors (3, -2), (1, -2): s = 4 / sqrt(65) for both; ||B||_F^2 = 11.5625
     a = jnp.array([[1.0, 1.0], [-0.75, 3.0]])
-    np.testing.assert_allclose(float(gap_error_bound(a, jnp.array([1.5 + 0j, 2.5 + 0j]))),
+    np.testing.assert_allclose(float(bound_fn(a, jnp.array([1.5 + 0j, 2.5 + 0j]))),
                                2 * eps * np.sqrt(11.5625) * np.sqrt(65) / 2, rtol=1e-9)  # fmt: skip
     # non-normal matrices: m eps ||B||_F (1 / s_j + 1 / s_k) with LAPACK's eigenvectors of B
     rng = np.random.default_rng(7)
     a = rng.normal(size=(50, 5, 5)) + np.triu(rng.normal(size=(50, 5, 5)) * 5, 1)
     w = np.linalg.eigvals(a)
-    got = np.asarray(gap_error_bound(jnp.asarray(a), jnp.asarray(w)))
+    got = np.asarray(bound_fn(jnp.asarray(a), jnp.asarray(w)))
     b = np.asarray(balanced(jnp.asarray(a)))
     wb, xr = np.linalg.eig(b)
     yl = np.conj(np.linalg.inv(xr)).swapaxes(-1, -2)  # columns: y_i with y_i^H B = w_i y_i^H
