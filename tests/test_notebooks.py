@@ -4,6 +4,9 @@ Each notebook's last cell prints ``KEY=<value>`` (03 also ``PSO=`` and ``LAYOUT=
 parse the executed notebook's outputs and check the value against the library, computed here
 independently, or against a closed form. nbclient is in the ``dev`` extra, so CI runs them: a
 missing nbclient is an error, never a skip. The notebooks themselves must be stored clean.
+
+The executions (each a kernel, mostly one busy core) run as subprocesses, ``PARALLEL`` at a time,
+when the first test that reads them runs; each test then checks its own.
 """
 
 import ast
@@ -13,6 +16,10 @@ import math
 import os
 import pathlib
 import re
+import subprocess
+import sys
+import tempfile
+import time
 
 import numpy as np
 import pytest
@@ -31,30 +38,107 @@ NOTEBOOKS = ("01_quickstart", "02_paper_reproduced", "03_placement_study",
 CELL_TIMEOUT = 300  # s per cell
 _LINE = re.compile(r"^([A-Z]+)=(.*)$", re.MULTILINE)
 
+#: Notebook executions at once, and the bound of all of them together (a hang fails there), s.
+PARALLEL = 2
+RUN_TIMEOUT = 900
+
+#: Executes one notebook (argv: path, code cells to keep (0: all), cwd, cell timeout) and prints
+#: JSON: the stdout texts of its cells and the error, if one was raised.
+_RUNNER = r"""
+import json, sys
+import nbclient, nbformat
+path, n_cells, cwd, timeout = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
+nb = nbformat.read(path, as_version=4)
+if n_cells:
+    code = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"]
+    nb.cells = nb.cells[:code[n_cells - 1] + 1]
+error = None
+try:
+    nbclient.NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                            resources={"metadata": {"path": cwd}}).execute()
+except Exception as e:
+    error = {"type": type(e).__name__, "message": str(e)}
+texts = [out["text"] for cell in nb.cells for out in cell.get("outputs", [])
+         if out.get("output_type") == "stream" and out.get("name") == "stdout"]
+print(json.dumps({"stdout": texts, "error": error}))
+"""
+
 
 def _read(name: str):
     return nbformat.read(NOTEBOOK_DIR / f"{name}.ipynb", as_version=4)
 
 
-def run_notebook(name: str, cwd: pathlib.Path, monkeypatch, n_cells: int | None = None) -> dict:
-    """Execute a notebook (up to its ``n_cells``-th code cell; default all) with JIFEM_QUICK=1 (this
-    checkout's jifem first on the path) in ``cwd``; return the ``NAME=value`` lines its cells
-    printed."""
-    monkeypatch.setenv("JIFEM_QUICK", "1")
-    path = os.environ.get("PYTHONPATH")
-    monkeypatch.setenv("PYTHONPATH", str(ROOT) + (os.pathsep + path if path else ""))
-    nb = _read(name)
-    if n_cells is not None:
-        code = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"]
-        nb.cells = nb.cells[:code[n_cells - 1] + 1]
-    nbclient.NotebookClient(nb, timeout=CELL_TIMEOUT, kernel_name="python3",
-                            resources={"metadata": {"path": str(cwd)}}).execute()
-    found = {}
-    for cell in nb.cells:
-        for out in cell.get("outputs", []):
-            if out.get("output_type") == "stream" and out.get("name") == "stdout":
-                found.update(dict(_LINE.findall(out["text"])))
-    assert n_cells is not None or "KEY" in found, f"{name}: no KEY=<value> line in the outputs"
+def _jobs(tmp: pathlib.Path) -> dict:
+    """{key: (notebook, cwd, code cells (None: all), environment changes (None: unset))}."""
+    for d in ("01", "02", "03", "04-named", "04-empty"):
+        (tmp / d).mkdir()
+    return {
+        "01": ("01_quickstart", tmp / "01", None, {}),
+        "02": ("02_paper_reproduced", tmp / "02", None, {}),
+        "03": ("03_placement_study", tmp / "03", None, {}),
+        # as a user opens it: in notebooks/, JIFEM_EXAMPLES unset (the default ../examples)
+        "04": ("04_realtime_monitoring", NOTEBOOK_DIR, None, {"JIFEM_EXAMPLES": None}),
+        # JIFEM_EXAMPLES names the folder (3 cells: loads the model); one without the examples
+        "04-named": ("04_realtime_monitoring", tmp / "04-named", 3,
+                     {"JIFEM_EXAMPLES": str(ROOT / "examples")}),
+        "04-empty": ("04_realtime_monitoring", tmp / "04-empty", 2,
+                     {"JIFEM_EXAMPLES": str(tmp / "04-empty")}),
+    }
+
+
+def _start(name, cwd, n_cells, changes) -> subprocess.Popen:
+    """One execution with JIFEM_QUICK=1 and this checkout's jifem first on the path."""
+    env = dict(os.environ, JIFEM_QUICK="1")
+    path = env.get("PYTHONPATH")
+    env["PYTHONPATH"] = str(ROOT) + (os.pathsep + path if path else "")
+    for k, v in changes.items():
+        if v is None:
+            env.pop(k, None)
+        else:
+            env[k] = v
+    argv = [sys.executable, "-c", _RUNNER, str(NOTEBOOK_DIR / f"{name}.ipynb"), str(n_cells or 0),
+            str(cwd), str(CELL_TIMEOUT)]
+    return subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+@pytest.fixture(scope="module")
+def executed():
+    """{key: (NAME=value lines printed, error or None)} of every job of :func:`_jobs`."""
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = _jobs(pathlib.Path(tmp))
+        pending, running, out = list(jobs), {}, {}
+        deadline = time.monotonic() + RUN_TIMEOUT
+        while pending or running:
+            while pending and len(running) < PARALLEL:
+                key = pending.pop(0)
+                running[key] = _start(*jobs[key])
+            if time.monotonic() > deadline:
+                for p in running.values():
+                    p.kill()
+                pytest.fail(f"notebook executions {sorted(running)} hung past {RUN_TIMEOUT} s")
+            for key, p in list(running.items()):
+                if p.poll() is not None:
+                    so, se = p.communicate()
+                    del running[key]
+                    if p.returncode != 0 or not so.strip():
+                        out[key] = ({}, {"type": f"runner status {p.returncode}",
+                                         "message": se[-3000:]})
+                        continue
+                    res = json.loads(so.strip().splitlines()[-1])
+                    found = {}
+                    for text in res["stdout"]:
+                        found.update(dict(_LINE.findall(text)))
+                    out[key] = (found, res["error"])
+            time.sleep(0.2)
+    return out
+
+
+def run_notebook(executed, key: str, complete: bool = True) -> dict:
+    """The ``NAME=value`` lines the execution ``key`` printed; it must have raised nothing."""
+    found, error = executed[key]
+    assert error is None, f"{key}: {error['type']}: {error['message'][-3000:]}"
+    assert not complete or "KEY" in found, f"{key}: no KEY=<value> line in the outputs"
     return found
 
 
@@ -121,35 +205,35 @@ def test_stored_clean(name):
     assert f"`{name}.ipynb`" in (NOTEBOOK_DIR / "README.md").read_text()
 
 
-def test_01_quickstart(tmp_path, monkeypatch):
+def test_01_quickstart(executed):
     """C3 under load A: the reconstructed tip v within 1 % of the closed-form Timoshenko tip."""
     from jifem import paper
 
-    v = float(run_notebook("01_quickstart", tmp_path, monkeypatch)["KEY"])
+    v = float(run_notebook(executed, "01")["KEY"])
     R, Ri, L, F = paper.RADIUS, paper.RADIUS - paper.THICKNESS, paper.LENGTH, -100.0
     area, inertia = math.pi * (R**2 - Ri**2), math.pi / 4 * (R**4 - Ri**4)
     exact = F * L**3 / (3 * paper.YOUNG * inertia) + F * L / (paper.K2 * paper.SHEAR_MODULUS * area)
     assert abs(v - exact) <= 0.01 * abs(exact), (v, exact)
 
 
-def test_02_paper_reproduced(tmp_path, monkeypatch):
+def test_02_paper_reproduced(executed):
     """C3's gap in the notebook's Table 1 equals the gap of C3's sensor map written out in numpy
     from the reference formulas (independent of jifem's sensor map and eigenvalue code)."""
     from conftest import numpy_end_form_map, numpy_gap
 
     from jifem import paper
 
-    gap = float(run_notebook("02_paper_reproduced", tmp_path, monkeypatch)["KEY"])
+    gap = float(run_notebook(executed, "02")["KEY"])
     assert gap == pytest.approx(numpy_gap(numpy_end_form_map(paper.LAYOUTS["C3"])), rel=1e-10)
 
 
-def test_03_placement_study(tmp_path, monkeypatch):
+def test_03_placement_study(executed):
     """The refined gap is no worse than the swarm's and is the gap of the printed layout."""
     from jifem import conditioning, paper
     from jifem.section_fits import sites_matrix
     from jifem.sensors import sites_from_degrees
 
-    out = run_notebook("03_placement_study", tmp_path, monkeypatch)
+    out = run_notebook(executed, "03")
     refined, pso = float(out["KEY"]), float(out["PSO"])
     assert np.isfinite(refined) and refined >= pso - 1e-12 * abs(pso), (refined, pso)
     sites = sites_from_degrees(json.loads(out["LAYOUT"]), paper.LENGTH)
@@ -157,15 +241,14 @@ def test_03_placement_study(tmp_path, monkeypatch):
     assert float(conditioning.eig_gap(A)) == pytest.approx(refined, rel=1e-7)
 
 
-def test_04_realtime_monitoring(monkeypatch):
+def test_04_realtime_monitoring(executed):
     """Run as a user opens it (in notebooks/, JIFEM_EXAMPLES unset: the default ../examples): the
     streamed tip v of the strain file's last sample equals its one-by-one reconstruction (and the
     forward reference within 1 %)."""
     from jifem.inverse import reconstruct
     from jifem.inverse.io import load_model, model_operator
 
-    monkeypatch.delenv("JIFEM_EXAMPLES", raising=False)
-    v = float(run_notebook("04_realtime_monitoring", NOTEBOOK_DIR, monkeypatch)["KEY"])
+    v = float(run_notebook(executed, "04")["KEY"])
     ex = ROOT / "examples" / "cantilever"
     model = load_model(str(ex / "model.toml"))
     lines = [ln for ln in (ex / "strains.csv").read_text().splitlines() if ln.strip()]
@@ -178,10 +261,9 @@ def test_04_realtime_monitoring(monkeypatch):
     assert abs(v - ref_v) <= 0.01 * abs(ref_v), (v, ref_v)
 
 
-def test_04_finds_the_examples_named_by_jifem_examples(tmp_path, monkeypatch):
+def test_04_finds_the_examples_named_by_jifem_examples(executed):
     """JIFEM_EXAMPLES names the folder; one without the examples is refused with what to do."""
-    monkeypatch.setenv("JIFEM_EXAMPLES", str(ROOT / "examples"))
-    run_notebook("04_realtime_monitoring", tmp_path, monkeypatch, n_cells=3)  # loads the model
-    monkeypatch.setenv("JIFEM_EXAMPLES", str(tmp_path))
-    with pytest.raises(nbclient.exceptions.CellExecutionError, match="set JIFEM_EXAMPLES"):
-        run_notebook("04_realtime_monitoring", tmp_path, monkeypatch, n_cells=2)
+    run_notebook(executed, "04-named", complete=False)  # its first 3 cells: loads the model
+    _, error = executed["04-empty"]  # its first 2 cells
+    assert error is not None and error["type"] == "CellExecutionError", error
+    assert re.search("set JIFEM_EXAMPLES", error["message"]), error["message"][-3000:]
