@@ -70,8 +70,8 @@ def main(argv=None) -> int:
 
     from jifem import eig  # noqa: PLC0415
     from jifem.optim import maxmin as mm  # noqa: PLC0415
-    from jifem.placement import layout as lay  # noqa: PLC0415
-    from jifem.placement import polish as pl  # noqa: PLC0415
+    from jifem.placement import space as lay  # noqa: PLC0415
+    from jifem.placement import stages as pl  # noqa: PLC0415
     from jifem.placement import registry  # noqa: PLC0415
 
     cfg = SIZES[args.size]
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     B = cfg["batch"]
     for form, m in cfg["forms"]:
         problem = registry.make_problem(form, eig_method="lapack")
-        space = lay.layout_space(m, n_tilted=1)
+        space = lay.tube_space(m, n_tilted=1)
         lower, upper = lay.bounds(space)
         z = lower + (upper - lower) * jax.random.uniform(jax.random.key(0), (B, lower.shape[0]))
         case = f"{form} form, {m} gratings, batch {B}"
@@ -128,10 +128,10 @@ def main(argv=None) -> int:
         rep.emit(impl="dense-lu", part="qp", form=form, batch=B, case=case, median_s=t_d,
                  compile_s=c_d, per_layout_us=1e6 * t_d / B, ratio=1.0, iterations=30)
 
-        fixed = pl.make_fixed_pieces(lambda s: registry.get("gap").pieces(s, problem), space)
+        fixed = lay.make_fixed_pieces(lambda s: registry.get("gap").pieces(s, problem), space)
         choices = jnp.zeros((B,), jnp.int32)
         state = mm.maxmin_init_jit(fixed, z, choices, lower, upper)
-        periodic = jnp.asarray(pl.periodic_mask(space))
+        periodic = jnp.asarray(lay.periodic_mask(space))
         step = jax.jit(lambda st: mm.maxmin_step(st, fixed, choices, lower, upper,
                                                  periodic=periodic))
         c_s, t_s, _ = C.time_jax(lambda: step(state), repeats, min_time=0.2)

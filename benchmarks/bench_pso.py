@@ -101,11 +101,12 @@ class NumpyGap:
 
 
 def jax_objective(method: str):
-    from jifem.placement import bounds, layout_space, make_objective, make_problem  # noqa: PLC0415
+    from jifem.placement import bounds, make_problem  # noqa: PLC0415
+    from jifem.placement.space import make_objective, tube_space  # noqa: PLC0415
     from jifem.placement import registry  # noqa: PLC0415
 
     pb = make_problem("end", eig_method=method)
-    space = layout_space(6)
+    space = tube_space(6)
     crit = registry.get("gap")
     obj = make_objective(lambda s: crit.value(s, pb), space, "max", all_choices=True)
     return obj, bounds(space)

@@ -60,20 +60,20 @@ class SlotGap:
         import jax  # noqa: PLC0415
         import jax.numpy as jnp  # noqa: PLC0415
 
-        from jifem.placement import layout as lay  # noqa: PLC0415
-        from jifem.placement import polish as pl  # noqa: PLC0415
-        from jifem.placement import registry, tilt_slot  # noqa: PLC0415
+        from jifem.placement import space as lay  # noqa: PLC0415
+        from jifem.placement import stages as pl  # noqa: PLC0415
+        from jifem.placement import registry  # noqa: PLC0415
 
         self.m = 6 if form == "end" else 8
         pb = registry.make_problem(form)
-        space = lay.layout_space(self.m)
+        space = lay.tube_space(self.m)
         crit = registry.get("gap")
         vf = lambda s: crit.value(s, pb)  # noqa: E731
-        obj = tilt_slot.make_slot_objective(vf, space, "max")
-        lo, hi = tilt_slot.slot_bounds(space)
+        obj = lay.make_slot_objective(vf, space, "max")
+        lo, hi = lay.slot_bounds(space)
         self.lo, self.hi = np.asarray(lo), np.asarray(hi)
         self._batch = jax.jit(jax.vmap(lambda u: obj(lo + u * (hi - lo))))
-        fixed = pl.make_fixed_cost(vf, space, "max")
+        fixed = lay.make_fixed_cost(vf, space, "max")
         self._fixed = jax.jit(fixed)
         self.jnp = jnp
         self.start()
@@ -163,15 +163,15 @@ def per_eval_rows(rep, P: int, N: int):
 
     from bench_pso import NumpyGap  # noqa: PLC0415
     from jifem.optim import pso_run  # noqa: PLC0415
-    from jifem.placement import layout as lay  # noqa: PLC0415
-    from jifem.placement import polish as pl  # noqa: PLC0415
+    from jifem.placement import space as lay  # noqa: PLC0415
+    from jifem.placement import stages as pl  # noqa: PLC0415
     from jifem.placement import registry  # noqa: PLC0415
 
     f = NumpyGap("end")
     f.betas = f.betas[:1]  # one choice: row 1 tilted
-    pb, space = registry.make_problem("end"), lay.layout_space(6)
+    pb, space = registry.make_problem("end"), lay.tube_space(6)
     crit = registry.get("gap")
-    fixed = pl.make_fixed_cost(lambda s: crit.value(s, pb), space, "max")
+    fixed = lay.make_fixed_cost(lambda s: crit.value(s, pb), space, "max")
     obj = lambda z: fixed(z, 0)  # noqa: E731
     lo, hi = lay.bounds(space)
     comp, med, _ = C.time_jax(lambda: pso_run(jax.random.key(0), obj, lo, hi, n_particles=P,

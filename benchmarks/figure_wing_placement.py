@@ -24,8 +24,9 @@ import numpy as np  # noqa: E402
 from jifem import plotting  # noqa: E402
 from jifem.inverse.model_file import load_model  # noqa: E402
 from jifem.inverse.model_forward import model_forward  # noqa: E402
-from jifem.placement import frame_criterion as fc  # noqa: E402
-from jifem.placement import frame_setup as fs  # noqa: E402
+from jifem.placement import criteria as fc  # noqa: E402
+from jifem.placement import baselines as fs
+from jifem.placement import problem as pr  # noqa: E402
 
 MODEL = "examples/wing-frame/model.toml"
 VARIANTS = {"spar": "examples/wing-frame/model-spar.toml"}
@@ -40,10 +41,10 @@ def main(layout, baseline, out, draws=1000, seed=1):
     lay, span = {}, {}
     for name in (baseline, layout):
         model = load_model(VARIANTS[variant]) if name == layout and variant else base_model
-        label, sites, form = fs.resolve_frame_layout(name, model)
-        forms = fs.layout_forms(model, sites, form)
-        prob = fs.model_problem(model, forms)
-        fm = fc.frame_model(prob, np.asarray(sites.member), jax.random.key(seed),
+        label, sites, form = fs.resolve_layout(name, fs.structure_of(model))
+        forms = fs.layout_forms(fs.structure_of(model), sites, form)
+        prob = pr.model_problem(model, forms)
+        fm = fc.robust_model(prob, np.asarray(sites.member), jax.random.key(seed),
                             estimator="montecarlo", n_draws=draws)
         err = np.abs(np.asarray(jax.jit(fc.point_errors)(sites, fm)[0]))  # (L, D, P, 3)
         p95 = np.quantile(err, 0.95, axis=1)  # (L, P, 3)

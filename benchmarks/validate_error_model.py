@@ -43,7 +43,8 @@ def main(argv=None) -> int:
 
     jax.config.update("jax_enable_x64", True)
     from jifem import paper
-    from jifem.placement import entry_criterion as ec
+    from jifem.placement import criteria as rc
+    from jifem.placement.problem import tube_problem
     from jifem.sensors import Sites
 
     size = SIZES[args.size]
@@ -51,9 +52,11 @@ def main(argv=None) -> int:
     out = {"size": args.size, "draws": args.draws, "forms": {}}
     for form, m, names in (("end", 6, ("C1", "C3")), ("distributed", 8, ("C2", "C4"))):
         t0 = time.perf_counter()
-        kw = dict(n_elements=size["elements"])
-        mc = ec.entry_model(jax.random.key(args.seed), form, m, n_draws=args.draws, **kw)
-        an = ec.entry_model(jax.random.key(args.seed), form, m, estimator="analytic", **kw)
+        tube = tube_problem(form, n_elements=size["elements"])
+        member = np.zeros(m, np.int32)
+        mc = rc.robust_model(tube, member, jax.random.key(args.seed), estimator="montecarlo",
+                             n_draws=args.draws, dofs=("v", "w"))
+        an = rc.robust_model(tube, member, dofs=("v", "w"))
         n = size["random"]
         x = rng.uniform(0.2, 0.8, (n, m)) * paper.LENGTH
         th = rng.uniform(-np.pi, np.pi, (n, m))
@@ -67,7 +70,7 @@ def main(argv=None) -> int:
         def stat(model):
             def one(xtb):
                 s = Sites(x=xtb[0], theta=xtb[1], beta=xtb[2], member=jnp.zeros((m,), jnp.int32))
-                q, ok = ec.entry_statistics(s, model)
+                q, ok = rc.rmsd_statistics(s, model)  # one point: |error| per entry
                 return q, ok
             return jax.jit(lambda a: jax.lax.map(one, a))(jnp.stack([x, th, be], 1))
 
@@ -77,7 +80,7 @@ def main(argv=None) -> int:
         keep = ok & np.all(np.isfinite(q_mc), axis=(1, 2)) & np.all(np.isfinite(q_an), axis=(1, 2))
         a, b = q_an[keep].ravel(), q_mc[keep].ravel()
         rel = np.abs(a / b - 1.0)
-        tip = np.abs(np.asarray(mc.tip)[:, 1:3])
+        tip = np.abs(np.asarray(tube.reference)[:, 0, 1:3])
         wa, wb = (q_an[keep] / tip).max(axis=(1, 2)), (q_mc[keep] / tip).max(axis=(1, 2))
         res = {"layouts": int(keep.sum()), "entries": int(a.size),
                "spearman_entries": float(stats.spearmanr(a, b)[0]),

@@ -10,11 +10,11 @@ from jifem import error_model as em
 from jifem import montecarlo as mc
 from jifem import paper
 from jifem import perturbation as pert
-from jifem.placement import entry_criterion as ec
-from jifem.placement import layout as lay
+from jifem.placement import criteria as rc
 from jifem.placement import registry
-from jifem.placement import robust_criterion as rc
-from jifem.placement.robust_search import place_robust
+from jifem.placement import space as lay
+from jifem.placement.problem import tube_problem
+from jifem.placement.search import place_robust
 from jifem.studies import cantilever as study
 
 N_ELEMENTS = 40  # same total loads as the paper's 200 (quick)
@@ -88,25 +88,35 @@ def test_abs_quantile_jit_vmap_grad():
 
 
 @pytest.fixture(scope="module")
-def entries():
-    base = (paper.layout_sites("C3"), "end")
-    kw = dict(n_elements=N_ELEMENTS, baseline=base)
-    return (ec.entry_model(jax.random.key(5), "end", 6, estimator="montecarlo", n_draws=500, **kw),
-            ec.entry_model(jax.random.key(5), "end", 6, estimator="analytic", **kw))
+def tube():
+    return tube_problem("end", n_elements=N_ELEMENTS)
 
 
-def test_entry_criteria_against_numpy(entries):
-    mc, _ = entries
+@pytest.fixture(scope="module")
+def entries(tube):
+    kw = dict(baseline=paper.layout_sites("C3"), dofs=("v", "w"))
+    member = np.zeros(6, np.int32)
+    return (rc.robust_model(tube, member, jax.random.key(5), estimator="montecarlo",
+                            n_draws=500, **kw),
+            rc.robust_model(tube, member, **kw))
+
+
+def test_entry_criteria_against_numpy(entries, tube):
+    mc_model, _ = entries
     sites = paper.layout_sites("C1")
-    errors = jax.jit(rc.tip_error_components, static_argnums=3)  # eager: 6 s op by op
-    err, ok = errors(sites, mc.robust, mc.tip[:, 1:3], (1, 2))
-    q = np.quantile(np.abs(np.asarray(err)), 0.95, axis=1)  # (3, 2)
-    tip = np.asarray(mc.tip)[:, 1:3]
-    base_err, _ = errors(paper.layout_sites("C3"), mc.robust, mc.tip[:, 1:3], (1, 2))
-    base = np.quantile(np.abs(np.asarray(base_err)), 0.95, axis=1)
-    problem = registry.make_problem("end", entry=mc)
-    rel = float(jax.jit(registry.get("robust_relative").value)(sites, problem))
-    ratio = float(jax.jit(registry.get("robust_ratio").value)(sites, problem))
+    errors = jax.jit(rc.point_errors)
+    err, ok = errors(sites, mc_model)  # (3, n_draws, 1, 2)
+    q = np.quantile(np.abs(np.asarray(err)[:, :, 0, :]), 0.95, axis=1)  # (3, 2)
+    tip = np.asarray(tube.reference)[:, 0, 1:3]
+    base_err, _ = errors(paper.layout_sites("C3"), mc_model)
+    base = np.quantile(np.abs(np.asarray(base_err)[:, :, 0, :]), 0.95, axis=1)
+    relative = rc.robust_model(tube, np.zeros(6, np.int32), jax.random.key(5),
+                               estimator="montecarlo", n_draws=500, dofs=("v", "w"),
+                               against="reference")
+    rel = float(jax.jit(registry.get("robust_relative").value)(
+        sites, registry.make_problem("end", robust=relative)))
+    ratio = float(jax.jit(registry.get("robust_ratio").value)(
+        sites, registry.make_problem("end", robust=mc_model)))
     assert bool(ok)
     assert rel == pytest.approx(np.max(q / np.abs(tip)), rel=1e-10)
     assert ratio == pytest.approx(np.max(q / base), rel=1e-10)
@@ -115,13 +125,14 @@ def test_entry_criteria_against_numpy(entries):
 
 def test_analytic_entry_criterion_jit_vmap_grad(entries):
     _, an = entries
-    problem = registry.make_problem("end", entry=an)
+    problem = registry.make_problem("end", robust=an)
     c3 = paper.layout_sites("C3")
     crit = registry.get("robust_ratio")
     assert float(jax.jit(crit.value)(c3, problem)) == pytest.approx(1.0, rel=1e-9)
     xs = jnp.stack([c3.x, c3.x * 1.01])
+    space = lay.tube_space(6)
     v = jax.jit(jax.vmap(lambda x: crit.value(lay.decode(jnp.concatenate([x, c3.theta]),
-                                                         lay.layout_space(6)), problem)))(xs)
+                                                         space), problem)))(xs)
     assert v.shape == (2,) and np.all(np.isfinite(np.asarray(v)))
 
     def f(x):
@@ -136,20 +147,21 @@ def test_analytic_entry_criterion_jit_vmap_grad(entries):
     assert g[i] == pytest.approx(fd, rel=1e-3, abs=1e-7)
 
 
-def test_search_estimate_agrees_with_fresh_draws():
+def test_search_estimate_agrees_with_fresh_draws(tube):
     """Screen, polish corrected by 1000 draws, decide on 1000 others (one shape: one compilation):
     the estimate holds on 2000 fresh."""
-    base = (paper.layout_sites("C3"), "end")
-    kw = dict(n_elements=N_ELEMENTS, baseline=base)
-    polish = ec.entry_model(jax.random.key(2), "end", 6, n_draws=1000, **kw)
-    problems = [registry.make_problem("end", entry=e) for e in (
-        ec.entry_model(jax.random.key(1), "end", 6, estimator="analytic", like=polish, **kw),
-        polish, ec.entry_model(jax.random.key(1), "end", 6, n_draws=1000, like=polish, **kw))]
-    res = place_robust(jax.random.key(0), "robust_ratio", *problems, lay.layout_space(6),
+    c3 = paper.layout_sites("C3")
+    kw = dict(dofs=("v", "w"))
+    res = place_robust(jax.random.key(0), tube, [lay.tube_space(6)], c3, decide_draws=1000,
                        n_swarms=1, n_particles=8, n_iterations=4, polish_steps=3,
-                       polish_rounds=2, n_polish=2)
-    worst = jax.jit(ec.worst_ratio, static_argnums=2)
-    assert res.polish_value == pytest.approx(float(worst(res.sites, polish, "baseline")), rel=1e-9)
-    fresh = ec.entry_model(jax.random.key(99), "end", 6, n_draws=2000, like=polish, **kw)
-    value = float(worst(res.sites, fresh, "baseline"))
+                       polish_rounds=2, n_candidates=2, model=kw)
+    k_polish = jax.random.split(jax.random.key(0), 3)[1]
+    member = np.zeros(6, np.int32)
+    polish = rc.robust_model(tube, member, k_polish, estimator="montecarlo", n_draws=1000,
+                             baseline=c3, **kw)
+    worst = jax.jit(rc.worst_ratio)
+    assert res.polished == pytest.approx(float(worst(res.sites, polish)), rel=1e-9)
+    fresh = rc.robust_model(tube, member, jax.random.key(99), estimator="montecarlo",
+                            n_draws=2000, baseline=c3, **kw)
+    value = float(worst(res.sites, fresh))
     assert value == pytest.approx(res.value, rel=0.05)

@@ -12,10 +12,12 @@ from jifem.forward import cantilever_loads, paper_cantilever, wing_frame
 from jifem.forward.member_chain import member_chain, subdivide
 from jifem.frame import member_axes
 from jifem.inverse import cantilever_inverse_frame, wing_inverse_frame
-from jifem.placement import entry_criterion as ec
-from jifem.placement import frame_criterion as fc
-from jifem.placement import frame_layout as fl
-from jifem.placement import layout as lay
+from jifem import montecarlo as mc
+from jifem import perturbation as pert
+from jifem.inverse import cantilever_tip_operator
+from jifem.placement import criteria as fc
+from jifem.placement import problem as pr
+from jifem.placement import space as fl
 
 
 def test_count_splits_enumerate_every_assignment_exactly():
@@ -41,7 +43,7 @@ def test_decoded_layouts_never_leave_their_members(free_beta, cut):
     # cut: member 1 has joints at 0.3 L and 0.55 L (three pieces), member 2 one at 0.5 L
     pieces = ([(0.0, L0), (0.0, 0.3 * L0, 0.55 * L0, L0), (0.0, 0.5 * L0, L0)] if cut
               else None)
-    spaces = fl.frame_spaces(inv, "end", 20, x_bounds_over_L=[(0.1, 0.9), (0.2, 0.8), (0.0, 1.0)],
+    spaces = fl.layout_spaces(inv, "end", 20, x_bounds_over_L=[(0.1, 0.9), (0.2, 0.8), (0.0, 1.0)],
                              free_beta=free_beta, beta_bounds_deg=(10.0, 80.0), pieces=pieces)
     assert len(spaces) == 6
     L = np.asarray(spaces[0].length)
@@ -77,31 +79,20 @@ def test_decoded_layouts_never_leave_their_members(free_beta, cut):
     np.testing.assert_allclose(np.asarray(back.x), np.asarray(fl.decode(lo, spaces[0]).x))
 
 
-def test_one_member_free_beta_frame_is_the_tube_space_and_criterion():
+def test_tube_space_is_the_papers_box_and_c3_lies_in_it():
     inv = cantilever_inverse_frame()
-    (space,) = fl.frame_spaces(inv, "end", 6, free_beta=True, beta_bounds_deg=(0.0, 90.0))
-    tube = lay.layout_space(6, free_beta=True)
-    for a, b in zip(fl.bounds(space), lay.bounds(tube)):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12)
-    lo, up = lay.bounds(tube)
-    z = jax.random.uniform(jax.random.key(8), (tube.n_dims,), minval=lo, maxval=up)
-    frame_sites, tube_sites = fl.decode(z, space), lay.decode(z, tube)
-    for f in ("x", "theta", "beta", "member"):
-        np.testing.assert_array_equal(np.asarray(getattr(frame_sites, f)),
-                                      np.asarray(getattr(tube_sites, f)))
-    n_el = 10
-    fine = paper_cantilever(n_el)
-    prob = fc.frame_problem(inv, "end", [(0, paper.LENGTH)], fine,
-                            [cantilever_loads(fine, c) for c in "ABC"], "ABC")
-    fm = fc.frame_model(prob, space.site_member())
-    em = ec.entry_model(jax.random.key(0), "end", 6, estimator="analytic", dofs=(0, 1, 2),
-                        n_elements=n_el)
-    stat, ok = jax.jit(fc.rmsd_statistics)(frame_sites, fm)
-    ref, ok_ref = jax.jit(ec.entry_statistics)(tube_sites, em)
-    assert bool(ok) and bool(ok_ref)
-    np.testing.assert_allclose(np.asarray(stat), np.asarray(ref), rtol=1e-6)
+    space = fl.tube_space(6, free_beta=True, beta_bounds_deg=(0.0, 90.0), frame=inv)
+    lo, up = fl.bounds(space)
+    L = paper.LENGTH
+    np.testing.assert_allclose(np.asarray(lo), [0.2 * L] * 6 + [-np.pi] * 6 + [0.0] * 6)
+    np.testing.assert_allclose(np.asarray(up), [0.8 * L] * 6 + [np.pi] * 6 + [np.pi / 2] * 6)
     c3 = paper.layout_sites("C3")  # the rule's angles lie in [0, 90]: the baseline is a start
-    assert fl.encode(c3, space) is not None
+    z = fl.encode(c3, space)
+    assert z is not None
+    back = fl.decode(z, space)
+    np.testing.assert_allclose(np.sort(np.asarray(back.x)), np.sort(np.asarray(c3.x)))
+    rule = fl.tube_space(6, frame=inv)  # one grating at 45 deg: 6 choices of its row
+    assert fl.n_choices(rule) == 6 and np.asarray(fl.encode(c3, rule)).shape == (12,)
 
 
 @pytest.mark.parametrize("row, match", [([3, 0.5, 0, 0], "member 3, which does not exist"),
@@ -122,52 +113,68 @@ def test_member_chain_of_the_wing_is_its_main_spar():
     np.testing.assert_allclose(np.asarray(chain2.offsets), np.asarray(chain.offsets))
 
 
-@pytest.mark.parametrize("estimator", ["analytic", "montecarlo"])
-def test_one_member_frame_gives_the_single_tube_criterion(estimator):
+def test_one_member_frame_gives_the_clamped_tip_operators_errors():
+    """The tube as a frame of one member (global solve, G_points at the tip) against an
+    independent path: the clamped element's 6 x 6 tip solve (cantilever_tip_operator) fed the
+    same Monte-Carlo chain; and the analytic estimate near the Monte Carlo's."""
     n_el, key = 10, jax.random.key(5)
     sites = paper.layout_sites("C3")
-    fine = paper_cantilever(n_el)
-    prob = fc.frame_problem(cantilever_inverse_frame(), "end", [(0, paper.LENGTH)], fine,
-                            [cantilever_loads(fine, c) for c in "ABC"], "ABC")
-    fm = fc.frame_model(prob, np.zeros(6), key, estimator=estimator, n_draws=64)
-    stat, ok = jax.jit(fc.rmsd_statistics)(sites, fm)
-    em = ec.entry_model(key, "end", 6, estimator=estimator, n_draws=64, dofs=(0, 1, 2),
-                        n_elements=n_el)
-    ref, ok_ref = jax.jit(ec.entry_statistics)(sites, em)
-    assert bool(ok) and bool(ok_ref)
-    np.testing.assert_allclose(np.asarray(stat), np.asarray(ref), rtol=1e-6)
+    tube = pr.tube_problem("end", n_elements=n_el)
+    fm = fc.robust_model(tube, np.zeros(6), key, estimator="montecarlo", n_draws=64,
+                         dofs=(0, 1, 2))
+    err, ok = jax.jit(fc.point_errors)(sites, fm)  # (3, 64, 1, 3)
+    op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=paper.LENGTH,
+                                 section=paper.section(), material=paper.material(), form="end")
+    rank = np.argsort(np.lexsort((np.asarray(sites.beta), np.asarray(sites.theta),
+                                  np.asarray(sites.x))))
+    d = fm.draws
+    draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
+    for c in range(3):
+        sol = jax.tree_util.tree_map(lambda a: a[c], tube.solutions)
+        setup = mc.MonteCarloSetup(model=tube.model, solution=sol, chain=tube.chain, s=sites.x,
+                                   theta=sites.theta, beta=sites.beta,
+                                   length=jnp.full(6, paper.LENGTH), G=op.G[:3],
+                                   reference=jnp.asarray(tube.reference[c, 0, :3]))
+        ref = mc.outputs(draws, setup, fm.perturbation) - setup.reference
+        np.testing.assert_allclose(np.asarray(err[c, :, 0, :]), np.asarray(ref), rtol=1e-7,
+                                   atol=1e-9)
+    assert bool(ok)
+    stat = np.asarray(jax.jit(fc.rmsd_statistics)(sites, fm)[0])
+    an = fc.robust_model(tube, np.zeros(6), dofs=(0, 1, 2))
+    stat_an = np.asarray(jax.jit(fc.rmsd_statistics)(sites, an)[0])
+    np.testing.assert_allclose(stat_an[:, 1:], stat[:, 1:], rtol=0.35)  # 64 draws
     perm = np.array([3, 1, 0, 5, 2, 4])
     shuffled = type(sites)(x=sites.x[perm], theta=sites.theta[perm], beta=sites.beta[perm],
                            member=sites.member[perm])
     np.testing.assert_allclose(np.asarray(jax.jit(fc.rmsd_statistics)(shuffled, fm)[0]),
-                               np.asarray(stat), rtol=1e-9)
+                               stat, rtol=1e-9)
 
 
 def test_frame_ratio_is_one_at_the_baseline_and_differentiable():
     wing, inv = wing_frame(elements_per_section=4), wing_inverse_frame(n_eval=4)
     from jifem.forward import wing_loads
     from jifem.studies.wing import _eval_points, section_sites
-    prob = fc.frame_problem(inv.frame, "end", _eval_points(inv), wing.frame,
+    prob = pr.frame_problem(inv.frame, "end", _eval_points(inv), wing.frame,
                             [wing_loads(wing, "tip", 2.0), wing_loads(wing, "distributed", 3.0)])
     base, _ = section_sites("C3", inv.frame)
-    fm = fc.frame_model(prob, np.asarray(base.member), jax.random.key(2), estimator="montecarlo",
+    fm = fc.robust_model(prob, np.asarray(base.member), jax.random.key(2), estimator="montecarlo",
                         n_draws=8, baseline=base)
     assert float(jax.jit(fc.worst_ratio)(base, fm)) == pytest.approx(1.0, rel=1e-9)
     # Against the baseline's worst load case per dof: 1 at the baseline's own worst entries.
-    fd = fc.frame_model(prob, np.asarray(base.member), jax.random.key(2), estimator="montecarlo",
+    fd = fc.robust_model(prob, np.asarray(base.member), jax.random.key(2), estimator="montecarlo",
                         n_draws=8, baseline=base, against="dof")
     r, _ = jax.jit(fc.entry_ratios)(base, fd)
     np.testing.assert_allclose(np.max(np.asarray(r), axis=0), 1.0, rtol=1e-9)
     assert np.all(np.asarray(r) <= 1.0 + 1e-12)
     with pytest.raises(ValueError, match="against"):
-        fc.frame_model(prob, np.asarray(base.member), baseline=base, against="load")
+        fc.robust_model(prob, np.asarray(base.member), baseline=base, against="load")
     # A baseline in its own form (C4, distributed) against layouts fitted in the end form.
     c4, _ = section_sites("C4", inv.frame)
-    prob_d = fc.frame_problem(inv.frame, "distributed", _eval_points(inv), wing.frame,
+    prob_d = pr.frame_problem(inv.frame, "distributed", _eval_points(inv), wing.frame,
                               [wing_loads(wing, "tip", 2.0), wing_loads(wing, "distributed", 3.0)])
-    mixed = fc.frame_model(prob, np.asarray(c4.member), jax.random.key(2),
+    mixed = fc.robust_model(prob, np.asarray(c4.member), jax.random.key(2),
                            estimator="montecarlo", n_draws=8, baseline=c4, baseline_problem=prob_d)
-    own = fc.frame_model(prob_d, np.asarray(c4.member), jax.random.key(2),
+    own = fc.robust_model(prob_d, np.asarray(c4.member), jax.random.key(2),
                          estimator="montecarlo", n_draws=8)
     np.testing.assert_allclose(np.asarray(mixed.baseline),
                                np.asarray(jax.jit(fc.rmsd_statistics)(c4, own)[0]), rtol=1e-12)

@@ -15,8 +15,9 @@ from jifem.cli import main
 from jifem.inverse.model_file import load_model
 from jifem.inverse.model_forward import model_pieces
 from jifem.inverse.uncertainty import site_lengths
-from jifem.placement import frame_criterion as fc
-from jifem.placement import frame_setup as fs
+from jifem.placement import criteria as fc
+from jifem.placement import baselines as fs
+from jifem.placement import problem as pr
 
 HEAD = """
 [material]
@@ -110,18 +111,18 @@ def test_a_joint_cuts_the_forward_frame_into_the_sections_models_frame(models):
     sec, span = (load_model(p) for p in models)
     assert model_pieces(span) == ((0.0, 330.0, 660.0),)
     assert model_pieces(sec) == ((0.0, 330.0), (0.0, 330.0))
-    pa, pb = fs.model_problem(sec), fs.model_problem(span)
+    pa, pb = pr.model_problem(sec), pr.model_problem(span)
     np.testing.assert_array_equal(pa.reference, pb.reference)
-    fs.check_same_cases(pb, pa)
+    pr.check_same_cases(pb, pa)
     # misplacement per piece: 330 mm for every grating of the spanning member, not 660
     np.testing.assert_array_equal(site_lengths(span.frame, span.sites, model_pieces(span)),
                                   np.full(12, 330.0))
-    fm = fc.frame_model(pb, np.zeros(12, np.int32))
+    fm = fc.robust_model(pb, np.zeros(12, np.int32))
     np.testing.assert_array_equal(np.asarray(fc.site_piece_lengths(span.sites.x, fm)),
                                   np.full(12, 330.0))
     # C3 repeated per piece sits where C3 repeated per member does
-    c_span, _ = fs.repeated_pattern("C3", span)
-    c_sec, _ = fs.repeated_pattern("C3", sec)
+    c_span, _ = fs.repeated_pattern("C3", fs.structure_of(span))
+    c_sec, _ = fs.repeated_pattern("C3", fs.structure_of(sec))
     np.testing.assert_allclose(np.asarray(c_span.x),
                                np.asarray(c_sec.x) + 330.0 * np.asarray(c_sec.member), rtol=1e-14)
 
@@ -131,8 +132,8 @@ def test_one_end_form_element_over_the_joint_reconstructs_a_tip_load_exactly(mod
     noise-free, the spanning model's error is round-off, as the sections model's is."""
     for path in models:
         model = load_model(path)
-        prob = fs.model_problem(model)
-        fm = fc.frame_model(prob, np.asarray(model.sites.member), jax.random.key(0),
+        prob = pr.model_problem(model)
+        fm = fc.robust_model(prob, np.asarray(model.sites.member), jax.random.key(0),
                             estimator="montecarlo", n_draws=2,
                             perturbation=pert.NO_PERTURBATION)
         rmsd = np.asarray(jax.jit(fc.rmsd_statistics)(model.sites, fm)[0])

@@ -10,11 +10,11 @@ from scipy.optimize import minimize
 
 from jifem import conditioning, eig
 from jifem.optim import maxmin as mm
-from jifem.placement import layout as lay
+from jifem.placement import space as lay
 from jifem.placement import registry
 
 END = registry.make_problem("end")
-SPACE6 = lay.layout_space(6)
+SPACE6 = lay.tube_space(6)
 
 
 def _check_simplex_qp(d, G, rho, newton="cholesky"):
@@ -51,7 +51,7 @@ def test_dual_weights_converged_in_the_default_iterations():
     """On the gap's own QPs (8 gratings, random layouts: the 12 closest pairs, box-scaled
     gradients) the default Newton budget reaches the value of a much longer run; and the Newton
     systems' Cholesky solve equals a dense solve."""
-    space = lay.layout_space(8)
+    space = lay.tube_space(8)
     problem = registry.make_problem("distributed")
     lo, hi = lay.bounds(space)
     z = lo + (hi - lo) * jax.random.uniform(jax.random.key(0), (64, space.n_dims))

@@ -13,23 +13,29 @@ jax.config.update("jax_enable_x64", True)
 from jifem import conditioning as base  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.placement import registry  # noqa: E402
-from jifem.placement import layout as lay  # noqa: E402
-from jifem.placement import entry_criterion  # noqa: E402
-from jifem.placement import robust_criterion  # noqa: E402
+from jifem.placement import criteria  # noqa: E402
+from jifem.placement import space as lay  # noqa: E402
+from jifem.placement.problem import tube_problem  # noqa: E402
 from jifem.placement.search import place  # noqa: E402
 from jifem.section_fits import sites_matrix  # noqa: E402
 from jifem.sensors import Sites  # noqa: E402
 
-SPACE6 = lay.layout_space(6)
+SPACE6 = lay.tube_space(6)
 END = registry.make_problem("end")
 
 
 @pytest.fixture(scope="module")
 def robust_problem():
-    rm = robust_criterion.robust_model(jax.random.key(11), "end", 6, n_draws=8, n_elements=10)
-    em = entry_criterion.entry_model(jax.random.key(11), "end", 6, estimator="analytic",
-                                     n_elements=10, baseline=(paper.layout_sites("C3"), "end"))
-    return registry.make_problem("end", robust=rm, entry=em)
+    """One problem per robust criterion: the paper's tube (10 forward elements), tip v and w."""
+    tube = tube_problem("end", n_elements=10)
+    member = np.zeros(6, np.int32)
+    mc = criteria.robust_model(tube, member, jax.random.key(11), estimator="montecarlo",
+                               n_draws=8, dofs=("v", "w"))
+    ratio = criteria.robust_model(tube, member, dofs=("v", "w"),
+                                  baseline=paper.layout_sites("C3"))
+    relative = criteria.robust_model(tube, member, dofs=("v", "w"), against="reference")
+    return {name: registry.make_problem("end", robust=m) for name, m in
+            (("robust", mc), ("robust_ratio", ratio), ("robust_relative", relative))}
 
 
 def random_z(key, space, n=None):
@@ -88,7 +94,7 @@ def _brute(z, m, slot):
 
 @pytest.mark.parametrize("m", [6, 8])
 def test_slot_handling_is_exact_brute_force_over_rows(m):
-    space = lay.layout_space(m)
+    space = lay.tube_space(m)
     problem = registry.make_problem("end" if m == 6 else "distributed")
     entry = registry.get("gap")
     objective = jax.jit(lay.make_objective(lambda s: entry.value(s, problem), space, "max"))
@@ -120,11 +126,12 @@ def test_robust_estimate_is_exactly_row_order_invariant(robust_problem):
     perm = np.array([5, 2, 0, 1, 4, 3])
     sp = Sites(x=s.x[perm], theta=s.theta[perm], beta=s.beta[perm], member=s.member)
     f = jax.jit(registry.get("robust").value)
-    assert float(f(sp, robust_problem)) == pytest.approx(float(f(s, robust_problem)), rel=1e-10)
+    rp = robust_problem["robust"]
+    assert float(f(sp, rp)) == pytest.approx(float(f(s, rp)), rel=1e-10)
 
 
 def test_free_beta_space_decodes_every_angle_within_its_bounds():
-    space = lay.layout_space(6, free_beta=True, beta_bounds_deg=(10.0, 80.0))
+    space = lay.tube_space(6, free_beta=True, beta_bounds_deg=(10.0, 80.0))
     assert space.n_dims == 18 and lay.tilt_choices(space).shape == (1, 0)
     lo, up = lay.bounds(space)
     np.testing.assert_allclose(lo[12:], np.deg2rad(10.0))
@@ -132,8 +139,10 @@ def test_free_beta_space_decodes_every_angle_within_its_bounds():
     s = paper.layout_sites("C3")
     z = jnp.concatenate([s.x, s.theta, s.beta])
     back = lay.decode(z, space)
-    for a, b in ((back.x, s.x), (back.theta, s.theta), (back.beta, s.beta)):
-        np.testing.assert_allclose(a, b)
+    clipped = np.clip(np.asarray(s.beta), np.deg2rad(10.0), np.deg2rad(80.0))
+    for a, b in ((back.x, s.x), (back.theta, s.theta), (back.beta, clipped)):
+        np.testing.assert_allclose(a, b)  # a decoded layout never leaves the space
+    s = back
     # the spacing still reads x and theta only, not beta
     assert float(lay.min_distance(z, space)) == pytest.approx(
         float(lay.min_distance(z[:12], SPACE6)), rel=1e-12)
@@ -141,11 +150,11 @@ def test_free_beta_space_decodes_every_angle_within_its_bounds():
     obj = lay.make_objective(lambda t: entry.value(t, END), space, "min", True)
     assert float(obj(z)) == pytest.approx(float(entry.value(s, END)), rel=1e-10)
     with pytest.raises(ValueError, match="beta bounds"):
-        lay.layout_space(6, free_beta=True, beta_bounds_deg=(45.0, 45.0))
+        lay.tube_space(6, free_beta=True, beta_bounds_deg=(45.0, 45.0))
 
 
 def test_min_spacing_makes_stacked_gratings_infeasible():
-    space = lay.layout_space(6, min_spacing=5.0)
+    space = lay.tube_space(6, min_spacing=5.0)
     z = np.array(random_z(jax.random.key(3), space))
     entry = registry.get("cond")
     obj = lay.make_objective(lambda s: entry.value(s, END), space, "min", False)
@@ -156,7 +165,7 @@ def test_min_spacing_makes_stacked_gratings_infeasible():
 
 
 def _problem(name, robust_problem):
-    return robust_problem if name.startswith("robust") else END
+    return robust_problem[name] if name.startswith("robust") else END
 
 
 @pytest.mark.parametrize("name", sorted(registry.CRITERIA))
@@ -243,9 +252,9 @@ def test_sensor_count_rules_per_form_and_criterion():
     with pytest.raises(ValueError, match="unknown criterion"):
         registry.check_sensor_count("end", 6, "nope")
     with pytest.raises(ValueError, match="square"):  # the library search checks it too
-        place(jax.random.key(0), "gap", END, lay.layout_space(7), n_swarms=1, n_particles=2,
+        place(jax.random.key(0), "gap", END, lay.tube_space(7), n_swarms=1, n_particles=2,
               n_iterations=1)
     # A non-square A has no gap: evaluate_all leaves it out, keeps the rest.
-    s7 = lay.decode(random_z(jax.random.key(4), lay.layout_space(7)), lay.layout_space(7), 0)
+    s7 = lay.decode(random_z(jax.random.key(4), lay.tube_space(7)), lay.tube_space(7), 0)
     values = registry.evaluate_all(s7, END)
     assert set(values) == {"cond", "sigma_min", "logdet"} and np.all(np.isfinite(list(values.values())))

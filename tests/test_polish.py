@@ -1,4 +1,4 @@
-"""Nelder-Mead polish (jifem.optim.neldermead, jifem.placement.polish), the tilt slot as a search
+"""Nelder-Mead polish (jifem.optim.neldermead, jifem.placement.stages), the tilt slot as a search
 variable, the threshold that stops the whole search, reproducibility and the compilation cache."""
 
 from __future__ import annotations
@@ -15,19 +15,19 @@ import numpy as np
 import pytest
 
 from jifem.optim import neldermead as nm
-from jifem.placement import layout as lay
-from jifem.placement import polish as pl
-from jifem.placement import registry, tilt_slot
+from jifem.placement import space as lay
+from jifem.placement import stages as pl
+from jifem.placement import registry
 from jifem.placement.search import place
 
 ROOT = Path(__file__).resolve().parents[1]
 END = registry.make_problem("end")
-SPACE6 = lay.layout_space(6)
+SPACE6 = lay.tube_space(6)
 GAP = registry.get("gap")
 
 
 def gap_cost():
-    return pl.make_fixed_cost(lambda s: GAP.value(s, END), SPACE6, "max")
+    return lay.make_fixed_cost(lambda s: GAP.value(s, END), SPACE6, "max")
 
 
 def random_z(key, n):
@@ -87,8 +87,8 @@ def test_polish_threshold_stops_at_once():
 
 def test_slot_objective_equals_the_fixed_choice():
     vf = lambda s: GAP.value(s, END)  # noqa: E731
-    obj = tilt_slot.make_slot_objective(vf, SPACE6, "max")
-    lo, hi = tilt_slot.slot_bounds(SPACE6)
+    obj = lay.make_slot_objective(vf, SPACE6, "max")
+    lo, hi = lay.slot_bounds(SPACE6)
     assert lo.shape == (13,) and float(hi[-1]) == 6.0
     z = random_z(jax.random.key(5), 1)[0]
     for s, c in ((0.0, 0), (2.7, 2), (6.0, 5)):

@@ -162,9 +162,9 @@ SHARDED_KERNEL = textwrap.dedent("""
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=2"
     import jax, jax.numpy as jnp, numpy as np
     jax.config.update("jax_enable_x64", True)
-    from jifem.placement import registry, layout as lay
+    from jifem.placement import registry, space as lay
     from jifem.optim import pso
-    space = lay.layout_space(6)
+    space = lay.tube_space(6)
     problem = registry.make_problem("end", eig_method="kernel")
     entry = registry.get("gap")
     obj = lay.make_objective(lambda s: entry.value(s, problem), space, "max")

@@ -10,7 +10,7 @@ jax.config.update("jax_enable_x64", True)
 
 from jifem.optim import refine as rf  # noqa: E402
 from jifem.placement import registry  # noqa: E402
-from jifem.placement import layout as lay  # noqa: E402
+from jifem.placement import space as lay  # noqa: E402
 
 LO, UP = -jnp.ones(2), jnp.ones(2)
 
@@ -52,7 +52,7 @@ def test_refine_nan_gradients_do_not_poison_state():
 
 
 def test_refine_gap_at_fixed_slot_does_not_get_worse():
-    space = lay.layout_space(6)
+    space = lay.tube_space(6)
     problem = registry.make_problem("end")
     entry = registry.get("gap")
     lo, up = lay.bounds(space)

@@ -71,12 +71,15 @@ def test_zero_perturbation_gives_the_noise_free_answer(draws):
 def test_robust_criterion_without_perturbation_is_the_noise_free_error():
     from jifem.forward.recovery import site_strains_on_chain
     from jifem.inverse import cantilever_tip_operator
-    from jifem.placement import robust_criterion
+    from jifem.placement import criteria
+    from jifem.placement.problem import tube_problem
 
-    rm = robust_criterion.robust_model(jax.random.key(0), "end", 6, n_draws=3, n_elements=10,
-                             perturbation=pert.NO_PERTURBATION)
+    tube = tube_problem("end", n_elements=10)
+    rm = criteria.robust_model(tube, np.zeros(6, np.int32), jax.random.key(0),
+                               estimator="montecarlo", n_draws=3, dofs=("v", "w"),
+                               perturbation=pert.NO_PERTURBATION)
     sites = paper.layout_sites("C3")
-    mag, ok = jax.jit(robust_criterion.tip_error_norms)(sites, rm)
+    mag, ok = jax.jit(criteria.error_norm_draws)(sites, rm)
     assert bool(ok)
     op = cantilever_tip_operator(sites.x, sites.theta, sites.beta, length=paper.LENGTH,
                                  section=paper.section(), material=paper.material(), form="end")
@@ -85,7 +88,7 @@ def test_robust_criterion_without_perturbation_is_the_noise_free_error():
         def one(sol, ref):
             eps = site_strains_on_chain(rm.model, sol, rm.chain, sites.x, sites.theta, sites.beta)
             return jnp.linalg.norm(op.G[1:3] @ eps - ref)
-        return jax.vmap(one)(rm.solutions, rm.reference)
+        return jax.vmap(one)(rm.solutions, rm.reference[:, 0, :])
 
     err = np.asarray(reference(rm, sites))
     np.testing.assert_allclose(mag, np.broadcast_to(err[:, None], mag.shape), rtol=1e-8,

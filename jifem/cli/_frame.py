@@ -1,5 +1,5 @@
 """The ``--model`` branches of ``jifem place`` and ``jifem robustness``: placement over a model
-file's whole frame (:mod:`jifem.placement.frame_search`) and the Monte Carlo of a frame layout
+file's whole frame (:func:`jifem.placement.search.place_robust`) and the Monte Carlo of a frame layout
 (:mod:`jifem.studies.frame`)."""
 
 from __future__ import annotations
@@ -11,10 +11,11 @@ import numpy as np
 
 from jifem.cli._common import beta_bounds_arg, format_table, print_json
 from jifem.inverse.model_file import load_model
-from jifem.placement import frame_criterion as fc
-from jifem.placement import frame_layout as fl
-from jifem.placement import frame_setup as fs
-from jifem.placement.frame_search import N_CANDIDATES, place_frame
+from jifem.placement import baselines as bl
+from jifem.placement import criteria as rc
+from jifem.placement import space as sp
+from jifem.placement.problem import check_same_cases, model_problem
+from jifem.placement.search import N_CANDIDATES, place_robust
 from jifem.studies.frame import DOFS, frame_robustness, summarize
 
 #: Frame search defaults, per member assignment (refine: Adam steps per round of the corrected
@@ -22,6 +23,8 @@ from jifem.studies.frame import DOFS, frame_robustness, summarize
 FRAME_DEFAULTS = dict(swarms=2, particles=24, iterations=40, refine=40)
 #: Fresh draws of the report (--report-draws).
 REPORT_DRAWS = 1000
+#: Member assignments (and forms) searched in full, the best by a short analytic screen.
+FRAME_SPLITS = 3
 
 
 def add_model_arguments(p, place: bool) -> None:
@@ -29,9 +32,15 @@ def add_model_arguments(p, place: bool) -> None:
     p.add_argument("--model", default=None,
                    help="a model file with [[loads]] and [[points]] (docs/model-file.md): work "
                         "on its whole frame")
-    p.add_argument("--forms", default=None, choices=("end", "distributed"),
-                   help="--model: one section-strain form for every member (default: the "
-                        "model's; robustness: the pattern's)")
+    if place:
+        p.add_argument("--forms", default=None, choices=("end", "distributed", "model"),
+                       help="--model: one section-strain form for every member, or 'model' "
+                            "(the model file's); default: the search chooses between the "
+                            "model's forms and the end form on every member")
+    else:
+        p.add_argument("--forms", default=None, choices=("end", "distributed"),
+                       help="--model: one section-strain form for every member (default: the "
+                            "pattern's, else the model's)")
     if place:
         p.add_argument("--gratings", type=int, default=None,
                        help="--model: total number of gratings over the frame")
@@ -39,7 +48,7 @@ def add_model_arguments(p, place: bool) -> None:
                        help="--model: axial bounds of every member, fractions of its L, or of "
                             "each piece of a member cut at joints (default 0.2,0.8, the "
                             "paper's)")
-        p.add_argument("--against", choices=fc.AGAINST, default="entry",
+        p.add_argument("--against", choices=("entry", "dof"), default="entry",
                        help="--model: divide each load case's p95 RMSD of u, v, w by the "
                             "baseline's same entry (entry, default) or by the baseline's worst "
                             "load case of that dof (dof: the worst load step's error against "
@@ -49,10 +58,10 @@ def add_model_arguments(p, place: bool) -> None:
                             "load cases and points; e.g. C3 repeated on a model of one inverse "
                             "member per section, against layouts on a model whose one inverse "
                             "member spans the sections)")
-        p.add_argument("--splits", type=int, default=None,
-                       help="--model: search only the N best member assignments (vectors of "
-                            "counts per member) by a short analytic screen of each (default: "
-                            "search every one)")
+        p.add_argument("--splits", type=int, default=FRAME_SPLITS,
+                       help=f"--model: search only the N best member assignments (vectors of "
+                            f"counts per member, in each candidate form) by a short analytic "
+                            f"screen of each (default {FRAME_SPLITS}; 0: search every one)")
 
 
 def _rows_table(rows):
@@ -69,59 +78,82 @@ def run_place(args) -> int:
     if args.gratings is None:
         raise ValueError("--model needs --gratings N (the total number over the frame)")
     model = load_model(args.model)
-    forms = fs.layout_forms(model, None, args.forms) if args.forms else model.forms
+    structure = bl.structure_of(model)
+    n_mem = model.frame.n_members
+    if args.forms is None:  # the search chooses: the model's forms, or the end form everywhere
+        candidates = list(dict.fromkeys([tuple(model.forms), ("end",) * n_mem]))
+    elif args.forms == "model":
+        candidates = [tuple(model.forms)]
+    else:
+        candidates = [(args.forms,) * n_mem]
     b = args.baseline
     if b == "none":
         raise ValueError("--model needs a --baseline layout to beat (C1..C4, a file or 'paper')")
     if b == "paper":
-        b = "C4" if all(f == "distributed" for f in forms) else "C3"
+        lead = tuple(model.forms) if args.forms in (None, "model") else candidates[0]
+        b = "C4" if all(f == "distributed" for f in lead) else "C3"
     bmodel = model if args.baseline_model is None else load_model(args.baseline_model)
-    _, base, base_form = fs.resolve_frame_layout(b, bmodel)
-    problem = fs.model_problem(model, forms)
-    # The baseline in its own forms (C4: distributed), whatever --forms the layouts get.
-    fb = fs.layout_forms(bmodel, base, base_form)
-    pb = (problem if bmodel is model and tuple(fb) == tuple(problem.forms)
-          else fs.model_problem(bmodel, fb))
-    fs.check_same_cases(problem, pb, args.model, args.baseline_model)
+    bstructure = structure if bmodel is model else bl.structure_of(bmodel)
+    _, base, base_form = bl.resolve_layout(b, bstructure)
+    problems = {f: model_problem(model, f) for f in candidates}
+    problem = problems[candidates[0]]
+    # The baseline in its own forms (C4: distributed), whatever forms the layouts get.
+    fb = bl.layout_forms(bstructure, base, base_form)
+    pb = (problems[tuple(fb)] if bmodel is model and tuple(fb) in problems
+          else model_problem(bmodel, fb))
+    check_same_cases(problem, pb, args.model, args.baseline_model)
     try:
         xb = tuple(float(v) for v in args.x_bounds.split(","))
     except ValueError:
         xb = ()
     if len(xb) != 2:
         raise ValueError(f"--x-bounds must be two fractions lo,hi, got {args.x_bounds!r}")
-    if args.splits is not None and args.splits < 1:
-        raise ValueError(f"--splits must be >= 1, got {args.splits}")
+    if args.splits < 0:
+        raise ValueError(f"--splits must be >= 0 (0: every one), got {args.splits}")
     free = args.beta == "free"
-    spaces = fl.frame_spaces(model.frame, forms, args.gratings, n_tilted=args.tilted,
-                             x_bounds_over_L=xb, free_beta=free,
-                             beta_bounds_deg=beta_bounds_arg(args.beta_bounds),
-                             pieces=problem.pieces)
+    spaces, space_problems, errors = [], [], []
+    for f in candidates:
+        try:
+            found = sp.layout_spaces(model.frame, f, args.gratings, n_tilted=args.tilted,
+                                     x_bounds_over_L=xb, free_beta=free,
+                                     beta_bounds_deg=beta_bounds_arg(args.beta_bounds),
+                                     pieces=problem.pieces, min_spacing=args.min_spacing)
+        except ValueError as e:  # e.g. too few gratings for the distributed form
+            errors.append(e)
+            continue
+        spaces += found
+        space_problems += [problems[f]] * len(found)
+    if not spaces:
+        raise errors[0]
     g = FRAME_DEFAULTS
     key = jax.random.key(args.seed)
     k_search, k_report = jax.random.split(key)
     refine = g["refine"] if args.refine_steps is None else args.refine_steps
-    res = place_frame(k_search, problem, spaces, base,
+    res = place_robust(k_search, problem, spaces, base, problems=space_problems,
                       decide_draws=args.draws,
                       n_swarms=args.swarms or g["swarms"], n_particles=args.particles or
                       g["particles"], n_iterations=args.iterations or g["iterations"],
                       polish_steps=refine, polish_rounds=args.rounds,
                       n_candidates=args.candidates or N_CANDIDATES, against=args.against,
-                      n_spaces=args.splits, baseline_problem=pb)
+                      n_spaces=args.splits or None, baseline_problem=pb)
     n_rep = max(int(REPORT_DRAWS if args.report_draws is None else args.report_draws), 1)
 
+    problem = res.problem
+    forms = tuple(problem.forms)
+
     def report(sites):
-        fm = fc.frame_model(problem, np.asarray(sites.member), k_report, estimator="montecarlo",
-                            n_draws=n_rep)
-        return np.asarray(jax.jit(fc.rmsd_draws)(sites, fm)[0])
+        fm = rc.robust_model(problem, np.asarray(sites.member), k_report,
+                             estimator="montecarlo", n_draws=n_rep)
+        return np.asarray(jax.jit(rc.rmsd_draws)(sites, fm)[0])
 
     found, ref = summarize(report(res.sites), problem.load_names), None
     # The baseline on the same fresh draws, in its own forms.
-    fmb = fc.frame_model(pb, np.asarray(base.member), k_report, estimator="montecarlo",
-                         n_draws=n_rep)
-    ref = summarize(np.asarray(jax.jit(fc.rmsd_draws)(base, fmb)[0]), problem.load_names)
+    fmb = rc.robust_model(pb, np.asarray(base.member), k_report, estimator="montecarlo",
+                          n_draws=n_rep)
+    ref = summarize(np.asarray(jax.jit(rc.rmsd_draws)(base, fmb)[0]), problem.load_names)
     ratio = {d: found["rmsd"][d]["p95"] / ref["rmsd"][d]["p95"] for d in DOFS}
     out = {"best": res.value,
-           "layout": fl.layout_rows(res.sites, model.frame),
+           "layout": sp.layout_rows(res.sites, model.frame),
            "criteria": {"worst_ratio_decided": res.value, "worst_ratio_analytic": res.screened,
                         "worst_ratio_polished": res.polished, "against": args.against,
                         "beta": args.beta,

@@ -33,6 +33,7 @@ import sys
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from jifem import paper
@@ -42,11 +43,12 @@ from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, j
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_place as run_frame_place
 from jifem.layout_file import resolve_layout
-from jifem.placement import entry_criterion as ec
-from jifem.placement import layout as lay
 from jifem.placement import registry
-from jifem.placement import robust_criterion, robust_search
-from jifem.placement.search import place, summary
+from jifem.placement import stages
+from jifem.placement.criteria import over_draws, point_errors, robust_model
+from jifem.placement.problem import tube_problem
+from jifem.placement.search import PlacementResult, place, place_robust, summary
+from jifem.placement.space import tilt_choices, tube_space
 from jifem.section_fits import FORMS
 
 #: Defaults of the gap and the scaled criteria (docs/placement.md): many short swarms (the gap is
@@ -55,9 +57,11 @@ from jifem.section_fits import FORMS
 #: gap's ridges, where several eigenvalue pairs are equally close and Nelder-Mead stalls).
 DEFAULTS = dict(swarms=256, particles=20, iterations=25, refine=0, polish=0, epigraph=100)
 #: The robust search screens with the analytic error model, then polishes it corrected by the
-#: Monte Carlo (jifem.placement.robust_search); refine = Adam steps per round of that polish; no
+#: Monte Carlo (jifem.placement.search.place_robust); refine = Adam steps per round of that polish; no
 #: Nelder-Mead.
-ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=robust_search.POLISH_STEPS,
+#: Candidates polished and judged by the tube's robust search.
+N_POLISH = 8
+ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=stages.POLISH_STEPS,
                        polish=0, epigraph=0)
 #: --beta free searches 3 m variables instead of 2 m: more swarms and iterations (the screen is
 #: the cheap analytic model; docs/placement.md).
@@ -110,13 +114,13 @@ def register(subparsers) -> None:
     p.add_argument("--quantile", type=float, default=0.95, help="robust: the quantile (0.95)")
     p.add_argument("--dofs", default="v,w",
                    help="robust: tip dofs of the entries, comma-separated (default v,w)")
-    p.add_argument("--candidates", type=int, default=robust_search.N_POLISH,
+    p.add_argument("--candidates", type=int, default=N_POLISH,
                    help=f"robust: best swarm layouts polished and judged "
-                        f"(default {robust_search.N_POLISH})")
-    p.add_argument("--rounds", type=int, default=robust_search.POLISH_ROUNDS,
+                        f"(default {N_POLISH})")
+    p.add_argument("--rounds", type=int, default=stages.POLISH_ROUNDS,
                    help=f"robust: rounds of the polish, each one Monte-Carlo correction of the "
                         f"analytic model and --refine-steps Adam steps on it (default "
-                        f"{robust_search.POLISH_ROUNDS})")
+                        f"{stages.POLISH_ROUNDS})")
     p.add_argument("--swarms", type=int, default=None, help=f"independent swarms ({_default('swarms')})")
     p.add_argument("--particles", type=int, default=None,
                    help=f"particles per swarm ({_default('particles')}; paper 50)")
@@ -215,9 +219,9 @@ def run(args) -> int:
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
     k_search, k_draws, k_report = jax.random.split(key, 3)
-    space = lay.layout_space(m, min_spacing=args.min_spacing, n_tilted=args.tilted,
-                             free_beta=args.beta == "free",
-                             beta_bounds_deg=beta_bounds_arg(args.beta_bounds))
+    space = tube_space(m, args.form, min_spacing=args.min_spacing, n_tilted=args.tilted,
+                       free_beta=args.beta == "free",
+                       beta_bounds_deg=beta_bounds_arg(args.beta_bounds))
     entries = robust_values = None
     report_draws = args.report_draws
     if report_draws is None:
@@ -225,22 +229,24 @@ def run(args) -> int:
     progress = _progress(iterations, t0, rt.is_main)
     compile_before = compile_seconds()
     if robust_name:
-        name, make_entry = _robust_setup(args, m)
-        k_polish, k_decide = jax.random.split(k_draws)
-        pol = make_entry(k_polish, "montecarlo", args.draws, None)  # the one forward solve
-        problems = [registry.make_problem(args.form, eig_method=method, entry=e) for e in (
-            make_entry(k_draws, "analytic", 1, pol), pol,
-            make_entry(k_decide, "montecarlo", args.draws, pol))]
-        result = robust_search.place_robust(
-            k_search, name, *problems, space, n_swarms=swarms, n_particles=particles,
-            n_iterations=iterations, polish_steps=refine, polish_rounds=args.rounds,
-            n_polish=args.candidates, chunk=CHUNK,
-            progress=progress)
+        name, baseline, model_kw = _robust_setup(args, m)
+        tube = tube_problem(args.form)
+        against = "entry" if name == "robust_ratio" else "reference"
+        res = place_robust(k_search, tube, [space], baseline, decide_draws=args.draws,
+                           n_swarms=swarms, n_particles=particles, n_iterations=iterations,
+                           polish_steps=refine, polish_rounds=args.rounds,
+                           n_candidates=args.candidates, against=against, model=model_kw,
+                           chunk=CHUNK, progress=progress)
         search_compile = compile_seconds() - compile_before
+        result = PlacementResult(sites=res.sites, z=None, value=res.value, choice=0,
+                                 pso_value=res.screened, polish_value=res.polished,
+                                 history=None, iterations=np.asarray([iterations]),
+                                 evaluations=res.evaluations, seconds=res.seconds,
+                                 reached=False)
         report = registry.make_problem(args.form, eig_method=method)
         if report_draws > 0:
-            ent = make_entry(k_report, "montecarlo", report_draws, pol)
-            entries, robust_values = _entry_table(result.sites, ent)
+            entries, robust_values = _entry_table(result.sites, tube, k_report, report_draws,
+                                                  baseline, model_kw)
     else:
         problem = registry.make_problem(args.form, eig_method=method)
         result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
@@ -251,9 +257,10 @@ def run(args) -> int:
         search_compile = compile_seconds() - compile_before
         report = problem
         if report_draws > 0:
-            report = registry.make_problem(args.form, eig_method=method,
-                                           robust=robust_criterion.robust_model(
-                                               k_report, args.form, m, n_draws=report_draws))
+            tube = tube_problem(args.form)
+            fm = robust_model(tube, np.zeros(m, np.int32), k_report, estimator="montecarlo",
+                              n_draws=report_draws, dofs=("v", "w"))
+            report = registry.make_problem(args.form, eig_method=method, robust=fm)
     out = summary(result, report, paper.LENGTH)
     if robust_values is not None:
         out["criteria"].update(robust_values)
@@ -283,7 +290,7 @@ def run(args) -> int:
               f"decided on {args.draws} others); the criteria below are measured on "
               f"{report_draws} fresh draws, not used in the search")
     else:
-        rows_tilted = lay.tilt_choices(space)[result.choice]
+        rows_tilted = tilt_choices(space)[result.choice]
         tilt = (f"tilted grating in row {int(rows_tilted[0]) + 1}; " if rows_tilted.size else "")
         print(f"best {name} = {result.value:.6g}{unit} (PSO alone {result.pso_value:.6g}"
               f"{'; threshold reached' if result.reached else ''}); {tilt}"
@@ -311,7 +318,7 @@ def run(args) -> int:
 
 
 def _robust_setup(args, m: int):
-    """(criterion name, build(key, estimator, n_draws, like) -> EntryModel) of the robust flags."""
+    """(criterion name, baseline sites or None, robust_model keywords) of the robust flags."""
     try:
         dofs = tuple(DOF_INDEX[d.strip()] for d in args.dofs.split(",") if d.strip())
     except KeyError as e:
@@ -322,36 +329,57 @@ def _robust_setup(args, m: int):
     if args.baseline != "none":
         b = {"end": "C3", "distributed": "C4"}[args.form] if args.baseline == "paper" else args.baseline
         _, b_sites, b_form, _ = resolve_layout(b, None)
-        baseline = (b_sites, b_form)
+        if b_form != args.form:
+            raise ValueError(f"--baseline {b} is a {b_form}-form layout; the search is in the "
+                             f"{args.form} form (give --form {b_form} or another baseline)")
+        baseline = b_sites
     name = args.criterion
     if name == "robust":
         name = "robust_relative" if baseline is None else "robust_ratio"
     if name == "robust_ratio" and baseline is None:
         raise ValueError("robust_ratio needs a --baseline (not 'none')")
-
-    def make(key, estimator, n_draws, like):
-        return ec.entry_model(key, args.form, m, estimator=estimator, n_draws=n_draws,
-                              statistic=args.statistic, quantile=args.quantile, dofs=dofs,
-                              baseline=baseline if name == "robust_ratio" else None, like=like)
-
-    return name, make
+    if name == "robust_relative":
+        baseline = None
+    return name, baseline, dict(statistic=args.statistic, quantile=args.quantile,
+                                dofs=dofs)
 
 
-def _entry_table(sites, em) -> tuple[list[dict], dict]:
+def _entry_table(sites, tube, key, n_draws, baseline, model_kw) -> tuple[list[dict], dict]:
     """Per-entry rows {case, dof, value, reference, baseline} of a layout and its robust criteria
-    {robust, robust_relative, robust_ratio (with a baseline)}, from one pass over fresh draws."""
-    stat, robust, ok = jax.jit(ec.entry_report)(sites, em)
+    {robust, robust_relative, robust_ratio (with a baseline)}, from one pass over fresh draws
+    (the baseline on the same draws)."""
+    dofs = tuple(model_kw["dofs"])
+    every = tuple(sorted(set(dofs) | {1, 2}))
+    kw = dict(model_kw, dofs=every)
+    fm = robust_model(tube, np.asarray(sites.member), key, estimator="montecarlo",
+                      n_draws=n_draws, **kw)
+    pick = [every.index(d) for d in dofs]
+    vw = [every.index(1), every.index(2)]
+
+    def stats(s, m):
+        err, ok = point_errors(s, m)  # (n_loads, n_draws, 1, n_dofs)
+        mag = jnp.abs(err[:, :, 0, :])
+        stat = over_draws(mag[..., jnp.asarray(pick)], m)
+        e = err[:, :, 0, jnp.asarray(vw)]
+        norm = jnp.sqrt(jnp.sum(e * e, axis=-1) + jnp.finfo(e.dtype).tiny)
+        return stat, jnp.max(over_draws(norm, m)), ok
+
+    stat, robust, ok = jax.jit(stats)(sites, fm)
     names = {v: k for k, v in DOF_INDEX.items()}
     stat = np.where(bool(ok), np.asarray(stat), np.nan)
-    tip = np.asarray(em.tip)
-    ref = np.abs(tip[:, list(em.dofs)])
+    ref_all = np.asarray(fm.reference)[np.asarray(tube.load_shape), 0, :] * np.asarray(
+        tube.load_scale)[:, None]
+    tip = ref_all[:, pick]
     values = {"robust": float(robust) if bool(ok) else float("nan"),
-              "robust_relative": float(np.max(stat / np.maximum(ref, np.finfo(float).tiny)))}
-    base = None if em.baseline is None else np.asarray(em.baseline)
-    if base is not None:
+              "robust_relative": float(np.max(stat / np.maximum(np.abs(tip),
+                                                                np.finfo(float).tiny)))}
+    base = None
+    if baseline is not None:
+        b_stat, _, b_ok = jax.jit(stats)(baseline, fm)
+        base = np.where(bool(b_ok), np.asarray(b_stat), np.nan)
         values["robust_ratio"] = float(np.max(stat / base))
     rows = [{"case": c, "dof": names[d], "value": float(stat[i, j]),
-             "reference": float(tip[i, d]),
+             "reference": float(tip[i, j]),
              "baseline": None if base is None else float(base[i, j])}
-            for i, c in enumerate(paper.LOAD_CASES) for j, d in enumerate(em.dofs)]
+            for i, c in enumerate(tube.load_names) for j, d in enumerate(dofs)]
     return rows, values

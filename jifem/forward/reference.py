@@ -2,7 +2,7 @@
 the mesh as a chain and the tip values (the paper's ANSYS column).
 
 Built once at build time and shared by the robustness study (:mod:`jifem.studies.cantilever`)
-and the robust placement criterion (:mod:`jifem.placement.robust_criterion`).
+and the studies of :mod:`jifem.studies`.
 """
 
 from __future__ import annotations

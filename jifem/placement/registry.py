@@ -1,11 +1,12 @@
 """Registry of placement criteria (docs/reference.md section 4): ``CRITERIA[name] -> Criterion``.
 
-Names: ``gap`` (the paper's eq. 24, in its convention: mm, rows in sensor order), ``cond``,
-``sigma_min``, ``logdet`` (on the column-scaled A: order- and unit-free), ``robust`` (the
-95th percentile of the tip error under the perturbation model of docs/reference.md section 7,
-worst over the paper's loads A-C; see :mod:`jifem.placement.robust_criterion`) and the per-entry
-``robust_relative`` and ``robust_ratio`` (worst over loads and tip dofs, relative to the
-reference or to a baseline layout; :mod:`jifem.placement.entry_criterion`).
+Names: ``gap`` (the paper's eq. 24, in its convention: mm, rows in sensor order; one member with a
+square A), ``cond``, ``sigma_min``, ``logdet`` (on the column-scaled A of each member: order- and
+unit-free; over a frame the worst member's cond and sigma_min, the sum of the logdets), and the
+robust criteria of :mod:`jifem.placement.criteria` on the problem's robust model: ``robust`` (mm,
+the worst load case of the p95 of the output error's norm; a tube's tip |(dv, dw)|),
+``robust_relative`` (the worst, over load cases and dofs, of the error statistic over the RMS of
+the forward value) and ``robust_ratio`` (the worst ratio to a baseline layout's).
 
 Each entry gives the true value ``value(sites, problem)``, the smoothed ``smooth(sites,
 problem)`` used by gradient refinement (same sense), the ``sense`` ("max" or "min") and whether
@@ -19,36 +20,38 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jifem import conditioning, eig
-from jifem import paper
 from jifem._typing import Array
 from jifem.config import warn_if_x32
-from jifem.materials import Material
-from jifem.placement import entry_criterion
-from jifem.placement import robust_criterion
+from jifem.frame import member_axes, member_properties
+from jifem.placement import criteria as rc
+from jifem.placement.problem import PlacementProblem, tube_frame
 from jifem.section_fits import FORMS, check_form, sensor_matrix, shear_ratios
-from jifem.sections import CrossSection
 from jifem.sensors import Sites
+
+__all__ = ["CRITERIA", "Criterion", "Problem", "make_problem", "problem_of", "matrix",
+           "matrices", "get", "check_sensor_count", "evaluate_all"]
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Problem:
-    """What a criterion needs besides the layout.
+    """What a criterion needs besides the layout: each inverse member's section data for the
+    sensor map A, and the robust criteria's model.
 
     Attributes:
-      form: section-strain form, "end" (6 parameters) or "distributed" (8) (static).
+      forms: section-strain form of each inverse member, "end" (6 parameters) or
+        "distributed" (8) (static).
       eig_method: eigenvalue back end of the gap, "lapack" or "kernel" (static).
-      radius: outer radius R, mm. nu: Poisson's ratio. m_y, m_z: shear ratios, mm^2.
-      length: member length L, mm.
-      robust: the robust criterion's model (:class:`jifem.placement.robust_criterion.RobustModel`,
-        from :func:`jifem.placement.robust_model`), or None when the robust criterion is not used.
-      entry: the per-entry criteria's model (:class:`jifem.placement.entry_criterion.EntryModel`),
-        or None.
+      radius, nu, m_y, m_z, length: (n_members,) outer radius R (mm), Poisson's ratio, shear
+        ratios (mm^2) and length L (mm) of each inverse member.
+      robust: the robust criteria's model (:class:`jifem.placement.criteria.RobustModel`), or
+        None when no robust criterion is used.
     """
 
-    form: str = dataclasses.field(metadata=dict(static=True))
+    forms: tuple = dataclasses.field(metadata=dict(static=True))
     eig_method: str = dataclasses.field(metadata=dict(static=True))
     radius: Array
     nu: Array
@@ -56,37 +59,90 @@ class Problem:
     m_z: Array
     length: Array
     robust: Any = None
-    entry: Any = None
+
+    @property
+    def form(self) -> str:
+        """The form of a one-member problem (the first member's)."""
+        return self.forms[0]
+
+    @property
+    def n_members(self) -> int:
+        return len(self.forms)
 
 
-def make_problem(form: str, *, section: CrossSection | None = None,
-                 material: Material | None = None, length: float = paper.LENGTH,
-                 eig_method: str | None = None, robust: Any = None,
-                 entry: Any = None) -> Problem:
-    """A :class:`Problem` for one member (default: the paper's cantilever tube).
+def problem_of(placement: PlacementProblem, *, eig_method: str | None = None,
+               robust: Any = None) -> Problem:
+    """The :class:`Problem` of a :class:`~jifem.placement.problem.PlacementProblem` (build
+    time): its inverse members' sections, materials, lengths and forms.
 
     Raises:
       ValueError: on an unknown form or eigenvalue method.
     """
-    warn_if_x32("jifem.placement.make_problem")
-    check_form(form)
+    warn_if_x32("jifem.placement.registry.problem_of")
+    for f in placement.forms:
+        check_form(f)
     eig_method = conditioning.default_eig_method() if eig_method is None else eig_method
     if eig_method not in conditioning.EIG_METHODS:
-        raise ValueError(f"unknown eigenvalue method {eig_method!r}; choose from {conditioning.EIG_METHODS}")
-    section = paper.section() if section is None else section
-    material = paper.material() if material is None else material
-    m_y, m_z = shear_ratios(section, material)
+        raise ValueError(f"unknown eigenvalue method {eig_method!r}; choose from "
+                         f"{conditioning.EIG_METHODS}")
+    frame = placement.inverse
+    rows = []
+    for m in range(frame.n_members):
+        sec, mat = member_properties(frame, m)
+        m_y, m_z = shear_ratios(sec, mat)
+        rows.append((float(sec.R), float(mat.nu), float(m_y), float(m_z)))
+    r, nu, my, mz = (np.asarray(c) for c in zip(*rows))
     f = jnp.result_type(float)
-    return Problem(form=form, eig_method=eig_method, radius=jnp.asarray(section.R, f),
-                   nu=jnp.asarray(material.nu, f), m_y=jnp.asarray(m_y, f),
-                   m_z=jnp.asarray(m_z, f), length=jnp.asarray(length, f), robust=robust,
-                   entry=entry)
+    length = np.asarray(member_axes(frame, np)[0])
+    return Problem(forms=tuple(placement.forms), eig_method=eig_method,
+                   radius=jnp.asarray(r, f), nu=jnp.asarray(nu, f), m_y=jnp.asarray(my, f),
+                   m_z=jnp.asarray(mz, f), length=jnp.asarray(length, f), robust=robust)
+
+
+def make_problem(form: str, *, eig_method: str | None = None, robust: Any = None,
+                 **tube) -> Problem:
+    """A :class:`Problem` for one tube (default: the paper's cantilever), ``form`` its
+    member's form; ``tube`` as :func:`jifem.placement.problem.tube_problem` (section,
+    material, length; no forward solve is needed for the A-matrix criteria).
+
+    Raises:
+      ValueError: on an unknown form or eigenvalue method.
+    """
+    check_form(form)
+    return problem_of(_Geometry(inverse=tube_frame(**tube), forms=(form,)),
+                      eig_method=eig_method, robust=robust)
+
+
+class _Geometry(NamedTuple):
+    """What :func:`problem_of` reads of a problem: the inverse frame and its forms."""
+
+    inverse: Any
+    forms: tuple
+
+
+def matrices(sites: Sites, problem: Problem) -> list[Array]:
+    """Sensor-to-parameter map A of each inverse member (paper convention, mm): a list of
+    (n_sites, n_params of the member's form), the rows of other members' gratings zero (which
+    changes none of the criteria: column scales, singular values, Gram matrix)."""
+    out = []
+    for m, form in enumerate(problem.forms):
+        A = sensor_matrix(sites.x, sites.theta, sites.beta, form, radius=problem.radius[m],
+                          nu=problem.nu[m], m_y=problem.m_y[m], m_z=problem.m_z[m])
+        if problem.n_members > 1:
+            A = A * (jnp.asarray(sites.member) == m)[:, None].astype(A.dtype)
+        out.append(A)
+    return out
 
 
 def matrix(sites: Sites, problem: Problem) -> Array:
-    """Sensor-to-parameter map A of a layout, paper convention (mm); (m, n_params)."""
-    return sensor_matrix(sites.x, sites.theta, sites.beta, problem.form, radius=problem.radius,
-                         nu=problem.nu, m_y=problem.m_y, m_z=problem.m_z)
+    """Sensor-to-parameter map A of a one-member problem's layout (mm); (m, n_params).
+
+    Raises:
+      ValueError: on a problem of several members (use :func:`matrices`).
+    """
+    if problem.n_members != 1:
+        raise ValueError(f"matrix: the problem has {problem.n_members} members; use matrices()")
+    return matrices(sites, problem)[0]
 
 
 class Criterion(NamedTuple):
@@ -128,31 +184,37 @@ def _soft_gap(s, p):
     return conditioning.soft_gap(matrix(s, p), method=p.eig_method)
 
 
-def _cond(s, p):
-    return conditioning.cond(matrix(s, p))
+def _worst(fn, reduce):
+    """A per-member criterion over a frame: one member's value, or ``reduce`` of them."""
+    def value(s, p):
+        vals = [fn(A) for A in matrices(s, p)]
+        return vals[0] if len(vals) == 1 else reduce(jnp.stack(vals))
+    return value
 
 
-def _soft_log_cond(s, p):
-    return conditioning.soft_log_cond(matrix(s, p))
+_cond = _worst(conditioning.cond, jnp.max)
+_soft_log_cond = _worst(conditioning.soft_log_cond, jnp.max)
+_sigma_min = _worst(conditioning.sigma_min, jnp.min)
+_soft_sigma_min = _worst(conditioning.soft_sigma_min, jnp.min)
+_logdet = _worst(conditioning.logdet, jnp.sum)
 
 
-def _sigma_min(s, p):
-    return conditioning.sigma_min(matrix(s, p))
+def _robust_model(p: Problem) -> rc.RobustModel:
+    if p.robust is None:
+        raise ValueError("the robust criteria need a robust model: registry.problem_of(..., "
+                         "robust=jifem.placement.criteria.robust_model(problem, members, key))")
+    return p.robust
 
 
-def _soft_sigma_min(s, p):
-    return conditioning.soft_sigma_min(matrix(s, p))
+def _robust(s, p):
+    return rc.error_norm(s, _robust_model(p))
 
 
-def _logdet(s, p):
-    return conditioning.logdet(matrix(s, p))
-
-
-def _entry(against, smooth):
-    f = entry_criterion.soft_worst_ratio if smooth else entry_criterion.worst_ratio
+def _ratio(smooth):
+    f = rc.soft_worst_ratio if smooth else rc.worst_ratio
 
     def fn(s, p):
-        return f(s, entry_criterion.model_of(p, against), against)
+        return f(s, _robust_model(p))
 
     return fn
 
@@ -167,18 +229,16 @@ CRITERIA: dict[str, Criterion] = {
                            "smallest singular value of the column-scaled A"),
     "logdet": Criterion(_logdet, _logdet, "max", True, "-",
                         "log det((AD)^T AD), D-optimal"),
-    # Exactly row-order invariant: draws follow the gratings' x order (jifem.placement.robust_criterion).
-    "robust": Criterion(robust_criterion.robust_value, robust_criterion.robust_smooth, "min", True,
-                        "mm",
-                        "95th percentile of the tip error |(dv, dw)| under misplacement and "
-                        "noise, worst over loads A-C"),
-    # Per entry (load case x tip dof), jifem.placement.entry_criterion; draws in x order as above.
-    "robust_relative": Criterion(_entry("reference", False), _entry("reference", True), "min",
-                                 True, "-", "worst over loads and tip dofs of the error "
-                                 "statistic (p95) / |reference displacement|"),
-    "robust_ratio": Criterion(_entry("baseline", False), _entry("baseline", True), "min", True,
-                              "-", "worst over loads and tip dofs of the error statistic (p95) "
-                              "/ the baseline layout's"),
+    # Exactly row-order invariant: draws follow the gratings' positions (jifem.placement.criteria).
+    "robust": Criterion(_robust, _robust, "min", True, "mm",
+                        "95th percentile of the output error's norm under misplacement and "
+                        "noise (a tube's tip: |(dv, dw)|), worst over the load cases"),
+    "robust_relative": Criterion(_ratio(False), _ratio(True), "min", True, "-",
+                                 "worst over loads and dofs of the error statistic (p95) / "
+                                 "the RMS of the reference value"),
+    "robust_ratio": Criterion(_ratio(False), _ratio(True), "min", True, "-",
+                              "worst over loads and dofs of the error statistic (p95) / the "
+                              "baseline layout's"),
 }
 
 def get(name: str) -> Criterion:
@@ -221,15 +281,20 @@ def check_sensor_count(form: str, n_sensors: int | None, criterion: str) -> int:
 
 
 def _applies(name: str, sites: Sites, problem: Problem) -> bool:
-    """Whether criterion ``name`` is defined at this layout and problem (outside jit): a square
-    A where it needs one, a robust model for the robust criterion, an entry model (with a
-    baseline for robust_ratio) for the per-entry ones."""
-    if name == "robust" and problem.robust is None:
+    """Whether criterion ``name`` is defined at this layout and problem (outside jit): one
+    member with a square A for the gap, a robust model for the robust criteria (against the
+    reference for robust_relative, a baseline for robust_ratio)."""
+    rm = problem.robust
+    if name in ("robust", "robust_relative", "robust_ratio") and rm is None:
         return False
-    if name in ("robust_relative", "robust_ratio") and (problem.entry is None or (
-            name == "robust_ratio" and problem.entry.baseline is None)):
+    if name in ("robust_relative", "robust_ratio") and rm.baseline is None:
         return False
-    return not (get(name).needs_square and int(sites.x.shape[0]) != FORMS[problem.form])
+    if name in ("robust_relative", "robust_ratio") and (name == "robust_relative") != (
+            rm.against == "reference"):
+        return False
+    if get(name).needs_square:
+        return problem.n_members == 1 and int(sites.x.shape[0]) == FORMS[problem.form]
+    return True
 
 
 def evaluate_all(sites: Sites, problem: Problem, names=None) -> dict[str, float]:

@@ -1,37 +1,51 @@
-"""Placement search: PSO swarms over layouts, then optax refinement and a Nelder-Mead polish.
+"""Placement search: the stages of :mod:`jifem.placement.stages` on one layout space and problem.
 
-``place(key, "gap", problem, space)`` runs ``n_swarms`` independent swarms (vmapped over keys,
+Two pipelines over the same space, problem and criteria registry:
+
+- :func:`place` (the A-matrix criteria: gap, cond, sigma_min, logdet; any registry criterion)
+  runs ``n_swarms`` independent swarms (vmapped over keys,
 sharded over devices when there are several). For a criterion that depends on the row order
-(the gap) the tilt slot is a per-particle search variable (:mod:`jifem.placement.tilt_slot`: one
+(the gap) the tilt slot is a per-particle search variable (:func:`jifem.placement.space.make_slot_objective`: one
 evaluation per particle, not m). The swarms' bests (one per swarm: distinct starts) then get
 their best tilt choice over all choices, optionally ``refine_steps`` Adam steps on the smoothed
 criterion (:mod:`jifem.optim.refine`), and an exact polish of the true criterion by batched
-Nelder-Mead with successive halving (:mod:`jifem.placement.polish`). The best layout by the true
+Nelder-Mead with successive halving (:func:`jifem.placement.stages.polish`). The best layout by the true
 criterion is returned with its tilt choice re-optimised over all choices. A threshold stops the
 swarms (at the next chunk), the refinement's selection and the polish as soon as it is reached.
+
+- :func:`place_robust` (the robust ratio criteria, on any tube or frame) runs, for each member
+  assignment (:func:`jifem.placement.space.layout_spaces`), PSO swarms on the analytic worst ratio;
+  their ``n_candidates`` best personal bests (and the baseline, when it lies in the space) are
+  polished on the analytic model corrected entry by entry by the Monte Carlo on fixed draws and
+  judged on other draws (common random numbers with the baseline's)
+  (:func:`jifem.placement.stages.polish_and_decide`); the best by that value over every space is
+  returned.
 """
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jifem import distributed
 from jifem._typing import Array
 from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
-from jifem.optim.refine import RefineResult, make_refiner
-from jifem.placement import layout as lay
-from jifem.placement import polish as pl
-from jifem.placement import tilt_slot
+from jifem.placement import criteria as rc
+from jifem.placement import space as sp
+from jifem.placement import stages as st_
+from jifem.placement.problem import PlacementProblem
 from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get
 from jifem.sensors import Sites
+
+__all__ = ["PlacementResult", "place", "summary", "RobustPlacement", "place_robust",
+           "rank_spaces", "N_CANDIDATES"]
 
 
 class PlacementResult(NamedTuple):
@@ -41,7 +55,7 @@ class PlacementResult(NamedTuple):
       sites: the best layout (:class:`~jifem.sensors.Sites`, mm, rad, rows in order).
       z: (2 m,) its search vector.
       value: its true criterion value (in the criterion's own sense).
-      choice: index of its tilt choice (:func:`jifem.placement.layout.tilt_choices`).
+      choice: index of its tilt choice (:func:`jifem.placement.space.tilt_choices`).
       pso_value: best value found by the swarms alone (before refinement and polish).
       polish_value: best value after the polish (the swarms' value when there is none).
       history: (n_swarms, n_iterations) best value of each swarm after each iteration, in the
@@ -74,7 +88,7 @@ def _sign(sense: str) -> float:
     return -1.0 if sense == "max" else 1.0
 
 
-def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, *,
+def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *,
           n_swarms: int = 4, n_particles: int = pso.N_PARTICLES,
           n_iterations: int = pso.N_ITERATIONS, refine_steps: int = 200, n_refine: int = 8,
           polish_steps: int = 0, n_polish: int | None = None, epigraph_steps: int = 0,
@@ -89,14 +103,14 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
       key: PRNG key (split: swarms, refinement).
       criterion: registry name ("gap", "cond", "sigma_min", "logdet", "robust").
       problem: :class:`~jifem.placement.registry.Problem`.
-      space: :class:`~jifem.placement.layout.LayoutSpace`; its ``n_sensors`` must suit the
+      space: :class:`~jifem.placement.space.LayoutSpace` (one member); its ``n_sensors`` must suit the
         criterion and the problem's form (:func:`~jifem.placement.registry.check_sensor_count`).
       n_swarms, n_particles, n_iterations: PSO sizes (per swarm).
       refine_steps: Adam steps per refined start (0: no refinement).
       n_refine: number of best starts refined by Adam.
       polish_steps: Nelder-Mead steps of the first successive-halving round (0: no polish);
         later rounds keep 1/8 of the starts for 4 times the steps
-        (:func:`~jifem.placement.polish.halving_rounds`).
+        (:func:`~jifem.placement.stages.halving_rounds`).
       n_polish: starts of the polish (default: one per swarm).
       epigraph_steps: for a max-min criterion (the gap), proximal epigraph steps
         (:mod:`jifem.optim.maxmin`) of the first round on the ``n_epigraph`` best starts (after
@@ -125,14 +139,16 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
     """
     t0 = time.perf_counter()
     entry = get(criterion)
+    if len(space.members) != 1 or problem.n_members != 1:
+        raise ValueError("place searches one member; frames: place_robust over layout_spaces")
     check_sensor_count(problem.form, space.n_sensors, criterion)
-    if criterion == "robust" and problem.robust is None:
-        raise ValueError("the robust criterion needs a robust model: "
-                         "make_problem(..., robust=jifem.placement.robust_model(...))")
+    if criterion.startswith("robust") and problem.robust is None:
+        raise ValueError("the robust criteria need a robust model: "
+                         "registry.problem_of(..., robust=criteria.robust_model(...))")
     sign = _sign(entry.sense)
     all_choices = not entry.order_invariant
     slots = all_choices and slot_search
-    n_choices = lay.tilt_choices(space).shape[0] if all_choices else 1
+    n_choices = sp.n_choices(space) if all_choices else 1
     params = pso.PSOParams() if params is None else params
     polish_params = nm.NMParams() if polish_params is None else polish_params
     cut = -np.inf if threshold is None else sign * float(threshold)
@@ -140,16 +156,16 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
         params = params._replace(threshold=cut)
         polish_params = polish_params._replace(threshold=cut)
         chunk = CHUNK if chunk is None else chunk
-    lower, upper = lay.bounds(space)
+    lower, upper = sp.bounds(space)
 
     def value_fn(s):
         return entry.value(s, problem)
 
     if slots:
-        objective = tilt_slot.make_slot_objective(value_fn, space, entry.sense)
-        s_lower, s_upper = tilt_slot.slot_bounds(space)
+        objective = sp.make_slot_objective(value_fn, space, entry.sense)
+        s_lower, s_upper = sp.slot_bounds(space)
     else:
-        objective = lay.make_objective(value_fn, space, entry.sense, all_choices)
+        objective = sp.make_objective(value_fn, space, entry.sense, all_choices)
         s_lower, s_upper = lower, upper
     if shard is None and jax.local_device_count() > 1:
         # LAPACK geev hangs when sharded; this process's swarms must divide evenly to shard.
@@ -166,32 +182,25 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
                 progress(done, sign * best)
             return best <= cut  # stop every swarm once one reached the threshold
 
-    res = pso.pso_run_swarms(keys, objective, s_lower, s_upper, params, n_particles,
-                             n_iterations, shard=shard, chunk=chunk, callback=cb)
-    st = res.state
+    n_dims = space.n_dims
+    # Starts: each swarm's best (distinct), then the best other personal bests if more are asked.
+    n_starts = max(n_refine if refine_steps > 0 else 0,
+                   (n_polish or n_swarms) if polish_steps > 0 else 0,
+                   n_epigraph if epigraph_steps > 0 and entry.pieces is not None else 0)
+    sw = st_.swarm_starts(keys, objective, s_lower, s_upper, max(n_starts, 1),
+                          n_particles=n_particles, n_iterations=n_iterations, params=params,
+                          shard=shard, chunk=chunk, callback=cb, n_dims=n_dims)
+    res, st = sw.result, sw.result.state
     pso_cost = float(jnp.min(st.global_best_value))
     iterations = np.asarray(st.step)
     per_point = 1 if slots else n_choices
     evaluations = int(per_point * n_particles * np.sum(1 + iterations))
 
-    choose = jax.jit(jax.vmap(lambda z: lay.best_choice(value_fn, z, space, entry.sense,
-                                                        all_choices)))
-    n_dims = space.n_dims
+    choose = jax.jit(jax.vmap(lambda z: sp.best_choice(value_fn, z, space, entry.sense,
+                                                       all_choices)))
     best_z = st.global_best_position[jnp.argmin(st.global_best_value)][:n_dims]
     best_cost = pso_cost
-
-    # Starts: each swarm's best (distinct), then the best other personal bests if more are asked.
-    n_starts = max(n_refine if refine_steps > 0 else 0,
-                   (n_polish or n_swarms) if polish_steps > 0 else 0,
-                   n_epigraph if epigraph_steps > 0 and entry.pieces is not None else 0)
-    g_order = jnp.argsort(st.global_best_value)
-    starts = st.global_best_position[g_order][:, :n_dims]
-    if n_starts > n_swarms:
-        pos = st.best_position.reshape(-1, st.best_position.shape[-1])[:, :n_dims]
-        val = st.best_value.reshape(-1)
-        extra = pos[jnp.argsort(val)[: n_starts - n_swarms]]
-        starts = jnp.concatenate([starts, extra])
-    starts = starts[:n_starts]
+    starts = sw.starts[:n_starts]
     search_on = n_starts > 0 and np.isfinite(pso_cost) and not pso_cost <= cut
     if search_on:
         choices, vals = choose(starts)
@@ -200,32 +209,32 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
 
     if search_on and refine_steps > 0 and n_refine > 0:
         r = int(min(n_refine, n_starts))
-        opt = optax.adam(learning_rate)
-        out = _refine_many(entry, problem, space, starts[:r], choices[:r], lower, upper,
-                           refine_steps, opt)
+        true_cost, smooth_cost = _refine_costs(criterion)
+        out = st_.refine_many(true_cost, smooth_cost, starts[:r], choices[:r], lower, upper,
+                              refine_steps, learning_rate, (space, problem))
         evaluations += int(r * refine_steps)
         starts = starts.at[:r].set(out.position)
         costs = costs.at[:r].set(out.value)
         search_on = not float(jnp.min(costs)) <= cut
 
     if search_on and polish_steps > 0:
-        cost_fn = pl.make_fixed_cost(value_fn, space, entry.sense)
-        rounds = pl.halving_rounds(n_starts, polish_steps)
-        out = pl.polish(cost_fn, starts, choices, lower, upper, rounds, polish_params)
+        cost_fn = sp.make_fixed_cost(value_fn, space, entry.sense)
+        rounds = st_.halving_rounds(n_starts, polish_steps)
+        out = st_.polish(cost_fn, starts, choices, lower, upper, rounds, polish_params)
         evaluations += out.evaluations
         starts, choices, costs = out.survivors
 
     if (search_on and epigraph_steps > 0 and n_epigraph > 0 and entry.pieces is not None
             and not float(jnp.min(costs)) <= cut):
         order = jnp.argsort(costs)[:n_epigraph]
-        pieces = pl.make_fixed_pieces(lambda s: entry.pieces(s, problem), space)
+        pieces = sp.make_fixed_pieces(lambda s: entry.pieces(s, problem), space)
         mp = mm.MaxMinParams(threshold=np.inf if threshold is None else float(threshold))
-        z_e, c_e, cost_e, ev = pl.epigraph_polish(pieces, starts[order], choices[order], lower,
-                                                  upper, pl.periodic_mask(space),
-                                                  pl.halving_rounds(int(order.shape[0]),
-                                                                    epigraph_steps)
-                                                  [:pl.EPIGRAPH_ROUNDS],
-                                                  entry.sense, mp)
+        z_e, c_e, cost_e, ev = st_.epigraph_polish(pieces, starts[order], choices[order], lower,
+                                                   upper, sp.periodic_mask(space),
+                                                   st_.halving_rounds(int(order.shape[0]),
+                                                                      epigraph_steps)
+                                                   [:st_.EPIGRAPH_ROUNDS],
+                                                   entry.sense, mp)
         evaluations += ev
         starts, choices, costs = z_e, c_e, cost_e
 
@@ -240,7 +249,7 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
 
     choice, value = choose(best_z[None])
     choice, value = int(choice[0]), value[0]
-    sites = lay.decode(best_z, space, choice)
+    sites = sp.decode(best_z, space, choice)
     return PlacementResult(sites=sites, z=best_z, value=float(value), choice=choice,
                            pso_value=sign * pso_cost, polish_value=sign * best_cost,
                            history=sign * np.asarray(res.history),
@@ -249,29 +258,23 @@ def place(key: Array, criterion: str, problem: Problem, space: lay.LayoutSpace, 
                            reached=bool(sign * float(value) <= cut))
 
 
-def _refine_many(entry, problem, space, starts, choices, lower, upper, n_steps, opt) -> RefineResult:
-    """Refine each start at its own (fixed) tilt choice; vmapped, one jit."""
+@functools.lru_cache(maxsize=None)
+def _refine_costs(criterion: str):
+    """(true, smooth) costs (z, choice, (space, problem)) -> () of a registry criterion, one
+    pair per name (so the refinement's jit is cached across searches)."""
+    entry = get(criterion)
     sign = _sign(entry.sense)
 
-    @jax.jit
-    def run(starts, choices, problem):
-        def one(x0, c):
-            def true_cost(z):
-                v = sign * entry.value(lay.decode(z, space, c), problem)
-                return jnp.where(lay.feasible(z, space), v, jnp.inf)
+    def true_cost(z, c, data):
+        space, problem = data
+        v = sign * entry.value(sp.decode(z, space, c), problem)
+        return jnp.where(sp.feasible(z, space), v, jnp.inf)
 
-            def smooth_cost(z):
-                return sign * entry.smooth(lay.decode(z, space, c), problem)
+    def smooth_cost(z, c, data):
+        space, problem = data
+        return sign * entry.smooth(sp.decode(z, space, c), problem)
 
-            init, update = make_refiner(true_cost, smooth_cost, lower, upper, opt)
-            s0 = init(x0)
-            s, (h, sh) = jax.lax.scan(lambda st, _: update(st), s0, None, length=n_steps)
-            return RefineResult(position=s.best_position, value=s.best_value,
-                                initial_value=s0.best_value, history=h, smooth_history=sh)
-
-        return jax.vmap(one)(starts, choices)
-
-    return run(starts, choices, problem)
+    return true_cost, smooth_cost
 
 
 def summary(result: PlacementResult, problem: Problem, length: float) -> dict:
@@ -285,12 +288,214 @@ def summary(result: PlacementResult, problem: Problem, length: float) -> dict:
 
     Returns:
       {"best": the search's value, "layout": rows [x/L, theta deg, beta deg]
-      (:func:`~jifem.placement.layout.layout_rows`), "criteria": every registry criterion that
+      (:func:`tube_rows`), "criteria": every registry criterion that
       applies (:func:`~jifem.placement.registry.evaluate_all`), "evaluations": criterion
       evaluations, "seconds": the search's wall time, s}.
     """
     return {"best": result.value,
-            "layout": lay.layout_rows(result.sites, length),
+            "layout": tube_rows(result.sites, length),
             "criteria": evaluate_all(result.sites, problem),
             "evaluations": result.evaluations,
             "seconds": result.seconds}
+
+
+def tube_rows(sites: Sites, length: float) -> list[list[float]]:
+    """Rows [x/L, theta_deg, beta_deg] of a one-member layout, as the paper prints them."""
+    x = np.asarray(sites.x) / float(length)
+    th = np.rad2deg(np.asarray(sites.theta))
+    be = np.rad2deg(np.asarray(sites.beta))
+    return [[float(a), float(b), float(c)] for a, b, c in zip(x, th, be)]
+
+
+#: Best swarm layouts per member assignment polished and judged.
+N_CANDIDATES = 8
+
+
+class RobustPlacement(NamedTuple):
+    """Outcome of :func:`place_robust`.
+
+    Attributes:
+      sites: the best layout (rows grouped by member; mm, rad). space: its
+        :class:`~jifem.placement.space.LayoutSpace`. problem: its problem (its members'
+        forms).
+      value: its Monte-Carlo worst ratio to the baseline (the decision's draws).
+      screened: its analytic worst ratio. polished: its worst ratio on the polish's draws.
+      n_spaces: member assignments searched (after the screen, if any).
+      evaluations: criterion evaluations (screen, PSO, polish, decision).
+      seconds: wall time, compilation included.
+    """
+
+    sites: Sites
+    space: sp.LayoutSpace
+    problem: PlacementProblem
+    value: float
+    screened: float
+    polished: float
+    n_spaces: int
+    evaluations: int
+    seconds: float
+
+
+def _starts(key, space, screen, n_swarms, n_particles, n_iterations, n_starts, params,
+            start, chunk=None, callback=None):
+    """(starts (k, n_dims), screened values (k,), evaluations, PSO result): the swarms'
+    ``n_starts`` best personal bests on the analytic worst ratio, and ``start`` (the baseline)
+    first when given."""
+    lower, upper = sp.bounds(space)
+    cost = functools.partial(_screen_cost, data=(space, screen))
+    sw = st_.swarm_starts(jax.random.split(key, n_swarms), cost, lower, upper, n_starts,
+                          n_particles=n_particles, n_iterations=n_iterations, params=params,
+                          chunk=chunk, callback=callback, personal=True)
+    starts, screened = sw.starts, np.asarray(sw.costs)
+    if start is not None:
+        starts = jnp.concatenate([jnp.asarray(start, starts.dtype)[None], starts])
+        screened = np.concatenate([[float(_screen_jit(start, (space, screen)))], screened])
+    return starts, screened, sw.evaluations, sw.result
+
+
+def _screen_cost(z, data):
+    """The analytic worst ratio of search vector z in (space, model) ``data``; +inf where
+    unusable or infeasible."""
+    space, fm = data
+    v = rc.worst_ratio(sp.decode(z, space), fm)
+    return jnp.where(jnp.isfinite(v) & sp.feasible(z, space), v, jnp.inf)
+
+
+_screen_jit = jax.jit(_screen_cost)
+
+
+def _space_ratios(z, data):
+    """Per-entry ratios of search vector z in (space, model) ``data`` (the corrected polish's
+    ratio function)."""
+    space, fm = data
+    r, ok = rc.entry_ratios(sp.decode(z, space), fm)
+    return r, ok & sp.feasible(z, space)
+
+
+def rank_spaces(key: Array, problem: PlacementProblem, spaces, baseline: Sites | None, *,
+                n_swarms: int = 1, n_particles: int = 16, n_iterations: int = 20,
+                against: str = "entry", baseline_problem: PlacementProblem | None = None,
+                params: pso.PSOParams | None = None, model: dict | None = None,
+                problems=None) -> tuple[np.ndarray, np.ndarray, int]:
+    """Screen member assignments cheaply: a short PSO on the analytic worst ratio per space.
+
+    Args:
+      key: PRNG key of the swarms (folded with each space's index).
+      problem, spaces, baseline, against, baseline_problem, model: as in :func:`place_robust`.
+      n_swarms, n_particles, n_iterations: the short PSO's sizes per space.
+
+    Returns:
+      (order (n_spaces,) of the spaces, best first; their best analytic worst ratio (n_spaces,)
+      in ``spaces`` order; evaluations).
+    """
+    params = pso.PSOParams() if params is None else params
+    model = {} if model is None else dict(model)
+    values, evaluations = [], 0
+    problems = [problem] * len(spaces) if problems is None else list(problems)
+    for i, space in enumerate(spaces):
+        screen = rc.robust_model(problems[i], space.site_member(), baseline=baseline,
+                                 against=against, baseline_problem=baseline_problem, **model)
+        _, screened, n_eval, _ = _starts(jax.random.fold_in(key, i), space, screen, n_swarms,
+                                         n_particles, n_iterations, 1, params,
+                                         None if baseline is None else sp.encode(baseline, space))
+        values.append(float(np.min(screened)))
+        evaluations += n_eval
+    values = np.asarray(values)
+    return np.argsort(values, kind="stable"), values, evaluations
+
+
+def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites | None, *,
+                 decide_draws: int = 2000, polish_draws: int | None = None, n_swarms: int = 2,
+                 n_particles: int = 24, n_iterations: int = 30,
+                 polish_steps: int = st_.POLISH_STEPS, polish_rounds: int = st_.POLISH_ROUNDS,
+                 n_candidates: int = N_CANDIDATES, learning_rate: float = st_.LEARNING_RATE,
+                 against: str = "entry", n_spaces: int | None = None,
+                 baseline_problem: PlacementProblem | None = None,
+                 params: pso.PSOParams | None = None, model: dict | None = None,
+                 chunk: int | None = None,
+                 progress: Callable[[int, float], None] | None = None,
+                 problems=None) -> RobustPlacement:
+    """Search the layout that minimises the worst ratio of its error statistic to
+    ``baseline``'s (or, ``against="reference"``, to the forward values), over any tube or frame.
+
+    Args:
+      key: PRNG key (split: swarms, polish draws, decision draws).
+      problem: :class:`~jifem.placement.problem.PlacementProblem`.
+      spaces: :class:`~jifem.placement.space.LayoutSpace` list (one per member
+        assignment, :func:`~jifem.placement.space.layout_spaces`).
+      baseline: the layout to beat (rows grouped by member), e.g. the paper's pattern repeated;
+        None with ``against="reference"``.
+      decide_draws: Monte-Carlo draws of the decision; polish_draws: of the polish's
+        corrections (default ``decide_draws``; other draws).
+      n_swarms, n_particles, n_iterations: PSO sizes per space.
+      polish_steps, polish_rounds: Adam steps per round and rounds of the corrected polish
+        (:func:`~jifem.placement.stages.polish_and_decide`; 0: none).
+      n_candidates: best swarm layouts per space polished and judged (plus the baseline itself
+        where it lies in the space).
+      learning_rate: Adam step of the first round, halved each round.
+      against: what each entry is divided by, "entry", "dof" or "reference"
+        (:func:`~jifem.placement.criteria.robust_model`).
+      n_spaces: search only this many member assignments, the best by :func:`rank_spaces`'s
+        short screen (None: every one; the screen is skipped when there are no more).
+      baseline_problem: the problem the baseline is evaluated on when its forms differ from
+        ``problem``'s (:func:`~jifem.placement.criteria.robust_model`).
+      model: further keywords of :func:`~jifem.placement.criteria.robust_model` (statistic,
+        quantile, worst_of, dofs, perturbation), the same for the screen, polish and decision.
+      chunk, progress: PSO iterations per jitted call, and ``progress(iterations_done,
+        best_screened_value)`` (the first space's swarms).
+      problems: one problem per space, for spaces of different forms (default ``problem`` for
+        every one): the inverse form of each member becomes one more choice of the search.
+
+    Returns:
+      :class:`RobustPlacement`.
+    """
+    t0 = time.perf_counter()
+    params = pso.PSOParams() if params is None else params
+    k_search, k_polish, k_decide = jax.random.split(key, 3)
+    polish_draws = decide_draws if polish_draws is None else polish_draws
+    best, evaluations = None, 0
+    spaces = list(spaces)
+    problems = [problem] * len(spaces) if problems is None else list(problems)
+    if len(problems) != len(spaces):
+        raise ValueError(f"problems: one per space ({len(spaces)}), got {len(problems)}")
+    if n_spaces is not None and len(spaces) > n_spaces:
+        order, _, evaluations = rank_spaces(jax.random.fold_in(k_search, len(spaces)), problem,
+                                            spaces, baseline, against=against, params=params,
+                                            baseline_problem=baseline_problem, model=model,
+                                            problems=problems)
+        keep = sorted(order[:max(int(n_spaces), 1)])
+        spaces, problems = [spaces[i] for i in keep], [problems[i] for i in keep]
+    model = {} if model is None else dict(model)
+    for i, (space, problem) in enumerate(zip(spaces, problems)):
+        member = space.site_member()
+        kw = dict(baseline=baseline, against=against, baseline_problem=baseline_problem, **model)
+        screen = rc.robust_model(problem, member, **kw)
+        polish = rc.robust_model(problem, member, k_polish, estimator="montecarlo",
+                                 n_draws=polish_draws, **kw)
+        decide = rc.robust_model(problem, member, k_decide, estimator="montecarlo",
+                                 n_draws=decide_draws, **kw)
+        cb = None
+        if progress is not None and i == 0:
+            def cb(done, states):
+                progress(done, float(jnp.min(states.global_best_value)))
+        start = None if baseline is None else sp.encode(baseline, space)
+        starts, screened, n_eval, _ = _starts(jax.random.fold_in(k_search, i), space, screen,
+                                              n_swarms, n_particles, n_iterations, n_candidates,
+                                              params, start, chunk, cb)
+        lower, upper = sp.bounds(space)
+        out = st_.polish_and_decide(_space_ratios, starts, lower, upper, (space, screen),
+                                    (space, polish), (space, decide),
+                                    polish_steps=polish_steps, polish_rounds=polish_rounds,
+                                    learning_rate=learning_rate, tau=rc.SOFT_MAX_TAU)
+        evaluations += n_eval + out.evaluations
+        j = int(np.argmin(out.decided))
+        if best is None or out.decided[j] < best[0]:
+            sites = sp.decode(out.z[j], space)
+            best = (float(out.decided[j]), sites, space,
+                    float(jax.jit(rc.worst_ratio)(sites, screen)), float(out.polished[j]),
+                    problem)
+    value, sites, space, screened, polished, problem = best
+    return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
+                           screened=screened,
+                          polished=polished, n_spaces=len(spaces), evaluations=evaluations,
+                          seconds=time.perf_counter() - t0)

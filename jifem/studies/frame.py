@@ -12,10 +12,11 @@ import numpy as np
 
 from jifem import perturbation as pert
 from jifem.montecarlo import QUANTILE
-from jifem.placement import frame_criterion as fc
-from jifem.placement import frame_setup as fs
+from jifem.placement import baselines as bl
+from jifem.placement import criteria as rc
+from jifem.placement.problem import model_problem
 
-DOFS = fc.DOFS
+DOFS = rc.DOFS
 
 
 def summarize(rmsd: np.ndarray, load_names) -> dict:
@@ -49,12 +50,13 @@ def frame_robustness(model, layout: str, *, draws: int = 1000, seed: int = 0, fo
       "seconds".
     """
     t0 = time.perf_counter()
-    label, sites, form = fs.resolve_frame_layout(layout, model)
-    forms = fs.layout_forms(model, sites, forms if forms is not None else form)
-    problem = fs.model_problem(model, forms)
-    fm = fc.frame_model(problem, np.asarray(sites.member), jax.random.key(seed),
-                        estimator="montecarlo", n_draws=draws, perturbation=perturbation)
-    rmsd, ok = jax.jit(fc.rmsd_draws)(sites, fm)
+    structure = bl.structure_of(model)
+    label, sites, form = bl.resolve_layout(layout, structure)
+    forms = bl.layout_forms(structure, sites, forms if forms is not None else form)
+    problem = model_problem(model, forms)
+    fm = rc.robust_model(problem, np.asarray(sites.member), jax.random.key(seed),
+                         estimator="montecarlo", n_draws=draws, perturbation=perturbation)
+    rmsd, ok = jax.jit(rc.rmsd_draws)(sites, fm)
     if not bool(ok):
         raise ValueError(f"layout {label}: the inverse operator cannot be solved with forms "
                          f"{forms}")

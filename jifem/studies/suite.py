@@ -30,8 +30,9 @@ from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.forward.solve import solve
 from jifem.frame import DOF_NAMES
 from jifem.inverse import build_operator, cantilever_inverse_frame
-from jifem.placement import layout_space, make_problem, place
-from jifem.placement.layout import layout_rows
+from jifem.placement import make_problem, place
+from jifem.placement.search import tube_rows
+from jifem.placement.space import tube_space
 from jifem.studies import cantilever as cstudy
 from jifem.studies import wing as wstudy
 from jifem.studies.table1 import table1
@@ -218,10 +219,10 @@ def study_placement(key, sizes: dict) -> PlacementStudy:
     """
     out, hist, sites = {}, {}, {}
     for k, (n, form) in zip(jax.random.split(key, 2), ((6, "end"), (8, "distributed"))):
-        r = place(k, "gap", make_problem(form), layout_space(n), **sizes)
+        r = place(k, "gap", make_problem(form), tube_space(n, form), **sizes)
         label = f"P{n}"
         out[str(n)] = {"label": label, "form": form, "gap": float(r.value),
-                       "pso_gap": float(r.pso_value), "layout": layout_rows(r.sites, paper.LENGTH),
+                       "pso_gap": float(r.pso_value), "layout": tube_rows(r.sites, paper.LENGTH),
                        "evaluations": int(r.evaluations), "seconds": float(r.seconds),
                        "paper_gap": paper.PAPER_GAP["C3" if n == 6 else "C4"], "sizes": sizes}
         hist[f"gap, {n} gratings ({form})"] = np.asarray(r.history)

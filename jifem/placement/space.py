@@ -1,18 +1,28 @@
-"""Layout spaces over a whole inverse frame: gratings on several members, chosen together.
+"""The layout space of a placement search: gratings on the members of an inverse frame.
+
+One space for every structure: the paper's tube is a frame of one member. (docs/reference.md
+section 5, paper eq. 24.)
 
 A frame layout is rows (member, x, theta, beta): member an index of the inverse frame, x from
-the member's first node (mm), theta and beta in rad. A :class:`FrameSpace` fixes everything
+the member's first node (mm), theta and beta in rad. A :class:`LayoutSpace` fixes everything
 discrete about it: which members carry gratings and how many each (the member assignment), each
 member's axial bounds and its tilt rule (the first ``n_tilted`` rows of a member sit at
 ``beta_tilted``, the others at ``beta_axial``: exact for criteria that do not depend on the row
-order within a member, as with :mod:`jifem.placement.layout`). The search vector is z = (x (n,),
-theta (n,)) with every grating's x in its own member's box. With ``free_beta`` (as
-:func:`jifem.placement.layout.layout_space`'s) every grating's angle is a search variable too,
-z = (x (n,), theta (n,), beta (n,)) with beta in ``beta_bounds``, and there is no tilt rule.
+order within a member). The search vector is z = (x (n,), theta (n,)) with every grating's x in
+its own member's box. With ``free_beta`` every grating's angle is a search variable too, z = (x
+(n,), theta (n,), beta (n,)) with beta in ``beta_bounds``, and there is no tilt rule.
+
+Which rows carry the tilted gratings is a discrete choice. Criteria that do not depend on the row
+order (all but the paper's gap) give the same optimum for every choice, so choice 0 (the first
+``n_tilted`` rows of each member) is exact for them; for the gap every choice is evaluated
+(:func:`choice_values`, :func:`best_choice`) or searched as one more coordinate
+(:func:`slot_bounds`, :func:`make_slot_objective`: one evaluation per particle instead of one per
+choice). A minimum surface distance between two gratings of the same member (``min_spacing``,
+mm; sqrt(dx^2 + (R dtheta)^2)) makes a layout infeasible (worst value) when violated.
 
 The member assignment is discrete and handled exactly: :func:`count_splits` enumerates every
 vector of counts per member (each at least its minimum, summing to the total) and
-:func:`frame_spaces` gives one space per vector; a search runs each. Every inverse member fits its
+:func:`layout_spaces` gives one space per vector; a search runs each. Every inverse member fits its
 section strains from its own gratings, so each needs at least its form's parameter count (6 for
 "end", 8 for "distributed"): the default minimum.
 
@@ -24,21 +34,23 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.frame import Frame, member_axes
+from jifem.frame import Frame, member_axes, member_properties
+from jifem.placement.problem import tube_frame
 from jifem.section_fits import FORMS
 from jifem.sensors import Sites, make_sites
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class FrameSpace:
-    """Search space of a frame layout with a fixed count per member.
+class LayoutSpace:
+    """Search space of a layout with a fixed count per member.
 
     Attributes:
       members: inverse member index of each carrying member (static), in row order.
@@ -56,6 +68,10 @@ class FrameSpace:
       free_beta: every grating's angle is a search variable in ``beta_bounds`` (static;
         ``n_tilted`` is then all zeros).
       beta_bounds: (2,) bounds of a free angle, rad.
+      radius: (n_carrying,) outer radius R of each carrying member, mm (arc length of the
+        spacing).
+      min_spacing: () smallest surface distance between two gratings of one member, mm; a
+        layout that violates it is infeasible. 0: no constraint.
     """
 
     members: tuple = dataclasses.field(metadata=dict(static=True))
@@ -69,6 +85,12 @@ class FrameSpace:
     beta_axial: Array
     free_beta: bool = dataclasses.field(default=False, metadata=dict(static=True))
     beta_bounds: Array | None = None
+    radius: Array | None = None
+    min_spacing: Array | None = None
+
+    @property
+    def n_sensors(self) -> int:
+        return self.n_sites
 
     @property
     def n_sites(self) -> int:
@@ -121,12 +143,13 @@ def _per_member(value, members, name, cast):
     return [cast(v) for v in value]
 
 
-def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_counts=None,
-                 max_counts=None, x_bounds_over_L=(0.2, 0.8),
-                 theta_bounds_deg=(-180.0, 180.0), n_tilted=1, beta_tilted_deg: float = 45.0,
-                 beta_axial_deg: float = 0.0, free_beta: bool = False,
-                 beta_bounds_deg=(0.0, 90.0), pieces=None) -> list[FrameSpace]:
-    """One :class:`FrameSpace` per split of ``n_gratings`` over the carrying members.
+def layout_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_counts=None,
+                  max_counts=None, x_bounds_over_L=(0.2, 0.8),
+                  theta_bounds_deg=(-180.0, 180.0), n_tilted=1, beta_tilted_deg: float = 45.0,
+                  beta_axial_deg: float = 0.0, free_beta: bool = False,
+                  beta_bounds_deg=(0.0, 90.0), pieces=None,
+                  min_spacing: float = 0.0) -> list[LayoutSpace]:
+    """One :class:`LayoutSpace` per split of ``n_gratings`` over the carrying members.
 
     Args:
       frame: the inverse frame. forms: its members' forms (one name, or one per member).
@@ -148,6 +171,7 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
       pieces: per inverse member, its pieces' boundaries (0, joints..., L), mm (default: each
         member one piece; :func:`jifem.inverse.model_forward.model_pieces`). A member cut at
         joints allows the bounds on every piece: a grating keeps off the joints.
+      min_spacing: minimum surface distance between two gratings of one member, mm (0: none).
 
     Raises:
       ValueError: an unknown member or form, bounds outside [0, 1] or inverted, a member the
@@ -182,6 +206,9 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
     blo, bhi = beta_bounds_deg
     if free_beta and not blo < bhi:
         raise ValueError(f"beta bounds must satisfy lower < upper, got {beta_bounds_deg}")
+    if not min_spacing >= 0:
+        raise ValueError(f"min_spacing must be >= 0 mm, got {min_spacing}")
+    radius = [float(member_properties(frame, m)[0].R) for m in members]
     tilt = ([0] * len(members) if free_beta
             else _per_member(n_tilted, members, "n_tilted", int))
     length = np.asarray(member_axes(frame, np)[0])[members]
@@ -191,19 +218,37 @@ def frame_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_coun
     for counts in count_splits(n_gratings, lo_c, hi_c):
         if any(not 0 <= t <= c for t, c in zip(tilt, counts)):
             raise ValueError(f"n_tilted {tilt} must lie in [0, count] per member (counts {counts})")
-        spaces.append(FrameSpace(
+        spaces.append(LayoutSpace(
             members=tuple(members), counts=tuple(counts), n_tilted=tuple(tilt),
             length=jnp.asarray(length, f), x_segments=jnp.asarray(segments, f),
             x_starts=jnp.asarray(starts, f),
             theta_bounds=jnp.deg2rad(jnp.asarray([tlo, thi], f)),
             beta_tilted=jnp.deg2rad(jnp.asarray(beta_tilted_deg, f)),
             beta_axial=jnp.deg2rad(jnp.asarray(beta_axial_deg, f)), free_beta=bool(free_beta),
-            beta_bounds=jnp.deg2rad(jnp.asarray([blo, bhi], f))))
+            beta_bounds=jnp.deg2rad(jnp.asarray([blo, bhi], f)),
+            radius=jnp.asarray(radius, f), min_spacing=jnp.asarray(min_spacing, f)))
     return spaces
 
 
+def tube_space(n_sensors: int, form: str = "end", *, frame: Frame | None = None,
+               **options) -> LayoutSpace:
+    """The layout space of ``n_sensors`` gratings on a one-member frame (default: the paper's
+    tube, :func:`jifem.placement.problem.tube_frame`); ``options`` as :func:`layout_spaces`
+    (defaults: the paper's constraints, eq. 24: x in [L/5, 4L/5], theta in [-180, 180] deg, one
+    grating at 45 deg).
+
+    Raises:
+      ValueError: as :func:`layout_spaces` (e.g. fewer gratings than the form's parameters).
+    """
+    frame = tube_frame() if frame is None else frame
+    if frame.n_members != 1:
+        raise ValueError(f"tube_space: a frame of one member, got {frame.n_members}")
+    (space,) = layout_spaces(frame, form, int(n_sensors), **options)
+    return space
+
+
 def _segments(frame: Frame, members, xb, pieces) -> tuple[np.ndarray, np.ndarray]:
-    """(x_segments (n_carrying, K, 2), x_starts (n_carrying, K)) of :class:`FrameSpace`."""
+    """(x_segments (n_carrying, K, 2), x_starts (n_carrying, K)) of :class:`LayoutSpace`."""
     L = np.asarray(member_axes(frame, np)[0])
     pieces = [(0.0, float(v)) for v in L] if pieces is None else list(pieces)
     if len(pieces) != frame.n_members:
@@ -224,17 +269,20 @@ def _segments(frame: Frame, members, xb, pieces) -> tuple[np.ndarray, np.ndarray
     return segments, starts
 
 
-def _x_box(space: FrameSpace) -> tuple[Array, Array]:
+def _x_box(space: LayoutSpace) -> tuple[Array, Array]:
     """(lower, upper) of each carrying member's search coordinate of x, mm."""
     width = jnp.sum(space.x_segments[..., 1] - space.x_segments[..., 0], axis=-1)
     return space.x_starts[:, 0], space.x_starts[:, 0] + width
 
 
-def _x_of(t: Array, space: FrameSpace, g: Array) -> Array:
+def _x_of(t: Array, space: LayoutSpace, g: Array) -> Array:
     """x (mm along the member) of search coordinates ``t`` of rows in groups ``g``: clipped
-    into the member's box, then mapped interval by interval (slope 1)."""
+    into the member's box, then mapped interval by interval (slope 1). The clip passes the
+    gradient straight through (dx/dt = 1 on the box's edge too, where ``jnp.clip``'s is 1/2):
+    the searches keep t in the box, and a max-min step at a grating on the edge sees the
+    criterion's own slope."""
     lo, hi = _x_box(space)
-    t = jnp.clip(t, lo[g], hi[g])
+    t = t + jax.lax.stop_gradient(jnp.clip(t, lo[g], hi[g]) - t)
     if space.x_segments.shape[1] == 1:
         return t
     starts = space.x_starts[g]
@@ -243,7 +291,7 @@ def _x_of(t: Array, space: FrameSpace, g: Array) -> Array:
     return space.x_segments[g][rows, k, 0] + t - starts[rows, k]
 
 
-def _t_of(x: np.ndarray, space: FrameSpace, g: np.ndarray) -> np.ndarray:
+def _t_of(x: np.ndarray, space: LayoutSpace, g: np.ndarray) -> np.ndarray:
     """Inverse of :func:`_x_of` (numpy): an x between intervals goes to the nearest one."""
     seg, starts = np.asarray(space.x_segments), np.asarray(space.x_starts)
     if seg.shape[1] == 1:
@@ -258,7 +306,7 @@ def _t_of(x: np.ndarray, space: FrameSpace, g: np.ndarray) -> np.ndarray:
     return out
 
 
-def bounds(space: FrameSpace) -> tuple[Array, Array]:
+def bounds(space: LayoutSpace) -> tuple[Array, Array]:
     """Box of z = (x (n,), theta (n,)[, beta (n,)]): (lower, upper), each (n_dims,); x's search
     coordinate in each row's member (mm: x itself on a member of one piece, else its allowed
     intervals laid end to end), theta and beta in rad."""
@@ -271,20 +319,45 @@ def bounds(space: FrameSpace) -> tuple[Array, Array]:
     return lower, upper
 
 
-def _tilted_rows(space: FrameSpace) -> np.ndarray:
-    mask = np.zeros(space.n_sites, bool)
-    start = 0
+def tilt_choices(space: LayoutSpace) -> np.ndarray:
+    """Every choice of tilted rows: int array (n_choices, total tilted), row indices, each
+    member's combinations in lexicographic order (the first member's varying slowest). Choice 0
+    tilts the first ``n_tilted`` rows of every member. With ``free_beta``: one empty choice.
+
+    >>> # one member of 6 gratings, one tilted: choice c tilts row c
+    """
+    if space.free_beta:
+        return np.zeros((1, 0), np.int32)
+    per, start = [], 0
     for c, t in zip(space.counts, space.n_tilted):
-        mask[start:start + t] = True
+        per.append([tuple(start + r for r in rows)
+                    for rows in itertools.combinations(range(c), t)])
         start += c
-    return mask
+    combos = [sum(parts, ()) for parts in itertools.product(*per)]
+    total = int(sum(space.n_tilted))
+    return np.asarray(combos, dtype=np.int32).reshape(len(combos), total)
 
 
-def decode(z: ArrayLike, space: FrameSpace) -> Sites:
+def n_choices(space: LayoutSpace) -> int:
+    """Number of tilt choices (:func:`tilt_choices`)."""
+    return int(tilt_choices(space).shape[0])
+
+
+def choice_betas(space: LayoutSpace) -> Array:
+    """Grating angles of every tilt choice: (n_choices, n_sites), rad."""
+    combos = tilt_choices(space)
+    mask = np.zeros((combos.shape[0], space.n_sites), bool)
+    for c, rows in enumerate(combos):
+        mask[c, rows] = True
+    return jnp.where(jnp.asarray(mask), space.beta_tilted, space.beta_axial)
+
+
+def decode(z: ArrayLike, space: LayoutSpace, choice: ArrayLike = 0) -> Sites:
     """Sites of search vector z (jit/vmap/grad): x clipped into each row's member bounds (on a
-    member cut at joints, mapped onto its pieces' intervals), the first ``n_tilted`` rows of
-    each member tilted (with ``free_beta``: beta = z[2n:], clipped into ``beta_bounds``). Rows
-    member by member, in ``space.members`` order."""
+    member cut at joints, mapped onto its pieces' intervals), the rows of tilt choice ``choice``
+    tilted (default 0: the first ``n_tilted`` rows of each member; it may be traced; with
+    ``free_beta``: beta = z[2n:], clipped into ``beta_bounds``). Rows member by member, in
+    ``space.members`` order."""
     z = jnp.asarray(z)
     n = space.n_sites
     g = jnp.asarray(space.site_group())
@@ -292,12 +365,149 @@ def decode(z: ArrayLike, space: FrameSpace) -> Sites:
     if space.free_beta:
         beta = jnp.clip(z[2 * n:3 * n], space.beta_bounds[0], space.beta_bounds[1])
     else:
-        beta = jnp.where(jnp.asarray(_tilted_rows(space)), space.beta_tilted, space.beta_axial)
+        beta = choice_betas(space).astype(z.dtype)[choice]
     return Sites(x=x, theta=z[n:2 * n], beta=beta.astype(z.dtype),
                  member=jnp.asarray(space.site_member()))
 
 
-def encode(sites: Sites, space: FrameSpace) -> Array | None:
+def min_distance(z: ArrayLike, space: LayoutSpace) -> Array:
+    """Smallest surface distance between two gratings of one member, mm: sqrt(dx^2 +
+    (R dtheta)^2), dtheta wrapped to [-pi, pi]; +inf when no member carries two."""
+    z = jnp.asarray(z)
+    n = space.n_sites
+    g = space.site_group()
+    j, k = np.triu_indices(n, 1)
+    same = g[j] == g[k]
+    if not np.any(same):
+        return jnp.asarray(jnp.inf, z.dtype)
+    j, k = j[same], k[same]
+    x = _x_of(z[:n], space, jnp.asarray(g))
+    th = z[n:2 * n]
+    dth = jnp.angle(jnp.exp(1j * (th[j] - th[k])))
+    r = space.radius[jnp.asarray(g[j])]
+    return jnp.min(jnp.sqrt((x[j] - x[k]) ** 2 + (r * dth) ** 2))
+
+
+def feasible(z: ArrayLike, space: LayoutSpace) -> Array:
+    """Bool: the layout respects ``min_spacing`` (always True when it is 0)."""
+    if space.min_spacing is None:
+        return jnp.asarray(True)
+    return (space.min_spacing <= 0) | (min_distance(z, space) >= space.min_spacing)
+
+
+ValueFn = Callable[[Sites], Array]  # layout -> () criterion value
+
+
+def as_cost(values: Array, sense: str) -> Array:
+    """Criterion values as costs to minimise: negated for "max", non-finite -> +inf."""
+    if sense not in ("max", "min"):
+        raise ValueError(f"sense must be 'max' or 'min', got {sense!r}")
+    cost = -values if sense == "max" else values
+    return jnp.where(jnp.isfinite(cost), cost, jnp.inf)
+
+
+def choice_values(value_fn: ValueFn, z: ArrayLike, space: LayoutSpace) -> Array:
+    """Criterion at every tilt choice: (n_choices,), vmapped."""
+    return jax.vmap(lambda c: value_fn(decode(z, space, c)))(jnp.arange(n_choices(space)))
+
+
+def best_choice(value_fn: ValueFn, z: ArrayLike, space: LayoutSpace, sense: str,
+                all_choices: bool = True) -> tuple[Array, Array]:
+    """Best tilt choice of ``z`` and its criterion value (NaN counts as worst).
+
+    Args:
+      value_fn: Sites -> () criterion. z: (n_dims,) search vector. space: the space.
+      sense: "max" or "min". all_choices: False: only choice 0 (exact for order-invariant
+        criteria).
+
+    Returns:
+      (choice index (), value ()); the value is the worst (-inf or +inf) if infeasible.
+    """
+    vals = (choice_values(value_fn, z, space) if all_choices
+            else value_fn(decode(z, space, 0))[None])
+    cost = as_cost(vals, sense)
+    c = jnp.argmin(cost)
+    worst = -jnp.inf if sense == "max" else jnp.inf
+    ok = feasible(z, space) & jnp.isfinite(cost[c])
+    return c, jnp.where(ok, vals[c], worst)
+
+
+def make_objective(value_fn: ValueFn, space: LayoutSpace, sense: str,
+                   all_choices: bool = True) -> Callable[[Array], Array]:
+    """Swarm objective (minimise) of a criterion: best over tilt choices (or choice 0 only),
+    +inf where infeasible or non-finite; f(z (n_dims,)) -> ()."""
+    as_cost(jnp.zeros(()), sense)  # validate sense
+
+    def objective(z):
+        vals = (choice_values(value_fn, z, space) if all_choices
+                else value_fn(decode(z, space, 0))[None])
+        return jnp.where(feasible(z, space), jnp.min(as_cost(vals, sense)), jnp.inf)
+
+    return objective
+
+
+def make_fixed_cost(value_fn: ValueFn, space: LayoutSpace, sense: str):
+    """(z, choice) -> () cost of the criterion at one tilt choice; +inf where infeasible."""
+    as_cost(jnp.zeros(()), sense)
+
+    def cost(z, choice):
+        c = as_cost(value_fn(decode(z, space, choice)), sense)
+        return jnp.where(feasible(z, space), c, jnp.inf)
+
+    return cost
+
+
+def make_fixed_pieces(pieces_fn, space: LayoutSpace):
+    """(z, choice) -> (k,) pieces of a max-min criterion at one tilt choice (registry
+    ``pieces``); -inf everywhere where infeasible (the minimum is then the worst)."""
+
+    def pieces(z, choice):
+        p = pieces_fn(decode(z, space, choice))
+        return jnp.where(feasible(z, space), p, -jnp.inf)
+
+    return pieces
+
+
+def slot_bounds(space: LayoutSpace) -> tuple[Array, Array]:
+    """Box of y = (z, s) with the tilt choice as one more coordinate s in [0, n_choices)."""
+    lower, upper = bounds(space)
+    n = n_choices(space)
+    return (jnp.append(lower, jnp.zeros((), lower.dtype)),
+            jnp.append(upper, jnp.asarray(float(n), upper.dtype)))
+
+
+def slot_of(y: ArrayLike, space: LayoutSpace) -> Array:
+    """Tilt choice floor(s) of y (..., n_dims + 1), clipped to [0, n_choices - 1]; int32."""
+    s = jnp.asarray(y)[..., -1]
+    return jnp.clip(jnp.floor(s).astype(jnp.int32), 0, n_choices(space) - 1)
+
+
+def make_slot_objective(value_fn: ValueFn, space: LayoutSpace,
+                        sense: str) -> Callable[[Array], Array]:
+    """Swarm objective (minimise) over y = (z, s): the criterion at choice floor(s) only (one
+    evaluation per particle; a particle changes slot when s crosses an integer)."""
+    as_cost(jnp.zeros(()), sense)
+    n_dims = space.n_dims
+
+    def objective(y):
+        z = y[:n_dims]
+        cost = as_cost(value_fn(decode(z, space, slot_of(y, space))), sense)
+        return jnp.where(feasible(z, space), cost, jnp.inf)
+
+    return objective
+
+
+def periodic_mask(space: LayoutSpace) -> np.ndarray:
+    """(n_dims,) bool: the angles theta wrap when their box is a whole turn (the paper's)."""
+    n = space.n_sites
+    turn = abs(float(space.theta_bounds[1] - space.theta_bounds[0]) - 2 * np.pi) < 1e-9
+    mask = np.zeros(space.n_dims, bool)
+    if turn:
+        mask[n:2 * n] = True
+    return mask
+
+
+def encode(sites: Sites, space: LayoutSpace) -> Array | None:
     """z of a concrete layout in ``space`` (rows reordered: each member's tilted rows first), or
     None when its counts or tilted counts per member are not the space's, or (``free_beta``) an
     angle lies outside ``beta_bounds`` (numpy)."""

@@ -1,0 +1,405 @@
+"""Robust criteria of a layout: the error of the reconstructed outputs under the perturbation
+model, per load case and dof, over any structure (the paper's tube is a frame of one member).
+
+For a nominal layout, every load case c and dof d read at the problem's evaluation points (by
+default u, v, w in global axes; any of the six, rotations in rad) gets the statistic q_cd of
+
+    RMSD_cd = sqrt(mean over the points of (reconstructed_d - forward_d)^2)   (mm or rad)
+
+over the perturbations (misplacement and strain noise, :mod:`jifem.perturbation`): its 95th
+percentile by default, or its mean, or the worst of N draws. With one point (a tube's tip) the
+RMSD is |error|, so q_cd is the paper's per-entry error statistic. The outputs are the inverse
+operator's point values (global or sequential solve,
+:func:`jifem.inverse.operator.inverse_operator`, differentiable in the sites); the chain of one
+draw is :func:`jifem.montecarlo.outputs`, the forward fields read along the
+:func:`jifem.forward.member_chain.member_chain` of the inverse frame.
+
+Two estimators: ``"montecarlo"`` (fixed draws, common random numbers; draw columns follow the
+gratings' positions along the chain, ties by theta and beta, so the estimate does not depend on
+the row order) and ``"analytic"`` (:func:`jifem.montecarlo.setup_moments`, no draws). The analytic
+quantile of the RMSD: for one point it is the folded quantile of |error|
+(:func:`jifem.error_model.abs_quantile`; the mean: :func:`jifem.error_model.folded_mean`); for
+several, RMSD^2 = mean(e^2) with e ~ N(b, C) is matched by a scaled chi-square (mean (b.b + tr C)
+/ n, variance (2 tr C^2 + 4 b.Cb) / n^2) whose quantile is the Wilson-Hilferty one (the "mean"
+statistic then takes sqrt(E RMSD^2), an upper bound).
+
+Criteria (minimised, unit-free): :func:`worst_ratio` max_cd q_cd / q_cd(baseline), the worst
+ratio to a baseline layout (the paper's pattern), and its soft maximum for gradients. The
+denominator per entry (``against``): ``"entry"`` the baseline's same entry; ``"dof"`` the
+baseline's worst load case of the same dof (the wing study's measure: a load case whose errors are
+small for both layouts does not bind); ``"reference"`` the RMS over the points of the forward
+value itself (no baseline: the worst relative error). :func:`error_norm` is the criterion in mm:
+the worst load case of the statistic of the RMS over the points of |error| over the dofs (for a
+tube's tip and dofs v, w: |(dv, dw)|, the paper's tip error).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem import error_model
+from jifem import montecarlo as mc
+from jifem import perturbation as pert
+from jifem._typing import Array
+from jifem.forward.recovery import Chain
+from jifem.forward.solve import ForwardModel, ForwardSolution
+from jifem.frame import Frame
+from jifem.inverse.operator import inverse_operator
+from jifem.inverse.plan import InversePlan, make_plan
+from jifem.placement.problem import PlacementProblem, piece_table
+from jifem.sensors import Sites
+
+__all__ = ["ESTIMATORS", "STATISTICS", "DOF_NAMES", "DOFS", "AGAINST", "SOFT_MAX_TAU",
+           "RobustModel", "robust_model", "dof_indices", "over_draws", "rmsd_statistics", "point_errors", "rmsd_draws",
+           "entry_ratios", "worst_ratio", "soft_worst_ratio", "error_norm", "error_norm_draws",
+           "site_piece_lengths"]
+
+ESTIMATORS = ("analytic", "montecarlo")
+#: Statistics over the perturbations: a quantile, the mean, or the worst of ``worst_of`` draws.
+STATISTICS = ("quantile", "mean", "max")
+#: Names of the six dofs read at a point (global axes).
+DOF_NAMES = ("u", "v", "w", "theta_x", "theta_y", "theta_z")
+#: Dofs of a frame's RMSD by default (global u, v, w).
+DOFS = ("u", "v", "w")
+#: What each entry's statistic is divided by: the baseline's same entry, the baseline's worst
+#: load case of the same dof, or the RMS of the forward value over the points.
+AGAINST = ("entry", "dof", "reference")
+#: Temperature of the soft maximum over entries (ratios, unit-free).
+SOFT_MAX_TAU = 0.01
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class RobustModel:
+    """A robust criterion's model for one member assignment (a pytree).
+
+    Attributes:
+      estimator: "analytic" or "montecarlo" (static). plan: the inverse plan (static: which
+        rows sit on which member).
+      statistic: "quantile", "mean" or "max" over the perturbations (static).
+      dofs: indices (0..5 = u, v, w, theta_x, theta_y, theta_z) of the dofs read at the points
+        (static).
+      worst_of: N of the "max" statistic (static): the Monte Carlo takes the largest of its
+        draws; the analytic model its quantile N / (N + 1).
+      against: what ``baseline`` holds (static): "entry", "dof" or "reference".
+      quantile: the quantile of the "quantile" statistic (e.g. 0.95).
+      inverse, model, solutions, chain: as in :class:`~jifem.placement.problem.PlacementProblem`.
+      offsets: (n_inverse,) mm. piece_start, piece_length: (n_pieces,) every piece's start
+        along the chain and length, mm (:func:`~jifem.placement.problem.piece_table`; the axial
+        misplacement is a fraction of the length of the piece a grating lies on).
+      reference: (n_shapes, n_points, n_dofs) forward values of the dofs, mm and rad.
+      load_shape: (n_loads,) int; load_scale: (n_loads,), as in the problem.
+      draws: fixed :class:`~jifem.perturbation.Draws` (n_draws, n_sites).
+      perturbation: :class:`~jifem.perturbation.Perturbation`.
+      baseline: (n_loads, n_dofs) the denominators of :func:`entry_ratios` (the baseline
+        layout's statistic per entry, or per dof its worst over the load cases, broadcast; or
+        the RMS of the forward values over the points), or None.
+    """
+
+    estimator: str = dataclasses.field(metadata=dict(static=True))
+    plan: InversePlan = dataclasses.field(metadata=dict(static=True))
+    statistic: str = dataclasses.field(metadata=dict(static=True))
+    dofs: tuple = dataclasses.field(metadata=dict(static=True))
+    worst_of: int = dataclasses.field(metadata=dict(static=True))
+    against: str = dataclasses.field(metadata=dict(static=True))
+    quantile: Array
+    inverse: Frame
+    model: ForwardModel
+    solutions: ForwardSolution
+    chain: Chain
+    offsets: Array
+    piece_start: Array
+    piece_length: Array
+    reference: Array
+    load_shape: Array
+    load_scale: Array
+    draws: pert.Draws
+    perturbation: pert.Perturbation
+    baseline: Array | None = None
+
+
+def dof_indices(dofs) -> tuple[int, ...]:
+    """Dof indices of names ("u", "v", ..., "theta_z") or indices (build time).
+
+    Raises:
+      ValueError: an unknown name, a repeated dof, or none.
+    """
+    out = []
+    for d in dofs:
+        if isinstance(d, str):
+            if d not in DOF_NAMES:
+                raise ValueError(f"unknown dof {d!r}; choose from {list(DOF_NAMES)}")
+            d = DOF_NAMES.index(d)
+        if not 0 <= int(d) < 6:
+            raise ValueError(f"dof index {d} outside 0..5")
+        out.append(int(d))
+    if not out or len(set(out)) != len(out):
+        raise ValueError(f"dofs: need distinct dofs, got {list(dofs)}")
+    return tuple(out)
+
+
+def robust_model(problem: PlacementProblem, site_member, key=None, *,
+                 estimator: str = "analytic", n_draws: int = 1000,
+                 quantile: float = mc.QUANTILE, statistic: str = "quantile",
+                 worst_of: int = 1000, dofs=DOFS,
+                 perturbation: pert.Perturbation | None = None, baseline=None,
+                 against: str = "entry", baseline_problem: PlacementProblem | None = None,
+                 draws: pert.Draws | None = None) -> RobustModel:
+    """A :class:`RobustModel` for layouts whose rows sit on ``site_member`` (build time).
+
+    Args:
+      problem: :class:`~jifem.placement.problem.PlacementProblem`.
+      site_member: (n_sites,) inverse member of every row, grouped by member.
+      key: PRNG key of the Monte-Carlo draws (needed for "montecarlo"; also the baseline's).
+      estimator: "analytic" or "montecarlo". n_draws: Monte-Carlo draws.
+      quantile: of the RMSD over the perturbations, in (0, 1). statistic: "quantile", "mean"
+        or "max" (the worst of ``worst_of`` draws).
+      dofs: the dofs read at the points (names or indices; default u, v, w).
+      perturbation: default the paper's eq. 29.
+      baseline: a baseline layout (:class:`~jifem.sensors.Sites`, grouped by member): its
+        statistic per entry, same estimator and draws, is the denominator of
+        :func:`worst_ratio` (``against`` "entry" or "dof").
+      against: "entry" (each entry against the baseline's same entry), "dof" (against the
+        baseline's worst load case of the same dof) or "reference" (against the RMS over the
+        points of the forward value; no baseline needed).
+      baseline_problem: the problem the baseline is evaluated on, when its forms differ from
+        ``problem``'s (e.g. C4 in the distributed form against layouts fitted in the end form);
+        the same structure, load cases and points. Default ``problem``.
+      draws: fixed draws to reuse (their count of sites must match), instead of drawing
+        ``n_draws`` from ``key``.
+
+    Raises:
+      ValueError: an unknown estimator, statistic or ``against``, a quantile outside (0, 1),
+        no key for the Monte Carlo, a member without enough gratings for its form, an
+        unsolvable baseline.
+    """
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
+    if statistic not in STATISTICS:
+        raise ValueError(f"statistic must be one of {STATISTICS}, got {statistic!r}")
+    if against not in AGAINST:
+        raise ValueError(f"against must be one of {AGAINST}, got {against!r}")
+    if not 0.0 < quantile < 1.0:
+        raise ValueError(f"quantile must lie in (0, 1), got {quantile}")
+    if estimator == "montecarlo" and key is None and draws is None:
+        raise ValueError("the Monte-Carlo estimator needs a PRNG key")
+    key = jax.random.key(0) if key is None else key
+    dofs = dof_indices(dofs)
+
+    def build(member, base, problem=problem):
+        member = np.asarray(member, np.int32)
+        if np.any(np.diff(member) < 0):
+            raise ValueError("layouts must list their rows grouped by member, in order")
+        dummy = Sites(x=np.zeros(member.size), theta=np.zeros(member.size),
+                      beta=np.zeros(member.size), member=member)
+        plan = make_plan(problem.inverse, dummy, problem.forms, elements=problem.elements,
+                         points=list(problem.points), solve=problem.solve)
+        f = jnp.result_type(float)
+        start, length = piece_table(problem)
+        d = draws
+        if d is None or d.z.shape[1] != member.size:
+            d = pert.draw(key, 1 if estimator == "analytic" else int(n_draws), member.size)
+        return RobustModel(
+            estimator=estimator, plan=plan, statistic=statistic, dofs=dofs,
+            worst_of=int(worst_of), against=against, quantile=jnp.asarray(quantile, f),
+            inverse=problem.inverse, model=problem.model, solutions=problem.solutions,
+            chain=problem.chain, offsets=jnp.asarray(problem.offsets, f),
+            piece_start=jnp.asarray(start, f), piece_length=jnp.asarray(length, f),
+            reference=jnp.asarray(np.asarray(problem.reference)[..., list(dofs)], f),
+            load_shape=jnp.asarray(problem.load_shape, jnp.int32),
+            load_scale=jnp.asarray(problem.load_scale, f),
+            draws=d,
+            perturbation=pert.Perturbation() if perturbation is None else perturbation,
+            baseline=base)
+
+    base = None
+    if against == "reference":
+        ref = np.asarray(problem.reference)[..., list(dofs)]  # (n_shapes, n_points, n_dofs)
+        rms = np.sqrt(np.mean(ref * ref, axis=1))[problem.load_shape]
+        rms = rms * np.abs(problem.load_scale)[:, None]
+        base = jnp.asarray(np.maximum(rms, np.finfo(float).tiny), jnp.result_type(float))
+    elif baseline is not None:
+        bm = build(np.asarray(baseline.member), None,
+                   problem if baseline_problem is None else baseline_problem)
+        stat, ok = jax.jit(rmsd_statistics)(baseline, bm)
+        if not bool(ok):
+            raise ValueError("the baseline layout cannot be solved with the members' forms")
+        base = (stat if against == "entry"
+                else jnp.broadcast_to(jnp.max(stat, axis=0), stat.shape))
+    return build(site_member, base)
+
+
+def site_piece_lengths(s: Array, fm: RobustModel) -> Array:
+    """(n_sites,) length of the piece at each chain position ``s`` (mm; no gradient)."""
+    k = jnp.searchsorted(fm.piece_start, jax.lax.stop_gradient(s), side="right") - 1
+    return fm.piece_length[jnp.clip(k, 0, fm.piece_length.shape[0] - 1)]
+
+
+def _setup(sites: Sites, fm: RobustModel, G: Array, sol, ref) -> mc.MonteCarloSetup:
+    member = jnp.asarray(sites.member)
+    s = fm.offsets[member] + sites.x
+    return mc.MonteCarloSetup(model=fm.model, solution=sol, chain=fm.chain, s=s,
+                              theta=sites.theta, beta=sites.beta,
+                              length=site_piece_lengths(s, fm), G=G, reference=ref.reshape(-1))
+
+
+def _analytic_rmsd(mom: error_model.Moments, n_points: int, n_dofs: int, fm: RobustModel,
+                   combined: bool = False) -> Array:
+    """(n_dofs,) statistic of the RMSD of each dof from the output moments (outputs
+    point-major); ``combined``: () of the RMS over the points of the error's norm over the
+    dofs (sqrt(n_dofs) times the RMSD over every (point, dof) entry)."""
+    p = (fm.quantile if fm.statistic == "quantile"
+         else fm.worst_of / (fm.worst_of + 1.0))
+    b = mom.bias.reshape(n_points, n_dofs)
+    cov = mom.cov.reshape(n_points, n_dofs, n_points, n_dofs)
+    if n_points == 1 and not combined:
+        var = jnp.diagonal(cov[0, :, 0, :])
+        if fm.statistic == "mean":
+            return error_model.folded_mean(b[0], var)
+        return error_model.abs_quantile(b[0], var, p, mom.kappa3.reshape(1, n_dofs)[0],
+                                        mom.kappa4.reshape(1, n_dofs)[0])
+    if combined:
+        n = n_points * n_dofs
+        C = mom.cov.reshape(1, n, n)
+        bd = mom.bias.reshape(1, n)
+    else:
+        n = n_points
+        C = jnp.moveaxis(jnp.diagonal(cov, axis1=1, axis2=3), -1, 0)  # (n_dofs, n, n)
+        bd = b.T  # (n_dofs, n)
+    mean = (jnp.sum(bd * bd, -1) + jnp.trace(C, axis1=-2, axis2=-1)) / n
+    tiny = jnp.finfo(mean.dtype).tiny
+    if fm.statistic == "mean":
+        q = mean
+    else:
+        var = (2.0 * jnp.sum(C * C, axis=(-2, -1))
+               + 4.0 * jnp.einsum("di,dij,dj->d", bd, C, bd)) / n ** 2
+        g = var / jnp.maximum(2.0 * mean, tiny)
+        h = 2.0 * mean * mean / jnp.maximum(var, tiny)
+        z = jax.scipy.special.ndtri(p)
+        c = 2.0 / (9.0 * h)
+        q = g * h * jnp.maximum(1.0 - c + z * jnp.sqrt(c), 0.0) ** 3
+    out = jnp.sqrt(jnp.maximum(q, tiny))
+    return out[0] * jnp.sqrt(float(n_dofs)) if combined else out
+
+
+def over_draws(values: Array, fm: RobustModel) -> Array:
+    """The model's statistic over axis 1 (the draws)."""
+    if fm.statistic == "mean":
+        return jnp.mean(values, axis=1)
+    if fm.statistic == "max":
+        return jnp.max(values, axis=1)
+    return jnp.quantile(values, fm.quantile, axis=1)
+
+
+def _point_G(op, fm: RobustModel) -> tuple[Array, int]:
+    n_pts = op.G_points.shape[0]
+    G = op.G_points[:, jnp.asarray(fm.dofs), :].reshape(n_pts * len(fm.dofs), -1)
+    return G, n_pts
+
+
+def _analytic(sites: Sites, fm: RobustModel, combined: bool) -> tuple[Array, Array]:
+    op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
+    G, n_pts = _point_G(op, fm)
+
+    def one(sol, ref):
+        mom = mc.setup_moments(_setup(sites, fm, G, sol, ref), fm.perturbation)
+        return _analytic_rmsd(mom, n_pts, len(fm.dofs), fm, combined)
+
+    stat = jax.vmap(one)(fm.solutions, fm.reference)
+    scale = fm.load_scale if combined else fm.load_scale[:, None]
+    return stat[fm.load_shape] * scale, op.ok
+
+
+def rmsd_statistics(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
+    """The statistic of the RMSD of every dof per load case, and the layout's status.
+
+    Args:
+      sites: nominal layout, rows grouped by member as ``fm.plan`` (mm, rad).
+      fm: :class:`RobustModel`.
+
+    Returns:
+      ((n_loads, n_dofs) statistic of the RMSD, mm or rad; () bool: the inverse operator is
+      usable).
+    """
+    if fm.estimator == "analytic":
+        return _analytic(sites, fm, combined=False)
+    rmsd, ok = rmsd_draws(sites, fm)
+    return over_draws(rmsd, fm), ok
+
+
+def point_errors(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
+    """Reconstructed minus forward values of the dofs at every point, draw and load case:
+    ((n_loads, n_draws, n_points, n_dofs) mm or rad, () ok). Draw columns follow the gratings'
+    positions along the chain, ties by theta then beta, so the rows' order does not matter."""
+    op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
+    G, n_pts = _point_G(op, fm)
+    s = fm.offsets[jnp.asarray(sites.member)] + sites.x
+    sg = jax.lax.stop_gradient
+    rank = jnp.argsort(jnp.lexsort((sg(sites.beta), sg(sites.theta), sg(s))))
+    d = fm.draws
+    draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
+
+    def one(sol, ref):
+        setup = _setup(sites, fm, G, sol, ref)
+        out = mc.outputs(draws, setup, fm.perturbation) - setup.reference
+        return out.reshape(-1, n_pts, len(fm.dofs))
+
+    err = jax.vmap(one)(fm.solutions, fm.reference)
+    return err[fm.load_shape] * fm.load_scale[:, None, None, None], op.ok
+
+
+def rmsd_draws(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
+    """RMSD (eq. 31) of every dof of every Monte-Carlo draw and load case: ((n_loads, n_draws,
+    n_dofs) mm or rad, () ok), from :func:`point_errors`."""
+    err, ok = point_errors(sites, fm)
+    return jnp.sqrt(jnp.mean(err * err, axis=2)), ok
+
+
+def error_norm_draws(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
+    """RMS over the points of the error's norm over the dofs, per load case and draw:
+    ((n_loads, n_draws) mm, () ok); for one point and dofs v, w: |(dv, dw)|."""
+    err, ok = point_errors(sites, fm)
+    sq = jnp.mean(jnp.sum(err * err, axis=-1), axis=-1)
+    return jnp.sqrt(sq + jnp.finfo(err.dtype).tiny), ok
+
+
+def error_norm(sites: Sites, fm: RobustModel) -> Array:
+    """The robust criterion in mm (minimise): the worst load case of the statistic of
+    :func:`error_norm_draws` (analytic: its Wilson-Hilferty quantile); NaN where the layout
+    cannot be solved."""
+    if fm.estimator == "analytic":
+        stat, ok = _analytic(sites, fm, combined=True)
+    else:
+        norm, ok = error_norm_draws(sites, fm)
+        stat = over_draws(norm, fm)
+    return jnp.where(ok, jnp.max(stat), jnp.nan)
+
+
+def entry_ratios(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
+    """q_cd / the model's denominator (``fm.baseline``): ((n_loads, n_dofs), () ok).
+
+    Raises:
+      ValueError: a model without a denominator (no baseline and not against the reference).
+    """
+    if fm.baseline is None:
+        raise ValueError("the ratio criteria need a baseline layout or against='reference': "
+                         "robust_model(..., baseline=sites)")
+    stat, ok = rmsd_statistics(sites, fm)
+    return stat / fm.baseline, ok
+
+
+def worst_ratio(sites: Sites, fm: RobustModel) -> Array:
+    """max over load cases and dofs of :func:`entry_ratios` (NaN where unsolvable)."""
+    r, ok = entry_ratios(sites, fm)
+    return jnp.where(ok, jnp.max(r), jnp.nan)
+
+
+def soft_worst_ratio(sites: Sites, fm: RobustModel) -> Array:
+    """Soft maximum (log-sum-exp, tau = 0.01) of :func:`entry_ratios`: an upper bound of
+    :func:`worst_ratio` within tau log(n_entries)."""
+    r, ok = entry_ratios(sites, fm)
+    return jnp.where(ok, SOFT_MAX_TAU * jax.nn.logsumexp(r / SOFT_MAX_TAU), jnp.nan)

@@ -1,0 +1,363 @@
+"""The stages of a placement search, each a small function with its own settings.
+
+- :func:`swarm_starts`: PSO swarms (vmapped over particles and swarms), and the best distinct
+  starts they leave (each swarm's best, then the best other personal bests);
+- :func:`refine_many`: Adam on a smoothed criterion, per start, at its tilt choice;
+- :func:`polish`: batched Nelder-Mead with successive halving on the true criterion;
+- :func:`epigraph_polish`: proximal epigraph steps on the pieces of a max-min criterion (the gap);
+- :func:`polish_and_decide`: the robust criteria's polish on the analytic model corrected by the
+  Monte Carlo, then the decision on other draws.
+
+Nelder-Mead polish of placement candidates:
+
+The starts (the swarms' bests, one per swarm, so they are distinct) are polished together by
+:mod:`jifem.optim.neldermead` on the true criterion at each start's tilt choice. The budget goes
+where it pays by successive halving: all B starts run ``steps`` steps, the best B / factor of
+them (by their current best value) ``factor_steps`` times as many more, and so on down to one
+start, each round continuing the surviving simplices rather than restarting them. The polish
+never returns a worse value than the best start's, and it stops (every round) as soon as a
+start reaches the threshold.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from jifem._typing import Array
+from jifem.optim import maxmin as mm
+from jifem.optim import neldermead as nm
+from jifem.optim import pso
+from jifem.optim.refine import RefineResult, make_refiner
+
+#: Default rounds: 8 times fewer starts, 4 times the steps, each round (few rounds: each batch
+#: size is one more compilation).
+HALVING_FACTOR = 8
+STEP_GROWTH = 4
+#: Rounds of the epigraph polish (a third round of 1/64 of the starts paid nothing measured).
+EPIGRAPH_ROUNDS = 2
+
+
+class PolishResult(NamedTuple):
+    """Outcome of :func:`polish`.
+
+    Attributes:
+      z: (2 m,) best layout found (mm, rad).
+      choice: () its tilt choice (the start's, fixed during the polish).
+      cost: () its cost (minimisation sense; <= the best start's cost).
+      start_cost: () best cost among the starts.
+      round_costs: best cost after each round (list of floats).
+      evaluations: criterion evaluations spent (int).
+      reached: whether the threshold was reached.
+      survivors: (z (k, 2 m), choice (k,), cost (k,)) the last round's starts, best first.
+    """
+
+    z: Array
+    choice: Array
+    cost: Array
+    start_cost: Array
+    round_costs: list
+    evaluations: int
+    reached: bool
+    survivors: tuple = ()
+
+
+def halving_rounds(n_starts: int, steps: int, factor: int = HALVING_FACTOR,
+                   growth: int = STEP_GROWTH) -> list[tuple[int, int]]:
+    """Rounds (starts kept, steps) of successive halving: ``factor`` times fewer starts and
+    ``growth`` times the steps each round, while at least one start is left.
+
+    >>> halving_rounds(128, 200)
+    [(128, 200), (16, 800), (2, 3200)]
+    >>> halving_rounds(4, 100)
+    [(4, 100)]
+    """
+    rounds, n, s = [], int(n_starts), int(steps)
+    while n >= 1 and s > 0:
+        rounds.append((n, s))
+        n, s = n // factor, s * growth
+    return rounds
+
+
+def _take(state: nm.NMState, idx: Array) -> nm.NMState:
+    return nm.NMState(simplex=state.simplex[idx], values=state.values[idx],
+                      evaluations=state.evaluations[idx], restarts=state.restarts[idx],
+                      step=state.step)
+
+
+def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
+           rounds: list[tuple[int, int]], params: nm.NMParams = nm.NMParams()) -> PolishResult:
+    """Polish ``starts`` (B, 2 m) at fixed ``choices`` (B,) by successive-halving Nelder-Mead.
+
+    Args:
+      cost: (z, choice) -> () to minimise (:func:`make_fixed_cost`; static: the same function
+        object reuses the compilation).
+      starts: (B, 2 m) layouts. choices: (B,) int tilt choices.
+      lower, upper: (2 m,) box.
+      rounds: [(starts kept, steps), ...] (:func:`halving_rounds`); the first count is capped at B.
+      params: :class:`~jifem.optim.neldermead.NMParams` (threshold in the cost's sense).
+
+    Returns:
+      :class:`PolishResult`.
+    """
+    state = nm.nm_init_jit(cost, starts, choices, lower, upper, params)
+    start_cost = jnp.min(state.values[:, 0])
+    spent = 0
+    round_costs = []
+    choices = jnp.asarray(choices)
+    for n_keep, steps in rounds:
+        n_keep = min(n_keep, state.values.shape[0])
+        order = jnp.argsort(state.values[:, 0])[:n_keep]
+        # simplices dropped here are paid for already
+        spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
+        state, choices = _take(state, order), choices[order]
+        state = nm.nm_continue(state, cost, choices, lower, upper, params, n_steps=steps)
+        best = float(jnp.min(state.values[:, 0]))
+        round_costs.append(best)
+        if best <= float(params.threshold):
+            break
+    spent += int(jnp.sum(state.evaluations))
+    order = jnp.argsort(state.values[:, 0])
+    b = int(order[0])
+    cost_b = state.values[b, 0]
+    return PolishResult(z=state.simplex[b, 0], choice=choices[b], cost=cost_b,
+                        start_cost=start_cost, round_costs=round_costs, evaluations=spent,
+                        reached=bool(cost_b <= float(params.threshold)),
+                        survivors=(state.simplex[order, 0], choices[order],
+                                   state.values[order, 0]))
+
+
+def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: Array,
+                    periodic, rounds: list[tuple[int, int]], sense: str,
+                    params: mm.MaxMinParams = mm.MaxMinParams()) -> tuple[Array, Array, Array, int]:
+    """Polish ``starts`` (B, 2 m) at fixed ``choices`` by proximal epigraph steps
+    (:mod:`jifem.optim.maxmin`) on the pieces of a max-min criterion (maximised), by
+    successive halving: ``rounds`` [(starts kept, steps), ...] as in :func:`polish`.
+
+    Returns:
+      (z (k, 2 m), choices (k,), cost (k,) in the minimisation sense, evaluations): the last
+      round's points, best first; every cost <= its start's.
+    """
+    if sense != "max":
+        raise ValueError("the epigraph polish maximises a minimum: sense must be 'max'")
+    state = mm.maxmin_init_jit(pieces, starts, choices, lower, upper, params)
+    periodic = jnp.asarray(periodic)
+    spent = 0
+    for n_keep, steps in rounds:
+        order = jnp.argsort(-state.value)[:min(n_keep, state.value.shape[0])]
+        spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
+        state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
+        choices = choices[order]
+        state = mm.maxmin_continue(state, pieces, choices, lower, upper, params,
+                                   periodic=periodic, n_steps=steps)
+        if float(jnp.max(state.value)) >= float(params.threshold):
+            break
+    spent += int(jnp.sum(state.evaluations))
+    order = jnp.argsort(-state.value)
+    z = mm.maxmin_position(state, lower, upper)[order]
+    return z, choices[order], -state.value[order], spent
+
+
+class SwarmStarts(NamedTuple):
+    """Outcome of :func:`swarm_starts`.
+
+    Attributes:
+      result: the :class:`~jifem.optim.pso.PSOResult` of the swarms.
+      starts: (k, n_dims) the best distinct starts: each swarm's best (best first), then the
+        best other personal bests.
+      costs: (k,) their costs (minimisation sense).
+      evaluations: objective evaluations of the swarms.
+    """
+
+    result: pso.PSOResult
+    starts: Array
+    costs: Array
+    evaluations: int
+
+
+def swarm_starts(keys: Array, objective, lower: Array, upper: Array, n_starts: int, *,
+                 n_particles: int, n_iterations: int, params: pso.PSOParams | None = None,
+                 shard: bool | None = False, chunk: int | None = None, callback=None,
+                 n_dims: int | None = None, personal: bool = False) -> SwarmStarts:
+    """Run one swarm per key and keep the ``n_starts`` best distinct starts.
+
+    Args:
+      keys: (n_swarms,) PRNG keys. objective: z -> () cost to minimise.
+      lower, upper: (d,) the box. n_starts: starts kept.
+      n_particles, n_iterations, params: the swarms' sizes and hyperparameters.
+      shard, chunk, callback: as :func:`jifem.optim.pso.pso_run_swarms`.
+      n_dims: keep only the first ``n_dims`` coordinates (a tilt slot coordinate dropped).
+      personal: rank every personal best of every swarm together (the robust searches) instead
+        of each swarm's best first.
+    """
+    params = pso.PSOParams() if params is None else params
+    res = pso.pso_run_swarms(keys, objective, lower, upper, params, n_particles, n_iterations,
+                             shard=shard, chunk=chunk, callback=callback)
+    st = res.state
+    d = st.best_position.shape[-1] if n_dims is None else n_dims
+    evaluations = int(n_particles * np.sum(1 + np.asarray(st.step)))
+    pos = st.best_position.reshape(-1, st.best_position.shape[-1])[:, :d]
+    val = st.best_value.reshape(-1)
+    n_starts = max(1, int(n_starts))
+    if personal:
+        order = jnp.argsort(val)[:min(n_starts, pos.shape[0])]
+        return SwarmStarts(res, pos[order], val[order], evaluations)
+    n_swarms = st.global_best_value.shape[0]
+    g_order = jnp.argsort(st.global_best_value)
+    starts = st.global_best_position[g_order][:, :d]
+    costs = st.global_best_value[g_order]
+    if n_starts > n_swarms:
+        extra = jnp.argsort(val)[: n_starts - n_swarms]
+        starts = jnp.concatenate([starts, pos[extra]])
+        costs = jnp.concatenate([costs, val[extra]])
+    return SwarmStarts(res, starts[:n_starts], costs[:n_starts], evaluations)
+
+
+def refine_many(true_cost, smooth_cost, starts: Array, choices: Array, lower: Array,
+                upper: Array, n_steps: int, learning_rate: float, problem) -> RefineResult:
+    """Adam on ``smooth_cost`` from each start at its own (fixed) tilt choice, keeping the best
+    iterate by ``true_cost``; vmapped, one jit per pair of cost functions.
+
+    Args:
+      true_cost, smooth_cost: (z, choice, problem) -> () to minimise (module-level functions or
+        functions kept between calls: the jit is cached on them).
+      starts: (B, n_dims). choices: (B,) int. lower, upper: (n_dims,) box.
+      n_steps: Adam steps. learning_rate: on the sigmoid-reparametrised variables.
+      problem: a pytree passed to the costs (traced, not closed over).
+    """
+    return _refine_jit(true_cost, smooth_cost, int(n_steps))(
+        starts, jnp.asarray(choices), lower, upper, jnp.asarray(learning_rate), problem)
+
+
+@functools.lru_cache(maxsize=32)
+def _refine_jit(true_cost, smooth_cost, n_steps):
+    @jax.jit
+    def run(starts, choices, lower, upper, lr, problem):
+        def one(x0, c):
+            init, update = make_refiner(lambda z: true_cost(z, c, problem),
+                                        lambda z: smooth_cost(z, c, problem), lower, upper,
+                                        optax.adam(lr))
+            s0 = init(x0)
+            s, (h, sh) = jax.lax.scan(lambda st, _: update(st), s0, None, length=n_steps)
+            return RefineResult(position=s.best_position, value=s.best_value,
+                                initial_value=s0.best_value, history=h, smooth_history=sh)
+
+        return jax.vmap(one)(starts, choices)
+
+    return run
+
+
+#: Rounds of the corrected polish; Adam steps per round; the first round's step (on the
+#: sigmoid-reparametrised variables), halved each round.
+POLISH_ROUNDS = 4
+POLISH_STEPS = 60
+LEARNING_RATE = 0.02
+STEP_DECAY = 0.5
+
+#: r(z, model) -> (per-entry ratios (...,), () bool: the layout is usable).
+RatioFn = Callable[[Array, object], tuple[Array, Array]]
+
+
+class PolishOutcome(NamedTuple):
+    """Outcome of :func:`polish_and_decide`.
+
+    Attributes:
+      z: (n, n_dims) the polished candidates.
+      polished: (n,) their worst ratio on the ``polish`` draws (numpy).
+      decided: (n,) their worst ratio on the ``decide`` draws (numpy; +inf where unusable).
+      evaluations: criterion evaluations spent (measurements and Adam steps).
+    """
+
+    z: Array
+    polished: np.ndarray
+    decided: np.ndarray
+    evaluations: int
+
+
+def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array, screen,
+                      polish, decide, *, polish_steps: int = POLISH_STEPS,
+                      polish_rounds: int = POLISH_ROUNDS, learning_rate: float = LEARNING_RATE,
+                      tau: float = 0.01) -> PolishOutcome:
+    """Polish ``starts`` on the analytic model corrected by the Monte Carlo, then judge them.
+
+    Args:
+      ratios: r(z, model) -> (per-entry ratios, usable), traceable; the worst entry is minimised
+        (a module-level function: the jitted measurement and steps are cached on it, and
+        ``model`` is passed to them as a pytree, never closed over).
+      starts: (n, n_dims) candidate search vectors.
+      lower, upper: (n_dims,) box of the search vector.
+      screen: model of the analytic estimator (it steers the polish).
+      polish: model of the Monte Carlo on fixed draws (the corrections).
+      decide: model of the Monte Carlo on other draws (the decision).
+      polish_steps, polish_rounds: Adam steps per round and rounds (0: the candidates are
+        judged as they are).
+      learning_rate: Adam step of the first round, halved each round.
+      tau: temperature of the soft maximum over entries (ratios, unit-free).
+
+    Returns:
+      :class:`PolishOutcome`.
+    """
+    n = starts.shape[0]
+    measure, steer = _corrected_jits(ratios, int(polish_steps), float(tau))
+    lower, upper = jnp.asarray(lower), jnp.asarray(upper)
+
+    def worst(r):
+        return np.max(np.asarray(r).reshape(n, -1), axis=1)
+
+    cands = starts
+    r_mc = r_best = measure(cands, polish)
+    best_v = worst(r_mc)
+    evaluations = n
+    if polish_steps > 0:
+        for k in range(int(polish_rounds)):
+            corr = r_mc / measure(cands, screen)
+            corr = jnp.where(jnp.isfinite(corr) & (corr > 0), corr, 1.0)
+            moved = steer(cands, corr, jnp.asarray(learning_rate * STEP_DECAY ** k),
+                          lower, upper, screen)
+            r_mc = measure(moved, polish)
+            v = worst(r_mc)
+            evaluations += n * (1 + int(polish_steps) + 1)
+            better = np.asarray(v < best_v)
+            keep = jnp.asarray(better).reshape((n,) + (1,) * (r_mc.ndim - 1))
+            cands = jnp.where(jnp.asarray(better)[:, None], moved, cands)
+            r_mc = jnp.where(keep, r_mc, r_best)
+            best_v = np.where(better, v, best_v)
+            r_best = r_mc
+    decided = worst(measure(cands, decide))
+    return PolishOutcome(z=cands, polished=best_v, decided=decided, evaluations=evaluations + n)
+
+
+@functools.lru_cache(maxsize=32)
+def _corrected_jits(ratios: RatioFn, polish_steps: int, tau: float):
+    """(measure, steer) of :func:`polish_and_decide`, jitted once per ratio function."""
+
+    def masked(z, model):
+        r, ok = ratios(z, model)
+        return jnp.where(ok & jnp.all(jnp.isfinite(r)), r, jnp.inf)
+
+    @jax.jit
+    def measure(zs, model):  # (n, ...) per-entry ratios, inf where unusable
+        return jax.lax.map(lambda z: masked(z, model), zs)
+
+    @jax.jit
+    def steer(zs, corr, lr, lower, upper, model):  # Adam on the corrected analytic ratios
+        def one(x0, c):
+            def true_cost(z):
+                return jnp.max(c * masked(z, model))
+
+            def smooth_cost(z):
+                r, _ = ratios(z, model)
+                return tau * jax.nn.logsumexp(c * r / tau)
+
+            init, update = make_refiner(true_cost, smooth_cost, lower, upper, optax.adam(lr))
+            s, _ = jax.lax.scan(lambda st_, _: update(st_), init(x0), None, length=polish_steps)
+            return s.best_position
+
+        return jax.vmap(one)(zs, corr)
+
+    return measure, steer
