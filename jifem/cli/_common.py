@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 
 import numpy as np
 
@@ -70,3 +71,28 @@ def beta_bounds_arg(text: str) -> tuple[float, float]:
     if not -90.0 <= lo < hi <= 90.0:
         raise ValueError(f"--beta-bounds must satisfy -90 <= LO < HI <= 90 deg, got {text!r}")
     return lo, hi
+
+
+#: Seconds between progress lines when stderr is not a terminal (a log file, a batch job).
+LOG_EVERY = 5.0
+
+
+def progress_printer(total: int, t0: float, main: bool = True, what: str = "best"):
+    """``show(iterations_done, best)`` printing the search's progress on stderr: a rewritten line
+    on a terminal, else a line every LOG_EVERY s; None when this process does not print."""
+    if not main:
+        return None
+    tty = sys.stderr.isatty()
+    last = [-np.inf]
+
+    def show(done: int, best: float) -> None:
+        now = time.perf_counter()
+        msg = f"  PSO iteration {done:5d}/{total}  {what} {best:.6g}  ({now - t0:.1f} s)"
+        if tty:
+            sys.stderr.write("\r" + msg + ("\n" if done >= total else ""))
+        elif done >= total or now - last[0] >= LOG_EVERY:
+            sys.stderr.write(msg + "\n")
+            last[0] = now
+        sys.stderr.flush()
+
+    return show

@@ -7,24 +7,14 @@ from __future__ import annotations
 import time
 
 import jax
-import numpy as np
 
-from jifem.cli._common import beta_bounds_arg, format_table, print_json
+from jifem.cli._common import beta_bounds_arg, format_table, print_json, progress_printer
 from jifem.inverse.model_file import load_model
-from jifem.placement import baselines as bl
-from jifem.placement import criteria as rc
-from jifem.placement import space as sp
-from jifem.placement.problem import check_same_cases, model_problem
-from jifem.placement.search import N_CANDIDATES, place_robust
-from jifem.studies.frame import DOFS, frame_robustness, summarize
+from jifem.placement import presets
+from jifem.placement.report import place_model
+from jifem.studies.frame import DOFS, frame_robustness
 
-#: Frame search defaults, per member assignment (refine: Adam steps per round of the corrected
-#: polish, --rounds rounds).
-FRAME_DEFAULTS = dict(swarms=2, particles=24, iterations=40, refine=40)
-#: Fresh draws of the report (--report-draws).
-REPORT_DRAWS = 1000
-#: Member assignments (and forms) searched in full, the best by a short analytic screen.
-FRAME_SPLITS = 3
+FRAME_SPLITS = presets.FRAME_SPLITS
 
 
 def add_model_arguments(p, place: bool) -> None:
@@ -44,7 +34,7 @@ def add_model_arguments(p, place: bool) -> None:
     if place:
         p.add_argument("--gratings", type=int, default=None,
                        help="--model: total number of gratings over the frame")
-        p.add_argument("--x-bounds", default="0.2,0.8",
+        p.add_argument("--x-bounds", default=",".join(f"{v:g}" for v in presets.FRAME_X_BOUNDS),
                        help="--model: axial bounds of every member, fractions of its L, or of "
                             "each piece of a member cut at joints (default 0.2,0.8, the "
                             "paper's)")
@@ -70,38 +60,14 @@ def _rows_table(rows):
 
 
 def run_place(args) -> int:
-    """``jifem place --model M.toml --gratings N --criterion robust``."""
+    """``jifem place --model M.toml --gratings N --criterion robust``
+    (:func:`jifem.placement.report.place_model`)."""
     t0 = time.perf_counter()
     if args.criterion not in ("robust", "robust_ratio"):
         raise ValueError(f"--model searches the robust criterion (the worst RMSD ratio to "
                          f"--baseline), got --criterion {args.criterion}")
     if args.gratings is None:
         raise ValueError("--model needs --gratings N (the total number over the frame)")
-    model = load_model(args.model)
-    structure = bl.structure_of(model)
-    n_mem = model.frame.n_members
-    if args.forms is None:  # the search chooses: the model's forms, or the end form everywhere
-        candidates = list(dict.fromkeys([tuple(model.forms), ("end",) * n_mem]))
-    elif args.forms == "model":
-        candidates = [tuple(model.forms)]
-    else:
-        candidates = [(args.forms,) * n_mem]
-    b = args.baseline
-    if b == "none":
-        raise ValueError("--model needs a --baseline layout to beat (C1..C4, a file or 'paper')")
-    if b == "paper":
-        lead = tuple(model.forms) if args.forms in (None, "model") else candidates[0]
-        b = "C4" if all(f == "distributed" for f in lead) else "C3"
-    bmodel = model if args.baseline_model is None else load_model(args.baseline_model)
-    bstructure = structure if bmodel is model else bl.structure_of(bmodel)
-    _, base, base_form = bl.resolve_layout(b, bstructure)
-    problems = {f: model_problem(model, f) for f in candidates}
-    problem = problems[candidates[0]]
-    # The baseline in its own forms (C4: distributed), whatever forms the layouts get.
-    fb = bl.layout_forms(bstructure, base, base_form)
-    pb = (problems[tuple(fb)] if bmodel is model and tuple(fb) in problems
-          else model_problem(bmodel, fb))
-    check_same_cases(problem, pb, args.model, args.baseline_model)
     try:
         xb = tuple(float(v) for v in args.x_bounds.split(","))
     except ValueError:
@@ -110,80 +76,41 @@ def run_place(args) -> int:
         raise ValueError(f"--x-bounds must be two fractions lo,hi, got {args.x_bounds!r}")
     if args.splits < 0:
         raise ValueError(f"--splits must be >= 0 (0: every one), got {args.splits}")
-    free = args.beta == "free"
-    spaces, space_problems, errors = [], [], []
-    for f in candidates:
-        try:
-            found = sp.layout_spaces(model.frame, f, args.gratings, n_tilted=args.tilted,
-                                     x_bounds_over_L=xb, free_beta=free,
-                                     beta_bounds_deg=beta_bounds_arg(args.beta_bounds),
-                                     pieces=problem.pieces, min_spacing=args.min_spacing)
-        except ValueError as e:  # e.g. too few gratings for the distributed form
-            errors.append(e)
-            continue
-        spaces += found
-        space_problems += [problems[f]] * len(found)
-    if not spaces:
-        raise errors[0]
-    g = FRAME_DEFAULTS
-    key = jax.random.key(args.seed)
-    k_search, k_report = jax.random.split(key)
-    refine = g["refine"] if args.refine_steps is None else args.refine_steps
-    res = place_robust(k_search, problem, spaces, base, problems=space_problems,
-                      decide_draws=args.draws,
-                      n_swarms=args.swarms or g["swarms"], n_particles=args.particles or
-                      g["particles"], n_iterations=args.iterations or g["iterations"],
-                      polish_steps=refine, polish_rounds=args.rounds,
-                      n_candidates=args.candidates or N_CANDIDATES, against=args.against,
-                      n_spaces=args.splits or None, baseline_problem=pb)
-    n_rep = max(int(REPORT_DRAWS if args.report_draws is None else args.report_draws), 1)
-
-    problem = res.problem
-    forms = tuple(problem.forms)
-
-    def report(sites):
-        fm = rc.robust_model(problem, np.asarray(sites.member), k_report,
-                             estimator="montecarlo", n_draws=n_rep)
-        return np.asarray(jax.jit(rc.rmsd_draws)(sites, fm)[0])
-
-    found, ref = summarize(report(res.sites), problem.load_names), None
-    # The baseline on the same fresh draws, in its own forms.
-    fmb = rc.robust_model(pb, np.asarray(base.member), k_report, estimator="montecarlo",
-                          n_draws=n_rep)
-    ref = summarize(np.asarray(jax.jit(rc.rmsd_draws)(base, fmb)[0]), problem.load_names)
-    ratio = {d: found["rmsd"][d]["p95"] / ref["rmsd"][d]["p95"] for d in DOFS}
-    out = {"best": res.value,
-           "layout": sp.layout_rows(res.sites, model.frame),
-           "criteria": {"worst_ratio_decided": res.value, "worst_ratio_analytic": res.screened,
-                        "worst_ratio_polished": res.polished, "against": args.against,
-                        "beta": args.beta,
-                        "p95_ratio_to_baseline": ratio, "baseline": b,
-                        "baseline_model": args.baseline_model or args.model,
-                        "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in DOFS},
-                        "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in DOFS},
-                        "forms": list(forms), "baseline_forms": list(fb),
-                        "counts": list(res.space.counts),
-                        "splits": len(spaces), "splits_searched": res.n_spaces,
-                        "x_bounds_over_L": list(xb),
-                        "report_draws": n_rep, "search_seconds": res.seconds},
-           "evaluations": res.evaluations,
-           "seconds": time.perf_counter() - t0}
+    sizes = presets.sizes("frame", swarms=args.swarms, particles=args.particles,
+                          iterations=args.iterations, refine=args.refine_steps,
+                          rounds=args.rounds, candidates=args.candidates, draws=args.draws)
+    model = load_model(args.model)
+    bmodel = None if args.baseline_model is None else load_model(args.baseline_model)
+    out = place_model(model, args.gratings, jax.random.key(args.seed), forms=args.forms,
+                      baseline=args.baseline, baseline_model=bmodel, against=args.against,
+                      x_bounds_over_L=xb, n_tilted=args.tilted, free_beta=args.beta == "free",
+                      beta_bounds_deg=beta_bounds_arg(args.beta_bounds),
+                      min_spacing=args.min_spacing, splits=args.splits, sizes=sizes,
+                      report_draws=(presets.REPORT_DRAWS if args.report_draws is None
+                                    else args.report_draws),
+                      progress=progress_printer(sizes["iterations"], t0,
+                                                        what="best screened ratio"))
+    rep = out.pop("_report")
+    out["seconds"] = time.perf_counter() - t0
     if args.json:
         print_json(out)
         return 0
+    c, b = out["criteria"], rep["baseline_name"]
+    found, ref = rep["found"], rep["baseline"]
     print(f"jifem place --model {args.model}: {args.gratings} gratings over "
-          f"{model.frame.n_members} members (counts {list(res.space.counts)}, forms "
-          f"{list(forms)}), against {b} repeated"
+          f"{model.frame.n_members} members (counts {c['counts']}, forms {c['forms']}), "
+          f"against {b} repeated"
           + ("" if args.baseline_model is None else f" on {args.baseline_model}")
           + f"; seed {args.seed}")
-    print(f"best worst ratio {res.value:.4g} ({args.draws} deciding draws; analytic "
-          f"{res.screened:.4g}; against the baseline's {args.against}; beta {args.beta})")
+    print(f"best worst ratio {out['best']:.4g} ({sizes['draws']} deciding draws; analytic "
+          f"{c['worst_ratio_analytic']:.4g}; against the baseline's {args.against}; beta "
+          f"{args.beta}; {c['splits_searched']} of {c['splits']} member assignments searched)")
     print(_rows_table(out["layout"]))
     print(format_table(["dof", "p95 RMSD found (mm)", f"p95 RMSD {b} (mm)", "ratio"],
                        [[d, f"{found['rmsd'][d]['p95']:.4g}", f"{ref['rmsd'][d]['p95']:.4g}",
-                         f"{ratio[d]:.3f}"] for d in DOFS]))
-    print(f"(worst load case of each; {n_rep} fresh draws) {res.evaluations} evaluations, "
-          f"{out['seconds']:.1f} s")
+                         f"{c['p95_ratio_to_baseline'][d]:.3f}"] for d in DOFS]))
+    print(f"(worst load case of each; {c['report_draws']} fresh draws) {out['evaluations']} "
+          f"evaluations, {out['seconds']:.1f} s")
     return 0
 
 

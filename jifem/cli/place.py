@@ -39,45 +39,31 @@ import numpy as np
 from jifem import paper
 from jifem.cli import _distributed
 from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
-                               print_json)
+                               print_json, progress_printer)
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_place as run_frame_place
 from jifem.layout_file import resolve_layout
 from jifem.placement import registry
-from jifem.placement import stages
-from jifem.placement.criteria import over_draws, point_errors, robust_model
+from jifem.placement import presets
+from jifem.placement.criteria import robust_model
 from jifem.placement.problem import tube_problem
+from jifem.placement.report import tube_entries
 from jifem.placement.search import PlacementResult, place, place_robust, summary
 from jifem.placement.space import tilt_choices, tube_space
 from jifem.section_fits import FORMS
 
-#: Defaults of the gap and the scaled criteria (docs/placement.md): many short swarms (the gap is
-#: very multimodal: the best layout is the best of many basins), then, for the gap, proximal
-#: epigraph steps on every swarm's best by successive halving (they, not the swarms, climb the
-#: gap's ridges, where several eigenvalue pairs are equally close and Nelder-Mead stalls).
-DEFAULTS = dict(swarms=256, particles=20, iterations=25, refine=0, polish=0, epigraph=100)
-#: The robust search screens with the analytic error model, then polishes it corrected by the
-#: Monte Carlo (jifem.placement.search.place_robust); refine = Adam steps per round of that polish; no
-#: Nelder-Mead.
-#: Candidates polished and judged by the tube's robust search.
-N_POLISH = 8
-ROBUST_DEFAULTS = dict(swarms=4, particles=32, iterations=60, refine=stages.POLISH_STEPS,
-                       polish=0, epigraph=0)
-#: --beta free searches 3 m variables instead of 2 m: more swarms and iterations (the screen is
-#: the cheap analytic model; docs/placement.md).
-FREE_BETA_DEFAULTS = dict(ROBUST_DEFAULTS, swarms=8, iterations=120)
-#: Monte-Carlo draws of each of the robust search's three independent sets: the polish, the
-#: decision and the report (one shape: one compilation of each function).
-ROBUST_DRAWS = 4000
-#: Draws of the robust criterion in the report of the other criteria.
-REPORT_DRAWS = 1000
+#: Defaults (jifem.placement.presets): the gap's, the tube's robust search's, with --beta free.
+DEFAULTS = presets.GAP
+ROBUST_DEFAULTS = presets.ROBUST
+FREE_BETA_DEFAULTS = presets.FREE_BETA
+ROBUST_DRAWS = presets.ROBUST["draws"]
+REPORT_DRAWS = presets.REPORT_DRAWS
+N_POLISH = presets.ROBUST["candidates"]
 #: Criteria searched by screening and deciding; "robust" means robust_ratio against --baseline
 #: (robust_relative with --baseline none).
 ROBUST_CRITERIA = ("robust", "robust_ratio", "robust_relative")
 DOF_INDEX = {"u": 0, "v": 1, "w": 2, "theta_x": 3, "theta_y": 4, "theta_z": 5}
 CHUNK = 25
-#: Seconds between progress lines when stderr is not a terminal (a log file, a batch job).
-LOG_EVERY = 5.0
 
 
 def _default(what: str) -> str:
@@ -117,10 +103,10 @@ def register(subparsers) -> None:
     p.add_argument("--candidates", type=int, default=N_POLISH,
                    help=f"robust: best swarm layouts polished and judged "
                         f"(default {N_POLISH})")
-    p.add_argument("--rounds", type=int, default=stages.POLISH_ROUNDS,
+    p.add_argument("--rounds", type=int, default=presets.ROBUST["rounds"],
                    help=f"robust: rounds of the polish, each one Monte-Carlo correction of the "
                         f"analytic model and --refine-steps Adam steps on it (default "
-                        f"{stages.POLISH_ROUNDS})")
+                        f"{presets.ROBUST['rounds']})")
     p.add_argument("--swarms", type=int, default=None, help=f"independent swarms ({_default('swarms')})")
     p.add_argument("--particles", type=int, default=None,
                    help=f"particles per swarm ({_default('particles')}; paper 50)")
@@ -156,26 +142,6 @@ def register(subparsers) -> None:
     _distributed.add_flags(p)
     add_model_arguments(p, place=True)
     p.set_defaults(func=run)
-
-
-def _progress(total: int, t0: float, main: bool = True):
-    """Progress on stderr: a rewritten line on a terminal, else a line every LOG_EVERY s."""
-    if not main:
-        return None
-    tty = sys.stderr.isatty()
-    last = [-np.inf]
-
-    def show(done: int, best: float) -> None:
-        now = time.perf_counter()
-        msg = f"  PSO iteration {done:5d}/{total}  best {best:.6g}  ({now - t0:.1f} s)"
-        if tty:
-            sys.stderr.write("\r" + msg + ("\n" if done >= total else ""))
-        elif done >= total or now - last[0] >= LOG_EVERY:
-            sys.stderr.write(msg + "\n")
-            last[0] = now
-        sys.stderr.flush()
-
-    return show
 
 
 def _setting(args, what: str, robust: bool, minimum: int) -> int:
@@ -226,7 +192,7 @@ def run(args) -> int:
     report_draws = args.report_draws
     if report_draws is None:
         report_draws = args.draws if robust_name else REPORT_DRAWS
-    progress = _progress(iterations, t0, rt.is_main)
+    progress = progress_printer(iterations, t0, rt.is_main)
     compile_before = compile_seconds()
     if robust_name:
         name, baseline, model_kw = _robust_setup(args, m)
@@ -245,7 +211,7 @@ def run(args) -> int:
                                  reached=False)
         report = registry.make_problem(args.form, eig_method=method)
         if report_draws > 0:
-            entries, robust_values = _entry_table(result.sites, tube, k_report, report_draws,
+            entries, robust_values = tube_entries(result.sites, tube, k_report, report_draws,
                                                   baseline, model_kw)
     else:
         problem = registry.make_problem(args.form, eig_method=method)
@@ -342,44 +308,3 @@ def _robust_setup(args, m: int):
         baseline = None
     return name, baseline, dict(statistic=args.statistic, quantile=args.quantile,
                                 dofs=dofs)
-
-
-def _entry_table(sites, tube, key, n_draws, baseline, model_kw) -> tuple[list[dict], dict]:
-    """Per-entry rows {case, dof, value, reference, baseline} of a layout and its robust criteria
-    {robust, robust_relative, robust_ratio (with a baseline)}, from one pass over fresh draws
-    (the baseline on the same draws)."""
-    dofs = tuple(model_kw["dofs"])
-    every = tuple(sorted(set(dofs) | {1, 2}))
-    kw = dict(model_kw, dofs=every)
-    fm = robust_model(tube, np.asarray(sites.member), key, estimator="montecarlo",
-                      n_draws=n_draws, **kw)
-    pick = [every.index(d) for d in dofs]
-    vw = [every.index(1), every.index(2)]
-
-    def stats(s, m):
-        err, ok = point_errors(s, m)  # (n_loads, n_draws, 1, n_dofs)
-        mag = jnp.abs(err[:, :, 0, :])
-        stat = over_draws(mag[..., jnp.asarray(pick)], m)
-        e = err[:, :, 0, jnp.asarray(vw)]
-        norm = jnp.sqrt(jnp.sum(e * e, axis=-1) + jnp.finfo(e.dtype).tiny)
-        return stat, jnp.max(over_draws(norm, m)), ok
-
-    stat, robust, ok = jax.jit(stats)(sites, fm)
-    names = {v: k for k, v in DOF_INDEX.items()}
-    stat = np.where(bool(ok), np.asarray(stat), np.nan)
-    ref_all = np.asarray(fm.reference)[np.asarray(tube.load_shape), 0, :] * np.asarray(
-        tube.load_scale)[:, None]
-    tip = ref_all[:, pick]
-    values = {"robust": float(robust) if bool(ok) else float("nan"),
-              "robust_relative": float(np.max(stat / np.maximum(np.abs(tip),
-                                                                np.finfo(float).tiny)))}
-    base = None
-    if baseline is not None:
-        b_stat, _, b_ok = jax.jit(stats)(baseline, fm)
-        base = np.where(bool(b_ok), np.asarray(b_stat), np.nan)
-        values["robust_ratio"] = float(np.max(stat / base))
-    rows = [{"case": c, "dof": names[d], "value": float(stat[i, j]),
-             "reference": float(tip[i, j]),
-             "baseline": None if base is None else float(base[i, j])}
-            for i, c in enumerate(tube.load_names) for j, d in enumerate(dofs)]
-    return rows, values

@@ -11,25 +11,12 @@ import jax
 import numpy as np
 
 from jifem import perturbation as pert
-from jifem.montecarlo import QUANTILE
 from jifem.placement import baselines as bl
 from jifem.placement import criteria as rc
 from jifem.placement.problem import model_problem
+from jifem.placement.report import summarize_rmsd
 
 DOFS = rc.DOFS
-
-
-def summarize(rmsd: np.ndarray, load_names) -> dict:
-    """{"rmsd": {dof: {"p95", "mean", "worst"}}, "per_load": [{"load", dof: {...}}]} of
-    (n_loads, n_draws, 3) RMSD draws, mm; "rmsd" holds the worst load case of each statistic."""
-    p95 = np.quantile(rmsd, QUANTILE, axis=1)
-    mean, worst = rmsd.mean(axis=1), rmsd.max(axis=1)
-    per_load = [{"load": name, **{d: {"p95": float(p95[i, k]), "mean": float(mean[i, k]),
-                                      "worst": float(worst[i, k])} for k, d in enumerate(DOFS)}}
-                for i, name in enumerate(load_names)]
-    top = {d: {"p95": float(p95[:, k].max()), "mean": float(mean[:, k].max()),
-               "worst": float(worst[:, k].max())} for k, d in enumerate(DOFS)}
-    return {"rmsd": top, "per_load": per_load}
 
 
 def frame_robustness(model, layout: str, *, draws: int = 1000, seed: int = 0, forms=None,
@@ -46,7 +33,7 @@ def frame_robustness(model, layout: str, *, draws: int = 1000, seed: int = 0, fo
         member has enough gratings, else "end").
 
     Returns:
-      {"rmsd", "per_load"} (:func:`summarize`) plus "layout", "forms", "draws", "seed",
+      {"rmsd", "per_load"} (:func:`jifem.placement.report.summarize_rmsd`) plus "layout", "forms", "draws", "seed",
       "seconds".
     """
     t0 = time.perf_counter()
@@ -60,7 +47,7 @@ def frame_robustness(model, layout: str, *, draws: int = 1000, seed: int = 0, fo
     if not bool(ok):
         raise ValueError(f"layout {label}: the inverse operator cannot be solved with forms "
                          f"{forms}")
-    out = summarize(np.asarray(rmsd), problem.load_names)
+    out = summarize_rmsd(np.asarray(rmsd), problem.load_names)
     out.update(layout=label, forms=list(forms), draws=int(draws), seed=int(seed),
                seconds=time.perf_counter() - t0)
     return out

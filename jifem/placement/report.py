@@ -1,0 +1,209 @@
+"""Placement runs as library functions: what ``jifem place`` computes, for a notebook to call.
+
+:func:`place_model` searches a model file's frame (its members' forms a choice of the search,
+the baseline a Table 1 pattern repeated or a layout file) and reports the layout on fresh draws
+against the baseline on the same draws; :func:`tube_entries` reports a tube layout per load case
+and tip dof. Both return plain dicts (the ``--json`` objects); the command line only parses and
+prints.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jifem.montecarlo import QUANTILE
+from jifem.placement import baselines as bl
+from jifem.placement import criteria as rc
+from jifem.placement import presets
+from jifem.placement import space as sp
+from jifem.placement.problem import PlacementProblem, check_same_cases, model_problem
+from jifem.placement.search import place_robust
+
+__all__ = ["form_candidates", "place_model", "summarize_rmsd", "tube_entries"]
+
+
+def summarize_rmsd(rmsd: np.ndarray, load_names, quantile: float = QUANTILE) -> dict:
+    """{"rmsd": {dof: {"p95", "mean", "worst"}}, "per_load": [{"load", dof: {...}}]} of
+    (n_loads, n_draws, 3) RMSD draws of u, v, w, mm; "rmsd" holds the worst load case of each
+    statistic."""
+    p95 = np.quantile(rmsd, quantile, axis=1)
+    mean, worst = rmsd.mean(axis=1), rmsd.max(axis=1)
+    per_load = [{"load": name, **{d: {"p95": float(p95[i, k]), "mean": float(mean[i, k]),
+                                      "worst": float(worst[i, k])}
+                                  for k, d in enumerate(rc.DOFS)}}
+                for i, name in enumerate(load_names)]
+    top = {d: {"p95": float(p95[:, k].max()), "mean": float(mean[:, k].max()),
+               "worst": float(worst[:, k].max())} for k, d in enumerate(rc.DOFS)}
+    return {"rmsd": top, "per_load": per_load}
+
+
+def form_candidates(model, forms: str | None = None) -> list[tuple]:
+    """The forms per member a search over ``model`` tries: ``None`` the model's and the end
+    form on every member (the search chooses), ``"model"`` the model's, or one form for all."""
+    n = model.frame.n_members
+    if forms is None:
+        return list(dict.fromkeys([tuple(model.forms), ("end",) * n]))
+    if forms == "model":
+        return [tuple(model.forms)]
+    return [(forms,) * n]
+
+
+def place_model(model, n_gratings: int, key, *, forms: str | None = None,
+                baseline: str = "paper", baseline_model=None, against: str = "entry",
+                x_bounds_over_L=presets.FRAME_X_BOUNDS, n_tilted: int = 1,
+                free_beta: bool = False, beta_bounds_deg=(0.0, 90.0), min_spacing: float = 0.0,
+                splits: int | None = presets.FRAME_SPLITS, sizes: dict | None = None,
+                report_draws: int = presets.REPORT_DRAWS,
+                progress: Callable[[int, float], None] | None = None) -> dict:
+    """Search a model file's frame for the layout of ``n_gratings`` that beats ``baseline``.
+
+    Args:
+      model: :class:`~jifem.inverse.model_file.MonitorModel` with ``[[loads]]`` and
+        ``[[points]]``. n_gratings: gratings over the whole frame. key: PRNG key.
+      forms: the members' forms (:func:`form_candidates`).
+      baseline: "paper" (C4 repeated when every member of the model is distributed, else C3),
+        "C1".."C4" or a layout file; baseline_model: the model it is judged on (default
+        ``model``; the same load cases and points).
+      against: "entry" or "dof" (:func:`jifem.placement.criteria.robust_model`).
+      x_bounds_over_L, n_tilted, free_beta, beta_bounds_deg, min_spacing: the layout space
+        (:func:`jifem.placement.space.layout_spaces`).
+      splits: member assignments (over every candidate form) searched in full, the best by a
+        short analytic screen (None or 0: every one).
+      sizes: the search's sizes, :data:`jifem.placement.presets.FRAME` by default (swarms,
+        particles, iterations, refine, rounds, candidates, draws).
+      report_draws: fresh Monte-Carlo draws of the report.
+      progress: ``progress(iterations_done, best_screened_value)``.
+
+    Returns:
+      The ``jifem place --model --json`` object without "seconds": {"best", "layout",
+      "criteria", "evaluations"}, and under "_report" what the text output prints
+      (the found and baseline RMSD summaries).
+
+    Raises:
+      ValueError: a model without loads or points, no baseline, a baseline model with other
+        load cases, bounds or counts the space refuses.
+    """
+    size = dict(presets.FRAME, **(sizes or {}))
+    structure = bl.structure_of(model)
+    candidates = form_candidates(model, forms)
+    if baseline == "none":
+        raise ValueError("--model needs a --baseline layout to beat (C1..C4, a file or 'paper')")
+    b = baseline
+    if b == "paper":
+        lead = tuple(model.forms) if forms in (None, "model") else candidates[0]
+        b = "C4" if all(f == "distributed" for f in lead) else "C3"
+    bmodel = model if baseline_model is None else baseline_model
+    bstructure = structure if bmodel is model else bl.structure_of(bmodel)
+    _, base, base_form = bl.resolve_layout(b, bstructure)
+    problems = {f: model_problem(model, f) for f in candidates}
+    problem = problems[candidates[0]]
+    # The baseline in its own forms (C4: distributed), whatever forms the layouts get.
+    fb = bl.layout_forms(bstructure, base, base_form)
+    pb = (problems[tuple(fb)] if bmodel is model and tuple(fb) in problems
+          else model_problem(bmodel, fb))
+    check_same_cases(problem, pb, model.source or "model", bmodel.source or "baseline model")
+    spaces, space_problems, errors = [], [], []
+    for f in candidates:
+        try:
+            found = sp.layout_spaces(model.frame, f, n_gratings, n_tilted=n_tilted,
+                                     x_bounds_over_L=tuple(x_bounds_over_L),
+                                     free_beta=free_beta, beta_bounds_deg=beta_bounds_deg,
+                                     pieces=problem.pieces, min_spacing=min_spacing)
+        except ValueError as e:  # e.g. too few gratings for the distributed form
+            errors.append(e)
+            continue
+        spaces += found
+        space_problems += [problems[f]] * len(found)
+    if not spaces:
+        raise errors[0]
+    k_search, k_report = jax.random.split(key)
+    res = place_robust(k_search, problem, spaces, base, problems=space_problems,
+                       decide_draws=int(size["draws"]), n_swarms=int(size["swarms"]),
+                       n_particles=int(size["particles"]), n_iterations=int(size["iterations"]),
+                       polish_steps=int(size["refine"]), polish_rounds=int(size["rounds"]),
+                       n_candidates=int(size["candidates"]), against=against,
+                       n_spaces=splits or None, baseline_problem=pb, progress=progress)
+    n_rep = max(int(report_draws), 1)
+    problem = res.problem
+    found = summarize_rmsd(_report_draws(res.sites, problem, k_report, n_rep),
+                           problem.load_names)
+    # The baseline on the same fresh draws, in its own forms.
+    ref = summarize_rmsd(_report_draws(base, pb, k_report, n_rep), problem.load_names)
+    dofs = rc.DOFS
+    ratio = {d: found["rmsd"][d]["p95"] / ref["rmsd"][d]["p95"] for d in dofs}
+    return {"best": res.value,
+            "layout": sp.layout_rows(res.sites, model.frame),
+            "criteria": {"worst_ratio_decided": res.value,
+                         "worst_ratio_analytic": res.screened,
+                         "worst_ratio_polished": res.polished, "against": against,
+                         "beta": "free" if free_beta else "rule",
+                         "p95_ratio_to_baseline": ratio, "baseline": b,
+                         "baseline_model": (bmodel.source or "") if bmodel is not model
+                         else (model.source or ""),
+                         "rmsd_p95": {d: found["rmsd"][d]["p95"] for d in dofs},
+                         "baseline_rmsd_p95": {d: ref["rmsd"][d]["p95"] for d in dofs},
+                         "forms": list(problem.forms), "baseline_forms": list(fb),
+                         "counts": list(res.space.counts),
+                         "splits": len(spaces), "splits_searched": res.n_spaces,
+                         "x_bounds_over_L": [float(v) for v in x_bounds_over_L],
+                         "report_draws": n_rep, "search_seconds": res.seconds},
+            "evaluations": res.evaluations,
+            "_report": {"found": found, "baseline": ref, "baseline_name": b}}
+
+
+def _report_draws(sites, problem: PlacementProblem, key, n_draws: int) -> np.ndarray:
+    fm = rc.robust_model(problem, np.asarray(sites.member), key, estimator="montecarlo",
+                         n_draws=n_draws)
+    return np.asarray(jax.jit(rc.rmsd_draws)(sites, fm)[0])
+
+
+def tube_entries(sites, tube: PlacementProblem, key, n_draws: int, baseline, model_kw: dict,
+                 dof_names=rc.DOF_NAMES) -> tuple[list[dict], dict]:
+    """Per-entry rows {case, dof, value, reference, baseline} of a tube layout and its robust
+    criteria {robust, robust_relative, robust_ratio (with a baseline)}, from one pass over
+    ``n_draws`` fresh draws (the baseline on the same draws).
+
+    Args:
+      sites: the layout. tube: its one-member problem (the tip the point). key, n_draws: the
+        fresh draws. baseline: the baseline layout or None. model_kw: ``robust_model``
+        keywords (dofs, statistic, quantile).
+    """
+    dofs = tuple(rc.dof_indices(model_kw.get("dofs", (1, 2))))
+    every = tuple(sorted(set(dofs) | {1, 2}))
+    kw = dict(model_kw, dofs=every)
+    fm = rc.robust_model(tube, np.asarray(sites.member), key, estimator="montecarlo",
+                         n_draws=n_draws, **kw)
+    pick = [every.index(d) for d in dofs]
+    vw = [every.index(1), every.index(2)]
+
+    def stats(s, m):
+        err, ok = rc.point_errors(s, m)  # (n_loads, n_draws, 1, n_dofs)
+        mag = jnp.abs(err[:, :, 0, :])
+        stat = rc.over_draws(mag[..., jnp.asarray(pick)], m)
+        e = err[:, :, 0, jnp.asarray(vw)]
+        norm = jnp.sqrt(jnp.sum(e * e, axis=-1) + jnp.finfo(e.dtype).tiny)
+        return stat, jnp.max(rc.over_draws(norm, m)), ok
+
+    stat, robust, ok = jax.jit(stats)(sites, fm)
+    stat = np.where(bool(ok), np.asarray(stat), np.nan)
+    ref_all = (np.asarray(fm.reference)[np.asarray(tube.load_shape), 0, :]
+               * np.asarray(tube.load_scale)[:, None])
+    tip = ref_all[:, pick]
+    values = {"robust": float(robust) if bool(ok) else float("nan"),
+              "robust_relative": float(np.max(stat / np.maximum(np.abs(tip),
+                                                                np.finfo(float).tiny)))}
+    base = None
+    if baseline is not None:
+        b_stat, _, b_ok = jax.jit(stats)(baseline, fm)
+        base = np.where(bool(b_ok), np.asarray(b_stat), np.nan)
+        values["robust_ratio"] = float(np.max(stat / base))
+    rows = [{"case": c, "dof": dof_names[d], "value": float(stat[i, j]),
+             "reference": float(tip[i, j]),
+             "baseline": None if base is None else float(base[i, j])}
+            for i, c in enumerate(tube.load_names) for j, d in enumerate(dofs)]
+    return rows, values
