@@ -41,7 +41,7 @@ TARGET_RATE = 1e6
 def build(model: str):
     """(frame, sites, forms, n_members) of a benchmark model."""
     from jifem import paper  # noqa: PLC0415
-    from jifem.inverse import cantilever_inverse_frame, wing_inverse_frame  # noqa: PLC0415
+    from jifem.paper import cantilever_inverse_frame, wing_inverse_frame  # noqa: PLC0415
     from jifem.studies.wing import wing_sites  # noqa: PLC0415
 
     kind, layout = model.split("-")

@@ -6,7 +6,7 @@ misplaces every grating (dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg),
 forward strains at the actual sites (thin-wall shear flow), adds 3 sigma = 5 % noise and
 reconstructs the tip with the nominal operator.
 
-- ``jifem``: jifem.montecarlo.draw_outputs (random numbers + strains + G eps, vmapped
+- ``jifem``: jifem.uncertainty.sampling.draw_outputs (random numbers + strains + G eps, vmapped
   over draws, one jit);
 - ``numpy-loop``: the same maths per draw in a Python loop: numpy polynomial fields of the
   forward solution at the perturbed sites, the shear-flow strain, the noise, then one
@@ -100,9 +100,9 @@ def main(argv=None) -> int:
     jax = C.setup_jax()
 
     from jifem import paper  # noqa: PLC0415
-    from jifem.perturbation import Perturbation, draw as jifem_draw  # noqa: PLC0415
-    from jifem.montecarlo import draw_outputs  # noqa: PLC0415
-    from jifem.forward.reference import cantilever_reference  # noqa: PLC0415
+    from jifem.uncertainty.perturbation import Perturbation, draw as jifem_draw  # noqa: PLC0415
+    from jifem.uncertainty.sampling import draw_outputs  # noqa: PLC0415
+    from jifem.paper.reference import cantilever_reference  # noqa: PLC0415
     from jifem.studies.cantilever import cantilever_setup  # noqa: PLC0415
 
     cfg = SIZES[args.size]

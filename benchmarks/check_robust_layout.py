@@ -37,7 +37,7 @@ def main(argv=None) -> int:
 
     jax.config.update("jax_enable_x64", True)
     from jifem import paper
-    from jifem.forward.reference import cantilever_reference
+    from jifem.paper.reference import cantilever_reference
     from jifem.studies import cantilever as study
 
     dofs = [d.strip() for d in args.dofs.split(",")]

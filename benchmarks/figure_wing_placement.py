@@ -22,8 +22,8 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jifem import plotting  # noqa: E402
-from jifem.inverse.model_file import load_model  # noqa: E402
-from jifem.inverse.model_forward import model_forward  # noqa: E402
+from jifem.io.model_file import load_model  # noqa: E402
+from jifem.io.model_forward import model_forward  # noqa: E402
 from jifem.placement import frame_criterion as fc  # noqa: E402
 from jifem.placement import frame_setup as fs  # noqa: E402
 

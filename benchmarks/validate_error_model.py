@@ -1,4 +1,4 @@
-"""Validation of the analytic error model (jifem.error_model) against the Monte Carlo.
+"""Validation of the analytic error model (jifem.uncertainty.moments) against the Monte Carlo.
 
 For random layouts (x ~ U[0.2 L, 0.8 L], theta ~ U[-180, 180] deg, one grating at 45 deg) and
 the paper's four, both forms, the p95 of |error| of every entry (loads A, B, C x tip v, w) by the

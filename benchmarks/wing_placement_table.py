@@ -16,7 +16,7 @@ from jifem.config import enable_x64
 
 enable_x64()
 
-from jifem.inverse.model_file import load_model  # noqa: E402
+from jifem.io.model_file import load_model  # noqa: E402
 from jifem.studies.frame import DOFS, frame_robustness  # noqa: E402
 
 MODELS = {"bare": "examples/wing-frame/model.toml",

@@ -16,14 +16,20 @@ ROOT = pathlib.Path(jifem.__file__).parent
 
 #: Layers, lowest first: a module may import its own layer and the layers below, never above.
 #: (The package roots ``jifem`` and ``jifem.<sub>`` re-export; they are checked as their layer.)
+#: The order follows the imports: paper builds its structures and reference with the forward
+#: solver; uncertainty reads the paper's perturbation constants and samples forward solutions;
+#: io's strain CSV (``jifem sense --uncertainty``) uses uncertainty's measured std, and its layout
+#: files the paper's layouts; placement reads model files and layouts through io.
 LAYERS = (
     ("base", lambda m: m in {"jifem._typing", "jifem.config"}),
     ("eig", lambda m: m.split(".")[1] == "eig"),
     ("core", lambda m: m.count(".") == 1 and m.split(".")[1] not in
-     {"montecarlo", "report", "plotting", "__main__", "cli"}
+     {"report", "plotting", "__main__", "cli"}
      and not (ROOT / m.split(".")[1]).is_dir()),
     ("solvers", lambda m: m.split(".")[1] in {"forward", "inverse", "optim"}),
-    ("montecarlo", lambda m: m == "jifem.montecarlo"),
+    ("paper", lambda m: m.split(".")[1] == "paper"),
+    ("uncertainty", lambda m: m.split(".")[1] == "uncertainty"),
+    ("io", lambda m: m.split(".")[1] == "io"),
     ("placement", lambda m: m.split(".")[1] == "placement"),
     ("studies", lambda m: m.split(".")[1] == "studies"),
     ("report", lambda m: m.split(".")[1] in {"report", "plotting"}),
@@ -176,15 +182,16 @@ def test_top_level_re_exports_modules_and_the_core_data_types_only():
 
 def test_subpackages_export_only_their_own_names():
     """A subpackage re-exports what its own modules define (jifem.forward no longer hands out the
-    inverse meshes; jifem.studies not the Monte-Carlo machinery)."""
+    paper's structures; jifem.studies not the Monte-Carlo machinery)."""
     import inspect
     import types
 
-    for pkg in ("forward", "inverse", "eig", "optim", "placement", "studies"):
+    for pkg in ("forward", "inverse", "eig", "optim", "paper", "uncertainty", "io", "placement",
+                "studies"):
         mod = getattr(jifem, pkg)
         for name, value in vars(mod).items():
             if name.startswith("_") or isinstance(value, types.ModuleType) or isinstance(
-                    value, (int, float, str, tuple, dict)):
+                    value, (int, float, str, tuple, dict, types.MappingProxyType)):
                 continue
             owner = inspect.getmodule(value)
             assert owner is not None and owner.__name__.startswith(mod.__name__ + "."), (

@@ -1,4 +1,4 @@
-"""Analytic error model (jifem.error_model) against the Monte Carlo, and the per-entry criteria."""
+"""Analytic error model (jifem.uncertainty.moments) against the Monte Carlo, and the per-entry criteria."""
 
 import jax
 import jax.numpy as jnp
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from jifem import error_model as em
-from jifem import montecarlo as mc
+from jifem.uncertainty import moments as em
+from jifem.uncertainty import sampling as mc
 from jifem import paper
-from jifem import perturbation as pert
+from jifem.uncertainty import perturbation as pert
 from jifem.placement import entry_criterion as ec
 from jifem.placement import layout as lay
 from jifem.placement import registry
@@ -25,7 +25,7 @@ def reference():
     return study.cantilever_reference(N_ELEMENTS)
 
 
-_moments = jax.jit(mc.setup_moments, static_argnames=("method", "order"))
+_moments = jax.jit(em.setup_moments, static_argnames=("method", "order"))
 
 
 @pytest.mark.parametrize("name", ["C1", "C3", "C2", "C4"])

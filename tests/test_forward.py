@@ -18,7 +18,7 @@ import pytest  # noqa: E402
 from jifem import forward as fw  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.frame import free_dofs, make_frame, member_axes  # noqa: E402
-from jifem.inverse import cantilever_inverse_frame  # noqa: E402
+from jifem.paper import cantilever_inverse_frame  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
 
 L = paper.LENGTH
@@ -31,7 +31,7 @@ RTOL = 1e-9
 
 @pytest.fixture(scope="module")
 def beam3():
-    frame = fw.paper_cantilever(3)
+    frame = paper.paper_cantilever(3)
     return frame, fw.build_model(frame)
 
 
@@ -96,8 +96,8 @@ def test_uniform_member_load_matches_closed_forms(beam3):
 def test_nodal_load_results_do_not_depend_on_the_mesh():
     tips = []
     for n in (1, 3, 10):
-        frame = fw.paper_cantilever(n)
-        sol = fw.solve(fw.build_model(frame), fw.cantilever_loads(frame, "A"))
+        frame = paper.paper_cantilever(n)
+        sol = fw.solve(fw.build_model(frame), paper.cantilever_loads(frame, "A"))
         tips.append(np.asarray(sol.displacements[-1]))
     assert _rel(tips[0], tips[1]) < RTOL and _rel(tips[0], tips[2]) < RTOL
 
@@ -234,9 +234,9 @@ def test_kinematic_site_strain_equals_finite_differences_of_the_displacement_fie
 
 
 def test_site_at_a_loaded_node_reads_the_mean_of_both_sides():
-    frame = fw.paper_cantilever(10)
+    frame = paper.paper_cantilever(10)
     model = fw.build_model(frame)
-    sol = fw.solve(model, fw.cantilever_loads(frame, "B"))
+    sol = fw.solve(model, paper.cantilever_loads(frame, "B"))
     coarse = cantilever_inverse_frame()
     sites = fw.locate_sites(frame, coarse, make_sites([330.0, 330.0], [0.3, -2.0], [0.7, 0.7]))
     np.testing.assert_array_equal(np.asarray(sites.member), [5, 5])
@@ -260,7 +260,7 @@ def test_site_at_a_loaded_node_reads_the_mean_of_both_sides():
 
 
 def test_locate_sites_checks_the_fine_member():
-    frame = fw.paper_cantilever(10)
+    frame = paper.paper_cantilever(10)
     layout = paper.layout_sites("C4")
     sites = fw.locate_sites(frame, cantilever_inverse_frame(), layout)
     beam_x = np.asarray(sites.x) + 66.0 * np.asarray(sites.member)
@@ -321,19 +321,19 @@ def test_jit_equals_no_jit_and_vmap_equals_loop(beam3):
 
 def test_paper_load_cases_keep_their_totals_and_match_ansys_tip_values():
     for n in (3, 10):
-        frame = fw.paper_cantilever(n)
+        frame = paper.paper_cantilever(n)
         for case, spec in paper.LOAD_CASES.items():
-            total = np.asarray(fw.cantilever_loads(frame, case).nodal)[:, :3].sum(0)
+            total = np.asarray(paper.cantilever_loads(frame, case).nodal)[:, :3].sum(0)
             expect = np.asarray(spec["tip"]) + 200 * np.asarray(spec["per_node"])
             expect = expect + sum(np.asarray(f) for _, f in spec["point"])
             np.testing.assert_allclose(total, expect, rtol=1e-12)
-    frame = fw.paper_cantilever(200)
-    nodal = np.asarray(fw.cantilever_loads(frame, "C").nodal)
+    frame = paper.paper_cantilever(200)
+    nodal = np.asarray(paper.cantilever_loads(frame, "C").nodal)
     assert set(np.flatnonzero(nodal[:, 2])) == {49, 99, 149, 199}  # nodes at 0.245L .. 0.995L
     model = fw.build_model(frame)
     tol = {"v": 0.02, "w": 0.06, "theta_y": 0.005, "theta_z": 0.005}
     for case in "ABC":
-        tip = np.asarray(fw.solve(model, fw.cantilever_loads(frame, case)).displacements[-1])
+        tip = np.asarray(fw.solve(model, paper.cantilever_loads(frame, case)).displacements[-1])
         for k, t in tol.items():
             i = ("u", "v", "w", "theta_x", "theta_y", "theta_z").index(k)
             assert abs(tip[i] - paper.PAPER_TIP[case][k]) < t, (case, k, tip[i])

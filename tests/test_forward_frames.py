@@ -11,7 +11,7 @@ import pytest  # noqa: E402
 from jifem import forward as fw  # noqa: E402
 from jifem import paper  # noqa: E402
 from jifem.frame import make_frame, member_axes  # noqa: E402
-from jifem.inverse import wing_inverse_frame  # noqa: E402
+from jifem.paper import wing_inverse_frame  # noqa: E402
 from jifem.sensors import make_sites  # noqa: E402
 
 SEC, MAT = paper.section(), paper.material()
@@ -77,7 +77,7 @@ def test_space_corner_frame_matches_virtual_work_hand_calculation():
 
 @pytest.fixture(scope="module")
 def wing():
-    w = fw.wing_frame(elements_per_section=2)
+    w = paper.wing_frame(elements_per_section=2)
     return w, fw.build_model(w.frame)
 
 
@@ -91,19 +91,19 @@ def test_wing_frame_topology_and_loads(wing):
     assert np.all(R[w.main_members] == 13.0) and np.all(R[w.rear_members] == 11.5)
     for kg in (paper.WING_TIP_KG[0], paper.WING_DISTRIBUTED_KG[-1]):
         for kind, ml in (("tip", False), ("distributed", False), ("distributed", True)):
-            loads = fw.wing_loads(w, kind, kg, member_load=ml)
+            loads = paper.wing_loads(w, kind, kg, member_load=ml)
             lengths, _ = member_axes(frame, np)
             total = np.asarray(loads.nodal)[:, :3].sum(0) + (
                 np.asarray(loads.member_uniform) * lengths[:, None]).sum(0)
             np.testing.assert_allclose(total, [0, -kg * paper.GRAVITY, 0], rtol=1e-12)
     with pytest.raises(ValueError, match="kind"):
-        fw.wing_loads(w, "wind", 1.0)
+        paper.wing_loads(w, "wind", 1.0)
 
 
 def test_wing_tip_load_deflects_the_main_spar_less_than_alone(wing):
     w, model = wing
     W = paper.WING_TIP_KG[-1] * paper.GRAVITY
-    loads = fw.wing_loads(w, "tip", paper.WING_TIP_KG[-1])
+    loads = paper.wing_loads(w, "tip", paper.WING_TIP_KG[-1])
     sol = fw.solve(model, loads)
     v_tip = float(sol.displacements[w.main_nodes[-1], 1])
     alone = W * 2000.0**3 / (3 * EI) + W * 2000.0 / GA

@@ -110,7 +110,7 @@ def test_place_with_free_angles_keeps_them_in_their_bounds(model, capsys):
 
 
 def test_robustness_uses_the_forms_a_layout_was_searched_with(model, tmp_path):
-    from jifem.inverse.model_file import load_model
+    from jifem.io.model_file import load_model
     from jifem.studies.frame import frame_robustness
     rows = [[m, x, th, be] for m in (0, 1) for x, th, be in
             [(0.2, -120, 0), (0.2, 0, 0), (0.2, 120, 0), (0.5, 60, 45), (0.8, 0, 0),

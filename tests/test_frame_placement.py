@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from jifem import paper
-from jifem.forward import cantilever_loads, paper_cantilever, wing_frame
 from jifem.forward.member_chain import member_chain, subdivide
 from jifem.frame import member_axes
-from jifem.inverse import cantilever_inverse_frame, wing_inverse_frame
+from jifem.paper import (cantilever_inverse_frame, cantilever_loads, paper_cantilever, wing_frame,
+                         wing_inverse_frame)
 from jifem.placement import entry_criterion as ec
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_layout as fl
@@ -145,7 +145,7 @@ def test_one_member_frame_gives_the_single_tube_criterion(estimator):
 
 def test_frame_ratio_is_one_at_the_baseline_and_differentiable():
     wing, inv = wing_frame(elements_per_section=4), wing_inverse_frame(n_eval=4)
-    from jifem.forward import wing_loads
+    from jifem.paper import wing_loads
     from jifem.studies.wing import _eval_points, section_sites
     prob = fc.frame_problem(inv.frame, "end", _eval_points(inv), wing.frame,
                             [wing_loads(wing, "tip", 2.0), wing_loads(wing, "distributed", 3.0)])

@@ -10,11 +10,11 @@ import jax
 import numpy as np
 import pytest
 
-from jifem import perturbation as pert
+from jifem.uncertainty import perturbation as pert
 from jifem.cli import main
-from jifem.inverse.model_file import load_model
-from jifem.inverse.model_forward import model_pieces
-from jifem.inverse.uncertainty import site_lengths
+from jifem.io.model_file import load_model
+from jifem.io.model_forward import model_pieces
+from jifem.uncertainty.measured import site_lengths
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_setup as fs
 

@@ -13,8 +13,8 @@ import pytest
 from jifem.cli import main
 from jifem.config import Float32Warning, warn_if_x32
 from jifem.inverse import build_operator, default_element
-from jifem.inverse.model_file import load_model, model_operator, parse_model
-from jifem.inverse.model_schema import SCHEMA, schema_rows
+from jifem.io.model_file import load_model, model_operator, parse_model
+from jifem.io.schema import SCHEMA, schema_rows
 
 ROOT = pathlib.Path(__file__).parent.parent
 MODEL = ROOT / "examples" / "cantilever" / "model.toml"
@@ -230,8 +230,8 @@ def test_float32_is_warned_about_naming_enable_x64():
 
 
 def test_a_model_file_round_trips_with_its_forward_frame_and_loads(tmp_path):
-    from jifem.inverse.model_writer import write_model
-    from jifem.inverse.model_forward import model_pieces
+    from jifem.io.model_writer import write_model
+    from jifem.io.model_forward import model_pieces
     wing = ROOT / "examples" / "wing-frame" / "model.toml"
     spar = ROOT / "examples" / "wing-frame" / "model-spar.toml"  # one member cut at 2 joints
     for src in (wing, spar, MODEL):

@@ -252,7 +252,7 @@ def test_04_realtime_monitoring(executed):
     streamed tip v of the strain file's last sample equals its one-by-one reconstruction (and the
     forward reference within 1 %)."""
     from jifem.inverse import reconstruct
-    from jifem.inverse.io import load_model, model_operator
+    from jifem.io.strain_csv import load_model, model_operator
 
     v = float(run_notebook(executed, "04")["KEY"])
     ex = ROOT / "examples" / "cantilever"

@@ -11,7 +11,7 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 from jifem import paper  # noqa: E402
-from jifem import perturbation as pert  # noqa: E402
+from jifem.uncertainty import perturbation as pert  # noqa: E402
 
 N_DRAWS, N_SITES = 4000, 8
 

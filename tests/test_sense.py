@@ -16,7 +16,7 @@ import pytest  # noqa: E402
 
 from jifem.cli import main  # noqa: E402
 from jifem.inverse import reconstruct  # noqa: E402
-from jifem.inverse.io import load_model, model_operator, output_columns, sense  # noqa: E402
+from jifem.io.strain_csv import load_model, model_operator, output_columns, sense  # noqa: E402
 from jifem.sensors import strain_to_wavelength  # noqa: E402
 
 EXAMPLE = pathlib.Path(__file__).parent.parent / "examples" / "cantilever"
@@ -66,7 +66,7 @@ def test_wavelength_input_equals_microstrain(model, tmp_path):
     lam0 = 1530.0 + np.arange(len(model.names))
     for g, l0 in zip(d["gratings"], lam0):
         g["wavelength0"] = float(l0)
-    from jifem.inverse.model_file import parse_model
+    from jifem.io.model_file import parse_model
     m = parse_model(d)
     eps = np.random.default_rng(1).normal(scale=1e-4, size=(2, len(m.names)))
     lam = np.asarray(strain_to_wavelength(eps, lam0))

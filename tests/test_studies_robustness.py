@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from jifem import paper
-from jifem import perturbation as pert
+from jifem.uncertainty import perturbation as pert
 from jifem.cli import main
-from jifem.forward.reference import cantilever_reference
+from jifem.paper import cantilever_inverse_frame, cantilever_reference
 from jifem.frame import DOF_NAMES
-from jifem.inverse import build_operator, cantilever_inverse_frame
-from jifem.layout_file import read_layout_file
-from jifem import montecarlo as mc
+from jifem.inverse import build_operator
+from jifem.io.layout_file import read_layout_file
+from jifem.uncertainty import sampling as mc
 from jifem.studies import cantilever as study
 
 jax.config.update("jax_enable_x64", True)

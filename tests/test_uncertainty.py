@@ -11,14 +11,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jifem import error_model, paper
-from jifem import perturbation as pert
-from jifem.forward.reference import cantilever_reference
-from jifem.inverse import load_model, model_operator
-from jifem.inverse.io import sample_std, sense
+from jifem import paper
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty import perturbation as pert
+from jifem.paper.reference import cantilever_reference
+from jifem.io import load_model, model_operator
+from jifem.io.strain_csv import sample_std, sense
 from jifem.inverse.plan import make_plan
-from jifem.inverse.uncertainty import measured_std, site_lengths, strain_jacobian_map
-from jifem.montecarlo import setup_moments
+from jifem.uncertainty.measured import measured_std, site_lengths, strain_jacobian_map
+from jifem.uncertainty.moments import setup_moments
 from jifem.studies.cantilever import (cantilever_setup, layout_strains, reconstruct_tip,
                                       run_robustness, setup_std)
 

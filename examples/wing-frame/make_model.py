@@ -1,7 +1,7 @@
 """Write model.toml: the wing frame's main spar (2 m, R = 13, t = 1.5) as three inverse members
 of 666.7 mm clamped at the root, 8 gratings per section in the C4 pattern (24 in all), the
 paper's 16 evaluation points (x = 125 mm .. 2000 mm); the forward frame where it differs (the
-rear spar, R = 11.5, at z = 200 mm and the four ribs, as jifem.forward.wing_frame) and the 11
+rear spar, R = 11.5, at z = 200 mm and the four ribs, as jifem.paper.wing_frame) and the 11
 load steps of Table 8 (tip: the weight on the main spar's tip node; distributed: the weight as
 a uniform load along the main spar, N/mm).
 
@@ -18,7 +18,7 @@ import pathlib
 import sys
 
 from jifem import paper
-from jifem.inverse import wing_inverse_frame
+from jifem.paper import wing_inverse_frame
 from jifem.studies.wing import LOAD_STEPS
 
 here = pathlib.Path(__file__).parent

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from jifem.jsonable import to_jsonable
+from jifem.io.jsonable import to_jsonable
 
 
 def json_units(**fields) -> dict:

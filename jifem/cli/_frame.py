@@ -10,7 +10,7 @@ import jax
 import numpy as np
 
 from jifem.cli._common import beta_bounds_arg, format_table, print_json
-from jifem.inverse.model_file import load_model
+from jifem.io.model_file import load_model
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_layout as fl
 from jifem.placement import frame_setup as fs

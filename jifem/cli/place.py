@@ -41,7 +41,7 @@ from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, j
                                print_json)
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_place as run_frame_place
-from jifem.layout_file import resolve_layout
+from jifem.io.layout_file import resolve_layout
 from jifem.placement import entry_criterion as ec
 from jifem.placement import layout as lay
 from jifem.placement import registry

@@ -10,7 +10,7 @@ from jifem import paper
 from jifem.cli._common import format_table, json_units, print_json
 from jifem.frame import DOF_NAMES
 from jifem.inverse import SOLVES
-from jifem.inverse.uncertainty import UNCERTAINTIES
+from jifem.uncertainty.measured import UNCERTAINTIES
 from jifem.studies.cantilever import reconstruct_tip
 
 

@@ -40,7 +40,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from jifem.inverse.io import sense
+    from jifem.io.strain_csv import sense
     if args.chunk < 1:
         raise ValueError(f"--chunk must be >= 1, got {args.chunk}")
     if not args.max_microstrain > 0:

@@ -4,10 +4,10 @@ It makes the synthetic measurements and reference deflections that the paper too
 its own element and strain recovery (independent of the inverse code path). Build once (numpy
 checks, one Cholesky factorisation), then solve and recover strains under jit/vmap::
 
-    frame = paper_cantilever()                     # 200 elements
+    frame = paper_cantilever()                     # jifem.paper: 200 elements
     model = build_model(frame)                     # checks + factor
     sol = solve(model, cantilever_loads(frame, "A"))
-    inverse = cantilever_inverse_frame()           # jifem.inverse: the frame of the sites
+    inverse = cantilever_inverse_frame()           # jifem.paper: the frame of the sites
     eps = site_strains(model, sol, locate_sites(frame, inverse, sites))
 """
 
@@ -16,11 +16,6 @@ from jifem.forward.assembly import assemble_loads as assemble_loads
 from jifem.forward.assembly import assemble_stiffness as assemble_stiffness
 from jifem.forward.assembly import check_frame as check_frame
 from jifem.forward.assembly import make_loads as make_loads
-from jifem.forward.builders import Wing as Wing
-from jifem.forward.builders import cantilever_loads as cantilever_loads
-from jifem.forward.builders import paper_cantilever as paper_cantilever
-from jifem.forward.builders import wing_frame as wing_frame
-from jifem.forward.builders import wing_loads as wing_loads
 from jifem.forward.element import local_equivalent_loads as local_equivalent_loads
 from jifem.forward.element import local_stiffness as local_stiffness
 from jifem.forward.element import member_stiffness as member_stiffness
@@ -37,8 +32,6 @@ from jifem.forward.recovery import make_chain as make_chain
 from jifem.forward.recovery import member_state as member_state
 from jifem.forward.recovery import site_strains as site_strains
 from jifem.forward.recovery import site_strains_on_chain as site_strains_on_chain
-from jifem.forward.reference import CantileverReference as CantileverReference
-from jifem.forward.reference import cantilever_reference as cantilever_reference
 from jifem.forward.solve import ForwardModel as ForwardModel
 from jifem.forward.solve import ForwardSolution as ForwardSolution
 from jifem.forward.solve import build_model as build_model

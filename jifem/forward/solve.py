@@ -141,7 +141,8 @@ def build_model(frame: Frame) -> ForwardModel:
         bad orientation or properties, mechanism).
 
     Examples:
-      >>> from jifem.forward import paper_cantilever, cantilever_loads, build_model, solve
+      >>> from jifem.forward import build_model, solve
+      >>> from jifem.paper import cantilever_loads, paper_cantilever
       >>> frame = paper_cantilever(10)
       >>> sol = solve(build_model(frame), cantilever_loads(frame, "A"))
       >>> round(float(sol.displacements[-1, 1]), 2)

@@ -1,4 +1,8 @@
-"""Inverse frame elements, assembly, the real-time strain-to-shape operator G (docs/reference.md section 6), and the model and strain files of `jifem sense`."""
+"""Inverse frame elements, assembly and the real-time strain-to-shape operator G (docs/reference.md section 6).
+
+The model and strain files of `jifem sense` are :mod:`jifem.io`'s; the paper's inverse frames
+:mod:`jifem.paper`'s.
+"""
 
 from jifem.inverse.elements import DEFAULT_STATIONS as DEFAULT_STATIONS
 from jifem.inverse.elements import MIN_STATIONS as MIN_STATIONS
@@ -7,9 +11,6 @@ from jifem.inverse.elements import default_stations as default_stations
 from jifem.inverse.elements import element_matrices as element_matrices
 from jifem.inverse.elements import shape_rows as shape_rows
 from jifem.inverse.elements import strain_weights as strain_weights
-from jifem.inverse.meshes import WingInverse as WingInverse
-from jifem.inverse.meshes import cantilever_inverse_frame as cantilever_inverse_frame
-from jifem.inverse.meshes import wing_inverse_frame as wing_inverse_frame
 from jifem.inverse.plan import SOLVES as SOLVES
 from jifem.inverse.plan import SOURCES as SOURCES
 from jifem.inverse.plan import default_element as default_element
@@ -25,7 +26,3 @@ from jifem.inverse.operator import inverse_operator as inverse_operator
 from jifem.inverse.operator import reconstruct as reconstruct
 from jifem.inverse.stations import solve_station_strains as solve_station_strains
 from jifem.inverse.stations import station_operator as station_operator
-from jifem.inverse.io import sense as sense
-from jifem.inverse.model_file import MonitorModel as MonitorModel
-from jifem.inverse.model_file import load_model as load_model
-from jifem.inverse.model_file import model_operator as model_operator

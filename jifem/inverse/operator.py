@@ -112,7 +112,7 @@ def build_operator(frame: Frame, sites: Sites, forms, **plan_kwargs) -> InverseO
 
     Examples:
       >>> from jifem import paper
-      >>> from jifem.inverse import cantilever_inverse_frame
+      >>> from jifem.paper import cantilever_inverse_frame
       >>> op = build_operator(cantilever_inverse_frame(), paper.layout_sites("C4"), "distributed")
       >>> op.G.shape
       (12, 8)

@@ -1,7 +1,7 @@
 """The model file of ``jifem sense``: a strict reader (docs/model-file.md).
 
 A model file (TOML, or JSON with the same keys) describes the inverse frame, its gratings and the
-strain file's unit. Every table and key is listed in :data:`jifem.inverse.model_schema.SCHEMA`;
+strain file's unit. Every table and key is listed in :data:`jifem.io.schema.SCHEMA`;
 the reader refuses anything else, naming the nearest valid name, and checks values against the
 stated units (lengths mm, moduli MPa, angles deg, wavelengths nm). Errors name the table and key
 as the user wrote them.
@@ -21,8 +21,8 @@ from jifem.frame import DOF_NAMES, SUPPORTS, Frame, default_orientation, make_fr
 from jifem.inverse.elements import MIN_STATIONS
 from jifem.inverse.operator import build_operator
 from jifem.inverse.plan import SOLVES, SOURCES, InverseOperator
-from jifem.inverse.model_forward import DEFAULT_ELEMENTS, ForwardSpec, LoadCase
-from jifem.inverse.model_schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED,
+from jifem.io.model_forward import DEFAULT_ELEMENTS, ForwardSpec, LoadCase
+from jifem.io.schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED,
                                         SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
 from jifem.materials import isotropic
 from jifem.sections import solid_circle, tube
@@ -42,9 +42,9 @@ class MonitorModel(NamedTuple):
       source: the file it was read from ("" when parsed from a dict).
       supports: {node: support} as written in ``[supports]``.
       section_names: per inverse member, its ``[sections.<name>]``.
-      forward: :class:`~jifem.inverse.model_forward.ForwardSpec` (the forward tables; empty
+      forward: :class:`~jifem.io.model_forward.ForwardSpec` (the forward tables; empty
         extras when the file has none: the forward frame is the inverse one, cut into elements).
-      loads: tuple of :class:`~jifem.inverse.model_forward.LoadCase` (``[[loads]]``).
+      loads: tuple of :class:`~jifem.io.model_forward.LoadCase` (``[[loads]]``).
     """
 
     frame: Frame
@@ -291,7 +291,7 @@ def parse_model(d: dict) -> MonitorModel:
         valid name), a missing one, a value of the wrong type, outside its member or implausible
         for its unit, or contradicting another (G against E and nu).
     """
-    warn_if_x32("jifem.inverse.model_file.parse_model")
+    warn_if_x32("jifem.io.model_file.parse_model")
     _top(d)
     solve = _choice(d.get("solve", "global"), SOLVES, "the top-level key", "solve")
     nodes = _vectors(d["nodes"], 3, "the top-level key", "nodes")

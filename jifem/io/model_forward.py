@@ -150,7 +150,7 @@ def forward_loads(frame: Frame, spec: ForwardSpec, cases, inverse: Frame | None 
 
 
 def model_forward(model) -> tuple[Frame, list[Loads]]:
-    """The forward frame of a :class:`~jifem.inverse.model_file.MonitorModel` and its load
+    """The forward frame of a :class:`~jifem.io.model_file.MonitorModel` and its load
     cases' :class:`~jifem.forward.assembly.Loads` (build time)."""
     frame = forward_frame(model.frame, model.forward, model.supports or {})
     return frame, forward_loads(frame, model.forward, model.loads, model.frame)

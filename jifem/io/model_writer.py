@@ -1,4 +1,4 @@
-"""Write a model file back: :class:`~jifem.inverse.model_file.MonitorModel` -> dict -> TOML
+"""Write a model file back: :class:`~jifem.io.model_file.MonitorModel` -> dict -> TOML
 (read -> write -> read gives the same model). Values are written in the file's units (mm, MPa,
 deg, nm, N, N/mm) with Python's shortest round-tripping float text."""
 
@@ -20,7 +20,7 @@ def _support(row):
 
 
 def model_dict(model) -> dict:
-    """The model as the dict :func:`~jifem.inverse.model_file.parse_model` reads."""
+    """The model as the dict :func:`~jifem.io.model_file.parse_model` reads."""
     frame = model.frame
     sec, mat = frame.section, frame.material
     d = {"solve": model.solve, "nodes": np.asarray(frame.nodes, float).tolist(),

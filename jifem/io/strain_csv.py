@@ -1,6 +1,6 @@
 """Monitoring from files: a model file and a strain CSV -> displacements per sample (CSV).
 
-The model file is read by :mod:`jifem.inverse.model_file` (docs/model-file.md). The strain CSV
+The model file is read by :mod:`jifem.io.model_file` (docs/model-file.md). The strain CSV
 has a header naming the model's gratings (any order; plus the reference column if the model names
 one), one row per sample, separated by commas, semicolons or tabs (detected from the header, or
 given). Columns carried to the output unchanged (labels, time) are named in the model
@@ -14,7 +14,7 @@ carried columns, then ``<node or point>.<dof>`` columns, mm and rad, global axes
 ``<node or point>.<dof>_std`` column per displacement column follows them, in the same order:
 the standard deviation of that value under the paper's perturbation model (dx = 5 % of the
 member length, dtheta = dbeta = 9 deg, 3 sigma noise = 5 %) from the sample's own strains
-(:mod:`jifem.inverse.uncertainty`).
+(:mod:`jifem.uncertainty.measured`).
 """
 
 from __future__ import annotations
@@ -29,15 +29,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jifem.inverse.model_file import (MonitorModel, check_unit, load_model, model_operator,
+from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                       output_columns)
-from jifem.inverse.model_forward import model_pieces
-from jifem.inverse.model_schema import UNITS
+from jifem.io.model_forward import model_pieces
+from jifem.io.schema import UNITS
 from jifem.inverse.plan import make_plan
-from jifem.inverse.uncertainty import (check_uncertainty, measured_std, site_lengths,
+from jifem.uncertainty.measured import (check_uncertainty, measured_std, site_lengths,
                                        strain_jacobian_map)
-from jifem import error_model
-from jifem.perturbation import Perturbation, paper_perturbation
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.sensors import wavelength_to_strain
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
@@ -261,7 +261,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
       uncertainty: None (no std columns: the output is as without it), "full" or "noise": a
         ``<column>_std`` column per displacement column (:func:`sample_std`).
       perturbation: the perturbation model of the std columns (default the paper's,
-        :func:`jifem.perturbation.paper_perturbation`).
+        :func:`jifem.uncertainty.perturbation.paper_perturbation`).
 
     Returns:
       The number of samples written.
@@ -382,7 +382,7 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
 
     Args:
       model: the parsed model file. G: (n_out, n_sites) its operator (nodes, then points).
-      uncertainty: "full" or "noise" (:mod:`jifem.inverse.uncertainty`).
+      uncertainty: "full" or "noise" (:mod:`jifem.uncertainty.measured`).
       perturbation: default the paper's (dx = 5 % of each grating's member length, 9 deg, 9 deg,
         3 sigma = 5 %).
 

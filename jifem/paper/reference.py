@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from jifem import paper
-from jifem.forward.builders import cantilever_loads, paper_cantilever
 from jifem.forward.recovery import Chain, make_chain
 from jifem.forward.solve import ForwardModel, build_model, solve
+from jifem.paper import constants as paper
+from jifem.paper.structures import cantilever_loads, paper_cantilever
 
 
 class CantileverReference(NamedTuple):

@@ -1,4 +1,5 @@
-"""The paper's structures for the forward model: the cantilever tube and a two-spar wing frame.
+"""The paper's structures: the cantilever tube and a two-spar wing frame, as forward (reference)
+meshes and as inverse frames (one inverse element per member).
 
 Cantilever (docs/reference.md section 7): along global X from a clamp at node 0, local y = Y, local z = Z.
 Load cases A, B, C as in :data:`jifem.paper.LOAD_CASES`. Cases B and C put a force on every free
@@ -13,6 +14,10 @@ at the section boundaries. The section boundaries default to span * k / n_sectio
 sections of 666.7 mm for the 2 m spar: the paper's "L = 666 mm", rounded so that the three
 inverse members reach the tip); give ``section_length`` for other boundaries (the last section
 then takes the rest of the span). Loads act in global -Y (weight): the main deflection is v.
+
+Inverse frames (:func:`cantilever_inverse_frame`, :func:`wing_inverse_frame`): the layouts' sites
+(member, x in mm) refer to these; they share the forward meshes' section boundaries
+(:func:`jifem.frame.span_boundaries`).
 """
 
 from __future__ import annotations
@@ -21,10 +26,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jifem import paper
+from jifem._typing import Array
 from jifem.forward.assembly import Loads
 from jifem.frame import Frame, line_frame, make_frame, span_boundaries
 from jifem.materials import Material
+from jifem.paper import constants as paper
 from jifem.sections import tube
 
 
@@ -197,3 +203,40 @@ def wing_loads(wing: Wing, kind: str, kg: float, member_load: bool = False) -> L
     else:
         raise ValueError(f"unknown wing load kind {kind!r}; choose 'tip' or 'distributed'")
     return Loads(nodal=nodal, member_uniform=uniform)
+
+
+def cantilever_inverse_frame() -> Frame:
+    """The paper's cantilever tube as ONE member of 660 mm (nodes 0 and 1) along global X,
+    clamped at node 0: the frame the inverse model and the layouts' sites refer to (member 0,
+    x in mm)."""
+    return line_frame(np.array([0.0, paper.LENGTH]), paper.section(), paper.material(),
+                      supports={0: "clamped"})
+
+
+class WingInverse(NamedTuple):
+    """The inverse model of the wing's main spar.
+
+    Attributes:
+      frame: the main spar as one member per section, clamped at the root.
+      eval_x: (n_eval,) positions along the main spar for the RMSD (paper eq. 31), mm.
+    """
+
+    frame: Frame
+    eval_x: Array
+
+
+def wing_inverse_frame(span: float = paper.WING["span"],
+                       n_sections: int = paper.WING["n_sections"],
+                       section_length: float | None = None, n_eval: int = 16,
+                       main_radius: float = paper.WING["main_radius"],
+                       thickness: float = paper.WING["thickness"],
+                       material: Material | None = None) -> WingInverse:
+    """The main spar as ``n_sections`` members (~666 mm), clamped at the root, with ``n_eval``
+    evaluation points x = span k / n_eval, k = 1..n_eval (the paper's 16 nodes; the clamped root,
+    where every displacement is zero, is left out). Same boundaries as
+    :func:`wing_frame`; span, section_length, radius and thickness in mm."""
+    b = span_boundaries(float(span), int(n_sections), section_length)
+    frame = line_frame(b, tube(main_radius, thickness), material or paper.material(),
+                       supports={0: "clamped"})
+    eval_x = float(span) * np.arange(1, n_eval + 1) / n_eval
+    return WingInverse(frame=frame, eval_x=eval_x)

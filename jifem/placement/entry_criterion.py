@@ -24,9 +24,9 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from jifem import error_model
-from jifem import montecarlo as mc
-from jifem import perturbation as pert
+from jifem import uncertainty as mc
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty import perturbation as pert
 from jifem._typing import Array
 from jifem.inverse import cantilever_tip_operator
 from jifem.placement import robust_criterion as rc

@@ -39,9 +39,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem import error_model
-from jifem import montecarlo as mc
-from jifem import perturbation as pert
+from jifem import uncertainty as mc
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty import perturbation as pert
 from jifem._typing import Array
 from jifem.forward.member_chain import member_chain
 from jifem.forward.recovery import Chain, chain_state

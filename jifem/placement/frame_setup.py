@@ -11,8 +11,8 @@ import numpy as np
 
 from jifem import paper
 from jifem.frame import member_axes
-from jifem.inverse.model_forward import model_forward, model_pieces
-from jifem.layout_file import read_layout_file
+from jifem.io.model_forward import model_forward, model_pieces
+from jifem.io.layout_file import read_layout_file
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_layout as fl
 from jifem.section_fits import FORMS

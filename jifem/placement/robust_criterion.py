@@ -25,14 +25,14 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from jifem import montecarlo as mc
+from jifem.uncertainty import sampling as mc
 from jifem import paper
-from jifem import perturbation as pert
+from jifem.uncertainty import perturbation as pert
 from jifem._typing import Array
-from jifem.forward.reference import cantilever_reference
+from jifem.paper.reference import cantilever_reference
 from jifem.inverse import cantilever_tip_operator
 from jifem.materials import Material
-from jifem.montecarlo import QUANTILE
+from jifem.uncertainty.sampling import QUANTILE
 from jifem.sections import CrossSection
 from jifem.sensors import Sites
 

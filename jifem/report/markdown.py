@@ -230,7 +230,7 @@ def studies_markdown(results: dict) -> str:
         "key is `jax.random.key(seed)`; `jifem paper` splits its seed among its studies), so its "
         "worst cases differ from these within the spread of the tail.\n\n"
         "## Tables 5-7: worst case over the draws, ours / paper\n\n"
-        "Perturbation model (paper eq. 29, `jifem.perturbation`): every grating misplaced by "
+        "Perturbation model (paper eq. 29, `jifem.uncertainty.perturbation`): every grating misplaced by "
         "dx ~ U[-0.05 L, 0.05 L], dtheta, dbeta ~ U[-9, 9] deg while the solver assumes the "
         "nominal sites; Gaussian strain noise, 3 sigma = 5 % of the value. Strains at the actual "
         "sites come from the forward model's exact fields (thin-wall shear flow); the "

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import pathlib
 
-from jifem.jsonable import to_jsonable
+from jifem.io.jsonable import to_jsonable
 from jifem.report.figures import make_figures
 from jifem.report.markdown import render_markdown, studies_markdown
 from jifem.studies.suite import PaperStudies, paper_results

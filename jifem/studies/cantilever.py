@@ -23,19 +23,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem import error_model, paper
+from jifem import paper
 from jifem._typing import Array
 from jifem.forward.recovery import site_strains_on_chain
-from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.frame import DOF_NAMES
 from jifem.inverse import (InverseOperator, Reconstruction, build_operator,
-                           cantilever_inverse_frame, cantilever_tip_operator, reconstruct)
-from jifem.inverse.uncertainty import check_uncertainty
-from jifem.layout_file import resolve_layout
+                           cantilever_tip_operator, reconstruct)
+from jifem.io.layout_file import resolve_layout
+from jifem.paper.reference import CantileverReference, cantilever_reference
+from jifem.paper.structures import cantilever_inverse_frame
 from jifem.sensors import Sites
-from jifem import perturbation as pert
-from jifem.montecarlo import (QUANTILE, MonteCarloSetup, draw_keys, draw_outputs, gather_draws,
-                              keyed_outputs, nominal_outputs)
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty.measured import check_uncertainty
+from jifem.uncertainty.sampling import (QUANTILE, MonteCarloSetup, draw_keys, draw_outputs,
+                                        gather_draws, keyed_outputs, nominal_outputs)
 
 #: A reference value below this fraction of the largest of its kind (displacement or rotation)
 #: counts as zero: its percentage error is undefined (None).
@@ -44,10 +46,10 @@ ZERO_REL = 1e-9
 
 def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
                      form: str, G=None) -> MonteCarloSetup:
-    """:class:`~jifem.montecarlo.MonteCarloSetup` of a layout under a load case.
+    """:class:`~jifem.uncertainty.sampling.MonteCarloSetup` of a layout under a load case.
 
     Args:
-      reference: from :func:`jifem.forward.reference.cantilever_reference`.
+      reference: from :func:`jifem.paper.reference.cantilever_reference`.
       case: load case name.
       sites: the nominal layout on the tube (member 0, x mm, rad).
       form: "end" or "distributed" section-strain form of the inverse fit.
@@ -113,7 +115,7 @@ def run_robustness(key: Array, setup: MonteCarloSetup, perturbation=None,
 
     Examples:
       >>> import jax
-      >>> from jifem.forward.reference import cantilever_reference
+      >>> from jifem.paper.reference import cantilever_reference
       >>> ref = cantilever_reference(20, cases=("A",))
       >>> setup = cantilever_setup(ref, "A", paper.layout_sites("C3"), "end")
       >>> run_robustness(jax.random.key(0), setup, n_draws=8).values.shape
@@ -243,7 +245,7 @@ def run_layouts(key: Array, reference: CantileverReference, layouts: dict,
 
     Args:
       key: PRNG key, reused for every (case, layout) so that layouts meet the same draws.
-      reference: from :func:`jifem.forward.reference.cantilever_reference`.
+      reference: from :func:`jifem.paper.reference.cantilever_reference`.
       layouts: name -> (sites, form).
       cases: load case names.
       operators: optional name -> (6, n_sites) tip operator (see :func:`cantilever_setup`).
@@ -282,10 +284,10 @@ def robustness_case(case: str, layout: str, *, draws: int = 1000, seed: int = 0,
 
     Args:
       case: load case name; layout: "C1".."C4" or a layout file
-        (:func:`jifem.layout_file.resolve_layout`); form: override of the layout's form.
+        (:func:`jifem.io.layout_file.resolve_layout`); form: override of the layout's form.
       draws, seed: Monte-Carlo draws and PRNG seed (``jax.random.key(seed)``).
       n_elements: forward mesh (paper: 200); gauge_sigma: fraction; drift: mm/mm.
-      reference: a prebuilt :class:`~jifem.forward.reference.CantileverReference` (reused).
+      reference: a prebuilt :class:`~jifem.paper.reference.CantileverReference` (reused).
 
     Raises:
       ValueError: draws < 1, an unknown case or an unusable layout.
@@ -359,7 +361,7 @@ def reconstruct_layout(reference: CantileverReference, case: str, sites: Sites,
                        operator: InverseOperator, shear_model: str = "flow") -> Reconstruction:
     """Noise-free reconstruction (Tables 2-4): the reference's exact strains under ``case`` at
     the nominal ``sites`` through ``operator`` (built on
-    :func:`jifem.inverse.cantilever_inverse_frame` for those sites)."""
+    :func:`jifem.paper.cantilever_inverse_frame` for those sites)."""
     return reconstruct(operator, layout_strains(reference, case, sites, shear_model))
 
 
@@ -376,7 +378,7 @@ def reconstruct_tip(case: str, layout: str, solve: str = "global",
       uncertainty: "full" (misplacement and noise), "noise" (noise alone) or None: the
         ``std`` of each tip dof (:func:`setup_std`, through the same tip operator; mm, rad).
       perturbation: the perturbation model of ``std`` (default the paper's,
-        :func:`jifem.perturbation.paper_perturbation`).
+        :func:`jifem.uncertainty.perturbation.paper_perturbation`).
 
     Raises:
       ValueError: on an unknown layout, solve, shear model or uncertainty.
@@ -402,24 +404,24 @@ def setup_std(setup: MonteCarloSetup, perturbation=None, uncertainty: str = "ful
     """Standard deviation of each output of a reconstruction under the perturbation model.
 
     The outputs are u = G eps of the readings eps of perturbed gratings
-    (:mod:`jifem.perturbation`, through the FIXED nominal operator ``setup.G``), with the forward
-    model's strain at any site as the strain function of :mod:`jifem.error_model`:
+    (:mod:`jifem.uncertainty.perturbation`, through the FIXED nominal operator ``setup.G``), with the forward
+    model's strain at any site as the strain function of :mod:`jifem.uncertainty.moments`:
 
-    - "full": misplacement and noise by :func:`jifem.error_model.quadrature_moments` (per-site
+    - "full": misplacement and noise by :func:`jifem.uncertainty.moments.quadrature_moments` (per-site
       Gauss-Legendre expectations of the exact forward strain over the misplacement box). Not
       the first-order (Taylor) model: under the nodal loads B and C the shear force is a
       staircase, whose slope within an element is zero but over +-33 mm is not, and the Taylor
       standard deviation of the tip v and w is 20-25 % low there (docs/placement.md).
     - "noise": noise alone, the closed form sqrt(sum_i G_ki^2 eps_i^2 (sigma_n^2 +
       sigma_g^2)) (+ the common drift), eps the nominal strains
-      (:func:`jifem.error_model.output_moments` with ``order=0``).
+      (:func:`jifem.uncertainty.moments.output_moments` with ``order=0``).
 
     Pure and jitted (one compilation per layout size; jit/vmap/grad through ``setup``).
 
     Args:
-      setup: :class:`~jifem.montecarlo.MonteCarloSetup` (:func:`cantilever_setup`).
-      perturbation: :class:`~jifem.perturbation.Perturbation` (default the paper's).
-      uncertainty: "full" or "noise" (:data:`jifem.inverse.uncertainty.UNCERTAINTIES`).
+      setup: :class:`~jifem.uncertainty.sampling.MonteCarloSetup` (:func:`cantilever_setup`).
+      perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation` (default the paper's).
+      uncertainty: "full" or "noise" (:data:`jifem.uncertainty.measured.UNCERTAINTIES`).
       shear_model: grating model of the forward strains, "flow" or "kinematic".
 
     Returns:

@@ -10,8 +10,8 @@ import time
 import jax
 import numpy as np
 
-from jifem import perturbation as pert
-from jifem.montecarlo import QUANTILE
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty.sampling import QUANTILE
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_setup as fs
 
@@ -36,7 +36,7 @@ def frame_robustness(model, layout: str, *, draws: int = 1000, seed: int = 0, fo
     """Monte Carlo of a frame layout on a model file's structure and load cases (mm).
 
     Args:
-      model: :class:`~jifem.inverse.model_file.MonitorModel` with ``[[loads]]`` and
+      model: :class:`~jifem.io.model_file.MonitorModel` with ``[[loads]]`` and
         ``[[points]]``.
       layout: "C1".."C4" (repeated per member) or a file of [member, x_over_L, theta_deg,
         beta_deg] rows (e.g. ``jifem place --model --json``'s output).

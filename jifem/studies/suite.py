@@ -22,19 +22,19 @@ import jax
 import numpy as np
 
 from jifem import __version__, paper
-from jifem import perturbation as pert
 from jifem.config import x64_enabled
-from jifem.forward.builders import wing_loads
 from jifem.forward.recovery import chain_state
-from jifem.forward.reference import CantileverReference, cantilever_reference
 from jifem.forward.solve import solve
 from jifem.frame import DOF_NAMES
-from jifem.inverse import build_operator, cantilever_inverse_frame
+from jifem.inverse import build_operator
+from jifem.paper.reference import CantileverReference, cantilever_reference
+from jifem.paper.structures import cantilever_inverse_frame, wing_loads
 from jifem.placement import layout_space, make_problem, place
 from jifem.placement.layout import layout_rows
 from jifem.studies import cantilever as cstudy
 from jifem.studies import wing as wstudy
 from jifem.studies.table1 import table1
+from jifem.uncertainty import perturbation as pert
 
 
 class PaperConfig(NamedTuple):

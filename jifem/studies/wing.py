@@ -2,7 +2,7 @@
 simulated frame.
 
 The paper's frame had thin plates besides its two spars and is stiffer than the bare two-tube
-frame simulated here (:func:`jifem.forward.wing_frame`: main spar R = 13, rear spar R = 11.5,
+frame simulated here (:func:`jifem.paper.wing_frame`: main spar R = 13, rear spar R = 11.5,
 t = 1.5, 2 m, ribs at the three section boundaries); its test data are not available. So our
 deflections are larger than Table 8's and the numbers compare iFEM with OUR forward model, not
 with the paper's NDI measurements.
@@ -22,15 +22,15 @@ import numpy as np
 
 from jifem import paper
 from jifem._typing import Array
-from jifem.forward.builders import Wing, wing_frame, wing_loads
 from jifem.forward.member_chain import member_chain
 from jifem.forward.recovery import Chain, chain_state
 from jifem.forward.solve import ForwardModel, build_model, solve
 from jifem.frame import Frame, member_axes
-from jifem.inverse import SOLVES, WingInverse, build_operator, wing_inverse_frame
+from jifem.inverse import SOLVES, build_operator
+from jifem.paper.structures import Wing, WingInverse, wing_frame, wing_inverse_frame, wing_loads
 from jifem.sensors import Sites, make_sites
-from jifem import perturbation as pert
-from jifem.montecarlo import MonteCarloSetup, draw_outputs, nominal_outputs
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty.sampling import MonteCarloSetup, draw_outputs, nominal_outputs
 
 #: Load steps of Table 8: (kind, label, kg).
 ROMAN = ("i", "ii", "iii", "iv", "v", "vi")
@@ -82,7 +82,7 @@ def section_sites(pattern: str, frame: Frame) -> tuple[Sites, str]:
 
 def wing_sites(pattern: str, inverse: WingInverse) -> tuple[Sites, str]:
     """The gratings of a Table 1 pattern repeated on every section of the wing's main spar
-    (:func:`section_sites` on ``inverse.frame``, from :func:`jifem.inverse.wing_inverse_frame`)."""
+    (:func:`section_sites` on ``inverse.frame``, from :func:`jifem.paper.wing_inverse_frame`)."""
     return section_sites(pattern, inverse.frame)
 
 
@@ -166,7 +166,7 @@ def wing_setup(study: WingStudy, solution, name: str, reference: Array,
       solves: solve names, in output order.
 
     Returns:
-      :class:`~jifem.montecarlo.MonteCarloSetup` with n_out = len(solves) * n_eval * 3.
+      :class:`~jifem.uncertainty.sampling.MonteCarloSetup` with n_out = len(solves) * n_eval * 3.
     """
     sites, _ = study.sites[name]
     lengths = jnp.asarray(member_axes(study.inverse.frame)[0])

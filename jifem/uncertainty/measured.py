@@ -1,7 +1,7 @@
 """Uncertainty of a reconstruction from measured strains (``jifem sense --uncertainty``).
 
 With measured strains there is no forward model to tell how the strain changes when a grating
-sits elsewhere than assumed. The error model of :mod:`jifem.error_model` (first order, the
+sits elsewhere than assumed. The error model of :mod:`jifem.uncertainty.moments` (first order, the
 readings independent) is evaluated with what the data give:
 
 - eps_i: the measured strain of grating i (the noise term eps_i^2 sigma_n^2, mm/mm);
@@ -19,8 +19,8 @@ second-order (Hessian) terms are kept, so the standard deviation is first order 
 misplacement (docs/inverse.md).
 
 The standard deviation of output k is then sqrt(sum_i G_ki^2 v_i), v_i = J_i S_d J_i^T (1 +
-sigma_n^2) + eps_i^2 sigma_n^2 (:func:`jifem.error_model.reading_moments`), S_d = diag(a^2)/3
-with a = (dx_over_L L_member mm, dtheta, dbeta) (:func:`jifem.error_model.half_widths`).
+sigma_n^2) + eps_i^2 sigma_n^2 (:func:`jifem.uncertainty.moments.reading_moments`), S_d = diag(a^2)/3
+with a = (dx_over_L L_member mm, dtheta, dbeta) (:func:`jifem.uncertainty.moments.half_widths`).
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem import error_model
+from jifem.uncertainty import moments as error_model
 from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_axes, member_properties
 from jifem.inverse.plan import InversePlan
-from jifem.perturbation import Perturbation
+from jifem.uncertainty.perturbation import Perturbation
 from jifem.section_fits import basis, fit_operator, shear_ratios, sites_matrix
 from jifem.sensors import Sites, strain_row
 
@@ -99,7 +99,7 @@ def _jac(row, x, theta, beta, g, P):
 def site_lengths(frame: Frame, sites: Sites, pieces=None) -> np.ndarray:
     """(n_sites,) length of the member that carries each grating, or of its piece where the
     member is cut at joints (``pieces``: per member (0, joints..., L), mm,
-    :func:`jifem.inverse.model_forward.model_pieces`), mm: what dx is a fraction of."""
+    :func:`jifem.io.model_forward.model_pieces`), mm: what dx is a fraction of."""
     m = np.asarray(sites.member, int)
     if pieces is None:
         return np.asarray(member_axes(frame, np)[0])[m]
@@ -118,7 +118,7 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
     Args:
       G: (n_out, n_sites) operator. K: (n_sites, 3, n_sites) (:func:`strain_jacobian_map`).
       strains: (..., n_sites) measured strains, mm/mm (one row per sample).
-      widths: (n_sites, 3) half-widths of the misplacement (:func:`jifem.error_model.half_widths`
+      widths: (n_sites, 3) half-widths of the misplacement (:func:`jifem.uncertainty.moments.half_widths`
         with :func:`site_lengths`).
       perturbation: noise (and gauge, drift) parameters.
       uncertainty: "full" (misplacement and noise, first order) or "noise" (noise alone: the

@@ -3,7 +3,7 @@
 A grating at nominal site s_i = (x_i, theta_i, beta_i) reads eps_i(s_i + d_i) (1 + n_i) where
 d_i = (dx, dtheta, dbeta) is uniform on [-a, a] per component (variance a^2 / 3: a_x =
 ``dx_over_L`` L mm, a_theta = ``dtheta``, a_beta = ``dbeta`` rad) and n_i is the Gaussian strain
-noise (sigma_n = ``noise_3sigma`` / 3), as in :mod:`jifem.perturbation`. The solver maps the
+noise (sigma_n = ``noise_3sigma`` / 3), as in :mod:`jifem.uncertainty.perturbation`. The solver maps the
 readings through the operator G of the NOMINAL layout, u = G eps. With J_i = d eps_i / d s and
 H_i = d^2 eps_i / d s^2 (the site Jacobian and Hessian of the forward strain, ``jax.jacfwd``),
 
@@ -28,7 +28,7 @@ Use: :func:`site_sensitivities` (eps, J, H of any per-site strain function), the
 :func:`abs_quantile` or :func:`folded_mean`. For a reconstruction with measured strains pass the
 measured eps; with ``order=0`` (noise alone) J and H are not used. For the standard deviations
 alone of many outputs (no covariance matrix): :func:`reading_moments` then
-:func:`output_variances` (``jifem sense --uncertainty``, :mod:`jifem.inverse.uncertainty`).
+:func:`output_variances` (``jifem sense --uncertainty``, :mod:`jifem.uncertainty.measured`).
 docs/placement.md has the validation against the Monte Carlo.
 """
 
@@ -42,7 +42,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.perturbation import Perturbation
+from jifem.forward.recovery import site_strains_on_chain
+from jifem.uncertainty.perturbation import Perturbation
+from jifem.uncertainty.sampling import MonteCarloSetup
 
 #: Fourth cumulant of U[-1, 1] (variance 1/3): m4 - 3 m2^2 = 1/5 - 1/3.
 KAPPA4_UNIFORM = -2.0 / 15.0
@@ -54,7 +56,7 @@ BISECTION_STEPS = 60
 QUADRATURE_NODES = (4, 3, 3)
 #: Skewness is clipped to this magnitude in the Edgeworth CDF.
 MAX_SKEWNESS = 0.5
-#: Error-model methods of :func:`moments` (and :func:`jifem.montecarlo.setup_moments`).
+#: Error-model methods of :func:`moments` (and :func:`setup_moments`).
 METHODS = ("quadrature", "taylor")
 
 StrainFn = Callable[[Array, Array, Array], Array]  # (x mm, theta rad, beta rad) -> strain
@@ -188,7 +190,7 @@ def output_moments(G: ArrayLike, sens: SiteSensitivity, widths: ArrayLike,
       sens: :class:`SiteSensitivity` at the nominal sites (measured strains in ``eps`` for a
         reconstruction).
       widths: (n_sites, 3) half-widths (:func:`half_widths`).
-      perturbation: :class:`~jifem.perturbation.Perturbation` (noise, gauge, drift).
+      perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation` (noise, gauge, drift).
       reference: (n_out,) true outputs (None: the error is taken about G eps, bias = the
         second-order shift only).
       order: 0: noise terms only (no misplacement); 1: first order; 2: with the second-order mean
@@ -296,6 +298,24 @@ def moments(strain_fn: StrainFn, G: ArrayLike, x: ArrayLike, theta: ArrayLike, b
         return quadrature_moments(strain_fn, G, x, theta, beta, widths, perturbation, reference)
     sens = site_sensitivities(strain_fn, x, theta, beta)
     return output_moments(G, sens, widths, perturbation, reference, order)
+
+
+def setup_moments(setup: MonteCarloSetup, perturbation: Perturbation,
+                  method: str = "quadrature", order: int = 2) -> Moments:
+    """Analytic twin of :func:`~jifem.uncertainty.sampling.draw_outputs`: mean, covariance and
+    cumulants of the output errors (:func:`moments`; no draws).
+
+    Args:
+      setup: :class:`~jifem.uncertainty.sampling.MonteCarloSetup`.
+      perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation`.
+      method: "quadrature" or "taylor"; order: of the Taylor model (1 or 2).
+    """
+    def strain(x, t, b):
+        return site_strains_on_chain(setup.model, setup.solution, setup.chain, x, t, b)
+
+    widths = half_widths(perturbation, setup.length, setup.s.shape[0])
+    return moments(strain, setup.G, setup.s, setup.theta, setup.beta, widths, perturbation,
+                   setup.reference, method, order)
 
 
 def _abs_cdf(q, mean, std, skew, exkurt):

@@ -10,7 +10,7 @@ vmappable over load cases, differentiable in the layout and the operator);
 split over the processes when there are several (:mod:`jifem.distributed`).
 
 The perturbation model (standardised draws, how they act on sites and strains) is
-:mod:`jifem.perturbation`'s; this module only wires it to a forward solution and an operator.
+:mod:`jifem.uncertainty.perturbation`'s; this module only wires it to a forward solution and an operator.
 """
 
 from __future__ import annotations
@@ -21,8 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from jifem import distributed
-from jifem import error_model
-from jifem import perturbation as pert
+from jifem.uncertainty import perturbation as pert
 from jifem._typing import Array
 from jifem.forward.recovery import Chain, site_strains_on_chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
@@ -72,12 +71,12 @@ def _nominal_sites(setup: MonteCarloSetup) -> Sites:
 
 def measured_strains(draws: pert.Draws, setup: MonteCarloSetup,
                      perturbation: pert.Perturbation) -> Array:
-    """Strains the perturbed measurements give (:mod:`jifem.perturbation`'s model).
+    """Strains the perturbed measurements give (:mod:`jifem.uncertainty.perturbation`'s model).
 
     Args:
-      draws: standardised draws (:func:`jifem.perturbation.draw`), leading axis (n_draws,).
+      draws: standardised draws (:func:`jifem.uncertainty.perturbation.draw`), leading axis (n_draws,).
       setup: :class:`MonteCarloSetup`.
-      perturbation: :class:`jifem.perturbation.Perturbation`.
+      perturbation: :class:`jifem.uncertainty.perturbation.Perturbation`.
 
     Returns:
       (n_draws, n_sites) measured strains, mm/mm: exact (forward fields, thin-wall shear flow)
@@ -95,7 +94,7 @@ def outputs(draws: pert.Draws, setup: MonteCarloSetup, perturbation: pert.Pertur
     Args:
       draws: standardised draws, leading axis (n_draws,), columns in ``setup``'s site order.
       setup: :class:`MonteCarloSetup` (its sites may be traced: differentiable in them).
-      perturbation: :class:`jifem.perturbation.Perturbation`.
+      perturbation: :class:`jifem.uncertainty.perturbation.Perturbation`.
 
     Returns:
       (n_draws, n_out) outputs of each draw (mm, rad); subtract ``setup.reference`` for errors.
@@ -108,14 +107,14 @@ def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturba
                  n_draws: int) -> Array:
     """Outputs of ``n_draws`` perturbed measurements through the fixed operator.
 
-    Draw i uses key i of ``jax.random.split(key, n_draws)`` (as :func:`jifem.perturbation.draw`).
+    Draw i uses key i of ``jax.random.split(key, n_draws)`` (as :func:`jifem.uncertainty.perturbation.draw`).
     With several processes (:mod:`jifem.distributed`) each evaluates its own block of the draws
     and the outputs are gathered; alone, or traced, it is one jitted vmap over all the draws.
 
     Args:
       key: PRNG key.
       setup: :class:`MonteCarloSetup`.
-      perturbation: :class:`jifem.perturbation.Perturbation` (a pytree of scalars).
+      perturbation: :class:`jifem.uncertainty.perturbation.Perturbation` (a pytree of scalars).
       n_draws: number of draws (a Python int).
 
     Returns:
@@ -149,7 +148,7 @@ def keyed_outputs(keys: Array, setup: MonteCarloSetup, perturbation: pert.Pertur
     Args:
       keys: (n,) PRNG keys, one per draw (:func:`draw_keys`).
       setup: :class:`MonteCarloSetup`.
-      perturbation: :class:`jifem.perturbation.Perturbation`.
+      perturbation: :class:`jifem.uncertainty.perturbation.Perturbation`.
 
     Returns:
       (n, n_out) outputs G eps (mm, rad).
@@ -162,21 +161,3 @@ def keyed_outputs(keys: Array, setup: MonteCarloSetup, perturbation: pert.Pertur
 def nominal_outputs(setup: MonteCarloSetup) -> Array:
     """Noise-free outputs G eps(nominal sites); (n_out,)."""
     return setup.G @ nominal_strains(setup)
-
-
-def setup_moments(setup: MonteCarloSetup, perturbation: pert.Perturbation,
-                  method: str = "quadrature", order: int = 2) -> error_model.Moments:
-    """Analytic twin of :func:`draw_outputs`: mean, covariance and cumulants of the output errors
-    (:func:`jifem.error_model.moments`; no draws).
-
-    Args:
-      setup: :class:`MonteCarloSetup`.
-      perturbation: :class:`jifem.perturbation.Perturbation`.
-      method: "quadrature" or "taylor"; order: of the Taylor model (1 or 2).
-    """
-    def strain(x, t, b):
-        return site_strains_on_chain(setup.model, setup.solution, setup.chain, x, t, b)
-
-    widths = error_model.half_widths(perturbation, setup.length, setup.s.shape[0])
-    return error_model.moments(strain, setup.G, setup.s, setup.theta, setup.beta, widths,
-                               perturbation, setup.reference, method, order)
