@@ -3,8 +3,8 @@ Monte-Carlo draws.
 
 - ``swarms``: ``jifem.optim.pso_run_swarms`` of S swarms (the paper's gap, end form, 6 gratings,
   all 6 tilt choices, LAPACK eig), split S/2 + S/2 over 2 processes and gathered.
-- ``draws``: ``jifem.uncertainty.sampling.draw_outputs`` of D draws on the cantilever (C3, load A), split
-  D/2 + D/2 and gathered.
+- ``draws``: ``jifem.uncertainty.sampling.draw_outputs`` of D draws on the cantilever (C3,
+  load A), split D/2 + D/2 and gathered.
 
 ``--size tiny`` (the smoke test) runs only the draws, small ones: every run is mostly start-up
 and compilation. Each configuration is run ``--repeats`` times as fresh processes on 127.0.0.1 (one process, or
@@ -59,9 +59,9 @@ def _work(kind: str, cfg: dict):
                 f"{cfg['swarms']} swarms x {P} particles x {N} iterations, end-form gap (lapack)")
     from jifem import paper  # noqa: PLC0415
     from jifem.paper.reference import cantilever_reference  # noqa: PLC0415
-    from jifem.uncertainty.sampling import draw_outputs  # noqa: PLC0415
-    from jifem.uncertainty.perturbation import Perturbation  # noqa: PLC0415
     from jifem.studies.cantilever import cantilever_setup  # noqa: PLC0415
+    from jifem.uncertainty.perturbation import Perturbation  # noqa: PLC0415
+    from jifem.uncertainty.sampling import draw_outputs  # noqa: PLC0415
 
     elements = 10 if cfg["draws"] < 1000 else 40
     setup = cantilever_setup(cantilever_reference(elements, cases=("A",)), "A",

@@ -100,10 +100,10 @@ def main(argv=None) -> int:
     jax = C.setup_jax()
 
     from jifem import paper  # noqa: PLC0415
-    from jifem.uncertainty.perturbation import Perturbation, draw as jifem_draw  # noqa: PLC0415
-    from jifem.uncertainty.sampling import draw_outputs  # noqa: PLC0415
     from jifem.paper.reference import cantilever_reference  # noqa: PLC0415
     from jifem.studies.cantilever import cantilever_setup  # noqa: PLC0415
+    from jifem.uncertainty.perturbation import Perturbation, draw as jifem_draw  # noqa: PLC0415
+    from jifem.uncertainty.sampling import draw_outputs  # noqa: PLC0415
 
     cfg = SIZES[args.size]
     repeats = args.repeats or cfg["repeats"]

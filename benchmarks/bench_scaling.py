@@ -71,9 +71,9 @@ def main(argv=None) -> int:
     from jifem import paper  # noqa: PLC0415
     from jifem.forward import (assemble_loads, assemble_stiffness, build_model,  # noqa: PLC0415
                                solve)
-    from jifem.paper import cantilever_loads, paper_cantilever  # noqa: PLC0415
-    from jifem.inverse import build_operator  # noqa: PLC0415
     from jifem.frame import free_dofs  # noqa: PLC0415
+    from jifem.inverse import build_operator  # noqa: PLC0415
+    from jifem.paper import cantilever_loads, paper_cantilever  # noqa: PLC0415
     from jifem.sensors import make_sites  # noqa: PLC0415
 
     cfg = SIZES[args.size]

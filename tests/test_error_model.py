@@ -1,4 +1,5 @@
-"""Analytic error model (jifem.uncertainty.moments) against the Monte Carlo, and the per-entry criteria."""
+"""Analytic error model (jifem.uncertainty.moments) against the Monte Carlo, and the per-entry
+criteria."""
 
 import jax
 import jax.numpy as jnp
@@ -6,16 +7,16 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from jifem.uncertainty import moments as em
-from jifem.uncertainty import sampling as mc
 from jifem import paper
-from jifem.uncertainty import perturbation as pert
 from jifem.placement import entry_criterion as ec
 from jifem.placement import layout as lay
 from jifem.placement import registry
 from jifem.placement import robust_criterion as rc
 from jifem.placement.robust_search import place_robust
 from jifem.studies import cantilever as study
+from jifem.uncertainty import moments as em
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty import sampling as mc
 
 N_ELEMENTS = 40  # same total loads as the paper's 200 (quick)
 

@@ -10,13 +10,13 @@ import jax
 import numpy as np
 import pytest
 
-from jifem.uncertainty import perturbation as pert
 from jifem.cli import main
 from jifem.io.model_file import load_model
 from jifem.io.model_forward import model_pieces
-from jifem.uncertainty.measured import site_lengths
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_setup as fs
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty.measured import site_lengths
 
 HEAD = """
 [material]

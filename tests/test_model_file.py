@@ -230,8 +230,8 @@ def test_float32_is_warned_about_naming_enable_x64():
 
 
 def test_a_model_file_round_trips_with_its_forward_frame_and_loads(tmp_path):
-    from jifem.io.model_writer import write_model
     from jifem.io.model_forward import model_pieces
+    from jifem.io.model_writer import write_model
     wing = ROOT / "examples" / "wing-frame" / "model.toml"
     spar = ROOT / "examples" / "wing-frame" / "model-spar.toml"  # one member cut at 2 joints
     for src in (wing, spar, MODEL):

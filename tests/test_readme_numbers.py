@@ -23,8 +23,8 @@ from conftest import numpy_end_form_map, numpy_gap
 
 from jifem import paper
 from jifem.cli import main
-from jifem.paper.reference import cantilever_reference
 from jifem.frame import DOF_NAMES
+from jifem.paper.reference import cantilever_reference
 from jifem.studies import cantilever as cstudy
 from jifem.studies import wing
 

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from jifem import paper
-from jifem.uncertainty import perturbation as pert
 from jifem.cli import main
-from jifem.paper import cantilever_inverse_frame, cantilever_reference
 from jifem.frame import DOF_NAMES
 from jifem.inverse import build_operator
 from jifem.io.layout_file import read_layout_file
-from jifem.uncertainty import sampling as mc
+from jifem.paper import cantilever_inverse_frame, cantilever_reference
 from jifem.studies import cantilever as study
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty import sampling as mc
 
 jax.config.update("jax_enable_x64", True)
 

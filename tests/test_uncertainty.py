@@ -12,16 +12,16 @@ import numpy as np
 import pytest
 
 from jifem import paper
-from jifem.uncertainty import moments as error_model
-from jifem.uncertainty import perturbation as pert
-from jifem.paper.reference import cantilever_reference
+from jifem.inverse.plan import make_plan
 from jifem.io import load_model, model_operator
 from jifem.io.strain_csv import sample_std, sense
-from jifem.inverse.plan import make_plan
-from jifem.uncertainty.measured import measured_std, site_lengths, strain_jacobian_map
-from jifem.uncertainty.moments import setup_moments
+from jifem.paper.reference import cantilever_reference
 from jifem.studies.cantilever import (cantilever_setup, layout_strains, reconstruct_tip,
                                       run_robustness, setup_std)
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty.measured import measured_std, site_lengths, strain_jacobian_map
+from jifem.uncertainty.moments import setup_moments
 
 #: A small forward mesh: the model and the Monte Carlo see the same one.
 N_ELEMENTS = 20
@@ -169,8 +169,8 @@ def test_sense_std_columns_only_with_the_flag(tmp_path, which, capsys):
 
 def test_reconstruct_json_and_text_show_std(ref, capsys, monkeypatch):
     """--json has "std" by dof (left out with --uncertainty none); the text has its column."""
-    import jifem.studies.cantilever as cstudy
     from jifem.cli import main
+    import jifem.studies.cantilever as cstudy
     monkeypatch.setattr(cstudy, "cantilever_reference", lambda n, cases=None: ref)
     assert main(["reconstruct", "--case", "A", "--layout", "C4", "--json", "--uncertainty",
                  "noise"]) == 0

@@ -12,10 +12,10 @@ enable_x64()
 import numpy as np  # noqa: E402
 
 from jifem.forward import build_model, locate_sites, site_strains, solve  # noqa: E402
-from jifem.paper import cantilever_inverse_frame, cantilever_loads, paper_cantilever  # noqa: E402
 from jifem.forward.assembly import Loads  # noqa: E402
 from jifem.frame import DOF_NAMES  # noqa: E402
 from jifem.io.strain_csv import load_model  # noqa: E402
+from jifem.paper import cantilever_inverse_frame, cantilever_loads, paper_cantilever  # noqa: E402
 
 here = pathlib.Path(__file__).parent
 model = load_model(here / "model.toml")

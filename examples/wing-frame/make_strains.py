@@ -18,8 +18,8 @@ import numpy as np  # noqa: E402
 from jifem.forward import build_model, locate_sites, site_strains, solve  # noqa: E402
 from jifem.forward.member_chain import member_chain  # noqa: E402
 from jifem.forward.recovery import chain_state  # noqa: E402
-from jifem.io.strain_csv import load_model  # noqa: E402
 from jifem.io.model_forward import model_forward  # noqa: E402
+from jifem.io.strain_csv import load_model  # noqa: E402
 
 here = pathlib.Path(__file__).parent
 model = load_model(here / "model.toml")

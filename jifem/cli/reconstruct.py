@@ -10,8 +10,8 @@ from jifem import paper
 from jifem.cli._common import format_table, json_units, print_json
 from jifem.frame import DOF_NAMES
 from jifem.inverse import SOLVES
-from jifem.uncertainty.measured import UNCERTAINTIES
 from jifem.studies.cantilever import reconstruct_tip
+from jifem.uncertainty.measured import UNCERTAINTIES
 
 
 def register(sub) -> None:

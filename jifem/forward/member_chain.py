@@ -2,8 +2,8 @@
 fine members of every inverse (coarse) member, in coarse member order.
 
 A grating on coarse member m at x (mm) then sits at s = ``offsets[m] + x`` along the chain, the
-position the Monte-Carlo chain (:mod:`jifem.uncertainty.sampling`) reads the forward fields at. For a
-straight spar split into sections (the wing) the chain is the spar, root to tip; for one member
+position the Monte-Carlo chain (:mod:`jifem.uncertainty.sampling`) reads the forward fields
+at. For a straight spar split into sections (the wing) the chain is the spar, root to tip; for one member
 it is the cantilever. A position moved past a coarse member's end continues on the chain's next
 piece: along a continuous spar that is the same spar; between unconnected members it is not, so
 keep the axial bounds plus the misplacement inside the members (the default bounds, 0.2 L to

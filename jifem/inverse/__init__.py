@@ -1,4 +1,5 @@
-"""Inverse frame elements, assembly and the real-time strain-to-shape operator G (docs/reference.md section 6).
+"""Inverse frame elements, assembly and the real-time strain-to-shape operator G
+(docs/reference.md section 6).
 
 The model and strain files of `jifem sense` are :mod:`jifem.io`'s; the paper's inverse frames
 :mod:`jifem.paper`'s.

@@ -23,7 +23,7 @@ from jifem.inverse.operator import build_operator
 from jifem.inverse.plan import SOLVES, SOURCES, InverseOperator
 from jifem.io.model_forward import DEFAULT_ELEMENTS, ForwardSpec, LoadCase
 from jifem.io.schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED,
-                                        SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
+                             SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
 from jifem.materials import isotropic
 from jifem.sections import solid_circle, tube
 from jifem.sensors import Sites, make_sites

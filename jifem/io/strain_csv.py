@@ -29,16 +29,16 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jifem.inverse.plan import make_plan
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
-                                      output_columns)
+                                 output_columns)
 from jifem.io.model_forward import model_pieces
 from jifem.io.schema import UNITS
-from jifem.inverse.plan import make_plan
-from jifem.uncertainty.measured import (check_uncertainty, measured_std, site_lengths,
-                                       strain_jacobian_map)
-from jifem.uncertainty import moments as error_model
-from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.sensors import wavelength_to_strain
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty.measured import (check_uncertainty, measured_std, site_lengths,
+                                        strain_jacobian_map)
+from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
 DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}

@@ -8,12 +8,12 @@ meshes and inverse frames; :mod:`jifem.paper.reference` the cantilever's forward
 
 from jifem.paper.constants import GRAVITY as GRAVITY
 from jifem.paper.constants import K2 as K2
+from jifem.paper.constants import LAYOUTS as LAYOUTS
 from jifem.paper.constants import LAYOUT_FORM as LAYOUT_FORM
 from jifem.paper.constants import LAYOUT_ORDER as LAYOUT_ORDER
-from jifem.paper.constants import LAYOUTS as LAYOUTS
 from jifem.paper.constants import LENGTH as LENGTH
-from jifem.paper.constants import LOAD_CASE_NAMES as LOAD_CASE_NAMES
 from jifem.paper.constants import LOAD_CASES as LOAD_CASES
+from jifem.paper.constants import LOAD_CASE_NAMES as LOAD_CASE_NAMES
 from jifem.paper.constants import N_ELEMENTS as N_ELEMENTS
 from jifem.paper.constants import PAPER_GAP as PAPER_GAP
 from jifem.paper.constants import PAPER_IFEM as PAPER_IFEM
@@ -31,6 +31,8 @@ from jifem.paper.constants import YOUNG as YOUNG
 from jifem.paper.constants import layout_sites as layout_sites
 from jifem.paper.constants import material as material
 from jifem.paper.constants import section as section
+from jifem.paper.reference import CantileverReference as CantileverReference
+from jifem.paper.reference import cantilever_reference as cantilever_reference
 from jifem.paper.structures import Wing as Wing
 from jifem.paper.structures import WingInverse as WingInverse
 from jifem.paper.structures import cantilever_inverse_frame as cantilever_inverse_frame
@@ -39,5 +41,3 @@ from jifem.paper.structures import paper_cantilever as paper_cantilever
 from jifem.paper.structures import wing_frame as wing_frame
 from jifem.paper.structures import wing_inverse_frame as wing_inverse_frame
 from jifem.paper.structures import wing_loads as wing_loads
-from jifem.paper.reference import CantileverReference as CantileverReference
-from jifem.paper.reference import cantilever_reference as cantilever_reference

@@ -8,7 +8,8 @@
 - :mod:`~jifem.studies.suite`: every study at once, as typed results (what ``jifem paper`` reports).
 
 Each study is a set of pure functions over prebuilt, fixed-shape setups (NamedTuples of arrays), so
-that one jit covers every draw. The Monte-Carlo machinery itself is :mod:`jifem.uncertainty.sampling`'s.
+that one jit covers every draw. The Monte-Carlo machinery itself is
+:mod:`jifem.uncertainty.sampling`'s.
 """
 
 from jifem.studies import cantilever as cantilever

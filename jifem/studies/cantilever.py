@@ -404,11 +404,12 @@ def setup_std(setup: MonteCarloSetup, perturbation=None, uncertainty: str = "ful
     """Standard deviation of each output of a reconstruction under the perturbation model.
 
     The outputs are u = G eps of the readings eps of perturbed gratings
-    (:mod:`jifem.uncertainty.perturbation`, through the FIXED nominal operator ``setup.G``), with the forward
-    model's strain at any site as the strain function of :mod:`jifem.uncertainty.moments`:
+    (:mod:`jifem.uncertainty.perturbation`, through the FIXED nominal operator ``setup.G``), with
+    the forward model's strain at any site as the strain function of
+    :mod:`jifem.uncertainty.moments`:
 
-    - "full": misplacement and noise by :func:`jifem.uncertainty.moments.quadrature_moments` (per-site
-      Gauss-Legendre expectations of the exact forward strain over the misplacement box). Not
+    - "full": misplacement and noise by :func:`jifem.uncertainty.moments.quadrature_moments`
+      (per-site Gauss-Legendre expectations of the exact forward strain over the misplacement box). Not
       the first-order (Taylor) model: under the nodal loads B and C the shear force is a
       staircase, whose slope within an element is zero but over +-33 mm is not, and the Taylor
       standard deviation of the tip v and w is 20-25 % low there (docs/placement.md).

@@ -10,10 +10,10 @@ import time
 import jax
 import numpy as np
 
-from jifem.uncertainty import perturbation as pert
-from jifem.uncertainty.sampling import QUANTILE
 from jifem.placement import frame_criterion as fc
 from jifem.placement import frame_setup as fs
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty.sampling import QUANTILE
 
 DOFS = fc.DOFS
 

@@ -7,6 +7,20 @@ its analytic moments, and the standard deviations of a reconstruction from measu
 :mod:`~jifem.uncertainty.measured` (``jifem sense --uncertainty``).
 """
 
+from jifem.uncertainty.measured import UNCERTAINTIES as UNCERTAINTIES
+from jifem.uncertainty.measured import check_uncertainty as check_uncertainty
+from jifem.uncertainty.measured import measured_std as measured_std
+from jifem.uncertainty.measured import strain_jacobian_map as strain_jacobian_map
+from jifem.uncertainty.moments import Moments as Moments
+from jifem.uncertainty.moments import SiteSensitivity as SiteSensitivity
+from jifem.uncertainty.moments import abs_quantile as abs_quantile
+from jifem.uncertainty.moments import entry_quantiles as entry_quantiles
+from jifem.uncertainty.moments import folded_mean as folded_mean
+from jifem.uncertainty.moments import half_widths as half_widths
+from jifem.uncertainty.moments import output_moments as output_moments
+from jifem.uncertainty.moments import quadrature_moments as quadrature_moments
+from jifem.uncertainty.moments import setup_moments as setup_moments
+from jifem.uncertainty.moments import site_sensitivities as site_sensitivities
 from jifem.uncertainty.perturbation import NO_PERTURBATION as NO_PERTURBATION
 from jifem.uncertainty.perturbation import Draws as Draws
 from jifem.uncertainty.perturbation import Perturbation as Perturbation
@@ -19,17 +33,3 @@ from jifem.uncertainty.sampling import MonteCarloSetup as MonteCarloSetup
 from jifem.uncertainty.sampling import draw_outputs as draw_outputs
 from jifem.uncertainty.sampling import nominal_outputs as nominal_outputs
 from jifem.uncertainty.sampling import outputs as outputs
-from jifem.uncertainty.moments import Moments as Moments
-from jifem.uncertainty.moments import SiteSensitivity as SiteSensitivity
-from jifem.uncertainty.moments import abs_quantile as abs_quantile
-from jifem.uncertainty.moments import entry_quantiles as entry_quantiles
-from jifem.uncertainty.moments import folded_mean as folded_mean
-from jifem.uncertainty.moments import half_widths as half_widths
-from jifem.uncertainty.moments import output_moments as output_moments
-from jifem.uncertainty.moments import quadrature_moments as quadrature_moments
-from jifem.uncertainty.moments import setup_moments as setup_moments
-from jifem.uncertainty.moments import site_sensitivities as site_sensitivities
-from jifem.uncertainty.measured import UNCERTAINTIES as UNCERTAINTIES
-from jifem.uncertainty.measured import check_uncertainty as check_uncertainty
-from jifem.uncertainty.measured import measured_std as measured_std
-from jifem.uncertainty.measured import strain_jacobian_map as strain_jacobian_map

@@ -19,8 +19,9 @@ second-order (Hessian) terms are kept, so the standard deviation is first order 
 misplacement (docs/inverse.md).
 
 The standard deviation of output k is then sqrt(sum_i G_ki^2 v_i), v_i = J_i S_d J_i^T (1 +
-sigma_n^2) + eps_i^2 sigma_n^2 (:func:`jifem.uncertainty.moments.reading_moments`), S_d = diag(a^2)/3
-with a = (dx_over_L L_member mm, dtheta, dbeta) (:func:`jifem.uncertainty.moments.half_widths`).
+sigma_n^2) + eps_i^2 sigma_n^2 (:func:`jifem.uncertainty.moments.reading_moments`),
+S_d = diag(a^2)/3 with a = (dx_over_L L_member mm, dtheta, dbeta)
+(:func:`jifem.uncertainty.moments.half_widths`).
 """
 
 from __future__ import annotations
@@ -29,13 +30,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem.uncertainty import moments as error_model
 from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_axes, member_properties
 from jifem.inverse.plan import InversePlan
-from jifem.uncertainty.perturbation import Perturbation
 from jifem.section_fits import basis, fit_operator, shear_ratios, sites_matrix
 from jifem.sensors import Sites, strain_row
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty.perturbation import Perturbation
 
 #: What the standard deviation covers: misplacement and noise, or the strain noise alone.
 UNCERTAINTIES = ("full", "noise")
@@ -118,8 +119,8 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
     Args:
       G: (n_out, n_sites) operator. K: (n_sites, 3, n_sites) (:func:`strain_jacobian_map`).
       strains: (..., n_sites) measured strains, mm/mm (one row per sample).
-      widths: (n_sites, 3) half-widths of the misplacement (:func:`jifem.uncertainty.moments.half_widths`
-        with :func:`site_lengths`).
+      widths: (n_sites, 3) half-widths of the misplacement
+        (:func:`jifem.uncertainty.moments.half_widths` with :func:`site_lengths`).
       perturbation: noise (and gauge, drift) parameters.
       uncertainty: "full" (misplacement and noise, first order) or "noise" (noise alone: the
         closed form sqrt(sum_i G_ki^2 eps_i^2 sigma_n^2)). A Python string (static).

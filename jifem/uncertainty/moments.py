@@ -3,8 +3,8 @@
 A grating at nominal site s_i = (x_i, theta_i, beta_i) reads eps_i(s_i + d_i) (1 + n_i) where
 d_i = (dx, dtheta, dbeta) is uniform on [-a, a] per component (variance a^2 / 3: a_x =
 ``dx_over_L`` L mm, a_theta = ``dtheta``, a_beta = ``dbeta`` rad) and n_i is the Gaussian strain
-noise (sigma_n = ``noise_3sigma`` / 3), as in :mod:`jifem.uncertainty.perturbation`. The solver maps the
-readings through the operator G of the NOMINAL layout, u = G eps. With J_i = d eps_i / d s and
+noise (sigma_n = ``noise_3sigma`` / 3), as in :mod:`jifem.uncertainty.perturbation`. The solver
+maps the readings through the operator G of the NOMINAL layout, u = G eps. With J_i = d eps_i / d s and
 H_i = d^2 eps_i / d s^2 (the site Jacobian and Hessian of the forward strain, ``jax.jacfwd``),
 
     error = (G eps(s) - u_ref) + G (J d + diag(eps) n) + G (1/2 d^T H d) + ...

@@ -10,7 +10,8 @@ vmappable over load cases, differentiable in the layout and the operator);
 split over the processes when there are several (:mod:`jifem.distributed`).
 
 The perturbation model (standardised draws, how they act on sites and strains) is
-:mod:`jifem.uncertainty.perturbation`'s; this module only wires it to a forward solution and an operator.
+:mod:`jifem.uncertainty.perturbation`'s; this module only wires it to a forward solution and an
+operator.
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ import jax
 import jax.numpy as jnp
 
 from jifem import distributed
-from jifem.uncertainty import perturbation as pert
 from jifem._typing import Array
 from jifem.forward.recovery import Chain, site_strains_on_chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
 from jifem.sensors import Sites
+from jifem.uncertainty import perturbation as pert
 
 #: Quantile of the error over the draws: reported besides the mean (Tables 5-7) and the robust
 #: placement criterion's default statistic.
@@ -74,7 +75,8 @@ def measured_strains(draws: pert.Draws, setup: MonteCarloSetup,
     """Strains the perturbed measurements give (:mod:`jifem.uncertainty.perturbation`'s model).
 
     Args:
-      draws: standardised draws (:func:`jifem.uncertainty.perturbation.draw`), leading axis (n_draws,).
+      draws: standardised draws (:func:`jifem.uncertainty.perturbation.draw`), leading axis
+        (n_draws,).
       setup: :class:`MonteCarloSetup`.
       perturbation: :class:`jifem.uncertainty.perturbation.Perturbation`.
 
@@ -107,8 +109,8 @@ def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturba
                  n_draws: int) -> Array:
     """Outputs of ``n_draws`` perturbed measurements through the fixed operator.
 
-    Draw i uses key i of ``jax.random.split(key, n_draws)`` (as :func:`jifem.uncertainty.perturbation.draw`).
-    With several processes (:mod:`jifem.distributed`) each evaluates its own block of the draws
+    Draw i uses key i of ``jax.random.split(key, n_draws)`` (as
+    :func:`jifem.uncertainty.perturbation.draw`). With several processes (:mod:`jifem.distributed`) each evaluates its own block of the draws
     and the outputs are gathered; alone, or traced, it is one jitted vmap over all the draws.
 
     Args:
