@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from jifem import paper
-from jifem.forward import cantilever_loads, paper_cantilever, wing_frame
+from jifem.paper import cantilever_loads, paper_cantilever, wing_frame
 from jifem.forward.member_chain import member_chain, subdivide
 from jifem.frame import member_axes
-from jifem.inverse import cantilever_inverse_frame, wing_inverse_frame
-from jifem import montecarlo as mc
-from jifem import perturbation as pert
+from jifem.paper import cantilever_inverse_frame, wing_inverse_frame
+from jifem.uncertainty import sampling as mc
+from jifem.uncertainty import perturbation as pert
 from jifem.inverse import cantilever_tip_operator
 from jifem.placement import criteria as fc
 from jifem.placement import problem as pr
@@ -152,7 +152,7 @@ def test_one_member_frame_gives_the_clamped_tip_operators_errors():
 
 def test_frame_ratio_is_one_at_the_baseline_and_differentiable():
     wing, inv = wing_frame(elements_per_section=4), wing_inverse_frame(n_eval=4)
-    from jifem.forward import wing_loads
+    from jifem.paper import wing_loads
     from jifem.studies.wing import _eval_points, section_sites
     prob = pr.frame_problem(inv.frame, "end", _eval_points(inv), wing.frame,
                             [wing_loads(wing, "tip", 2.0), wing_loads(wing, "distributed", 3.0)])

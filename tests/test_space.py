@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jifem.frame import member_axes
-from jifem.inverse import wing_inverse_frame
+from jifem.paper import wing_inverse_frame
 from jifem.placement import space as sp
 
 jax.config.update("jax_enable_x64", True)

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from jifem.jsonable import to_jsonable
+from jifem.io.jsonable import to_jsonable
 
 
 def json_units(**fields) -> dict:

@@ -9,7 +9,7 @@ import time
 import jax
 
 from jifem.cli._common import beta_bounds_arg, format_table, print_json, progress_printer
-from jifem.inverse.model_file import load_model
+from jifem.io.model_file import load_model
 from jifem.placement import presets
 from jifem.placement.report import place_model
 from jifem.studies.frame import DOFS, frame_robustness

@@ -42,7 +42,7 @@ from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, j
                                print_json, progress_printer)
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_place as run_frame_place
-from jifem.layout_file import resolve_layout
+from jifem.io.layout_file import resolve_layout
 from jifem.placement import registry
 from jifem.placement import presets
 from jifem.placement.criteria import robust_model

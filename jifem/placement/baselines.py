@@ -12,8 +12,8 @@ import numpy as np
 from jifem import paper
 from jifem.frame import member_axes
 from jifem.frame import Frame
-from jifem.inverse.model_forward import model_pieces
-from jifem.layout_file import read_layout_file
+from jifem.io.model_forward import model_pieces
+from jifem.io.layout_file import read_layout_file
 from jifem.placement import space as sp
 from jifem.section_fits import FORMS
 
@@ -31,7 +31,7 @@ class Structure(NamedTuple):
 
 
 def structure_of(model) -> Structure:
-    """The :class:`Structure` of a :class:`~jifem.inverse.model_file.MonitorModel` (no forward
+    """The :class:`Structure` of a :class:`~jifem.io.model_file.MonitorModel` (no forward
     solve)."""
     return Structure(inverse=model.frame, pieces=model_pieces(model), forms=tuple(model.forms))
 

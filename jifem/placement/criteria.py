@@ -6,19 +6,19 @@ default u, v, w in global axes; any of the six, rotations in rad) gets the stati
 
     RMSD_cd = sqrt(mean over the points of (reconstructed_d - forward_d)^2)   (mm or rad)
 
-over the perturbations (misplacement and strain noise, :mod:`jifem.perturbation`): its 95th
+over the perturbations (misplacement and strain noise, :mod:`jifem.uncertainty.perturbation`): its 95th
 percentile by default, or its mean, or the worst of N draws. With one point (a tube's tip) the
 RMSD is |error|, so q_cd is the paper's per-entry error statistic. The outputs are the inverse
 operator's point values (global or sequential solve,
 :func:`jifem.inverse.operator.inverse_operator`, differentiable in the sites); the chain of one
-draw is :func:`jifem.montecarlo.outputs`, the forward fields read along the
+draw is :func:`jifem.uncertainty.sampling.outputs`, the forward fields read along the
 :func:`jifem.forward.member_chain.member_chain` of the inverse frame.
 
 Two estimators: ``"montecarlo"`` (fixed draws, common random numbers; draw columns follow the
 gratings' positions along the chain, ties by theta and beta, so the estimate does not depend on
-the row order) and ``"analytic"`` (:func:`jifem.montecarlo.setup_moments`, no draws). The analytic
+the row order) and ``"analytic"`` (:func:`jifem.uncertainty.moments.setup_moments`, no draws). The analytic
 quantile of the RMSD: for one point it is the folded quantile of |error|
-(:func:`jifem.error_model.abs_quantile`; the mean: :func:`jifem.error_model.folded_mean`); for
+(:func:`jifem.uncertainty.moments.abs_quantile`; the mean: :func:`jifem.uncertainty.moments.folded_mean`); for
 several, RMSD^2 = mean(e^2) with e ~ N(b, C) is matched by a scaled chi-square (mean (b.b + tr C)
 / n, variance (2 tr C^2 + 4 b.Cb) / n^2) whose quantile is the Wilson-Hilferty one (the "mean"
 statistic then takes sqrt(E RMSD^2), an upper bound).
@@ -41,9 +41,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem import error_model
-from jifem import montecarlo as mc
-from jifem import perturbation as pert
+from jifem.uncertainty import moments
+from jifem.uncertainty import sampling as mc
+from jifem.uncertainty import perturbation as pert
 from jifem._typing import Array
 from jifem.forward.recovery import Chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
@@ -93,8 +93,8 @@ class RobustModel:
         misplacement is a fraction of the length of the piece a grating lies on).
       reference: (n_shapes, n_points, n_dofs) forward values of the dofs, mm and rad.
       load_shape: (n_loads,) int; load_scale: (n_loads,), as in the problem.
-      draws: fixed :class:`~jifem.perturbation.Draws` (n_draws, n_sites).
-      perturbation: :class:`~jifem.perturbation.Perturbation`.
+      draws: fixed :class:`~jifem.uncertainty.perturbation.Draws` (n_draws, n_sites).
+      perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation`.
       baseline: (n_loads, n_dofs) the denominators of :func:`entry_ratios` (the baseline
         layout's statistic per entry, or per dof its worst over the load cases, broadcast; or
         the RMS of the forward values over the points), or None.
@@ -247,7 +247,7 @@ def _setup(sites: Sites, fm: RobustModel, G: Array, sol, ref) -> mc.MonteCarloSe
                               length=site_piece_lengths(s, fm), G=G, reference=ref.reshape(-1))
 
 
-def _analytic_rmsd(mom: error_model.Moments, n_points: int, n_dofs: int, fm: RobustModel,
+def _analytic_rmsd(mom: moments.Moments, n_points: int, n_dofs: int, fm: RobustModel,
                    combined: bool = False) -> Array:
     """(n_dofs,) statistic of the RMSD of each dof from the output moments (outputs
     point-major); ``combined``: () of the RMS over the points of the error's norm over the
@@ -259,8 +259,8 @@ def _analytic_rmsd(mom: error_model.Moments, n_points: int, n_dofs: int, fm: Rob
     if n_points == 1 and not combined:
         var = jnp.diagonal(cov[0, :, 0, :])
         if fm.statistic == "mean":
-            return error_model.folded_mean(b[0], var)
-        return error_model.abs_quantile(b[0], var, p, mom.kappa3.reshape(1, n_dofs)[0],
+            return moments.folded_mean(b[0], var)
+        return moments.abs_quantile(b[0], var, p, mom.kappa3.reshape(1, n_dofs)[0],
                                         mom.kappa4.reshape(1, n_dofs)[0])
     if combined:
         n = n_points * n_dofs
@@ -306,7 +306,7 @@ def _analytic(sites: Sites, fm: RobustModel, combined: bool) -> tuple[Array, Arr
     G, n_pts = _point_G(op, fm)
 
     def one(sol, ref):
-        mom = mc.setup_moments(_setup(sites, fm, G, sol, ref), fm.perturbation)
+        mom = moments.setup_moments(_setup(sites, fm, G, sol, ref), fm.perturbation)
         return _analytic_rmsd(mom, n_pts, len(fm.dofs), fm, combined)
 
     stat = jax.vmap(one)(fm.solutions, fm.reference)

@@ -19,12 +19,12 @@ import numpy as np
 
 from jifem import paper
 from jifem.forward.assembly import Loads
-from jifem.forward.builders import cantilever_loads
+from jifem.paper.structures import cantilever_loads
 from jifem.forward.member_chain import member_chain
 from jifem.forward.recovery import Chain, chain_state
 from jifem.forward.solve import ForwardModel, ForwardSolution, build_model, solve_batch
 from jifem.frame import Frame, line_frame, member_axes, member_properties
-from jifem.inverse.model_forward import model_forward, model_pieces
+from jifem.io.model_forward import model_forward, model_pieces
 from jifem.materials import Material
 from jifem.sections import CrossSection
 
@@ -49,7 +49,7 @@ class PlacementProblem(NamedTuple):
       reference: (n_shapes, n_points, 6) forward u, v, w (mm) and rotations (rad) at the points,
         global axes, under each shape.
       pieces: per inverse member, its pieces' boundaries (0, joints..., L), mm
-        (:func:`jifem.inverse.model_forward.member_pieces`): the axial misplacement is a
+        (:func:`jifem.io.model_forward.member_pieces`): the axial misplacement is a
         fraction of the piece a grating lies on.
     """
 
@@ -100,7 +100,7 @@ def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_nam
       load_names: their names (default "load0", ...).
       solve: "global" or "sequential". elements: inverse elements (None: the forms' default).
       pieces: per inverse member, its pieces' boundaries (0, ..., L) in mm (default: each
-        member one piece; a model's are :func:`jifem.inverse.model_forward.model_pieces`).
+        member one piece; a model's are :func:`jifem.io.model_forward.model_pieces`).
 
     Raises:
       ValueError: no loads, no points, an inverse member with no forward chain along it, or
@@ -167,7 +167,7 @@ def tube_problem(form: str = "end", *, cases=tuple(paper.LOAD_CASES),
       cases: the paper's load case names (used when ``loads`` is None).
       n_elements: forward elements along the tube.
       section, material, length: another tube (mm, MPa, mm); the paper's load cases are
-        forces (N), applied as :func:`jifem.forward.builders.cantilever_loads` places them.
+        forces (N), applied as :func:`jifem.paper.structures.cantilever_loads` places them.
       loads: list of :class:`~jifem.forward.assembly.Loads` on the forward mesh (``n_elements``
         equal members along global X, clamped at x = 0) instead of the paper's ``cases``;
         load_names: their names.
@@ -186,7 +186,7 @@ def tube_problem(form: str = "end", *, cases=tuple(paper.LOAD_CASES),
 
 
 def model_problem(model, forms=None) -> PlacementProblem:
-    """The :class:`PlacementProblem` of a :class:`~jifem.inverse.model_file.MonitorModel`
+    """The :class:`PlacementProblem` of a :class:`~jifem.io.model_file.MonitorModel`
     (build time). ``forms`` (one per member) replaces the model's.
 
     Raises:

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem.montecarlo import QUANTILE
+from jifem.uncertainty.sampling import QUANTILE
 from jifem.placement import baselines as bl
 from jifem.placement import criteria as rc
 from jifem.placement import presets
@@ -63,7 +63,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
     """Search a model file's frame for the layout of ``n_gratings`` that beats ``baseline``.
 
     Args:
-      model: :class:`~jifem.inverse.model_file.MonitorModel` with ``[[loads]]`` and
+      model: :class:`~jifem.io.model_file.MonitorModel` with ``[[loads]]`` and
         ``[[points]]``. n_gratings: gratings over the whole frame. key: PRNG key.
       forms: the members' forms (:func:`form_candidates`).
       baseline: "paper" (C4 repeated when every member of the model is distributed, else C3),

@@ -59,7 +59,7 @@ class LayoutSpace:
       length: (n_carrying,) member lengths L, mm.
       x_segments: (n_carrying, K, 2) the axial intervals each carrying member allows, mm from
         its start: one per piece (the stretch between two joints,
-        :func:`jifem.inverse.model_forward.member_pieces`), padded with empty ones.
+        :func:`jifem.io.model_forward.member_pieces`), padded with empty ones.
       x_starts: (n_carrying, K) where each interval starts in the search coordinate: a
         member's intervals laid end to end from its first interval's lower bound (padding:
         +inf). With one piece the coordinate is x itself.
@@ -169,7 +169,7 @@ def layout_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_cou
         (``n_tilted`` is then ignored).
       beta_bounds_deg: bounds of a free angle, deg (default 0 to 90).
       pieces: per inverse member, its pieces' boundaries (0, joints..., L), mm (default: each
-        member one piece; :func:`jifem.inverse.model_forward.model_pieces`). A member cut at
+        member one piece; :func:`jifem.io.model_forward.model_pieces`). A member cut at
         joints allows the bounds on every piece: a grating keeps off the joints.
       min_spacing: minimum surface distance between two gratings of one member, mm (0: none).
 

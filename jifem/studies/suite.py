@@ -22,14 +22,15 @@ import jax
 import numpy as np
 
 from jifem import __version__, paper
-from jifem import perturbation as pert
+from jifem.uncertainty import perturbation as pert
 from jifem.config import x64_enabled
-from jifem.forward.builders import wing_loads
+from jifem.paper.structures import wing_loads
 from jifem.forward.recovery import chain_state
-from jifem.forward.reference import CantileverReference, cantilever_reference
+from jifem.paper.reference import CantileverReference, cantilever_reference
 from jifem.forward.solve import solve
 from jifem.frame import DOF_NAMES
-from jifem.inverse import build_operator, cantilever_inverse_frame
+from jifem.inverse import build_operator
+from jifem.paper.structures import cantilever_inverse_frame
 from jifem.placement import make_problem, place
 from jifem.placement.search import tube_rows
 from jifem.placement.space import tube_space
