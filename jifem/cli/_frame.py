@@ -4,6 +4,7 @@ file's whole frame (:func:`jifem.placement.search.place_robust`) and the Monte C
 
 from __future__ import annotations
 
+import sys
 import time
 
 import jax
@@ -89,7 +90,9 @@ def run_place(args) -> int:
                       report_draws=(presets.REPORT_DRAWS if args.report_draws is None
                                     else args.report_draws),
                       progress=progress_printer(sizes["iterations"], t0,
-                                                        what="best screened ratio"))
+                                                what="best screened ratio"),
+                      log=lambda line: print(f"  {line} ({time.perf_counter() - t0:.1f} s)",
+                                             file=sys.stderr, flush=True))
     rep = out.pop("_report")
     out["seconds"] = time.perf_counter() - t0
     if args.json:

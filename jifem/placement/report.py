@@ -59,7 +59,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                 free_beta: bool = False, beta_bounds_deg=(0.0, 90.0), min_spacing: float = 0.0,
                 splits: int | None = presets.FRAME_SPLITS, sizes: dict | None = None,
                 report_draws: int = presets.REPORT_DRAWS,
-                progress: Callable[[int, float], None] | None = None) -> dict:
+                progress: Callable[[int, float], None] | None = None,
+                log: Callable[[str], None] | None = None) -> dict:
     """Search a model file's frame for the layout of ``n_gratings`` that beats ``baseline``.
 
     Args:
@@ -77,7 +78,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
       sizes: the search's sizes, :data:`jifem.placement.presets.FRAME` by default (swarms,
         particles, iterations, refine, rounds, candidates, draws).
       report_draws: fresh Monte-Carlo draws of the report.
-      progress: ``progress(iterations_done, best_screened_value)``.
+      progress: ``progress(iterations_done, best_screened_value)``; log: ``log(line)`` at each
+        stage (:func:`jifem.placement.search.place_robust`).
 
     Returns:
       The ``jifem place --model --json`` object without "seconds": {"best", "layout",
@@ -127,7 +129,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                        n_particles=int(size["particles"]), n_iterations=int(size["iterations"]),
                        polish_steps=int(size["refine"]), polish_rounds=int(size["rounds"]),
                        n_candidates=int(size["candidates"]), against=against,
-                       n_spaces=splits or None, baseline_problem=pb, progress=progress)
+                       n_spaces=splits or None, baseline_problem=pb, progress=progress,
+                       log=log)
     n_rep = max(int(report_draws), 1)
     problem = res.problem
     found = summarize_rmsd(_report_draws(res.sites, problem, k_report, n_rep),

@@ -376,7 +376,8 @@ def rank_spaces(key: Array, problem: PlacementProblem, spaces, baseline: Sites |
                 n_swarms: int = 1, n_particles: int = 16, n_iterations: int = 20,
                 against: str = "entry", baseline_problem: PlacementProblem | None = None,
                 params: pso.PSOParams | None = None, model: dict | None = None,
-                problems=None) -> tuple[np.ndarray, np.ndarray, int]:
+                problems=None, log: Callable[[str], None] | None = None
+                ) -> tuple[np.ndarray, np.ndarray, int]:
     """Screen member assignments cheaply: a short PSO on the analytic worst ratio per space.
 
     Args:
@@ -400,6 +401,9 @@ def rank_spaces(key: Array, problem: PlacementProblem, spaces, baseline: Sites |
                                          None if baseline is None else sp.encode(baseline, space))
         values.append(float(np.min(screened)))
         evaluations += n_eval
+        if log is not None:
+            log(f"screened member assignment {i + 1}/{len(spaces)} (counts {list(space.counts)}, "
+                f"forms {list(problems[i].forms)}): analytic worst ratio {values[-1]:.4g}")
     values = np.asarray(values)
     return np.argsort(values, kind="stable"), values, evaluations
 
@@ -414,7 +418,7 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
                  params: pso.PSOParams | None = None, model: dict | None = None,
                  chunk: int | None = None,
                  progress: Callable[[int, float], None] | None = None,
-                 problems=None) -> RobustPlacement:
+                 problems=None, log: Callable[[str], None] | None = None) -> RobustPlacement:
     """Search the layout that minimises the worst ratio of its error statistic to
     ``baseline``'s (or, ``against="reference"``, to the forward values), over any tube or frame.
 
@@ -445,6 +449,8 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         best_screened_value)`` (the first space's swarms).
       problems: one problem per space, for spaces of different forms (default ``problem`` for
         every one): the inverse form of each member becomes one more choice of the search.
+      log: called with a line of text at each stage (the screen of each member assignment, the
+        search of each), for progress on long runs.
 
     Returns:
       :class:`RobustPlacement`.
@@ -462,11 +468,14 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         order, _, evaluations = rank_spaces(jax.random.fold_in(k_search, len(spaces)), problem,
                                             spaces, baseline, against=against, params=params,
                                             baseline_problem=baseline_problem, model=model,
-                                            problems=problems)
+                                            problems=problems, log=log)
         keep = sorted(order[:max(int(n_spaces), 1)])
         spaces, problems = [spaces[i] for i in keep], [problems[i] for i in keep]
     model = {} if model is None else dict(model)
     for i, (space, problem) in enumerate(zip(spaces, problems)):
+        if log is not None:
+            log(f"searching member assignment {i + 1}/{len(spaces)} (counts "
+                f"{list(space.counts)}, forms {list(problem.forms)})")
         member = space.site_member()
         kw = dict(baseline=baseline, against=against, baseline_problem=baseline_problem, **model)
         screen = rc.robust_model(problem, member, **kw)
