@@ -51,8 +51,10 @@ COMMANDS = {
     "place_robust_distributed": ["place", "--form", "distributed", "--sensors", "8",
                                  "--criterion", "robust", "--iterations", "30", "--draws",
                                  "1000", "--seed", "0", "--json"],
+    # The defaults of f7d4b96 as flags (--model's x bounds and forms became the search's).
     "place_model_spar": ["place", "--model", f"{WING}/model-spar.toml", "--gratings", "18",
-                         "--criterion", "robust", "--seed", "0", "--json", *SMALL_MODEL],
+                         "--criterion", "robust", "--seed", "0", "--json", "--x-bounds",
+                         "0.2,0.8", "--forms", "model", *SMALL_MODEL],
     "sense_cantilever": ("csv", ["sense", "examples/cantilever/model.toml",
                                  "examples/cantilever/strains.csv", "-o", "-",
                                  "--uncertainty"]),

@@ -37,8 +37,9 @@ def add_model_arguments(p, place: bool) -> None:
                        help="--model: total number of gratings over the frame")
         p.add_argument("--x-bounds", default=",".join(f"{v:g}" for v in presets.FRAME_X_BOUNDS),
                        help="--model: axial bounds of every member, fractions of its L, or of "
-                            "each piece of a member cut at joints (default 0.2,0.8, the "
-                            "paper's)")
+                            "each piece of a member cut at joints (default "
+                            f"{presets.FRAME_X_BOUNDS[0]:g},{presets.FRAME_X_BOUNDS[1]:g}; the "
+                            "paper's tube: 0.2,0.8)")
         p.add_argument("--against", choices=("entry", "dof"), default="entry",
                        help="--model: divide each load case's p95 RMSD of u, v, w by the "
                             "baseline's same entry (entry, default) or by the baseline's worst "

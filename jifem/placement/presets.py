@@ -32,8 +32,11 @@ FRAME = dict(swarms=2, particles=24, iterations=40, refine=40, rounds=4, candida
 #: Member assignments (over every candidate form) a frame search runs in full, the best by a
 #: short analytic screen.
 FRAME_SPLITS = 3
-#: Axial bounds of a frame's gratings, fractions of each piece (the paper's).
-FRAME_X_BOUNDS = (0.2, 0.8)
+#: Axial bounds of a frame's gratings, fractions of each piece. Wider than the paper's tube
+#: (0.2, 0.8; the tube commands keep them): on a steel tube of its own (examples/steel-tube)
+#: the paper's bounds left the chosen six gratings at 0.96-1.0 of C3 in w, these at 0.84-0.88
+#: (docs/placement.md).
+FRAME_X_BOUNDS = (0.05, 0.95)
 #: Fresh draws of a report.
 REPORT_DRAWS = 1000
 
