@@ -74,7 +74,7 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
     assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds"}
     rows = out["layout"]
     assert len(rows) == 12 and [r[0] for r in rows] == [0] * 6 + [1] * 6
-    assert all(0.2 - 1e-9 <= r[1] <= 0.8 + 1e-9 and len(r) == 4 for r in rows)
+    assert all(0.05 - 1e-9 <= r[1] <= 0.95 + 1e-9 and len(r) == 4 for r in rows)  # the default
     assert out["criteria"]["counts"] == [6, 6] and out["best"] <= 1.0 + 1e-12  # C3 is a start
     f = tmp_path / "layout.json"
     f.write_text(json.dumps(out))

@@ -156,8 +156,9 @@ def test_place_on_the_spanning_model_against_the_sections_baseline(models, tmp_p
     assert c["forms"] == ["end"] and c["counts"] == [12]
     x = np.asarray([r[1] for r in out["layout"]]) * 660.0
     assert all(r[0] == 0 for r in out["layout"])
-    # the default bounds, 0.2-0.8 of each piece: off the joint and the ends
-    assert np.all(((x >= 66 - 1e-9) & (x <= 264 + 1e-9)) | ((x >= 396 - 1e-9) & (x <= 594 + 1e-9)))
+    # the default bounds, 0.05-0.95 of each piece: off the joint and the ends
+    assert np.all(((x >= 16.5 - 1e-9) & (x <= 313.5 + 1e-9))
+                  | ((x >= 346.5 - 1e-9) & (x <= 643.5 + 1e-9)))
     other = tmp_path / "other.toml"
     other.write_text(_text(SECTIONS, 1, [(m, x, th, be) for m in (0, 1) for x, th, be in C3_ROWS]))
     assert main(["place", "--model", span, "--gratings", "12", "--criterion", "robust",
