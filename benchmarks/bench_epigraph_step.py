@@ -132,8 +132,8 @@ def main(argv=None) -> int:
         choices = jnp.zeros((B,), jnp.int32)
         state = mm.maxmin_init_jit(fixed, z, choices, lower, upper)
         periodic = jnp.asarray(lay.periodic_mask(space))
-        step = jax.jit(lambda st: mm.maxmin_step(st, fixed, choices, lower, upper,
-                                                 periodic=periodic))
+        step = jax.jit(lambda st: mm.maxmin_step(st, fixed, choices, mm.MaxMinParams(), lower,
+                                                 upper, periodic))
         c_s, t_s, _ = C.time_jax(lambda: step(state), repeats, min_time=0.2)
         rep.emit(impl="jifem-maxmin-step", part="step", form=form, batch=B, case=case,
                  median_s=t_s, compile_s=c_s, per_layout_us=1e6 * t_s / B, ratio=1.0)

@@ -96,7 +96,7 @@ def test_maxmin_climbs_the_gap_and_never_decreases():
     periodic = jnp.arange(SPACE6.n_dims) >= SPACE6.n_sensors
     prev = v0
     for _ in range(3):
-        st = mm.maxmin_continue(st, pieces, c0, lo, hi, periodic=periodic, n_steps=20)
+        st = mm.maxmin_continue(st, pieces, c0, mm.MaxMinParams(), lo, hi, periodic, n_steps=20)
         assert np.all(np.asarray(st.value) >= prev)
         prev = np.asarray(st.value)
     assert np.all(prev > v0)  # every start climbed

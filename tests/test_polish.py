@@ -55,7 +55,7 @@ def test_polish_never_returns_a_worse_value_than_its_start_on_the_gap():
     best = state.values[:, 0]
     np.testing.assert_array_less(best, v0 + 1e-12)  # the start is a vertex
     for _ in range(3):
-        state = nm.nm_continue(state, cost, c0, lo, hi, n_steps=20)
+        state = nm.nm_continue(state, cost, c0, nm.NMParams(), lo, hi, n_steps=20)
         assert np.all(np.asarray(state.values[:, 0]) <= np.asarray(best))  # never rises
         best = state.values[:, 0]
     # and the reported vertex value is the true cost there
@@ -74,14 +74,15 @@ def test_polish_threshold_stops_at_once():
     c0 = jnp.zeros(4, jnp.int32)
     start = float(jnp.min(jax.vmap(cost)(z0, c0)))
     # a threshold the starts already pass: no step at all
-    st = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0, lo, hi,
-                        nm.NMParams(threshold=start + 1.0), n_steps=200)
+    st = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0,
+                        nm.NMParams(threshold=start + 1.0), lo, hi, n_steps=200)
     assert int(st.step) == 0
     # a threshold reached on the way: stops before the step budget
-    free = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0, lo, hi, n_steps=200)
+    free = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0, nm.NMParams(), lo,
+                          hi, n_steps=200)
     target = 0.5 * (start + float(jnp.min(free.values[:, 0])))
-    st = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0, lo, hi,
-                        nm.NMParams(threshold=target), n_steps=200)
+    st = nm.nm_continue(nm.nm_init_jit(cost, z0, c0, lo, hi), cost, c0,
+                        nm.NMParams(threshold=target), lo, hi, n_steps=200)
     assert 0 < int(st.step) < 200 and float(jnp.min(st.values[:, 0])) <= target
 
 

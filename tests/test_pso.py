@@ -1,4 +1,5 @@
 """PSO contract: reproducible, monotone, NaN-safe, freeze at the threshold, vmap = loop,
+ask/tell by hand = pso_run, ask/tell under jit and vmap, a Partial objective compiled once,
 sharded = unsharded (two forced host devices, in a subprocess), LAPACK-eig guard."""
 
 import os
@@ -58,9 +59,11 @@ def test_nan_and_minus_inf_never_become_best():
 
 
 def test_all_nan_objective_keeps_inf_best():
-    st = pso.pso_init(jax.random.key(0), lambda z: jnp.nan * z[0], 4, LO, UP)
-    st = pso.pso_step(jax.random.key(1), st, lambda z: jnp.nan * z[0], pso.PSOParams(), LO, UP)
-    assert float(st.global_best_value) == np.inf
+    st = pso.pso_init(jax.random.key(0), LO, UP, 4)
+    for i in (1, 2):  # the initial evaluation, then one iteration
+        st = pso.pso_step(jax.random.key(i), st, lambda z: jnp.nan * z[0], pso.PSOParams(), LO,
+                          UP)
+    assert float(st.global_best_value) == np.inf and int(st.step) == 1
 
 
 def test_threshold_freezes_state_and_reports_iteration():
@@ -76,18 +79,20 @@ def test_threshold_freezes_state_and_reports_iteration():
 
 def test_velocity_clamp_and_reflection():
     params = pso.PSOParams(velocity_clamp=0.1, restitution=1.0)
-    st = pso.pso_init(jax.random.key(0), rastrigin, 8, LO, UP, params)
-    for i in range(5):
+    st = pso.pso_init(jax.random.key(0), LO, UP, 8, params)
+    for i in range(6):
         st = pso.pso_step(jax.random.key(i + 1), st, rastrigin, params, LO, UP)
         assert np.all(np.abs(np.asarray(st.velocity)) <= 0.1 * 4.0 + 1e-12)
 
 
 def test_chunked_scan_equals_whole_run():
     k_init, k_steps = jax.random.split(jax.random.key(5))
-    st = pso.pso_init(k_init, rastrigin, 8, LO, UP)
-    whole, h = pso.pso_scan(k_steps, st, rastrigin, pso.PSOParams(), LO, UP, 12)
-    a, h1 = pso.pso_scan(k_steps, st, rastrigin, pso.PSOParams(), LO, UP, 5)
-    b, h2 = pso.pso_scan(k_steps, a, rastrigin, pso.PSOParams(), LO, UP, 7, start=5)
+    params = pso.PSOParams()
+    st = pso.pso_init(k_init, LO, UP, 8, params)
+    st = pso.pso_tell(st, st.position, jax.vmap(rastrigin)(st.position), params)
+    whole, h = pso.pso_scan(k_steps, st, rastrigin, params, LO, UP, n_iterations=12)
+    a, h1 = pso.pso_scan(k_steps, st, rastrigin, params, LO, UP, n_iterations=5)
+    b, h2 = pso.pso_scan(k_steps, a, rastrigin, params, LO, UP, n_iterations=7, start=5)
     np.testing.assert_array_equal(whole.position, b.position)
     np.testing.assert_array_equal(h, np.concatenate([h1, h2]))
 
@@ -103,6 +108,108 @@ def test_vmap_over_swarms_equals_loop_and_chunks():
         np.testing.assert_allclose(many.state.global_best_position[s],
                                    one.state.global_best_position, rtol=1e-12, atol=0)
     np.testing.assert_array_equal(many.history, chunked.history)
+
+
+def _assert_states_equal(a, b):
+    for name, x, y in zip(pso.PSOState._fields, a, b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=name)
+
+
+@pytest.mark.parametrize("objective, threshold", [(rastrigin, -np.inf), (rastrigin, 1.5),
+                                                  (nan_half, -np.inf)])
+def test_ask_tell_by_hand_equals_pso_run(objective, threshold):
+    """init, then ask / evaluate (vmapped) / tell in a Python loop with pso_run's keys: exactly
+    pso_run's state and history (the threshold case freezes on the way).
+
+    ask, the evaluation and tell are jitted, as they are inside pso_run: op by op, without jit,
+    XLA does not fuse the velocity update's multiply-adds or the objective's sums, and the
+    results can differ from the jitted ones in the last bit.
+    """
+    params = pso.PSOParams(threshold=threshold)
+    key = jax.random.key(11)
+    res = pso.pso_run(key, objective, LO, UP, params, n_particles=8, n_iterations=15)
+    ask, tell = jax.jit(pso.pso_ask), jax.jit(pso.pso_tell)
+    evaluate = jax.jit(jax.vmap(objective))
+    k_init, k_steps = jax.random.split(key)
+    st = pso.pso_init(k_init, LO, UP, 8, params)
+    assert int(st.step) == -1 and float(st.global_best_value) == np.inf
+    x, st = ask(jax.random.key(99), st, params, LO, UP)  # a new swarm: key unused
+    np.testing.assert_array_equal(x, st.position)
+    st = tell(st, x, evaluate(x), params)
+    assert int(st.step) == 0
+    history = []
+    for i in range(15):
+        x, st = ask(jax.random.fold_in(k_steps, i), st, params, LO, UP)
+        st = tell(st, x, evaluate(x), params)
+        history.append(st.global_best_value)
+    _assert_states_equal(st, res.state)
+    np.testing.assert_array_equal(np.asarray(history), res.history)
+    if threshold > -np.inf:
+        assert int(st.step) < 15  # frozen before the end
+
+
+def test_ask_tell_jit_and_vmap_over_swarms():
+    """jit(vmap(ask)) / jit(vmap(tell)) over 3 swarms equal each swarm's unjitted loop and
+    pso_run_swarms, and each compiles once for the whole loop."""
+    params, n_particles, n_iterations = pso.PSOParams(), 6, 10
+    keys = jax.random.split(jax.random.key(2), 3)
+    k_init, k_steps = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+    traces = []
+
+    def ask(k, st):
+        traces.append("ask")
+        return pso.pso_ask(k, st, params, LO, UP)
+
+    def tell(st, x, v):
+        traces.append("tell")
+        return pso.pso_tell(st, x, v, params)
+
+    ask_many, tell_many = jax.jit(jax.vmap(ask)), jax.jit(jax.vmap(tell))
+    evaluate = jax.vmap(jax.vmap(rastrigin))
+    states = jax.vmap(lambda k: pso.pso_init(k, LO, UP, n_particles, params))(k_init)
+    x, states = ask_many(k_init, states)  # new swarms: their initial positions
+    states = tell_many(states, x, evaluate(x))
+    for i in range(n_iterations):
+        ks = jax.vmap(jax.random.fold_in, in_axes=(0, None))(k_steps, i)
+        x, states = ask_many(ks, states)
+        states = tell_many(states, x, evaluate(x))
+    assert traces == ["ask", "tell"]  # one trace each: the loop reuses the compilations
+    ref = pso.pso_run_swarms(keys, rastrigin, LO, UP, params, n_particles=n_particles,
+                             n_iterations=n_iterations)
+    for name, x, y in zip(pso.PSOState._fields, states, ref.state):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=0,
+                                   err_msg=name)
+    for s in range(3):  # one swarm by hand, no jit, no vmap
+        st = pso.pso_init(k_init[s], LO, UP, n_particles, params)
+        st = pso.pso_tell(st, st.position, jax.vmap(rastrigin)(st.position), params)
+        for i in range(n_iterations):
+            x, st = pso.pso_ask(jax.random.fold_in(k_steps[s], i), st, params, LO, UP)
+            st = pso.pso_tell(st, x, jax.vmap(rastrigin)(x), params)
+        one = jax.tree_util.tree_map(lambda a: a[s], states)
+        for name, x, y in zip(pso.PSOState._fields, st, one):
+            np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=0,
+                                       err_msg=name)
+
+
+def test_partial_objective_reuses_the_compilation():
+    """A Partial of one function with new data (same shapes) is traced once: the data is a
+    traced argument of pso_run's jit, not a constant of a new closure."""
+    traces = []
+
+    def shifted(centre, z):
+        traces.append(1)
+        return jnp.sum((z - centre) ** 2)
+
+    runs = [pso.pso_run(jax.random.key(0), jax.tree_util.Partial(shifted, c), LO, UP,
+                        n_particles=6, n_iterations=30) for c in (0.5 * jnp.ones(3),
+                                                                  -jnp.ones(3))]
+    assert len(traces) <= 2  # the initial evaluation and the scan body, both in one trace
+    n = len(traces)
+    for c, res in zip((0.5, -1.0), runs):
+        np.testing.assert_allclose(res.state.global_best_position, c, atol=0.3)
+    pso.pso_run(jax.random.key(1), jax.tree_util.Partial(shifted, jnp.zeros(3)), LO, UP,
+                n_particles=6, n_iterations=30)
+    assert len(traces) == n
 
 
 def test_guard_detects_host_eig():

@@ -18,6 +18,13 @@ scaled to the box width, so rho is in units of the box.
 
 One step costs one forward-mode Jacobian of the pieces (``jax.jacfwd``: one primal evaluation
 and n tangents) and one trial evaluation.
+
+No ask/tell pair here (unlike :mod:`jifem.optim.pso`): a step differentiates the pieces at every
+point, so a caller who evaluates them would have to return their Jacobians too, and the trial
+point depends on them. The pieces are passed to the step instead, the way
+:mod:`jifem.optim.objective` describes (first after the state, a traced pytree argument of the
+jitted loops: a :class:`jax.tree_util.Partial` keeps one compilation for every value of its
+data).
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
+from jifem.optim.objective import as_objective
 
 #: (x (n,), aux) -> (k,) pieces d_p; f = min_p d_p is maximised.
 Pieces = Callable[[Array, Any], Array]
@@ -206,7 +214,18 @@ def _scaled(pieces: Pieces, lower: Array, upper: Array) -> Pieces:
 
 def maxmin_init(pieces: Pieces, x0: ArrayLike, aux, lower: ArrayLike, upper: ArrayLike,
                 params: MaxMinParams = MaxMinParams()) -> MaxMinState:
-    """State at the starts x0 (B, n) (clipped to the box); one Jacobian each for rho."""
+    """State at the starts (clipped to the box); one Jacobian each for rho.
+
+    Args:
+      pieces: (x (n,), aux) -> (k,) pieces d_p; f = min_p d_p is maximised.
+      x0: (B, n) starts.
+      aux: per-start pytree with a leading (B,) axis, passed to ``pieces`` with each point.
+      lower, upper: (n,) box.
+      params: :class:`MaxMinParams`.
+
+    Returns:
+      :class:`MaxMinState`, step 0.
+    """
     lower, upper = jnp.asarray(lower), jnp.asarray(upper)
     u = jnp.clip((jnp.asarray(x0, lower.dtype) - lower) / (upper - lower), 0.0, 1.0)
     f = _scaled(pieces, lower, upper)
@@ -222,13 +241,19 @@ def _into_box(u: Array, periodic: Array) -> Array:
     return jnp.where(periodic, jnp.mod(u, 1.0), jnp.clip(u, 0.0, 1.0))
 
 
-def maxmin_step(state: MaxMinState, pieces: Pieces, aux, lower: ArrayLike, upper: ArrayLike,
-                params: MaxMinParams = MaxMinParams(), periodic: ArrayLike | None = None
+def maxmin_step(state: MaxMinState, pieces: Pieces, aux, params: MaxMinParams,
+                lower: ArrayLike, upper: ArrayLike, periodic: ArrayLike | None = None
                 ) -> MaxMinState:
     """One proximal epigraph step of every point (module docstring); f never decreases.
 
-    ``periodic`` (n,) bool marks coordinates whose box is one period (an angle in [-pi, pi]):
-    they wrap instead of being clipped. Default: none.
+    Args:
+      state: :class:`MaxMinState`.
+      pieces, aux, params, lower, upper: as in :func:`maxmin_init`.
+      periodic: (n,) bool, coordinates whose box is one period (an angle in [-pi, pi]): they
+        wrap instead of being clipped. Default: none.
+
+    Returns:
+      The next :class:`MaxMinState`.
     """
     lower, upper = jnp.asarray(lower), jnp.asarray(upper)
     n = state.u.shape[-1]
@@ -268,30 +293,53 @@ def maxmin_position(state: MaxMinState, lower: ArrayLike, upper: ArrayLike) -> A
     return lower + (upper - lower) * state.u
 
 
-#: :func:`maxmin_init` under jit (``pieces`` static).
-maxmin_init_jit = jax.jit(maxmin_init, static_argnames=("pieces",))
+@jax.jit
+def _init_jit(pieces, x0, aux, lower, upper, params):
+    return maxmin_init(pieces, x0, aux, lower, upper, params)
 
 
-@functools.partial(jax.jit, static_argnames=("pieces", "n_steps"))
-def maxmin_continue(state: MaxMinState, pieces: Pieces, aux, lower: ArrayLike,
-                    upper: ArrayLike, params: MaxMinParams = MaxMinParams(),
-                    periodic: ArrayLike | None = None, n_steps: int = 100) -> MaxMinState:
-    """Up to ``n_steps`` more steps under ``lax.while_loop``; stops every point as soon as any
-    reaches ``params.threshold``.
+def maxmin_init_jit(pieces: Pieces, x0: ArrayLike, aux, lower: ArrayLike, upper: ArrayLike,
+                    params: MaxMinParams = MaxMinParams()) -> MaxMinState:
+    """:func:`maxmin_init` under one module-level jit (the pieces a traced pytree argument:
+    :func:`jifem.optim.objective.as_objective`)."""
+    return _init_jit(as_objective(pieces), x0, aux, lower, upper, params)
 
-    Examples:
-      >>> import jax.numpy as jnp
-      >>> pieces = lambda x, a: jnp.stack([1 - (x[0] - a) ** 2 - x[1] ** 2, 1 - x[1]])
-      >>> lo, hi = -jnp.ones(2), jnp.ones(2)
-      >>> st = maxmin_init_jit(pieces, jnp.full((1, 2), 0.5), jnp.zeros(1), lo, hi)
-      >>> st = maxmin_continue(st, pieces, jnp.zeros(1), lo, hi, n_steps=200)
-      >>> bool(abs(float(st.value[0]) - 1.0) < 1e-6)
-      True
-    """
+
+@functools.partial(jax.jit, static_argnames=("n_steps",))
+def _continue_jit(state, pieces, aux, params, lower, upper, periodic, n_steps):
     stop_at = state.step + n_steps
 
     def cond(st):
         return (st.step < stop_at) & (jnp.max(st.value) < params.threshold)
 
     return jax.lax.while_loop(
-        cond, lambda st: maxmin_step(st, pieces, aux, lower, upper, params, periodic), state)
+        cond, lambda st: maxmin_step(st, pieces, aux, params, lower, upper, periodic), state)
+
+
+def maxmin_continue(state: MaxMinState, pieces: Pieces, aux, params: MaxMinParams,
+                    lower: ArrayLike, upper: ArrayLike, periodic: ArrayLike | None = None, *,
+                    n_steps: int = 100) -> MaxMinState:
+    """Up to ``n_steps`` more steps under ``lax.while_loop`` (one jit per batch shape and
+    ``n_steps``); stops every point as soon as any reaches ``params.threshold``.
+
+    Args:
+      state: :class:`MaxMinState`.
+      pieces: (x (n,), aux) -> (k,) (a traced pytree argument:
+        :func:`jifem.optim.objective.as_objective`).
+      aux, params, lower, upper, periodic: as in :func:`maxmin_step`.
+      n_steps: most steps (static).
+
+    Returns:
+      The next :class:`MaxMinState`.
+
+    Examples:
+      >>> import jax.numpy as jnp
+      >>> pieces = lambda x, a: jnp.stack([1 - (x[0] - a) ** 2 - x[1] ** 2, 1 - x[1]])
+      >>> lo, hi = -jnp.ones(2), jnp.ones(2)
+      >>> st = maxmin_init_jit(pieces, jnp.full((1, 2), 0.5), jnp.zeros(1), lo, hi)
+      >>> st = maxmin_continue(st, pieces, jnp.zeros(1), MaxMinParams(), lo, hi, n_steps=200)
+      >>> bool(abs(float(st.value[0]) - 1.0) < 1e-6)
+      True
+    """
+    return _continue_jit(state, as_objective(pieces), aux, params, lower, upper, periodic,
+                         n_steps)

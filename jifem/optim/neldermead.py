@@ -24,6 +24,14 @@ are replaced, a restart keeps x_0), so the best value never gets worse.
 
 :func:`nm_run` iterates under ``lax.while_loop`` and stops every simplex as soon as one reaches
 ``threshold`` (or after ``n_steps``). Non-finite values count as +inf (the worst).
+
+No ask/tell pair here (unlike :mod:`jifem.optim.pso`): within one step the second candidate
+depends on the reflection's value, and a shrink or a restart (n more points, only for the
+simplices that need one, under ``lax.cond``) on both, so a step would be three asks of
+different sizes with a phase carried in the state. The objective is passed to the step instead,
+the way :mod:`jifem.optim.objective` describes (first after the state, a traced pytree argument
+of the jitted loops: a :class:`jax.tree_util.Partial` keeps one compilation for every value of
+its data).
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
+from jifem.optim.objective import as_objective
 
 #: (x (n,), aux) -> () to minimise; ``aux`` is a per-simplex pytree (e.g. a tilt slot index).
 Objective = Callable[[Array, Any], Array]
@@ -141,13 +150,13 @@ def nm_init(objective: Objective, x0: ArrayLike, aux, lower: ArrayLike, upper: A
                    restarts=jnp.zeros((B,), jnp.int32), step=jnp.zeros((), jnp.int32))
 
 
-def nm_step(state: NMState, objective: Objective, aux, lower: ArrayLike, upper: ArrayLike,
-            params: NMParams = NMParams()) -> NMState:
+def nm_step(state: NMState, objective: Objective, aux, params: NMParams, lower: ArrayLike,
+            upper: ArrayLike) -> NMState:
     """One Nelder-Mead step of every simplex (module docstring); the best value never rises.
 
     Args:
       state: :class:`NMState` (sorted).
-      objective, aux, lower, upper, params: as in :func:`nm_init`.
+      objective, aux, params, lower, upper: as in :func:`nm_init`.
 
     Returns:
       The next :class:`NMState` (sorted).
@@ -212,8 +221,16 @@ def nm_step(state: NMState, objective: Objective, aux, lower: ArrayLike, upper: 
                    restarts=state.restarts + restarted, step=state.step + 1)
 
 
-#: :func:`nm_init` under jit (``objective`` static).
-nm_init_jit = jax.jit(nm_init, static_argnames=("objective",))
+@jax.jit
+def _init_jit(objective, x0, aux, lower, upper, params):
+    return nm_init(objective, x0, aux, lower, upper, params)
+
+
+def nm_init_jit(objective: Objective, x0: ArrayLike, aux, lower: ArrayLike, upper: ArrayLike,
+                params: NMParams = NMParams()) -> NMState:
+    """:func:`nm_init` under one module-level jit (the objective a traced pytree argument:
+    :func:`jifem.optim.objective.as_objective`)."""
+    return _init_jit(as_objective(objective), x0, aux, lower, upper, params)
 
 
 def nm_best(state: NMState) -> tuple[Array, Array]:
@@ -221,30 +238,54 @@ def nm_best(state: NMState) -> tuple[Array, Array]:
     return state.simplex[:, 0], state.values[:, 0]
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "n_steps"))
-def nm_continue(state: NMState, objective: Objective, aux, lower: ArrayLike, upper: ArrayLike,
-                params: NMParams = NMParams(), n_steps: int = N_STEPS) -> NMState:
-    """Up to ``n_steps`` more steps under ``lax.while_loop``; stops as soon as any simplex's best
-    is <= ``params.threshold`` (then no simplex moves again)."""
-    return _loop(state, objective, aux, lower, upper, params, state.step + n_steps)
-
-
-def _loop(state, objective, aux, lower, upper, params, stop_at):
+def _loop(state, objective, aux, params, lower, upper, stop_at):
     def cond(st):
         return (st.step < stop_at) & (jnp.min(st.values[:, 0]) > params.threshold)
 
-    return jax.lax.while_loop(cond, lambda st: nm_step(st, objective, aux, lower, upper, params),
+    return jax.lax.while_loop(cond, lambda st: nm_step(st, objective, aux, params, lower, upper),
                               state)
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "n_steps"))
+@functools.partial(jax.jit, static_argnames=("n_steps",))
+def _continue_jit(state, objective, aux, params, lower, upper, n_steps):
+    return _loop(state, objective, aux, params, lower, upper, state.step + n_steps)
+
+
+def nm_continue(state: NMState, objective: Objective, aux, params: NMParams, lower: ArrayLike,
+                upper: ArrayLike, *, n_steps: int = N_STEPS) -> NMState:
+    """Up to ``n_steps`` more steps under ``lax.while_loop`` (one jit per batch shape and
+    ``n_steps``); stops as soon as any simplex's best is <= ``params.threshold`` (then no
+    simplex moves again).
+
+    Args:
+      state: :class:`NMState` (sorted).
+      objective: (x (n,), aux) -> () to minimise (a traced pytree argument:
+        :func:`jifem.optim.objective.as_objective`).
+      aux: per-simplex pytree with a leading (B,) axis.
+      params: :class:`NMParams`.
+      lower, upper: (n,) box.
+      n_steps: most steps (static).
+
+    Returns:
+      The next :class:`NMState`.
+    """
+    return _continue_jit(state, as_objective(objective), aux, params, lower, upper, n_steps)
+
+
+@functools.partial(jax.jit, static_argnames=("n_steps",))
+def _run_jit(objective, x0, aux, lower, upper, params, n_steps):
+    state = nm_init(objective, x0, aux, lower, upper, params)
+    return _loop(state, objective, aux, params, lower, upper, n_steps)
+
+
 def nm_run(objective: Objective, x0: ArrayLike, aux, lower: ArrayLike, upper: ArrayLike,
-           params: NMParams = NMParams(), n_steps: int = N_STEPS) -> NMState:
+           params: NMParams = NMParams(), *, n_steps: int = N_STEPS) -> NMState:
     """Polish B starts at once: :func:`nm_init`, then up to ``n_steps`` steps (one jit).
 
     Args:
-      objective: (x (n,), aux) -> () to minimise (static: pass the same function object to reuse
-        the compilation).
+      objective: (x (n,), aux) -> () to minimise (a traced pytree argument: pass the same
+        function object, or a :class:`jax.tree_util.Partial` of one function, to reuse the
+        compilation).
       x0: (B, n) starts. aux: per-start pytree with a leading (B,) axis.
       lower, upper: (n,) box.
       params: :class:`NMParams` (threshold: stop all once any reaches it).
@@ -264,5 +305,4 @@ def nm_run(objective: Objective, x0: ArrayLike, aux, lower: ArrayLike, upper: Ar
     References:
       Nelder and Mead (1965); Gao and Han (2012), adaptive coefficients.
     """
-    state = nm_init(objective, x0, aux, lower, upper, params)
-    return _loop(state, objective, aux, lower, upper, params, n_steps)
+    return _run_jit(as_objective(objective), x0, aux, lower, upper, params, n_steps)

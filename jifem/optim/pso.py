@@ -1,4 +1,5 @@
-"""Particle swarm optimisation as a pure step on a pytree state (paper eqs. 25-27, docs/reference.md section 5).
+"""Particle swarm optimisation as pure functions on a pytree state (paper eqs. 25-27,
+docs/reference.md section 5), in the evosax ask/tell style.
 
 Minimisation: criteria that are maximised are negated by the caller (the placement registry does
 it). One iteration is
@@ -9,6 +10,22 @@ with r1, r2 ~ U(0, 1) drawn per particle and per dimension, the velocity clamped
 of the box, positions clipped to the box (the velocity component that hit a wall is multiplied
 by ``-restitution``: 0 stops it, 1 reflects it) and non-finite objective values mapped to +inf,
 so that NaN or inf never becomes a personal or global best.
+
+The caller evaluates the objective (evosax): :func:`pso_init` draws a swarm without evaluating
+it, :func:`pso_ask` returns the positions to evaluate (the first time, the initial ones) and
+:func:`pso_tell` takes their values::
+
+    state = pso_init(k_init, lower, upper, n_particles, params)
+    for key in keys:
+        x, state = pso_ask(key, state, params, lower, upper)
+        state = pso_tell(state, x, jax.vmap(objective)(x), params)
+
+All three are pure (jit, vmap over swarms, scan). :func:`pso_step` is ask, evaluate, tell with
+the objective passed in; :func:`pso_scan`, :func:`pso_run` and :func:`pso_run_swarms` iterate it
+under one jit. The objective is a traced pytree argument of those jits: pass a
+:class:`jax.tree_util.Partial` of a module-level function and the data it needs (a layout space,
+a problem) to reuse one compilation for every value of that data; any other callable is hashed
+like a static argument (a new closure recompiles).
 
 The paper stops when the global best reaches a threshold M. Under ``lax.scan`` a stop is a
 freeze: once ``global_best_value <= threshold`` the state no longer changes and ``step`` (the
@@ -30,6 +47,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jifem import distributed
 from jifem._typing import Array, ArrayLike
+from jifem.optim.objective import as_objective
 
 #: Defaults of the paper's Section 3: 50 particles, 1000 iterations.
 N_PARTICLES = 50
@@ -71,7 +89,8 @@ class PSOState(NamedTuple):
       best_value: (n_particles,) objective at p_i; +inf where no finite value was seen.
       global_best_position: (n_dims,) p_g.
       global_best_value: () objective at p_g.
-      step: () int32, iterations performed (stops counting once the threshold is reached).
+      step: () int32, iterations performed (stops counting once the threshold is reached);
+        -1 for a swarm whose initial positions are not evaluated yet, 0 once they are.
     """
 
     position: Array
@@ -109,25 +128,27 @@ def _uniform(key: Array, shape: tuple[int, ...], dtype) -> Array:
     return jax.random.uniform(key, (int(np.prod(shape)),), dtype).reshape(shape)
 
 
-def _evaluate(objective: Objective, position: Array) -> Array:
-    """Objective vmapped over particles; NaN and +-inf become +inf (the worst)."""
-    value = jax.vmap(objective)(position)
-    return jnp.where(jnp.isfinite(value), value, jnp.inf)
+def _values(objective: Objective, position: Array) -> Array:
+    """Objective vmapped over particles: (n_particles, n_dims) -> (n_particles,)."""
+    return jax.vmap(objective)(position)
 
 
-def pso_init(key: Array, objective: Objective, n_particles: int, lower: ArrayLike,
-             upper: ArrayLike, params: PSOParams = PSOParams()) -> PSOState:
-    """Initial swarm: positions uniform in the box, velocities uniform within the clamp.
+def pso_init(key: Array, lower: ArrayLike, upper: ArrayLike, n_particles: int,
+             params: PSOParams = PSOParams()) -> PSOState:
+    """A new swarm, not yet evaluated: positions uniform in the box, velocities uniform within
+    the clamp, every best value +inf and ``step`` -1.
+
+    The first :func:`pso_ask` returns these positions; telling their values makes ``step`` 0
+    (the paper's initial swarm, evaluated).
 
     Args:
       key: PRNG key (used once, split).
-      objective: (n_dims,) -> () to minimise; jax-traceable.
-      n_particles: swarm size N.
       lower, upper: (n_dims,) box bounds.
+      n_particles: swarm size N (static).
       params: :class:`PSOParams` (for the velocity clamp).
 
     Returns:
-      :class:`PSOState` with step 0.
+      :class:`PSOState` with step -1.
 
     Raises:
       ValueError: on bounds of different shapes or not 1-D, or n_particles < 1.
@@ -141,26 +162,36 @@ def pso_init(key: Array, objective: Objective, n_particles: int, lower: ArrayLik
     position = lower + width * r_pos
     vmax = params.velocity_clamp * width
     velocity = vmax * (2.0 * r_vel - 1.0)
-    value = _evaluate(objective, position)
-    g = jnp.argmin(value)
+    inf = jnp.full((n_particles,), jnp.inf, lower.dtype)
     return PSOState(position=position, velocity=velocity, best_position=position,
-                    best_value=value, global_best_position=position[g],
-                    global_best_value=value[g], step=jnp.zeros((), jnp.int32))
+                    best_value=inf, global_best_position=position[0],
+                    global_best_value=inf[0], step=jnp.full((), -1, jnp.int32))
 
 
-def pso_step(key: Array, state: PSOState, objective: Objective, params: PSOParams,
-             lower: ArrayLike, upper: ArrayLike) -> PSOState:
-    """One PSO iteration (paper eq. 26); frozen once the threshold is reached.
+def _frozen(state: PSOState, params: PSOParams) -> Array:
+    """() bool: an evaluated swarm whose global best reached the threshold."""
+    return (state.step >= 0) & (state.global_best_value <= params.threshold)
+
+
+def pso_ask(key: Array, state: PSOState, params: PSOParams, lower: ArrayLike,
+            upper: ArrayLike) -> tuple[Array, PSOState]:
+    """The positions to evaluate next: one velocity and position update (paper eq. 26).
+
+    v <- alpha v + c1 r1 (p_i - a) + c2 r2 (p_g - a), clamped to ``velocity_clamp`` of the box
+    width; a <- a + v, clipped to the box (the velocity component that hit a wall times
+    ``-restitution``). A new swarm (step -1) returns its initial positions, a frozen one (its
+    global best reached the threshold) its current ones; both leave the state as it is (the
+    key is then unused).
 
     Args:
-      key: PRNG key for r1, r2.
-      state: current :class:`PSOState`.
-      objective: (n_dims,) -> () to minimise.
+      key: PRNG key for r1, r2 (U(0, 1), per particle and dimension).
+      state: :class:`PSOState`.
       params: :class:`PSOParams`.
       lower, upper: (n_dims,) box bounds.
 
     Returns:
-      The next :class:`PSOState` (the same state if ``global_best_value <= threshold``).
+      (positions (n_particles, n_dims), state holding them): evaluate the objective at the
+      positions (vmapped) and pass the values to :func:`pso_tell`.
     """
     lower, upper = _box(lower, upper)
     dtype = state.position.dtype
@@ -174,24 +205,90 @@ def pso_step(key: Array, state: PSOState, objective: Objective, params: PSOParam
     hit = (a < lower) | (a > upper)
     a = jnp.clip(a, lower, upper)
     v = jnp.where(hit, -params.restitution * v, v)
-    value = _evaluate(objective, a)
+    keep = (state.step < 0) | _frozen(state, params)
+    position = jnp.where(keep, state.position, a)
+    velocity = jnp.where(keep, state.velocity, v)
+    return position, state._replace(position=position, velocity=velocity)
+
+
+def pso_tell(state: PSOState, positions: ArrayLike, values: ArrayLike,
+             params: PSOParams) -> PSOState:
+    """Record the objective values at the positions :func:`pso_ask` returned.
+
+    Non-finite values count as +inf (never a personal or global best). A particle whose value
+    beats its personal best moves that best there, and the best personal best becomes the
+    global best if it beats it; ``step`` counts one more iteration. A frozen swarm (its
+    global best reached the threshold) is returned unchanged.
+
+    Args:
+      state: :class:`PSOState` from :func:`pso_ask`.
+      positions: (n_particles, n_dims) the positions it returned.
+      values: (n_particles,) objective at them (to minimise).
+      params: :class:`PSOParams` (threshold).
+
+    Returns:
+      The next :class:`PSOState`.
+    """
+    a = jnp.asarray(positions, state.position.dtype)
+    value = jnp.asarray(values)
+    value = jnp.where(jnp.isfinite(value), value, jnp.inf)
     better = value < state.best_value
     best_position = jnp.where(better[:, None], a, state.best_position)
     best_value = jnp.where(better, value, state.best_value)
     g = jnp.argmin(best_value)
     improved = best_value[g] < state.global_best_value
     new = PSOState(
-        position=a, velocity=v, best_position=best_position, best_value=best_value,
+        position=a, velocity=state.velocity, best_position=best_position,
+        best_value=best_value,
         global_best_position=jnp.where(improved, best_position[g], state.global_best_position),
         global_best_value=jnp.where(improved, best_value[g], state.global_best_value),
         step=state.step + 1)
-    done = state.global_best_value <= params.threshold
+    done = _frozen(state, params)
     return jax.tree_util.tree_map(lambda old, nw: jnp.where(done, old, nw), state, new)
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "n_iterations"))
+def pso_step(key: Array, state: PSOState, objective: Objective, params: PSOParams,
+             lower: ArrayLike, upper: ArrayLike) -> PSOState:
+    """One PSO iteration: :func:`pso_ask`, the objective vmapped over the positions, then
+    :func:`pso_tell`; frozen once the threshold is reached.
+
+    Args:
+      key: PRNG key for r1, r2.
+      state: current :class:`PSOState` (step -1: this step evaluates the initial swarm).
+      objective: (n_dims,) -> () to minimise.
+      params: :class:`PSOParams`.
+      lower, upper: (n_dims,) box bounds.
+
+    Returns:
+      The next :class:`PSOState` (the same state if ``global_best_value <= threshold``).
+    """
+    x, state = pso_ask(key, state, params, lower, upper)
+    return pso_tell(state, x, _values(objective, x), params)
+
+
+def _start(key: Array, objective: Objective, lower: Array, upper: Array, n_particles: int,
+           params: PSOParams) -> PSOState:
+    """:func:`pso_init` with its positions evaluated and told (step 0)."""
+    state = pso_init(key, lower, upper, n_particles, params)
+    return pso_tell(state, state.position, _values(objective, state.position), params)
+
+
+def _scan(key: Array, state: PSOState, objective: Objective, params: PSOParams, lower: Array,
+          upper: Array, n_iterations: int, start) -> tuple[PSOState, Array]:
+    def body(st, i):
+        st = pso_step(jax.random.fold_in(key, i), st, objective, params, lower, upper)
+        return st, st.global_best_value
+
+    return jax.lax.scan(body, state, start + jnp.arange(n_iterations))
+
+
+@functools.partial(jax.jit, static_argnames=("n_iterations",))
+def _scan_jit(key, state, objective, params, lower, upper, n_iterations, start):
+    return _scan(key, state, objective, params, lower, upper, n_iterations, start)
+
+
 def pso_scan(key: Array, state: PSOState, objective: Objective, params: PSOParams,
-             lower: ArrayLike, upper: ArrayLike, n_iterations: int,
+             lower: ArrayLike, upper: ArrayLike, *, n_iterations: int,
              start: int = 0) -> tuple[PSOState, Array]:
     """Iterations ``start .. start + n_iterations - 1`` under one jit (``lax.scan``).
 
@@ -199,8 +296,10 @@ def pso_scan(key: Array, state: PSOState, objective: Objective, params: PSOParam
 
     Args:
       key: PRNG key of the run's steps.
-      state: :class:`PSOState` to continue from.
-      objective: (n_dims,) -> () to minimise (static: a new closure recompiles).
+      state: :class:`PSOState` to continue from (evaluated: step >= 0).
+      objective: (n_dims,) -> () to minimise; a :class:`jax.tree_util.Partial` keeps one
+        compilation for every value of its arguments
+        (:func:`jifem.optim.objective.as_objective`).
       params: :class:`PSOParams`.
       lower, upper: (n_dims,) box.
       n_iterations: number of iterations (static).
@@ -209,35 +308,32 @@ def pso_scan(key: Array, state: PSOState, objective: Objective, params: PSOParam
     Returns:
       (final state, (n_iterations,) global best value after each iteration).
     """
-    def body(st, i):
-        st = pso_step(jax.random.fold_in(key, i), st, objective, params, lower, upper)
-        return st, st.global_best_value
-
-    return jax.lax.scan(body, state, start + jnp.arange(n_iterations))
+    lower, upper = _box(lower, upper)
+    return _scan_jit(key, state, as_objective(objective), params, lower, upper, n_iterations,
+                     jnp.asarray(start, jnp.int32))
 
 
-def _run(key: Array, objective: Objective, n_particles: int, lower: Array, upper: Array,
-         params: PSOParams, n_iterations: int) -> PSOResult:
+@functools.partial(jax.jit, static_argnames=("n_particles", "n_iterations"))
+def _run_jit(key, objective, lower, upper, params, n_particles, n_iterations):
     k_init, k_steps = jax.random.split(key)
-    state = pso_init(k_init, objective, n_particles, lower, upper, params)
-    state, history = pso_scan(k_steps, state, objective, params, lower, upper, n_iterations)
+    state = _start(k_init, objective, lower, upper, n_particles, params)
+    state, history = _scan(k_steps, state, objective, params, lower, upper, n_iterations,
+                           jnp.zeros((), jnp.int32))
     return PSOResult(state=state, history=history)
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "n_particles", "n_iterations"))
-def _run_jit(key, objective, n_particles, lower, upper, params, n_iterations):
-    return _run(key, objective, n_particles, lower, upper, params, n_iterations)
-
-
 def pso_run(key: Array, objective: Objective, lower: ArrayLike, upper: ArrayLike,
-            params: PSOParams = PSOParams(), n_particles: int = N_PARTICLES,
+            params: PSOParams = PSOParams(), *, n_particles: int = N_PARTICLES,
             n_iterations: int = N_ITERATIONS) -> PSOResult:
-    """A whole PSO run under one jit: init, then ``lax.scan`` over the iterations.
+    """A whole PSO run under one jit: init and the initial evaluation, then ``lax.scan`` over
+    the iterations (ask, evaluate, tell).
 
     Args:
-      key: PRNG key (split into an init key and a step key).
-      objective: (n_dims,) -> () to minimise, vmapped over particles (static argument of the
-        jit: pass the same function object to reuse the compilation).
+      key: PRNG key (split into an init key and a step key; iteration i uses
+        ``fold_in(step key, i)``).
+      objective: (n_dims,) -> () to minimise, vmapped over particles (a traced pytree
+        argument of the jit: pass the same function object, or a
+        :class:`jax.tree_util.Partial` of one function, to reuse the compilation).
       lower, upper: (n_dims,) box bounds.
       params: :class:`PSOParams`.
       n_particles: swarm size (paper: 50).
@@ -257,7 +353,8 @@ def pso_run(key: Array, objective: Objective, lower: ArrayLike, upper: ArrayLike
       Zhao et al. 2018, eqs. 25-27; Kennedy and Eberhart (1995).
     """
     lower, upper = _box(lower, upper)
-    return _run_jit(key, objective, n_particles, lower, upper, params, n_iterations)
+    return _run_jit(key, as_objective(objective), lower, upper, params, n_particles,
+                    n_iterations)
 
 
 def _jaxprs_in_params(params):
@@ -290,7 +387,7 @@ def uses_host_eig(objective: Objective, n_dims: int, dtype=None) -> bool:
 
 
 def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: ArrayLike,
-                   params: PSOParams = PSOParams(), n_particles: int = N_PARTICLES,
+                   params: PSOParams = PSOParams(), *, n_particles: int = N_PARTICLES,
                    n_iterations: int = N_ITERATIONS, shard: bool | None = None,
                    chunk: int | None = None,
                    callback: Callable[[int, PSOState], None] | None = None) -> PSOResult:
@@ -309,7 +406,8 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
 
     Args:
       keys: (n_swarms,) PRNG keys.
-      objective: (n_dims,) -> () to minimise.
+      objective: (n_dims,) -> () to minimise (as in :func:`pso_run`: a
+        :class:`jax.tree_util.Partial` passes its arguments traced).
       lower, upper: (n_dims,) box.
       params: :class:`PSOParams`, shared by all swarms.
       n_particles, n_iterations: per swarm.
@@ -326,6 +424,7 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
         swarms is not a multiple of the local device count.
     """
     lower, upper = _box(lower, upper)
+    objective = as_objective(objective)
     n_dev = jax.local_device_count()
     shard = (n_dev > 1) if shard is None else bool(shard)
     shard = shard and n_dev > 1
@@ -388,7 +487,7 @@ def _swarm_keys(data, impl):
 def _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding):
     data = _constrain(data, sharding)
     k_init, _ = _swarm_keys(data, impl)
-    states = jax.vmap(lambda k: pso_init(k, objective, n_particles, lower, upper, params))(k_init)
+    states = jax.vmap(lambda k: _start(k, objective, lower, upper, n_particles, params))(k_init)
     return _constrain(states, sharding)
 
 
@@ -398,22 +497,17 @@ def _scan_swarms_impl(data, states, objective, lower, upper, params, start, n, i
     _, k_steps = _swarm_keys(data, impl)
 
     def one(k, st):
-        def body(st, i):
-            st = pso_step(jax.random.fold_in(k, i), st, objective, params, lower, upper)
-            return st, st.global_best_value
-        return jax.lax.scan(body, st, start + jnp.arange(n))
+        return _scan(k, st, objective, params, lower, upper, n, start)
 
     states, hist = jax.vmap(one)(k_steps, states)
     return _constrain(states, sharding), _constrain(hist, sharding)
 
 
-_init_swarms = jax.jit(_init_swarms_impl,
-                       static_argnames=("objective", "n_particles", "impl", "sharding"))
-_scan_swarms = jax.jit(_scan_swarms_impl, static_argnames=("objective", "n", "impl", "sharding"))
+_init_swarms = jax.jit(_init_swarms_impl, static_argnames=("n_particles", "impl", "sharding"))
+_scan_swarms = jax.jit(_scan_swarms_impl, static_argnames=("n", "impl", "sharding"))
 
 
-@functools.partial(jax.jit, static_argnames=("objective", "n_particles", "n_iterations", "impl",
-                                             "sharding"))
+@functools.partial(jax.jit, static_argnames=("n_particles", "n_iterations", "impl", "sharding"))
 def _run_swarms(data, objective, n_particles, lower, upper, params, n_iterations, impl, sharding):
     states = _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding)
     return _scan_swarms_impl(data, states, objective, lower, upper, params,

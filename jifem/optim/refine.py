@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import optax
 
 from jifem._typing import Array, ArrayLike
+from jifem.optim.objective import as_objective
 
 Cost = Callable[[Array], Array]  # (n_dims,) -> () to minimise
 
@@ -122,26 +123,33 @@ def make_refiner(true_cost: Cost, smooth_cost: Cost, lower: ArrayLike, upper: Ar
     return init, update
 
 
-@functools.partial(jax.jit, static_argnames=("true_cost", "smooth_cost", "n_steps", "optimizer"))
-def refine(true_cost: Cost, smooth_cost: Cost, x0: ArrayLike, lower: ArrayLike, upper: ArrayLike,
-           n_steps: int = N_STEPS,
-           optimizer: optax.GradientTransformation | None = None) -> RefineResult:
-    """Refine one starting point by gradient steps on the smoothed cost, inside the box.
-
-    Args:
-      true_cost: (n_dims,) -> () reported cost (minimise); static (a new closure recompiles).
-      smooth_cost: (n_dims,) -> () differentiated cost (minimise); static.
-      x0: (n_dims,) start (clipped to the box).
-      lower, upper: (n_dims,) box.
-      n_steps: optimiser steps (static).
-      optimizer: optax transformation (static); default adam(0.02).
-
-    Returns:
-      :class:`RefineResult`; ``value <= initial_value`` always. Vmap over x0 for several starts.
-    """
+@functools.partial(jax.jit, static_argnames=("n_steps", "optimizer"))
+def _refine_jit(true_cost, smooth_cost, x0, lower, upper, optimizer, n_steps):
     init, update = make_refiner(true_cost, smooth_cost, lower, upper, optimizer)
     state = init(x0)
     v0 = state.best_value
     state, (hist, shist) = jax.lax.scan(lambda st, _: update(st), state, None, length=n_steps)
     return RefineResult(position=state.best_position, value=state.best_value, initial_value=v0,
                         history=hist, smooth_history=shist)
+
+
+def refine(true_cost: Cost, smooth_cost: Cost, x0: ArrayLike, lower: ArrayLike, upper: ArrayLike,
+           optimizer: optax.GradientTransformation | None = None, *,
+           n_steps: int = N_STEPS) -> RefineResult:
+    """Refine one starting point by gradient steps on the smoothed cost, inside the box.
+
+    Args:
+      true_cost: (n_dims,) -> () reported cost (minimise); a traced pytree argument of the jit
+        (:func:`jifem.optim.objective.as_objective`: a :class:`jax.tree_util.Partial` keeps one
+        compilation for every value of its data, a new closure recompiles).
+      smooth_cost: (n_dims,) -> () differentiated cost (minimise); the same.
+      x0: (n_dims,) start (clipped to the box).
+      lower, upper: (n_dims,) box.
+      optimizer: optax transformation (static); default adam(0.02).
+      n_steps: optimiser steps (static).
+
+    Returns:
+      :class:`RefineResult`; ``value <= initial_value`` always. Vmap over x0 for several starts.
+    """
+    return _refine_jit(as_objective(true_cost), as_objective(smooth_cost), x0, lower, upper,
+                       optimizer, n_steps)

@@ -116,7 +116,7 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
         # simplices dropped here are paid for already
         spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
         state, choices = _take(state, order), choices[order]
-        state = nm.nm_continue(state, cost, choices, lower, upper, params, n_steps=steps)
+        state = nm.nm_continue(state, cost, choices, params, lower, upper, n_steps=steps)
         best = float(jnp.min(state.values[:, 0]))
         round_costs.append(best)
         if best <= float(params.threshold):
@@ -153,8 +153,8 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
         spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
         state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
         choices = choices[order]
-        state = mm.maxmin_continue(state, pieces, choices, lower, upper, params,
-                                   periodic=periodic, n_steps=steps)
+        state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
+                                   n_steps=steps)
         if float(jnp.max(state.value)) >= float(params.threshold):
             break
     spent += int(jnp.sum(state.evaluations))
@@ -196,8 +196,9 @@ def swarm_starts(keys: Array, objective, lower: Array, upper: Array, n_starts: i
         of each swarm's best first.
     """
     params = pso.PSOParams() if params is None else params
-    res = pso.pso_run_swarms(keys, objective, lower, upper, params, n_particles, n_iterations,
-                             shard=shard, chunk=chunk, callback=callback)
+    res = pso.pso_run_swarms(keys, objective, lower, upper, params, n_particles=n_particles,
+                             n_iterations=n_iterations, shard=shard, chunk=chunk,
+                             callback=callback)
     st = res.state
     d = st.best_position.shape[-1] if n_dims is None else n_dims
     evaluations = int(n_particles * np.sum(1 + np.asarray(st.step)))
