@@ -31,6 +31,7 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.tree_util import Partial
 
 from jifem import distributed
 from jifem._typing import Array
@@ -157,15 +158,15 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         polish_params = polish_params._replace(threshold=cut)
         chunk = CHUNK if chunk is None else chunk
     lower, upper = sp.bounds(space)
-
-    def value_fn(s):
-        return entry.value(s, problem)
-
+    # Every cost of the stages is a Partial of one function per criterion with the data
+    # (space, problem) as its traced argument: a later search compiles nothing again.
+    fns = _costs(criterion, all_choices)
+    data = (space, problem)
     if slots:
-        objective = sp.make_slot_objective(value_fn, space, entry.sense)
+        objective = Partial(fns.slot_objective, data)
         s_lower, s_upper = sp.slot_bounds(space)
     else:
-        objective = sp.make_objective(value_fn, space, entry.sense, all_choices)
+        objective = Partial(fns.objective, data)
         s_lower, s_upper = lower, upper
     if shard is None and jax.local_device_count() > 1:
         # LAPACK geev hangs when sharded; this process's swarms must divide evenly to shard.
@@ -196,8 +197,9 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     per_point = 1 if slots else n_choices
     evaluations = int(per_point * n_particles * np.sum(1 + iterations))
 
-    choose = jax.jit(jax.vmap(lambda z: sp.best_choice(value_fn, z, space, entry.sense,
-                                                       all_choices)))
+    def choose(zs):
+        return _choose(zs, data, criterion, all_choices)
+
     best_z = st.global_best_position[jnp.argmin(st.global_best_value)][:n_dims]
     best_cost = pso_cost
     starts = sw.starts[:n_starts]
@@ -218,16 +220,16 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         search_on = not float(jnp.min(costs)) <= cut
 
     if search_on and polish_steps > 0:
-        cost_fn = sp.make_fixed_cost(value_fn, space, entry.sense)
         rounds = st_.halving_rounds(n_starts, polish_steps)
-        out = st_.polish(cost_fn, starts, choices, lower, upper, rounds, polish_params)
+        out = st_.polish(Partial(fns.fixed_cost, data), starts, choices, lower, upper, rounds,
+                         polish_params)
         evaluations += out.evaluations
         starts, choices, costs = out.survivors
 
     if (search_on and epigraph_steps > 0 and n_epigraph > 0 and entry.pieces is not None
             and not float(jnp.min(costs)) <= cut):
         order = jnp.argsort(costs)[:n_epigraph]
-        pieces = sp.make_fixed_pieces(lambda s: entry.pieces(s, problem), space)
+        pieces = Partial(fns.fixed_pieces, data)
         mp = mm.MaxMinParams(threshold=np.inf if threshold is None else float(threshold))
         z_e, c_e, cost_e, ev = st_.epigraph_polish(pieces, starts[order], choices[order], lower,
                                                    upper, sp.periodic_mask(space),
@@ -256,6 +258,53 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                            iterations=iterations, evaluations=evaluations,
                            seconds=time.perf_counter() - t0,
                            reached=bool(sign * float(value) <= cut))
+
+
+class _Costs(NamedTuple):
+    """The functions of (data = (space, problem), ...) a search of one criterion evaluates
+    (:func:`_costs`); stages take them as ``Partial(fn, data)``."""
+
+    objective: Callable  # (data, z (n_dims,)) -> () swarm cost, best tilt choice (or choice 0)
+    slot_objective: Callable  # (data, y (n_dims + 1,)) -> () swarm cost at the slot floor(s)
+    fixed_cost: Callable  # (data, z, choice) -> () cost at one tilt choice
+    fixed_pieces: Callable | None  # (data, z, choice) -> (k,) pieces of a max-min criterion
+
+
+@functools.lru_cache(maxsize=None)
+def _costs(criterion: str, all_choices: bool) -> _Costs:
+    """The stages' costs of a registry criterion, one set per (name, all_choices), so that the
+    jits that take them (as pytree arguments) are reused across searches."""
+    entry = get(criterion)
+
+    def objective(data, z):
+        space, problem = data
+        return sp.make_objective(lambda s: entry.value(s, problem), space, entry.sense,
+                                 all_choices)(z)
+
+    def slot_objective(data, y):
+        space, problem = data
+        return sp.make_slot_objective(lambda s: entry.value(s, problem), space, entry.sense)(y)
+
+    def fixed_cost(data, z, choice):
+        space, problem = data
+        return sp.make_fixed_cost(lambda s: entry.value(s, problem), space, entry.sense)(z,
+                                                                                          choice)
+
+    def fixed_pieces(data, z, choice):
+        space, problem = data
+        return sp.make_fixed_pieces(lambda s: entry.pieces(s, problem), space)(z, choice)
+
+    return _Costs(objective, slot_objective, fixed_cost,
+                  None if entry.pieces is None else fixed_pieces)
+
+
+@functools.partial(jax.jit, static_argnames=("criterion", "all_choices"))
+def _choose(zs, data, criterion, all_choices):
+    """Best tilt choice and its value at each of zs (B, n_dims): ((B,), (B,))."""
+    space, problem = data
+    entry = get(criterion)
+    return jax.vmap(lambda z: sp.best_choice(lambda s: entry.value(s, problem), z, space,
+                                             entry.sense, all_choices))(zs)
 
 
 @functools.lru_cache(maxsize=None)
@@ -342,7 +391,7 @@ def _starts(key, space, screen, n_swarms, n_particles, n_iterations, n_starts, p
     ``n_starts`` best personal bests on the analytic worst ratio, and ``start`` (the baseline)
     first when given."""
     lower, upper = sp.bounds(space)
-    cost = functools.partial(_screen_cost, data=(space, screen))
+    cost = Partial(_screen_cost, data=(space, screen))  # traced data: one compilation
     sw = st_.swarm_starts(jax.random.split(key, n_swarms), cost, lower, upper, n_starts,
                           n_particles=n_particles, n_iterations=n_iterations, params=params,
                           chunk=chunk, callback=callback, personal=True)
@@ -362,6 +411,7 @@ def _screen_cost(z, data):
 
 
 _screen_jit = jax.jit(_screen_cost)
+_worst_ratio_jit = jax.jit(rc.worst_ratio)
 
 
 def _space_ratios(z, data):
@@ -492,7 +542,7 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         if best is None or out.decided[j] < best[0]:
             sites = sp.decode(out.z[j], space)
             best = (float(out.decided[j]), sites, space,
-                    float(jax.jit(rc.worst_ratio)(sites, screen)), float(out.polished[j]),
+                    float(_worst_ratio_jit(sites, screen)), float(out.polished[j]),
                     problem)
     value, sites, space, screened, polished, problem = best
     return RobustPlacement(sites=sites, space=space, problem=problem, value=value,

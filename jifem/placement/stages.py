@@ -95,8 +95,9 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
     """Polish ``starts`` (B, 2 m) at fixed ``choices`` (B,) by successive-halving Nelder-Mead.
 
     Args:
-      cost: (z, choice) -> () to minimise (:func:`make_fixed_cost`; static: the same function
-        object reuses the compilation).
+      cost: (z, choice) -> () to minimise, e.g. a :class:`jax.tree_util.Partial` of a
+        module-level function and its data (traced: one compilation for every value of the
+        data; any other callable is hashed, so the same function object reuses it).
       starts: (B, 2 m) layouts. choices: (B,) int tilt choices.
       lower, upper: (2 m,) box.
       rounds: [(starts kept, steps), ...] (:func:`halving_rounds`); the first count is capped at B.
@@ -138,6 +139,14 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     """Polish ``starts`` (B, 2 m) at fixed ``choices`` by proximal epigraph steps
     (:mod:`jifem.optim.maxmin`) on the pieces of a max-min criterion (maximised), by
     successive halving: ``rounds`` [(starts kept, steps), ...] as in :func:`polish`.
+
+    Args:
+      pieces: (z, choice) -> (k,) the pieces (a Partial of a module-level function and its
+        data reuses one compilation, as in :func:`polish`).
+      starts: (B, 2 m) layouts. choices: (B,) int tilt choices.
+      lower, upper: (2 m,) box. periodic: (2 m,) bool, coordinates that wrap.
+      rounds: [(starts kept, steps), ...]. sense: must be "max".
+      params: :class:`~jifem.optim.maxmin.MaxMinParams` (threshold in the criterion's sense).
 
     Returns:
       (z (k, 2 m), choices (k,), cost (k,) in the minimisation sense, evaluations): the last
@@ -187,7 +196,8 @@ def swarm_starts(keys: Array, objective, lower: Array, upper: Array, n_starts: i
     """Run one swarm per key and keep the ``n_starts`` best distinct starts.
 
     Args:
-      keys: (n_swarms,) PRNG keys. objective: z -> () cost to minimise.
+      keys: (n_swarms,) PRNG keys. objective: z -> () cost to minimise (a Partial of a
+        module-level function and its data reuses one compilation across searches).
       lower, upper: (d,) the box. n_starts: starts kept.
       n_particles, n_iterations, params: the swarms' sizes and hyperparameters.
       shard, chunk, callback: as :func:`jifem.optim.pso.pso_run_swarms`.
