@@ -95,8 +95,9 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
     """Polish ``starts`` (B, 2 m) at fixed ``choices`` (B,) by successive-halving Nelder-Mead.
 
     Args:
-      cost: (z, choice) -> () to minimise (:func:`make_fixed_cost`; static: the same function
-        object reuses the compilation).
+      cost: (z, choice) -> () to minimise, e.g. a :class:`jax.tree_util.Partial` of a
+        module-level function and its data (traced: one compilation for every value of the
+        data; any other callable is hashed, so the same function object reuses it).
       starts: (B, 2 m) layouts. choices: (B,) int tilt choices.
       lower, upper: (2 m,) box.
       rounds: [(starts kept, steps), ...] (:func:`halving_rounds`); the first count is capped at B.
@@ -116,7 +117,7 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
         # simplices dropped here are paid for already
         spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
         state, choices = _take(state, order), choices[order]
-        state = nm.nm_continue(state, cost, choices, lower, upper, params, n_steps=steps)
+        state = nm.nm_continue(state, cost, choices, params, lower, upper, n_steps=steps)
         best = float(jnp.min(state.values[:, 0]))
         round_costs.append(best)
         if best <= float(params.threshold):
@@ -139,6 +140,14 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     (:mod:`jifem.optim.maxmin`) on the pieces of a max-min criterion (maximised), by
     successive halving: ``rounds`` [(starts kept, steps), ...] as in :func:`polish`.
 
+    Args:
+      pieces: (z, choice) -> (k,) the pieces (a Partial of a module-level function and its
+        data reuses one compilation, as in :func:`polish`).
+      starts: (B, 2 m) layouts. choices: (B,) int tilt choices.
+      lower, upper: (2 m,) box. periodic: (2 m,) bool, coordinates that wrap.
+      rounds: [(starts kept, steps), ...]. sense: must be "max".
+      params: :class:`~jifem.optim.maxmin.MaxMinParams` (threshold in the criterion's sense).
+
     Returns:
       (z (k, 2 m), choices (k,), cost (k,) in the minimisation sense, evaluations): the last
       round's points, best first; every cost <= its start's.
@@ -153,8 +162,8 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
         spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
         state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
         choices = choices[order]
-        state = mm.maxmin_continue(state, pieces, choices, lower, upper, params,
-                                   periodic=periodic, n_steps=steps)
+        state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
+                                   n_steps=steps)
         if float(jnp.max(state.value)) >= float(params.threshold):
             break
     spent += int(jnp.sum(state.evaluations))
@@ -187,7 +196,8 @@ def swarm_starts(keys: Array, objective, lower: Array, upper: Array, n_starts: i
     """Run one swarm per key and keep the ``n_starts`` best distinct starts.
 
     Args:
-      keys: (n_swarms,) PRNG keys. objective: z -> () cost to minimise.
+      keys: (n_swarms,) PRNG keys. objective: z -> () cost to minimise (a Partial of a
+        module-level function and its data reuses one compilation across searches).
       lower, upper: (d,) the box. n_starts: starts kept.
       n_particles, n_iterations, params: the swarms' sizes and hyperparameters.
       shard, chunk, callback: as :func:`jifem.optim.pso.pso_run_swarms`.
@@ -196,8 +206,9 @@ def swarm_starts(keys: Array, objective, lower: Array, upper: Array, n_starts: i
         of each swarm's best first.
     """
     params = pso.PSOParams() if params is None else params
-    res = pso.pso_run_swarms(keys, objective, lower, upper, params, n_particles, n_iterations,
-                             shard=shard, chunk=chunk, callback=callback)
+    res = pso.pso_run_swarms(keys, objective, lower, upper, params, n_particles=n_particles,
+                             n_iterations=n_iterations, shard=shard, chunk=chunk,
+                             callback=callback)
     st = res.state
     d = st.best_position.shape[-1] if n_dims is None else n_dims
     evaluations = int(n_particles * np.sum(1 + np.asarray(st.step)))
