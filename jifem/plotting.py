@@ -9,6 +9,8 @@ from typing import Mapping
 
 import numpy as np
 
+from jifem.uncertainty.statistics import QUANTILE
+
 
 def _plt():
     import matplotlib  # noqa: PLC0415
@@ -157,7 +159,7 @@ def plot_error_distributions(errors: Mapping[str, np.ndarray], *, xlabel: str = 
     for k, (label, e) in enumerate(errors.items()):
         e = np.asarray(e, float).ravel()
         ax.hist(e, bins=edges, histtype="step", lw=1.6, color=f"C{k}", label=label)
-        ax.axvline(np.quantile(e, 0.95), color=f"C{k}", ls="--", lw=1)
+        ax.axvline(np.quantile(e, QUANTILE), color=f"C{k}", ls="--", lw=1)
     if logx:
         ax.set_xscale("log")
     ax.set_xlabel(xlabel + "  (dashed: 95th percentile)")

@@ -17,6 +17,7 @@ from jifem.studies import cantilever as study
 from jifem.uncertainty import moments as em
 from jifem.uncertainty import perturbation as pert
 from jifem.uncertainty import sampling as mc
+from jifem.uncertainty import statistics as ust
 
 N_ELEMENTS = 40  # same total loads as the paper's 200 (quick)
 
@@ -63,7 +64,7 @@ def test_zero_perturbation_gives_the_noise_free_answer(reference):
 
 def test_abs_quantile_is_the_folded_normal_and_corrects_for_uniform_tails():
     mean, var = np.array([0.0, 1.5, -2.0]), np.array([1.0, 4.0, 0.25])
-    q = np.asarray(em.abs_quantile(mean, var, 0.95))
+    q = np.asarray(ust.abs_quantile(mean, var, 0.95))
     want = stats.foldnorm.ppf(0.95, np.abs(mean) / np.sqrt(var), scale=np.sqrt(var))
     np.testing.assert_allclose(q, want, rtol=1e-9)
     # Sum of 4 equal uniforms: excess kurtosis -0.3; the corrected quantile is closer.
@@ -71,20 +72,20 @@ def test_abs_quantile_is_the_folded_normal_and_corrects_for_uniform_tails():
     x = rng.uniform(-1, 1, (400000, 4)).sum(1)
     k4 = 4 * em.KAPPA4_UNIFORM
     mc = np.quantile(np.abs(x), 0.95)
-    plain = float(em.abs_quantile(0.0, 4 / 3, 0.95))
-    corrected = float(em.abs_quantile(0.0, 4 / 3, 0.95, 0.0, k4))
+    plain = float(ust.abs_quantile(0.0, 4 / 3, 0.95))
+    corrected = float(ust.abs_quantile(0.0, 4 / 3, 0.95, 0.0, k4))
     assert abs(corrected - mc) < 0.3 * abs(plain - mc)
 
 
 def test_abs_quantile_jit_vmap_grad():
-    f = jax.jit(jax.vmap(lambda m, v: em.abs_quantile(m, v, 0.95, 0.01, -0.05)))
+    f = jax.jit(jax.vmap(lambda m, v: ust.abs_quantile(m, v, 0.95, 0.01, -0.05)))
     m, v = jnp.array([0.2, -0.3]), jnp.array([1.0, 2.0])
     q = f(m, v)
     assert q.shape == (2,)
-    g = jax.grad(lambda m: em.abs_quantile(m, 1.0, 0.95, 0.01, -0.05))(0.2)
+    g = jax.grad(lambda m: ust.abs_quantile(m, 1.0, 0.95, 0.01, -0.05))(0.2)
     h = 1e-6
-    fd = (em.abs_quantile(0.2 + h, 1.0, 0.95, 0.01, -0.05)
-          - em.abs_quantile(0.2 - h, 1.0, 0.95, 0.01, -0.05)) / (2 * h)
+    fd = (ust.abs_quantile(0.2 + h, 1.0, 0.95, 0.01, -0.05)
+          - ust.abs_quantile(0.2 - h, 1.0, 0.95, 0.01, -0.05)) / (2 * h)
     assert float(g) == pytest.approx(float(fd), rel=1e-5)
 
 

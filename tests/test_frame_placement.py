@@ -13,6 +13,7 @@ from jifem.forward.member_chain import member_chain, subdivide
 from jifem.frame import member_axes
 from jifem.paper import cantilever_inverse_frame, wing_inverse_frame
 from jifem.uncertainty import sampling as mc
+from jifem.uncertainty.readout import make_pieces, readout
 from jifem.uncertainty import perturbation as pert
 from jifem.inverse import cantilever_tip_operator
 from jifem.placement import criteria as fc
@@ -131,10 +132,8 @@ def test_one_member_frame_gives_the_clamped_tip_operators_errors():
     draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
     for c in range(3):
         sol = jax.tree_util.tree_map(lambda a: a[c], tube.solutions)
-        setup = mc.MonteCarloSetup(model=tube.model, solution=sol, chain=tube.chain, s=sites.x,
-                                   theta=sites.theta, beta=sites.beta,
-                                   length=jnp.full(6, paper.LENGTH), G=op.G[:3],
-                                   reference=jnp.asarray(tube.reference[c, 0, :3]))
+        setup = readout(tube.model, sol, tube.chain, sites, make_pieces([(0.0, paper.LENGTH)]),
+                        op.G[:3], tube.reference[c, 0, :3])
         ref = mc.outputs(draws, setup, fm.perturbation) - setup.reference
         np.testing.assert_allclose(np.asarray(err[c, :, 0, :]), np.asarray(ref), rtol=1e-7,
                                    atol=1e-9)

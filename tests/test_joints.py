@@ -14,7 +14,7 @@ from jifem.uncertainty import perturbation as pert
 from jifem.cli import main
 from jifem.io.model_file import load_model
 from jifem.io.model_forward import model_pieces
-from jifem.uncertainty.measured import site_lengths
+from jifem.uncertainty.readout import make_pieces, site_lengths
 from jifem.placement import criteria as fc
 from jifem.placement import baselines as fs
 from jifem.placement import problem as pr
@@ -115,10 +115,10 @@ def test_a_joint_cuts_the_forward_frame_into_the_sections_models_frame(models):
     np.testing.assert_array_equal(pa.reference, pb.reference)
     pr.check_same_cases(pb, pa)
     # misplacement per piece: 330 mm for every grating of the spanning member, not 660
-    np.testing.assert_array_equal(site_lengths(span.frame, span.sites, model_pieces(span)),
+    np.testing.assert_array_equal(site_lengths(span.sites, make_pieces(model_pieces(span))),
                                   np.full(12, 330.0))
     fm = fc.robust_model(pb, np.zeros(12, np.int32))
-    np.testing.assert_array_equal(np.asarray(fc.site_piece_lengths(span.sites.x, fm)),
+    np.testing.assert_array_equal(np.asarray(site_lengths(span.sites, fm.pieces)),
                                   np.full(12, 330.0))
     # C3 repeated per piece sits where C3 repeated per member does
     c_span, _ = fs.repeated_pattern("C3", fs.structure_of(span))

@@ -14,14 +14,16 @@ import pytest
 from jifem import paper
 from jifem.inverse.plan import make_plan
 from jifem.io import load_model, model_operator
+from jifem.io.model_forward import model_pieces
 from jifem.io.strain_csv import sample_std, sense
 from jifem.paper.reference import cantilever_reference
 from jifem.studies.cantilever import (cantilever_setup, layout_strains, reconstruct_tip,
-                                      run_robustness, setup_std)
+                                      run_robustness)
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty import perturbation as pert
-from jifem.uncertainty.measured import measured_std, site_lengths, strain_jacobian_map
+from jifem.uncertainty.measured import measured_std, setup_std, strain_jacobian_map
 from jifem.uncertainty.moments import setup_moments
+from jifem.uncertainty.readout import make_pieces, site_lengths
 
 #: A small forward mesh: the model and the Monte Carlo see the same one.
 N_ELEMENTS = 20
@@ -115,7 +117,8 @@ def test_measured_std_jit_vmap_grad():
     p = pert.paper_perturbation()
     plan = make_plan(model.frame, model.sites, model.forms)
     K = strain_jacobian_map(plan, model.frame, model.sites.x, model.sites.theta, model.sites.beta)
-    w = error_model.half_widths(p, site_lengths(model.frame, model.sites), plan.n_sites)
+    w = error_model.half_widths(p, site_lengths(model.sites, make_pieces(model_pieces(model))),
+                                plan.n_sites)
     eps = jnp.asarray(np.random.default_rng(0).normal(size=(3, plan.n_sites)) * 1e-4)
     f = jax.jit(lambda e: measured_std(G, K, e, w, p))
     np.testing.assert_allclose(f(eps), measured_std(G, K, eps, w, p), rtol=1e-12)

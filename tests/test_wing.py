@@ -6,6 +6,7 @@ import pytest
 
 from jifem import paper
 from jifem.studies import wing as ws
+from jifem.uncertainty.statistics import rmsd
 
 jax.config.update("jax_enable_x64", True)
 
@@ -57,7 +58,7 @@ def test_noise_raises_the_rmsd(result):
 def test_rmsd_is_eq_31():
     a = np.arange(48.0).reshape(16, 3)
     b = a + np.array([0.0, 1.0, 2.0])
-    np.testing.assert_allclose(ws.rmsd(a, b), [0.0, 1.0, 2.0])
+    np.testing.assert_allclose(rmsd(a, b), [0.0, 1.0, 2.0])
 
 
 def test_maxima_are_the_signed_largest_deflection(result):

@@ -51,6 +51,7 @@ from jifem.placement.report import tube_entries
 from jifem.placement.search import PlacementResult, place, place_robust, summary
 from jifem.placement.space import tilt_choices, tube_space
 from jifem.section_fits import FORMS
+from jifem.uncertainty.statistics import QUANTILE
 
 #: Defaults (jifem.placement.presets): the gap's, the tube's robust search's, with --beta free.
 DEFAULTS = presets.GAP
@@ -97,7 +98,8 @@ def register(subparsers) -> None:
                    help="--beta free: bounds of every grating's angle, deg (default 0,90)")
     p.add_argument("--statistic", choices=("quantile", "mean", "max"), default="quantile",
                    help="robust: statistic of |error| per entry (default quantile)")
-    p.add_argument("--quantile", type=float, default=0.95, help="robust: the quantile (0.95)")
+    p.add_argument("--quantile", type=float, default=QUANTILE,
+                   help=f"robust: the quantile ({QUANTILE})")
     p.add_argument("--dofs", default="v,w",
                    help="robust: tip dofs of the entries, comma-separated (default v,w)")
     p.add_argument("--candidates", type=int, default=N_POLISH,

@@ -36,9 +36,9 @@ from jifem.io.model_forward import model_pieces
 from jifem.io.schema import UNITS
 from jifem.sensors import wavelength_to_strain
 from jifem.uncertainty import moments as error_model
-from jifem.uncertainty.measured import (check_uncertainty, measured_std, site_lengths,
-                                        strain_jacobian_map)
+from jifem.uncertainty.measured import check_uncertainty, measured_std, strain_jacobian_map
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
+from jifem.uncertainty.readout import make_pieces, site_lengths
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
 DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}
@@ -383,8 +383,8 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     Args:
       model: the parsed model file. G: (n_out, n_sites) its operator (nodes, then points).
       uncertainty: "full" or "noise" (:mod:`jifem.uncertainty.measured`).
-      perturbation: default the paper's (dx = 5 % of each grating's member length, 9 deg, 9 deg,
-        3 sigma = 5 %).
+      perturbation: default the paper's (dx = 5 % of the length of the member's piece each grating
+        lies on, 9 deg, 9 deg, 3 sigma = 5 %).
 
     Returns:
       A function (n_rows, n_sites) strains, mm/mm -> (n_rows, n_out) numpy std, mm and rad.
@@ -398,9 +398,8 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
                      points=model.points, solve=model.solve)
     K = strain_jacobian_map(plan, model.frame, model.sites.x, model.sites.theta,
                             model.sites.beta)
-    widths = error_model.half_widths(perturbation, site_lengths(model.frame, model.sites,
-                                                                model_pieces(model)),
-                                     plan.n_sites)
+    lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
+    widths = error_model.half_widths(perturbation, lengths, plan.n_sites)
 
     def std(eps):
         return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty))

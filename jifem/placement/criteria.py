@@ -6,25 +6,29 @@ default u, v, w in global axes; any of the six, rotations in rad) gets the stati
 
     RMSD_cd = sqrt(mean over the points of (reconstructed_d - forward_d)^2)   (mm or rad)
 
-over the perturbations (misplacement and strain noise, :mod:`jifem.uncertainty.perturbation`): its 95th
-percentile by default, or its mean, or the worst of N draws. With one point (a tube's tip) the
+over the perturbations (misplacement and strain noise, :mod:`jifem.uncertainty.perturbation`):
+its 95th percentile by default, or its mean, or the worst of N draws
+(:func:`jifem.uncertainty.statistics.over_draws`). With one point (a tube's tip) the
 RMSD is |error|, so q_cd is the paper's per-entry error statistic. The outputs are the inverse
 operator's point values (global or sequential solve,
 :func:`jifem.inverse.operator.inverse_operator`, differentiable in the sites); the chain of one
-draw is :func:`jifem.uncertainty.sampling.outputs`, the forward fields read along the
+draw is :func:`jifem.uncertainty.sampling.outputs` of the setup
+:func:`jifem.uncertainty.readout.readout` builds, the forward fields read along the
 :func:`jifem.forward.member_chain.member_chain` of the inverse frame.
 
 Two estimators: ``"montecarlo"`` (fixed draws, common random numbers; draw columns follow the
 gratings' positions along the chain, ties by theta and beta, so the estimate does not depend on
-the row order) and ``"analytic"`` (:func:`jifem.uncertainty.moments.setup_moments`, no draws). The analytic
-quantile of the RMSD: for one point it is the folded quantile of |error|
-(:func:`jifem.uncertainty.moments.abs_quantile`; the mean: :func:`jifem.uncertainty.moments.folded_mean`); for
-several, RMSD^2 = mean(e^2) with e ~ N(b, C) is matched by a scaled chi-square (mean (b.b + tr C)
-/ n, variance (2 tr C^2 + 4 b.Cb) / n^2) whose quantile is the Wilson-Hilferty one (the "mean"
-statistic then takes sqrt(E RMSD^2), an upper bound).
+the row order) and ``"analytic"`` (:func:`jifem.uncertainty.moments.setup_moments`, no
+draws). The analytic quantile of the RMSD: for one point it is the folded quantile of |error|
+(:func:`jifem.uncertainty.statistics.abs_quantile`; the mean:
+:func:`jifem.uncertainty.statistics.folded_mean`); for several, RMSD^2 = mean(e^2) with e ~ N(b,
+C) is matched by a scaled chi-square whose quantile is the Wilson-Hilferty one
+(:func:`jifem.uncertainty.statistics.rmsd_over_moments`; the "mean" statistic then takes
+sqrt(E RMSD^2), an upper bound).
 
 Criteria (minimised, unit-free): :func:`worst_ratio` max_cd q_cd / q_cd(baseline), the worst
-ratio to a baseline layout (the paper's pattern), and its soft maximum for gradients. The
+ratio to a baseline layout (the paper's pattern), and its soft maximum for gradients
+(:func:`jifem.uncertainty.statistics.soft_max`). The
 denominator per entry (``against``): ``"entry"`` the baseline's same entry; ``"dof"`` the
 baseline's worst load case of the same dof (the wing study's measure: a load case whose errors are
 small for both layouts does not bind); ``"reference"`` the RMS over the points of the forward
@@ -41,9 +45,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem.uncertainty import moments
-from jifem.uncertainty import sampling as mc
-from jifem.uncertainty import perturbation as pert
 from jifem._typing import Array
 from jifem.forward.recovery import Chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
@@ -52,15 +53,20 @@ from jifem.inverse.operator import inverse_operator
 from jifem.inverse.plan import InversePlan, make_plan
 from jifem.placement.problem import PlacementProblem, piece_table
 from jifem.sensors import Sites
+from jifem.uncertainty import moments
+from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty import sampling as mc
+from jifem.uncertainty import statistics as st
+from jifem.uncertainty.readout import Pieces, chain_positions, readout
+# SOFT_MAX_TAU and STATISTICS are statistics'; named here for the callers that still read them
+# from the criteria (jifem.placement.search).
+from jifem.uncertainty.statistics import QUANTILE, SOFT_MAX_TAU, STATISTICS  # noqa: F401
 
-__all__ = ["ESTIMATORS", "STATISTICS", "DOF_NAMES", "DOFS", "AGAINST", "SOFT_MAX_TAU",
-           "RobustModel", "robust_model", "dof_indices", "over_draws", "rmsd_statistics", "point_errors", "rmsd_draws",
-           "entry_ratios", "worst_ratio", "soft_worst_ratio", "error_norm", "error_norm_draws",
-           "site_piece_lengths"]
+__all__ = ["ESTIMATORS", "DOF_NAMES", "DOFS", "AGAINST", "RobustModel", "robust_model",
+           "dof_indices", "rmsd_statistics", "point_errors", "rmsd_draws", "entry_ratios",
+           "worst_ratio", "soft_worst_ratio", "error_norm", "error_norm_draws"]
 
 ESTIMATORS = ("analytic", "montecarlo")
-#: Statistics over the perturbations: a quantile, the mean, or the worst of ``worst_of`` draws.
-STATISTICS = ("quantile", "mean", "max")
 #: Names of the six dofs read at a point (global axes).
 DOF_NAMES = ("u", "v", "w", "theta_x", "theta_y", "theta_z")
 #: Dofs of a frame's RMSD by default (global u, v, w).
@@ -68,8 +74,6 @@ DOFS = ("u", "v", "w")
 #: What each entry's statistic is divided by: the baseline's same entry, the baseline's worst
 #: load case of the same dof, or the RMS of the forward value over the points.
 AGAINST = ("entry", "dof", "reference")
-#: Temperature of the soft maximum over entries (ratios, unit-free).
-SOFT_MAX_TAU = 0.01
 
 
 @jax.tree_util.register_dataclass
@@ -88,9 +92,10 @@ class RobustModel:
       against: what ``baseline`` holds (static): "entry", "dof" or "reference".
       quantile: the quantile of the "quantile" statistic (e.g. 0.95).
       inverse, model, solutions, chain: as in :class:`~jifem.placement.problem.PlacementProblem`.
-      offsets: (n_inverse,) mm. piece_start, piece_length: (n_pieces,) every piece's start
-        along the chain and length, mm (:func:`~jifem.placement.problem.piece_table`; the axial
-        misplacement is a fraction of the length of the piece a grating lies on).
+      pieces: the inverse members' offsets along the chain and their pieces between joints
+        (:class:`~jifem.uncertainty.readout.Pieces`,
+        :func:`~jifem.placement.problem.piece_table`; the axial misplacement is a fraction of
+        the length of the piece a grating lies on).
       reference: (n_shapes, n_points, n_dofs) forward values of the dofs, mm and rad.
       load_shape: (n_loads,) int; load_scale: (n_loads,), as in the problem.
       draws: fixed :class:`~jifem.uncertainty.perturbation.Draws` (n_draws, n_sites).
@@ -111,9 +116,7 @@ class RobustModel:
     model: ForwardModel
     solutions: ForwardSolution
     chain: Chain
-    offsets: Array
-    piece_start: Array
-    piece_length: Array
+    pieces: Pieces
     reference: Array
     load_shape: Array
     load_scale: Array
@@ -144,7 +147,7 @@ def dof_indices(dofs) -> tuple[int, ...]:
 
 def robust_model(problem: PlacementProblem, site_member, key=None, *,
                  estimator: str = "analytic", n_draws: int = 1000,
-                 quantile: float = mc.QUANTILE, statistic: str = "quantile",
+                 quantile: float = QUANTILE, statistic: str = "quantile",
                  worst_of: int = 1000, dofs=DOFS,
                  perturbation: pert.Perturbation | None = None, baseline=None,
                  against: str = "entry", baseline_problem: PlacementProblem | None = None,
@@ -179,8 +182,7 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
     """
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
-    if statistic not in STATISTICS:
-        raise ValueError(f"statistic must be one of {STATISTICS}, got {statistic!r}")
+    st.check_statistic(statistic)
     if against not in AGAINST:
         raise ValueError(f"against must be one of {AGAINST}, got {against!r}")
     if not 0.0 < quantile < 1.0:
@@ -199,7 +201,6 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
         plan = make_plan(problem.inverse, dummy, problem.forms, elements=problem.elements,
                          points=list(problem.points), solve=problem.solve)
         f = jnp.result_type(float)
-        start, length = piece_table(problem)
         d = draws
         if d is None or d.z.shape[1] != member.size:
             d = pert.draw(key, 1 if estimator == "analytic" else int(n_draws), member.size)
@@ -207,8 +208,7 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
             estimator=estimator, plan=plan, statistic=statistic, dofs=dofs,
             worst_of=int(worst_of), against=against, quantile=jnp.asarray(quantile, f),
             inverse=problem.inverse, model=problem.model, solutions=problem.solutions,
-            chain=problem.chain, offsets=jnp.asarray(problem.offsets, f),
-            piece_start=jnp.asarray(start, f), piece_length=jnp.asarray(length, f),
+            chain=problem.chain, pieces=piece_table(problem),
             reference=jnp.asarray(np.asarray(problem.reference)[..., list(dofs)], f),
             load_shape=jnp.asarray(problem.load_shape, jnp.int32),
             load_scale=jnp.asarray(problem.load_scale, f),
@@ -233,20 +233,6 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
     return build(site_member, base)
 
 
-def site_piece_lengths(s: Array, fm: RobustModel) -> Array:
-    """(n_sites,) length of the piece at each chain position ``s`` (mm; no gradient)."""
-    k = jnp.searchsorted(fm.piece_start, jax.lax.stop_gradient(s), side="right") - 1
-    return fm.piece_length[jnp.clip(k, 0, fm.piece_length.shape[0] - 1)]
-
-
-def _setup(sites: Sites, fm: RobustModel, G: Array, sol, ref) -> mc.MonteCarloSetup:
-    member = jnp.asarray(sites.member)
-    s = fm.offsets[member] + sites.x
-    return mc.MonteCarloSetup(model=fm.model, solution=sol, chain=fm.chain, s=s,
-                              theta=sites.theta, beta=sites.beta,
-                              length=site_piece_lengths(s, fm), G=G, reference=ref.reshape(-1))
-
-
 def _analytic_rmsd(mom: moments.Moments, n_points: int, n_dofs: int, fm: RobustModel,
                    combined: bool = False) -> Array:
     """(n_dofs,) statistic of the RMSD of each dof from the output moments (outputs
@@ -259,40 +245,18 @@ def _analytic_rmsd(mom: moments.Moments, n_points: int, n_dofs: int, fm: RobustM
     if n_points == 1 and not combined:
         var = jnp.diagonal(cov[0, :, 0, :])
         if fm.statistic == "mean":
-            return moments.folded_mean(b[0], var)
-        return moments.abs_quantile(b[0], var, p, mom.kappa3.reshape(1, n_dofs)[0],
-                                        mom.kappa4.reshape(1, n_dofs)[0])
+            return st.folded_mean(b[0], var)
+        return st.abs_quantile(b[0], var, p, mom.kappa3.reshape(1, n_dofs)[0],
+                               mom.kappa4.reshape(1, n_dofs)[0])
     if combined:
         n = n_points * n_dofs
         C = mom.cov.reshape(1, n, n)
         bd = mom.bias.reshape(1, n)
     else:
-        n = n_points
-        C = jnp.moveaxis(jnp.diagonal(cov, axis1=1, axis2=3), -1, 0)  # (n_dofs, n, n)
-        bd = b.T  # (n_dofs, n)
-    mean = (jnp.sum(bd * bd, -1) + jnp.trace(C, axis1=-2, axis2=-1)) / n
-    tiny = jnp.finfo(mean.dtype).tiny
-    if fm.statistic == "mean":
-        q = mean
-    else:
-        var = (2.0 * jnp.sum(C * C, axis=(-2, -1))
-               + 4.0 * jnp.einsum("di,dij,dj->d", bd, C, bd)) / n ** 2
-        g = var / jnp.maximum(2.0 * mean, tiny)
-        h = 2.0 * mean * mean / jnp.maximum(var, tiny)
-        z = jax.scipy.special.ndtri(p)
-        c = 2.0 / (9.0 * h)
-        q = g * h * jnp.maximum(1.0 - c + z * jnp.sqrt(c), 0.0) ** 3
-    out = jnp.sqrt(jnp.maximum(q, tiny))
+        C = jnp.moveaxis(jnp.diagonal(cov, axis1=1, axis2=3), -1, 0)  # (n_dofs, n_pts, n_pts)
+        bd = b.T  # (n_dofs, n_points)
+    out = st.rmsd_over_moments(bd, C, fm.statistic, p)
     return out[0] * jnp.sqrt(float(n_dofs)) if combined else out
-
-
-def over_draws(values: Array, fm: RobustModel) -> Array:
-    """The model's statistic over axis 1 (the draws)."""
-    if fm.statistic == "mean":
-        return jnp.mean(values, axis=1)
-    if fm.statistic == "max":
-        return jnp.max(values, axis=1)
-    return jnp.quantile(values, fm.quantile, axis=1)
 
 
 def _point_G(op, fm: RobustModel) -> tuple[Array, int]:
@@ -306,7 +270,8 @@ def _analytic(sites: Sites, fm: RobustModel, combined: bool) -> tuple[Array, Arr
     G, n_pts = _point_G(op, fm)
 
     def one(sol, ref):
-        mom = moments.setup_moments(_setup(sites, fm, G, sol, ref), fm.perturbation)
+        setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref)
+        mom = moments.setup_moments(setup, fm.perturbation)
         return _analytic_rmsd(mom, n_pts, len(fm.dofs), fm, combined)
 
     stat = jax.vmap(one)(fm.solutions, fm.reference)
@@ -328,7 +293,7 @@ def rmsd_statistics(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
     if fm.estimator == "analytic":
         return _analytic(sites, fm, combined=False)
     rmsd, ok = rmsd_draws(sites, fm)
-    return over_draws(rmsd, fm), ok
+    return st.over_draws(rmsd, fm.statistic, fm.quantile), ok
 
 
 def point_errors(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
@@ -337,14 +302,14 @@ def point_errors(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
     positions along the chain, ties by theta then beta, so the rows' order does not matter."""
     op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
     G, n_pts = _point_G(op, fm)
-    s = fm.offsets[jnp.asarray(sites.member)] + sites.x
+    s = chain_positions(sites, fm.pieces)
     sg = jax.lax.stop_gradient
     rank = jnp.argsort(jnp.lexsort((sg(sites.beta), sg(sites.theta), sg(s))))
     d = fm.draws
     draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
 
     def one(sol, ref):
-        setup = _setup(sites, fm, G, sol, ref)
+        setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref)
         out = mc.outputs(draws, setup, fm.perturbation) - setup.reference
         return out.reshape(-1, n_pts, len(fm.dofs))
 
@@ -356,7 +321,7 @@ def rmsd_draws(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
     """RMSD (eq. 31) of every dof of every Monte-Carlo draw and load case: ((n_loads, n_draws,
     n_dofs) mm or rad, () ok), from :func:`point_errors`."""
     err, ok = point_errors(sites, fm)
-    return jnp.sqrt(jnp.mean(err * err, axis=2)), ok
+    return st.rmsd(err, axis=2), ok
 
 
 def error_norm_draws(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
@@ -375,7 +340,7 @@ def error_norm(sites: Sites, fm: RobustModel) -> Array:
         stat, ok = _analytic(sites, fm, combined=True)
     else:
         norm, ok = error_norm_draws(sites, fm)
-        stat = over_draws(norm, fm)
+        stat = st.over_draws(norm, fm.statistic, fm.quantile)
     return jnp.where(ok, jnp.max(stat), jnp.nan)
 
 
@@ -399,7 +364,8 @@ def worst_ratio(sites: Sites, fm: RobustModel) -> Array:
 
 
 def soft_worst_ratio(sites: Sites, fm: RobustModel) -> Array:
-    """Soft maximum (log-sum-exp, tau = 0.01) of :func:`entry_ratios`: an upper bound of
-    :func:`worst_ratio` within tau log(n_entries)."""
+    """Soft maximum (:func:`jifem.uncertainty.statistics.soft_max`, tau
+    :data:`~jifem.uncertainty.statistics.SOFT_MAX_TAU`) of :func:`entry_ratios`: an upper bound
+    of :func:`worst_ratio` within tau log(n_entries)."""
     r, ok = entry_ratios(sites, fm)
-    return jnp.where(ok, SOFT_MAX_TAU * jax.nn.logsumexp(r / SOFT_MAX_TAU), jnp.nan)
+    return jnp.where(ok, st.soft_max(r), jnp.nan)

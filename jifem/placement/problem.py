@@ -27,6 +27,7 @@ from jifem.frame import Frame, line_frame, member_axes, member_properties
 from jifem.io.model_forward import model_forward, model_pieces
 from jifem.materials import Material
 from jifem.sections import CrossSection
+from jifem.uncertainty.readout import Pieces, make_pieces
 
 __all__ = ["PlacementProblem", "frame_problem", "load_shapes", "model_problem", "piece_table",
            "check_same_cases", "tube_frame", "tube_problem"]
@@ -206,15 +207,11 @@ def model_problem(model, forms=None) -> PlacementProblem:
                          elements=model.elements, pieces=model_pieces(model))
 
 
-def piece_table(problem: PlacementProblem) -> tuple[np.ndarray, np.ndarray]:
-    """(start along the chain (n_pieces,), length (n_pieces,)) of every piece, mm, in chain
-    order (numpy)."""
-    start, length = [], []
-    for m, p in enumerate(problem.pieces):
-        p = np.asarray(p)
-        start += list(problem.offsets[m] + p[:-1])
-        length += list(np.diff(p))
-    return np.asarray(start), np.asarray(length)
+def piece_table(problem: PlacementProblem) -> Pieces:
+    """The inverse members' offsets along the chain and their pieces between joints, mm
+    (:func:`jifem.uncertainty.readout.make_pieces` of ``problem.pieces`` and
+    ``problem.offsets``): what :func:`jifem.uncertainty.readout.readout` reads the sites on."""
+    return make_pieces(problem.pieces, problem.offsets)
 
 
 def check_same_cases(problem: PlacementProblem, other: PlacementProblem, where: str = "model",

@@ -16,23 +16,24 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jifem.uncertainty.sampling import QUANTILE
 from jifem.placement import baselines as bl
 from jifem.placement import criteria as rc
 from jifem.placement import presets
 from jifem.placement import space as sp
 from jifem.placement.problem import PlacementProblem, check_same_cases, model_problem
 from jifem.placement.search import place_robust
+from jifem.uncertainty.statistics import QUANTILE, over_draws, summarize_draws
 
 __all__ = ["form_candidates", "place_model", "summarize_rmsd", "tube_entries"]
 
 
 def summarize_rmsd(rmsd: np.ndarray, load_names, quantile: float = QUANTILE) -> dict:
     """{"rmsd": {dof: {"p95", "mean", "worst"}}, "per_load": [{"load", dof: {...}}]} of
-    (n_loads, n_draws, 3) RMSD draws of u, v, w, mm; "rmsd" holds the worst load case of each
-    statistic."""
-    p95 = np.quantile(rmsd, quantile, axis=1)
-    mean, worst = rmsd.mean(axis=1), rmsd.max(axis=1)
+    (n_loads, n_draws, 3) RMSD draws of u, v, w, mm
+    (:func:`jifem.uncertainty.statistics.summarize_draws`); "rmsd" holds the worst load case of
+    each statistic."""
+    s = summarize_draws(rmsd, axis=1, quantile=quantile)
+    p95, mean, worst = s.quantile, s.mean, s.worst
     per_load = [{"load": name, **{d: {"p95": float(p95[i, k]), "mean": float(mean[i, k]),
                                       "worst": float(worst[i, k])}
                                   for k, d in enumerate(rc.DOFS)}}
@@ -184,10 +185,10 @@ def tube_entries(sites, tube: PlacementProblem, key, n_draws: int, baseline, mod
     def stats(s, m):
         err, ok = rc.point_errors(s, m)  # (n_loads, n_draws, 1, n_dofs)
         mag = jnp.abs(err[:, :, 0, :])
-        stat = rc.over_draws(mag[..., jnp.asarray(pick)], m)
+        stat = over_draws(mag[..., jnp.asarray(pick)], m.statistic, m.quantile)
         e = err[:, :, 0, jnp.asarray(vw)]
         norm = jnp.sqrt(jnp.sum(e * e, axis=-1) + jnp.finfo(e.dtype).tiny)
-        return stat, jnp.max(rc.over_draws(norm, m)), ok
+        return stat, jnp.max(over_draws(norm, m.statistic, m.quantile)), ok
 
     stat, robust, ok = jax.jit(stats)(sites, fm)
     stat = np.where(bool(ok), np.asarray(stat), np.nan)

@@ -8,8 +8,8 @@
 - :mod:`~jifem.studies.suite`: every study at once, as typed results (what ``jifem paper`` reports).
 
 Each study is a set of pure functions over prebuilt, fixed-shape setups (NamedTuples of arrays), so
-that one jit covers every draw. The Monte-Carlo machinery itself is
-:mod:`jifem.uncertainty.sampling`'s.
+that one jit covers every draw. The Monte-Carlo machinery itself is :mod:`jifem.uncertainty`'s
+(one readout builder, the sampling, the statistics over draws and the std of a sample).
 """
 
 from jifem.studies import cantilever as cantilever
@@ -32,6 +32,5 @@ from jifem.studies.suite import run_studies as run_studies
 from jifem.studies.wing import WingResult as WingResult
 from jifem.studies.wing import WingStudy as WingStudy
 from jifem.studies.wing import make_wing_study as make_wing_study
-from jifem.studies.wing import rmsd as rmsd
 from jifem.studies.wing import run_wing as run_wing
 from jifem.studies.wing import wing_sites as wing_sites

@@ -33,11 +33,17 @@ from jifem.io.layout_file import resolve_layout
 from jifem.paper.reference import CantileverReference, cantilever_reference
 from jifem.paper.structures import cantilever_inverse_frame
 from jifem.sensors import Sites
-from jifem.uncertainty import moments as error_model
 from jifem.uncertainty import perturbation as pert
-from jifem.uncertainty.measured import check_uncertainty
-from jifem.uncertainty.sampling import (QUANTILE, MonteCarloSetup, draw_keys, draw_outputs,
-                                        gather_draws, keyed_outputs, nominal_outputs)
+from jifem.uncertainty.measured import check_uncertainty, setup_std
+from jifem.uncertainty.readout import make_pieces, readout
+from jifem.uncertainty.sampling import (MonteCarloSetup, draw_keys, draw_outputs, gather_draws,
+                                        keyed_outputs, nominal_outputs)
+from jifem.uncertainty.statistics import summarize_draws
+
+__all__ = ["ZERO_REL", "cantilever_setup", "RobustnessResult", "run_robustness",
+           "timed_robustness", "RobustnessSummary", "pct_scale", "summarize", "robustness_json",
+           "run_layouts", "paper_layouts", "tip_error_norm", "robustness_case", "layout_strains",
+           "forward_case", "TipResult", "tip_result", "reconstruct_layout", "reconstruct_tip"]
 
 #: A reference value below this fraction of the largest of its kind (displacement or rotation)
 #: counts as zero: its percentage error is undefined (None).
@@ -46,7 +52,9 @@ ZERO_REL = 1e-9
 
 def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
                      form: str, G=None) -> MonteCarloSetup:
-    """:class:`~jifem.uncertainty.sampling.MonteCarloSetup` of a layout under a load case.
+    """:class:`~jifem.uncertainty.sampling.MonteCarloSetup` of a layout under a load case: the
+    tube is one member of one piece, from 0 to :data:`jifem.paper.LENGTH`
+    (:func:`jifem.uncertainty.readout.readout`).
 
     Args:
       reference: from :func:`jifem.paper.reference.cantilever_reference`.
@@ -69,12 +77,8 @@ def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
             raise ValueError(f"the layout cannot be solved with the {form!r} form (scaled "
                              f"condition number {float(op.cond):.3g})")
         G = op.G
-    x = jnp.asarray(sites.x, jnp.result_type(float))
-    return MonteCarloSetup(model=reference.model, solution=reference.solutions[case],
-                           chain=reference.chain, s=x, theta=jnp.asarray(sites.theta, x.dtype),
-                           beta=jnp.asarray(sites.beta, x.dtype),
-                           length=jnp.full(x.shape, paper.LENGTH, x.dtype), G=jnp.asarray(G, x.dtype),
-                           reference=jnp.asarray(reference.tip[case], x.dtype))
+    return readout(reference.model, reference.solutions[case], reference.chain, sites,
+                   make_pieces([(0.0, paper.LENGTH)]), G, reference.tip[case])
 
 
 @functools.partial(jax.jit, static_argnames=("form",))
@@ -194,19 +198,17 @@ def pct_scale(reference: np.ndarray) -> np.ndarray:
 
 
 def summarize(result: RobustnessResult) -> RobustnessSummary:
-    """Worst case per dof, mean and p95 of the absolute and percentage errors (numpy)."""
+    """Worst case per dof, mean and p95 of the absolute and percentage errors (numpy;
+    :func:`jifem.uncertainty.statistics.summarize_draws`)."""
     err = np.abs(np.asarray(result.errors, float))  # (n_draws, 6)
     vals = np.asarray(result.values, float)
-    idx = np.argmax(np.where(np.isfinite(err), err, np.inf), axis=0)
-    cols = np.arange(err.shape[1])
-    worst_abs = err[idx, cols]
+    s = summarize_draws(err, axis=0)
+    idx = s.worst_index
     scale = pct_scale(result.reference)
-    mean_abs = err.mean(axis=0)
-    p95_abs = np.quantile(err, QUANTILE, axis=0)
     return RobustnessSummary(
-        worst_index=idx, worst_value=vals[idx, cols], worst_abs=worst_abs,
-        worst_pct=worst_abs * scale, mean_abs=mean_abs, mean_pct=mean_abs * scale,
-        p95_abs=p95_abs, p95_pct=np.quantile(err * scale, QUANTILE, axis=0),
+        worst_index=idx, worst_value=vals[idx, np.arange(err.shape[1])], worst_abs=s.worst,
+        worst_pct=s.worst * scale, mean_abs=s.mean, mean_pct=s.mean * scale,
+        p95_abs=s.quantile, p95_pct=summarize_draws(err * scale, axis=0).quantile,
         reference=np.asarray(result.reference, float), nominal=np.asarray(result.nominal, float),
         n_draws=int(err.shape[0]))
 
@@ -334,7 +336,8 @@ class TipResult(NamedTuple):
 
     pct_error is 100 |ifem - ref| / |ref| (paper eq. 28), None where the reference is ~0
     (:func:`pct_scale`). std: the standard deviation of each reconstructed dof under the
-    perturbation model (:func:`setup_std`; mm, rad), or None when not asked for.
+    perturbation model (:func:`jifem.uncertainty.measured.setup_std`; mm, rad), or None when
+    not asked for.
     """
 
     ifem: dict
@@ -376,7 +379,8 @@ def reconstruct_tip(case: str, layout: str, solve: str = "global",
 
     Args:
       uncertainty: "full" (misplacement and noise), "noise" (noise alone) or None: the
-        ``std`` of each tip dof (:func:`setup_std`, through the same tip operator; mm, rad).
+        ``std`` of each tip dof (:func:`jifem.uncertainty.measured.setup_std`, through the
+        same tip operator; mm, rad).
       perturbation: the perturbation model of ``std`` (default the paper's,
         :func:`jifem.uncertainty.perturbation.paper_perturbation`).
 
@@ -395,58 +399,3 @@ def reconstruct_tip(case: str, layout: str, solve: str = "global",
     setup = cantilever_setup(reference, case, sites, paper.LAYOUT_FORM[layout], G=op.G[-6:])
     std = setup_std(setup, perturbation, uncertainty, shear_model)
     return res._replace(std={d: float(v) for d, v in zip(DOF_NAMES, np.asarray(std))})
-
-
-# ------------------------------------------------------------ uncertainty of a reconstruction
-
-def setup_std(setup: MonteCarloSetup, perturbation=None, uncertainty: str = "full",
-              shear_model: str = "flow") -> Array:
-    """Standard deviation of each output of a reconstruction under the perturbation model.
-
-    The outputs are u = G eps of the readings eps of perturbed gratings
-    (:mod:`jifem.uncertainty.perturbation`, through the FIXED nominal operator ``setup.G``), with
-    the forward model's strain at any site as the strain function of
-    :mod:`jifem.uncertainty.moments`:
-
-    - "full": misplacement and noise by :func:`jifem.uncertainty.moments.quadrature_moments`
-      (per-site Gauss-Legendre expectations of the exact forward strain over the misplacement box). Not
-      the first-order (Taylor) model: under the nodal loads B and C the shear force is a
-      staircase, whose slope within an element is zero but over +-33 mm is not, and the Taylor
-      standard deviation of the tip v and w is 20-25 % low there (docs/placement.md).
-    - "noise": noise alone, the closed form sqrt(sum_i G_ki^2 eps_i^2 (sigma_n^2 +
-      sigma_g^2)) (+ the common drift), eps the nominal strains
-      (:func:`jifem.uncertainty.moments.output_moments` with ``order=0``).
-
-    Pure and jitted (one compilation per layout size; jit/vmap/grad through ``setup``).
-
-    Args:
-      setup: :class:`~jifem.uncertainty.sampling.MonteCarloSetup` (:func:`cantilever_setup`).
-      perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation` (default the paper's).
-      uncertainty: "full" or "noise" (:data:`jifem.uncertainty.measured.UNCERTAINTIES`).
-      shear_model: grating model of the forward strains, "flow" or "kinematic".
-
-    Returns:
-      (n_out,) standard deviation of each output, mm or rad.
-
-    Raises:
-      ValueError: on an unknown uncertainty (static).
-    """
-    check_uncertainty(uncertainty)
-    perturbation = pert.paper_perturbation() if perturbation is None else perturbation
-    return _setup_std(setup, perturbation, uncertainty, shear_model)
-
-
-@functools.partial(jax.jit, static_argnames=("uncertainty", "shear_model"))
-def _setup_std(setup, perturbation, uncertainty, shear_model):
-    def strain(x, t, b):
-        return site_strains_on_chain(setup.model, setup.solution, setup.chain, x, t, b,
-                                     shear_model)
-
-    widths = error_model.half_widths(perturbation, setup.length, setup.s.shape[0])
-    if uncertainty == "noise":
-        eps = strain(setup.s, setup.theta, setup.beta)
-        sens = error_model.SiteSensitivity(eps=eps, jac=jnp.zeros(eps.shape + (3,), eps.dtype),
-                                           hess=jnp.zeros(eps.shape + (3, 3), eps.dtype))
-        return error_model.output_moments(setup.G, sens, widths, perturbation, order=0).std
-    return error_model.quadrature_moments(strain, setup.G, setup.s, setup.theta, setup.beta,
-                                          widths, perturbation).std

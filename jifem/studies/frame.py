@@ -16,6 +16,8 @@ from jifem.placement import criteria as rc
 from jifem.placement.problem import model_problem
 from jifem.placement.report import summarize_rmsd
 
+__all__ = ["DOFS", "frame_robustness"]
+
 DOFS = rc.DOFS
 
 
@@ -33,8 +35,8 @@ def frame_robustness(model, layout: str, *, draws: int = 1000, seed: int = 0, fo
         member has enough gratings, else "end").
 
     Returns:
-      {"rmsd", "per_load"} (:func:`jifem.placement.report.summarize_rmsd`) plus "layout", "forms", "draws", "seed",
-      "seconds".
+      {"rmsd", "per_load"} (:func:`jifem.placement.report.summarize_rmsd`) plus "layout",
+      "forms", "draws", "seed", "seconds".
     """
     t0 = time.perf_counter()
     structure = bl.structure_of(model)

@@ -38,6 +38,10 @@ from jifem.studies import cantilever as cstudy
 from jifem.studies import wing as wstudy
 from jifem.studies.table1 import table1
 
+__all__ = ["PaperConfig", "paper_config", "NoiseFreeStudy", "RobustnessStudy", "PlacementStudy",
+           "WingFrameStudy", "PaperStudies", "study_noise_free", "study_robustness",
+           "study_placement", "study_wing", "run_studies", "paper_results"]
+
 
 class PaperConfig(NamedTuple):
     """Sizes of every study.

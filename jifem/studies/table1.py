@@ -9,6 +9,8 @@ import numpy as np
 from jifem import conditioning, paper
 from jifem.section_fits import sites_matrix
 
+__all__ = ["table1"]
+
 
 def table1(method: str | None = None) -> dict:
     """Gap, condition numbers and eigenvalues of the paper's layouts, keyed "C1".."C4".

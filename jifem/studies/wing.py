@@ -10,7 +10,8 @@ with the paper's NDI measurements.
 Gratings: on the main spar only, in each of the three sections the C4 pattern (8 gratings,
 x as fractions of the section's length, "distributed" fit) or the C3 pattern (6, "end" fit).
 Reconstruction: global (all sections at once) or sequential (section by section from the root,
-as the paper did). Error: RMSD over 16 nodes (paper eq. 31) of u, v, w along the main spar.
+as the paper did). Error: RMSD over 16 nodes (paper eq. 31,
+:func:`jifem.uncertainty.statistics.rmsd`) of u, v, w along the main spar.
 """
 
 from __future__ import annotations
@@ -30,7 +31,12 @@ from jifem.inverse import SOLVES, build_operator
 from jifem.paper.structures import Wing, WingInverse, wing_frame, wing_inverse_frame, wing_loads
 from jifem.sensors import Sites, make_sites
 from jifem.uncertainty import perturbation as pert
+from jifem.uncertainty.readout import make_pieces, readout
 from jifem.uncertainty.sampling import MonteCarloSetup, draw_outputs, nominal_outputs
+from jifem.uncertainty.statistics import over_draws, rmsd
+
+__all__ = ["ROMAN", "LOAD_STEPS", "PAPER_RMSD", "PAPER_MAX_V", "section_sites", "wing_sites",
+           "WingStudy", "make_wing_study", "wing_setup", "WingResult", "run_wing", "wing_json"]
 
 #: Load steps of Table 8: (kind, label, kg).
 ROMAN = ("i", "ii", "iii", "iv", "v", "vi")
@@ -141,22 +147,12 @@ def make_wing_study(layouts=("C3", "C4"), elements_per_section: int = 20, chord:
                      operators=ops)
 
 
-def rmsd(a, b, axis=-2) -> Array:
-    """Root-mean-square difference over the nodes (paper eq. 31): sqrt(mean((a - b)^2)) along
-    ``axis`` (the node axis); e.g. (16, 3) -> (3,)."""
-    d = jnp.asarray(a) - jnp.asarray(b)
-    return jnp.sqrt(jnp.mean(d * d, axis=axis))
-
-
-def _beam_positions(study: WingStudy, sites: Sites) -> Array:
-    b = jnp.asarray(np.asarray(study.inverse.frame.nodes)[:, 0])
-    return b[jnp.asarray(sites.member)] + jnp.asarray(sites.x)
-
-
 def wing_setup(study: WingStudy, solution, name: str, reference: Array,
                solves=SOLVES) -> MonteCarloSetup:
     """Monte-Carlo setup of one layout under one load: the outputs are u, v, w at the nodes for
-    each solve in ``solves``, stacked (so one draw feeds every solve the same strains).
+    each solve in ``solves``, stacked (so one draw feeds every solve the same strains). Each
+    section is one piece, starting along the spar at its start node's x
+    (:func:`jifem.uncertainty.readout.readout`).
 
     Args:
       study: from :func:`make_wing_study`.
@@ -169,14 +165,14 @@ def wing_setup(study: WingStudy, solution, name: str, reference: Array,
       :class:`~jifem.uncertainty.sampling.MonteCarloSetup` with n_out = len(solves) * n_eval * 3.
     """
     sites, _ = study.sites[name]
-    lengths = jnp.asarray(member_axes(study.inverse.frame)[0])
+    frame = study.inverse.frame
+    lengths = np.asarray(member_axes(frame)[0])
+    start = np.asarray(frame.nodes)[np.asarray(frame.members)[:, 0], 0]  # (n_sections,) mm
+    pieces = make_pieces([(0.0, L) for L in lengths], start)
     G = jnp.concatenate([study.operators[name, how].G_points[:, :3, :].reshape(-1, sites.n_sites)
                          for how in solves])  # (n_solves * n_eval * 3, n_sites)
     ref = jnp.tile(jnp.asarray(reference).reshape(-1), len(solves))
-    return MonteCarloSetup(model=study.model, solution=solution, chain=study.chain,
-                           s=_beam_positions(study, sites), theta=jnp.asarray(sites.theta),
-                           beta=jnp.asarray(sites.beta), length=lengths[jnp.asarray(sites.member)],
-                           G=G, reference=ref)
+    return readout(study.model, solution, study.chain, sites, pieces, G, ref)
 
 
 class WingResult(NamedTuple):
@@ -248,7 +244,7 @@ def run_wing(study: WingStudy, key=None, n_draws: int = 0, perturbation=None,
                 err.setdefault((name, how), []).append(np.asarray(rmsd(r[j], ref)))
                 if out is not None:
                     noisy.setdefault((name, how), []).append(
-                        np.asarray(jnp.mean(rmsd(out[:, j], ref), 0)))
+                        np.asarray(over_draws(rmsd(out[:, j], ref), "mean", axis=0)))
     stack = lambda d: {k: np.stack(v) for k, v in d.items()}  # noqa: E731
     reference = np.stack(refs)
     reconstructed = stack(recon)

@@ -1,4 +1,7 @@
-"""Uncertainty of a reconstruction from measured strains (``jifem sense --uncertainty``).
+"""Standard deviation of a reconstruction u = G eps from one strain sample: measured strains
+(``jifem sense --uncertainty``, :func:`measured_std`) or the forward model's at the nominal sites
+(``jifem reconstruct``, :func:`setup_std`). Both make the variance v_i of every reading and end in
+the one :func:`output_std`, sqrt(sum_i G_ki^2 v_i + T^2 (sum_i G_ki)^2).
 
 With measured strains there is no forward model to tell how the strain changes when a grating
 sits elsewhere than assumed. The error model of :mod:`jifem.uncertainty.moments` (first order, the
@@ -20,23 +23,34 @@ misplacement (docs/inverse.md).
 
 The standard deviation of output k is then sqrt(sum_i G_ki^2 v_i), v_i = J_i S_d J_i^T (1 +
 sigma_n^2) + eps_i^2 sigma_n^2 (:func:`jifem.uncertainty.moments.reading_moments`),
-S_d = diag(a^2)/3 with a = (dx_over_L L_member mm, dtheta, dbeta)
-(:func:`jifem.uncertainty.moments.half_widths`).
+S_d = diag(a^2)/3 with a = (dx_over_L L_piece mm, dtheta, dbeta)
+(:func:`jifem.uncertainty.moments.half_widths`, :func:`jifem.uncertainty.readout.site_lengths`).
+
+With the forward model (:func:`setup_std`) the strain at any site is known: the "full" variance of
+each reading is its quadrature over the misplacement box
+(:func:`jifem.uncertainty.moments.quadrature_readings`), not first order.
 """
 
 from __future__ import annotations
+
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
-from jifem.frame import Frame, member_axes, member_properties
+from jifem.forward.recovery import site_strains_on_chain
+from jifem.frame import Frame, member_properties
 from jifem.inverse.plan import InversePlan
 from jifem.section_fits import basis, fit_operator, shear_ratios, sites_matrix
 from jifem.sensors import Sites, strain_row
 from jifem.uncertainty import moments as error_model
-from jifem.uncertainty.perturbation import Perturbation
+from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
+from jifem.uncertainty.sampling import MonteCarloSetup
+
+__all__ = ["UNCERTAINTIES", "check_uncertainty", "strain_jacobian_map", "output_std",
+           "measured_std", "setup_std"]
 
 #: What the standard deviation covers: misplacement and noise, or the strain noise alone.
 UNCERTAINTIES = ("full", "noise")
@@ -97,19 +111,23 @@ def _jac(row, x, theta, beta, g, P):
     return jnp.einsum("ipk,pj->ikj", d, P)
 
 
-def site_lengths(frame: Frame, sites: Sites, pieces=None) -> np.ndarray:
-    """(n_sites,) length of the member that carries each grating, or of its piece where the
-    member is cut at joints (``pieces``: per member (0, joints..., L), mm,
-    :func:`jifem.io.model_forward.model_pieces`), mm: what dx is a fraction of."""
-    m = np.asarray(sites.member, int)
-    if pieces is None:
-        return np.asarray(member_axes(frame, np)[0])[m]
-    out = np.empty(m.size)
-    for i, (mi, xi) in enumerate(zip(m, np.asarray(sites.x, float))):
-        p = np.asarray(pieces[mi], float)
-        k = int(np.clip(np.searchsorted(p, xi, side="right") - 1, 0, p.size - 2))
-        out[i] = p[k + 1] - p[k]
-    return out
+def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
+    """Standard deviation of each output of u = G eps, the readings independent with variances
+    ``v`` (plus the common drift of ``perturbation``).
+
+    Args:
+      G: (n_out, n_sites) operator. v: (..., n_sites) variance of each reading, (mm/mm)^2
+        (:func:`jifem.uncertainty.moments.reading_moments` or
+        :func:`~jifem.uncertainty.moments.quadrature_readings`).
+      perturbation: its ``temperature_sigma`` (common apparent strain, mm/mm).
+
+    Returns:
+      (..., n_out) standard deviations, mm or rad: 0 where the variance is 0 (held dof), with a
+      gradient of 0 there, not 0 * inf. Pure jnp (jit, vmap, grad).
+    """
+    var = error_model.output_variances(G, v, perturbation)
+    pos = var > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, var, 1.0)), 0.0)
 
 
 def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,
@@ -120,7 +138,8 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
       G: (n_out, n_sites) operator. K: (n_sites, 3, n_sites) (:func:`strain_jacobian_map`).
       strains: (..., n_sites) measured strains, mm/mm (one row per sample).
       widths: (n_sites, 3) half-widths of the misplacement
-        (:func:`jifem.uncertainty.moments.half_widths` with :func:`site_lengths`).
+        (:func:`jifem.uncertainty.moments.half_widths` with
+        :func:`jifem.uncertainty.readout.site_lengths`).
       perturbation: noise (and gauge, drift) parameters.
       uncertainty: "full" (misplacement and noise, first order) or "noise" (noise alone: the
         closed form sqrt(sum_i G_ki^2 eps_i^2 sigma_n^2)). A Python string (static).
@@ -137,6 +156,62 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
     sens = error_model.SiteSensitivity(eps=eps, jac=J, hess=jnp.zeros(J.shape + (3,), eps.dtype))
     order = 1 if uncertainty == "full" else 0
     v, _, _ = error_model.reading_moments(sens, widths, perturbation, order)
-    var = error_model.output_variances(G, v, perturbation)
-    pos = var > 0  # held dof have variance 0: a gradient of 0 there, not 0 * inf
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, var, 1.0)), 0.0)
+    return output_std(G, v, perturbation)
+
+
+def setup_std(setup: MonteCarloSetup, perturbation: Perturbation | None = None,
+              uncertainty: str = "full", shear_model: str = "flow") -> Array:
+    """Standard deviation of each output of a reconstruction of the forward model's strains
+    under the perturbation model.
+
+    The outputs are u = G eps of the readings eps of perturbed gratings
+    (:mod:`jifem.uncertainty.perturbation`, through the FIXED nominal operator ``setup.G``), with
+    the forward model's strain at any site as the strain function, then :func:`output_std`:
+
+    - "full": misplacement and noise, each reading's variance by
+      :func:`jifem.uncertainty.moments.quadrature_readings` (Gauss-Legendre expectations of the
+      exact forward strain over the misplacement box). Not the first-order (Taylor) model: under
+      the nodal loads B and C the shear force is a staircase, whose slope within an element is
+      zero but over +-33 mm is not, and the Taylor standard deviation of the tip v and w is
+      20-25 % low there (docs/placement.md).
+    - "noise": noise alone, the closed form sqrt(sum_i G_ki^2 eps_i^2 (sigma_n^2 +
+      sigma_g^2)) (+ the common drift), eps the nominal strains
+      (:func:`jifem.uncertainty.moments.reading_moments` with ``order=0``, as
+      :func:`measured_std`'s).
+
+    Pure and jitted (one compilation per layout size; jit/vmap/grad through ``setup``).
+
+    Args:
+      setup: :class:`~jifem.uncertainty.sampling.MonteCarloSetup`
+        (:func:`jifem.uncertainty.readout.readout`).
+      perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation` (default the paper's).
+      uncertainty: "full" or "noise" (:data:`UNCERTAINTIES`).
+      shear_model: grating model of the forward strains, "flow" or "kinematic".
+
+    Returns:
+      (n_out,) standard deviation of each output, mm or rad.
+
+    Raises:
+      ValueError: on an unknown uncertainty (static).
+    """
+    check_uncertainty(uncertainty)
+    perturbation = paper_perturbation() if perturbation is None else perturbation
+    return _setup_std(setup, perturbation, uncertainty, shear_model)
+
+
+@functools.partial(jax.jit, static_argnames=("uncertainty", "shear_model"))
+def _setup_std(setup, perturbation, uncertainty, shear_model):
+    def strain(x, t, b):
+        return site_strains_on_chain(setup.model, setup.solution, setup.chain, x, t, b,
+                                     shear_model)
+
+    widths = error_model.half_widths(perturbation, setup.length, setup.s.shape[0])
+    if uncertainty == "noise":
+        eps = strain(setup.s, setup.theta, setup.beta)
+        sens = error_model.SiteSensitivity(eps=eps, jac=jnp.zeros(eps.shape + (3,), eps.dtype),
+                                           hess=jnp.zeros(eps.shape + (3, 3), eps.dtype))
+        v, _, _ = error_model.reading_moments(sens, widths, perturbation, order=0)
+    else:
+        v = error_model.quadrature_readings(strain, setup.s, setup.theta, setup.beta, widths,
+                                            perturbation).k2
+    return output_std(setup.G, v, perturbation)

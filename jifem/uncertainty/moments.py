@@ -4,8 +4,8 @@ A grating at nominal site s_i = (x_i, theta_i, beta_i) reads eps_i(s_i + d_i) (1
 d_i = (dx, dtheta, dbeta) is uniform on [-a, a] per component (variance a^2 / 3: a_x =
 ``dx_over_L`` L mm, a_theta = ``dtheta``, a_beta = ``dbeta`` rad) and n_i is the Gaussian strain
 noise (sigma_n = ``noise_3sigma`` / 3), as in :mod:`jifem.uncertainty.perturbation`. The solver
-maps the readings through the operator G of the NOMINAL layout, u = G eps. With J_i = d eps_i / d s and
-H_i = d^2 eps_i / d s^2 (the site Jacobian and Hessian of the forward strain, ``jax.jacfwd``),
+maps the readings through the operator G of the NOMINAL layout, u = G eps. With J_i = d eps_i / d s
+and H_i = d^2 eps_i / d s^2 (the site Jacobian and Hessian of the forward strain, ``jax.jacfwd``),
 
     error = (G eps(s) - u_ref) + G (J d + diag(eps) n) + G (1/2 d^T H d) + ...
 
@@ -20,12 +20,14 @@ Moments (per output, the sites independent):
   than a Gaussian, which the quantile below corrects for (Edgeworth).
 
 A quantile of |error_k| then follows from the distribution N(b_k, C_kk) with that fourth cumulant
-(:func:`abs_quantile`: bisection, then one Newton step that carries the implicit gradient).
+(:func:`jifem.uncertainty.statistics.abs_quantile`: bisection, then one Newton step that carries
+the implicit gradient).
 Every function is pure jnp: deterministic, jit/vmap/grad. No draws, nothing to overfit.
 
 Use: :func:`site_sensitivities` (eps, J, H of any per-site strain function), then
 :func:`output_moments` (operator, sensitivities, half-widths -> :class:`Moments`), then
-:func:`abs_quantile` or :func:`folded_mean`. For a reconstruction with measured strains pass the
+:func:`~jifem.uncertainty.statistics.abs_quantile` or
+:func:`~jifem.uncertainty.statistics.folded_mean` (:mod:`jifem.uncertainty.statistics`). For a reconstruction with measured strains pass the
 measured eps; with ``order=0`` (noise alone) J and H are not used. For the standard deviations
 alone of many outputs (no covariance matrix): :func:`reading_moments` then
 :func:`output_variances` (``jifem sense --uncertainty``, :mod:`jifem.uncertainty.measured`).
@@ -45,17 +47,18 @@ from jifem._typing import Array, ArrayLike
 from jifem.forward.recovery import site_strains_on_chain
 from jifem.uncertainty.perturbation import Perturbation
 from jifem.uncertainty.sampling import MonteCarloSetup
+from jifem.uncertainty.statistics import QUANTILE, abs_quantile
+
+__all__ = ["KAPPA4_UNIFORM", "QUADRATURE_NODES", "METHODS", "StrainFn", "SiteSensitivity",
+           "Moments", "site_sensitivities", "half_widths", "reading_moments", "output_variances",
+           "output_moments", "ReadingCumulants", "quadrature_readings", "quadrature_moments",
+           "moments", "setup_moments", "entry_quantiles"]
 
 #: Fourth cumulant of U[-1, 1] (variance 1/3): m4 - 3 m2^2 = 1/5 - 1/3.
 KAPPA4_UNIFORM = -2.0 / 15.0
-#: Excess kurtosis is clipped to this below: the Edgeworth CDF stays monotone up to |z| ~ 3.
-MIN_EXCESS_KURTOSIS = -0.6
-BISECTION_STEPS = 60
 #: Gauss-Legendre nodes per misplacement component (x, theta, beta) of :func:`quadrature_moments`
 #: (within 0.1 % of (12, 4, 4) for C3 and C4 under loads A-C).
 QUADRATURE_NODES = (4, 3, 3)
-#: Skewness is clipped to this magnitude in the Edgeworth CDF.
-MAX_SKEWNESS = 0.5
 #: Error-model methods of :func:`moments` (and :func:`setup_moments`).
 METHODS = ("quadrature", "taylor")
 
@@ -228,6 +231,56 @@ def _noise_moments(perturbation: Perturbation) -> list:
     return [x * y for x, y in zip(a, b)]
 
 
+class ReadingCumulants(NamedTuple):
+    """Mean and cumulants of each reading r_i = eps_i(s_i + d_i) N_i (:func:`quadrature_readings`).
+
+    Attributes:
+      mean: (n_sites,) E[r_i], mm/mm. k2, k3, k4: (n_sites,) its variance, third and fourth
+        cumulants, (mm/mm)^2, ^3, ^4.
+    """
+
+    mean: Array
+    k2: Array
+    k3: Array
+    k4: Array
+
+
+def quadrature_readings(strain_fn: StrainFn, x: ArrayLike, theta: ArrayLike, beta: ArrayLike,
+                        widths: ArrayLike, perturbation: Perturbation,
+                        nodes: tuple[int, int, int] = QUADRATURE_NODES) -> ReadingCumulants:
+    """Per-reading mean and cumulants under the misplacement and the noise, without linearising
+    (E over the misplacement box by a tensor Gauss-Legendre rule, over the noise exactly; the
+    per-site part of :func:`quadrature_moments`).
+
+    Args:
+      strain_fn: strain of one grating, (x mm, theta rad, beta rad) -> () mm/mm.
+      x, theta, beta: (n_sites,) nominal sites.
+      widths: (n_sites, 3) half-widths (:func:`half_widths`).
+      perturbation: noise and gauge parameters (the half-widths are in ``widths``).
+      nodes: Gauss-Legendre nodes per component (x, theta, beta).
+
+    Returns:
+      :class:`ReadingCumulants`.
+    """
+    pts, w = _gauss_grid(nodes)
+    f = jnp.result_type(float)
+    site = jnp.stack(jnp.broadcast_arrays(*(jnp.asarray(v, f) for v in (x, theta, beta))), -1)
+    at = site[:, None, :] + jnp.asarray(widths, f)[:, None, :] * pts[None]  # (n, N, 3)
+    e = jax.vmap(jax.vmap(lambda p: strain_fn(p[0], p[1], p[2])))(at)  # (n, N)
+    mu = e @ w
+    d = e - mu[:, None]
+    md = [jnp.ones_like(mu), jnp.zeros_like(mu)] + [(d ** k) @ w for k in (2, 3, 4)]
+    nk = _noise_moments(perturbation)
+
+    def mixed(a, b):  # E[(N - 1)^a N^b]
+        return sum(math.comb(a, t) * (-1.0) ** (a - t) * nk[t + b] for t in range(a + 1))
+
+    # Central moments of r = mu (N - 1) + d N (d independent of N).
+    c = [sum(math.comb(k, j) * mu ** (k - j) * md[j] * mixed(k - j, j) for j in range(k + 1))
+         for k in (2, 3, 4)]
+    return ReadingCumulants(mean=mu, k2=c[0], k3=c[1], k4=c[2] - 3.0 * c[0] ** 2)
+
+
 def quadrature_moments(strain_fn: StrainFn, G: ArrayLike, x: ArrayLike, theta: ArrayLike,
                        beta: ArrayLike, widths: ArrayLike, perturbation: Perturbation,
                        reference: ArrayLike | None = None,
@@ -255,25 +308,12 @@ def quadrature_moments(strain_fn: StrainFn, G: ArrayLike, x: ArrayLike, theta: A
       :class:`Moments`.
     """
     G = jnp.asarray(G)
-    pts, w = _gauss_grid(nodes)
-    f = jnp.result_type(float)
-    site = jnp.stack(jnp.broadcast_arrays(*(jnp.asarray(v, f) for v in (x, theta, beta))), -1)
-    at = site[:, None, :] + jnp.asarray(widths, f)[:, None, :] * pts[None]  # (n, N, 3)
-    e = jax.vmap(jax.vmap(lambda p: strain_fn(p[0], p[1], p[2])))(at)  # (n, N)
-    mu = e @ w
-    d = e - mu[:, None]
-    md = [jnp.ones_like(mu), jnp.zeros_like(mu)] + [(d ** k) @ w for k in (2, 3, 4)]
-    nk = _noise_moments(perturbation)
-
-    def mixed(a, b):  # E[(N - 1)^a N^b]
-        return sum(math.comb(a, t) * (-1.0) ** (a - t) * nk[t + b] for t in range(a + 1))
-
-    # Central moments of r = mu (N - 1) + d N (d independent of N).
-    c = [sum(math.comb(k, j) * mu ** (k - j) * md[j] * mixed(k - j, j) for j in range(k + 1))
-         for k in (2, 3, 4)]
-    k2, k3, k4 = c[0], c[1], c[2] - 3.0 * c[0] ** 2
-    mean = G @ mu
+    r = quadrature_readings(strain_fn, x, theta, beta, widths, perturbation, nodes)
+    k2, k3, k4 = r.k2, r.k3, r.k4
+    mean = G @ r.mean
     if reference is None:
+        f = jnp.result_type(float)
+        site = jnp.stack(jnp.broadcast_arrays(*(jnp.asarray(v, f) for v in (x, theta, beta))), -1)
         nominal = jax.vmap(lambda p: strain_fn(p[0], p[1], p[2]))(site)
         bias = mean - G @ nominal
     else:
@@ -318,68 +358,8 @@ def setup_moments(setup: MonteCarloSetup, perturbation: Perturbation,
                    setup.reference, method, order)
 
 
-def _abs_cdf(q, mean, std, skew, exkurt):
-    """P(|X| <= q) for X of mean, std, skewness and excess kurtosis (Edgeworth expansion)."""
-    def cdf(x):
-        z = (x - mean) / std
-        pdf = jnp.exp(-0.5 * z * z) / jnp.sqrt(2.0 * jnp.pi)
-        z2 = z * z
-        corr = (skew / 6.0 * (z2 - 1.0) + exkurt / 24.0 * z * (z2 - 3.0)
-                + skew * skew / 72.0 * z * (z2 * z2 - 10.0 * z2 + 15.0))
-        return jax.scipy.special.ndtr(z) - pdf * corr
-
-    return cdf(q) - cdf(-q)
-
-
-def abs_quantile(mean: ArrayLike, var: ArrayLike, quantile: ArrayLike = 0.95,
-                 kappa3: ArrayLike = 0.0, kappa4: ArrayLike = 0.0) -> Array:
-    """Quantile of |X|, X with the given mean, variance and third and fourth cumulants.
-
-    The folded normal N(mean, var) with the Edgeworth corrections for skewness (kappa3 / std^3,
-    clipped to +-0.5) and excess kurtosis (kappa4 / var^2, clipped to [-0.6, 0]): bisection on
-    [0, |mean| + 8 std], then one Newton step, whose gradient is the implicit one (jit/vmap/grad,
-    no raising). Elementwise.
-
-    Args:
-      mean, var: moments of X (mm, mm^2); broadcast.
-      quantile: probability in (0, 1), e.g. 0.95.
-      kappa3, kappa4: third and fourth cumulants of X (0, 0: a folded normal).
-
-    Returns:
-      q with P(|X| <= q) = quantile; shape of the broadcast inputs.
-    """
-    mean, var, p, k3, k4 = jnp.broadcast_arrays(*(jnp.asarray(v, jnp.result_type(float))
-                                                  for v in (mean, var, quantile, kappa3, kappa4)))
-    std = jnp.sqrt(jnp.maximum(var, jnp.finfo(var.dtype).tiny))
-    skew = jnp.clip(k3 / std ** 3, -MAX_SKEWNESS, MAX_SKEWNESS)
-    exk = jnp.clip(k4 / (std ** 4), MIN_EXCESS_KURTOSIS, 0.0)
-    sg = jax.lax.stop_gradient
-    m0, s0, g0, e0, p0 = sg(mean), sg(std), sg(skew), sg(exk), sg(p)
-
-    def body(_, lohi):
-        lo, hi = lohi
-        mid = 0.5 * (lo + hi)
-        below = _abs_cdf(mid, m0, s0, g0, e0) < p0
-        return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
-
-    lo, hi = jax.lax.fori_loop(0, BISECTION_STEPS, body,
-                               (jnp.zeros_like(m0), jnp.abs(m0) + 8.0 * s0))
-    q0 = 0.5 * (lo + hi)
-    dens = jax.grad(lambda q: jnp.sum(_abs_cdf(q, m0, s0, g0, e0)))(q0)
-    dens = jnp.where(dens > 0, dens, 1.0)
-    return q0 - (_abs_cdf(q0, mean, std, skew, exk) - p) / sg(dens)
-
-
-def entry_quantiles(moments: Moments, quantile: ArrayLike = 0.95) -> Array:
-    """(n_out,) quantile of |error| of every output (:func:`abs_quantile` of ``moments``)."""
+def entry_quantiles(moments: Moments, quantile: ArrayLike = QUANTILE) -> Array:
+    """(n_out,) quantile of |error| of every output
+    (:func:`~jifem.uncertainty.statistics.abs_quantile` of ``moments``)."""
     return abs_quantile(moments.bias, jnp.diagonal(moments.cov), quantile, moments.kappa3,
                         moments.kappa4)
-
-
-def folded_mean(mean: ArrayLike, var: ArrayLike) -> Array:
-    """E|X| for X ~ N(mean, var): std sqrt(2/pi) exp(-mu^2/2s^2) + mu (1 - 2 Phi(-mu/s))."""
-    mean = jnp.asarray(mean)
-    std = jnp.sqrt(jnp.maximum(var, jnp.finfo(mean.dtype).tiny))
-    r = mean / std
-    return (std * jnp.sqrt(2.0 / jnp.pi) * jnp.exp(-0.5 * r * r)
-            + mean * (1.0 - 2.0 * jax.scipy.special.ndtr(-r)))

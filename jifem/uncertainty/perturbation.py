@@ -31,6 +31,9 @@ from jifem import paper
 from jifem._typing import Array, ArrayLike
 from jifem.sensors import Sites
 
+__all__ = ["Perturbation", "NO_PERTURBATION", "paper_perturbation", "Draws", "draw_one", "draw",
+           "offsets", "perturb_sites", "noisy"]
+
 
 class Perturbation(NamedTuple):
     """Perturbation parameters (a pytree of scalars). Defaults: the paper's eq. 29.

@@ -11,7 +11,7 @@ split over the processes when there are several (:mod:`jifem.distributed`).
 
 The perturbation model (standardised draws, how they act on sites and strains) is
 :mod:`jifem.uncertainty.perturbation`'s; this module only wires it to a forward solution and an
-operator.
+operator; :mod:`jifem.uncertainty.readout` builds the setup.
 """
 
 from __future__ import annotations
@@ -28,12 +28,13 @@ from jifem.forward.solve import ForwardModel, ForwardSolution
 from jifem.sensors import Sites
 from jifem.uncertainty import perturbation as pert
 
-#: Quantile of the error over the draws: reported besides the mean (Tables 5-7) and the robust
-#: placement criterion's default statistic.
-QUANTILE = 0.95
+__all__ = ["MonteCarloSetup", "nominal_strains", "measured_strains", "outputs", "draw_outputs",
+           "draw_keys", "gather_draws", "keyed_outputs", "nominal_outputs"]
+
 
 class MonteCarloSetup(NamedTuple):
-    """Everything one draw needs, as arrays (a pytree: pass it to jitted functions).
+    """Everything one draw needs, as arrays (a pytree: pass it to jitted functions); build it
+    with :func:`jifem.uncertainty.readout.readout`.
 
     Attributes:
       model: the forward reference model (:class:`~jifem.forward.solve.ForwardModel`).
@@ -110,8 +111,9 @@ def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturba
     """Outputs of ``n_draws`` perturbed measurements through the fixed operator.
 
     Draw i uses key i of ``jax.random.split(key, n_draws)`` (as
-    :func:`jifem.uncertainty.perturbation.draw`). With several processes (:mod:`jifem.distributed`) each evaluates its own block of the draws
-    and the outputs are gathered; alone, or traced, it is one jitted vmap over all the draws.
+    :func:`jifem.uncertainty.perturbation.draw`). With several processes
+    (:mod:`jifem.distributed`) each evaluates its own block of the draws and the outputs are
+    gathered; alone, or traced, it is one jitted vmap over all the draws.
 
     Args:
       key: PRNG key.
