@@ -27,6 +27,7 @@ from jifem.io.model_forward import model_forward  # noqa: E402
 from jifem.placement import criteria as fc  # noqa: E402
 from jifem.placement import baselines as fs
 from jifem.placement import problem as pr  # noqa: E402
+from jifem.uncertainty.statistics import QUANTILE, rmsd  # noqa: E402
 
 MODEL = "examples/wing-frame/model.toml"
 VARIANTS = {"spar": "examples/wing-frame/model-spar.toml"}
@@ -47,8 +48,8 @@ def main(layout, baseline, out, draws=1000, seed=1):
         fm = fc.robust_model(prob, np.asarray(sites.member), jax.random.key(seed),
                             estimator="montecarlo", n_draws=draws)
         err = np.abs(np.asarray(jax.jit(fc.point_errors)(sites, fm)[0]))  # (L, D, P, 3)
-        p95 = np.quantile(err, 0.95, axis=1)  # (L, P, 3)
-        worst = int(np.argmax(np.quantile(np.sqrt((err ** 2).mean(2)), 0.95, axis=1)[:, 1]))
+        p95 = np.quantile(err, QUANTILE, axis=1)  # (L, P, 3)
+        worst = int(np.argmax(np.quantile(rmsd(err, axis=2), QUANTILE, axis=1)[:, 1]))
         x = np.asarray(prob.offsets)[np.asarray(sites.member)] + np.asarray(sites.x)
         key = "chosen" if name == layout else label
         lay[key] = (x, np.rad2deg(np.asarray(sites.theta)), np.rad2deg(np.asarray(sites.beta)))

@@ -58,8 +58,8 @@ from jifem.uncertainty import perturbation as pert
 from jifem.uncertainty import sampling as mc
 from jifem.uncertainty import statistics as st
 from jifem.uncertainty.readout import Pieces, chain_positions, readout
-# SOFT_MAX_TAU and STATISTICS are statistics'; named here for the callers that still read them
-# from the criteria (jifem.placement.search).
+# SOFT_MAX_TAU is statistics'; named here for jifem.placement.search, which still reads it as
+# criteria.SOFT_MAX_TAU.
 from jifem.uncertainty.statistics import QUANTILE, SOFT_MAX_TAU, STATISTICS  # noqa: F401
 
 __all__ = ["ESTIMATORS", "DOF_NAMES", "DOFS", "AGAINST", "RobustModel", "robust_model",
@@ -182,7 +182,8 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
     """
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
-    st.check_statistic(statistic)
+    if statistic not in STATISTICS:
+        raise ValueError(f"statistic must be one of {STATISTICS}, got {statistic!r}")
     if against not in AGAINST:
         raise ValueError(f"against must be one of {AGAINST}, got {against!r}")
     if not 0.0 < quantile < 1.0:

@@ -27,7 +27,7 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 
 __all__ = ["QUANTILE", "SOFT_MAX_TAU", "STATISTICS", "MIN_EXCESS_KURTOSIS", "MAX_SKEWNESS",
-           "BISECTION_STEPS", "check_statistic", "over_draws", "rmsd", "rmsd_over_moments",
+           "BISECTION_STEPS", "over_draws", "rmsd", "rmsd_over_moments",
            "abs_quantile", "folded_mean", "soft_max", "DrawSummary", "summarize_draws"]
 
 #: Quantile of the error over the draws: reported besides the mean (Tables 5-7) and the robust
@@ -42,13 +42,6 @@ MIN_EXCESS_KURTOSIS = -0.6
 #: Skewness is clipped to this magnitude in the Edgeworth CDF.
 MAX_SKEWNESS = 0.5
 BISECTION_STEPS = 60
-
-
-def check_statistic(statistic: str) -> str:
-    """Return ``statistic``; ValueError unless it is one of :data:`STATISTICS` (build time)."""
-    if statistic not in STATISTICS:
-        raise ValueError(f"statistic must be one of {STATISTICS}, got {statistic!r}")
-    return statistic
 
 
 def over_draws(values: ArrayLike, statistic: str = "quantile", quantile: ArrayLike = QUANTILE,
