@@ -58,8 +58,6 @@ from jifem.uncertainty import perturbation as pert
 from jifem.uncertainty import sampling as mc
 from jifem.uncertainty import statistics as st
 from jifem.uncertainty.readout import Pieces, chain_positions, readout
-# SOFT_MAX_TAU is statistics'; named here for jifem.placement.search, which still reads it as
-# criteria.SOFT_MAX_TAU.
 from jifem.uncertainty.statistics import QUANTILE, SOFT_MAX_TAU, STATISTICS  # noqa: F401
 
 __all__ = ["ESTIMATORS", "DOF_NAMES", "DOFS", "AGAINST", "RobustModel", "robust_model",

@@ -44,6 +44,7 @@ from jifem.placement import stages as st_
 from jifem.placement.problem import PlacementProblem
 from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get
 from jifem.sensors import Sites
+from jifem.uncertainty.statistics import SOFT_MAX_TAU
 
 __all__ = ["PlacementResult", "place", "summary", "RobustPlacement", "place_robust",
            "rank_spaces", "N_CANDIDATES"]
@@ -545,7 +546,7 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         out = st_.polish_and_decide(_space_ratios, starts, lower, upper, (space, screen),
                                     (space, polish), (space, decide),
                                     polish_steps=polish_steps, polish_rounds=polish_rounds,
-                                    learning_rate=learning_rate, tau=rc.SOFT_MAX_TAU)
+                                    learning_rate=learning_rate, tau=SOFT_MAX_TAU)
         evaluations += n_eval + out.evaluations
         j = int(np.argmin(out.decided))
         if best is None or out.decided[j] < best[0]:

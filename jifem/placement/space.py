@@ -282,7 +282,7 @@ def _x_of(t: Array, space: LayoutSpace, g: Array) -> Array:
     the searches keep t in the box, and a max-min step at a grating on the edge sees the
     criterion's own slope."""
     lo, hi = _x_box(space)
-    t = t + jax.lax.stop_gradient(jnp.clip(t, lo[g], hi[g]) - t)
+    t = jnp.clip(jax.lax.stop_gradient(t), lo[g], hi[g]) + (t - jax.lax.stop_gradient(t))  # exact
     if space.x_segments.shape[1] == 1:
         return t
     starts = space.x_starts[g]
