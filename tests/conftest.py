@@ -16,8 +16,11 @@ enable_x64()
 # user's cache; removed at exit): a test that builds the same program again (the same search run
 # twice for reproducibility, a CLI run after the library call it wraps) loads it instead of
 # compiling it again; every program is still compiled once per session, from scratch. It must be
-# set before the first compilation. JIFEM_TEST_SESSION_CACHE=0 switches it off.
-if os.environ.get("JIFEM_TEST_SESSION_CACHE", "1").strip() != "0":
+# set before the first compilation. Off by default (JIFEM_TEST_SESSION_CACHE=1 switches it on): a
+# whole-suite run with it on died once in jaxlib's cache writer (a segmentation fault in
+# compilation_cache.put_executable_and_time, during test_pso's Partial-objective test, which
+# passes alone), and a suite that can crash must not gate a landing.
+if os.environ.get("JIFEM_TEST_SESSION_CACHE", "0").strip() == "1":
     import atexit
     import shutil
     import tempfile

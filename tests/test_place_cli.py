@@ -44,10 +44,12 @@ def test_help_shows_the_robust_defaults_beside_the_gap_defaults(capsys):
 
 def test_progress_lines_when_stderr_is_not_a_terminal(monkeypatch):
     buf = io.StringIO()  # not a tty
-    monkeypatch.setattr(cli_place.sys, "stderr", buf)
+    from jifem.cli import _common
+
+    monkeypatch.setattr(_common.sys, "stderr", buf)
     clock = iter([1.0, 3.0, 7.0, 20.0])  # seconds at each call (LOG_EVERY = 5 s)
-    monkeypatch.setattr(cli_place.time, "perf_counter", lambda: next(clock))
-    show = cli_place._progress(100, 0.0)
+    monkeypatch.setattr(_common.time, "perf_counter", lambda: next(clock))
+    show = _common.progress_printer(100, 0.0)
     for done in (10, 20, 30, 100):
         show(done, 1.5)
     lines = buf.getvalue().splitlines()
