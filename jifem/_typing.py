@@ -15,5 +15,7 @@ from __future__ import annotations
 import jax
 import jax.typing
 
+__all__ = ["Array", "ArrayLike"]
+
 Array = jax.Array
 ArrayLike = jax.typing.ArrayLike

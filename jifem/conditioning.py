@@ -26,6 +26,10 @@ from jifem import eig
 from jifem._typing import Array, ArrayLike
 from jifem.section_fits import column_scales
 
+__all__ = ["EIG_METHODS", "default_eig_method", "eigenvalues", "eig_gap", "soft_gap", "scaled",
+           "singular_values", "cond", "cond_raw", "sigma_min", "logdet", "soft_log_cond",
+           "soft_sigma_min"]
+
 #: Eigenvalue back ends for the gap (one list, :data:`jifem.eig.METHODS`): "lapack"
 #: (jnp.linalg.eigvals, a host call per matrix) or "kernel" (jifem.eig, batched plain-jnp QR with a
 #: convergence flag).

@@ -6,6 +6,9 @@ import warnings
 
 import jax
 
+__all__ = ["Float32Warning", "enable_x64", "x64_enabled", "warn_if_x32", "CACHE_DIR_ENV",
+           "NO_CACHE_ENV", "compilation_cache_dir", "enable_compilation_cache"]
+
 
 class Float32Warning(UserWarning):
     """Numerics that need float64 are about to run in float32 (``jax_enable_x64`` is off)."""

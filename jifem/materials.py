@@ -9,6 +9,8 @@ import jax
 
 from jifem._typing import Array
 
+__all__ = ["Material", "isotropic"]
+
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)

@@ -11,6 +11,9 @@ import numpy as np
 
 from jifem.uncertainty.statistics import QUANTILE
 
+__all__ = ["BAND_SIGMAS", "plot_deflection", "plot_layouts", "plot_convergence",
+           "plot_error_distributions", "plot_scaling", "save", "plot_frame_layouts"]
+
 
 def _plt():
     import matplotlib  # noqa: PLC0415

@@ -24,6 +24,10 @@ from jifem.materials import Material
 from jifem.sections import CrossSection
 from jifem.sensors import Sites, strain_row
 
+__all__ = ["FORMS", "check_form", "shear_ratios", "basis", "sensor_matrix", "sites_matrix",
+           "column_scales", "FitOperator", "cond_limit", "fit_operator", "section_strain_map",
+           "FitResult", "fit_parameters", "solve_parameters", "section_strains"]
+
 #: Number of parameters of each form.
 FORMS = {"end": 6, "distributed": 8}
 

@@ -9,6 +9,8 @@ import jax
 
 from jifem._typing import Array
 
+__all__ = ["K2_THIN_TUBE", "K2_THICK_TUBE", "K2_SOLID", "CrossSection", "tube", "solid_circle"]
+
 #: Shear correction factors k^2 (docs/reference.md section 1; paper Section 3, after Gherlone et al.).
 K2_THIN_TUBE = 0.531
 K2_THICK_TUBE = 0.62

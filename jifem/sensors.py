@@ -15,6 +15,9 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 
+__all__ = ["PHOTOELASTIC_SILICA", "Sites", "make_sites", "sites_from_degrees", "strain_row",
+           "wavelength_to_strain", "strain_to_wavelength"]
+
 #: Photo-elastic coefficient of silica fibre (docs/reference.md section 7).
 PHOTOELASTIC_SILICA = 0.22
 

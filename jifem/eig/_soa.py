@@ -11,6 +11,8 @@ import jax.numpy as jnp
 
 from jifem._typing import Array
 
+__all__ = ["unstack", "hessenberg_entries", "from_hessenberg_entries", "safe_div"]
+
 
 def unstack(a: Array) -> list[list[Array]]:
     """(m, m, *batch) array -> nested lists of (*batch,) arrays."""

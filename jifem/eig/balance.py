@@ -13,6 +13,8 @@ import numpy as np
 from jifem._typing import Array
 from jifem.eig._soa import unstack
 
+__all__ = ["isolate", "balance", "balanced_stack"]
+
 
 def isolate(a: list[list[Array]], passes: int = 2) -> list[list[Array]]:
     """Decouple eigenvalues that sit alone in their row or column (the xGEBAL permutation step).

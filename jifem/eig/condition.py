@@ -21,6 +21,8 @@ from jifem._typing import Array, ArrayLike
 from jifem.eig.balance import balanced_stack
 from jifem.eig.eigvec import eigvecs
 
+__all__ = ["balanced", "gap_error_bound"]
+
 
 def balanced(a: ArrayLike, sweeps: int = 4) -> Array:
     """The matrix the kernel iterates on: isolation, then power-of-two balancing (exact similarity).

@@ -11,6 +11,8 @@ import jax.numpy as jnp
 
 from jifem._typing import Array
 
+__all__ = ["solve_pivoted", "eigvecs"]
+
 
 def solve_pivoted(a: Array, b: Array) -> Array:
     """Solve ``a x = b`` by Gaussian elimination with partial pivoting, unrolled for static m.

@@ -20,6 +20,8 @@ from jifem._typing import Array
 from jifem.eig._soa import safe_div
 from jifem.eig.hessenberg import pin
 
+__all__ = ["negligible", "deflate", "shift_pair", "reflector", "sweep", "eig2", "extract"]
+
 _abs = jnp.abs
 
 

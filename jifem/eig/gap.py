@@ -6,6 +6,8 @@ import jax.numpy as jnp
 
 from jifem._typing import Array, ArrayLike
 
+__all__ = ["pair_sq_distances", "min_gap"]
+
 
 def _safe_sqrt(x: Array) -> Array:
     """sqrt with a zero (not NaN) derivative at 0."""

@@ -6,6 +6,8 @@ import jax.numpy as jnp
 
 from jifem._typing import Array
 
+__all__ = ["pin", "householder", "hessenberg"]
+
 
 def pin(one: Array, *xs: Array) -> tuple[Array, ...]:
     """Materialise ``xs`` once: XLA:CPU recomputes cheap values in every consumer otherwise.

@@ -19,6 +19,8 @@ from jifem._typing import Array, ArrayLike
 from jifem.eig.eigvec import eigvecs
 from jifem.eig.qr import eig_soa
 
+__all__ = ["METHODS", "eigvals", "eigvals_lapack"]
+
 #: Back ends: "kernel" (the plain-jnp QR kernel of this package) or "lapack" (jnp.linalg.eigvals).
 METHODS = ("kernel", "lapack")
 

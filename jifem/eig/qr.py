@@ -20,6 +20,8 @@ from jifem.eig.balance import balanced_stack
 from jifem.eig.francis import deflate, extract, sweep
 from jifem.eig.hessenberg import hessenberg
 
+__all__ = ["QRState", "prepare", "busy", "iterate", "eig_soa"]
+
 
 class QRState(NamedTuple):
     """Francis iteration state for n matrices (batch last)."""

@@ -15,6 +15,9 @@ from jifem._typing import Array, ArrayLike
 from jifem.forward.element import local_equivalent_loads, member_stiffness
 from jifem.frame import Frame, check_topology, member_axes, member_dofs
 
+__all__ = ["Loads", "make_loads", "rigid_body_modes", "check_frame", "scatter_stiffness",
+           "assemble_stiffness", "member_equivalent_loads", "assemble_loads"]
+
 
 class Loads(NamedTuple):
     """Loads on a frame (a pytree; add a leading axis to every field for a batch).

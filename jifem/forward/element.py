@@ -28,6 +28,8 @@ from jifem.frame import Frame, member_axes, transformation
 from jifem.materials import Material
 from jifem.sections import CrossSection
 
+__all__ = ["shear_parameters", "local_stiffness", "local_equivalent_loads", "member_stiffness"]
+
 
 def shear_parameters(length: ArrayLike, section: CrossSection,
                      material: Material) -> tuple[Array, Array]:

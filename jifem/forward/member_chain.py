@@ -18,6 +18,8 @@ import jax.numpy as jnp
 from jifem.forward.recovery import Chain, make_chain
 from jifem.frame import Frame, member_axes
 
+__all__ = ["fine_members_along", "member_chain", "subdivide"]
+
 
 def fine_members_along(fine: Frame, coarse: Frame, m: int, tol: float = 1e-7) -> np.ndarray:
     """Fine members lying on coarse member ``m``'s axis, ordered from its start (numpy).

@@ -36,6 +36,10 @@ from jifem.forward.solve import ForwardModel, ForwardSolution
 from jifem.frame import Frame, member_axes
 from jifem.sensors import Sites, make_sites, strain_row
 
+__all__ = ["SHEAR_MODELS", "SIDES", "MemberState", "member_state", "site_strains", "Chain",
+           "make_chain", "chain_locate", "chain_sites", "site_strains_on_chain", "chain_state",
+           "locate_sites"]
+
 SHEAR_MODELS = ("flow", "kinematic")
 SIDES = ("mean", "left", "right")
 _NODE_TOL = 1e-9  # relative to the member length: a site this close to a node is at the node

@@ -21,6 +21,9 @@ from jifem.forward.assembly import (Loads, assemble_loads, check_frame, member_e
 from jifem.forward.element import member_stiffness
 from jifem.frame import Frame, member_axes, member_dofs
 
+__all__ = ["ForwardModel", "ForwardSolution", "continuations", "factor", "build_model",
+           "solve_vectors", "solve", "field_coefficients", "solve_frame", "solve_batch"]
+
 
 class ForwardModel(NamedTuple):
     """A checked, factored frame (a pytree of arrays).

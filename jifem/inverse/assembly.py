@@ -19,6 +19,9 @@ from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_axes, transformation
 from jifem.inverse.elements import element_matrices, shape_rows, spd_solve, strain_weights
 
+__all__ = ["InverseSystem", "kind_index", "element_system", "member_loads", "assemble",
+           "solve_global", "point_operator"]
+
 
 class InverseSystem(NamedTuple):
     """Condensed inverse elements of a frame, rotated to global axes.

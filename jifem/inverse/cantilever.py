@@ -16,6 +16,8 @@ from jifem.section_fits import check_form, cond_limit, section_strain_map
 from jifem.sections import CrossSection
 from jifem.sensors import Sites
 
+__all__ = ["TipOperator", "cantilever_tip_operator"]
+
 
 class TipOperator(NamedTuple):
     """Tip map of a single-member cantilever.

@@ -38,6 +38,10 @@ from numpy.polynomial import polynomial as npoly
 from jifem._typing import Array, ArrayLike
 from jifem.sections import CrossSection
 
+__all__ = ["MIN_STATIONS", "N_GENERALISED", "DEFAULT_STATIONS", "BUILD_COMPILER_OPTIONS",
+           "check_element", "default_stations", "check_stations", "shape_rows", "strain_weights",
+           "ElementMatrices", "element_matrices", "spd_solve"]
+
 #: Minimum number of stations of each element (paper: n_min = 2 end loads, 3 distributed loads).
 MIN_STATIONS = {"end": 2, "distributed": 3}
 #: Generalised dof of each element before condensation (12 nodal + interior).

@@ -25,6 +25,9 @@ from jifem.inverse.sequential import solve_sequential
 from jifem.section_fits import cond_limit, fit_operator, section_strain_map
 from jifem.sensors import Sites, strain_row
 
+__all__ = ["strain_map", "solve_maps", "inverse_operator", "build_operator", "Reconstruction",
+           "reconstruct"]
+
 
 def strain_map(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
                beta: ArrayLike) -> tuple[Array, Array, Array, Array, Array]:

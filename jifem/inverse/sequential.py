@@ -18,6 +18,8 @@ from jifem.frame import Frame
 from jifem.inverse.assembly import InverseSystem
 from jifem.inverse.elements import spd_solve
 
+__all__ = ["sequential_order", "sequential_blocks", "solve_sequential"]
+
 
 def sequential_order(frame: Frame) -> np.ndarray:
     """Order in which members are solved: breadth first from the supported nodes (build time).

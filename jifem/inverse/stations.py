@@ -13,6 +13,8 @@ from jifem.inverse.plan import (InverseOperator, InversePlan, at_top_level, chec
                                 is_traced, station_plan)
 from jifem.section_fits import cond_limit
 
+__all__ = ["solve_station_strains", "station_operator"]
+
 
 def solve_station_strains(frame: Frame, strains: ArrayLike, elements, *,
                           stations: ArrayLike | None = None, solve: str = "global",

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["to_jsonable"]
+
 
 def to_jsonable(obj):
     """Convert numpy/jax scalars and arrays (recursively, through dicts, lists and tuples) to plain

@@ -15,6 +15,8 @@ from jifem import paper
 from jifem.section_fits import FORMS
 from jifem.sensors import Sites, sites_from_degrees
 
+__all__ = ["FORM_BY_COUNT", "read_layout_file", "resolve_layout"]
+
 #: Default form of a layout file by its number of gratings (the forms' parameter counts).
 FORM_BY_COUNT = {n: form for form, n in FORMS.items()}
 

@@ -28,6 +28,9 @@ from jifem.materials import isotropic
 from jifem.sections import solid_circle, tube
 from jifem.sensors import Sites, make_sites
 
+__all__ = ["MonitorModel", "parse_model", "load_model", "check_unit", "model_operator",
+           "output_columns"]
+
 class MonitorModel(NamedTuple):
     """A model file, parsed and checked.
 

@@ -25,6 +25,9 @@ from jifem.frame import Frame, default_orientation, make_frame, member_axes
 from jifem.materials import Material
 from jifem.sections import CrossSection
 
+__all__ = ["DEFAULT_ELEMENTS", "ForwardSpec", "LoadCase", "JOINT_TOL", "member_pieces",
+           "forward_frame", "forward_loads", "model_forward", "model_pieces"]
+
 #: Forward elements per member when the file gives none.
 DEFAULT_ELEMENTS = 20
 

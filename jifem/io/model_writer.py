@@ -10,6 +10,8 @@ import numpy as np
 
 from jifem.frame import SUPPORTS, default_orientation, member_axes
 
+__all__ = ["model_dict", "dumps_toml", "write_model"]
+
 
 def _support(row):
     row = tuple(bool(b) for b in row)

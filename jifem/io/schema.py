@@ -6,6 +6,9 @@ from __future__ import annotations
 import json
 from typing import Any, NamedTuple
 
+__all__ = ["UNITS", "E_RANGE_MPA", "G_TOLERANCE", "WAVELENGTH_RANGE_NM", "MAX_SLENDERNESS",
+           "REQUIRED", "Key", "SCHEMA", "TABLES", "schema_rows"]
+
 #: Strain units of the CSV and their factor to mm/mm ("nm" is converted through eq. 30).
 UNITS = {"microstrain": 1e-6, "strain": 1.0, "nm": None}
 #: Plausible Young's modulus, MPa (polymers to diamond); outside it the unit is likely wrong.

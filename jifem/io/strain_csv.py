@@ -40,6 +40,10 @@ from jifem.uncertainty.measured import check_uncertainty, measured_std, strain_j
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
 
+__all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
+           "StrainRangeWarning", "StrainColumns", "check_delimiter", "strain_columns",
+           "check_output", "sense", "sample_std"]
+
 #: Column separators a strain file may use, and their names (for ``delimiter``).
 DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}
 #: A leading column whose name starts with one of these is carried to the output, not read.

@@ -39,6 +39,10 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.optim.objective import as_objective
 
+__all__ = ["QP_ITERATIONS", "PIVOT_FLOOR", "N_ACTIVE", "INITIAL_STEP", "MaxMinParams",
+           "MaxMinState", "NEWTON", "dual_weights", "maxmin_init", "maxmin_step",
+           "maxmin_position", "maxmin_init_jit", "maxmin_continue"]
+
 #: (x (n,), aux) -> (k,) pieces d_p; f = min_p d_p is maximised.
 Pieces = Callable[[Array, Any], Array]
 

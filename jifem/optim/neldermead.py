@@ -46,6 +46,9 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.optim.objective import as_objective
 
+__all__ = ["N_STEPS", "INITIAL_SIZE", "RESTART_SIZE", "NMParams", "NMState", "nm_init", "nm_step",
+           "nm_init_jit", "nm_best", "nm_continue", "nm_run"]
+
 #: (x (n,), aux) -> () to minimise; ``aux`` is a per-simplex pytree (e.g. a tilt slot index).
 Objective = Callable[[Array, Any], Array]
 

@@ -34,6 +34,8 @@ from typing import Callable
 
 from jax.tree_util import Partial
 
+__all__ = ["as_objective"]
+
 
 def as_objective(objective: Callable) -> Partial:
     """The objective as a pytree argument of a jit.

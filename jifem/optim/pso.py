@@ -49,6 +49,10 @@ from jifem import distributed
 from jifem._typing import Array, ArrayLike
 from jifem.optim.objective import as_objective
 
+__all__ = ["N_PARTICLES", "N_ITERATIONS", "PSOParams", "PSOState", "PSOResult", "pso_init",
+           "pso_ask", "pso_tell", "pso_step", "pso_scan", "pso_run", "uses_host_eig",
+           "pso_run_swarms"]
+
 #: Defaults of the paper's Section 3: 50 particles, 1000 iterations.
 N_PARTICLES = 50
 N_ITERATIONS = 1000

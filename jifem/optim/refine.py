@@ -21,6 +21,9 @@ import optax
 from jifem._typing import Array, ArrayLike
 from jifem.optim.objective import as_objective
 
+__all__ = ["DEFAULT_LEARNING_RATE", "N_STEPS", "RefineState", "RefineResult", "to_box",
+           "from_box", "make_refiner", "refine"]
+
 Cost = Callable[[Array], Array]  # (n_dims,) -> () to minimise
 
 #: Default optimiser: Adam on the unconstrained variable u (sigmoid scale, O(1)).

@@ -15,6 +15,12 @@ from jifem.materials import Material, isotropic
 from jifem.sections import CrossSection, tube
 from jifem.sensors import Sites, sites_from_degrees
 
+__all__ = ["LENGTH", "RADIUS", "THICKNESS", "YOUNG", "POISSON", "SHEAR_MODULUS", "K2",
+           "N_ELEMENTS", "material", "section", "LAYOUTS", "LAYOUT_ORDER", "LAYOUT_FORM",
+           "PAPER_GAP", "layout_sites", "LOAD_CASES", "LOAD_CASE_NAMES", "PAPER_TIP",
+           "PAPER_IFEM", "PAPER_IFEM", "PAPER_WORST", "PAPER_WORST", "PERTURBATION", "WING",
+           "WING_TIP_KG", "WING_DISTRIBUTED_KG", "GRAVITY"]
+
 #: The cantilever tube of Section 4.1.
 LENGTH = 660.0  # mm
 RADIUS = 13.0  # mm, outer

@@ -14,6 +14,8 @@ from jifem.forward.solve import ForwardModel, build_model, solve
 from jifem.paper import constants as paper
 from jifem.paper.structures import cantilever_loads, paper_cantilever
 
+__all__ = ["CantileverReference", "cantilever_reference"]
+
 
 class CantileverReference(NamedTuple):
     """The forward reference of the cantilever (build once, reuse for every case and layout).

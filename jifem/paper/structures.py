@@ -33,6 +33,9 @@ from jifem.materials import Material
 from jifem.paper import constants as paper
 from jifem.sections import tube
 
+__all__ = ["paper_cantilever", "cantilever_loads", "Wing", "wing_frame", "wing_loads",
+           "cantilever_inverse_frame", "WingInverse", "wing_inverse_frame"]
+
 
 def paper_cantilever(n_elements: int = paper.N_ELEMENTS) -> Frame:
     """The paper's cantilever tube (L = 660, R = 13, t = 1.5, E = 75 GPa, k2 = 0.531) as

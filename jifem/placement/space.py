@@ -46,6 +46,12 @@ from jifem.placement.problem import tube_frame
 from jifem.section_fits import FORMS
 from jifem.sensors import Sites, make_sites
 
+__all__ = ["LayoutSpace", "count_splits", "layout_spaces", "tube_space", "bounds", "tilt_choices",
+           "n_choices", "choice_betas", "decode", "min_distance", "feasible", "as_cost",
+           "choice_values", "best_choice", "make_objective", "make_fixed_cost",
+           "make_fixed_pieces", "slot_bounds", "slot_of", "make_slot_objective", "periodic_mask",
+           "encode", "layout_rows", "sites_from_rows", "sort_by_member"]
+
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)

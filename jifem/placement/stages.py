@@ -35,6 +35,11 @@ from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
 
+__all__ = ["HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
+           "polish", "epigraph_polish", "SwarmStarts", "swarm_starts", "refine_many",
+           "POLISH_ROUNDS", "POLISH_STEPS", "LEARNING_RATE", "STEP_DECAY", "PolishOutcome",
+           "polish_and_decide"]
+
 #: Default rounds: 8 times fewer starts, 4 times the steps, each round (few rounds: each batch
 #: size is one more compilation).
 HALVING_FACTOR = 8

@@ -12,6 +12,8 @@ import numpy as np
 from jifem import paper, plotting
 from jifem.studies.suite import PaperStudies
 
+__all__ = ["NO_MATPLOTLIB", "make_figures"]
+
 #: The report's note when matplotlib is missing.
 NO_MATPLOTLIB = ("matplotlib is not installed (`pip install jifem[plot]`): the report has no "
                  "figures.")

@@ -13,6 +13,8 @@ from jifem.inverse import SOLVES
 from jifem.studies.cantilever import pct_scale
 from jifem.studies.wing import PAPER_MAX_V, PAPER_RMSD
 
+__all__ = ["robustness_tables", "wing_tables", "studies_markdown", "render_markdown"]
+
 #: The sign of v against the paper's Table 8 (docs/reference.md section 0).
 _V_SIGN = ("our weights act along -Y, so our v is negative where the paper prints its NDI "
            "deflections as positive numbers (docs/reference.md section 0)")

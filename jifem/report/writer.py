@@ -10,6 +10,8 @@ from jifem.report.figures import make_figures
 from jifem.report.markdown import render_markdown, studies_markdown
 from jifem.studies.suite import PaperStudies, paper_results
 
+__all__ = ["write_report"]
+
 
 def write_report(studies: PaperStudies, out_dir, figures: bool = True) -> pathlib.Path:
     """Write ``report.md``, ``studies.md`` (the docs/studies.md tables), ``results.json``
