@@ -9,6 +9,8 @@ import warnings
 import jax
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from jifem.cli import main
 from jifem.config import Float32Warning, warn_if_x32
@@ -252,3 +254,37 @@ def test_a_model_file_round_trips_with_its_forward_frame_and_loads(tmp_path):
             assert [c.name for c in a.loads] == [c.name for c in b.loads]
             assert model_pieces(a) == model_pieces(b)
     assert len(load_model(wing).loads) == 11 and load_model(wing).forward.members.shape == (7, 2)
+
+
+@settings(max_examples=20, deadline=None)
+@given(L=st.floats(100.0, 5000.0), R=st.floats(5.0, 60.0), wall=st.floats(0.05, 0.4),
+       E=st.floats(1e4, 3e5), nu=st.floats(0.1, 0.45),
+       form=st.sampled_from(["end", "distributed"]),
+       rows=st.lists(st.tuples(st.floats(0.0, 1.0), st.floats(-180.0, 180.0),
+                               st.floats(-90.0, 90.0)), min_size=8, max_size=12),
+       force=st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)),
+       suffix=st.sampled_from([".toml", ".json"]))
+def test_any_tube_model_round_trips_through_the_writer(tmp_path_factory, L, R, wall, E, nu,
+                                                       form, rows, force, suffix):
+    """write_model then load_model gives the same model (hypothesis: any tube, form, gratings
+    and load), to the last digit the writer keeps."""
+    from jifem.io.model_writer import write_model
+    d = example()
+    d["nodes"] = [[0.0, 0.0, 0.0], [L, 0.0, 0.0]]
+    d["material"] = {"E": E, "nu": nu, "G": E / (2 * (1 + nu))}
+    d["sections"] = {"tube": {"R": R, "t": wall * R, "k2": 0.531}}
+    d["members"][0]["form"] = form
+    d["gratings"] = [{"name": f"g{i}", "member": 0, "x": x * L, "theta": th, "beta": be}
+                     for i, (x, th, be) in enumerate(rows)]
+    d["points"] = [{"name": "tip", "member": 0, "x": L}]
+    d["loads"] = [{"name": "tip", "nodal": [[1, *force]]}]
+    a = parse_model(d)
+    path = tmp_path_factory.mktemp("rt") / f"m{suffix}"
+    write_model(a, path)
+    b = load_model(path)
+    leaves = jax.tree_util.tree_leaves
+    for x, y in zip(leaves((a.frame, a.sites, [tuple(c[1:]) for c in a.loads])),
+                    leaves((b.frame, b.sites, [tuple(c[1:]) for c in b.loads]))):
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-14, atol=1e-12)
+    for f in ("names", "forms", "points", "point_names", "unit", "section_names"):
+        assert getattr(a, f) == getattr(b, f), f
