@@ -117,8 +117,18 @@ def _key(k: str) -> str:
     return k if k.replace("_", "").isalnum() else json.dumps(k)
 
 
-def dumps_toml(d: dict, header: str = "") -> str:
-    """TOML text of a model dict: top-level keys, tables, then arrays of tables."""
+def dumps_toml(d: dict, header: str = "", comments: dict | None = None,
+               compact: tuple = ()) -> str:
+    """TOML text of a model dict: top-level keys, tables, then arrays of tables.
+
+    Args:
+      d: the model dict (:func:`model_dict`, or one built by hand in the same layout).
+      header: comment lines at the top of the file.
+      comments: table name -> comment lines written before that table (before the first entry of
+        an array of tables); an empty line of a comment is written as a blank line.
+      compact: names of arrays of tables whose entries follow each other without blank lines.
+    """
+    comments = comments or {}
     lines = [f"# {h}" for h in header.splitlines()] if header else []
     plain = {k: v for k, v in d.items() if not isinstance(v, dict) and not (
         isinstance(v, list) and v and isinstance(v[0], dict))}
@@ -126,17 +136,21 @@ def dumps_toml(d: dict, header: str = "") -> str:
     for k, v in d.items():
         if k in plain:
             continue
+        note = [f"# {c}" if c else "" for c in comments[k].split("\n")] if k in comments else []
         if isinstance(v, dict):
             nested = {a: b for a, b in v.items() if isinstance(b, dict) and k == "sections"}
             if nested:
                 for a, b in nested.items():
-                    lines += ["", f"[{k}.{_key(a)}]"] + [f"{_key(x)} = {_value(y)}"
-                                                        for x, y in b.items()]
+                    lines += ["", *note, f"[{k}.{_key(a)}]"] + [f"{_key(x)} = {_value(y)}"
+                                                               for x, y in b.items()]
+                    note = []
                 continue
-            lines += ["", f"[{k}]"] + [f"{_key(x)} = {_value(y)}" for x, y in v.items()]
+            lines += ["", *note, f"[{k}]"] + [f"{_key(x)} = {_value(y)}" for x, y in v.items()]
         else:
-            for e in v:
-                lines += ["", f"[[{k}]]"] + [f"{_key(x)} = {_value(y)}" for x, y in e.items()]
+            for i, e in enumerate(v):
+                gap = [""] if i == 0 or k not in compact else []
+                lines += gap + (note if i == 0 else []) + [f"[[{k}]]"] + [
+                    f"{_key(x)} = {_value(y)}" for x, y in e.items()]
     return "\n".join(lines) + "\n"
 
 
