@@ -41,7 +41,8 @@ from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
 
 __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
-           "StrainRangeWarning", "StrainColumns", "check_delimiter", "strain_columns",
+           "StrainRangeWarning", "StrainColumns", "Chunk", "read_chunks", "chunk_strains",
+           "apply_operator", "write_rows", "check_delimiter", "strain_columns",
            "check_output", "sense", "sample_std"]
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
@@ -307,33 +308,12 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             w.writerow((["sample"] if cols.sample is None else [])
                        + [cols.header[i] for i in cols.index] + output_columns(model)
                        + ([] if std is None else [f"{c}_std" for c in output_columns(model)]))
-            numeric = [c for c in range(len(cols.header)) if c not in cols.index]
-            rows, labels, lines = [], [], []
-            for line in fh:
-                line_no += 1
-                s = line.strip()
-                if not s or s.startswith("#"):
-                    continue
-                cells = _split(line, cols.delimiter)
-                if len(cells) != len(cols.header):
-                    raise ValueError(f"strain file line {line_no}: {len(cells)} cells, the header "
-                                     f"has {len(cols.header)}")
-                vals = [0.0] * len(cells)
-                for c in numeric:
-                    vals[c] = _cell(cells[c], line_no, cols.header[c], cols.delimiter)
-                rows.append(vals)
-                labels.append([cells[i].strip() for i in cols.index])
-                lines.append(line_no)
-                if len(rows) == chunk:
-                    n_done, rec = _flush(rows, labels, lines, cols, unit, model, Gall, w, n_done,
-                                         max_microstrain, strict, rec, std)
-                    rows, labels, lines = [], [], []
-                    if show:
-                        _progress(n_done, total, stream)
-                        bar = True
-            if rows:
-                n_done, rec = _flush(rows, labels, lines, cols, unit, model, Gall, w, n_done,
-                                     max_microstrain, strict, rec, std)
+            for chunk_ in read_chunks(fh, cols, line_no, chunk):
+                eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
+                n_done = write_rows(w, apply_operator(eps, Gall, std), chunk_, cols, n_done)
+                if show and len(chunk_.lines) == chunk:  # a full chunk (the last: below)
+                    _progress(n_done, total, stream)
+                    bar = True
             low = _too_small(rec, unit)
             if low and strict:
                 raise ValueError(low + " (refused by --strict)")
@@ -411,16 +391,75 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     return std
 
 
-def _flush(rows, labels, lines, cols, unit, model, Gall, writer, n_done, max_micro, strict, rec,
-           std=None):
-    a = np.asarray(rows, float)
+class Chunk(NamedTuple):
+    """A block of samples read from a strain CSV (:func:`read_chunks`).
+
+    Attributes:
+      values: (n_rows, n_columns) the numeric cells (0 in index columns), file units.
+      labels: per row, the index columns' cells (text). lines: per row, its line number.
+    """
+
+    values: np.ndarray
+    labels: list
+    lines: list
+
+
+def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int):
+    """The reader of :func:`sense`: yield :class:`Chunk` s of at most ``chunk`` samples from an
+    open strain CSV after its header (``line_no``: the header's line), skipping blank and ``#``
+    lines.
+
+    Raises:
+      ValueError: a row with another number of cells than the header, a non-numeric cell
+        (naming the line and column).
+    """
+    numeric = [c for c in range(len(cols.header)) if c not in cols.index]
+    rows, labels, lines = [], [], []
+    for line in fh:
+        line_no += 1
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        cells = _split(line, cols.delimiter)
+        if len(cells) != len(cols.header):
+            raise ValueError(f"strain file line {line_no}: {len(cells)} cells, the header "
+                             f"has {len(cols.header)}")
+        vals = [0.0] * len(cells)
+        for c in numeric:
+            vals[c] = _cell(cells[c], line_no, cols.header[c], cols.delimiter)
+        rows.append(vals)
+        labels.append([cells[i].strip() for i in cols.index])
+        lines.append(line_no)
+        if len(rows) == chunk:
+            yield Chunk(np.asarray(rows, float), labels, lines)
+            rows, labels, lines = [], [], []
+    if rows:
+        yield Chunk(np.asarray(rows, float), labels, lines)
+
+
+def chunk_strains(block: Chunk, cols: StrainColumns, unit: str, model: MonitorModel,
+                  max_micro: float, strict: bool, rec: _Range) -> tuple[np.ndarray, _Range]:
+    """(n_rows, n_sites) strains (mm/mm) of a chunk in the model's grating order (temperature
+    compensated, wavelengths converted), and the plausibility record updated."""
+    a = block.values
     ref = None if cols.reference is None else a[:, cols.reference]
-    eps = _to_strain(a[:, cols.order], ref, unit, model)  # (n_rows, n_sites) mm/mm
-    rec = _check_range(eps, a, cols, lines, unit, max_micro, strict, rec)
-    u = eps @ Gall.T  # (n_rows, n_out)
+    eps = _to_strain(a[:, cols.order], ref, unit, model)
+    return eps, _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+
+
+def apply_operator(eps: np.ndarray, Gall: np.ndarray, std=None) -> np.ndarray:
+    """The operator application of :func:`sense`: (n_rows, n_out) outputs G eps, mm and rad,
+    and with ``std`` (:func:`sample_std`) the (n_rows, n_out) std columns after them."""
+    u = eps @ Gall.T
     if std is not None:
         u = np.concatenate([u, std(eps)], axis=1)
+    return u
+
+
+def write_rows(writer, u: np.ndarray, block: Chunk, cols: StrainColumns, n_done: int) -> int:
+    """The writer of :func:`sense`: one CSV row per sample (its number when the file has no
+    sample column, the index cells, the outputs to 10 digits); returns the samples written."""
     for k, row in enumerate(u):
         first = [] if cols.sample is not None else [n_done + k]
-        writer.writerow(first + labels[k] + [f"{v:.10g}" for v in row])
-    return n_done + len(rows), rec
+        writer.writerow(first + block.labels[k] + [f"{v:.10g}" for v in row])
+    return n_done + len(u)
