@@ -2,6 +2,7 @@
 the closed-form Timoshenko cantilever the inverse tests check against (independent of
 jifem.forward; ``from conftest import ...``)."""
 
+import gc
 import os
 
 import jax
@@ -16,11 +17,8 @@ enable_x64()
 # user's cache; removed at exit): a test that builds the same program again (the same search run
 # twice for reproducibility, a CLI run after the library call it wraps) loads it instead of
 # compiling it again; every program is still compiled once per session, from scratch. It must be
-# set before the first compilation. Off by default (JIFEM_TEST_SESSION_CACHE=1 switches it on): a
-# whole-suite run with it on died once in jaxlib's cache writer (a segmentation fault in
-# compilation_cache.put_executable_and_time, during test_pso's Partial-objective test, which
-# passes alone), and a suite that can crash must not gate a landing.
-if os.environ.get("JIFEM_TEST_SESSION_CACHE", "0").strip() == "1":
+# set before the first compilation. JIFEM_TEST_SESSION_CACHE=0 switches it off.
+if os.environ.get("JIFEM_TEST_SESSION_CACHE", "1").strip() != "0":
     import atexit
     import shutil
     import tempfile
@@ -37,6 +35,19 @@ os.environ.setdefault("JIFEM_NO_CACHE", "1")
 from jifem import paper  # noqa: E402
 from jifem.frame import make_frame  # noqa: E402
 from jifem.inverse.elements import default_stations  # noqa: E402
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _release_compiled_programs():
+    """After each test module, drop JAX's in-memory compiled programs (jax.clear_caches). The
+    optimisers' module-level jits keep an executable per objective and shape, and each holds
+    memory maps: one session of the whole suite reached the kernel's limit (vm.max_map_count,
+    65530) about 260 tests in and XLA segfaulted while compiling (5242 maps after test_pso,
+    test_polish and test_refine; 665 with this). The session's persistent cache reloads what a
+    later module compiles again."""
+    yield
+    jax.clear_caches()
+    gc.collect()
 
 
 def _is_bench_smoke(item) -> bool:
