@@ -344,6 +344,16 @@ def tilt_choices(space: LayoutSpace) -> np.ndarray:
     return np.asarray(combos, dtype=np.int32).reshape(len(combos), total)
 
 
+def _first_tilted(space: LayoutSpace) -> np.ndarray:
+    """(n_sites,) bool: choice 0, the first ``n_tilted`` rows of each member (numpy)."""
+    mask = np.zeros(space.n_sites, bool)
+    start = 0
+    for c, t in zip(space.counts, space.n_tilted):
+        mask[start:start + t] = True
+        start += c
+    return mask
+
+
 def n_choices(space: LayoutSpace) -> int:
     """Number of tilt choices (:func:`tilt_choices`)."""
     return int(tilt_choices(space).shape[0])
@@ -370,6 +380,8 @@ def decode(z: ArrayLike, space: LayoutSpace, choice: ArrayLike = 0) -> Sites:
     x = _x_of(z[:n], space, g)
     if space.free_beta:
         beta = jnp.clip(z[2 * n:3 * n], space.beta_bounds[0], space.beta_bounds[1])
+    elif isinstance(choice, int) and choice == 0:  # the rule itself: no table of every choice
+        beta = jnp.where(jnp.asarray(_first_tilted(space)), space.beta_tilted, space.beta_axial)
     else:
         beta = choice_betas(space).astype(z.dtype)[choice]
     return Sites(x=x, theta=z[n:2 * n], beta=beta.astype(z.dtype),
