@@ -32,6 +32,8 @@ def main(argv=None) -> int:
     import jifem  # noqa: PLC0415
     from jifem.placement import registry  # noqa: PLC0415
     from jifem.placement import space as sp  # noqa: PLC0415
+    from jifem.placement.configs import (EpigraphConfig, PolishConfig,  # noqa: PLC0415
+                                         RefineConfig, SwarmConfig)
     from jifem.placement.search import place  # noqa: PLC0415
 
     compiles = []
@@ -40,9 +42,9 @@ def main(argv=None) -> int:
         if event == "/jax/core/compile/backend_compile_duration" else None)
 
     end = registry.make_problem("end")
-    sizes = dict(n_swarms=2, n_particles=6, n_iterations=6, refine_steps=4, n_refine=2,
-                 polish_steps=4, n_polish=2)
-    cases = {"gap": dict(space=sp.tube_space(6), epigraph_steps=2, n_epigraph=2,
+    sizes = dict(swarm=SwarmConfig(2, 6, 6), refine=RefineConfig(steps=4, n_starts=2),
+                 polish=PolishConfig(steps=4, n_starts=2))
+    cases = {"gap": dict(space=sp.tube_space(6), epigraph=EpigraphConfig(steps=2, n_starts=2),
                          threshold=1e9),
              "cond": dict(space=sp.tube_space(7))}
     for criterion, kw in cases.items():

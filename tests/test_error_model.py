@@ -12,6 +12,7 @@ from jifem.placement import criteria as rc
 from jifem.placement import registry
 from jifem.placement import space as lay
 from jifem.placement.problem import tube_problem
+from jifem.placement import CorrectedConfig, SwarmConfig
 from jifem.placement.search import place_robust
 from jifem.studies import cantilever as study
 from jifem.uncertainty import moments as em
@@ -154,9 +155,10 @@ def test_search_estimate_agrees_with_fresh_draws(tube):
     the estimate holds on 2000 fresh."""
     c3 = paper.layout_sites("C3")
     kw = dict(dofs=("v", "w"))
-    res = place_robust(jax.random.key(0), tube, [lay.tube_space(6)], c3, decide_draws=1000,
-                       n_swarms=1, n_particles=8, n_iterations=4, polish_steps=3,
-                       polish_rounds=2, n_candidates=2, model=kw)
+    res = place_robust(jax.random.key(0), tube, [lay.tube_space(6)], c3,
+                       swarm=SwarmConfig(1, 8, 4),
+                       corrected=CorrectedConfig(steps=3, rounds=2, candidates=2, draws=1000),
+                       model=kw)
     k_polish = jax.random.split(jax.random.key(0), 3)[1]
     member = np.zeros(6, np.int32)
     polish = rc.robust_model(tube, member, k_polish, estimator="montecarlo", n_draws=1000,

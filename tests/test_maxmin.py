@@ -106,17 +106,18 @@ def test_maxmin_climbs_the_gap_and_never_decreases():
 
 
 def test_place_epigraph_polish_reproducible_never_worse_and_stopped_by_threshold():
+    from jifem.placement import EpigraphConfig, RefineConfig, SwarmConfig
     from jifem.placement.search import place
 
-    args = dict(n_swarms=4, n_particles=8, n_iterations=10, refine_steps=0, polish_steps=0)
+    args = dict(swarm=SwarmConfig(4, 8, 10), refine=RefineConfig(steps=0))
+    epi = EpigraphConfig(steps=10, n_starts=4)
     plain = place(jax.random.key(2), "gap", END, SPACE6, **args)
-    a = place(jax.random.key(2), "gap", END, SPACE6, epigraph_steps=10, n_epigraph=4, **args)
-    b = place(jax.random.key(2), "gap", END, SPACE6, epigraph_steps=10, n_epigraph=4, **args)
+    a = place(jax.random.key(2), "gap", END, SPACE6, epigraph=epi, **args)
+    b = place(jax.random.key(2), "gap", END, SPACE6, epigraph=epi, **args)
     assert a.value == b.value and np.array_equal(np.asarray(a.z), np.asarray(b.z))
     assert a.pso_value == plain.pso_value and a.value >= plain.value - 1e-9
     assert a.value > a.pso_value  # the epigraph steps climbed
     # a threshold between the swarms' value and the polished one stops the epigraph rounds
     cut = 0.5 * (a.pso_value + a.value)
-    stop = place(jax.random.key(2), "gap", END, SPACE6, epigraph_steps=10, n_epigraph=4,
-                 threshold=cut, **args)
+    stop = place(jax.random.key(2), "gap", END, SPACE6, epigraph=epi, threshold=cut, **args)
     assert stop.reached and stop.value >= cut and stop.evaluations < a.evaluations

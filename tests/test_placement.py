@@ -16,6 +16,7 @@ from jifem.placement import registry  # noqa: E402
 from jifem.placement import criteria  # noqa: E402
 from jifem.placement import space as lay  # noqa: E402
 from jifem.placement.problem import tube_problem  # noqa: E402
+from jifem.placement import RefineConfig, SwarmConfig  # noqa: E402
 from jifem.placement.search import place  # noqa: E402
 from jifem.section_fits import sites_matrix  # noqa: E402
 from jifem.sensors import Sites  # noqa: E402
@@ -206,8 +207,8 @@ def test_smoothed_variants_track_true_values():
 
 
 def test_place_returns_consistent_best_not_worse_than_swarms():
-    res = place(jax.random.key(0), "gap", END, SPACE6, n_swarms=2, n_particles=6,
-                n_iterations=6, refine_steps=4, n_refine=2, threshold=1e9, slot_search=False)
+    res = place(jax.random.key(0), "gap", END, SPACE6, swarm=SwarmConfig(2, 6, 6),
+                refine=RefineConfig(steps=4, n_starts=2), threshold=1e9, slot_search=False)
     assert res.value >= res.pso_value
     assert res.history.shape == (2, 6) and np.all(np.diff(res.history, axis=1) >= 0)
     brute = [brute_force_gap(res.z, 6, s) for s in range(6)]
@@ -252,8 +253,7 @@ def test_sensor_count_rules_per_form_and_criterion():
     with pytest.raises(ValueError, match="unknown criterion"):
         registry.check_sensor_count("end", 6, "nope")
     with pytest.raises(ValueError, match="square"):  # the library search checks it too
-        place(jax.random.key(0), "gap", END, lay.tube_space(7), n_swarms=1, n_particles=2,
-              n_iterations=1)
+        place(jax.random.key(0), "gap", END, lay.tube_space(7), swarm=SwarmConfig(1, 2, 1))
     # A non-square A has no gap: evaluate_all leaves it out, keeps the rest.
     s7 = lay.decode(random_z(jax.random.key(4), lay.tube_space(7)), lay.tube_space(7), 0)
     values = registry.evaluate_all(s7, END)

@@ -18,6 +18,7 @@ from jifem.optim import neldermead as nm
 from jifem.placement import space as lay
 from jifem.placement import stages as pl
 from jifem.placement import registry
+from jifem.placement import PolishConfig, RefineConfig, SwarmConfig
 from jifem.placement.search import place
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,10 +98,9 @@ def test_slot_objective_equals_the_fixed_choice():
         assert float(obj(y)) == pytest.approx(-float(vf(lay.decode(z, SPACE6, c))), rel=1e-12)
 
 
-def _small_place(seed, **kw):
-    args = dict(n_swarms=4, n_particles=8, n_iterations=10, refine_steps=0, polish_steps=20)
-    args.update(kw)
-    return place(jax.random.key(seed), "gap", END, SPACE6, **args)
+def _small_place(seed, n_iterations=10, **kw):
+    return place(jax.random.key(seed), "gap", END, SPACE6, swarm=SwarmConfig(4, 8, n_iterations),
+                 refine=RefineConfig(steps=0), polish=PolishConfig(steps=20), **kw)
 
 
 def test_place_with_polish_is_reproducible_and_consistent():

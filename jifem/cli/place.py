@@ -48,7 +48,9 @@ from jifem.placement import presets
 from jifem.placement.criteria import robust_model
 from jifem.placement.problem import tube_problem
 from jifem.placement.report import tube_entries
-from jifem.placement.search import PlacementResult, place, place_robust, summary
+from jifem.placement.configs import (CorrectedConfig, EpigraphConfig, PolishConfig,
+                                     RefineConfig, SwarmConfig)
+from jifem.placement.search import place, place_robust, summary
 from jifem.placement.space import tilt_choices, tube_space
 from jifem.section_fits import FORMS
 from jifem.uncertainty.statistics import QUANTILE
@@ -200,27 +202,24 @@ def run(args) -> int:
         name, baseline, model_kw = _robust_setup(args, m)
         tube = tube_problem(args.form)
         against = "entry" if name == "robust_ratio" else "reference"
-        res = place_robust(k_search, tube, [space], baseline, decide_draws=args.draws,
-                           n_swarms=swarms, n_particles=particles, n_iterations=iterations,
-                           polish_steps=refine, polish_rounds=args.rounds,
-                           n_candidates=args.candidates, against=against, model=model_kw,
-                           chunk=CHUNK, progress=progress)
+        result = place_robust(
+            k_search, tube, [space], baseline,
+            swarm=SwarmConfig(swarms, particles, iterations),
+            corrected=CorrectedConfig(steps=refine, rounds=args.rounds,
+                                      candidates=args.candidates, draws=args.draws),
+            against=against, model=model_kw, chunk=CHUNK, progress=progress)
         search_compile = compile_seconds() - compile_before
-        result = PlacementResult(sites=res.sites, z=None, value=res.value, choice=0,
-                                 pso_value=res.screened, polish_value=res.polished,
-                                 history=None, iterations=np.asarray([iterations]),
-                                 evaluations=res.evaluations, seconds=res.seconds,
-                                 reached=False)
         report = registry.make_problem(args.form, eig_method=method)
         if report_draws > 0:
             entries, robust_values = tube_entries(result.sites, tube, k_report, report_draws,
                                                   baseline, model_kw)
     else:
         problem = registry.make_problem(args.form, eig_method=method)
-        result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
-                       n_iterations=iterations, refine_steps=refine,
-                       n_refine=args.refine_particles, polish_steps=polish,
-                       epigraph_steps=epigraph, n_epigraph=swarms,
+        result = place(k_search, name, problem, space,
+                       swarm=SwarmConfig(swarms, particles, iterations),
+                       refine=RefineConfig(steps=refine, n_starts=args.refine_particles),
+                       polish=PolishConfig(steps=polish),
+                       epigraph=EpigraphConfig(steps=epigraph, n_starts=swarms),
                        threshold=args.threshold, chunk=CHUNK, progress=progress)
         search_compile = compile_seconds() - compile_before
         report = problem

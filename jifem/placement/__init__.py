@@ -9,9 +9,15 @@ criteria, one staged search (the paper's tube is a frame of one member).
   perturbation model, Monte Carlo or analytic) and :mod:`~jifem.placement.registry`: every
   criterion by name;
 - :mod:`~jifem.placement.stages` and :mod:`~jifem.placement.search`: the search's stages and the
-  two pipelines built from them; :mod:`~jifem.placement.baselines`: the layouts to beat.
+  two pipelines built from them; :mod:`~jifem.placement.configs`: one small settings object
+  per stage; :mod:`~jifem.placement.baselines`: the layouts to beat.
 """
 
+from jifem.placement.configs import CorrectedConfig as CorrectedConfig
+from jifem.placement.configs import EpigraphConfig as EpigraphConfig
+from jifem.placement.configs import PolishConfig as PolishConfig
+from jifem.placement.configs import RefineConfig as RefineConfig
+from jifem.placement.configs import SwarmConfig as SwarmConfig
 from jifem.placement.criteria import RobustModel as RobustModel
 from jifem.placement.criteria import robust_model as robust_model
 from jifem.placement.problem import PlacementProblem as PlacementProblem

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem.placement import baselines as bl
+from jifem.placement import configs as cf
 from jifem.placement import criteria as rc
 from jifem.placement import presets
 from jifem.placement import space as sp
@@ -126,12 +127,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
         raise errors[0]
     k_search, k_report = jax.random.split(key)
     res = place_robust(k_search, problem, spaces, base, problems=space_problems,
-                       decide_draws=int(size["draws"]), n_swarms=int(size["swarms"]),
-                       n_particles=int(size["particles"]), n_iterations=int(size["iterations"]),
-                       polish_steps=int(size["refine"]), polish_rounds=int(size["rounds"]),
-                       n_candidates=int(size["candidates"]), against=against,
-                       n_spaces=splits or None, baseline_problem=pb, progress=progress,
-                       log=log)
+                       against=against, n_spaces=splits or None, baseline_problem=pb,
+                       progress=progress, log=log, **cf.from_sizes(size))
     n_rep = max(int(report_draws), 1)
     problem = res.problem
     found = summarize_rmsd(_report_draws(res.sites, problem, k_report, n_rep),
@@ -166,6 +163,19 @@ def _report_draws(sites, problem: PlacementProblem, key, n_draws: int) -> np.nda
     return np.asarray(jax.jit(rc.rmsd_draws)(sites, fm)[0])
 
 
+@jax.jit
+def _tube_stats(sites, fm, pick, vw):
+    """(statistic (n_loads, len(pick)) of |error| per entry, the worst load's statistic of the
+    tip error norm |(dv, dw)|, usable) of one layout on model ``fm``'s draws; ``pick`` and ``vw``
+    index its dofs (the entries', and v, w). Module level: one compilation per shape."""
+    err, ok = rc.point_errors(sites, fm)  # (n_loads, n_draws, 1, n_dofs)
+    mag = jnp.abs(err[:, :, 0, :])
+    stat = over_draws(mag[..., pick], fm.statistic, fm.quantile)
+    e = err[:, :, 0, vw]
+    norm = jnp.sqrt(jnp.sum(e * e, axis=-1) + jnp.finfo(e.dtype).tiny)
+    return stat, jnp.max(over_draws(norm, fm.statistic, fm.quantile)), ok
+
+
 def tube_entries(sites, tube: PlacementProblem, key, n_draws: int, baseline, model_kw: dict,
                  dof_names=rc.DOF_NAMES) -> tuple[list[dict], dict]:
     """Per-entry rows {case, dof, value, reference, baseline} of a tube layout and its robust
@@ -182,28 +192,19 @@ def tube_entries(sites, tube: PlacementProblem, key, n_draws: int, baseline, mod
     kw = dict(model_kw, dofs=every)
     fm = rc.robust_model(tube, np.asarray(sites.member), key, estimator="montecarlo",
                          n_draws=n_draws, **kw)
-    pick = [every.index(d) for d in dofs]
-    vw = [every.index(1), every.index(2)]
-
-    def stats(s, m):
-        err, ok = rc.point_errors(s, m)  # (n_loads, n_draws, 1, n_dofs)
-        mag = jnp.abs(err[:, :, 0, :])
-        stat = over_draws(mag[..., jnp.asarray(pick)], m.statistic, m.quantile)
-        e = err[:, :, 0, jnp.asarray(vw)]
-        norm = jnp.sqrt(jnp.sum(e * e, axis=-1) + jnp.finfo(e.dtype).tiny)
-        return stat, jnp.max(over_draws(norm, m.statistic, m.quantile)), ok
-
-    stat, robust, ok = jax.jit(stats)(sites, fm)
+    pick = jnp.asarray([every.index(d) for d in dofs])
+    vw = jnp.asarray([every.index(1), every.index(2)])
+    stat, robust, ok = _tube_stats(sites, fm, pick, vw)
     stat = np.where(bool(ok), np.asarray(stat), np.nan)
     ref_all = (np.asarray(fm.reference)[np.asarray(tube.load_shape), 0, :]
                * np.asarray(tube.load_scale)[:, None])
-    tip = ref_all[:, pick]
+    tip = ref_all[:, np.asarray(pick)]
     values = {"robust": float(robust) if bool(ok) else float("nan"),
               "robust_relative": float(np.max(stat / np.maximum(np.abs(tip),
                                                                 np.finfo(float).tiny)))}
     base = None
     if baseline is not None:
-        b_stat, _, b_ok = jax.jit(stats)(baseline, fm)
+        b_stat, _, b_ok = _tube_stats(baseline, fm, pick, vw)
         base = np.where(bool(b_ok), np.asarray(b_stat), np.nan)
         values["robust_ratio"] = float(np.max(stat / base))
     rows = [{"case": c, "dof": dof_names[d], "value": float(stat[i, j]),

@@ -36,18 +36,17 @@ from jax.tree_util import Partial
 from jifem import distributed
 from jifem._typing import Array
 from jifem.optim import maxmin as mm
-from jifem.optim import neldermead as nm
 from jifem.optim import pso
+from jifem.placement import configs as cf
 from jifem.placement import criteria as rc
 from jifem.placement import space as sp
 from jifem.placement import stages as st_
 from jifem.placement.problem import PlacementProblem
 from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get
 from jifem.sensors import Sites
-from jifem.uncertainty.statistics import SOFT_MAX_TAU
 
 __all__ = ["PlacementResult", "place", "summary", "RobustPlacement", "place_robust",
-           "rank_spaces", "N_CANDIDATES"]
+           "rank_spaces", "SCREEN"]
 
 
 class PlacementResult(NamedTuple):
@@ -91,13 +90,11 @@ def _sign(sense: str) -> float:
 
 
 def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *,
-          n_swarms: int = 4, n_particles: int = pso.N_PARTICLES,
-          n_iterations: int = pso.N_ITERATIONS, refine_steps: int = 200, n_refine: int = 8,
-          polish_steps: int = 0, n_polish: int | None = None, epigraph_steps: int = 0,
-          n_epigraph: int = 16, slot_search: bool = True,
-          params: pso.PSOParams | None = None, polish_params: nm.NMParams | None = None,
-          threshold: float | None = None, learning_rate: float = 0.02,
-          shard: bool | None = None, chunk: int | None = None,
+          swarm: cf.SwarmConfig = cf.SwarmConfig(),
+          refine: cf.RefineConfig = cf.RefineConfig(steps=200),
+          polish: cf.PolishConfig = cf.PolishConfig(),
+          epigraph: cf.EpigraphConfig = cf.EpigraphConfig(), slot_search: bool = True,
+          threshold: float | None = None, shard: bool | None = None, chunk: int | None = None,
           progress: Callable[[int, float], None] | None = None) -> PlacementResult:
     """Search the best layout of ``criterion`` (a registry name).
 
@@ -107,25 +104,20 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
       problem: :class:`~jifem.placement.registry.Problem`.
       space: :class:`~jifem.placement.space.LayoutSpace` (one member); its ``n_sensors`` must suit the
         criterion and the problem's form (:func:`~jifem.placement.registry.check_sensor_count`).
-      n_swarms, n_particles, n_iterations: PSO sizes (per swarm).
-      refine_steps: Adam steps per refined start (0: no refinement).
-      n_refine: number of best starts refined by Adam.
-      polish_steps: Nelder-Mead steps of the first successive-halving round (0: no polish);
-        later rounds keep 1/8 of the starts for 4 times the steps
-        (:func:`~jifem.placement.stages.halving_rounds`).
-      n_polish: starts of the polish (default: one per swarm).
-      epigraph_steps: for a max-min criterion (the gap), proximal epigraph steps
-        (:mod:`jifem.optim.maxmin`) of the first round on the ``n_epigraph`` best starts (after
-        the Nelder-Mead polish if there is one); a second round keeps 1/8 of them for 4 times
-        the steps (0: none).
+      swarm: :class:`~jifem.placement.configs.SwarmConfig` (sizes per swarm, PSO parameters;
+        their threshold is overridden by ``threshold``).
+      refine: :class:`~jifem.placement.configs.RefineConfig`, Adam on the smoothed criterion
+        from the best starts (``steps=0``: none).
+      polish: :class:`~jifem.placement.configs.PolishConfig`, batched Nelder-Mead by
+        successive halving (``steps=0``: none; its threshold is overridden too).
+      epigraph: :class:`~jifem.placement.configs.EpigraphConfig`, for a max-min criterion (the
+        gap), proximal epigraph steps after the Nelder-Mead polish if there is one (``steps=0``:
+        none).
       slot_search: for a criterion that depends on the row order, search the tilt slot as a
         per-particle variable (one evaluation per particle) instead of evaluating every slot
         at every particle (m evaluations). Ignored for order-invariant criteria (one slot).
-      params: :class:`~jifem.optim.pso.PSOParams` (its threshold is overridden by ``threshold``).
-      polish_params: :class:`~jifem.optim.neldermead.NMParams` (threshold overridden too).
       threshold: stop the whole search once its best reaches this value, in the criterion's
         sense (paper: M = 1000 for the gap); None: never stop.
-      learning_rate: Adam step on the sigmoid-reparametrised variables.
       shard: passed to :func:`~jifem.optim.pso.pso_run_swarms`; None: shard over several
         devices when the swarms divide evenly and the objective has no LAPACK ``eig`` call.
       chunk: iterations per jitted call (progress, and how soon a threshold stops the swarms;
@@ -151,8 +143,10 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     all_choices = not entry.order_invariant
     slots = all_choices and slot_search
     n_choices = sp.n_choices(space) if all_choices else 1
-    params = pso.PSOParams() if params is None else params
-    polish_params = nm.NMParams() if polish_params is None else polish_params
+    n_swarms, n_particles, n_iterations, params = swarm
+    refine_steps, n_refine, learning_rate = refine
+    polish_steps, n_polish, polish_params = polish
+    epigraph_steps, n_epigraph = epigraph
     cut = -np.inf if threshold is None else sign * float(threshold)
     if threshold is not None:
         params = params._replace(threshold=cut)
@@ -327,11 +321,12 @@ def _refine_costs(criterion: str):
     return true_cost, smooth_cost
 
 
-def summary(result: PlacementResult, problem: Problem, length: float) -> dict:
+def summary(result: PlacementResult | RobustPlacement, problem: Problem, length: float) -> dict:
     """The ``jifem place --json`` object of a search (JSON-able).
 
     Args:
-      result: from :func:`place`.
+      result: from :func:`place` or :func:`place_robust` (its sites, value, evaluations and
+        seconds).
       problem: the problem every criterion is evaluated on (e.g. one whose robust model has
         more, fresh draws than the search's).
       length: member length L, mm (the layout rows give x / L).
@@ -355,10 +350,6 @@ def tube_rows(sites: Sites, length: float) -> list[list[float]]:
     th = np.rad2deg(np.asarray(sites.theta))
     be = np.rad2deg(np.asarray(sites.beta))
     return [[float(a), float(b), float(c)] for a, b, c in zip(x, th, be)]
-
-
-#: Best swarm layouts per member assignment polished and judged.
-N_CANDIDATES = 8
 
 
 class RobustPlacement(NamedTuple):
@@ -386,16 +377,16 @@ class RobustPlacement(NamedTuple):
     seconds: float
 
 
-def _starts(key, space, screen, n_swarms, n_particles, n_iterations, n_starts, params,
-            start, chunk=None, callback=None):
+def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=None,
+            callback=None):
     """(starts (k, n_dims), screened values (k,), evaluations, PSO result): the swarms'
-    ``n_starts`` best personal bests on the analytic worst ratio, and ``start`` (the baseline)
-    first when given."""
+    ``n_starts`` best personal bests on the analytic worst ratio of model ``screen``, and
+    ``start`` (the baseline) first when given."""
     lower, upper = sp.bounds(space)
     cost = Partial(_screen_cost, data=(space, screen))  # traced data: one compilation
-    sw = st_.swarm_starts(jax.random.split(key, n_swarms), cost, lower, upper, n_starts,
-                          n_particles=n_particles, n_iterations=n_iterations, params=params,
-                          chunk=chunk, callback=callback, personal=True)
+    sw = st_.swarm_starts(jax.random.split(key, swarm.n_swarms), cost, lower, upper, n_starts,
+                          n_particles=swarm.n_particles, n_iterations=swarm.n_iterations,
+                          params=swarm.params, chunk=chunk, callback=callback, personal=True)
     starts, screened = sw.starts, np.asarray(sw.costs)
     if start is not None:
         starts = jnp.concatenate([jnp.asarray(start, starts.dtype)[None], starts])
@@ -423,32 +414,34 @@ def _space_ratios(z, data):
     return r, ok & sp.feasible(z, space)
 
 
+#: The short screen of :func:`rank_spaces`: one small swarm per member assignment.
+SCREEN = cf.SwarmConfig(n_swarms=1, n_particles=16, n_iterations=20)
+
+
 def rank_spaces(key: Array, problem: PlacementProblem, spaces, baseline: Sites | None, *,
-                n_swarms: int = 1, n_particles: int = 16, n_iterations: int = 20,
-                against: str = "entry", baseline_problem: PlacementProblem | None = None,
-                params: pso.PSOParams | None = None, model: dict | None = None,
+                screen: cf.SwarmConfig = SCREEN, against: str = "entry",
+                baseline_problem: PlacementProblem | None = None, model: dict | None = None,
                 problems=None, log: Callable[[str], None] | None = None
                 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Screen member assignments cheaply: a short PSO on the analytic worst ratio per space.
 
     Args:
       key: PRNG key of the swarms (folded with each space's index).
-      problem, spaces, baseline, against, baseline_problem, model: as in :func:`place_robust`.
-      n_swarms, n_particles, n_iterations: the short PSO's sizes per space.
+      problem, spaces, baseline, against, baseline_problem, model, problems, log: as in
+        :func:`place_robust`.
+      screen: :class:`~jifem.placement.configs.SwarmConfig` of the short PSO per space.
 
     Returns:
       (order (n_spaces,) of the spaces, best first; their best analytic worst ratio (n_spaces,)
       in ``spaces`` order; evaluations).
     """
-    params = pso.PSOParams() if params is None else params
     model = {} if model is None else dict(model)
     values, evaluations = [], 0
     problems = [problem] * len(spaces) if problems is None else list(problems)
     for i, space in enumerate(spaces):
-        screen = rc.robust_model(problems[i], space.site_member(), baseline=baseline,
-                                 against=against, baseline_problem=baseline_problem, **model)
-        _, screened, n_eval, _ = _starts(jax.random.fold_in(key, i), space, screen, n_swarms,
-                                         n_particles, n_iterations, 1, params,
+        analytic = rc.robust_model(problems[i], space.site_member(), baseline=baseline,
+                                   against=against, baseline_problem=baseline_problem, **model)
+        _, screened, n_eval, _ = _starts(jax.random.fold_in(key, i), space, analytic, screen, 1,
                                          None if baseline is None else sp.encode(baseline, space))
         values.append(float(np.min(screened)))
         evaluations += n_eval
@@ -460,13 +453,11 @@ def rank_spaces(key: Array, problem: PlacementProblem, spaces, baseline: Sites |
 
 
 def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites | None, *,
-                 decide_draws: int = 2000, polish_draws: int | None = None, n_swarms: int = 2,
-                 n_particles: int = 24, n_iterations: int = 30,
-                 polish_steps: int = st_.POLISH_STEPS, polish_rounds: int = st_.POLISH_ROUNDS,
-                 n_candidates: int = N_CANDIDATES, learning_rate: float = st_.LEARNING_RATE,
-                 against: str = "entry", n_spaces: int | None = None,
-                 baseline_problem: PlacementProblem | None = None,
-                 params: pso.PSOParams | None = None, model: dict | None = None,
+                 swarm: cf.SwarmConfig = cf.SwarmConfig(2, 24, 30),
+                 corrected: cf.CorrectedConfig = cf.CorrectedConfig(),
+                 screen: cf.SwarmConfig = SCREEN, against: str = "entry",
+                 n_spaces: int | None = None,
+                 baseline_problem: PlacementProblem | None = None, model: dict | None = None,
                  chunk: int | None = None,
                  progress: Callable[[int, float], None] | None = None,
                  problems=None, log: Callable[[str], None] | None = None) -> RobustPlacement:
@@ -480,14 +471,14 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         assignment, :func:`~jifem.placement.space.layout_spaces`).
       baseline: the layout to beat (rows grouped by member), e.g. the paper's pattern repeated;
         None with ``against="reference"``.
-      decide_draws: Monte-Carlo draws of the decision; polish_draws: of the polish's
-        corrections (default ``decide_draws``; other draws).
-      n_swarms, n_particles, n_iterations: PSO sizes per space.
-      polish_steps, polish_rounds: Adam steps per round and rounds of the corrected polish
-        (:func:`~jifem.placement.stages.polish_and_decide`; 0: none).
-      n_candidates: best swarm layouts per space polished and judged (plus the baseline itself
-        where it lies in the space).
-      learning_rate: Adam step of the first round, halved each round.
+      swarm: :class:`~jifem.placement.configs.SwarmConfig` of the PSO per space (on the analytic
+        worst ratio).
+      corrected: :class:`~jifem.placement.configs.CorrectedConfig`: candidates per space, the
+        corrected polish (steps per round, rounds, learning rate, ``polish_draws``) and the
+        decision's ``draws``
+        (:func:`~jifem.placement.stages.polish_and_decide`).
+      screen: :class:`~jifem.placement.configs.SwarmConfig` of :func:`rank_spaces`'s short
+        screen (used only with ``n_spaces``).
       against: what each entry is divided by, "entry", "dof" or "reference"
         (:func:`~jifem.placement.criteria.robust_model`).
       n_spaces: search only this many member assignments, the best by :func:`rank_spaces`'s
@@ -507,9 +498,9 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
       :class:`RobustPlacement`.
     """
     t0 = time.perf_counter()
-    params = pso.PSOParams() if params is None else params
     k_search, k_polish, k_decide = jax.random.split(key, 3)
-    polish_draws = decide_draws if polish_draws is None else polish_draws
+    decide_draws = int(corrected.draws)
+    polish_draws = decide_draws if corrected.polish_draws is None else int(corrected.polish_draws)
     best, evaluations = None, 0
     spaces = list(spaces)
     problems = [problem] * len(spaces) if problems is None else list(problems)
@@ -517,7 +508,7 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         raise ValueError(f"problems: one per space ({len(spaces)}), got {len(problems)}")
     if n_spaces is not None and len(spaces) > n_spaces:
         order, _, evaluations = rank_spaces(jax.random.fold_in(k_search, len(spaces)), problem,
-                                            spaces, baseline, against=against, params=params,
+                                            spaces, baseline, screen=screen, against=against,
                                             baseline_problem=baseline_problem, model=model,
                                             problems=problems, log=log)
         keep = sorted(order[:max(int(n_spaces), 1)])
@@ -529,7 +520,7 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
                 f"{list(space.counts)}, forms {list(problem.forms)})")
         member = space.site_member()
         kw = dict(baseline=baseline, against=against, baseline_problem=baseline_problem, **model)
-        screen = rc.robust_model(problem, member, **kw)
+        analytic = rc.robust_model(problem, member, **kw)
         polish = rc.robust_model(problem, member, k_polish, estimator="montecarlo",
                                  n_draws=polish_draws, **kw)
         decide = rc.robust_model(problem, member, k_decide, estimator="montecarlo",
@@ -539,20 +530,17 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
             def cb(done, states):
                 progress(done, float(jnp.min(states.global_best_value)))
         start = None if baseline is None else sp.encode(baseline, space)
-        starts, screened, n_eval, _ = _starts(jax.random.fold_in(k_search, i), space, screen,
-                                              n_swarms, n_particles, n_iterations, n_candidates,
-                                              params, start, chunk, cb)
+        starts, screened, n_eval, _ = _starts(jax.random.fold_in(k_search, i), space, analytic,
+                                              swarm, int(corrected.candidates), start, chunk, cb)
         lower, upper = sp.bounds(space)
-        out = st_.polish_and_decide(_space_ratios, starts, lower, upper, (space, screen),
-                                    (space, polish), (space, decide),
-                                    polish_steps=polish_steps, polish_rounds=polish_rounds,
-                                    learning_rate=learning_rate, tau=SOFT_MAX_TAU)
+        out = st_.polish_and_decide(_space_ratios, starts, lower, upper, (space, analytic),
+                                    (space, polish), (space, decide), corrected)
         evaluations += n_eval + out.evaluations
         j = int(np.argmin(out.decided))
         if best is None or out.decided[j] < best[0]:
             sites = sp.decode(out.z[j], space)
             best = (float(out.decided[j]), sites, space,
-                    float(_worst_ratio_jit(sites, screen)), float(out.polished[j]),
+                    float(_worst_ratio_jit(sites, analytic)), float(out.polished[j]),
                     problem)
     value, sites, space, screened, polished, problem = best
     return RobustPlacement(sites=sites, space=space, problem=problem, value=value,

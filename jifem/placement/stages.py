@@ -34,10 +34,12 @@ from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
+from jifem.placement.configs import CorrectedConfig
+from jifem.uncertainty.statistics import soft_max
 
 __all__ = ["HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
            "polish", "epigraph_polish", "SwarmStarts", "swarm_starts", "refine_many",
-           "POLISH_ROUNDS", "POLISH_STEPS", "LEARNING_RATE", "STEP_DECAY", "PolishOutcome",
+           "STEP_DECAY", "PolishOutcome",
            "polish_and_decide"]
 
 #: Default rounds: 8 times fewer starts, 4 times the steps, each round (few rounds: each batch
@@ -270,9 +272,6 @@ def _refine_jit(true_cost, smooth_cost, n_steps):
 
 #: Rounds of the corrected polish; Adam steps per round; the first round's step (on the
 #: sigmoid-reparametrised variables), halved each round.
-POLISH_ROUNDS = 4
-POLISH_STEPS = 60
-LEARNING_RATE = 0.02
 STEP_DECAY = 0.5
 
 #: r(z, model) -> (per-entry ratios (...,), () bool: the layout is usable).
@@ -296,9 +295,8 @@ class PolishOutcome(NamedTuple):
 
 
 def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array, screen,
-                      polish, decide, *, polish_steps: int = POLISH_STEPS,
-                      polish_rounds: int = POLISH_ROUNDS, learning_rate: float = LEARNING_RATE,
-                      tau: float = 0.01) -> PolishOutcome:
+                      polish, decide,
+                      config: CorrectedConfig = CorrectedConfig()) -> PolishOutcome:
     """Polish ``starts`` on the analytic model corrected by the Monte Carlo, then judge them.
 
     Args:
@@ -310,14 +308,15 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
       screen: model of the analytic estimator (it steers the polish).
       polish: model of the Monte Carlo on fixed draws (the corrections).
       decide: model of the Monte Carlo on other draws (the decision).
-      polish_steps, polish_rounds: Adam steps per round and rounds (0: the candidates are
-        judged as they are).
-      learning_rate: Adam step of the first round, halved each round.
-      tau: temperature of the soft maximum over entries (ratios, unit-free).
+      config: :class:`~jifem.placement.configs.CorrectedConfig` (its ``steps`` per round,
+        ``rounds``, ``learning_rate`` and ``tau``; ``steps=0``: the candidates are judged as
+        they are; its draws and candidates are the caller's, who built the models and starts).
 
     Returns:
       :class:`PolishOutcome`.
     """
+    polish_steps, polish_rounds = int(config.steps), int(config.rounds)
+    learning_rate, tau = float(config.learning_rate), float(config.tau)
     n = starts.shape[0]
     measure, steer = _corrected_jits(ratios, int(polish_steps), float(tau))
     lower, upper = jnp.asarray(lower), jnp.asarray(upper)
@@ -368,7 +367,7 @@ def _corrected_jits(ratios: RatioFn, polish_steps: int, tau: float):
 
             def smooth_cost(z):
                 r, _ = ratios(z, model)
-                return tau * jax.nn.logsumexp(c * r / tau)
+                return soft_max(c * r, tau)
 
             init, update = make_refiner(true_cost, smooth_cost, lower, upper, optax.adam(lr))
             s, _ = jax.lax.scan(lambda st_, _: update(st_), init(x0), None, length=polish_steps)

@@ -31,7 +31,7 @@ from jifem.forward.solve import solve
 from jifem.frame import DOF_NAMES
 from jifem.inverse import build_operator
 from jifem.paper.structures import cantilever_inverse_frame
-from jifem.placement import make_problem, place
+from jifem.placement import RefineConfig, SwarmConfig, make_problem, place
 from jifem.placement.search import tube_rows
 from jifem.placement.space import tube_space
 from jifem.studies import cantilever as cstudy
@@ -55,7 +55,9 @@ class PaperConfig(NamedTuple):
       wing_elements: forward spar elements per wing section.
       n_elements: forward cantilever mesh (paper: 200).
       n_points: points along the cantilever for the deflection curves.
-      placement: keyword arguments of :func:`jifem.placement.place` (sizes).
+      placement: sizes of the placement search (n_swarms, n_particles, n_iterations,
+        refine_steps, n_refine: :class:`~jifem.placement.configs.SwarmConfig` and
+        :class:`~jifem.placement.configs.RefineConfig`).
     """
 
     quick: bool
@@ -215,16 +217,22 @@ def study_robustness(key, reference: CantileverReference, draws: int,
     return RobustnessStudy(results=results, errors=errors)
 
 
+def _stage_configs(sizes: dict) -> dict:
+    """:func:`~jifem.placement.place`'s stage configs of :attr:`PaperConfig.placement` (its keys
+    are the report's record of the sizes: results.json keeps them)."""
+    return dict(swarm=SwarmConfig(sizes["n_swarms"], sizes["n_particles"], sizes["n_iterations"]),
+                refine=RefineConfig(steps=sizes["refine_steps"], n_starts=sizes["n_refine"]))
+
+
 def study_placement(key, sizes: dict) -> PlacementStudy:
     """The paper's search: maximise the eigenvalue gap with 6 (end) and 8 (distributed) gratings.
 
     Args:
-      key: PRNG key (split into one per search); sizes: keyword arguments of
-        :func:`jifem.placement.place`.
+      key: PRNG key (split into one per search); sizes: :attr:`PaperConfig.placement`.
     """
     out, hist, sites = {}, {}, {}
     for k, (n, form) in zip(jax.random.split(key, 2), ((6, "end"), (8, "distributed"))):
-        r = place(k, "gap", make_problem(form), tube_space(n, form), **sizes)
+        r = place(k, "gap", make_problem(form), tube_space(n, form), **_stage_configs(sizes))
         label = f"P{n}"
         out[str(n)] = {"label": label, "form": form, "gap": float(r.value),
                        "pso_gap": float(r.pso_value), "layout": tube_rows(r.sites, paper.LENGTH),
