@@ -168,7 +168,6 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         shard = (distributed.block(n_swarms).size % jax.local_device_count() == 0
                  and not pso.uses_host_eig(objective, s_lower.shape[0], lower.dtype))
     k_swarm, _ = jax.random.split(key)
-    keys = jax.random.split(k_swarm, n_swarms)
 
     cb = None
     if progress is not None or threshold is not None:
@@ -183,9 +182,9 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     n_starts = max(n_refine if refine_steps > 0 else 0,
                    (n_polish or n_swarms) if polish_steps > 0 else 0,
                    n_epigraph if epigraph_steps > 0 and entry.pieces is not None else 0)
-    sw = st_.swarm_starts(keys, objective, s_lower, s_upper, max(n_starts, 1),
-                          n_particles=n_particles, n_iterations=n_iterations, params=params,
-                          shard=shard, chunk=chunk, callback=cb, n_dims=n_dims)
+    sw = st_.swarm_starts(k_swarm, objective, s_lower, s_upper, max(n_starts, 1),
+                          swarm._replace(params=params), shard=shard, chunk=chunk, callback=cb,
+                          n_dims=n_dims)
     res, st = sw.result, sw.result.state
     pso_cost = float(jnp.min(st.global_best_value))
     iterations = np.asarray(st.step)
@@ -384,9 +383,8 @@ def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=No
     ``start`` (the baseline) first when given."""
     lower, upper = sp.bounds(space)
     cost = Partial(_screen_cost, data=(space, screen))  # traced data: one compilation
-    sw = st_.swarm_starts(jax.random.split(key, swarm.n_swarms), cost, lower, upper, n_starts,
-                          n_particles=swarm.n_particles, n_iterations=swarm.n_iterations,
-                          params=swarm.params, chunk=chunk, callback=callback, personal=True)
+    sw = st_.swarm_starts(key, cost, lower, upper, n_starts, swarm, chunk=chunk,
+                          callback=callback, personal=True)
     starts, screened = sw.starts, np.asarray(sw.costs)
     if start is not None:
         starts = jnp.concatenate([jnp.asarray(start, starts.dtype)[None], starts])

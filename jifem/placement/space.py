@@ -36,6 +36,7 @@ import dataclasses
 import itertools
 from typing import Callable
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -375,6 +376,7 @@ def decode(z: ArrayLike, space: LayoutSpace, choice: ArrayLike = 0) -> Sites:
     ``free_beta``: beta = z[2n:], clipped into ``beta_bounds``). Rows member by member, in
     ``space.members`` order."""
     z = jnp.asarray(z)
+    chex.assert_shape(z, (space.n_dims,))  # trace-time: a z of another space slices wrongly
     n = space.n_sites
     g = jnp.asarray(space.site_group())
     x = _x_of(z[:n], space, g)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 from typing import Callable, NamedTuple
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -34,7 +35,7 @@ from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
-from jifem.placement.configs import CorrectedConfig
+from jifem.placement.configs import CorrectedConfig, SwarmConfig
 from jifem.uncertainty.statistics import soft_max
 
 __all__ = ["HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
@@ -196,25 +197,29 @@ class SwarmStarts(NamedTuple):
     evaluations: int
 
 
-def swarm_starts(keys: Array, objective, lower: Array, upper: Array, n_starts: int, *,
-                 n_particles: int, n_iterations: int, params: pso.PSOParams | None = None,
-                 shard: bool | None = False, chunk: int | None = None, callback=None,
-                 n_dims: int | None = None, personal: bool = False) -> SwarmStarts:
-    """Run one swarm per key and keep the ``n_starts`` best distinct starts.
+def swarm_starts(key: Array, objective, lower: Array, upper: Array, n_starts: int,
+                 swarm: SwarmConfig = SwarmConfig(), *, shard: bool | None = False,
+                 chunk: int | None = None, callback=None, n_dims: int | None = None,
+                 personal: bool = False) -> SwarmStarts:
+    """Run ``swarm.n_swarms`` swarms (one key each, split from ``key``) and keep the
+    ``n_starts`` best distinct starts.
 
     Args:
-      keys: (n_swarms,) PRNG keys. objective: z -> () cost to minimise (a Partial of a
+      key: PRNG key. objective: z -> () cost to minimise (a Partial of a
         module-level function and its data reuses one compilation across searches).
       lower, upper: (d,) the box. n_starts: starts kept.
-      n_particles, n_iterations, params: the swarms' sizes and hyperparameters.
+      swarm: :class:`~jifem.placement.configs.SwarmConfig`, the swarms' sizes and
+        hyperparameters.
       shard, chunk, callback: as :func:`jifem.optim.pso.pso_run_swarms`.
       n_dims: keep only the first ``n_dims`` coordinates (a tilt slot coordinate dropped).
       personal: rank every personal best of every swarm together (the robust searches) instead
         of each swarm's best first.
     """
-    params = pso.PSOParams() if params is None else params
-    res = pso.pso_run_swarms(keys, objective, lower, upper, params, n_particles=n_particles,
-                             n_iterations=n_iterations, shard=shard, chunk=chunk,
+    chex.assert_shape([lower, upper], (lower.shape[0],))
+    n_particles = int(swarm.n_particles)
+    res = pso.pso_run_swarms(jax.random.split(key, swarm.n_swarms), objective, lower, upper,
+                             swarm.params, n_particles=n_particles,
+                             n_iterations=swarm.n_iterations, shard=shard, chunk=chunk,
                              callback=callback)
     st = res.state
     d = st.best_position.shape[-1] if n_dims is None else n_dims
@@ -248,6 +253,9 @@ def refine_many(true_cost, smooth_cost, starts: Array, choices: Array, lower: Ar
       n_steps: Adam steps. learning_rate: on the sigmoid-reparametrised variables.
       problem: a pytree passed to the costs (traced, not closed over).
     """
+    chex.assert_rank(starts, 2)
+    chex.assert_shape([lower, upper], (starts.shape[1],))
+    chex.assert_shape(choices, (starts.shape[0],))
     return _refine_jit(true_cost, smooth_cost, int(n_steps))(
         starts, jnp.asarray(choices), lower, upper, jnp.asarray(learning_rate), problem)
 
@@ -315,6 +323,8 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     Returns:
       :class:`PolishOutcome`.
     """
+    chex.assert_rank(starts, 2)
+    chex.assert_shape([lower, upper], (starts.shape[1],))
     polish_steps, polish_rounds = int(config.steps), int(config.rounds)
     learning_rate, tau = float(config.learning_rate), float(config.tau)
     n = starts.shape[0]
