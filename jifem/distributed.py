@@ -26,14 +26,16 @@ import contextlib
 import math
 import os
 import sys
+import socket
 import threading
+import time
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["DEFAULT_TIMEOUT", "EXIT_STATUS", "DistributedError", "Runtime", "runtime",
+__all__ = ["DEFAULT_TIMEOUT", "EXIT_STATUS", "WAIT_EVERY", "check_port", "DistributedError", "Runtime", "runtime",
            "detected_cluster", "initialize", "deadline", "Block", "block", "is_split",
            "take_block", "any_process", "gather_blocks"]
 
@@ -41,6 +43,8 @@ __all__ = ["DEFAULT_TIMEOUT", "EXIT_STATUS", "DistributedError", "Runtime", "run
 DEFAULT_TIMEOUT = 300.0
 #: Exit status of a process that gave up waiting on its peers.
 EXIT_STATUS = 1
+#: Seconds between the "still waiting" lines of a process waiting on its peers.
+WAIT_EVERY = 5.0
 #: Seconds the runtime's own initialization timeout exceeds ours (it aborts without a message).
 _GRACE = 5
 #: Least heartbeat timeout, s (JAX's default): a backstop behind the deadlines, which come first.
@@ -178,6 +182,8 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
              if coordinator is not None else
              f"process {found[2]} of {found[1]} (coordinator from the {source})")
     joining = "joining the other processes through the coordinator"
+    if coordinator is not None and process_id == 0:
+        check_port(coordinator, where)
     # The runtime aborts the process (no Python exception) when its own initialization timeout
     # passes; our deadline, a few seconds earlier, gives the message instead.
     try:
@@ -188,6 +194,9 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
                                        shutdown_timeout_seconds=seconds)
     except Exception as err:  # noqa: BLE001 - XLA raises its own runtime error types
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        if "Failed to start RPC server" in first:
+            first += (" (is the coordinator's port in use by another program or another run? "
+                      "choose another --coordinator HOST:PORT)")
         raise DistributedError(f"{where}: {joining} failed: {first}") from err
     with deadline("the exchange of devices with the other processes", float(timeout), who=where):
         jax.devices()  # creates the backend: every process publishes its devices
@@ -195,6 +204,24 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
                        coordinator=_settled_coordinator(coordinator), source=source,
                        timeout=float(timeout))
     return _runtime
+
+
+def check_port(coordinator: str, where: str = "process 0") -> None:
+    """Refuse a coordinator address whose port this host cannot listen on (in use).
+
+    Raises:
+      DistributedError: naming the port and the address.
+    """
+    port = int(coordinator.rsplit(":", 1)[1])
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("", port))
+        except OSError as err:
+            raise DistributedError(
+                f"{where}: the coordinator's port {port} is in use on this host ({err.strerror}; "
+                f"another program or another run listens there): choose another port in "
+                f"--coordinator HOST:PORT") from None
 
 
 def _settled_coordinator(default):
@@ -237,11 +264,23 @@ def deadline(what: str, timeout: float | None = None, who: str | None = None):
 
     timer = threading.Timer(seconds, give_up)
     timer.daemon = True
+    done = threading.Event()
+    t0 = time.monotonic()
+
+    def tell():  # a line every WAIT_EVERY s while the wait lasts, so that a log shows why
+        while not done.wait(WAIT_EVERY):
+            sys.stderr.write(f"jifem: {who}: still waiting ({time.monotonic() - t0:.0f} s of "
+                             f"{seconds:g} s): {what}\n")
+            sys.stderr.flush()
+
+    teller = threading.Thread(target=tell, daemon=True)
     timer.start()
+    teller.start()
     try:
         yield
     finally:
         timer.cancel()
+        done.set()
 
 
 @contextlib.contextmanager

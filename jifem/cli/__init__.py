@@ -10,8 +10,11 @@ switch it off) are switched on here.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
+import os
 import sys
+import warnings
 
 from jifem import __version__
 from jifem.config import enable_compilation_cache, enable_x64
@@ -38,8 +41,13 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError) as err:
+        with warnings.catch_warnings():
+            warnings.showwarning = functools.partial(_show_warning, args.command)
+            return int(args.func(args) or 0)
+    except FileNotFoundError as err:
+        print(f"jifem {args.command}: error: {_path_error(err)}", file=sys.stderr)
+        return 2
+    except ValueError as err:
         print(f"jifem {args.command}: error: {err}", file=sys.stderr)
         return 2
     except DistributedError as err:  # the other processes could not be joined
@@ -47,6 +55,27 @@ def main(argv=None) -> int:
         return 1
     except BrokenPipeError:  # e.g. `jifem table1 --json | head`
         return 0
+    except OSError as err:  # a folder for a file, a file for a folder, permissions: the user's path
+        print(f"jifem {args.command}: error: {_path_error(err)}", file=sys.stderr)
+        return 2
+
+
+def _path_error(err: OSError) -> str:
+    """One line naming the user's path: "'PATH': what is wrong" (the message itself when the
+    error names no path)."""
+    if err.filename is None:
+        return str(err)
+    what = {IsADirectoryError: "is a folder, not a file",
+            NotADirectoryError: "is not a folder (a file is in the way)",
+            FileExistsError: "already exists (and is not a folder)",
+            FileNotFoundError: "no such file or folder",
+            PermissionError: "permission denied"}.get(type(err), err.strerror or str(err))
+    return f"{os.fspath(err.filename)!r}: {what}"
+
+
+def _show_warning(command, message, category, filename, lineno, file=None, line=None):
+    """Warnings on stderr as one line each, "jifem COMMAND: warning: ..."."""
+    print(f"jifem {command}: warning: {message}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -8,8 +8,11 @@ import sys
 import time
 
 import jax
+import numpy as np
 
+from jifem.cli._checks import check_gratings, check_spacing, refuse_flags
 from jifem.cli._common import beta_bounds_arg, format_table, print_json, progress_printer
+from jifem.frame import member_axes
 from jifem.io.model_file import load_model
 from jifem.placement import presets
 from jifem.placement.report import place_model
@@ -82,6 +85,10 @@ def run_place(args) -> int:
                           iterations=args.iterations, refine=args.refine_steps,
                           rounds=args.rounds, candidates=args.candidates, draws=args.draws)
     model = load_model(args.model)
+    check_gratings(args.gratings, model.frame.n_members)
+    lengths = np.asarray(member_axes(model.frame, np)[0])
+    check_spacing(args.min_spacing, args.gratings, (xb[1] - xb[0]) * lengths,
+                  np.asarray(model.frame.section.R))
     bmodel = None if args.baseline_model is None else load_model(args.baseline_model)
     out = place_model(model, args.gratings, jax.random.key(args.seed), forms=args.forms,
                       baseline=args.baseline, baseline_model=bmodel, against=args.against,
@@ -120,6 +127,8 @@ def run_place(args) -> int:
 
 def run_robustness(args) -> int:
     """``jifem robustness --model M.toml --layout FILE|C3|C4``."""
+    refuse_flags(args, "with --model (give --forms for the model's members)",
+                 {"--form": None, "--gauge-sigma": 0.0, "--drift-ue": 0.0})
     model = load_model(args.model)
     out = frame_robustness(model, args.layout, draws=args.draws, seed=args.seed,
                            forms=args.forms)

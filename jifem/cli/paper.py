@@ -4,6 +4,7 @@ PNG figures (Table 1, Tables 2-4, Tables 5-7, the placement search, the wing fra
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 
@@ -25,6 +26,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise ValueError(f"--out {args.out!r} is a file, not a folder; give a folder for the "
+                         "report (it is created if it does not exist)")
     t0 = time.perf_counter()
     studies = run_studies(paper_config(quick=args.quick, seed=args.seed), workers=args.workers)
     path = write_report(studies, args.out, figures=not args.no_figures)

@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem import paper
-from jifem.cli import _distributed
+from jifem.cli import _checks, _distributed
 from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
                                print_json, progress_printer)
 from jifem.cli._frame import add_model_arguments
@@ -77,8 +77,8 @@ def _default(what: str) -> str:
 def register(subparsers) -> None:
     p = subparsers.add_parser("place", help="search a grating layout (PSO + gradient refinement)",
                               description=__doc__.split("\n\n")[0])
-    p.add_argument("--form", choices=sorted(FORMS), default="end",
-                   help="section-strain form: end (6 parameters) or distributed (8)")
+    p.add_argument("--form", choices=sorted(FORMS), default=None,
+                   help="section-strain form: end (6 parameters, default) or distributed (8)")
     p.add_argument("--sensors", type=int, default=None,
                    help="number of gratings (default: the form's parameter count, 6 or 8)")
     p.add_argument("--criterion", default="gap",
@@ -160,13 +160,25 @@ def _setting(args, what: str, robust: bool, minimum: int) -> int:
 
 
 def run(args) -> int:
+    _checks.check_threshold(args.threshold)
     if args.model is not None:
+        _checks.refuse_flags(args, "with --model (the model's members and forms: give "
+                             "--gratings N and --forms)", {"--form": None, "--sensors": None,
+                                                           "--threshold": None})
         return run_frame_place(args)
+    _checks.refuse_flags(args, "without --model", {"--gratings": None, "--forms": None,
+                                                   "--baseline-model": None})
+    args.form = args.form or "end"
     t0 = time.perf_counter()
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
+    if args.sensors is not None:
+        _checks.check_gratings(args.sensors, 1, "--sensors")
     m = registry.check_sensor_count(args.form, args.sensors, name)
     robust_name = name in ROBUST_CRITERIA
+    if robust_name:
+        _checks.refuse_flags(args, f"with --criterion {name} (a threshold stops the registry "
+                             "criteria's search)", {"--threshold": None})
     swarms, particles, iterations = (_setting(args, w, robust_name, 1)
                                      for w in ("swarms", "particles", "iterations"))
     refine, polish, epigraph = (_setting(args, w, robust_name, 0)
@@ -190,6 +202,9 @@ def run(args) -> int:
     space = tube_space(m, args.form, min_spacing=args.min_spacing, n_tilted=args.tilted,
                        free_beta=args.beta == "free",
                        beta_bounds_deg=beta_bounds_arg(args.beta_bounds))
+    seg = np.asarray(space.x_segments)
+    _checks.check_spacing(args.min_spacing, m, seg[..., 1].max(-1) - seg[..., 0].min(-1),
+                          np.asarray(space.radius))
     entries = robust_values = None
     report_draws = args.report_draws
     if report_draws is None:
@@ -229,6 +244,13 @@ def run(args) -> int:
             fm = robust_model(tube, np.zeros(m, np.int32), k_report, estimator="montecarlo",
                               n_draws=report_draws, dofs=("v", "w"))
             report = registry.make_problem(args.form, eig_method=method, robust=fm)
+    if not np.isfinite(result.value) and args.min_spacing > 0:
+        raise ValueError(f"no layout the search found keeps --min-spacing {args.min_spacing:g} mm "
+                         f"between {m} gratings (best {name} = {result.value:g}); lower the "
+                         "spacing or search longer")
+    if args.threshold is not None and not result.reached and rt.is_main:
+        print(f"jifem place: --threshold {args.threshold:g} was not reached: the best {name} "
+              f"is {result.value:.6g}", file=sys.stderr)
     out = summary(result, report, paper.LENGTH)
     if robust_values is not None:
         out["criteria"].update(robust_values)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from jifem import __version__, paper
 from jifem.cli import _distributed
+from jifem.cli._checks import refuse_flags
 from jifem.cli._common import format_table, json_units, print_json
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_robustness as run_frame_robustness
@@ -52,6 +53,7 @@ def _fmt(v, spec="{:.4g}"):
 def run(args) -> int:
     if args.model is not None:
         return run_frame_robustness(args)
+    refuse_flags(args, "without --model", {"--forms": None})
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     out = study.robustness_case(args.case, args.layout, draws=args.draws, seed=args.seed,
                                 form=args.form, n_elements=args.elements,

@@ -147,8 +147,18 @@ def reconstruct(op: InverseOperator, strains: ArrayLike) -> Reconstruction:
     Args:
       op: :class:`InverseOperator`.
       strains: (..., n_sites) grating strains, mm/mm (e.g. (n_samples, n_sites)).
+
+    Raises:
+      ValueError: when the last axis of ``strains`` is not the operator's number of gratings
+        (a shape check, so also under jit).
     """
     eps = jnp.asarray(strains)
+    n = op.G.shape[-1]
+    if eps.ndim == 0 or eps.shape[-1] != n:
+        got = "a scalar" if eps.ndim == 0 else (
+            f"{eps.shape[-1]} strains" + (f" (shape {eps.shape})" if eps.ndim > 1 else ""))
+        raise ValueError(f"reconstruct: the operator has {n} gratings, got {got}; strains are "
+                         "(..., n_gratings), one per grating in the layout's order")
     u = jnp.einsum("dn,...n->...d", op.G, eps)
     p = jnp.einsum("pdn,...n->...pd", op.G_points, eps)
     u = jnp.where(op.ok, u, jnp.nan)

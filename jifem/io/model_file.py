@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import re
 from typing import NamedTuple
 
 import numpy as np
@@ -21,6 +22,7 @@ from jifem.frame import DOF_NAMES, SUPPORTS, Frame, default_orientation, make_fr
 from jifem.inverse.elements import MIN_STATIONS
 from jifem.inverse.operator import build_operator
 from jifem.inverse.plan import SOLVES, SOURCES, InverseOperator
+from jifem.io import checks
 from jifem.io.model_forward import DEFAULT_ELEMENTS, ForwardSpec, LoadCase
 from jifem.io.schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED,
                              SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
@@ -48,6 +50,7 @@ class MonitorModel(NamedTuple):
       forward: :class:`~jifem.io.model_forward.ForwardSpec` (the forward tables; empty
         extras when the file has none: the forward frame is the inverse one, cut into elements).
       loads: tuple of :class:`~jifem.io.model_forward.LoadCase` (``[[loads]]``).
+      checks_off: the checks of :mod:`jifem.io.checks` the file silences (``[checks] off``).
     """
 
     frame: Frame
@@ -68,6 +71,7 @@ class MonitorModel(NamedTuple):
     section_names: tuple = ()
     forward: ForwardSpec | None = None
     loads: tuple = ()
+    checks_off: frozenset = frozenset()
 
 
 def _bad(msg: str):
@@ -296,6 +300,11 @@ def parse_model(d: dict) -> MonitorModel:
     """
     warn_if_x32("jifem.io.model_file.parse_model")
     _top(d)
+    ck = _table(d.get("checks", {}), "[checks]", "[checks]")
+    try:
+        off = checks.check_names(ck.get("off", []), "[checks]")
+    except ValueError as err:
+        raise _bad(str(err)) from None
     solve = _choice(d.get("solve", "global"), SOLVES, "the top-level key", "solve")
     nodes = _vectors(d["nodes"], 3, "the top-level key", "nodes")
     n_nodes = nodes.shape[0]
@@ -329,6 +338,12 @@ def parse_model(d: dict) -> MonitorModel:
         if L > MAX_SLENDERNESS * float(s.R):
             raise _bad(f"[[members]] entry {i}: R = {float(s.R):g} mm is implausibly small for a "
                        f"member of L = {L:.6g} mm (L/R > {MAX_SLENDERNESS:g}); lengths are in mm")
+    if "short-member" not in off:
+        try:
+            checks.short_members(lengths, [float(s.R) for s in secs],
+                                 lambda i: f"[[members]] entry {i} (section {snames[i]!r})")
+        except ValueError as err:
+            raise _bad(str(err)) from None
     orientation = None
     if any(o is not None for o in orient):
         orientation = [o if o is not None else default_orientation(nodes[c[1]] - nodes[c[0]])
@@ -349,8 +364,11 @@ def parse_model(d: dict) -> MonitorModel:
         names.append(_string(g["name"], where, "name"))
         member.append(_member_index(g["member"], len(members), where))
         x.append(_on_member(_number(g["x"], where, "x", "mm"), member[-1], lengths, where))
-        theta.append(_number(g["theta"], where, "theta", "deg"))
-        beta.append(_number(g["beta"], where, "beta", "deg"))
+        for key, out in (("theta", theta), ("beta", beta)):
+            try:
+                out.append(checks.angle_range(_number(g[key], where, key, "deg"), key, where))
+            except ValueError as err:
+                raise _bad(str(err)) from None
         wl0.append(None if "wavelength0" not in g else _wavelength(g["wavelength0"], where,
                                                                    "wavelength0"))
     dup = sorted({n for n in names if names.count(n) > 1})
@@ -360,6 +378,10 @@ def parse_model(d: dict) -> MonitorModel:
     if any(given) and not all(given):
         raise _bad(f"{_entry('gratings', given.index(False), gr[given.index(False)])} needs "
                    "'wavelength0' (nm): give it on every grating or on none")
+    if "radian-angles" not in off and checks.likely_radians(theta + beta):
+        raise _bad(checks.radians_message("[[gratings]] theta and beta", theta + beta)
+                   + '; write degrees, or if these are degrees silence the check with '
+                   '[checks] off = ["radian-angles"] (docs/checks.md)')
     sites = make_sites(x, np.deg2rad(theta), np.deg2rad(beta), member)
 
     st = _table(d.get("strains", {}), "[strains]", "[strains]")
@@ -402,7 +424,8 @@ def parse_model(d: dict) -> MonitorModel:
                         elements=tuple(elements), solve=solve, points=points,
                         point_names=tuple(pnames), unit=unit,
                         wavelength0=None if not any(given) else np.asarray(wl0),
-                        reference=reference, reference0=reference0, index_columns=tuple(idx))
+                        reference=reference, reference0=reference0, index_columns=tuple(idx),
+                        checks_off=off)
 
 
 def _count(v, where: str, key: str) -> int:
@@ -474,6 +497,30 @@ def _loads(d: dict, n_nodes: int, n_members: int) -> tuple:
     return tuple(cases)
 
 
+def _decode(text: str, is_json: bool) -> dict:
+    """The parsed JSON (``is_json``) or TOML text; ValueError naming the format, line and
+    column of a syntax error, an empty file, or TOML written in a .json file."""
+    if not text.strip():
+        raise ValueError(f"the file is empty (a {'JSON' if is_json else 'TOML'} model file, "
+                         "docs/model-file.md)")
+    if is_json:
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as err:
+            toml_like = re.search(r"^\s*(\w+\s*=|\[[\w.]+\]\s*$)", text, re.MULTILINE)
+            hint = "; it looks like TOML: name the file .toml" if toml_like else ""
+            raise ValueError(f"not valid JSON: {err.msg} at line {err.lineno}, column "
+                             f"{err.colno}{hint}") from None
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python < 3.11
+        import tomli as tomllib
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"not valid TOML: {err}") from None
+
+
 def load_model(path) -> MonitorModel:
     """Read a TOML or JSON model file (docs/model-file.md); a byte-order mark is ignored.
 
@@ -485,14 +532,7 @@ def load_model(path) -> MonitorModel:
         raw = fh.read()
     try:
         text = raw.decode("utf-8-sig")
-        if str(path).endswith(".json"):
-            d = json.loads(text)
-        else:
-            try:
-                import tomllib
-            except ModuleNotFoundError:  # Python < 3.11
-                import tomli as tomllib
-            d = tomllib.loads(text)
+        d = _decode(text, str(path).endswith(".json"))
         return parse_model(d)._replace(source=str(path))
     except ValueError as err:  # also UnicodeDecodeError, TOMLDecodeError, JSONDecodeError
         msg = str(err)

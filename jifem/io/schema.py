@@ -97,6 +97,9 @@ SCHEMA = {
                      "N, N mm", None, "none"),
         "distributed": Key("array of [member, qx, qy, qz]", "N/mm", None, "none"),
     },
+    "[checks]": {
+        "off": Key("array of check names", "", None, "none"),
+    },
 }
 
 #: Top-level key of each table -> its name in SCHEMA.

@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from jifem.inverse.plan import make_plan
+from jifem.io import checks
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                  output_columns)
 from jifem.io.model_forward import model_pieces
@@ -225,11 +226,15 @@ class _Range(NamedTuple):
     n_over: int = 0
     first: str = ""
     largest: float = 0.0
+    lowest: float = math.inf
+    highest: float = -math.inf
 
 
 def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _Range:
     over = np.abs(eps) > max_micro * 1e-6
     largest = max(rec.largest, float(np.max(np.abs(eps), initial=0.0)))
+    rec = rec._replace(lowest=min(rec.lowest, float(np.min(eps, initial=math.inf))),
+                       highest=max(rec.highest, float(np.max(eps, initial=-math.inf))))
     if not over.any():
         return rec._replace(largest=largest)
     k, j = np.argwhere(over)[0]
@@ -241,7 +246,8 @@ def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _
              f"(|strain| <= {max_micro:g} microstrain); is the unit right?")
     if strict:
         raise ValueError(where + " (refused by --strict)")
-    return _Range(rec.n_over + int(over.sum()), rec.first or where, largest)
+    return rec._replace(n_over=rec.n_over + int(over.sum()), first=rec.first or where,
+                        largest=largest)
 
 
 def sense(model_path, strains_path, out_path, chunk: int = 4096,
@@ -298,6 +304,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     show = progress if progress is not None else total > chunk
     tmp, fd = _temporary(out_path, folder)
     n_done, bar, rec = 0, False, _Range()
+    deflection = _deflection_check(model, strict)
     try:
         with open(strains_path, newline="", encoding="utf-8-sig") as fh, \
                 os.fdopen(fd, "w", newline="") as out:
@@ -310,17 +317,23 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                        + ([] if std is None else [f"{c}_std" for c in output_columns(model)]))
             for chunk_ in read_chunks(fh, cols, line_no, chunk):
                 eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
-                n_done = write_rows(w, apply_operator(eps, Gall, std), chunk_, cols, n_done)
+                u = apply_operator(eps, Gall, std)
+                deflection(u[:, :Gall.shape[0]], chunk_, cols)
+                n_done = write_rows(w, u, chunk_, cols, n_done)
                 if show and len(chunk_.lines) == chunk:  # a full chunk (the last: below)
                     _progress(n_done, total, stream)
                     bar = True
-            low = _too_small(rec, unit)
+            low = _too_small(rec, unit) or _wavelength_like(rec, unit, model)
             if low and strict:
                 raise ValueError(low + " (refused by --strict)")
             if show:
                 _progress(n_done, total, stream)
                 bar = True
-        os.replace(tmp, out_path)
+        try:
+            os.replace(tmp, out_path)
+        except OSError as err:
+            raise ValueError(f"cannot write the output {os.fspath(out_path)!r}: "
+                             f"{err.strerror or err}") from None
     except BaseException:
         if bar:
             stream.write("\n")
@@ -336,7 +349,53 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         warnings.warn(rec.first + more, StrainRangeWarning, stacklevel=2)
     if low:
         warnings.warn(low, StrainRangeWarning, stacklevel=2)
+    if deflection.first:
+        warnings.warn(deflection.first + deflection.more(), StrainRangeWarning, stacklevel=2)
     return n_done
+
+
+def _wavelength_like(rec: _Range, unit: str, model: MonitorModel) -> str:
+    """Check "wavelength-strains" (jifem.io.checks) of a whole file, as a message or ""."""
+    if (unit != "microstrain" or "wavelength-strains" in model.checks_off
+            or not checks.wavelength_like(rec.lowest * 1e6, rec.highest * 1e6)):
+        return ""
+    lo, hi = checks.WAVELENGTH_LIKE_MICROSTRAIN
+    return (f"strain file: every strain lies between {rec.lowest * 1e6:.6g} and "
+            f"{rec.highest * 1e6:.6g} microstrain (all within {lo:g} to {hi:g}): these look like "
+            "Bragg wavelengths in nm; for a file of wavelengths give [strains] unit = \"nm\" "
+            "and each grating's wavelength0 (or '# unit = nm' in the file); if they are "
+            "strains, silence the check with [checks] off = [\"wavelength-strains\"] "
+            "(docs/checks.md)")
+
+
+class _Deflection:
+    """Check "large-deflection" (jifem.io.checks) of each block of outputs: the first sample
+    beyond the small-deflection range (refused when strict), and how many."""
+
+    def __init__(self, span: float, names: list, strict: bool, on: bool):
+        self.span, self.names, self.strict, self.on = span, names, strict, on
+        self.first, self.n = "", 0
+
+    def __call__(self, u, block, cols) -> None:
+        if not self.on:
+            return
+        msg, n = checks.large_deflection(
+            u, self.span, np.arange(u.shape[1]) % 6,
+            lambda k, j: f"strain file line {block.lines[k]}: {self.names[j]}")
+        if msg and self.strict:
+            raise ValueError(msg + " (refused by --strict)")
+        self.first, self.n = self.first or msg, self.n + n
+
+    def more(self) -> str:
+        more = f"{self.n - 1} more sample(s) beyond it; " if self.n > 1 else ""
+        return f" ({more}silence with [checks] off = [\"large-deflection\"], docs/checks.md)"
+
+
+def _deflection_check(model: MonitorModel, strict: bool) -> _Deflection:
+    nodes = np.asarray(model.frame.nodes, float)
+    span = float(np.linalg.norm(np.ptp(nodes, axis=0)))
+    return _Deflection(span, output_columns(model), strict,
+                       "large-deflection" not in model.checks_off)
 
 
 def _too_small(rec: _Range, unit: str) -> str:

@@ -1,0 +1,75 @@
+"""Requests the command line refuses at once, with the reason (docs/checks.md): flags that mean
+nothing in the chosen mode, a threshold that is not a number, a spacing no layout can meet, more
+gratings than the search can hold."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from jifem.section_fits import FORMS
+
+__all__ = ["GRATINGS_PER_PARAMETER", "max_gratings", "refuse_flags", "check_threshold",
+           "check_gratings", "check_spacing"]
+
+#: The search holds at most this many gratings per parameter of a member's form (a member's
+#: least-squares fit gains little beyond a few times its parameter count, and each grating is
+#: three coordinates of every particle).
+GRATINGS_PER_PARAMETER = 16
+
+
+def max_gratings(n_members: int = 1) -> int:
+    """Most gratings a search holds on ``n_members`` members (the richer form's parameters)."""
+    return GRATINGS_PER_PARAMETER * max(FORMS.values()) * int(n_members)
+
+
+def refuse_flags(args, mode: str, flags: dict) -> None:
+    """Refuse every flag of ``flags`` ({--flag: value when not given}) that was given, as
+    meaningless in ``mode``."""
+    for flag, unset in flags.items():
+        v = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if v is not None and v != unset:
+            raise ValueError(f"{flag} means nothing {mode}; leave it out")
+
+
+def check_threshold(threshold) -> None:
+    """Refuse a --threshold that is not a finite number."""
+    if threshold is not None and not math.isfinite(threshold):
+        raise ValueError(f"--threshold must be a finite number, got {threshold}")
+
+
+def check_gratings(n: int, n_members: int, flag: str = "--gratings") -> None:
+    """Refuse fewer than one grating or more than :func:`max_gratings` on ``n_members``."""
+    top = max_gratings(n_members)
+    if n < 1:
+        raise ValueError(f"{flag} must be >= 1, got {n}")
+    if n > top:
+        raise ValueError(f"{flag} {n}: the search holds at most {top} gratings on "
+                         f"{n_members} member(s) ({GRATINGS_PER_PARAMETER} per parameter of the "
+                         f"{max(FORMS.values())}-parameter form, per member)")
+
+
+def check_spacing(min_spacing: float, n_gratings: int, spans, radii) -> None:
+    """Refuse a --min-spacing that no layout of ``n_gratings`` can meet.
+
+    Two gratings of one member are at most sqrt(span^2 + (pi R)^2) apart on its surface (the
+    span of x it may use; half the circumference). When some member must carry two gratings
+    (more gratings than members) and the spacing exceeds that distance on every member, no
+    layout meets it.
+
+    Args:
+      min_spacing: mm. spans: (n_members,) usable axial span of each member, mm. radii:
+        (n_members,) outer radius, mm.
+    """
+    if not min_spacing > 0:
+        return
+    spans, radii = np.asarray(spans, float), np.asarray(radii, float)
+    if n_gratings <= spans.size:
+        return
+    far = float(np.max(np.hypot(spans, np.pi * radii)))
+    if min_spacing > far:
+        raise ValueError(f"--min-spacing {min_spacing:g} mm: no layout can meet it: two "
+                         f"gratings of one member are at most {far:.4g} mm apart (the axial span "
+                         f"they may use and half the circumference), and {n_gratings} gratings "
+                         f"on {spans.size} member(s) put two on one")
