@@ -70,13 +70,15 @@ def every_key_model():
     d["forward_members"] = [{"nodes": [1, 2], "section": "tube", "elements": 1}]
     d["loads"] = [{"name": "tip", "nodal": [[1, 0.0, -100.0, 80.0]],
                    "distributed": [[0, 0.0, 0.0, 0.0]]}]
+    d["checks"] = {"off": []}
     return d
 
 
 def test_every_documented_key_is_accepted_and_neutral_values_change_nothing():
     d = every_key_model()
     written = {("(top level)", k) for k in d if k in SCHEMA["(top level)"]}
-    tables = {"material": "[material]", "strains": "[strains]", "supports": "[supports]"}
+    tables = {"material": "[material]", "strains": "[strains]", "supports": "[supports]",
+              "checks": "[checks]"}
     for k, t in tables.items():
         written |= {(t, "NODE" if t == "[supports]" else key) for key in d[k]}
     written |= {("[sections.NAME]", key) for s in d["sections"].values() for key in s}

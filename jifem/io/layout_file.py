@@ -105,8 +105,9 @@ def _check_rows(arr: np.ndarray, path, width: int) -> None:
         if not 0.0 <= x <= 1.0:
             hint = (f"; it looks like mm: x_over_L is the position over the member's length"
                     if x > 1.0 else "")
-            raise ValueError(f"{path}: row {i} puts a grating outside its member (x_over_L = "
-                             f"{x:g}; it must lie in [0, 1]){hint}")
+            member = f" {r[0]:g}" if c else ""
+            raise ValueError(f"{path}: row {i} puts a grating outside its member{member} "
+                             f"(x_over_L = {x:g}; it must lie in [0, 1]){hint}")
         for key, v in (("theta_deg", theta), ("beta_deg", beta)):
             checks.angle_range(float(v), key, f"{path}: row {i}")
     if checks.likely_radians(arr[:, c + 1:]):
