@@ -95,7 +95,8 @@ RECON = ("python -c \"from jifem.config import enable_x64; enable_x64(); import 
          "from jifem import paper, inverse; op = inverse.build_operator(paper.structures.cantilever_inverse_frame(), "
          "paper.layout_sites('C3'), ('end',)); print(inverse.reconstruct(op, np.zeros(6)[:5]))\"")
 
-#: (case, command, what to report: 'tip' (tip.v of out.csv), 'v worst', 'best', or None).
+#: (case, command, what to report: 'tip' (tip.v of out.csv), 'v worst', 'best', or None[,
+#: timeout s]).
 CASES = [
     ("angles in radians in a model file", SENSE.format(m="radians.toml", s="strains.csv"), "tip"),
     ("beta = 450.0 (typo for 45.0)", SENSE.format(m="beta450.toml", s="strains.csv"), "tip"),
@@ -109,11 +110,11 @@ CASES = [
     ("spacing no layout can meet", f"jifem place --criterion cond --min-spacing 10000 {TINY}",
      "best"),
     ("more gratings than the search can hold", f"jifem place --model {STEEL} --gratings 100000 "
-     "--criterion robust --swarms 1 --particles 4 --iterations 2", None),
+     "--criterion robust --swarms 1 --particles 4 --iterations 2", None, 60),
     ("layout rows as JSON objects", "jifem robustness --layout $DIR/objects.json --draws 50",
      None),
     ("paper --out onto an existing file", "jifem paper --quick --no-figures --out "
-     "$DIR/existing.txt", None),
+     "$DIR/existing.txt", None, 300),
     ("a folder as the strain file", EXAMPLE.format(s="folder.csv"), None),
     ("the final rename of the output fails", RENAME, None),
     ("layout file with a trailing comma", "jifem robustness --layout $DIR/comma.json --draws 50",
@@ -124,10 +125,10 @@ CASES = [
     ("unknown --baseline C9", f"jifem place --criterion robust --baseline C9 {TINY}", None),
     ("--threshold nan", f"jifem place --threshold nan {TINY}", "best"),
     ("--threshold 1e9 (not reached)", f"jifem place --threshold 1e9 {TINY}", "best"),
-    ("--form with --model", f"jifem place --model {STEEL} --gratings 6 --form distributed "
-     f"{TINY}", None),
-    ("--sensors with --model", f"jifem place --model {STEEL} --gratings 6 --sensors 8 {TINY}",
-     None),
+    ("--form with --model", f"jifem place --model {STEEL} --gratings 6 --criterion robust "
+     f"--form distributed {TINY}", None),
+    ("--sensors with --model", f"jifem place --model {STEEL} --gratings 6 --criterion robust "
+     f"--sensors 8 {TINY}", None),
     ("coordinator port in use", "jifem robustness --draws 20 --coordinator 127.0.0.1:$PORT "
      "--num-processes 2 --process-id 0 --timeout 8", None),
     ("waiting for a peer that never starts", "jifem robustness --draws 20 --coordinator "
@@ -137,7 +138,7 @@ CASES = [
     ("Python reconstruct(op, eps[:5])", RECON, None),
 ]
 
-TIMEOUT = 60
+TIMEOUT = 180
 
 
 def _tip_v(d: pathlib.Path) -> str:
@@ -149,6 +150,8 @@ def _tip_v(d: pathlib.Path) -> str:
 
 
 def _key(kind, stdout: str, stderr: str, d: pathlib.Path) -> str:
+    if "Segmentation" in stderr or "core dumped" in stderr:
+        return "crash (segmentation fault)"
     if kind == "tip":
         return _tip_v(d)
     if kind == "v worst":
@@ -168,7 +171,7 @@ def _key(kind, stdout: str, stderr: str, d: pathlib.Path) -> str:
 def _first(stderr: str) -> str:
     lines = [ln.strip() for ln in stderr.splitlines() if ln.strip()]
     for ln in lines:
-        if re.search(r"error|warning|Traceback|Error", ln):
+        if re.search(r"error|warning|Traceback|Error|Segmentation", ln):
             if ln.startswith("Traceback"):
                 return "Traceback: " + lines[-1]
             return ln
@@ -176,7 +179,7 @@ def _first(stderr: str) -> str:
 
 
 def run_case(i: int, d: pathlib.Path, listener_port: int, free_port: int) -> str:
-    name, cmd, kind = CASES[i]
+    name, cmd, kind, timeout = (CASES[i] + (TIMEOUT,))[:4]
     shown = cmd.replace(str(ROOT) + "/", "")
     cmd = (cmd.replace("$DIR", str(d)).replace("$PORT", str(listener_port))
            .replace("$FREE", str(free_port)))
@@ -186,13 +189,14 @@ def run_case(i: int, d: pathlib.Path, listener_port: int, free_port: int) -> str
     p = subprocess.Popen(cmd, shell=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, cwd=d, start_new_session=True)
     try:
-        out, err = p.communicate(timeout=TIMEOUT)
+        out, err = p.communicate(timeout=timeout)
         rc = str(p.returncode)
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)  # the shell and the jifem process it started
         out, err = p.communicate()
-        rc = f"timeout {TIMEOUT} s"
-    what = "; ".join(s for s in (_first(err), _key(kind, out, err, d)) if s)
+        rc = f"timeout {timeout} s"
+    parts = (_first(err), _key(kind, out, err, d))
+    what = "; ".join(s for s in (parts[::-1] if kind == "lines" else parts) if s)
     if not what:
         what = (out.strip().splitlines() or [""])[0]
     what = what.replace(str(d), "$DIR").replace("|", "\\|")[:220]

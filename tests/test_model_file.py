@@ -280,6 +280,8 @@ def test_any_tube_model_round_trips_through_the_writer(tmp_path_factory, L, R, w
                      for i, (x, th, be) in enumerate(rows)]
     d["points"] = [{"name": "tip", "member": 0, "x": L}]
     d["loads"] = [{"name": "tip", "nodal": [[1, *force]]}]
+    if L < 4 * R:  # shorter than 2 diameters: meant (docs/checks.md), and written back
+        d["checks"] = {"off": ["short-member"]}
     a = parse_model(d)
     path = tmp_path_factory.mktemp("rt") / f"m{suffix}"
     write_model(a, path)
@@ -288,5 +290,5 @@ def test_any_tube_model_round_trips_through_the_writer(tmp_path_factory, L, R, w
     for x, y in zip(leaves((a.frame, a.sites, [tuple(c[1:]) for c in a.loads])),
                     leaves((b.frame, b.sites, [tuple(c[1:]) for c in b.loads]))):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-14, atol=1e-12)
-    for f in ("names", "forms", "points", "point_names", "unit", "section_names"):
+    for f in ("names", "forms", "points", "point_names", "unit", "section_names", "checks_off"):
         assert getattr(a, f) == getattr(b, f), f

@@ -249,7 +249,7 @@ def run(args) -> int:
                          f"between {m} gratings (best {name} = {result.value:g}); lower the "
                          "spacing or search longer")
     if args.threshold is not None and not result.reached and rt.is_main:
-        print(f"jifem place: --threshold {args.threshold:g} was not reached: the best {name} "
+        print(f"jifem place: warning: --threshold {args.threshold:g} was not reached: the best {name} "
               f"is {result.value:.6g}", file=sys.stderr)
     out = summary(result, report, paper.LENGTH)
     if robust_values is not None:

@@ -104,7 +104,7 @@ def _check_rows(arr: np.ndarray, path, width: int) -> None:
             raise ValueError(f"{path}: row {i} ({r.tolist()}): {bad[0]} is not a finite number")
         if not 0.0 <= x <= 1.0:
             hint = (f"; it looks like mm: x_over_L is the position over the member's length"
-                    if x > 1.0 else "")
+                    if x >= 2.0 else "")
             member = f" {r[0]:g}" if c else ""
             raise ValueError(f"{path}: row {i} puts a grating outside its member{member} "
                              f"(x_over_L = {x:g}; it must lie in [0, 1]){hint}")

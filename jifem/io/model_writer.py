@@ -98,6 +98,8 @@ def model_dict(model) -> dict:
         loads.append(e)
     if loads:
         d["loads"] = loads
+    if model.checks_off:
+        d["checks"] = {"off": sorted(model.checks_off)}
     return d
 
 
