@@ -297,3 +297,17 @@ def test_reconstruct_names_the_gratings_and_the_strains_it_got():
     with pytest.raises(ValueError, match=r"6 gratings, got 5 strains \(shape \(3, 5\)\)"):
         reconstruct(op, np.zeros((3, 5)))
     assert reconstruct(op, np.zeros((3, 6))).nodes.shape[0] == 3
+
+
+TINY = ["--criterion", "cond", "--swarms", "1", "--particles", "4", "--iterations", "2",
+        "--refine-steps", "0", "--polish-steps", "0", "--report-draws", "0"]
+
+
+def test_a_threshold_not_reached_and_a_spacing_not_kept_are_said(capsys):
+    rc, err = run(capsys, ["place", *TINY, "--threshold", "1e-9"])  # cond: minimised, >= 1
+    assert rc == 0 and err[-1].startswith("jifem place: warning: --threshold 1e-09 was not "
+                                          "reached: the best cond is ")
+    # Within the bound (398 mm on the tube) but beyond what 4 particles find for 6 gratings.
+    rc, err = run(capsys, ["place", *TINY, "--min-spacing", "390"])
+    assert rc == 2 and err[-1].startswith("jifem place: error: no layout the search found "
+                                          "keeps --min-spacing 390 mm between 6 gratings")
