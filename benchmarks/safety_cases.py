@@ -92,7 +92,8 @@ RENAME = ("python -c \"import os, sys; from jifem.cli import main; "
           "denied', a, None, b)); sys.exit(main(sys.argv[1:]))\" sense "
           f"{CANT}/model.toml $DIR/strains.csv -o $DIR/out.csv")
 RECON = ("python -c \"from jifem.config import enable_x64; enable_x64(); import numpy as np; "
-         "from jifem import paper, inverse; op = inverse.build_operator(paper.structures.cantilever_inverse_frame(), "
+         "from jifem import paper, inverse; "
+         "op = inverse.build_operator(paper.structures.cantilever_inverse_frame(), "
          "paper.layout_sites('C3'), ('end',)); print(inverse.reconstruct(op, np.zeros(6)[:5]))\"")
 
 #: (case, command, what to report: 'tip' (tip.v of out.csv), 'v worst', 'best', or None[,

@@ -35,7 +35,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["DEFAULT_TIMEOUT", "EXIT_STATUS", "WAIT_EVERY", "check_port", "DistributedError", "Runtime", "runtime",
+__all__ = ["DEFAULT_TIMEOUT", "EXIT_STATUS", "WAIT_EVERY", "check_port", "DistributedError",
+           "Runtime", "runtime",
            "detected_cluster", "initialize", "deadline", "Block", "block", "is_split",
            "take_block", "any_process", "gather_blocks"]
 

@@ -90,7 +90,8 @@ def test_radians_in_degree_fields_are_caught_small_degrees_pass_with_the_overrid
     # The same small values meant as degrees (a layout within a few degrees of the crown).
     small = radians(example())
     m = parse_model({**small, "checks": {"off": ["radian-angles"]}})
-    np.testing.assert_allclose(np.asarray(m.sites.theta)[0], np.deg2rad(np.deg2rad(-120.0)), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(m.sites.theta)[0], np.deg2rad(np.deg2rad(-120.0)),
+                               rtol=1e-12)
     assert not checks.likely_radians([-120.0, 0.0, 120.0, 45.0])
     assert not checks.likely_radians([0.0, 0.0])  # all zero: no evidence
     assert not checks.likely_radians([1.0, 2.5, 0.0])

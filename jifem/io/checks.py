@@ -25,7 +25,8 @@ import numpy as np
 __all__ = ["CHECKS", "MIN_LENGTH_OVER_DIAMETER", "THETA_RANGE_DEG", "BETA_RANGE_DEG",
            "RADIAN_STEP", "RADIAN_TOLERANCE", "MAX_DEFLECTION_OVER_SPAN", "MAX_ROTATION_RAD",
            "WAVELENGTH_LIKE_MICROSTRAIN", "NEAR_SINGULAR_COND", "check_names", "short_members",
-           "angle_range", "likely_radians", "radians_message", "large_deflection", "wavelength_like"]
+           "angle_range", "likely_radians", "radians_message", "large_deflection",
+           "wavelength_like"]
 
 #: Every check that a model file's ``[checks] off`` may name, and what it catches.
 CHECKS = {

@@ -221,13 +221,16 @@ def _temporary(out_path, folder):
 
 
 class _Range(NamedTuple):
-    """Running plausibility record: cells beyond the limit, the first of them, the largest."""
+    """Running plausibility record: cells beyond the limit, the first of them, the largest |strain|,
+    the lowest and highest strain; samples beyond the small-deflection range, the first of them."""
 
     n_over: int = 0
     first: str = ""
     largest: float = 0.0
     lowest: float = math.inf
     highest: float = -math.inf
+    n_large: int = 0
+    large: str = ""
 
 
 def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _Range:
@@ -304,7 +307,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     show = progress if progress is not None else total > chunk
     tmp, fd = _temporary(out_path, folder)
     n_done, bar, rec = 0, False, _Range()
-    deflection = _deflection_check(model, strict)
+    span = float(np.linalg.norm(np.ptp(np.asarray(model.frame.nodes, float), axis=0)))
+    large_on = "large-deflection" not in model.checks_off
     try:
         with open(strains_path, newline="", encoding="utf-8-sig") as fh, \
                 os.fdopen(fd, "w", newline="") as out:
@@ -318,7 +322,9 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             for chunk_ in read_chunks(fh, cols, line_no, chunk):
                 eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
                 u = apply_operator(eps, Gall, std)
-                deflection(u[:, :Gall.shape[0]], chunk_, cols)
+                if large_on:
+                    rec = _check_deflection(u[:, :Gall.shape[0]], chunk_, output_columns(model),
+                                            span, strict, rec)
                 n_done = write_rows(w, u, chunk_, cols, n_done)
                 if show and len(chunk_.lines) == chunk:  # a full chunk (the last: below)
                     _progress(n_done, total, stream)
@@ -349,8 +355,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         warnings.warn(rec.first + more, StrainRangeWarning, stacklevel=2)
     if low:
         warnings.warn(low, StrainRangeWarning, stacklevel=2)
-    if deflection.first:
-        warnings.warn(deflection.first + deflection.more(), StrainRangeWarning, stacklevel=2)
+    if rec.large:
+        warnings.warn(_large_message(rec), StrainRangeWarning, stacklevel=2)
     return n_done
 
 
@@ -368,34 +374,22 @@ def _wavelength_like(rec: _Range, unit: str, model: MonitorModel) -> str:
             "(docs/checks.md)")
 
 
-class _Deflection:
-    """Check "large-deflection" (jifem.io.checks) of each block of outputs: the first sample
-    beyond the small-deflection range (refused when strict), and how many."""
-
-    def __init__(self, span: float, names: list, strict: bool, on: bool):
-        self.span, self.names, self.strict, self.on = span, names, strict, on
-        self.first, self.n = "", 0
-
-    def __call__(self, u, block, cols) -> None:
-        if not self.on:
-            return
-        msg, n = checks.large_deflection(
-            u, self.span, np.arange(u.shape[1]) % 6,
-            lambda k, j: f"strain file line {block.lines[k]}: {self.names[j]}")
-        if msg and self.strict:
-            raise ValueError(msg + " (refused by --strict)")
-        self.first, self.n = self.first or msg, self.n + n
-
-    def more(self) -> str:
-        more = f"{self.n - 1} more sample(s) beyond it; " if self.n > 1 else ""
-        return f" ({more}silence with [checks] off = [\"large-deflection\"], docs/checks.md)"
+def _check_deflection(u, block: Chunk, names: list, span: float, strict: bool,
+                      rec: _Range) -> _Range:
+    """Check "large-deflection" (jifem.io.checks) of a block of outputs (n_rows, n_out): the
+    first sample beyond the small-deflection range (refused when strict) and how many, in the
+    plausibility record."""
+    msg, n = checks.large_deflection(u, span, np.arange(u.shape[1]) % 6,
+                                     lambda k, j: f"strain file line {block.lines[k]}: {names[j]}")
+    if msg and strict:
+        raise ValueError(msg + " (refused by --strict)")
+    return rec._replace(n_large=rec.n_large + n, large=rec.large or msg)
 
 
-def _deflection_check(model: MonitorModel, strict: bool) -> _Deflection:
-    nodes = np.asarray(model.frame.nodes, float)
-    span = float(np.linalg.norm(np.ptp(nodes, axis=0)))
-    return _Deflection(span, output_columns(model), strict,
-                       "large-deflection" not in model.checks_off)
+def _large_message(rec: _Range) -> str:
+    more = f"{rec.n_large - 1} more sample(s) beyond it; " if rec.n_large > 1 else ""
+    return (rec.large + f" ({more}silence with [checks] off = [\"large-deflection\"], "
+            "docs/checks.md)") if rec.large else ""
 
 
 def _too_small(rec: _Range, unit: str) -> str:
