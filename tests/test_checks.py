@@ -227,6 +227,7 @@ def run(capsys, argv):
     (["place", "--model", str(STEEL), "--gratings", "6", "--sensors", "8"],
      "--sensors means nothing with --model"),
     (["place", "--gratings", "6"], "--gratings means nothing without --model"),
+    (["place", "--x-bounds", "0.2,0.8"], "--x-bounds means nothing without --model"),
     (["place", "--criterion", "robust", "--threshold", "1"], "--threshold means nothing with "
      "--criterion robust"),
     (["place", "--criterion", "robust", "--baseline", "C9"], "neither a Table 1 name (C1, C2"),

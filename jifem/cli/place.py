@@ -166,8 +166,10 @@ def run(args) -> int:
                              "--gratings N and --forms)", {"--form": None, "--sensors": None,
                                                            "--threshold": None})
         return run_frame_place(args)
-    _checks.refuse_flags(args, "without --model", {"--gratings": None, "--forms": None,
-                                                   "--baseline-model": None})
+    _checks.refuse_flags(args, "without --model", {
+        "--gratings": None, "--forms": None, "--baseline-model": None, "--against": "entry",
+        "--splits": presets.FRAME_SPLITS,
+        "--x-bounds": ",".join(f"{v:g}" for v in presets.FRAME_X_BOUNDS)})
     args.form = args.form or "end"
     t0 = time.perf_counter()
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
