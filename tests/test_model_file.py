@@ -70,13 +70,15 @@ def every_key_model():
     d["forward_members"] = [{"nodes": [1, 2], "section": "tube", "elements": 1}]
     d["loads"] = [{"name": "tip", "nodal": [[1, 0.0, -100.0, 80.0]],
                    "distributed": [[0, 0.0, 0.0, 0.0]]}]
+    d["checks"] = {"off": []}
     return d
 
 
 def test_every_documented_key_is_accepted_and_neutral_values_change_nothing():
     d = every_key_model()
     written = {("(top level)", k) for k in d if k in SCHEMA["(top level)"]}
-    tables = {"material": "[material]", "strains": "[strains]", "supports": "[supports]"}
+    tables = {"material": "[material]", "strains": "[strains]", "supports": "[supports]",
+              "checks": "[checks]"}
     for k, t in tables.items():
         written |= {(t, "NODE" if t == "[supports]" else key) for key in d[k]}
     written |= {("[sections.NAME]", key) for s in d["sections"].values() for key in s}
@@ -278,6 +280,8 @@ def test_any_tube_model_round_trips_through_the_writer(tmp_path_factory, L, R, w
                      for i, (x, th, be) in enumerate(rows)]
     d["points"] = [{"name": "tip", "member": 0, "x": L}]
     d["loads"] = [{"name": "tip", "nodal": [[1, *force]]}]
+    if L < 4 * R:  # shorter than 2 diameters: meant (docs/checks.md), and written back
+        d["checks"] = {"off": ["short-member"]}
     a = parse_model(d)
     path = tmp_path_factory.mktemp("rt") / f"m{suffix}"
     write_model(a, path)
@@ -286,5 +290,5 @@ def test_any_tube_model_round_trips_through_the_writer(tmp_path_factory, L, R, w
     for x, y in zip(leaves((a.frame, a.sites, [tuple(c[1:]) for c in a.loads])),
                     leaves((b.frame, b.sites, [tuple(c[1:]) for c in b.loads]))):
         np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-14, atol=1e-12)
-    for f in ("names", "forms", "points", "point_names", "unit", "section_names"):
+    for f in ("names", "forms", "points", "point_names", "unit", "section_names", "checks_off"):
         assert getattr(a, f) == getattr(b, f), f
