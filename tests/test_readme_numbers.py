@@ -1,4 +1,5 @@
-"""Every number the README and docs/ quote beside a command is what that command gives.
+"""Every number the README and docs/ quote beside a command is what that command gives (the
+paper's tables live in docs/paper.md).
 
 The numbers are read from the documents (markdown tables and sentences), the commands run
 in-process (``jifem.cli.main`` with ``--json``, or the Python call the document prints), and each
@@ -30,6 +31,8 @@ from jifem.studies import wing
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+#: The paper's tables, moved out of the README (docs/paper.md).
+PAPER_MD = (ROOT / "docs" / "paper.md").read_text()
 FORWARD_MD = (ROOT / "docs" / "forward.md").read_text()
 INVERSE_MD = (ROOT / "docs" / "inverse.md").read_text()
 STUDIES_MD = (ROOT / "docs" / "studies.md").read_text()
@@ -102,7 +105,7 @@ def cli():
 
 def test_table1_in_the_readme(cli):
     out = cli("table1")
-    block = README.split("`jifem table1`")[1].split("```")[1]
+    block = PAPER_MD.split("`jifem table1`")[1].split("```")[1]
     rows = [ln.split() for ln in block.splitlines() if re.match(r"\s*C[1-4]\s", ln)]
     assert [r[0] for r in rows] == list(paper.LAYOUT_ORDER)
     for name, form, gap, paper_gap, cond, cond_scaled in rows:
@@ -114,14 +117,14 @@ def test_table1_in_the_readme(cli):
 
 def test_the_printed_sin_theta_claim():
     """"with the paper's printed +sin θ, C1 would read 2.85 and C3 would not change"."""
-    m = search(rf"printed \+sin θ, C1 would read ({NUMBER}) and C3 would not change", README)
+    m = search(rf"printed \+sin θ, C1 would read ({NUMBER}) and C3 would not change", PAPER_MD)
     check(m.group(1), numpy_gap(numpy_end_form_map(paper.LAYOUTS["C1"], e5_sign=+1.0)),
           "C1's gap with +sin(theta)")
     c3 = paper.LAYOUTS["C3"]
     assert numpy_gap(numpy_end_form_map(c3, +1.0)) == pytest.approx(numpy_gap(numpy_end_form_map(c3)))
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/forward.md"])
+@pytest.mark.parametrize("doc", ["docs/paper.md", "docs/forward.md"])
 def test_forward_tips(cli, doc):
     text = (ROOT / doc).read_text()
     for case in paper.LOAD_CASES:
@@ -141,7 +144,7 @@ def test_forward_mesh_and_wing_tips_in_forward_md(cli):
 
 
 def test_tables_2_4_in_the_readme(cli):
-    header = [r for r in table_rows(README, "layout") if r[1].startswith("A (ref.")][0]
+    header = [r for r in table_rows(PAPER_MD, "layout") if r[1].startswith("A (ref.")][0]
     cases = [h.split()[0] for h in header[1:]]
     assert cases == list(paper.LOAD_CASES)
     pair = rf"({NUMBER}) / ({NUMBER})"
@@ -151,7 +154,7 @@ def test_tables_2_4_in_the_readme(cli):
         check(v, ref["v"], f"reference v {case}")
         check(w, ref["w"], f"reference w {case}")
     for name in paper.LAYOUT_ORDER:
-        (row,) = [r for r in table_rows(README, name) if "(" in r[1]]
+        (row,) = [r for r in table_rows(PAPER_MD, name) if "(" in r[1]]
         for case, cell in zip(cases, row[1:]):
             m = re.fullmatch(rf"{pair} \({pair}\)", cell)
             out = cli("reconstruct", "--case", case, "--layout", name)["ifem"]
@@ -167,12 +170,12 @@ def test_the_readme_s_claims_on_tables_2_4(cli):
                 for c in cases for d in dofs]
 
     every = ("v", "w", "theta_y", "theta_z")
-    m = search(rf"C4 within ({NUMBER}) % everywhere, C3 within ({NUMBER}) %", README)
+    m = search(rf"C4 within ({NUMBER}) % everywhere, C3 within ({NUMBER}) %", PAPER_MD)
     assert max(pct("C4", "ABC", every)) <= float(m.group(1))
     assert max(pct("C3", "ABC", every)) <= float(m.group(2))
-    lo, hi = search(r"C1 loses (\d+)-(\d+) % under B and C", README).groups()
+    lo, hi = search(r"C1 loses (\d+)-(\d+) % under B and C", PAPER_MD).groups()
     assert all(int(lo) - 0.5 <= p < int(hi) + 0.5 for p in pct("C1", "BC", ("v", "w")))
-    m = search(rf"C1 errs by ({NUMBER}) % although", README)
+    m = search(rf"C1 errs by ({NUMBER}) % although", PAPER_MD)
     for p in pct("C1", "A", ("v", "w")):
         check(m.group(1), p, "C1's error under A")
 
@@ -204,7 +207,7 @@ def test_tables_2_4_in_inverse_md(cli):
 def test_one_robustness_entry_in_the_readme(cli):
     m = search(r"`(jifem robustness --case A --layout C3 --draws 1000 --seed 0)` runs"
                rf"(?s:.*?)for v it gives worst ({NUMBER}) mm \(AE ({NUMBER}), PE ({NUMBER}) %\), "
-               rf"mean AE ({NUMBER}), p95 AE ({NUMBER}) \(({NUMBER}) %\)", README)
+               rf"mean AE ({NUMBER}), p95 AE ({NUMBER}) \(({NUMBER}) %\)", PAPER_MD)
     out = cli(*m.group(1).split()[1:])
     got = (out["worst"]["v"]["value"], out["worst"]["v"]["abs"], out["worst"]["v"]["pct"],
            out["mean"]["v"]["abs"], out["p95"]["v"]["abs"], out["p95"]["v"]["pct"])
@@ -222,10 +225,10 @@ def wing_result():
 STEP_COLUMNS = [f"{'T' if kind == 'tip' else 'D'}-{label}" for kind, label, _ in wing.LOAD_STEPS]
 
 
-@pytest.mark.parametrize("doc", ["README.md", "docs/studies.md"])
+@pytest.mark.parametrize("doc", ["docs/paper.md", "docs/studies.md"])
 def test_wing_noise_free_rmsd_and_paper_rows(wing_result, doc):
     text = (ROOT / doc).read_text()
-    assert "wing.run_wing(jifem.studies.wing.make_wing_study())" in README
+    assert "wing.run_wing(jifem.studies.wing.make_wing_study())" in PAPER_MD
     (header,) = table_rows(text, "layout/solve")
     assert header[2:] == STEP_COLUMNS
     (kg,) = table_rows(text, "load (kg)")
@@ -263,7 +266,7 @@ def test_wing_values_in_inverse_md_and_studies_md(wing_result):
         (row,) = table_rows(STUDIES_MD, label)
         for step, (printed, value) in enumerate(zip(row[1:], values)):
             check(printed, value, f"docs/studies.md max v {label}, step {step}")
-    for text in (STUDIES_MD, README):  # the sign of v against Table 8 (reference.md section 0)
+    for text in (STUDIES_MD, PAPER_MD):  # the sign of v against Table 8 (reference.md section 0)
         search(r"our v is negative where the paper", text)
 
 
