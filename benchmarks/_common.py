@@ -183,3 +183,25 @@ def eig_kernel_available() -> bool:
 
 def note(msg: str) -> None:
     print(f"# {msg}", file=sys.stderr, flush=True)
+
+
+WING_SPAR = os.path.join(_ROOT, "examples", "wing-frame", "model-spar.toml")
+WING_SPAR_24 = os.path.join(_ROOT, "examples", "wing-frame", "layout-24-spar.json")
+
+
+def wing_spar_24(names_prefix: str = "g"):
+    """The wing with one inverse member over the main spar (``examples/wing-frame/
+    model-spar.toml``) carrying the 24 gratings chosen on it (``layout-24-spar.json``), named
+    g1..g24: a :class:`jifem.io.model_file.MonitorModel`."""
+    import numpy as np  # noqa: PLC0415
+
+    from jifem.io.layout_file import read_layout_file  # noqa: PLC0415
+    from jifem.io.model_file import load_model  # noqa: PLC0415
+    from jifem.sensors import sites_from_degrees  # noqa: PLC0415
+
+    model = load_model(WING_SPAR)
+    rows = read_layout_file(WING_SPAR_24, width=4)
+    length = float(np.linalg.norm(np.diff(np.asarray(model.frame.nodes)[:2], axis=0)))
+    sites = sites_from_degrees(rows[:, 1:], length, rows[:, 0].astype(int))
+    names = tuple(f"{names_prefix}{i + 1}" for i in range(rows.shape[0]))
+    return model._replace(sites=sites, names=names, source="")

@@ -65,7 +65,8 @@ def every_key_model():
     d["supports"] = {"0": [True] * 6}
     for i, g in enumerate(d["gratings"]):
         g["wavelength0"] = 1530.0 + i
-    d["strains"].update(reference="ref", reference0=1560.0, index_columns=["time"])
+    d["strains"].update(reference="ref", reference0=1560.0, index_columns=["time"],
+                        drop=[])
     d["forward"] = {"nodes": [[660.0, 0.0, 100.0]], "elements": 1, "supports": {"2": "free"}}
     d["forward_members"] = [{"nodes": [1, 2], "section": "tube", "elements": 1}]
     d["loads"] = [{"name": "tip", "nodal": [[1, 0.0, -100.0, 80.0]],

@@ -34,6 +34,14 @@ def register(sub) -> None:
                         "and dbeta 9 deg) and strain noise (3 sigma 5 %%) (full, the default of "
                         "the bare flag), or the noise alone (noise); first order, from the "
                         "sample's own strains (docs/inverse.md)")
+    p.add_argument("--drop", default="", metavar="G1,G2",
+                   help="gratings not read (names separated by commas; besides the model's "
+                        "[strains] drop): every sample is reconstructed without them, their "
+                        "columns may be left out (docs/faults.md)")
+    p.add_argument("--missing", choices=("error", "reconstruct"), default="error",
+                   help="a NaN or empty strain cell: refused (error, default) or the sample "
+                        "reconstructed without that grating, with a last status column (ok, "
+                        "'without <names>', or 'unobservable: ...' with NaN outputs)")
     p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
@@ -50,7 +58,8 @@ def run(args) -> int:
         n = sense(args.model, args.strains, args.output, chunk=args.chunk,
                   progress=False if args.no_progress else None, delimiter=args.delimiter,
                   index_columns=args.index_column, strict=args.strict,
-                  max_microstrain=args.max_microstrain, uncertainty=args.uncertainty)
+                  max_microstrain=args.max_microstrain, uncertainty=args.uncertainty,
+                  drop=args.drop, missing=args.missing)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)

@@ -48,6 +48,7 @@ class MonitorModel(NamedTuple):
       forward: :class:`~jifem.io.model_forward.ForwardSpec` (the forward tables; empty
         extras when the file has none: the forward frame is the inverse one, cut into elements).
       loads: tuple of :class:`~jifem.io.model_forward.LoadCase` (``[[loads]]``).
+      drop: names of gratings not read (``[strains] drop``; docs/faults.md).
     """
 
     frame: Frame
@@ -68,6 +69,7 @@ class MonitorModel(NamedTuple):
     section_names: tuple = ()
     forward: ForwardSpec | None = None
     loads: tuple = ()
+    drop: tuple = ()
 
 
 def _bad(msg: str):
@@ -382,6 +384,16 @@ def parse_model(d: dict) -> MonitorModel:
                    f"and from the grating names, got reference = {reference!r}, index_columns = "
                    f"{idx}")
 
+    drop = st.get("drop", [])
+    drop = [drop] if isinstance(drop, str) else drop
+    if not isinstance(drop, list):
+        raise _bad(f"[strains] drop must be a string or an array of strings, got {drop!r}")
+    drop = [_string(c, "[strains]", "drop") for c in drop]
+    unknown = [c for c in drop if c not in names]
+    if unknown:
+        raise _bad(f"[strains] drop = {unknown} names no grating{_suggest(unknown[0], names)} "
+                   f"(the gratings are {names})")
+
     pts = _entries(d, "points")
     points, pnames = [], []
     for i, p in enumerate(pts):
@@ -402,7 +414,8 @@ def parse_model(d: dict) -> MonitorModel:
                         elements=tuple(elements), solve=solve, points=points,
                         point_names=tuple(pnames), unit=unit,
                         wavelength0=None if not any(given) else np.asarray(wl0),
-                        reference=reference, reference0=reference0, index_columns=tuple(idx))
+                        reference=reference, reference0=reference0, index_columns=tuple(idx),
+                        drop=tuple(dict.fromkeys(drop)))
 
 
 def _count(v, where: str, key: str) -> int:

@@ -62,6 +62,8 @@ def model_dict(model) -> dict:
         st.update(reference=model.reference, reference0=float(model.reference0))
     if model.index_columns:
         st["index_columns"] = list(model.index_columns)
+    if model.drop:
+        st["drop"] = list(model.drop)
     d["strains"] = st
     s = model.sites
     gr = []

@@ -75,6 +75,7 @@ SCHEMA = {
         "reference": Key("string", "", None),
         "reference0": Key("number", "nm", None),
         "index_columns": Key("string or array of strings", "", None),
+        "drop": Key("string or array of strings", "", None),
     },
     "[[points]]": {
         "name": Key("string", "", None, "point<i>"),

@@ -20,6 +20,7 @@ member length, dtheta = dbeta = 9 deg, 3 sigma noise = 5 %) from the sample's ow
 from __future__ import annotations
 
 import csv
+import difflib
 import math
 import os
 import secrets
@@ -29,6 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jifem.inverse.patterns import (PatternCache, jacobian_map, pattern_basis,
+                                    reconstruct_missing)
 from jifem.inverse.plan import make_plan
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                  output_columns)
@@ -43,7 +46,12 @@ from jifem.uncertainty.readout import make_pieces, site_lengths
 __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "StrainRangeWarning", "StrainColumns", "Chunk", "read_chunks", "chunk_strains",
            "apply_operator", "write_rows", "check_delimiter", "strain_columns",
-           "check_output", "sense", "sample_std"]
+           "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns", "sense",
+           "sample_std"]
+
+#: What a NaN or empty strain cell does: refused (``"error"``) or the sample reconstructed without
+#: that grating (``"reconstruct"``, docs/faults.md).
+MISSING = ("error", "reconstruct")
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
 DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}
@@ -66,7 +74,8 @@ class StrainColumns(NamedTuple):
       delimiter: the column separator. header: column names, stripped.
       order: column of each grating, in site order. reference: column of the reference grating
         or None. index: columns carried to the output. sample: the carried column named
-        ``sample`` (written as the output's first column) or None.
+        ``sample`` (written as the output's first column) or None. absent: site indices of
+        dropped gratings whose column the file does not have (their ``order`` entry is 0).
     """
 
     delimiter: str
@@ -75,6 +84,26 @@ class StrainColumns(NamedTuple):
     reference: int | None
     index: list
     sample: int | None
+    absent: tuple = ()
+
+
+def check_drop(model: MonitorModel, drop=()) -> tuple:
+    """The gratings not read: the model's ``[strains] drop`` and ``drop`` (names, or one string
+    of names separated by commas), in site order.
+
+    Raises:
+      ValueError: a name that is no grating of the model (with the nearest one).
+    """
+    if isinstance(drop, str):
+        drop = [d for d in (c.strip() for c in drop.split(",")) if d]
+    unknown = [d for d in drop if d not in model.names]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], model.names, n=1, cutoff=0.6)
+        raise ValueError(f"--drop: {unknown} name(s) no grating of the model"
+                         + (f"; did you mean {close[0]!r}?" if close else "")
+                         + f" (its gratings are {list(model.names)})")
+    gone = set(model.drop) | set(drop)
+    return tuple(n for n in model.names if n in gone)
 
 
 def check_delimiter(delimiter: str | None) -> str | None:
@@ -110,7 +139,7 @@ def _header(fh):
 
 
 def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
-                   index_columns=()) -> StrainColumns:
+                   index_columns=(), drop=()) -> StrainColumns:
     """Read the header line of a strain file.
 
     Args:
@@ -118,6 +147,7 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
       delimiter: the separator, or None to take the one of :data:`DELIMITERS` that finds the most
         grating names (comma on a tie).
       index_columns: names of columns to carry to the output, besides the model's.
+      drop: names of gratings not read (:func:`check_drop`): their columns may be left out.
 
     Raises:
       ValueError: a missing, unexpected or duplicate column, or an index column not in the header.
@@ -136,7 +166,7 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     if (header and header[0] not in expected and header[0] not in wanted
             and header[0].lower().startswith(INDEX_PREFIXES)):
         wanted.insert(0, header[0])
-    missing = [n for n in expected if n not in header]
+    missing = [n for n in expected if n not in header and n not in drop]
     extra = [h for h in header if h not in expected and h not in wanted]
     if missing:
         hint = ""
@@ -156,9 +186,10 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     index = sorted((header.index(c) for c in wanted), key=lambda i: header[i].lower() != "sample")
     sample = index[0] if index and header[index[0]].lower() == "sample" else None
     return StrainColumns(delimiter=delimiter, header=header,
-                         order=[header.index(n) for n in model.names],
+                         order=[header.index(n) if n in header else 0 for n in model.names],
                          reference=header.index(model.reference) if model.reference else None,
-                         index=index, sample=sample)
+                         index=index, sample=sample,
+                         absent=tuple(i for i, n in enumerate(model.names) if n not in header))
 
 
 def _to_strain(values, ref, unit, model):
@@ -228,8 +259,8 @@ class _Range(NamedTuple):
 
 
 def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _Range:
-    over = np.abs(eps) > max_micro * 1e-6
-    largest = max(rec.largest, float(np.max(np.abs(eps), initial=0.0)))
+    over = np.abs(eps) > max_micro * 1e-6  # False on NaN (not read)
+    largest = max(rec.largest, float(np.max(np.abs(np.nan_to_num(eps)), initial=0.0)))
     if not over.any():
         return rec._replace(largest=largest)
     k, j = np.argwhere(over)[0]
@@ -248,7 +279,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           progress: bool | None = None, stream=None, *, delimiter: str | None = None,
           index_columns=(), strict: bool = False,
           max_microstrain: float = MAX_MICROSTRAIN, uncertainty: str | None = None,
-          perturbation: Perturbation | None = None) -> int:
+          perturbation: Perturbation | None = None, drop=(), missing: str = "error") -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
@@ -267,6 +298,14 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         ``<column>_std`` column per displacement column (:func:`sample_std`).
       perturbation: the perturbation model of the std columns (default the paper's,
         :func:`jifem.uncertainty.perturbation.paper_perturbation`).
+      drop: gratings not read (names, or names separated by commas), besides the model's
+        ``[strains] drop``: every sample is reconstructed without them (their columns may be
+        left out of the file).
+      missing: ``"error"`` (a NaN or empty cell is refused) or ``"reconstruct"``: each sample
+        is reconstructed without its gratings not read, through the operator of its pattern
+        (:mod:`jifem.inverse.patterns`, built once per pattern), and a ``status`` column is
+        written last: ``ok``, ``without <names;...>`` or ``unobservable: ...`` (NaN outputs and
+        std).
 
     Returns:
       The number of samples written.
@@ -277,18 +316,25 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
 
     Raises:
       ValueError: naming the file, row or column at fault (missing/extra column, non-numeric cell,
-        unknown unit, unsolvable layout, output equal to an input or in a missing folder);
+        unknown unit, unsolvable layout, output equal to an input or in a missing folder, a
+        dropped grating the model does not have, or drops that leave a section unobservable);
         FileNotFoundError.
     """
+    if missing not in MISSING:
+        raise ValueError(f"unknown missing {missing!r}; choose from {MISSING}")
     stream = stream or sys.stderr
     delimiter = check_delimiter(delimiter)
     folder = check_output(out_path, [("model file", model_path), ("strain file", strains_path)])
     model = load_model(model_path)
+    dropped = check_drop(model, drop)
     op = model_operator(model)
     G = np.asarray(op.G)
     Gp = np.asarray(op.G_points).reshape(-1, G.shape[1])
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
     std = None if uncertainty is None else sample_std(model, Gall, uncertainty, perturbation)
+    patterns = None
+    if dropped or missing == "reconstruct":
+        patterns = missing_patterns(model, Gall, dropped)
     with open(strains_path, newline="", encoding="utf-8-sig") as fh:
         try:
             total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
@@ -303,14 +349,20 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                 os.fdopen(fd, "w", newline="") as out:
             line, unit, line_no = _header(fh)
             unit = check_unit(unit or model.unit)
-            cols = strain_columns(line, model, delimiter, index_columns)
+            cols = strain_columns(line, model, delimiter, index_columns, dropped)
             w = csv.writer(out)
             w.writerow((["sample"] if cols.sample is None else [])
                        + [cols.header[i] for i in cols.index] + output_columns(model)
-                       + ([] if std is None else [f"{c}_std" for c in output_columns(model)]))
-            for chunk_ in read_chunks(fh, cols, line_no, chunk):
+                       + ([] if std is None else [f"{c}_std" for c in output_columns(model)])
+                       + (["status"] if missing == "reconstruct" else []))
+            for chunk_ in read_chunks(fh, cols, line_no, chunk, missing):
                 eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
-                n_done = write_rows(w, apply_operator(eps, Gall, std), chunk_, cols, n_done)
+                if patterns is None:
+                    u, extra = apply_operator(eps, Gall, std), None
+                else:
+                    u, status = apply_patterns(patterns, eps, std, model.names)
+                    extra = None if missing != "reconstruct" else [[s] for s in status]
+                n_done = write_rows(w, u, chunk_, cols, n_done, extra)
                 if show and len(chunk_.lines) == chunk:  # a full chunk (the last: below)
                     _progress(n_done, total, stream)
                     bar = True
@@ -346,15 +398,19 @@ def _too_small(rec: _Range, unit: str) -> str:
             f"{unit!r}), below {MIN_MICROSTRAIN:g} microstrain; is the unit right?")
 
 
-def _cell(cell: str, line_no: int, column: str, delimiter: str) -> float:
+def _cell(cell: str, line_no: int, column: str, delimiter: str, blank: bool = False) -> float:
     try:
         v = float(cell)
     except ValueError:
         v = math.nan
     if not math.isfinite(v):
+        if blank and cell.strip().lower() in ("", "nan"):  # not read
+            return math.nan
         hint = ""
         if delimiter != "," and "," in cell:
             hint = " (a decimal comma? write decimal points)"
+        if not blank and cell.strip().lower() in ("", "nan"):
+            hint += " (a grating not read? --missing reconstruct reconstructs without it)"
         raise ValueError(f"strain file line {line_no}, column {column!r}: {cell!r} is not a "
                          f"finite number{hint}")
     return v
@@ -371,7 +427,9 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
         lies on, 9 deg, 9 deg, 3 sigma = 5 %).
 
     Returns:
-      A function (n_rows, n_sites) strains, mm/mm -> (n_rows, n_out) numpy std, mm and rad.
+      A function (n_rows, n_sites) strains, mm/mm -> (n_rows, n_out) numpy std, mm and rad;
+      its optional ``G`` and ``K`` replace the model's operator and strain Jacobian map (those of
+      a pattern of gratings not read: :func:`jifem.inverse.patterns.jacobian_map`).
 
     Raises:
       ValueError: on an unknown uncertainty.
@@ -385,7 +443,7 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
     widths = error_model.half_widths(perturbation, lengths, plan.n_sites)
 
-    def std(eps):
+    def std(eps, G=G, K=K):
         return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty))
 
     return std
@@ -404,15 +462,16 @@ class Chunk(NamedTuple):
     lines: list
 
 
-def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int):
+def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int, missing: str = "error"):
     """The reader of :func:`sense`: yield :class:`Chunk` s of at most ``chunk`` samples from an
     open strain CSV after its header (``line_no``: the header's line), skipping blank and ``#``
-    lines.
+    lines. With ``missing="reconstruct"`` an empty or ``nan`` cell is read as NaN (not read).
 
     Raises:
       ValueError: a row with another number of cells than the header, a non-numeric cell
         (naming the line and column).
     """
+    blank = missing == "reconstruct"
     numeric = [c for c in range(len(cols.header)) if c not in cols.index]
     rows, labels, lines = [], [], []
     for line in fh:
@@ -426,7 +485,7 @@ def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int):
                              f"has {len(cols.header)}")
         vals = [0.0] * len(cells)
         for c in numeric:
-            vals[c] = _cell(cells[c], line_no, cols.header[c], cols.delimiter)
+            vals[c] = _cell(cells[c], line_no, cols.header[c], cols.delimiter, blank)
         rows.append(vals)
         labels.append([cells[i].strip() for i in cols.index])
         lines.append(line_no)
@@ -444,6 +503,8 @@ def chunk_strains(block: Chunk, cols: StrainColumns, unit: str, model: MonitorMo
     a = block.values
     ref = None if cols.reference is None else a[:, cols.reference]
     eps = _to_strain(a[:, cols.order], ref, unit, model)
+    if cols.absent:
+        eps[:, list(cols.absent)] = np.nan
     return eps, _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
 
 
@@ -456,10 +517,55 @@ def apply_operator(eps: np.ndarray, Gall: np.ndarray, std=None) -> np.ndarray:
     return u
 
 
-def write_rows(writer, u: np.ndarray, block: Chunk, cols: StrainColumns, n_done: int) -> int:
+def missing_patterns(model: MonitorModel, Gall: np.ndarray, dropped=()) -> PatternCache:
+    """The :class:`~jifem.inverse.patterns.PatternCache` of a model's operator ``Gall`` (n_out,
+    n_sites), with the gratings ``dropped`` (names) missing in every pattern (``cache.dropped``,
+    bool per site).
+
+    Raises:
+      ValueError: the model without ``dropped`` leaves a section unobservable (naming it).
+    """
+    plan = make_plan(model.frame, model.sites, model.forms, elements=model.elements,
+                     points=model.points, solve=model.solve)
+    cache = PatternCache(pattern_basis(plan, model.frame, model.sites, Gall),
+                         np.isin(np.asarray(model.names), list(dropped)))
+    if dropped:
+        op = cache.get(cache.dropped)
+        if not op.ok:
+            raise ValueError(f"dropping {list(dropped)} leaves the layout {op.why} (a model "
+                             "needs at least as many independent gratings per section as its "
+                             "form's parameters)")
+    return cache
+
+
+def apply_patterns(cache: PatternCache, eps: np.ndarray, std, names) -> tuple:
+    """:func:`apply_operator` per pattern of gratings not read (NaN cells and ``cache.dropped``).
+
+    Returns:
+      (u (n_rows, n_out [+ n_out std]), status: per row ``ok``, ``without <names;...>`` (the
+      gratings not read besides the dropped ones) or the pattern's ``unobservable: ...``).
+    """
+    eps = np.where(cache.dropped, np.nan, eps)
+
+    def apply(e, op):
+        s = None if std is None else (lambda x: std(x, op.G, jacobian_map(cache.basis, op.P)))
+        return apply_operator(e, op.G, s)
+
+    u, why, miss = reconstruct_missing(cache, eps, apply)
+    extra = miss & ~cache.dropped
+    status = np.where(why != "", why, "ok").astype(object)
+    for k in np.flatnonzero(extra.any(axis=1) & (why == "")):
+        status[k] = "without " + ";".join(np.asarray(names)[extra[k]])
+    return u, status
+
+
+def write_rows(writer, u: np.ndarray, block: Chunk, cols: StrainColumns, n_done: int,
+               extra=None) -> int:
     """The writer of :func:`sense`: one CSV row per sample (its number when the file has no
-    sample column, the index cells, the outputs to 10 digits); returns the samples written."""
+    sample column, the index cells, the outputs to 10 digits, then the cells of ``extra``, a
+    list per row, if given); returns the samples written."""
     for k, row in enumerate(u):
         first = [] if cols.sample is not None else [n_done + k]
-        writer.writerow(first + block.labels[k] + [f"{v:.10g}" for v in row])
+        writer.writerow(first + block.labels[k] + [f"{v:.10g}" for v in row]
+                        + ([] if extra is None else list(extra[k])))
     return n_done + len(u)

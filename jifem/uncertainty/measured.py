@@ -41,10 +41,10 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.forward.recovery import site_strains_on_chain
-from jifem.frame import Frame, member_properties
+from jifem.frame import Frame
+from jifem.inverse.patterns import fit_blocks
 from jifem.inverse.plan import InversePlan
-from jifem.section_fits import basis, fit_operator, shear_ratios, sites_matrix
-from jifem.sensors import Sites, strain_row
+from jifem.section_fits import fit_operator
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.sampling import MonteCarloSetup
@@ -78,37 +78,12 @@ def strain_jacobian_map(plan: InversePlan, frame: Frame, x: ArrayLike, theta: Ar
       1/rad, 1/rad); zero where j is not in i's fit.
     """
     f = jnp.result_type(float)
-    x, theta, beta = (jnp.asarray(a, f) for a in (x, theta, beta))
     K = jnp.zeros((plan.n_sites, 3, plan.n_sites), f)
-    for m in range(len(plan.forms)):
-        sec, mat = member_properties(frame, m)
-        if plan.forms[m] == "stations":
-            for sg in plan.station_groups[m]:
-                P = fit_operator(strain_row(theta[sg], beta[sg], sec.R, mat.nu)).P  # (6, n_g)
-
-                def row(s):  # (6,): section strains -> strain at s; no x-dependence
-                    return strain_row(s[1], s[2], sec.R, mat.nu)
-
-                K = K.at[np.ix_(sg, np.arange(3), sg)].set(_jac(row, x, theta, beta, sg, P))
-            continue
-        g = plan.site_groups[m]
-        on_m = Sites(x=x[g], theta=theta[g], beta=beta[g], member=jnp.full(g.shape, m))
-        P = fit_operator(sites_matrix(on_m, sec, mat, plan.forms[m])).P  # (n_par, n_g)
-        m_y, m_z = shear_ratios(sec, mat)
-        form = plan.forms[m]
-
-        def row(s):  # (n_par,): parameters -> strain at s = (x, theta, beta)
-            return strain_row(s[1], s[2], sec.R, mat.nu) @ basis(s[0], form, m_y, m_z)
-
-        K = K.at[np.ix_(g, np.arange(3), g)].set(_jac(row, x, theta, beta, g, P))
+    for b in fit_blocks(plan, frame, x, theta, beta):  # d A_i / ds times the block's fit P
+        g = b.sites
+        P = fit_operator(b.A).P  # (n_p, n_g)
+        K = K.at[np.ix_(g, np.arange(3), g)].set(jnp.einsum("ikp,pj->ikj", b.D, P))
     return K
-
-
-def _jac(row, x, theta, beta, g, P):
-    """(n_g, 3, n_g): jacfwd of ``row`` at each site of ``g``, times the fit operator P."""
-    s = jnp.stack([x[g], theta[g], beta[g]], axis=-1)  # (n_g, 3)
-    d = jax.vmap(jax.jacfwd(row))(s)  # (n_g, n_par, 3)
-    return jnp.einsum("ipk,pj->ikj", d, P)
 
 
 def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
