@@ -42,6 +42,15 @@ def register(sub) -> None:
                    help="a NaN or empty strain cell: refused (error, default) or the sample "
                         "reconstructed without that grating, with a last status column (ok, "
                         "'without <names>', or 'unobservable: ...' with NaN outputs)")
+    p.add_argument("--check", nargs="?", type=float, const=0.05, default=None, metavar="ALPHA",
+                   help="residual test of each sample where a section has more gratings than "
+                        "parameters, against the perturbation model's covariance (chi-square; "
+                        "false-alarm rate ALPHA per sample, 0.05 for the bare flag): adds the "
+                        "columns status (ok, fault, excluded, unchecked), suspect (the grating "
+                        "whose exclusion explains the residual) and p_value (docs/faults.md)")
+    p.add_argument("--exclude-suspect", action="store_true",
+                   help="with --check, reconstruct a flagged sample without its suspect "
+                        "(status excluded)")
     p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
@@ -59,7 +68,8 @@ def run(args) -> int:
                   progress=False if args.no_progress else None, delimiter=args.delimiter,
                   index_columns=args.index_column, strict=args.strict,
                   max_microstrain=args.max_microstrain, uncertainty=args.uncertainty,
-                  drop=args.drop, missing=args.missing)
+                  drop=args.drop, missing=args.missing, check=args.check,
+                  exclude_suspect=args.exclude_suspect)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)

@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from jifem.inverse.patterns import (PatternCache, jacobian_map, pattern_basis,
+from jifem.inverse.patterns import (PatternCache, group_patterns, jacobian_map, pattern_basis,
                                     reconstruct_missing)
 from jifem.inverse.plan import make_plan
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
@@ -42,11 +42,13 @@ from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.measured import check_uncertainty, measured_std, strain_jacobian_map
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
+from jifem.uncertainty.residuals import ALPHA, reading_variances, residual_check
 
 __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "StrainRangeWarning", "StrainColumns", "Chunk", "read_chunks", "chunk_strains",
            "apply_operator", "write_rows", "check_delimiter", "strain_columns",
-           "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns", "sense",
+           "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns",
+           "reading_widths", "check_patterns", "checked_rows", "sense",
            "sample_std"]
 
 #: What a NaN or empty strain cell does: refused (``"error"``) or the sample reconstructed without
@@ -279,7 +281,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           progress: bool | None = None, stream=None, *, delimiter: str | None = None,
           index_columns=(), strict: bool = False,
           max_microstrain: float = MAX_MICROSTRAIN, uncertainty: str | None = None,
-          perturbation: Perturbation | None = None, drop=(), missing: str = "error") -> int:
+          perturbation: Perturbation | None = None, drop=(), missing: str = "error",
+          check: float | None = None, exclude_suspect: bool = False) -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
@@ -306,6 +309,15 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         (:mod:`jifem.inverse.patterns`, built once per pattern), and a ``status`` column is
         written last: ``ok``, ``without <names;...>`` or ``unobservable: ...`` (NaN outputs and
         std).
+      check: None (no check) or the false-alarm rate alpha per sample, in (0, 1): the residual
+        test of every section with more gratings than parameters
+        (:mod:`jifem.uncertainty.residuals`, against the perturbation model's covariance), and
+        three last columns: ``status`` (``ok``, ``fault``, ``excluded``, ``unchecked``: no
+        section with spare readings, or as with ``missing``), ``suspect`` (the grating whose
+        exclusion explains the residual best, on flagged samples) and ``p_value`` (the smallest
+        section p-value).
+      exclude_suspect: with ``check``, reconstruct a flagged sample without its suspect
+        (status ``excluded``; ``fault`` where that would leave a section unobservable).
 
     Returns:
       The number of samples written.
@@ -322,6 +334,10 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     """
     if missing not in MISSING:
         raise ValueError(f"unknown missing {missing!r}; choose from {MISSING}")
+    if check is not None and not 0.0 < check < 1.0:
+        raise ValueError(f"the check's false-alarm rate must lie in (0, 1), got {check}")
+    if exclude_suspect and check is None:
+        raise ValueError("exclude_suspect needs check (the false-alarm rate, e.g. 0.05)")
     stream = stream or sys.stderr
     delimiter = check_delimiter(delimiter)
     folder = check_output(out_path, [("model file", model_path), ("strain file", strains_path)])
@@ -332,9 +348,11 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     Gp = np.asarray(op.G_points).reshape(-1, G.shape[1])
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
     std = None if uncertainty is None else sample_std(model, Gall, uncertainty, perturbation)
-    patterns = None
-    if dropped or missing == "reconstruct":
+    patterns = widths = None
+    if dropped or missing == "reconstruct" or check is not None:
         patterns = missing_patterns(model, Gall, dropped)
+    if check is not None:
+        widths = reading_widths(model, perturbation)
     with open(strains_path, newline="", encoding="utf-8-sig") as fh:
         try:
             total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
@@ -354,11 +372,15 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             w.writerow((["sample"] if cols.sample is None else [])
                        + [cols.header[i] for i in cols.index] + output_columns(model)
                        + ([] if std is None else [f"{c}_std" for c in output_columns(model)])
-                       + (["status"] if missing == "reconstruct" else []))
+                       + (["status"] if missing == "reconstruct" or check is not None else [])
+                       + (["suspect", "p_value"] if check is not None else []))
             for chunk_ in read_chunks(fh, cols, line_no, chunk, missing):
                 eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
                 if patterns is None:
                     u, extra = apply_operator(eps, Gall, std), None
+                elif check is not None:
+                    u, extra = checked_rows(patterns, eps, std, model.names, widths, check,
+                                            exclude_suspect, perturbation)
                 else:
                     u, status = apply_patterns(patterns, eps, std, model.names)
                     extra = None if missing != "reconstruct" else [[s] for s in status]
@@ -557,6 +579,71 @@ def apply_patterns(cache: PatternCache, eps: np.ndarray, std, names) -> tuple:
     for k in np.flatnonzero(extra.any(axis=1) & (why == "")):
         status[k] = "without " + ";".join(np.asarray(names)[extra[k]])
     return u, status
+
+
+def reading_widths(model: MonitorModel, perturbation: Perturbation | None = None):
+    """(n_sites, 3) half-widths of each grating's misplacement under ``perturbation`` (default
+    the paper's): dx a fraction of the length of the piece it lies on, dtheta, dbeta."""
+    perturbation = paper_perturbation() if perturbation is None else perturbation
+    lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
+    return error_model.half_widths(perturbation, lengths, len(model.names))
+
+
+def check_patterns(cache: PatternCache, eps: np.ndarray, widths, alpha: float = ALPHA,
+                   perturbation: Perturbation | None = None) -> tuple:
+    """The residual test (:func:`jifem.uncertainty.residuals.residual_check`) of a batch of
+    samples, pattern by pattern of gratings not read (NaN cells and ``cache.dropped``).
+
+    Args:
+      cache: the layout's :class:`~jifem.inverse.patterns.PatternCache`. eps: (n, n_sites)
+        mm/mm, NaN where not read. widths: :func:`reading_widths`. alpha: false alarms per sample.
+      perturbation: the error model (default the paper's).
+
+    Returns:
+      (fault (n,) bool, suspect (n,) int site or -1, p_min (n,) smallest p-value or NaN,
+      tested (n,) bool: a section had spare readings).
+    """
+    perturbation = paper_perturbation() if perturbation is None else perturbation
+    eps = np.where(cache.dropped, np.nan, np.asarray(eps, float))
+    missing = ~np.isfinite(eps)
+    eps = np.where(missing, 0.0, eps)
+    n = eps.shape[0]
+    fault, suspect = np.zeros(n, bool), np.full(n, -1)
+    p_min, tested = np.full(n, np.nan), np.zeros(n, bool)
+    patterns, inverse = group_patterns(missing)
+    for k, pat in enumerate(patterns):
+        rows = np.flatnonzero(inverse == k)
+        op = cache.get(pat)
+        if not op.ok:
+            continue
+        v = reading_variances(cache.basis, op.P, eps[rows], widths, perturbation)
+        chk = residual_check(cache.basis, eps[rows], v, alpha, pat,
+                             float(perturbation.temperature_sigma))
+        fault[rows], suspect[rows] = chk.fault, chk.suspect
+        p_min[rows], tested[rows] = chk.p_min, chk.tested
+    return fault, suspect, p_min, tested
+
+
+def checked_rows(cache: PatternCache, eps: np.ndarray, std, names, widths, alpha: float,
+                 exclude_suspect: bool = False, perturbation: Perturbation | None = None):
+    """:func:`apply_patterns` and :func:`check_patterns` of a batch: (u, per row [status,
+    suspect, p_value]) as :func:`sense` writes them with ``check``."""
+    u, status = apply_patterns(cache, eps, std, names)
+    fault, suspect, p_min, tested = check_patterns(cache, eps, widths, alpha, perturbation)
+    status = np.where(tested | (status != "ok"), status, "unchecked").astype(object)
+    flagged = np.flatnonzero(fault)
+    status[flagged] = "fault"
+    if exclude_suspect and flagged.size:
+        again = np.where(cache.dropped, np.nan, np.asarray(eps, float))[flagged]
+        again[np.arange(flagged.size), suspect[flagged]] = np.nan
+        u2, st2 = apply_patterns(cache, again, std, names)
+        fine = np.asarray([not s.startswith("unobservable") for s in st2], bool)
+        u[flagged[fine]] = u2[fine]
+        status[flagged[fine]] = "excluded"
+    names = np.asarray(names)
+    extra = [[status[k], names[suspect[k]] if fault[k] else "",
+              "" if np.isnan(p_min[k]) else f"{p_min[k]:.4g}"] for k in range(len(status))]
+    return u, extra
 
 
 def write_rows(writer, u: np.ndarray, block: Chunk, cols: StrainColumns, n_done: int,

@@ -1,0 +1,180 @@
+"""A faulty grating on the wing: detected, named and excluded (issue #25, "Must show").
+
+The model: the wing with one inverse member over the main spar and the 24 gratings chosen on it
+(``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; end form: 6 parameters, 18
+spare readings). Samples: every load case of the model file (Table 8's 11 steps) times N draws of
+the paper's perturbation model (misplaced gratings, dx 5 % of the piece, dtheta = dbeta = 9 deg,
+3 sigma noise 5 %; the forward model's exact strains at the misplaced sites,
+:func:`jifem.uncertainty.sampling.measured_strains`). Each faulty sample gets an offset of b
+microstrain (random sign) on one grating chosen at random. The check is ``jifem sense --check``'s
+(:func:`jifem.io.strain_csv.check_patterns`: the residual statistic against the analytic error
+model's covariance, chi-square, alpha = 0.05 per sample):
+
+- false alarms: flagged fault-free samples (target <= 5 %);
+- detection at 300 microstrain (target >= 95 %), the right grating named (target >= 90 %);
+- the reconstruction of the faulty samples without their suspect (``--exclude-suspect``): the
+  p95 over the draws of the RMSD over the 16 points of u, v, w, per load case and dof, against
+  the fault-free one (target: worst ratio <= 1.10; ``p95_ratio_excluded``), the same pooled
+  over the load cases per dof (``p95_pooled_ratio_excluded``), and the price of the lost
+  grating itself: the fault-free samples reconstructed without the same grating
+  (``p95_ratio_lost_fault_free``, what no check can win back);
+- detection and naming rates against the offset, 50-500 microstrain, as a figure
+  (``--figure``, default benchmarks/results/faults_detection.png).
+
+    python benchmarks/study_faults.py --draws 400
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _common as C  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OFFSETS = (50, 100, 150, 200, 250, 300, 350, 400, 450, 500)
+
+
+def samples(model, n_draws: int, seed: int):
+    """(eps (M, n_sites) mm/mm, reference (M, n_points, 3) mm) over every load case and draw."""
+    import jax  # noqa: PLC0415
+
+    from jifem.io.model_file import model_operator  # noqa: PLC0415
+    from jifem.placement.criteria import robust_model  # noqa: PLC0415
+    from jifem.placement.problem import model_problem  # noqa: PLC0415
+    from jifem.uncertainty import sampling as mc  # noqa: PLC0415
+    from jifem.uncertainty.readout import readout  # noqa: PLC0415
+
+    problem = model_problem(model)
+    fm = robust_model(problem, np.asarray(model.sites.member), jax.random.key(seed),
+                      estimator="montecarlo", n_draws=n_draws)
+    op = model_operator(model)
+    n = len(model.names)
+    Gp = np.asarray(op.G_points)[:, :3, :].reshape(-1, n)
+    eps, ref = [], []
+    for c, shape in enumerate(np.asarray(fm.load_shape)):
+        sol = jax.tree_util.tree_map(lambda a: a[shape], fm.solutions)
+        setup = readout(fm.model, sol, fm.chain, model.sites, fm.pieces, Gp, fm.reference[shape])
+        scale = float(fm.load_scale[c])
+        eps.append(np.asarray(jax.jit(mc.measured_strains)(fm.draws, setup, fm.perturbation))
+                   * scale)
+        ref.append(np.broadcast_to(np.asarray(fm.reference[shape]) * scale,
+                                   (n_draws,) + fm.reference.shape[1:]))
+    return np.stack(eps), np.stack(ref)  # (n_loads, N, n), (n_loads, N, n_pts, 3)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--draws", type=int, default=400, help="draws per load case")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--alpha", type=float, default=0.05)
+    ap.add_argument("--figure", default=os.path.join(HERE, "results", "faults_detection.png"))
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "faults.jsonl"))
+    args = ap.parse_args(argv)
+    C.setup_jax()
+    from jifem.io.model_file import model_operator  # noqa: PLC0415
+    from jifem.io.strain_csv import check_patterns, missing_patterns, reading_widths  # noqa
+    from jifem.inverse.patterns import reconstruct_missing  # noqa: PLC0415
+
+    model = C.wing_spar_24()
+    n = len(model.names)
+    eps, ref = samples(model, args.draws, args.seed)
+    n_loads, N = eps.shape[:2]
+    op = model_operator(model)
+    Gall = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, n)])
+    n_nodes = np.asarray(op.G).shape[0]
+    cache = missing_patterns(model, Gall)
+    widths = reading_widths(model)
+    flat = eps.reshape(-1, n)
+    rng = np.random.default_rng(args.seed)
+    which = rng.integers(0, n, flat.shape[0])
+    sign = rng.choice([-1.0, 1.0], flat.shape[0])
+
+    def points(u):  # (M, n_out) -> (n_loads, N, n_points, 3)
+        return u[:, n_nodes:].reshape(n_loads, N, -1, 6)[..., :3]
+
+    def rmsd(u):  # (n_loads, N, 3)
+        err = points(u) - ref
+        return np.sqrt(np.mean(err * err, axis=2))
+
+    def p95_rmsd(u):  # (n_loads, 3)
+        return np.quantile(rmsd(u), 0.95, axis=1)
+
+    def p95_pooled(u):  # (3,) over every load case and draw
+        return np.quantile(rmsd(u).reshape(-1, 3), 0.95, axis=0)
+
+    fault0, _, p0, _ = check_patterns(cache, flat, widths, args.alpha)
+    u0 = flat @ Gall.T
+    q0 = p95_rmsd(u0)
+    rows = []
+    for b in OFFSETS:
+        bad = flat.copy()
+        bad[np.arange(flat.shape[0]), which] += sign * b * 1e-6
+        fault, suspect, _, _ = check_patterns(cache, bad, widths, args.alpha)
+        row = dict(offset_microstrain=b, detected=float(fault.mean()),
+                   named=float((fault & (suspect == which)).mean()),
+                   named_given_detected=float((suspect == which)[fault].mean())
+                   if fault.any() else float("nan"))
+        if b == 300:
+            excl = bad.copy()
+            excl[np.flatnonzero(fault), suspect[fault]] = np.nan
+            u1, _, _ = reconstruct_missing(cache, excl)
+            q1 = p95_rmsd(u1)
+            qf = p95_rmsd(bad @ Gall.T)
+            lost = flat.copy()  # the price of losing the grating itself (no fault)
+            lost[np.arange(flat.shape[0]), which] = np.nan
+            ql = p95_rmsd(reconstruct_missing(cache, lost)[0])
+            row.update(p95_ratio_excluded=float(np.max(q1 / q0)),
+                       p95_ratio_lost_fault_free=float(np.max(ql / q0)),
+                       p95_pooled_ratio_excluded=(p95_pooled(u1) / p95_pooled(u0)).tolist(),
+                       p95_ratio_faulty=float(np.max(qf / q0)),
+                       p95_fault_free_mm=q0.max(axis=0).tolist(),
+                       p95_excluded_mm=q1.max(axis=0).tolist())
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    head = dict(study="faults", model="wing spar, 24 gratings (layout-24-spar.json)",
+                samples=int(flat.shape[0]), load_cases=n_loads, draws=N, alpha=args.alpha,
+                false_alarm=float(fault0.mean()),
+                p_uniform_ks=float(np.max(np.abs(np.sort(p0) - np.linspace(0, 1, p0.size)))))
+    print(json.dumps(head), flush=True)
+    r300 = next(r for r in rows if r["offset_microstrain"] == 300)
+    verdict = dict(false_alarm_ok=head["false_alarm"] <= 0.05, detected_ok=r300["detected"] >= 0.95,
+                   named_ok=r300["named"] >= 0.90, excluded_ok=r300["p95_ratio_excluded"] <= 1.10)
+    print(json.dumps(verdict), flush=True)
+    if args.out:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with open(args.out, "w") as f:
+            for r in [head, *rows, verdict]:
+                f.write(json.dumps(r) + "\n")
+    if args.figure and args.figure != "none":
+        import matplotlib  # noqa: PLC0415
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt  # noqa: PLC0415
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        b = [r["offset_microstrain"] for r in rows]
+        ax.plot(b, [100 * r["detected"] for r in rows], "o-", label="detected")
+        ax.plot(b, [100 * r["named"] for r in rows], "s-", label="detected, right grating named")
+        ax.axhline(100 * head["false_alarm"], color="gray", ls=":",
+                   label=f"false alarms (fault-free): {100 * head['false_alarm']:.1f} %")
+        ax.set_xlabel("offset on one grating, microstrain")
+        ax.set_ylabel("% of samples")
+        ax.set_ylim(0, 102)
+        ax.set_title(f"wing spar, 24 gratings: residual test, alpha = {args.alpha:g}")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right")
+        fig.tight_layout()
+        os.makedirs(os.path.dirname(os.path.abspath(args.figure)), exist_ok=True)
+        fig.savefig(args.figure, dpi=120)
+        print(f"figure: {args.figure}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

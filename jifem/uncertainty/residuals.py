@@ -1,0 +1,171 @@
+"""Faulty readings: a residual test per sample where a section has more gratings than parameters.
+
+A section (fit block, :mod:`jifem.inverse.patterns`) with n_g gratings and n_p parameters fits
+A p = eps; what the fit cannot explain is the residual r = (I - A P) eps, whose k = n_g - n_p
+coordinates z = N^T eps (N: orthonormal basis of the left null space of A, N^T A = 0) do not
+depend on the parameters at all. Under the perturbation model the readings are eps_i + delta_i,
+delta_i independent with variance v_i (misplacement and noise; the analytic error model's
+:func:`jifem.uncertainty.moments.reading_moments`, first order, from the sample's own fitted
+strains as in :mod:`jifem.uncertainty.measured`) plus a common drift T, so
+
+    S = Cov(z) = N^T (diag(v) + T^2 1 1^T) N,     stat = z^T S^-1 z  ~  chi-square(k)
+
+when the section's form holds and the gratings read what they should. A grating j reading
+eps_j + b (an offset, a debond's fraction) adds b N^T e_j to z. The grating whose exclusion
+explains the residual best is the one of the largest |w_j|, w_j = a_j^T S^-1 z / sqrt(a_j^T S^-1
+a_j), a_j = N^T e_j (Baarda's w-test; stat - w_j^2 is the statistic without grating j, a
+chi-square(k - 1)). A sample is flagged when a section's p-value P(chi2_k > stat) is below
+alpha / (number of sections tested) (Bonferroni: at most alpha false alarms per sample).
+
+Everything here is numpy over a batch of samples; the small k x k solves are per sample (the
+check needs the sample's own variances), the operators per pattern are the cache's.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import jax.scipy.special as jsp
+import numpy as np
+
+from jifem._typing import ArrayLike
+from jifem.inverse.patterns import PatternBasis, jacobian_map
+from jifem.uncertainty import moments as error_model
+from jifem.uncertainty.perturbation import Perturbation
+
+__all__ = ["ALPHA", "ResidualCheck", "null_basis", "chi2_sf", "reading_variances",
+           "residual_check"]
+
+#: Default false-alarm rate per sample of :func:`residual_check`.
+ALPHA = 0.05
+
+
+class ResidualCheck(NamedTuple):
+    """The residual test of a batch of samples (:func:`residual_check`).
+
+    Attributes:
+      stat: (n, n_blocks) the statistic z^T S^-1 z per section (NaN: no spare reading).
+      dof: (n_blocks,) its degrees of freedom k = n_g - n_p (0: not tested).
+      p: (n, n_blocks) P(chi2_k > stat) (NaN where not tested).
+      fault: (n,) bool, some section's p below alpha / (sections tested).
+      tested: (n,) bool, at least one section had spare readings.
+      suspect: (n,) int, the grating of the largest |w| in the section of smallest p (-1 where
+        nothing was tested).
+      w: (n, n_sites) w-statistic of each grating (NaN outside tested sections).
+      p_min: (n,) the smallest p (NaN where nothing was tested).
+    """
+
+    stat: np.ndarray
+    dof: np.ndarray
+    p: np.ndarray
+    fault: np.ndarray
+    tested: np.ndarray
+    suspect: np.ndarray
+    w: np.ndarray
+    p_min: np.ndarray
+
+
+def null_basis(A: ArrayLike) -> np.ndarray:
+    """(n_g, n_g - rank) orthonormal basis of the left null space of A (n_g, n_p): N^T A = 0.
+    The columns of A are scaled to unit norm first (the basis does not depend on their units)."""
+    A = np.asarray(A, float)
+    norms = np.linalg.norm(A, axis=0)
+    B = A / np.where(norms > 0, norms, 1.0)
+    u, s, _ = np.linalg.svd(B, full_matrices=True)
+    rank = int(np.sum(s > s[0] * np.finfo(float).eps * max(B.shape))) if s.size else 0
+    return u[:, rank:]
+
+
+def chi2_sf(stat: ArrayLike, dof: ArrayLike) -> np.ndarray:
+    """P(chi-square(dof) > stat), the survival function (regularised upper gamma)."""
+    stat = np.asarray(stat, float)
+    dof = np.broadcast_to(np.asarray(dof, float), stat.shape)
+    ok = np.isfinite(stat) & (dof > 0)
+    p = np.asarray(jsp.gammaincc(jnp.asarray(np.where(ok, dof, 1.0) / 2.0),
+                                 jnp.asarray(np.where(ok, np.maximum(stat, 0.0), 0.0) / 2.0)))
+    return np.where(ok, p, np.nan)
+
+
+def reading_variances(pb: PatternBasis, P: ArrayLike, eps: ArrayLike, widths: ArrayLike,
+                      perturbation: Perturbation) -> np.ndarray:
+    """(n, n_sites) variance of each reading under the perturbation model, first order, from
+    the sample's own fit ``P`` (the pattern's, :attr:`~jifem.inverse.patterns.PatternOperator.P`):
+    v_i = J_i S_d J_i^T (1 + sigma_n^2) + eps_i^2 (sigma_n^2 + sigma_g^2), J = K eps
+    (:func:`jifem.inverse.patterns.jacobian_map`), as :func:`jifem.uncertainty.measured.measured_std`."""
+    eps = jnp.asarray(eps)
+    K = jnp.asarray(jacobian_map(pb, P), eps.dtype)
+    J = jnp.einsum("ikj,...j->...ik", K, eps)
+    sens = error_model.SiteSensitivity(eps=eps, jac=J, hess=jnp.zeros(J.shape + (3,), eps.dtype))
+    v, _, _ = error_model.reading_moments(sens, widths, perturbation, 1)
+    return np.asarray(v)
+
+
+def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float = ALPHA,
+                   missing: ArrayLike | None = None, temperature_sigma: float = 0.0
+                   ) -> ResidualCheck:
+    """The residual test of samples that share one pattern of missing gratings.
+
+    Args:
+      pb: the layout's :class:`~jifem.inverse.patterns.PatternBasis`.
+      eps: (n, n_sites) strains, mm/mm (missing cells: any finite value, they are left out).
+      v: (n, n_sites) reading variances, (mm/mm)^2 (:func:`reading_variances`).
+      alpha: false-alarm rate per sample, in (0, 1).
+      missing: (n_sites,) bool, the pattern's gratings not read (default none).
+      temperature_sigma: the common apparent strain T, mm/mm.
+
+    Returns:
+      :class:`ResidualCheck`.
+
+    Raises:
+      ValueError: alpha outside (0, 1).
+    """
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"the false-alarm rate alpha must lie in (0, 1), got {alpha}")
+    eps, v = np.asarray(eps, float), np.asarray(v, float)
+    n, n_sites = eps.shape
+    missing = np.zeros(n_sites, bool) if missing is None else np.asarray(missing, bool)
+    nb = len(pb.blocks)
+    stat, p = np.full((n, nb), np.nan), np.full((n, nb), np.nan)
+    dof = np.zeros(nb, int)
+    w = np.full((n, n_sites), np.nan)
+    for b, blk in enumerate(pb.blocks):
+        g = blk.sites[~missing[blk.sites]]
+        if g.size <= blk.A.shape[1]:
+            continue
+        N = null_basis(blk.A[~missing[blk.sites]])  # (n_g, k)
+        k = N.shape[1]
+        if k == 0:
+            continue
+        dof[b] = k
+        z = eps[:, g] @ N  # (n, k)
+        S = np.einsum("gi,ng,gj->nij", N, v[:, g], N)
+        if temperature_sigma:
+            t = N.sum(axis=0)
+            S = S + temperature_sigma ** 2 * t[:, None] * t[None, :]
+        S = S + np.eye(k) * (np.finfo(float).tiny + 1e-12 * np.trace(S, axis1=1, axis2=2)
+                             [:, None, None] / k)
+        y = np.linalg.solve(S, z[..., None])[..., 0]  # S^-1 z
+        stat[:, b] = np.einsum("nk,nk->n", z, y)
+        SiN = np.linalg.solve(S, np.broadcast_to(N.T, (n, k, g.size)))  # S^-1 N^T (n, k, n_g)
+        num = y @ N.T  # (n, n_g): a_j^T S^-1 z
+        den = np.einsum("gk,nkg->ng", N, SiN)
+        w[:, g] = num / np.sqrt(np.maximum(den, np.finfo(float).tiny))
+    p = chi2_sf(stat, dof)
+    n_tested = int(np.sum(dof > 0))
+    tested = np.full(n, n_tested > 0)
+    p_min = np.full(n, np.nan)
+    suspect = np.full(n, -1)
+    fault = np.zeros(n, bool)
+    if n_tested:
+        pm = np.where(np.isnan(p), np.inf, p)
+        worst = np.argmin(pm, axis=1)
+        p_min = pm[np.arange(n), worst]
+        fault = p_min < alpha / n_tested
+        for b, blk in enumerate(pb.blocks):
+            rows = np.flatnonzero(worst == b)
+            if rows.size and dof[b]:
+                g = blk.sites[~missing[blk.sites]]
+                suspect[rows] = g[np.argmax(np.abs(w[np.ix_(rows, g)]), axis=1)]
+    return ResidualCheck(stat=stat, dof=dof, p=p, fault=fault, tested=tested, suspect=suspect,
+                         w=w, p_min=p_min)
