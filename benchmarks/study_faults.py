@@ -12,7 +12,8 @@ model's covariance, chi-square, alpha = 0.05 per sample):
 
 - false alarms: flagged fault-free samples (target <= 5 %);
 - detection at 300 microstrain (target >= 95 %), the right grating named (target >= 90 %);
-- the reconstruction of the faulty samples without their suspect (``--exclude-suspect``): the
+- the reconstruction of the faulty samples without their suspects (``--exclude-suspect``:
+  the suspect, and the next while the sample is still flagged, :func:`exclude_suspects`): the
   p95 over the draws of the RMSD over the 16 points of u, v, w, per load case and dof, against
   the fault-free one (target: worst ratio <= 1.10; ``p95_ratio_excluded``), the same pooled
   over the load cases per dof (``p95_pooled_ratio_excluded``), and the price of the lost
@@ -78,7 +79,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     C.setup_jax()
     from jifem.io.model_file import model_operator  # noqa: PLC0415
-    from jifem.io.strain_csv import check_patterns, missing_patterns, reading_widths  # noqa
+    from jifem.io.strain_csv import (check_patterns, exclude_suspects,  # noqa: PLC0415
+                                     missing_patterns, reading_widths)
     from jifem.inverse.patterns import reconstruct_missing  # noqa: PLC0415
 
     model = C.wing_spar_24()
@@ -121,8 +123,7 @@ def main(argv=None) -> int:
                    named_given_detected=float((suspect == which)[fault].mean())
                    if fault.any() else float("nan"))
         if b == 300:
-            excl = bad.copy()
-            excl[np.flatnonzero(fault), suspect[fault]] = np.nan
+            excl, _, _ = exclude_suspects(cache, bad, widths, args.alpha)
             u1, _, _ = reconstruct_missing(cache, excl)
             q1 = p95_rmsd(u1)
             qf = p95_rmsd(bad @ Gall.T)

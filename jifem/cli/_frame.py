@@ -70,6 +70,9 @@ def run_place(args) -> int:
                          f"--baseline), got --criterion {args.criterion}")
     if args.gratings is None:
         raise ValueError("--model needs --gratings N (the total number over the frame)")
+    if not 0 <= args.fail_safe < args.gratings:
+        raise ValueError(f"--fail-safe must lie in [0, {args.gratings - 1}] for "
+                         f"{args.gratings} gratings, got {args.fail_safe}")
     try:
         xb = tuple(float(v) for v in args.x_bounds.split(","))
     except ValueError:
@@ -88,6 +91,7 @@ def run_place(args) -> int:
                       x_bounds_over_L=xb, n_tilted=args.tilted, free_beta=args.beta == "free",
                       beta_bounds_deg=beta_bounds_arg(args.beta_bounds),
                       min_spacing=args.min_spacing, splits=args.splits, sizes=sizes,
+                      fail_safe=args.fail_safe,
                       report_draws=(presets.REPORT_DRAWS if args.report_draws is None
                                     else args.report_draws),
                       progress=progress_printer(sizes["iterations"], t0,

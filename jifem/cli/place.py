@@ -139,6 +139,10 @@ def register(subparsers) -> None:
                         f"--draws, others {REPORT_DRAWS}; 0: skip)")
     p.add_argument("--eig", choices=("lapack", "kernel"), default=None,
                    help="eigenvalue back end of the gap (default lapack)")
+    p.add_argument("--fail-safe", type=int, default=0, metavar="K",
+                   help="score each layout by its worst case over the loss of any K gratings "
+                        "(the robust statistic, or cond / sigma_min / logdet; not the gap); the "
+                        "report is of the intact layout (default 0: off; docs/faults.md)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _distributed.add_flags(p)
@@ -183,6 +187,7 @@ def run(args) -> int:
         raise ValueError(f"--tilted must lie in [0, {m}] for {m} gratings, got {args.tilted}")
     if args.min_spacing < 0:
         raise ValueError(f"--min-spacing must be >= 0 mm, got {args.min_spacing}")
+    _check_fail_safe(args, m)
     method = args.eig
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
@@ -198,6 +203,8 @@ def run(args) -> int:
     compile_before = compile_seconds()
     if robust_name:
         name, baseline, model_kw = _robust_setup(args, m)
+        if args.fail_safe:
+            model_kw["fail_safe"] = args.fail_safe
         tube = tube_problem(args.form)
         against = "entry" if name == "robust_ratio" else "reference"
         res = place_robust(k_search, tube, [space], baseline, decide_draws=args.draws,
@@ -216,7 +223,7 @@ def run(args) -> int:
             entries, robust_values = tube_entries(result.sites, tube, k_report, report_draws,
                                                   baseline, model_kw)
     else:
-        problem = registry.make_problem(args.form, eig_method=method)
+        problem = registry.make_problem(args.form, eig_method=method, fail_safe=args.fail_safe)
         result = place(k_search, name, problem, space, n_swarms=swarms, n_particles=particles,
                        n_iterations=iterations, refine_steps=refine,
                        n_refine=args.refine_particles, polish_steps=polish,
@@ -237,6 +244,8 @@ def run(args) -> int:
         return 0
     if entries is not None:
         out["criterion"], out["entries"] = name, entries
+    if args.fail_safe:
+        out["fail_safe"] = args.fail_safe
     out["search_seconds"] = result.seconds
     out["compile_seconds"] = search_compile
     units = {c: registry.get(c).unit for c in out["criteria"]}
@@ -283,6 +292,17 @@ def run(args) -> int:
     print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s (search "
           f"{result.seconds:.1f} s, of which compilation {search_compile:.1f} s)")
     return 0
+
+
+def _check_fail_safe(args, m: int) -> None:
+    """--fail-safe K: an integer in [0, m - 1], not with the gap (a square A loses its rank)."""
+    if not 0 <= args.fail_safe < m:
+        raise ValueError(f"--fail-safe must lie in [0, {m - 1}] for {m} gratings, got "
+                         f"{args.fail_safe}")
+    if args.fail_safe and registry.get(args.criterion).needs_square:
+        raise ValueError(f"--fail-safe with --criterion {args.criterion}: the gap needs a square "
+                         "sensor map, which the loss of any grating leaves singular; use "
+                         "cond, sigma_min, logdet or robust with more gratings (--sensors)")
 
 
 def _robust_setup(args, m: int):

@@ -31,8 +31,8 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_properties
 from jifem.inverse.plan import InversePlan
-from jifem.section_fits import basis, cond_limit, fit_operator, shear_ratios
-from jifem.sensors import strain_row
+from jifem.section_fits import FORMS, basis, cond_limit, fit_operator, shear_ratios, sites_matrix
+from jifem.sensors import Sites, strain_row
 
 __all__ = ["FitBlock", "fit_blocks", "block_label", "PatternBasis", "pattern_basis",
            "PatternOperator", "pattern_operator", "jacobian_map", "PatternCache", "group_patterns",
@@ -111,6 +111,10 @@ class PatternBasis(NamedTuple):
       G_par: (n_out, n_par) outputs per unit parameter of each block. G: (n_out, n_sites) the
         nominal operator. D: (n_sites, 3, n_par) every block's D on its parameter columns.
         n_sites: gratings. limit: the fits' condition-number limit.
+      A_check: per block, the rows a residual test must be orthogonal to
+        (:mod:`jifem.uncertainty.residuals`): an ``"end"`` member's with more than 8 gratings
+        in the ``"distributed"`` form (which contains it: a uniform load on the member is then
+        no fault), else A.
     """
 
     blocks: tuple
@@ -120,6 +124,7 @@ class PatternBasis(NamedTuple):
     D: np.ndarray
     n_sites: int
     limit: float
+    A_check: tuple = ()
 
 
 def pattern_basis(plan: InversePlan, frame: Frame, sites, G: ArrayLike) -> PatternBasis:
@@ -137,8 +142,20 @@ def pattern_basis(plan: InversePlan, frame: Frame, sites, G: ArrayLike) -> Patte
         D[b.sites[:, None, None], np.arange(3)[None, :, None], c[None, None, :]] = b.D
         cols.append(c)
         start += c.size
+    check = []
+    for b in blocks:
+        A = b.A
+        if plan.forms[b.member] == "end" and b.sites.size > FORMS["distributed"]:
+            sec, mat = member_properties(frame, b.member)
+            g = b.sites
+            A = np.asarray(sites_matrix(Sites(x=jnp.asarray(sites.x)[g],
+                                              theta=jnp.asarray(sites.theta)[g],
+                                              beta=jnp.asarray(sites.beta)[g],
+                                              member=np.full(g.size, b.member)),
+                                        sec, mat, "distributed"))
+        check.append(A)
     return PatternBasis(blocks=blocks, cols=tuple(cols), G_par=G @ A_bd, G=G, D=D,
-                        n_sites=plan.n_sites, limit=cond_limit(G.dtype))
+                        n_sites=plan.n_sites, limit=cond_limit(G.dtype), A_check=tuple(check))
 
 
 class PatternOperator(NamedTuple):

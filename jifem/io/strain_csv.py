@@ -48,7 +48,8 @@ __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "StrainRangeWarning", "StrainColumns", "Chunk", "read_chunks", "chunk_strains",
            "apply_operator", "write_rows", "check_delimiter", "strain_columns",
            "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns",
-           "reading_widths", "check_patterns", "checked_rows", "sense",
+           "reading_widths", "check_patterns", "MAX_EXCLUDED", "exclude_suspects", "checked_rows",
+           "sense",
            "sample_std"]
 
 #: What a NaN or empty strain cell does: refused (``"error"``) or the sample reconstructed without
@@ -316,8 +317,10 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         section with spare readings, or as with ``missing``), ``suspect`` (the grating whose
         exclusion explains the residual best, on flagged samples) and ``p_value`` (the smallest
         section p-value).
-      exclude_suspect: with ``check``, reconstruct a flagged sample without its suspect
-        (status ``excluded``; ``fault`` where that would leave a section unobservable).
+      exclude_suspect: with ``check``, reconstruct a flagged sample without its suspect, and
+        without the next one while it is still flagged (up to :data:`MAX_EXCLUDED`;
+        :func:`exclude_suspects`): status ``excluded``, the suspect column naming them
+        (``fault`` where the first would leave a section unobservable).
 
     Returns:
       The number of samples written.
@@ -624,25 +627,66 @@ def check_patterns(cache: PatternCache, eps: np.ndarray, widths, alpha: float = 
     return fault, suspect, p_min, tested
 
 
+#: Most suspects :func:`exclude_suspects` takes out of one sample.
+MAX_EXCLUDED = 3
+
+
+def exclude_suspects(cache: PatternCache, eps: np.ndarray, widths, alpha: float = ALPHA,
+                     perturbation: Perturbation | None = None,
+                     max_excluded: int = MAX_EXCLUDED) -> tuple:
+    """The flagged samples' strains without their suspects (NaN), one suspect at a time: a
+    sample still flagged after its first suspect is gone (a fault the first w-test misnamed, or
+    a second fault) loses its next suspect, up to ``max_excluded``, as long as every section
+    stays observable.
+
+    Returns:
+      (eps with NaN where excluded, excluded (n, n_sites) bool, and the first check's
+      :func:`check_patterns` tuple (fault, suspect, p_min, tested)).
+    """
+    first = check_patterns(cache, eps, widths, alpha, perturbation)
+    out = np.where(cache.dropped, np.nan, np.asarray(eps, float))
+    excluded = np.zeros(out.shape, bool)
+    rows, sus = np.flatnonzero(first[0]), first[1][first[0]]
+    for _ in range(max_excluded):
+        if not rows.size:
+            break
+        trial = out[rows].copy()
+        trial[np.arange(rows.size), sus] = np.nan
+        ok = np.asarray([cache.get(~np.isfinite(t)).ok for t in trial], bool)
+        rows, sus, trial = rows[ok], sus[ok], trial[ok]
+        out[rows] = trial
+        excluded[rows, sus] = True
+        fault, suspect, _, _ = check_patterns(cache, trial, widths, alpha, perturbation)
+        rows, sus = rows[fault], suspect[fault]
+    return out, excluded, first
+
+
 def checked_rows(cache: PatternCache, eps: np.ndarray, std, names, widths, alpha: float,
                  exclude_suspect: bool = False, perturbation: Perturbation | None = None):
     """:func:`apply_patterns` and :func:`check_patterns` of a batch: (u, per row [status,
-    suspect, p_value]) as :func:`sense` writes them with ``check``."""
+    suspect, p_value]) as :func:`sense` writes them with ``check`` (with
+    ``exclude_suspect``: :func:`exclude_suspects`, the suspect column naming every grating
+    excluded, separated by ``;``)."""
     u, status = apply_patterns(cache, eps, std, names)
-    fault, suspect, p_min, tested = check_patterns(cache, eps, widths, alpha, perturbation)
-    status = np.where(tested | (status != "ok"), status, "unchecked").astype(object)
-    flagged = np.flatnonzero(fault)
-    status[flagged] = "fault"
-    if exclude_suspect and flagged.size:
-        again = np.where(cache.dropped, np.nan, np.asarray(eps, float))[flagged]
-        again[np.arange(flagged.size), suspect[flagged]] = np.nan
-        u2, st2 = apply_patterns(cache, again, std, names)
-        fine = np.asarray([not s.startswith("unobservable") for s in st2], bool)
-        u[flagged[fine]] = u2[fine]
-        status[flagged[fine]] = "excluded"
     names = np.asarray(names)
-    extra = [[status[k], names[suspect[k]] if fault[k] else "",
-              "" if np.isnan(p_min[k]) else f"{p_min[k]:.4g}"] for k in range(len(status))]
+    if exclude_suspect:
+        again, excluded, (fault, suspect, p_min, tested) = exclude_suspects(
+            cache, eps, widths, alpha, perturbation)
+    else:
+        fault, suspect, p_min, tested = check_patterns(cache, eps, widths, alpha, perturbation)
+    status = np.where(tested | (status != "ok"), status, "unchecked").astype(object)
+    status[fault] = "fault"
+    sus = [names[suspect[k]] if fault[k] else "" for k in range(len(status))]
+    if exclude_suspect:
+        rows = np.flatnonzero(excluded.any(axis=1))
+        if rows.size:
+            u2, _ = apply_patterns(cache, again[rows], std, names)
+            u[rows] = u2
+            status[rows] = "excluded"
+            for k in rows:
+                sus[k] = ";".join(names[excluded[k]])
+    extra = [[status[k], sus[k], "" if np.isnan(p_min[k]) else f"{p_min[k]:.4g}"]
+             for k in range(len(status))]
     return u, extra
 
 

@@ -35,6 +35,14 @@ small for both layouts does not bind); ``"reference"`` the RMS over the points o
 value itself (no baseline: the worst relative error). :func:`error_norm` is the criterion in mm:
 the worst load case of the statistic of the RMS over the points of |error| over the dofs (for a
 tube's tip and dofs v, w: |(dv, dw)|, the paper's tip error).
+
+Fail-safe (``fail_safe = K``, :func:`loss_weights`): every statistic above is taken, entry by
+entry, at its worst over the loss of any K gratings: the layout's operator without them is its
+fits' parameters map times each section's fit without those rows
+(:func:`lost_operators`, :mod:`jifem.inverse.patterns`; no solve repeated), and a loss that
+leaves a section unobservable makes the statistic infinite. So the ratio criteria and
+:func:`error_norm` score a layout by what it still does after any K gratings failed; the
+baseline's denominators stay those of the intact baseline.
 """
 
 from __future__ import annotations
@@ -50,6 +58,8 @@ from jifem.forward.recovery import Chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
 from jifem.frame import Frame
 from jifem.inverse.operator import inverse_operator
+from jifem.inverse.patterns import fit_blocks
+from jifem.section_fits import fit_operator
 from jifem.inverse.plan import InversePlan, make_plan
 from jifem.placement.problem import PlacementProblem, piece_table
 from jifem.sensors import Sites
@@ -61,7 +71,7 @@ from jifem.uncertainty.readout import Pieces, chain_positions, readout
 from jifem.uncertainty.statistics import QUANTILE, SOFT_MAX_TAU, STATISTICS  # noqa: F401
 
 __all__ = ["ESTIMATORS", "DOF_NAMES", "DOFS", "AGAINST", "RobustModel", "robust_model",
-           "dof_indices", "rmsd_statistics", "point_errors", "rmsd_draws", "entry_ratios",
+           "loss_weights", "check_fail_safe", "lost_operators", "dof_indices", "rmsd_statistics", "point_errors", "rmsd_draws", "entry_ratios",
            "worst_ratio", "soft_worst_ratio", "error_norm", "error_norm_draws"]
 
 ESTIMATORS = ("analytic", "montecarlo")
@@ -101,6 +111,8 @@ class RobustModel:
       baseline: (n_loads, n_dofs) the denominators of :func:`entry_ratios` (the baseline
         layout's statistic per entry, or per dof its worst over the load cases, broadcast; or
         the RMS of the forward values over the points), or None.
+      fail_safe: K (static): every statistic at its worst over the loss of any K gratings
+        (0: the intact layout).
     """
 
     estimator: str = dataclasses.field(metadata=dict(static=True))
@@ -121,6 +133,88 @@ class RobustModel:
     draws: pert.Draws
     perturbation: pert.Perturbation
     baseline: Array | None = None
+    fail_safe: int = dataclasses.field(default=0, metadata=dict(static=True))
+
+
+def check_fail_safe(fail_safe: int, n_sites: int | None = None) -> int:
+    """``fail_safe`` as an int: K >= 0 (and below ``n_sites``); ValueError otherwise."""
+    k = int(fail_safe)
+    if k != fail_safe or k < 0:
+        raise ValueError(f"fail_safe (--fail-safe) must be an integer >= 0, got {fail_safe!r}")
+    if n_sites is not None and k >= n_sites:
+        raise ValueError(f"fail_safe = {k}: a layout of {n_sites} gratings cannot lose {k}")
+    return k
+
+
+def loss_weights(n_sites: int, fail_safe: int) -> np.ndarray:
+    """(n_cases, n_sites) 0/1 weights: one row per set of ``fail_safe`` gratings lost (0 there),
+    every such set; one row of ones for ``fail_safe = 0``."""
+    import itertools  # noqa: PLC0415
+
+    k = check_fail_safe(fail_safe, n_sites if fail_safe else None)
+    rows = [np.ones(n_sites)]
+    if k:
+        rows = []
+        for lost in itertools.combinations(range(n_sites), k):
+            w = np.ones(n_sites)
+            w[list(lost)] = 0.0
+            rows.append(w)
+    return np.asarray(rows)
+
+
+def lost_operators(plan: InversePlan, frame: Frame, sites: Sites, G: Array,
+                   weights: Array) -> tuple[Array, Array]:
+    """The operator rows ``G`` (n_out, n_sites) of the layout after each loss (pure jnp in the
+    sites).
+
+    G = G_par P with P the sections' fits (:mod:`jifem.inverse.patterns`); a lost grating is a
+    zero weight of its row in its section's fit, so each loss's operator is G_par P_w.
+
+    Args:
+      plan, frame: the layout's inverse plan and frame. sites: the layout. G: its operator rows.
+      weights: (n_cases, n_sites) 0/1 (:func:`loss_weights`).
+
+    Returns:
+      ((n_cases, n_out, n_sites) operators, (n_cases,) bool: every section still observable).
+    """
+    blocks = fit_blocks(plan, frame, sites.x, sites.theta, sites.beta)
+    n = plan.n_sites
+    n_par = sum(b.A.shape[1] for b in blocks)
+    A_bd = jnp.zeros((n, n_par), G.dtype)
+    start = 0
+    for b in blocks:
+        c = np.arange(start, start + b.A.shape[1])
+        A_bd = A_bd.at[np.ix_(b.sites, c)].set(b.A)
+        start += c.size
+    G_par = G @ A_bd
+
+    def one(w):
+        P = jnp.zeros((n_par, n), G.dtype)
+        ok = jnp.asarray(True)
+        start = 0
+        for b in blocks:
+            c = np.arange(start, start + b.A.shape[1])
+            fo = fit_operator(b.A, w[b.sites])
+            keep = jnp.sum(w[b.sites]) >= b.A.shape[1]
+            P = P.at[np.ix_(c, b.sites)].set(fo.P)
+            ok = ok & fo.ok & keep
+            start += c.size
+        return G_par @ P, ok
+
+    return jax.vmap(one)(jnp.asarray(weights, G.dtype))
+
+
+def _worst_over_losses(stat_of_G, sites: Sites, fm: "RobustModel", G: Array, ok: Array):
+    """``stat_of_G(G)`` (an array of statistics, larger is worse) at its entrywise worst over
+    the losses of ``fm.fail_safe`` gratings (inf where a loss leaves a section unobservable);
+    ``stat_of_G(G)`` itself for ``fail_safe = 0``."""
+    if not fm.fail_safe:
+        return stat_of_G(G), ok
+    w = loss_weights(fm.plan.n_sites, fm.fail_safe)
+    Gs, oks = lost_operators(fm.plan, fm.inverse, sites, G, w)
+    stats = jax.vmap(stat_of_G)(Gs)
+    bad = ~oks.reshape((-1,) + (1,) * (stats.ndim - 1))
+    return jnp.max(jnp.where(bad, jnp.inf, stats), axis=0), ok
 
 
 def dof_indices(dofs) -> tuple[int, ...]:
@@ -149,7 +243,7 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
                  worst_of: int = 1000, dofs=DOFS,
                  perturbation: pert.Perturbation | None = None, baseline=None,
                  against: str = "entry", baseline_problem: PlacementProblem | None = None,
-                 draws: pert.Draws | None = None) -> RobustModel:
+                 draws: pert.Draws | None = None, fail_safe: int = 0) -> RobustModel:
     """A :class:`RobustModel` for layouts whose rows sit on ``site_member`` (build time).
 
     Args:
@@ -172,6 +266,8 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
         the same structure, load cases and points. Default ``problem``.
       draws: fixed draws to reuse (their count of sites must match), instead of drawing
         ``n_draws`` from ``key``.
+      fail_safe: K: every statistic at its worst over the loss of any K gratings (the baseline
+        is judged intact).
 
     Raises:
       ValueError: an unknown estimator, statistic or ``against``, a quantile outside (0, 1),
@@ -190,8 +286,9 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
         raise ValueError("the Monte-Carlo estimator needs a PRNG key")
     key = jax.random.key(0) if key is None else key
     dofs = dof_indices(dofs)
+    fail_safe = check_fail_safe(fail_safe, len(site_member) if fail_safe else None)
 
-    def build(member, base, problem=problem):
+    def build(member, base, problem=problem, fail_safe=0):
         member = np.asarray(member, np.int32)
         if np.any(np.diff(member) < 0):
             raise ValueError("layouts must list their rows grouped by member, in order")
@@ -213,7 +310,7 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
             load_scale=jnp.asarray(problem.load_scale, f),
             draws=d,
             perturbation=pert.Perturbation() if perturbation is None else perturbation,
-            baseline=base)
+            baseline=base, fail_safe=fail_safe)
 
     base = None
     if against == "reference":
@@ -229,7 +326,7 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
             raise ValueError("the baseline layout cannot be solved with the members' forms")
         base = (stat if against == "entry"
                 else jnp.broadcast_to(jnp.max(stat, axis=0), stat.shape))
-    return build(site_member, base)
+    return build(site_member, base, fail_safe=fail_safe)
 
 
 def _analytic_rmsd(mom: moments.Moments, n_points: int, n_dofs: int, fm: RobustModel,
@@ -266,16 +363,19 @@ def _point_G(op, fm: RobustModel) -> tuple[Array, int]:
 
 def _analytic(sites: Sites, fm: RobustModel, combined: bool) -> tuple[Array, Array]:
     op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
-    G, n_pts = _point_G(op, fm)
+    G0, n_pts = _point_G(op, fm)
 
-    def one(sol, ref):
-        setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref)
-        mom = moments.setup_moments(setup, fm.perturbation)
-        return _analytic_rmsd(mom, n_pts, len(fm.dofs), fm, combined)
+    def stat_of(G):
+        def one(sol, ref):
+            setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref)
+            mom = moments.setup_moments(setup, fm.perturbation)
+            return _analytic_rmsd(mom, n_pts, len(fm.dofs), fm, combined)
 
-    stat = jax.vmap(one)(fm.solutions, fm.reference)
+        return jax.vmap(one)(fm.solutions, fm.reference)
+
+    stat, ok = _worst_over_losses(stat_of, sites, fm, G0, op.ok)
     scale = fm.load_scale if combined else fm.load_scale[:, None]
-    return stat[fm.load_shape] * scale, op.ok
+    return stat[fm.load_shape] * scale, ok
 
 
 def rmsd_statistics(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
@@ -291,8 +391,22 @@ def rmsd_statistics(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
     """
     if fm.estimator == "analytic":
         return _analytic(sites, fm, combined=False)
+    if fm.fail_safe:
+        return _montecarlo_worst(sites, fm, lambda err: st.rmsd(err, axis=2))
     rmsd, ok = rmsd_draws(sites, fm)
     return st.over_draws(rmsd, fm.statistic, fm.quantile), ok
+
+
+def _montecarlo_worst(sites: Sites, fm: RobustModel, reduce) -> tuple[Array, Array]:
+    """The Monte-Carlo statistic of ``reduce(point errors)`` at its worst over the losses."""
+    op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
+    G0, n_pts = _point_G(op, fm)
+
+    def stat_of(G):
+        return st.over_draws(reduce(_errors_of(G, n_pts, sites, fm)), fm.statistic,
+                             fm.quantile)
+
+    return _worst_over_losses(stat_of, sites, fm, G0, op.ok)
 
 
 def point_errors(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
@@ -301,6 +415,11 @@ def point_errors(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
     positions along the chain, ties by theta then beta, so the rows' order does not matter."""
     op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
     G, n_pts = _point_G(op, fm)
+    return _errors_of(G, n_pts, sites, fm), op.ok
+
+
+def _errors_of(G: Array, n_pts: int, sites: Sites, fm: RobustModel) -> Array:
+    """:func:`point_errors` through the operator rows ``G`` (n_pts n_dofs, n_sites)."""
     s = chain_positions(sites, fm.pieces)
     sg = jax.lax.stop_gradient
     rank = jnp.argsort(jnp.lexsort((sg(sites.beta), sg(sites.theta), sg(s))))
@@ -313,7 +432,7 @@ def point_errors(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
         return out.reshape(-1, n_pts, len(fm.dofs))
 
     err = jax.vmap(one)(fm.solutions, fm.reference)
-    return err[fm.load_shape] * fm.load_scale[:, None, None, None], op.ok
+    return err[fm.load_shape] * fm.load_scale[:, None, None, None]
 
 
 def rmsd_draws(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
@@ -327,8 +446,12 @@ def error_norm_draws(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
     """RMS over the points of the error's norm over the dofs, per load case and draw:
     ((n_loads, n_draws) mm, () ok); for one point and dofs v, w: |(dv, dw)|."""
     err, ok = point_errors(sites, fm)
+    return _norm_over_points(err), ok
+
+
+def _norm_over_points(err: Array) -> Array:
     sq = jnp.mean(jnp.sum(err * err, axis=-1), axis=-1)
-    return jnp.sqrt(sq + jnp.finfo(err.dtype).tiny), ok
+    return jnp.sqrt(sq + jnp.finfo(err.dtype).tiny)
 
 
 def error_norm(sites: Sites, fm: RobustModel) -> Array:
@@ -337,6 +460,8 @@ def error_norm(sites: Sites, fm: RobustModel) -> Array:
     cannot be solved."""
     if fm.estimator == "analytic":
         stat, ok = _analytic(sites, fm, combined=True)
+    elif fm.fail_safe:
+        stat, ok = _montecarlo_worst(sites, fm, _norm_over_points)
     else:
         norm, ok = error_norm_draws(sites, fm)
         stat = st.over_draws(norm, fm.statistic, fm.quantile)

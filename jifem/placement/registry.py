@@ -49,6 +49,9 @@ class Problem:
         ratios (mm^2) and length L (mm) of each inverse member.
       robust: the robust criteria's model (:class:`jifem.placement.criteria.RobustModel`), or
         None when no robust criterion is used.
+      fail_safe: K (static): the conditioning criteria (cond, sigma_min, logdet) at their worst
+        over the loss of any K gratings (a lost grating: its row of A zero); the robust criteria
+        take theirs from ``robust.fail_safe``.
     """
 
     forms: tuple = dataclasses.field(metadata=dict(static=True))
@@ -59,6 +62,7 @@ class Problem:
     m_z: Array
     length: Array
     robust: Any = None
+    fail_safe: int = dataclasses.field(default=0, metadata=dict(static=True))
 
     @property
     def form(self) -> str:
@@ -71,7 +75,7 @@ class Problem:
 
 
 def problem_of(placement: PlacementProblem, *, eig_method: str | None = None,
-               robust: Any = None) -> Problem:
+               robust: Any = None, fail_safe: int = 0) -> Problem:
     """The :class:`Problem` of a :class:`~jifem.placement.problem.PlacementProblem` (build
     time): its inverse members' sections, materials, lengths and forms.
 
@@ -96,11 +100,12 @@ def problem_of(placement: PlacementProblem, *, eig_method: str | None = None,
     length = np.asarray(member_axes(frame, np)[0])
     return Problem(forms=tuple(placement.forms), eig_method=eig_method,
                    radius=jnp.asarray(r, f), nu=jnp.asarray(nu, f), m_y=jnp.asarray(my, f),
-                   m_z=jnp.asarray(mz, f), length=jnp.asarray(length, f), robust=robust)
+                   m_z=jnp.asarray(mz, f), length=jnp.asarray(length, f), robust=robust,
+                   fail_safe=rc.check_fail_safe(fail_safe))
 
 
 def make_problem(form: str, *, eig_method: str | None = None, robust: Any = None,
-                 **tube) -> Problem:
+                 fail_safe: int = 0, **tube) -> Problem:
     """A :class:`Problem` for one tube (default: the paper's cantilever), ``form`` its
     member's form; ``tube`` as :func:`jifem.placement.problem.tube_problem` (section,
     material, length; no forward solve is needed for the A-matrix criteria).
@@ -110,7 +115,7 @@ def make_problem(form: str, *, eig_method: str | None = None, robust: Any = None
     """
     check_form(form)
     return problem_of(_Geometry(inverse=tube_frame(**tube), forms=(form,)),
-                      eig_method=eig_method, robust=robust)
+                      eig_method=eig_method, robust=robust, fail_safe=fail_safe)
 
 
 class _Geometry(NamedTuple):
@@ -184,19 +189,32 @@ def _soft_gap(s, p):
     return conditioning.soft_gap(matrix(s, p), method=p.eig_method)
 
 
-def _worst(fn, reduce):
-    """A per-member criterion over a frame: one member's value, or ``reduce`` of them."""
-    def value(s, p):
-        vals = [fn(A) for A in matrices(s, p)]
+def _worst(fn, reduce, sense):
+    """A per-member criterion over a frame: one member's value, or ``reduce`` of them; with
+    ``p.fail_safe = K`` its worst (the largest for ``sense`` "min", else the smallest) over the
+    loss of any K gratings (their rows of A zero)."""
+    def intact(s, p, w=None):
+        As = matrices(s, p)
+        if w is not None:
+            As = [A * w[:, None] for A in As]
+        vals = [fn(A) for A in As]
         return vals[0] if len(vals) == 1 else reduce(jnp.stack(vals))
+
+    def value(s, p):
+        if not p.fail_safe:
+            return intact(s, p)
+        w = jnp.asarray(rc.loss_weights(int(s.x.shape[0]), p.fail_safe), p.radius.dtype)
+        vals = jax.vmap(lambda wk: intact(s, p, wk))(w)
+        vals = jnp.where(jnp.isnan(vals), jnp.inf if sense == "min" else -jnp.inf, vals)
+        return jnp.max(vals) if sense == "min" else jnp.min(vals)
     return value
 
 
-_cond = _worst(conditioning.cond, jnp.max)
-_soft_log_cond = _worst(conditioning.soft_log_cond, jnp.max)
-_sigma_min = _worst(conditioning.sigma_min, jnp.min)
-_soft_sigma_min = _worst(conditioning.soft_sigma_min, jnp.min)
-_logdet = _worst(conditioning.logdet, jnp.sum)
+_cond = _worst(conditioning.cond, jnp.max, "min")
+_soft_log_cond = _worst(conditioning.soft_log_cond, jnp.max, "min")
+_sigma_min = _worst(conditioning.sigma_min, jnp.min, "max")
+_soft_sigma_min = _worst(conditioning.soft_sigma_min, jnp.min, "max")
+_logdet = _worst(conditioning.logdet, jnp.sum, "max")
 
 
 def _robust_model(p: Problem) -> rc.RobustModel:

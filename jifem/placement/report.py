@@ -59,7 +59,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                 x_bounds_over_L=presets.FRAME_X_BOUNDS, n_tilted: int = 1,
                 free_beta: bool = False, beta_bounds_deg=(0.0, 90.0), min_spacing: float = 0.0,
                 splits: int | None = presets.FRAME_SPLITS, sizes: dict | None = None,
-                report_draws: int = presets.REPORT_DRAWS,
+                report_draws: int = presets.REPORT_DRAWS, fail_safe: int = 0,
                 progress: Callable[[int, float], None] | None = None,
                 log: Callable[[str], None] | None = None) -> dict:
     """Search a model file's frame for the layout of ``n_gratings`` that beats ``baseline``.
@@ -78,7 +78,9 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
         short analytic screen (None or 0: every one).
       sizes: the search's sizes, :data:`jifem.placement.presets.FRAME` by default (swarms,
         particles, iterations, refine, rounds, candidates, draws).
-      report_draws: fresh Monte-Carlo draws of the report.
+      report_draws: fresh Monte-Carlo draws of the report (of the intact layouts).
+      fail_safe: K: the search scores each layout by its worst case over the loss of any K
+        gratings (:class:`jifem.placement.criteria.RobustModel`'s ``fail_safe``).
       progress: ``progress(iterations_done, best_screened_value)``; log: ``log(line)`` at each
         stage (:func:`jifem.placement.search.place_robust`).
 
@@ -131,7 +133,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                        polish_steps=int(size["refine"]), polish_rounds=int(size["rounds"]),
                        n_candidates=int(size["candidates"]), against=against,
                        n_spaces=splits or None, baseline_problem=pb, progress=progress,
-                       log=log)
+                       log=log, model={"fail_safe": int(fail_safe)} if fail_safe else None)
     n_rep = max(int(report_draws), 1)
     problem = res.problem
     found = summarize_rmsd(_report_draws(res.sites, problem, k_report, n_rep),
@@ -155,7 +157,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                          "counts": list(res.space.counts),
                          "splits": len(spaces), "splits_searched": res.n_spaces,
                          "x_bounds_over_L": [float(v) for v in x_bounds_over_L],
-                         "report_draws": n_rep, "search_seconds": res.seconds},
+                         "report_draws": n_rep, "search_seconds": res.seconds,
+                         **({"fail_safe": int(fail_safe)} if fail_safe else {})},
             "evaluations": res.evaluations,
             "_report": {"found": found, "baseline": ref, "baseline_name": b}}
 

@@ -3,7 +3,9 @@
 A section (fit block, :mod:`jifem.inverse.patterns`) with n_g gratings and n_p parameters fits
 A p = eps; what the fit cannot explain is the residual r = (I - A P) eps, whose k = n_g - n_p
 coordinates z = N^T eps (N: orthonormal basis of the left null space of A, N^T A = 0) do not
-depend on the parameters at all. Under the perturbation model the readings are eps_i + delta_i,
+depend on the parameters at all. For an ``"end"`` member of more than 8 gratings A is taken in
+the ``"distributed"`` form, which contains the end form (:attr:`jifem.inverse.patterns.PatternBasis.A_check`): a
+uniform load along the member bends the end form's fit but is no fault (k = n_g - 8 there). Under the perturbation model the readings are eps_i + delta_i,
 delta_i independent with variance v_i (misplacement and noise; the analytic error model's
 :func:`jifem.uncertainty.moments.reading_moments`, first order, from the sample's own fitted
 strains as in :mod:`jifem.uncertainty.measured`) plus a common drift T, so
@@ -131,9 +133,10 @@ def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float 
     w = np.full((n, n_sites), np.nan)
     for b, blk in enumerate(pb.blocks):
         g = blk.sites[~missing[blk.sites]]
-        if g.size <= blk.A.shape[1]:
+        A = pb.A_check[b] if pb.A_check else blk.A
+        if g.size <= A.shape[1]:
             continue
-        N = null_basis(blk.A[~missing[blk.sites]])  # (n_g, k)
+        N = null_basis(A[~missing[blk.sites]])  # (n_g, k)
         k = N.shape[1]
         if k == 0:
             continue
