@@ -4,7 +4,7 @@ The model: the wing with one inverse member over the main spar and the 24 gratin
 (``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; end form, 6 parameters). A
 strain file of N samples (random strains, 300 microstrain rms) is written twice: complete, and
 with 1 % of its cells empty at random. Both go through :func:`jifem.io.strain_csv.sense` (the
-whole file: read, strains, operator, write), the complete one as it always did (one operator),
+whole file: read, strains, operator, write; alternated, the fastest of 2 runs each at ``small``), the complete one as it always did (one operator),
 the other with ``missing="reconstruct"`` (the samples grouped by their pattern of missing
 gratings, one operator per pattern, :mod:`jifem.inverse.patterns`). Reported: samples per second
 of each, their ratio (target >= 0.5), the number of patterns, and the check that every sample's
@@ -29,6 +29,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as C  # noqa: E402
 
 SIZES = {"tiny": 2000, "small": 200_000, "full": 200_000}
+REPEATS = {"tiny": 1, "small": 2, "full": 3}
 FRACTION = 0.01
 TARGET_RATIO = 0.5
 TARGET_DIFF = 1e-9
@@ -80,11 +81,14 @@ def main(argv=None) -> int:
     warm = os.path.join(tmp, "warm.csv")
     write_file(warm, model.names, micro[:50], holes[:50])
     sense(mpath, warm, os.path.join(tmp, "w.csv"), progress=False, missing="reconstruct")
-    times = {}
-    for what, src, kw in (("complete", full, {}), ("missing", gaps, {"missing": "reconstruct"})):
-        t0 = time.perf_counter()
-        sense(mpath, src, os.path.join(tmp, f"out-{what}.csv"), progress=False, **kw)
-        times[what] = time.perf_counter() - t0
+    times = {"complete": [], "missing": []}
+    for _ in range(REPEATS[args.size]):  # alternated, the fastest of each: the machine is shared
+        for what, src, kw in (("complete", full, {}),
+                              ("missing", gaps, {"missing": "reconstruct"})):
+            t0 = time.perf_counter()
+            sense(mpath, src, os.path.join(tmp, f"out-{what}.csv"), progress=False, **kw)
+            times[what].append(time.perf_counter() - t0)
+    times = {k: min(v) for k, v in times.items()}
     ratio = times["complete"] / times["missing"]
     # the check: every sample against a model without its missing gratings
     op = model_operator(model)

@@ -110,7 +110,7 @@ def main(argv=None) -> int:
     def p95_pooled(u):  # (3,) over every load case and draw
         return np.quantile(rmsd(u).reshape(-1, 3), 0.95, axis=0)
 
-    fault0, _, p0, _ = check_patterns(cache, flat, widths, args.alpha)
+    fault0, _, _, _ = check_patterns(cache, flat, widths, args.alpha)
     u0 = flat @ Gall.T
     q0 = p95_rmsd(u0)
     rows = []
@@ -140,8 +140,7 @@ def main(argv=None) -> int:
         print(json.dumps(row), flush=True)
     head = dict(study="faults", model="wing spar, 24 gratings (layout-24-spar.json)",
                 samples=int(flat.shape[0]), load_cases=n_loads, draws=N, alpha=args.alpha,
-                false_alarm=float(fault0.mean()),
-                p_uniform_ks=float(np.max(np.abs(np.sort(p0) - np.linspace(0, 1, p0.size)))))
+                false_alarm=float(fault0.mean()))
     print(json.dumps(head), flush=True)
     r300 = next(r for r in rows if r["offset_microstrain"] == 300)
     verdict = dict(false_alarm_ok=head["false_alarm"] <= 0.05, detected_ok=r300["detected"] >= 0.95,

@@ -101,8 +101,10 @@ def test_place_cli_fail_safe(capsys):
     assert "--fail-safe with --criterion gap" in capsys.readouterr().err
     assert main(["place", "--criterion", "cond", "--sensors", "7", "--fail-safe", "7"]) != 0
     assert "--fail-safe must lie in [0, 6]" in capsys.readouterr().err
+    assert main(["place", "--criterion", "cond", "--sensors", "7", "--fail-safe", "1"]) != 0
+    assert "losing them leaves every layout unobservable" in capsys.readouterr().err
     assert main(["place", "--criterion", "cond", "--sensors", "7", "--fail-safe", "1",
-                 "--swarms", "1", "--particles", "8", "--iterations", "3", "--refine-steps",
+                 "--tilted", "2", "--swarms", "1", "--particles", "8", "--iterations", "3", "--refine-steps",
                  "0", "--polish-steps", "0", "--epigraph-steps", "0", "--report-draws", "0",
                  "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

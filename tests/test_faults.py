@@ -54,10 +54,15 @@ def test_statistic_is_chi_square_and_an_offset_is_found(end):
     clean = p @ A.T
     v = (0.02 * np.abs(clean) + 5e-6) ** 2
     eps = clean + rng.normal(size=clean.shape) * np.sqrt(v)
-    chk = residual_check(pb, eps, v, alpha=0.05)
+    chk = residual_check(pb, eps, v, alpha=0.05, test="chi2")
     assert chk.dof.tolist() == [2] and chk.tested.all()
     assert np.mean(chk.stat) == pytest.approx(2.0, rel=0.08)
     assert 0.035 < chk.fault.mean() < 0.065
+    # the w-test: each w_j is N(0, 1); Bonferroni over the gratings keeps false alarms <= alpha
+    chk = residual_check(pb, eps, v, alpha=0.05)
+    w = chk.w[np.isfinite(chk.w[:, 0]), 0]
+    assert np.std(w) == pytest.approx(1.0, rel=0.05)
+    assert 0.01 < chk.fault.mean() < 0.055
     j = 3
     bad = eps.copy()
     bad[:, j] += 10 * np.sqrt(v[:, j])
@@ -73,6 +78,8 @@ def test_statistic_is_chi_square_and_an_offset_is_found(end):
                                            rel=1e-6)
     with pytest.raises(ValueError, match="alpha"):
         residual_check(pb, eps, v, alpha=1.5)
+    with pytest.raises(ValueError, match="unknown residual test"):
+        residual_check(pb, eps, v, test="z")
 
 
 def write_csv(path, header, rows):

@@ -61,6 +61,16 @@ def _rows_table(rows):
                         [[r[0], f"{r[1]:.4f}", f"{r[2]:.2f}", f"{r[3]:.2f}"] for r in rows])
 
 
+def tilted_fail_safe(args) -> None:
+    """With the tilt rule, --fail-safe K needs more than K tilted gratings (the only ones that
+    read torsion: losing them all leaves every layout unobservable)."""
+    if args.fail_safe and args.beta == "rule" and args.tilted <= args.fail_safe:
+        raise ValueError(f"--fail-safe {args.fail_safe} with --tilted {args.tilted}: the tilted "
+                         "gratings are the only ones that read torsion, so losing them leaves "
+                         f"every layout unobservable; give --tilted {args.fail_safe + 1} or more "
+                         "(or --beta free)")
+
+
 def run_place(args) -> int:
     """``jifem place --model M.toml --gratings N --criterion robust``
     (:func:`jifem.placement.report.place_model`)."""
@@ -70,6 +80,7 @@ def run_place(args) -> int:
                          f"--baseline), got --criterion {args.criterion}")
     if args.gratings is None:
         raise ValueError("--model needs --gratings N (the total number over the frame)")
+    tilted_fail_safe(args)
     if not 0 <= args.fail_safe < args.gratings:
         raise ValueError(f"--fail-safe must lie in [0, {args.gratings - 1}] for "
                          f"{args.gratings} gratings, got {args.fail_safe}")

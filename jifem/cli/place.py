@@ -40,7 +40,7 @@ from jifem import paper
 from jifem.cli import _distributed
 from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
                                print_json, progress_printer)
-from jifem.cli._frame import add_model_arguments
+from jifem.cli._frame import add_model_arguments, tilted_fail_safe
 from jifem.cli._frame import run_place as run_frame_place
 from jifem.io.layout_file import resolve_layout
 from jifem.placement import registry
@@ -303,6 +303,7 @@ def _check_fail_safe(args, m: int) -> None:
         raise ValueError(f"--fail-safe with --criterion {args.criterion}: the gap needs a square "
                          "sensor map, which the loss of any grating leaves singular; use "
                          "cond, sigma_min, logdet or robust with more gratings (--sensors)")
+    tilted_fail_safe(args)
 
 
 def _robust_setup(args, m: int):

@@ -36,11 +36,13 @@ from jifem.inverse.patterns import PatternBasis, jacobian_map
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.perturbation import Perturbation
 
-__all__ = ["ALPHA", "ResidualCheck", "null_basis", "chi2_sf", "reading_variances",
+__all__ = ["ALPHA", "TESTS", "ResidualCheck", "null_basis", "chi2_sf", "reading_variances",
            "residual_check"]
 
 #: Default false-alarm rate per sample of :func:`residual_check`.
 ALPHA = 0.05
+#: What flags a sample in :func:`residual_check`: the largest w-statistic or the omnibus chi2.
+TESTS = ("w", "chi2")
 
 
 class ResidualCheck(NamedTuple):
@@ -104,8 +106,8 @@ def reading_variances(pb: PatternBasis, P: ArrayLike, eps: ArrayLike, widths: Ar
 
 
 def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float = ALPHA,
-                   missing: ArrayLike | None = None, temperature_sigma: float = 0.0
-                   ) -> ResidualCheck:
+                   missing: ArrayLike | None = None, temperature_sigma: float = 0.0,
+                   test: str = "w") -> ResidualCheck:
     """The residual test of samples that share one pattern of missing gratings.
 
     Args:
@@ -115,15 +117,22 @@ def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float 
       alpha: false-alarm rate per sample, in (0, 1).
       missing: (n_sites,) bool, the pattern's gratings not read (default none).
       temperature_sigma: the common apparent strain T, mm/mm.
+      test: what flags a sample: ``"w"`` (default) the largest |w_j| over every tested grating,
+        each N(0, 1) without a fault, p = min(1, n_tested 2 P(N(0, 1) > max |w|)) (Bonferroni;
+        the most powerful against one faulty grating), or ``"chi2"`` the omnibus statistic of
+        each section, p = P(chi2_k > stat), flagged below alpha / (sections tested) (against
+        any pattern of errors). Both are computed; ``p_min`` and ``fault`` follow ``test``.
 
     Returns:
       :class:`ResidualCheck`.
 
     Raises:
-      ValueError: alpha outside (0, 1).
+      ValueError: alpha outside (0, 1), an unknown test.
     """
     if not 0.0 < alpha < 1.0:
         raise ValueError(f"the false-alarm rate alpha must lie in (0, 1), got {alpha}")
+    if test not in TESTS:
+        raise ValueError(f"unknown residual test {test!r}; choose from {TESTS}")
     eps, v = np.asarray(eps, float), np.asarray(v, float)
     n, n_sites = eps.shape
     missing = np.zeros(n_sites, bool) if missing is None else np.asarray(missing, bool)
@@ -160,7 +169,15 @@ def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float 
     p_min = np.full(n, np.nan)
     suspect = np.full(n, -1)
     fault = np.zeros(n, bool)
-    if n_tested:
+    if n_tested and test == "w":
+        aw = np.where(np.isnan(w), -1.0, np.abs(w))
+        suspect = np.argmax(aw, axis=1)
+        top = aw[np.arange(n), suspect]
+        n_w = int(np.sum(np.isfinite(w[0]))) if n else 0
+        p_one = np.asarray(jsp.erfc(jnp.asarray(top / np.sqrt(2.0))))  # 2 P(N(0,1) > |w|)
+        p_min = np.minimum(1.0, n_w * p_one)
+        fault = p_min < alpha
+    elif n_tested:
         pm = np.where(np.isnan(p), np.inf, p)
         worst = np.argmin(pm, axis=1)
         p_min = pm[np.arange(n), worst]
