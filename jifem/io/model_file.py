@@ -51,6 +51,7 @@ class MonitorModel(NamedTuple):
         extras when the file has none: the forward frame is the inverse one, cut into elements).
       loads: tuple of :class:`~jifem.io.model_forward.LoadCase` (``[[loads]]``).
       checks_off: the checks of :mod:`jifem.io.checks` the file silences (``[checks] off``).
+      drop: names of gratings not read (``[strains] drop``; docs/faults.md).
     """
 
     frame: Frame
@@ -72,6 +73,7 @@ class MonitorModel(NamedTuple):
     forward: ForwardSpec | None = None
     loads: tuple = ()
     checks_off: frozenset = frozenset()
+    drop: tuple = ()
 
 
 def _bad(msg: str):
@@ -404,6 +406,16 @@ def parse_model(d: dict) -> MonitorModel:
                    f"and from the grating names, got reference = {reference!r}, index_columns = "
                    f"{idx}")
 
+    drop = st.get("drop", [])
+    drop = [drop] if isinstance(drop, str) else drop
+    if not isinstance(drop, list):
+        raise _bad(f"[strains] drop must be a string or an array of strings, got {drop!r}")
+    drop = [_string(c, "[strains]", "drop") for c in drop]
+    unknown = [c for c in drop if c not in names]
+    if unknown:
+        raise _bad(f"[strains] drop = {unknown} names no grating{_suggest(unknown[0], names)} "
+                   f"(the gratings are {names})")
+
     pts = _entries(d, "points")
     points, pnames = [], []
     for i, p in enumerate(pts):
@@ -425,7 +437,7 @@ def parse_model(d: dict) -> MonitorModel:
                         point_names=tuple(pnames), unit=unit,
                         wavelength0=None if not any(given) else np.asarray(wl0),
                         reference=reference, reference0=reference0, index_columns=tuple(idx),
-                        checks_off=off)
+                        checks_off=off, drop=tuple(dict.fromkeys(drop)))
 
 
 def _count(v, where: str, key: str) -> int:
