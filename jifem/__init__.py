@@ -5,37 +5,46 @@ the data types every layer passes around (frames, materials, sections, grating s
 constructors are re-exported here; everything else is reached through its module or subpackage
 (``jifem.sensors.strain_row``, ``jifem.section_fits.sensor_matrix``, ``jifem.forward.solve``,
 ``jifem.inverse.build_operator``, ``jifem.io.load_model``, ``jifem.paper.LAYOUTS``,
-``jifem.uncertainty.perturbation``, ...), which are all imported here too. The command line
+``jifem.uncertainty.perturbation``, ...), each imported on its first use (``jifem._lazy``: importing
+``jifem`` or one light module of it imports no JAX, so the command line answers ``--help`` at
+once). The command line
 (:mod:`jifem.cli`) and the paper report (:mod:`jifem.report`) sit above the library and are not.
 float64 is never switched on at import: call :func:`jifem.config.enable_x64` first.
 """
 
 __version__ = "0.1.0"
 
-from jifem import conditioning as conditioning
-from jifem import config as config
-from jifem import distributed as distributed
-from jifem import eig as eig
-from jifem import forward as forward
-from jifem import frame as frame
-from jifem import inverse as inverse
-from jifem import io as io
-from jifem import materials as materials
-from jifem import optim as optim
-from jifem import paper as paper
-from jifem import placement as placement
-from jifem import section_fits as section_fits
-from jifem import sections as sections
-from jifem import sensors as sensors
-from jifem import studies as studies
-from jifem import uncertainty as uncertainty
-from jifem.frame import Frame as Frame
-from jifem.frame import make_frame as make_frame
-from jifem.materials import Material as Material
-from jifem.materials import isotropic as isotropic
-from jifem.sections import CrossSection as CrossSection
-from jifem.sections import solid_circle as solid_circle
-from jifem.sections import tube as tube
-from jifem.sensors import Sites as Sites
-from jifem.sensors import make_sites as make_sites
-from jifem.sensors import sites_from_degrees as sites_from_degrees
+from jifem._lazy import lazy_exports as _lazy_exports
+
+#: Every public name and where it lives; imported on first use (jifem._lazy).
+_EXPORTS = {
+    "conditioning": "jifem.conditioning",
+    "config": "jifem.config",
+    "distributed": "jifem.distributed",
+    "eig": "jifem.eig",
+    "forward": "jifem.forward",
+    "frame": "jifem.frame",
+    "inverse": "jifem.inverse",
+    "io": "jifem.io",
+    "materials": "jifem.materials",
+    "optim": "jifem.optim",
+    "paper": "jifem.paper",
+    "placement": "jifem.placement",
+    "section_fits": "jifem.section_fits",
+    "sections": "jifem.sections",
+    "sensors": "jifem.sensors",
+    "studies": "jifem.studies",
+    "uncertainty": "jifem.uncertainty",
+    "Frame": "jifem.frame:Frame",
+    "make_frame": "jifem.frame:make_frame",
+    "Material": "jifem.materials:Material",
+    "isotropic": "jifem.materials:isotropic",
+    "CrossSection": "jifem.sections:CrossSection",
+    "solid_circle": "jifem.sections:solid_circle",
+    "tube": "jifem.sections:tube",
+    "Sites": "jifem.sensors:Sites",
+    "make_sites": "jifem.sensors:make_sites",
+    "sites_from_degrees": "jifem.sensors:sites_from_degrees",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS)

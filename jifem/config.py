@@ -1,10 +1,12 @@
-"""Dtype policy. jifem never flips global JAX flags at import; entry points call these."""
+"""Dtype policy. jifem never flips global JAX flags at import; entry points call these.
+
+JAX is imported by the functions that set its flags, not by this module: the command line
+imports it before parsing its arguments.
+"""
 
 from __future__ import annotations
 
 import warnings
-
-import jax
 
 __all__ = ["Float32Warning", "enable_x64", "x64_enabled", "warn_if_x32", "CACHE_DIR_ENV",
            "NO_CACHE_ENV", "compilation_cache_dir", "enable_compilation_cache"]
@@ -20,11 +22,15 @@ def enable_x64(enabled: bool = True) -> None:
     The inverse fits and the eigenvalue gaps are ill-conditioned (condition numbers of 1e3-1e8 are
     normal here), so float32 gives wrong gaps in about 1 % of layouts; use float64 for numerics.
     """
+    import jax  # noqa: PLC0415
+
     jax.config.update("jax_enable_x64", bool(enabled))
 
 
 def x64_enabled() -> bool:
     """Whether float64 is on."""
+    import jax  # noqa: PLC0415
+
     return bool(jax.config.read("jax_enable_x64"))
 
 
@@ -86,6 +92,8 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     path = compilation_cache_dir() if path is None else path
     if path is None:
         return None
+    import jax  # noqa: PLC0415
+
     jax.config.update("jax_compilation_cache_dir", path)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)

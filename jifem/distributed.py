@@ -32,13 +32,12 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jifem.names import DEFAULT_TIMEOUT
 
 __all__ = ["DEFAULT_TIMEOUT", "EXIT_STATUS", "DistributedError", "Runtime", "runtime",
            "detected_cluster", "initialize", "deadline", "Block", "block", "is_split",
            "take_block", "any_process", "gather_blocks"]
 
-#: Seconds a process waits for the coordinator or a peer before it gives up (CLI ``--timeout``).
-DEFAULT_TIMEOUT = 300.0
 #: Exit status of a process that gave up waiting on its peers.
 EXIT_STATUS = 1
 #: Seconds the runtime's own initialization timeout exceeds ours (it aborts without a message).

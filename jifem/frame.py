@@ -20,12 +20,12 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.materials import Material
 from jifem.sections import CrossSection
+from jifem.names import DOF_NAMES
 
 __all__ = ["DOF_NAMES", "Frame", "SUPPORTS", "default_orientation", "check_topology",
            "make_frame", "line_frame", "span_boundaries", "member_axes", "member_properties",
            "transformation", "member_dofs", "free_dofs"]
 
-DOF_NAMES = ("u", "v", "w", "theta_x", "theta_y", "theta_z")
 
 
 @jax.tree_util.register_dataclass

@@ -23,13 +23,12 @@ from jifem._typing import Array, ArrayLike
 from jifem.materials import Material
 from jifem.sections import CrossSection
 from jifem.sensors import Sites, strain_row
+from jifem.names import FORMS
 
 __all__ = ["FORMS", "check_form", "shear_ratios", "basis", "sensor_matrix", "sites_matrix",
            "column_scales", "FitOperator", "cond_limit", "fit_operator", "section_strain_map",
            "FitResult", "fit_parameters", "solve_parameters", "section_strains"]
 
-#: Number of parameters of each form.
-FORMS = {"end": 6, "distributed": 8}
 
 
 def check_form(form: str) -> int:

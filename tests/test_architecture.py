@@ -21,7 +21,7 @@ ROOT = pathlib.Path(jifem.__file__).parent
 #: io's strain CSV (``jifem sense --uncertainty``) uses uncertainty's measured std, and its layout
 #: files the paper's layouts; placement reads model files and layouts through io.
 LAYERS = (
-    ("base", lambda m: m in {"jifem._typing", "jifem.config"}),
+    ("base", lambda m: m in {"jifem._typing", "jifem._lazy", "jifem.config", "jifem.names"}),
     ("eig", lambda m: m.split(".")[1] == "eig"),
     ("core", lambda m: m.count(".") == 1 and m.split(".")[1] not in
      {"report", "plotting", "__main__", "cli"}
@@ -165,11 +165,9 @@ def test_top_level_re_exports_modules_and_the_core_data_types_only():
     import types
 
     core_types = {"jifem.frame", "jifem.materials", "jifem.sections", "jifem.sensors"}
-    # The names jifem/__init__.py binds (vars(jifem) would also hold every submodule imported
-    # since, e.g. jifem.cli once a test ran the command line).
-    tree = ast.parse(MODULES["jifem"].read_text())
-    names = [a.asname or a.name for node in tree.body if isinstance(node, ast.ImportFrom)
-             for a in node.names]
+    # The names jifem/__init__.py exports (imported on first use, jifem._lazy; vars(jifem) would
+    # also hold every submodule imported since, e.g. jifem.cli once a test ran the command line).
+    names = list(jifem.__all__)
     assert names, "jifem/__init__.py re-exports nothing?"
     for name in names:
         value = getattr(jifem, name)
@@ -189,7 +187,8 @@ def test_subpackages_export_only_their_own_names():
     for pkg in ("forward", "inverse", "eig", "optim", "paper", "uncertainty", "io", "placement",
                 "studies"):
         mod = getattr(jifem, pkg)
-        for name, value in vars(mod).items():
+        exported = {n: getattr(mod, n) for n in getattr(mod, "__all__", ())}  # lazy ones too
+        for name, value in {**vars(mod), **exported}.items():
             if name.startswith("_") or isinstance(value, types.ModuleType) or isinstance(
                     value, (int, float, str, tuple, dict, types.MappingProxyType)):
                 continue

@@ -6,10 +6,6 @@ import json
 import sys
 import time
 
-import numpy as np
-
-from jifem.io.jsonable import to_jsonable
-
 
 def json_units(**fields) -> dict:
     """The ``"units"`` object of a ``--json`` output: the library's lengths in mm and angles in rad
@@ -22,6 +18,8 @@ def json_units(**fields) -> dict:
 def print_json(obj, units: dict | None = None) -> None:
     """Print one JSON object on stdout, with ``units`` (from :func:`json_units`) as its
     ``"units"`` field."""
+    from jifem.io.jsonable import to_jsonable  # noqa: PLC0415 (imports JAX)
+
     if units is not None:
         obj = {**obj, "units": units}
     json.dump(to_jsonable(obj), sys.stdout)
@@ -30,6 +28,8 @@ def print_json(obj, units: dict | None = None) -> None:
 
 def format_table(header, rows, floatfmt="{:.4g}") -> str:
     """A plain aligned text table."""
+    import numpy as np  # noqa: PLC0415
+
     cells = [[str(h) for h in header]]
     for r in rows:
         cells.append([floatfmt.format(c) if isinstance(c, (float, np.floating)) else str(c) for c in r])
@@ -83,7 +83,7 @@ def progress_printer(total: int, t0: float, main: bool = True, what: str = "best
     if not main:
         return None
     tty = sys.stderr.isatty()
-    last = [-np.inf]
+    last = [-float("inf")]
 
     def show(done: int, best: float) -> None:
         now = time.perf_counter()

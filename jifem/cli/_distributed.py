@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import sys
 
-from jifem import distributed
+from typing import TYPE_CHECKING
+
+from jifem.names import DEFAULT_TIMEOUT
+
+if TYPE_CHECKING:
+    from jifem import distributed
 
 
 def add_flags(parser) -> None:
@@ -22,9 +27,9 @@ def add_flags(parser) -> None:
                    help="number of cooperating processes")
     g.add_argument("--process-id", metavar="I", type=int, default=None,
                    help="this process's index, 0..N-1 (0 prints the results)")
-    g.add_argument("--timeout", metavar="SECONDS", type=float, default=distributed.DEFAULT_TIMEOUT,
+    g.add_argument("--timeout", metavar="SECONDS", type=float, default=DEFAULT_TIMEOUT,
                    help="give up with an error after waiting this long for the coordinator or "
-                        f"another process (default {distributed.DEFAULT_TIMEOUT:g})")
+                        f"another process (default {DEFAULT_TIMEOUT:g})")
 
 
 def start(args) -> distributed.Runtime:
@@ -33,6 +38,8 @@ def start(args) -> distributed.Runtime:
     Raises:
       jifem.distributed.DistributedError: bad flags, or the coordinator was not reached in time.
     """
+    from jifem import distributed  # noqa: PLC0415 (imports JAX)
+
     rt = distributed.initialize(args.coordinator, args.num_processes, args.process_id,
                                 timeout=args.timeout)
     if rt.num_processes > 1 and rt.is_main:

@@ -7,13 +7,8 @@ from __future__ import annotations
 import sys
 import time
 
-import jax
-
 from jifem.cli._common import beta_bounds_arg, format_table, print_json, progress_printer
-from jifem.io.model_file import load_model
 from jifem.placement import presets
-from jifem.placement.report import place_model
-from jifem.studies.frame import DOFS, frame_robustness
 
 FRAME_SPLITS = presets.FRAME_SPLITS
 
@@ -64,6 +59,12 @@ def _rows_table(rows):
 def run_place(args) -> int:
     """``jifem place --model M.toml --gratings N --criterion robust``
     (:func:`jifem.placement.report.place_model`)."""
+    import jax  # noqa: PLC0415
+
+    from jifem.io.model_file import load_model  # noqa: PLC0415
+    from jifem.placement.report import place_model  # noqa: PLC0415
+    from jifem.studies.frame import DOFS  # noqa: PLC0415
+
     t0 = time.perf_counter()
     if args.criterion not in ("robust", "robust_ratio"):
         raise ValueError(f"--model searches the robust criterion (the worst RMSD ratio to "
@@ -120,6 +121,9 @@ def run_place(args) -> int:
 
 def run_robustness(args) -> int:
     """``jifem robustness --model M.toml --layout FILE|C3|C4``."""
+    from jifem.io.model_file import load_model  # noqa: PLC0415
+    from jifem.studies.frame import DOFS, frame_robustness  # noqa: PLC0415
+
     model = load_model(args.model)
     out = frame_robustness(model, args.layout, draws=args.draws, seed=args.seed,
                            forms=args.forms)

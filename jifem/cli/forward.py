@@ -12,8 +12,7 @@ from __future__ import annotations
 
 from jifem import paper
 from jifem.cli._common import format_table, json_units, print_json
-from jifem.frame import DOF_NAMES
-from jifem.studies.cantilever import forward_case
+from jifem.names import DOF_NAMES
 
 
 def register(subparsers) -> None:
@@ -35,6 +34,8 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from jifem.studies.cantilever import forward_case  # noqa: PLC0415
+
     if args.elements < 1:
         raise ValueError(f"--elements must be >= 1, got {args.elements}")
     out = forward_case(args.case, args.elements, args.layout, args.shear_model)

@@ -7,9 +7,6 @@ import json
 import sys
 import time
 
-from jifem.report import write_report
-from jifem.studies.suite import paper_config, run_studies
-
 
 def register(sub) -> None:
     p = sub.add_parser("paper", help="run every study and write a report beside the paper's values",
@@ -25,6 +22,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from jifem.report import write_report  # noqa: PLC0415
+    from jifem.studies.suite import paper_config, run_studies  # noqa: PLC0415
+
     t0 = time.perf_counter()
     studies = run_studies(paper_config(quick=args.quick, seed=args.seed), workers=args.workers)
     path = write_report(studies, args.out, figures=not args.no_figures)

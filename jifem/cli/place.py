@@ -32,26 +32,14 @@ from __future__ import annotations
 import sys
 import time
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
 from jifem import paper
 from jifem.cli import _distributed
 from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
                                print_json, progress_printer)
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_place as run_frame_place
-from jifem.io.layout_file import resolve_layout
-from jifem.placement import registry
 from jifem.placement import presets
-from jifem.placement.criteria import robust_model
-from jifem.placement.problem import tube_problem
-from jifem.placement.report import tube_entries
-from jifem.placement.search import PlacementResult, place, place_robust, summary
-from jifem.placement.space import tilt_choices, tube_space
-from jifem.section_fits import FORMS
-from jifem.uncertainty.statistics import QUANTILE
+from jifem.names import FORMS, QUANTILE
 
 #: Defaults (jifem.placement.presets): the gap's, the tube's robust search's, with --beta free.
 DEFAULTS = presets.GAP
@@ -160,6 +148,16 @@ def _setting(args, what: str, robust: bool, minimum: int) -> int:
 
 
 def run(args) -> int:
+    import jax  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
+    from jifem.placement import registry  # noqa: PLC0415
+    from jifem.placement.criteria import robust_model  # noqa: PLC0415
+    from jifem.placement.problem import tube_problem  # noqa: PLC0415
+    from jifem.placement.report import tube_entries  # noqa: PLC0415
+    from jifem.placement.search import PlacementResult, place, place_robust, summary  # noqa: PLC0415
+    from jifem.placement.space import tilt_choices, tube_space  # noqa: PLC0415
+
     if args.model is not None:
         return run_frame_place(args)
     t0 = time.perf_counter()
@@ -287,6 +285,8 @@ def run(args) -> int:
 
 def _robust_setup(args, m: int):
     """(criterion name, baseline sites or None, robust_model keywords) of the robust flags."""
+    from jifem.io.layout_file import resolve_layout  # noqa: PLC0415
+
     try:
         dofs = tuple(DOF_INDEX[d.strip()] for d in args.dofs.split(",") if d.strip())
     except KeyError as e:

@@ -8,10 +8,7 @@ from __future__ import annotations
 
 from jifem import paper
 from jifem.cli._common import format_table, json_units, print_json
-from jifem.frame import DOF_NAMES
-from jifem.inverse import SOLVES
-from jifem.studies.cantilever import reconstruct_tip
-from jifem.uncertainty.measured import UNCERTAINTIES
+from jifem.names import DOF_NAMES, SOLVES, UNCERTAINTIES
 
 
 def register(sub) -> None:
@@ -33,6 +30,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from jifem.studies.cantilever import reconstruct_tip  # noqa: PLC0415
+
     uncertainty = None if args.uncertainty == "none" else args.uncertainty
     res = reconstruct_tip(args.case, args.layout, solve=args.solve, shear_model=args.shear_model,
                           uncertainty=uncertainty)

@@ -15,10 +15,7 @@ from jifem.cli import _distributed
 from jifem.cli._common import format_table, json_units, print_json
 from jifem.cli._frame import add_model_arguments
 from jifem.cli._frame import run_robustness as run_frame_robustness
-from jifem.config import x64_enabled
-from jifem.frame import DOF_NAMES
-from jifem.section_fits import FORMS
-from jifem.studies import cantilever as study
+from jifem.names import DOF_NAMES, FORMS
 
 
 def register(sub) -> None:
@@ -50,6 +47,9 @@ def _fmt(v, spec="{:.4g}"):
 
 
 def run(args) -> int:
+    from jifem.config import x64_enabled  # noqa: PLC0415
+    from jifem.studies import cantilever as study  # noqa: PLC0415
+
     if args.model is not None:
         return run_frame_robustness(args)
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints

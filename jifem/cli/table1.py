@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from jifem import conditioning, paper
 from jifem.cli._common import format_table, json_units, print_json
-from jifem.placement import registry
-from jifem.studies.table1 import table1
+from jifem import paper
+from jifem.names import EIG_METHODS
 
 
 def register(sub) -> None:
@@ -13,7 +12,7 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument("--json", action="store_true",
                    help='print one JSON object keyed C1..C4, and "units"')
-    p.add_argument("--eig", choices=conditioning.EIG_METHODS, default=None,
+    p.add_argument("--eig", choices=EIG_METHODS, default=None,
                    help="eigenvalue back end (default: the library default)")
     p.set_defaults(func=run)
 
@@ -22,6 +21,8 @@ def table1_units() -> dict:
     """The "units" of ``jifem table1 --json``: A is built in mm (docs/reference.md section 4), so
     the gap, its eigenvalues and cond(A) carry the paper's mm-based scale; the column-scaled
     criteria are pure numbers (the units of :data:`jifem.placement.CRITERIA`)."""
+    from jifem.placement import registry  # noqa: PLC0415
+
     gap = registry.get("gap").unit
     return json_units(gap=gap, paper_gap=gap, eigenvalues=gap, cond="- (of A in mm)",
                       cond_scaled=registry.get("cond").unit,
@@ -29,6 +30,8 @@ def table1_units() -> dict:
 
 
 def run(args) -> int:
+    from jifem.studies.table1 import table1  # noqa: PLC0415
+
     res = table1(args.eig)
     if args.json:
         print_json(res, units=table1_units())

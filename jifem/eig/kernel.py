@@ -18,11 +18,10 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.eig.eigvec import eigvecs
 from jifem.eig.qr import eig_soa
+from jifem.names import EIG_METHODS as METHODS
 
 __all__ = ["METHODS", "eigvals", "eigvals_lapack"]
 
-#: Back ends: "kernel" (the plain-jnp QR kernel of this package) or "lapack" (jnp.linalg.eigvals).
-METHODS = ("kernel", "lapack")
 
 
 def _budget(m: int, max_sweeps: int | None) -> tuple[int, int, int]:

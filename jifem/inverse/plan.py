@@ -25,13 +25,12 @@ from jifem.inverse.elements import (BUILD_COMPILER_OPTIONS, DEFAULT_STATIONS, MI
 from jifem.inverse.sequential import sequential_blocks, sequential_order
 from jifem.section_fits import check_form, cond_limit
 from jifem.sensors import Sites
+from jifem.names import SOLVES
 
 __all__ = ["SOLVES", "SOURCES", "DEFAULT_ELEMENT", "default_element", "InversePlan", "per_member",
            "make_plan", "station_plan", "check_solve", "output_points", "InverseOperator",
            "check_operator", "is_traced", "at_top_level"]
 
-#: How the nodal dof are solved.
-SOLVES = ("global", "sequential")
 #: Section-strain sources per member: the two grating fits, or six (or more) gratings per station.
 SOURCES = ("end", "distributed", "stations")
 #: Element of each grating fit (the element whose strain span is the fit's).

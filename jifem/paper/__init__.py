@@ -6,38 +6,45 @@ paper's tables); every public name of it is re-exported here (``paper.LENGTH``, 
 meshes and inverse frames; :mod:`jifem.paper.reference` the cantilever's forward reference.
 """
 
-from jifem.paper.constants import GRAVITY as GRAVITY
-from jifem.paper.constants import K2 as K2
-from jifem.paper.constants import LAYOUTS as LAYOUTS
-from jifem.paper.constants import LAYOUT_FORM as LAYOUT_FORM
-from jifem.paper.constants import LAYOUT_ORDER as LAYOUT_ORDER
-from jifem.paper.constants import LENGTH as LENGTH
-from jifem.paper.constants import LOAD_CASES as LOAD_CASES
-from jifem.paper.constants import LOAD_CASE_NAMES as LOAD_CASE_NAMES
-from jifem.paper.constants import N_ELEMENTS as N_ELEMENTS
-from jifem.paper.constants import PAPER_GAP as PAPER_GAP
-from jifem.paper.constants import PAPER_IFEM as PAPER_IFEM
-from jifem.paper.constants import PAPER_TIP as PAPER_TIP
-from jifem.paper.constants import PAPER_WORST as PAPER_WORST
-from jifem.paper.constants import PERTURBATION as PERTURBATION
-from jifem.paper.constants import POISSON as POISSON
-from jifem.paper.constants import RADIUS as RADIUS
-from jifem.paper.constants import SHEAR_MODULUS as SHEAR_MODULUS
-from jifem.paper.constants import THICKNESS as THICKNESS
-from jifem.paper.constants import WING as WING
-from jifem.paper.constants import WING_DISTRIBUTED_KG as WING_DISTRIBUTED_KG
-from jifem.paper.constants import WING_TIP_KG as WING_TIP_KG
-from jifem.paper.constants import YOUNG as YOUNG
-from jifem.paper.constants import layout_sites as layout_sites
-from jifem.paper.constants import material as material
-from jifem.paper.constants import section as section
-from jifem.paper.reference import CantileverReference as CantileverReference
-from jifem.paper.reference import cantilever_reference as cantilever_reference
-from jifem.paper.structures import Wing as Wing
-from jifem.paper.structures import WingInverse as WingInverse
-from jifem.paper.structures import cantilever_inverse_frame as cantilever_inverse_frame
-from jifem.paper.structures import cantilever_loads as cantilever_loads
-from jifem.paper.structures import paper_cantilever as paper_cantilever
-from jifem.paper.structures import wing_frame as wing_frame
-from jifem.paper.structures import wing_inverse_frame as wing_inverse_frame
-from jifem.paper.structures import wing_loads as wing_loads
+from jifem._lazy import lazy_exports as _lazy_exports
+
+#: Every public name and where it lives; imported on first use (jifem._lazy).
+_EXPORTS = {
+    "GRAVITY": "jifem.paper.constants:GRAVITY",
+    "K2": "jifem.paper.constants:K2",
+    "LAYOUTS": "jifem.paper.constants:LAYOUTS",
+    "LAYOUT_FORM": "jifem.paper.constants:LAYOUT_FORM",
+    "LAYOUT_ORDER": "jifem.paper.constants:LAYOUT_ORDER",
+    "LENGTH": "jifem.paper.constants:LENGTH",
+    "LOAD_CASES": "jifem.paper.constants:LOAD_CASES",
+    "LOAD_CASE_NAMES": "jifem.paper.constants:LOAD_CASE_NAMES",
+    "N_ELEMENTS": "jifem.paper.constants:N_ELEMENTS",
+    "PAPER_GAP": "jifem.paper.constants:PAPER_GAP",
+    "PAPER_IFEM": "jifem.paper.constants:PAPER_IFEM",
+    "PAPER_TIP": "jifem.paper.constants:PAPER_TIP",
+    "PAPER_WORST": "jifem.paper.constants:PAPER_WORST",
+    "PERTURBATION": "jifem.paper.constants:PERTURBATION",
+    "POISSON": "jifem.paper.constants:POISSON",
+    "RADIUS": "jifem.paper.constants:RADIUS",
+    "SHEAR_MODULUS": "jifem.paper.constants:SHEAR_MODULUS",
+    "THICKNESS": "jifem.paper.constants:THICKNESS",
+    "WING": "jifem.paper.constants:WING",
+    "WING_DISTRIBUTED_KG": "jifem.paper.constants:WING_DISTRIBUTED_KG",
+    "WING_TIP_KG": "jifem.paper.constants:WING_TIP_KG",
+    "YOUNG": "jifem.paper.constants:YOUNG",
+    "layout_sites": "jifem.paper.constants:layout_sites",
+    "material": "jifem.paper.constants:material",
+    "section": "jifem.paper.constants:section",
+    "CantileverReference": "jifem.paper.reference:CantileverReference",
+    "cantilever_reference": "jifem.paper.reference:cantilever_reference",
+    "Wing": "jifem.paper.structures:Wing",
+    "WingInverse": "jifem.paper.structures:WingInverse",
+    "cantilever_inverse_frame": "jifem.paper.structures:cantilever_inverse_frame",
+    "cantilever_loads": "jifem.paper.structures:cantilever_loads",
+    "paper_cantilever": "jifem.paper.structures:paper_cantilever",
+    "wing_frame": "jifem.paper.structures:wing_frame",
+    "wing_inverse_frame": "jifem.paper.structures:wing_inverse_frame",
+    "wing_loads": "jifem.paper.structures:wing_loads",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS)

@@ -7,13 +7,14 @@ Lengths mm, forces N, moduli MPa. Layout rows are printed as (x/L, theta_deg, be
 from __future__ import annotations
 
 import types
+from typing import TYPE_CHECKING
 
-import numpy as np
+from jifem.names import DOF_NAMES
 
-from jifem.frame import DOF_NAMES
-from jifem.materials import Material, isotropic
-from jifem.sections import CrossSection, tube
-from jifem.sensors import Sites, sites_from_degrees
+if TYPE_CHECKING:  # the constructors import JAX: imported where they are called
+    from jifem.materials import Material
+    from jifem.sections import CrossSection
+    from jifem.sensors import Sites
 
 __all__ = ["LENGTH", "RADIUS", "THICKNESS", "YOUNG", "POISSON", "SHEAR_MODULUS", "K2",
            "N_ELEMENTS", "material", "section", "LAYOUTS", "LAYOUT_ORDER", "LAYOUT_FORM",
@@ -34,11 +35,15 @@ N_ELEMENTS = 200  # the paper's ANSYS reference mesh
 
 def material() -> Material:
     """Aluminium alloy of the paper: E = 75 GPa, nu = 0.3, G = E / 2.6."""
+    from jifem.materials import isotropic  # noqa: PLC0415
+
     return isotropic(YOUNG, POISSON, SHEAR_MODULUS)
 
 
 def section() -> CrossSection:
     """Tube R = 13 mm, t = 1.5 mm, k^2 = 0.531."""
+    from jifem.sections import tube  # noqa: PLC0415
+
     return tube(RADIUS, THICKNESS, K2)
 
 
@@ -72,6 +77,8 @@ def layout_sites(name: str, length: float = LENGTH) -> Sites:
     """
     if name not in LAYOUTS:
         raise ValueError(f"unknown layout {name!r}; choose from {sorted(LAYOUTS)}")
+    from jifem.sensors import sites_from_degrees  # noqa: PLC0415
+
     return sites_from_degrees(LAYOUTS[name], length)
 
 

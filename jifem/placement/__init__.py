@@ -12,24 +12,31 @@ criteria, one staged search (the paper's tube is a frame of one member).
   two pipelines built from them; :mod:`~jifem.placement.baselines`: the layouts to beat.
 """
 
-from jifem.placement.criteria import RobustModel as RobustModel
-from jifem.placement.criteria import robust_model as robust_model
-from jifem.placement.problem import PlacementProblem as PlacementProblem
-from jifem.placement.problem import frame_problem as frame_problem
-from jifem.placement.problem import model_problem as model_problem
-from jifem.placement.problem import tube_problem as tube_problem
-from jifem.placement.registry import CRITERIA as CRITERIA
-from jifem.placement.registry import Criterion as Criterion
-from jifem.placement.registry import Problem as Problem
-from jifem.placement.registry import check_sensor_count as check_sensor_count
-from jifem.placement.registry import evaluate_all as evaluate_all
-from jifem.placement.registry import make_problem as make_problem
-from jifem.placement.registry import problem_of as problem_of
-from jifem.placement.search import PlacementResult as PlacementResult
-from jifem.placement.search import RobustPlacement as RobustPlacement
-from jifem.placement.search import place as place
-from jifem.placement.search import place_robust as place_robust
-from jifem.placement.space import LayoutSpace as LayoutSpace
-from jifem.placement.space import bounds as bounds
-from jifem.placement.space import decode as decode
-from jifem.placement.space import layout_spaces as layout_spaces
+from jifem._lazy import lazy_exports as _lazy_exports
+
+#: Every public name and where it lives; imported on first use (jifem._lazy).
+_EXPORTS = {
+    "RobustModel": "jifem.placement.criteria:RobustModel",
+    "robust_model": "jifem.placement.criteria:robust_model",
+    "PlacementProblem": "jifem.placement.problem:PlacementProblem",
+    "frame_problem": "jifem.placement.problem:frame_problem",
+    "model_problem": "jifem.placement.problem:model_problem",
+    "tube_problem": "jifem.placement.problem:tube_problem",
+    "CRITERIA": "jifem.placement.registry:CRITERIA",
+    "Criterion": "jifem.placement.registry:Criterion",
+    "Problem": "jifem.placement.registry:Problem",
+    "check_sensor_count": "jifem.placement.registry:check_sensor_count",
+    "evaluate_all": "jifem.placement.registry:evaluate_all",
+    "make_problem": "jifem.placement.registry:make_problem",
+    "problem_of": "jifem.placement.registry:problem_of",
+    "PlacementResult": "jifem.placement.search:PlacementResult",
+    "RobustPlacement": "jifem.placement.search:RobustPlacement",
+    "place": "jifem.placement.search:place",
+    "place_robust": "jifem.placement.search:place_robust",
+    "LayoutSpace": "jifem.placement.space:LayoutSpace",
+    "bounds": "jifem.placement.space:bounds",
+    "decode": "jifem.placement.space:decode",
+    "layout_spaces": "jifem.placement.space:layout_spaces",
+}
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS)

@@ -48,12 +48,11 @@ from jifem.sensors import Sites, strain_row
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.sampling import MonteCarloSetup
+from jifem.names import UNCERTAINTIES
 
 __all__ = ["UNCERTAINTIES", "check_uncertainty", "strain_jacobian_map", "output_std",
            "measured_std", "setup_std"]
 
-#: What the standard deviation covers: misplacement and noise, or the strain noise alone.
-UNCERTAINTIES = ("full", "noise")
 
 
 def check_uncertainty(uncertainty: str) -> str:

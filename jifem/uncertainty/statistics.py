@@ -25,14 +25,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from jifem._typing import Array, ArrayLike
+from jifem.names import QUANTILE
 
 __all__ = ["QUANTILE", "SOFT_MAX_TAU", "STATISTICS", "MIN_EXCESS_KURTOSIS", "MAX_SKEWNESS",
            "BISECTION_STEPS", "over_draws", "rmsd", "rmsd_over_moments",
            "abs_quantile", "folded_mean", "soft_max", "DrawSummary", "summarize_draws"]
 
-#: Quantile of the error over the draws: reported besides the mean (Tables 5-7) and the robust
-#: placement criterion's default statistic.
-QUANTILE = 0.95
 #: Temperature of the soft maximum over entries (ratios, unit-free).
 SOFT_MAX_TAU = 0.01
 #: Statistics over the perturbations: a quantile, the mean, or the worst of the draws.
