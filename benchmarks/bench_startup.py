@@ -7,14 +7,15 @@ Each command is run as a fresh process (``subprocess``), ``--repeats`` times:
 - ``warm``: the same cache folder after one priming run (the persistent compilation cache and
   the exported search programs, jifem/placement/programs.py, are filled).
 
-Rows (JSON lines): ``command``, ``state`` ("cold"/"warm"), ``wall_s`` (median wall-clock of the
-whole process), ``seconds`` (median of the command's own ``--json`` ``seconds``, from its start
+Rows (JSON lines): ``case`` (the command), ``impl`` ("cold"/"warm"), ``median_s`` (median
+wall-clock of the whole process), ``ratio`` (cold wall / warm wall), ``seconds`` (median of the command's own ``--json`` ``seconds``, from its start
 in ``run``: the computation plus tracing and compilation; None where the command does not print
 it), ``compile_s`` (median ``compile_seconds``: tracing, lowering and compiling or loading from
-the cache, during the search), ``startup_s`` = wall_s - seconds (interpreter, imports, parser,
-exit) and ``startup_share`` = (startup_s + compile_s) / wall_s: the share of the command that is
-not computing. ``import_s``: ``python -c "import jifem.cli"`` (median), and ``jax_imported``:
-whether ``jifem.cli``'s import pulls in jax.
+the cache, during the search), ``startup_s`` = median_s - seconds (interpreter, imports, parser,
+exit) and ``startup_share`` = (startup_s + compile_s) / median_s: the share of the command that is
+not computing. The ``import`` row: ``python -c "import jifem.cli"`` (median), and
+``jax_imported``: whether that import pulls in jax. Written to
+``benchmarks/results/startup_<size>.jsonl`` (not at tiny, unless ``--out``).
 
     nice -n 10 python benchmarks/bench_startup.py --size small
 """
@@ -44,7 +45,7 @@ COMMANDS = {
 TINY = {"place-gap-6": ["--swarms", "4", "--iterations", "5", "--epigraph-steps", "4"],
         "place-robust": ["--swarms", "1", "--particles", "8", "--iterations", "5",
                          "--rounds", "1", "--refine-steps", "2", "--draws", "200"]}
-SIZES = {"tiny": dict(repeats=1, commands=("help", "bad-argument", "place-gap-6")),
+SIZES = {"tiny": dict(repeats=1, commands=("help", "bad-argument")),
          "small": dict(repeats=3, commands=tuple(COMMANDS)),
          "full": dict(repeats=5, commands=tuple(COMMANDS))}
 
@@ -107,19 +108,23 @@ def main(argv=None) -> int:
     cfg = SIZES[a.size]
     repeats = a.repeats or cfg["repeats"]
     names = a.commands.split(",") if a.commands else cfg["commands"]
-    rows = [import_time(repeats)]
-    print(json.dumps(rows[-1]), flush=True)
+    out = a.out or (None if a.size == "tiny" else os.path.join(
+        os.path.dirname(os.path.abspath(__file__)), "results", f"startup_{a.size}.jsonl"))
+    C.setup_jax()
+    rep = C.Reporter("startup", a.size, out)
+    r = import_time(repeats)
+    rep.emit(impl="import", case="import jifem.cli", median_s=r["import_s"], compile_s=0.0,
+             ratio=1.0, jax_imported=r["jax_imported"], walls=r["walls"])
     for name in names:
         args = COMMANDS[name] + (TINY.get(name, []) if a.size == "tiny" else [])
+        cold = None
         for state in ("cold", "warm"):
-            rows.append(time_command(name, args, repeats, state))
-            print(json.dumps(rows[-1]), flush=True)
-    out = a.out or (os.path.join(os.environ["OUT"], "startup.jsonl") if os.environ.get("OUT")
-                    else os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
-                                      f"startup_{a.size}.jsonl"))
-    with open(out, "a") as f:
-        for r in rows:
-            f.write(json.dumps(r) + "\n")
+            r = time_command(name, args, repeats, state)
+            wall = r.pop("wall_s")
+            cold = wall if state == "cold" else cold
+            rep.emit(impl=state, case=name, median_s=wall, compile_s=r.pop("compile_s") or 0.0,
+                     ratio=cold / wall, **{k: v for k, v in r.items()
+                                           if k not in ("bench", "command", "state")})
     return 0
 
 

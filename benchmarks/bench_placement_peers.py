@@ -1,0 +1,548 @@
+"""jifem's placement searches against the optimisers and placement tools a user would pick instead,
+at equal wall-clock budgets (issue 26).
+
+Problems (``--problems``):
+
+- ``tube-c3-rule``, ``tube-c3-free``: the paper's tube, end form, 6 gratings, minimise the robust
+  ratio (the worst entry, load cases A-C x tip v, w, of the p95 error over misplacement and noise
+  divided by C3's same entry); the one-45-degree rule, or free angles in [0, 90] deg;
+- ``tube-c4-rule``, ``tube-c4-free``: the same in the distributed form, 8 gratings, against C4;
+- ``gap-6``, ``gap-8``: maximise the paper's eigenvalue gap (eq. 24), end form 6 gratings and
+  distributed form 8, one grating at 45 deg, the tilted row a search variable.
+
+(The wing's 24 gratings is not wired in yet: its layout spaces are per member assignment.)
+
+The objective every peer gets is one plain numpy callable ``cost(U) -> (n,)`` of points U (n, d)
+of the unit box (minimised; the gap negated): the robust problems the Monte-Carlo worst ratio on
+``--peer-draws`` fixed draws (C3/C4 on the same draws), +1e3 where a layout cannot be solved or
+breaks the spacing; the gap the jitted gap with the tilted row as the last coordinate (as in
+bench_time_to_quality). It is compiled before a peer's clock starts. jifem runs as whole
+commands (``jifem place ... --json``, a subprocess, the persistent cache warm from a priming run
+of the same sizes): its ``seconds`` is the command's wall clock, start-up included.
+
+Peers: ``scipy-de`` (differential_evolution, vectorised, popsize 20, deferred updating, no
+polish), ``scipy-da`` (dual_annealing), ``cma`` (CMA-ES with restarts, doubled population),
+``evosax-cma`` (evosax's CMA_ES, jitted ask/eval/tell on the jax objective), ``pyswarms``
+(GlobalBestPSO, the paper's 50 particles, w 0.7298, c1 = c2 = 1.49618), ``pysensors-qr``
+(PySensors SSPOR, QR pivoting on the candidate rows of the sensor-to-parameter map A, identity
+basis) and ``greedy-dopt`` (greedy D-optimal: each step adds the candidate row that most raises
+log det(A_S^T A_S / sigma^2 + eps I), the Fisher information of the readings under one noise
+std sigma per reading; the columns of A scaled to unit norm). The two greedy tools pick from a candidate grid (x: 25 stations in the bounds; theta:
+24 angles; beta: 0 and 45 deg, or 0..90 deg in 15-deg steps for free angles) under the rule
+(exactly one 45-degree row), once: the same layout at every budget.
+
+Budgets (``--budgets``, s): the iterative peers run once per seed for the largest budget and the
+best point found by each budget is that budget's layout (they are anytime: a smaller budget
+would have stopped there). jifem: a ladder of search sizes (``JIFEM_SIZES``); at each budget the
+best run whose command fits in it. Every final layout is judged on the same fresh draws
+(``--judge-draws``, a key no search saw; ``criteria.worst_ratio`` of a Monte-Carlo robust model,
+the baseline on the same draws), the gap exactly.
+
+One JSON object a line per (problem, tool, budget, seed) in
+``benchmarks/results/placement_peers_<size>.jsonl`` (not at tiny, unless ``--out``) with exactly the keys ``problem``, ``tool``,
+``budget_s``, ``seconds`` (time the tool had used when it found that layout; jifem: the
+command's wall clock), ``value`` (judged) and ``better`` ("max"/"min"); the same lines with
+``seed`` and ``layout`` (rows x/L, theta deg, beta deg) in ``..._layouts.jsonl``. ``--figures``: value against seconds, one line per tool, per problem.
+
+Needs the peers (``pip install -e ".[bench]"``, in a venv of its own). Example (reduced ladder):
+
+    nice -n 10 python benchmarks/bench_placement_peers.py --budgets 5,15,60 --seeds 0 \\
+        --problems tube-c3-rule,gap-6
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _common as C  # noqa: E402
+
+PROBLEMS = {
+    "tube-c3-rule": dict(kind="robust", form="end", m=6, baseline="C3", beta="rule"),
+    "tube-c3-free": dict(kind="robust", form="end", m=6, baseline="C3", beta="free"),
+    "tube-c4-rule": dict(kind="robust", form="distributed", m=8, baseline="C4", beta="rule"),
+    "tube-c4-free": dict(kind="robust", form="distributed", m=8, baseline="C4", beta="free"),
+    "gap-6": dict(kind="gap", form="end", m=6),
+    "gap-8": dict(kind="gap", form="distributed", m=8),
+}
+TOOLS = ("jifem", "scipy-de", "scipy-da", "cma", "evosax-cma", "pyswarms", "pysensors-qr",
+         "greedy-dopt")
+#: jifem's ladder of search sizes (flags of ``jifem place``), smallest first.
+JIFEM_SIZES = {
+    "robust": (["--swarms", "1", "--particles", "16", "--iterations", "20", "--rounds", "1",
+                "--refine-steps", "20", "--candidates", "2", "--draws", "1000"],
+               ["--swarms", "2", "--particles", "24", "--iterations", "40", "--rounds", "2",
+                "--refine-steps", "40", "--candidates", "4", "--draws", "2000"],
+               []),
+    "gap": (["--swarms", "16", "--epigraph-steps", "40"], ["--swarms", "64"], []),
+}
+SIZES = {"tiny": dict(budgets=(2.0,), seeds=(0,), problems=("gap-6",),
+                      tools=("scipy-de", "greedy-dopt"), peer_draws=200, judge_draws=500),
+         "small": dict(budgets=(5.0, 15.0, 60.0, 240.0), seeds=(0,), problems=tuple(PROBLEMS),
+                       tools=TOOLS, peer_draws=1000, judge_draws=4000),
+         "full": dict(budgets=(5.0, 15.0, 60.0, 240.0), seeds=(0, 1, 2), problems=tuple(PROBLEMS),
+                      tools=TOOLS, peer_draws=1000, judge_draws=4000)}
+BAD = 1e3  # the cost of an unusable layout (finite: CMA-ES and annealing need numbers)
+
+
+class OutOfTime(Exception):
+    """Raised by the objective once the largest budget is spent: every peer stops there."""
+
+
+class Problem:
+    """One problem: the unit-box objective (numpy and jax), decoding, judging."""
+
+    def __init__(self, name: str, peer_draws: int, judge_draws: int):
+        import jax  # noqa: PLC0415
+        import jax.numpy as jnp  # noqa: PLC0415
+
+        from jifem import paper  # noqa: PLC0415
+        from jifem.placement import criteria as rc  # noqa: PLC0415
+        from jifem.placement import registry  # noqa: PLC0415
+        from jifem.placement import space as sp  # noqa: PLC0415
+        from jifem.placement.problem import tube_problem  # noqa: PLC0415
+
+        self.name, self.cfg = name, PROBLEMS[name]
+        cfg, self.jnp, self.jax = self.cfg, jnp, jax
+        self.m, self.form = cfg["m"], cfg["form"]
+        self.better = "max" if cfg["kind"] == "gap" else "min"
+        free = cfg.get("beta") == "free"
+        self.space = sp.tube_space(self.m, self.form, free_beta=free)
+        self.sp, self.rc, self.length = sp, rc, paper.LENGTH
+        if cfg["kind"] == "gap":
+            pb = registry.make_problem(self.form)
+            crit = registry.get("gap")
+            self.value_fn = lambda s: crit.value(s, pb)  # noqa: E731
+            obj = sp.make_slot_objective(self.value_fn, self.space, "max")
+            lo, hi = sp.slot_bounds(self.space)
+            cost = obj
+        else:
+            self.tube = tube_problem(self.form)
+            self.baseline = paper.layout_sites(cfg["baseline"])
+            fm = rc.robust_model(self.tube, self.space.site_member(), jax.random.key(7),
+                                 estimator="montecarlo", n_draws=peer_draws,
+                                 baseline=self.baseline, dofs=(1, 2))
+            space = self.space
+
+            def cost(z):
+                v = rc.worst_ratio(sp.decode(z, space), fm)
+                return jnp.where(jnp.isfinite(v) & sp.feasible(z, space), v, BAD)
+
+            lo, hi = sp.bounds(self.space)
+        self.lo, self.hi = np.asarray(lo), np.asarray(hi)
+        self.dim = self.lo.size
+        lo_j, hi_j = jnp.asarray(lo), jnp.asarray(hi)
+        self.cost_jax = jax.jit(jax.vmap(lambda u: cost(lo_j + jnp.clip(u, 0, 1) * (hi_j - lo_j))))
+        self.cost_jax(jnp.full((3, self.dim), 0.5)).block_until_ready()  # compiled before the clock
+        if cfg["kind"] == "robust":  # fresh draws no search saw, the baseline on the same draws
+            fj = rc.robust_model(self.tube, self.space.site_member(), jax.random.key(20261221),
+                                 estimator="montecarlo", n_draws=judge_draws,
+                                 baseline=self.baseline, dofs=(1, 2))
+            ratio = jax.jit(rc.worst_ratio)
+            self.judge_fn = lambda s: ratio(s, fj)  # noqa: E731
+        else:
+            self.judge_fn = jax.jit(self.value_fn)
+
+    # --- decoding and judging -------------------------------------------------------------
+    def sites_of_u(self, u):
+        z = self.lo + np.clip(u, 0, 1) * (self.hi - self.lo)
+        if self.cfg["kind"] == "gap":
+            return self.sp.decode(z[:-1], self.space, int(self.sp.slot_of(z, self.space)))
+        return self.sp.decode(z, self.space)
+
+    def judge(self, sites) -> float:
+        """The gap, or the worst ratio of the p95 tip error (v, w; cases A-C) to the baseline's
+        on the fresh draws (what ``jifem place`` reports as robust_ratio, one jitted program)."""
+        return float(self.judge_fn(sites))
+
+    def rows(self, sites) -> list:
+        s = self.jax.tree_util.tree_map(np.asarray, sites)
+        return [[float(x / self.length), float(np.degrees(t)), float(np.degrees(b))]
+                for x, t, b in zip(s.x, s.theta, s.beta)]
+
+
+class Clock:
+    """The numpy objective a peer calls: counts, keeps the best point and, for each budget, the
+    best point among the evaluations finished within it; raises OutOfTime past the largest."""
+
+    def __init__(self, pb: Problem, budgets):
+        self.pb, self.budgets = pb, sorted(budgets)
+        self.restart()
+
+    def restart(self):
+        """Start the clock (again): after a peer's own compilation, before its first step."""
+        self.t0 = time.perf_counter()
+        self.best_c, self.best_u, self.best_t = math.inf, None, 0.0
+        self.snap = {}  # budget -> (seconds, u)
+        self.evaluations = 0
+
+    def _close(self, now: float):
+        for b in self.budgets:
+            if now > b and b not in self.snap:
+                self.snap[b] = (self.best_t, self.best_u)
+        if now > self.budgets[-1]:
+            raise OutOfTime
+
+    def batch(self, U) -> np.ndarray:
+        self._close(time.perf_counter() - self.t0)
+        U = np.atleast_2d(np.asarray(U, float))
+        c = np.asarray(self.pb.cost_jax(self.pb.jnp.asarray(U)))
+        c = np.where(np.isfinite(c), c, BAD)
+        self.evaluations += U.shape[0]
+        now = time.perf_counter() - self.t0
+        self._close(now)  # budgets that ran out during this batch keep the earlier best
+        i = int(np.argmin(c))
+        if c[i] < self.best_c:
+            self.best_c, self.best_u, self.best_t = float(c[i]), U[i].copy(), now
+        return c
+
+    def one(self, u) -> float:
+        return float(self.batch(np.asarray(u)[None])[0])
+
+    def finish(self):
+        for b in self.budgets:
+            self.snap.setdefault(b, (self.best_t, self.best_u))
+        return self.snap
+
+
+# --- the iterative peers: each runs until OutOfTime -----------------------------------------
+def run_scipy_de(clk: Clock, seed: int):
+    from scipy.optimize import differential_evolution  # noqa: PLC0415
+
+    while True:  # restarts with new seeds until the time is spent
+        differential_evolution(lambda U: clk.batch(U.T), [(0.0, 1.0)] * clk.pb.dim,
+                               vectorized=True, updating="deferred", popsize=20, maxiter=100000,
+                               tol=1e-12, polish=False, seed=seed)
+        seed += 1000
+
+
+def run_scipy_da(clk: Clock, seed: int):
+    from scipy.optimize import dual_annealing  # noqa: PLC0415
+
+    while True:
+        dual_annealing(clk.one, [(0.0, 1.0)] * clk.pb.dim, maxiter=100000, seed=seed)
+        seed += 1000
+
+
+def run_cma(clk: Clock, seed: int):
+    import cma  # noqa: PLC0415
+
+    pop, rng = None, np.random.default_rng(seed)
+    while True:  # IPOP: restart with a doubled population
+        opts = {"bounds": [0.0, 1.0], "seed": int(rng.integers(1, 2**31)), "verbose": -9,
+                "maxfevals": 10**9}
+        if pop is not None:
+            opts["popsize"] = pop
+        es = cma.CMAEvolutionStrategy(rng.uniform(0.2, 0.8, clk.pb.dim), 0.3, opts)
+        while not es.stop():
+            X = es.ask()
+            es.tell(X, list(clk.batch(np.asarray(X))))
+        pop = 2 * es.popsize
+
+
+def run_evosax(clk: Clock, seed: int):
+    import jax  # noqa: PLC0415
+    import jax.numpy as jnp  # noqa: PLC0415
+    from evosax.algorithms import CMA_ES  # noqa: PLC0415
+
+    pb, dim = clk.pb, clk.pb.dim
+    pop = 4 + int(3 * np.log(dim))
+    key = jax.random.key(seed)
+    while True:
+        es = CMA_ES(population_size=pop, solution=jnp.zeros(dim))
+        params = es.default_params
+        if hasattr(params, "std_init"):
+            params = params.replace(std_init=0.3)
+
+        @jax.jit
+        def step(k, state, es=es, params=params):
+            k1, k2 = jax.random.split(k)
+            x, state = es.ask(k1, state, params)
+            f = pb.cost_jax(x)
+            f = jnp.where(jnp.isfinite(f), f, BAD)
+            state, _ = es.tell(k2, x, f, state, params)
+            return state, x, f
+
+        key, k0 = jax.random.split(key)
+        state = es.init(k0, jax.random.uniform(k0, (dim,), minval=0.2, maxval=0.8), params)
+        if clk.best_u is None and not clk.snap:  # its compilation is not timed (nor the objective's)
+            jax.block_until_ready(step(k0, state))
+            clk.restart()
+        last, stall = math.inf, 0
+        while stall < 200:
+            key, k = jax.random.split(key)
+            state, x, f = step(k, state)
+            c = clk.batch(np.asarray(x))  # the Clock records the population's best (re-evaluated)
+            stall = 0 if c.min() < last - 1e-9 else stall + 1
+            last = min(last, float(c.min()))
+        pop *= 2
+
+
+def run_pyswarms(clk: Clock, seed: int):
+    import logging  # noqa: PLC0415
+
+    import pyswarms as ps  # noqa: PLC0415
+
+    logging.getLogger("pyswarms").setLevel(logging.ERROR)
+    np.random.seed(seed)
+    n = clk.pb.dim
+    opt = ps.single.GlobalBestPSO(n_particles=50, dimensions=n,
+                                  options={"c1": 1.49618, "c2": 1.49618, "w": 0.7298},
+                                  bounds=(np.zeros(n), np.ones(n)), velocity_clamp=(-0.25, 0.25),
+                                  bh_strategy="nearest", vh_strategy="zero")
+    while True:
+        opt.optimize(clk.batch, iters=20, verbose=False)
+
+
+ITERATIVE = {"scipy-de": run_scipy_de, "scipy-da": run_scipy_da, "cma": run_cma,
+             "evosax-cma": run_evosax, "pyswarms": run_pyswarms}
+
+
+# --- the greedy pickers on a candidate grid -------------------------------------------------
+def candidates(pb: Problem):
+    """(x mm, theta rad, beta rad) of the candidate rows, and whether each is tilted."""
+    L = pb.length
+    x = np.linspace(0.2 * L, 0.8 * L, 25)
+    th = np.linspace(-np.pi, np.pi, 24, endpoint=False)
+    free = pb.cfg.get("beta") == "free"
+    betas = np.radians(np.arange(0, 91, 15)) if free else np.radians([0.0, 45.0])
+    X, T, B = (a.ravel() for a in np.meshgrid(x, th, betas, indexing="ij"))
+    return X, T, B, np.isclose(B, np.pi / 4)
+
+
+def sensor_rows(pb: Problem, X, T, B) -> np.ndarray:
+    """The candidates' rows of the sensor-to-parameter map A, columns scaled to unit norm
+    (built once per problem, before a greedy tool's clock starts, as the objective is)."""
+    key = (X.size, pb.cfg.get("beta"), pb.form)
+    if key in _ROWS:
+        return _ROWS[key]
+    from jifem import paper  # noqa: PLC0415
+    from jifem.section_fits import column_scales, shear_ratios, sensor_matrix  # noqa: PLC0415
+
+    sec, mat = paper.section(), paper.material()
+    m_y, m_z = shear_ratios(sec, mat)
+    A = np.asarray(sensor_matrix(X, T, B, pb.form, radius=sec.R, nu=mat.nu, m_y=m_y, m_z=m_z))
+    _ROWS[key] = A * np.asarray(column_scales(A))
+    return _ROWS[key]
+
+
+_ROWS: dict = {}
+
+
+def _pick_with_rule(order, tilted, pb: Problem) -> np.ndarray:
+    """The first rows of a ranking that satisfy the rule: one tilted, m - 1 axial (free angles:
+    the first m rows)."""
+    if pb.cfg.get("beta") == "free":
+        return np.asarray(order[:pb.m])
+    t = [i for i in order if tilted[i]][:1]
+    a = [i for i in order if not tilted[i]][:pb.m - 1]
+    return np.asarray(t + a)
+
+
+def pick_pysensors(pb: Problem, seed: int) -> np.ndarray:
+    import pysensors as pys  # noqa: PLC0415
+
+    X, T, B, tilted = candidates(pb)
+    A = sensor_rows(pb, X, T, B)  # (n_cand, p)
+    model = pys.SSPOR(basis=pys.basis.Identity(n_basis_modes=A.shape[1]), n_sensors=pb.m)
+    model.fit(A.T, seed=seed)  # samples = the p parameter directions, features = candidates
+    order = list(np.asarray(model.get_all_sensors()))
+    sel = _pick_with_rule(order, tilted, pb)
+    return np.stack([X[sel], T[sel], B[sel]])
+
+
+def pick_dopt(pb: Problem, seed: int) -> np.ndarray:
+    X, T, B, tilted = candidates(pb)
+    A = sensor_rows(pb, X, T, B)
+    sigma = 1.0  # one noise std for every reading: the greedy order does not depend on it
+    p = A.shape[1]
+    free = pb.cfg.get("beta") == "free"
+    quota = {True: 1, False: pb.m - 1}
+    chosen, F = [], 1e-9 * np.eye(p)
+    for _ in range(pb.m):
+        Finv = np.linalg.inv(F)
+        gain = np.log1p(np.einsum("ij,jk,ik->i", A, Finv, A) / sigma**2)  # det lemma
+        gain[chosen] = -np.inf
+        if not free:
+            for flag in (True, False):
+                if sum(tilted[c] == flag for c in chosen) >= quota[flag]:
+                    gain[tilted == flag] = -np.inf
+        i = int(np.argmax(gain))
+        chosen.append(i)
+        F = F + np.outer(A[i], A[i]) / sigma**2
+    sel = np.asarray(chosen)
+    return np.stack([X[sel], T[sel], B[sel]])
+
+
+GREEDY = {"pysensors-qr": pick_pysensors, "greedy-dopt": pick_dopt}
+
+
+def sites_of_rows(pb: Problem, xtb: np.ndarray):
+    from jifem.sensors import make_sites  # noqa: PLC0415
+
+    order = np.lexsort((xtb[1], xtb[0]))
+    x, t, b = (np.asarray(v)[order] for v in xtb)
+    return make_sites(x, t, b)
+
+
+# --- jifem as whole commands ----------------------------------------------------------------
+def jifem_runs(pb: Problem, seed: int, cache: str, n_sizes: int) -> list[tuple[float, object]]:
+    """(wall seconds, sites) of ``jifem place`` at each size of the ladder (cache warm)."""
+    from jifem.sensors import sites_from_degrees  # noqa: PLC0415
+
+    cfg = pb.cfg
+    base = ["place", "--form", cfg["form"], "--sensors", str(cfg["m"]), "--report-draws", "0",
+            "--json", "--seed", str(seed)]
+    if cfg["kind"] == "gap":
+        base += ["--criterion", "gap"]
+    else:
+        base += ["--criterion", "robust", "--baseline", cfg["baseline"], "--beta", cfg["beta"]]
+    env = dict(os.environ, JIFEM_CACHE_DIR=cache)
+    env["PYTHONPATH"] = C._ROOT + os.pathsep + env.get("PYTHONPATH", "")
+    out = []
+    for extra in JIFEM_SIZES[cfg["kind"]][:n_sizes]:
+        cmd = [sys.executable, "-m", "jifem", *base, *extra]
+        subprocess.run([*cmd, "--seed", str(seed + 100)], env=env, capture_output=True,
+                       check=True)  # primes the cache for these sizes (another seed: last wins)
+        t = time.perf_counter()
+        r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t
+        rows = np.asarray(json.loads(r.stdout)["layout"], float)
+        out.append((wall, sites_from_degrees([tuple(row) for row in rows], pb.length)))
+        print(f"  jifem {' '.join(extra) or '(defaults)'}: {wall:.1f} s", flush=True)
+    return out
+
+
+def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit, n_sizes=3):
+    pb = Problem(name, peer_draws, judge_draws)
+    for seed in seeds:
+        for tool in tools:
+            print(f"{name} {tool} seed {seed}", flush=True)
+            if tool == "jifem":
+                with tempfile.TemporaryDirectory(prefix="jifem-peers-") as cache:
+                    runs = jifem_runs(pb, seed, cache, n_sizes)
+                judged = [(w, s, pb.judge(s)) for w, s in runs]
+                for b in budgets:
+                    fit = [r for r in judged if r[0] <= b]
+                    if not fit:
+                        emit(pb, tool, b, None, None, None, seed)
+                        continue
+                    sign = 1 if pb.better == "max" else -1
+                    w, s, v = max(fit, key=lambda r: sign * r[2])
+                    emit(pb, tool, b, w, v, s, seed)
+            elif tool in GREEDY:
+                sensor_rows(pb, *candidates(pb)[:3])  # the candidate map, untimed
+                t = time.perf_counter()
+                s = sites_of_rows(pb, GREEDY[tool](pb, seed))
+                sec = time.perf_counter() - t
+                v = pb.judge(s)
+                for b in budgets:
+                    emit(pb, tool, b, sec, v, s, seed, candidates(pb)[0].size)
+            else:
+                clk = Clock(pb, budgets)
+                try:
+                    ITERATIVE[tool](clk, seed)
+                except OutOfTime:
+                    pass
+                for b, (sec, u) in sorted(clk.finish().items()):
+                    if u is None:
+                        emit(pb, tool, b, None, None, None, seed)
+                        continue
+                    s = pb.sites_of_u(u)
+                    emit(pb, tool, b, sec, pb.judge(s), s, seed, clk.evaluations)
+
+
+def figures(rows, folder):
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    os.makedirs(folder, exist_ok=True)
+    for problem in sorted({r["problem"] for r in rows}):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        sub = [r for r in rows if r["problem"] == problem and r["value"] is not None]
+        for tool in TOOLS:
+            pts = sorted((r["seconds"] if r["tool"] != "jifem" else r["seconds"], r["value"],
+                          r["budget_s"]) for r in sub if r["tool"] == tool)
+            if not pts:
+                continue
+            best = {}
+            for s, v, b in pts:  # the value at each budget (median over seeds: here the first)
+                best.setdefault(b, (max(s, 1e-2), v))
+            xs, ys = zip(*[best[b] for b in sorted(best)])
+            ax.plot(xs, ys, marker="o", label=tool, lw=2.5 if tool == "jifem" else 1.2)
+        ax.set_xscale("log")
+        ax.set_xlabel("seconds (when the layout was found; jifem: whole command)")
+        ax.set_ylabel(("robust ratio (fresh draws), lower is better" if "tube" in problem
+                       else "gap, higher is better"))
+        ax.set_title(problem)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(folder, f"placement_peers_{problem}.png"), dpi=110)
+        plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = C.parser(__doc__.split("\n\n")[0])
+    p.add_argument("--budgets", default=None, help="wall-clock budgets, s, comma-separated")
+    p.add_argument("--problems", default=None, help=f"comma-separated from {','.join(PROBLEMS)}")
+    p.add_argument("--tools", default=None, help=f"comma-separated from {','.join(TOOLS)}")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds")
+    p.add_argument("--peer-draws", type=int, default=None)
+    p.add_argument("--judge-draws", type=int, default=None)
+    p.add_argument("--jifem-sizes", type=int, default=3,
+                   help="how many sizes of jifem's ladder to run, smallest first (default all 3)")
+    a = p.parse_args(argv)
+    cfg = SIZES[a.size]
+    budgets = ([float(b) for b in a.budgets.split(",")] if a.budgets else list(cfg["budgets"]))
+    problems = a.problems.split(",") if a.problems else cfg["problems"]
+    tools = a.tools.split(",") if a.tools else cfg["tools"]
+    seeds = [int(s) for s in a.seeds.split(",")] if a.seeds else cfg["seeds"]
+    for name in problems:
+        if name not in PROBLEMS:
+            p.error(f"--problems: unknown problem {name!r}; choose from {sorted(PROBLEMS)}")
+    for t in tools:
+        if t not in TOOLS:
+            p.error(f"--tools: unknown tool {t!r}; choose from {list(TOOLS)}")
+    C.setup_jax()
+    out = a.out or (None if a.size == "tiny" else os.path.join(
+        os.path.dirname(os.path.abspath(__file__)), "results", f"placement_peers_{a.size}.jsonl"))
+    rep = C.Reporter("placement_peers", a.size)  # stdout: the benchmarks' common fields
+    rows = []
+
+    def emit(pb, tool, budget, seconds, value, sites, seed, evaluations=None):
+        row = dict(problem=pb.name, tool=tool, budget_s=budget, seconds=seconds, value=value,
+                   better=pb.better)
+        rows.append(row)
+        rate = (None if not evaluations or not seconds else evaluations / seconds)
+        rep.emit(impl=tool, case=f"{pb.name} at {budget:g} s", median_s=seconds, compile_s=0.0,
+                 rate=rate, **{k: row[k] for k in ("problem", "budget_s", "value", "better")},
+                 seed=seed)
+        if out:
+            os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+            with open(out, "a") as f:
+                f.write(json.dumps(row) + "\n")
+            with open(out.replace(".jsonl", "_layouts.jsonl"), "a") as f:
+                f.write(json.dumps(dict(row, seed=seed, layout=None if sites is None
+                                        else pb.rows(sites))) + "\n")
+
+    for name in problems:
+        run_problem(name, tools, budgets, seeds, a.peer_draws or cfg["peer_draws"],
+                    a.judge_draws or cfg["judge_draws"], emit, a.jifem_sizes)
+    if a.figures != "none":
+        figures(rows, a.figures or os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                "figures"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
