@@ -460,35 +460,68 @@ def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit,
                     emit(pb, tool, b, sec, pb.judge(s), s, seed, clk.evaluations)
 
 
+def _median_rows(rows):
+    """{(problem, tool, budget): (seconds, value)}: the median over seeds (value; its seconds)."""
+    groups = {}
+    for r in rows:
+        if r["value"] is not None:
+            groups.setdefault((r["problem"], r["tool"], r["budget_s"]), []).append(r)
+    out = {}
+    for k, rs in groups.items():
+        rs = sorted(rs, key=lambda r: r["value"])
+        mid = rs[len(rs) // 2]
+        out[k] = (mid["seconds"], mid["value"])
+    return out
+
+
 def figures(rows, folder):
+    """Value against seconds, one line per tool, one figure per problem."""
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
     os.makedirs(folder, exist_ok=True)
+    med = _median_rows(rows)
     for problem in sorted({r["problem"] for r in rows}):
-        fig, ax = plt.subplots(figsize=(6, 4))
-        sub = [r for r in rows if r["problem"] == problem and r["value"] is not None]
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
         for tool in TOOLS:
-            pts = sorted((r["seconds"] if r["tool"] != "jifem" else r["seconds"], r["value"],
-                          r["budget_s"]) for r in sub if r["tool"] == tool)
-            if not pts:
-                continue
-            best = {}
-            for s, v, b in pts:  # the value at each budget (median over seeds: here the first)
-                best.setdefault(b, (max(s, 1e-2), v))
-            xs, ys = zip(*[best[b] for b in sorted(best)])
-            ax.plot(xs, ys, marker="o", label=tool, lw=2.5 if tool == "jifem" else 1.2)
+            pts = sorted((max(s, 1e-2), v) for (pr, t, b), (s, v) in med.items()
+                         if pr == problem and t == tool)
+            if pts:
+                xs, ys = zip(*pts)
+                ax.plot(xs, ys, marker="o", label=tool, lw=2.5 if tool == "jifem" else 1.2,
+                        drawstyle="steps-post")
         ax.set_xscale("log")
-        ax.set_xlabel("seconds (when the layout was found; jifem: whole command)")
-        ax.set_ylabel(("robust ratio (fresh draws), lower is better" if "tube" in problem
-                       else "gap, higher is better"))
-        ax.set_title(problem)
+        ax.set_xlabel("seconds to the layout (jifem: the whole command)")
+        ax.set_ylabel("robust ratio on fresh draws (lower is better)" if "tube" in problem
+                      else "gap (higher is better)")
+        ax.set_title(f"{problem}: value against time")
         ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(os.path.join(folder, f"placement_peers_{problem}.png"), dpi=110)
         plt.close(fig)
+
+
+def table(rows) -> str:
+    """Markdown: per problem and budget, each tool's value (median over seeds), and jifem's
+    margin over the best peer (positive: jifem better)."""
+    med = _median_rows(rows)
+    better = {r["problem"]: r["better"] for r in rows}
+    tools = [t for t in TOOLS if any(k[1] == t for k in med)]
+    lines = ["| problem | budget (s) | " + " | ".join(tools) + " | jifem - best peer |",
+             "|---|---|" + "---|" * (len(tools) + 1)]
+    for problem in sorted(better):
+        for b in sorted({k[2] for k in med if k[0] == problem}):
+            vals = {t: med.get((problem, t, b)) for t in tools}
+            cells = ["-" if v is None else f"{v[1]:.4g}" for v in vals.values()]
+            sign = 1 if better[problem] == "max" else -1
+            peers = [v[1] for t, v in vals.items() if t != "jifem" and v is not None]
+            j = vals.get("jifem")
+            margin = ("-" if j is None or not peers
+                      else f"{sign * (j[1] - (max if sign > 0 else min)(peers)):+.4g}")
+            lines.append(f"| {problem} | {b:g} | " + " | ".join(cells) + f" | {margin} |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -499,9 +532,19 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", default=None, help="comma-separated seeds")
     p.add_argument("--peer-draws", type=int, default=None)
     p.add_argument("--judge-draws", type=int, default=None)
+    p.add_argument("--report", default=None, metavar="FILE",
+                   help="no run: the markdown table and the figures of a results file")
     p.add_argument("--jifem-sizes", type=int, default=3,
                    help="how many sizes of jifem's ladder to run, smallest first (default all 3)")
     a = p.parse_args(argv)
+    if a.report:
+        with open(a.report) as f:
+            rows = [json.loads(line) for line in f if line.strip()]
+        print(table(rows))
+        if a.figures != "none":
+            figures(rows, a.figures or os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                    "figures"))
+        return 0
     cfg = SIZES[a.size]
     budgets = ([float(b) for b in a.budgets.split(",")] if a.budgets else list(cfg["budgets"]))
     problems = a.problems.split(",") if a.problems else cfg["problems"]

@@ -104,6 +104,10 @@ def main(argv=None) -> int:
     p = C.parser(__doc__.split("\n\n")[0])
     p.add_argument("--commands", default=None,
                    help=f"comma-separated from {','.join(COMMANDS)} (default by size)")
+    p.add_argument("--searches", choices=("default", "tiny"), default=None,
+                   help="sizes of the place commands: the defaults, or tiny ones (the same "
+                        "programs, small sizes: start-up and compilation dominate); default: "
+                        "tiny at --size tiny, else the defaults")
     a = p.parse_args(argv)
     cfg = SIZES[a.size]
     repeats = a.repeats or cfg["repeats"]
@@ -116,7 +120,8 @@ def main(argv=None) -> int:
     rep.emit(impl="import", case="import jifem.cli", median_s=r["import_s"], compile_s=0.0,
              ratio=1.0, jax_imported=r["jax_imported"], walls=r["walls"])
     for name in names:
-        args = COMMANDS[name] + (TINY.get(name, []) if a.size == "tiny" else [])
+        tiny = (a.searches or ("tiny" if a.size == "tiny" else "default")) == "tiny"
+        args = COMMANDS[name] + (TINY.get(name, []) if tiny else [])
         cold = None
         for state in ("cold", "warm"):
             r = time_command(name, args, repeats, state)

@@ -9,7 +9,8 @@ from __future__ import annotations
 import warnings
 
 __all__ = ["Float32Warning", "enable_x64", "x64_enabled", "warn_if_x32", "CACHE_DIR_ENV",
-           "NO_CACHE_ENV", "compilation_cache_dir", "enable_compilation_cache"]
+           "NO_CACHE_ENV", "compilation_cache_dir", "enable_compilation_cache",
+           "enable_program_store", "program_store_dir"]
 
 
 class Float32Warning(UserWarning):
@@ -98,3 +99,19 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     return path
+
+
+_PROGRAM_STORE: list[str | None] = [None]
+
+
+def enable_program_store(path: str | None) -> str | None:
+    """Store the search's compiled programs under ``path`` (``jifem.optim.stored``; the command
+    line passes ``<compilation cache>/programs``); None switches the store off. Returns ``path``.
+    """
+    _PROGRAM_STORE[0] = path
+    return path
+
+
+def program_store_dir() -> str | None:
+    """The folder of :func:`enable_program_store`, or None (off: the default)."""
+    return _PROGRAM_STORE[0]

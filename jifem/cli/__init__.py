@@ -4,7 +4,8 @@ Each subcommand lives in its own module ``jifem.cli.<name>`` exposing ``register
 which adds its parser and sets ``func`` to a ``run(args) -> int``. float64 and the persistent
 compilation cache (``jifem.config.enable_compilation_cache``: ``$JIFEM_CACHE_DIR``, default
 ``$XDG_CACHE_HOME/jifem`` or ``~/.cache/jifem``; ``JIFEM_CACHE_DIR=off`` or ``JIFEM_NO_CACHE=1``
-switch it off) are switched on here, after the arguments are parsed: the parsers are built from
+switch it off) and the store of the search's compiled programs in its ``programs`` folder
+(``jifem.optim.stored``) are switched on here, after the arguments are parsed: the parsers are built from
 light modules (``jifem.names``, ``jifem.paper.constants``, ``jifem.placement.presets``) and each
 subcommand imports JAX and the library in its ``run``, so ``--help`` and argument errors answer
 without importing JAX.
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from jifem import __version__
@@ -35,11 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0 ok, 2 bad input)."""
     args = build_parser().parse_args(argv)
-    from jifem.config import enable_compilation_cache, enable_x64  # noqa: PLC0415
+    from jifem.config import (enable_compilation_cache, enable_program_store,  # noqa: PLC0415
+                              enable_x64)
     from jifem.distributed import DistributedError  # noqa: PLC0415 (imports JAX)
 
     enable_x64()
-    enable_compilation_cache()
+    cache = enable_compilation_cache()
+    enable_program_store(None if cache is None else os.path.join(cache, "programs"))
     try:
         return int(args.func(args) or 0)
     except (ValueError, FileNotFoundError) as err:

@@ -38,6 +38,7 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.optim.objective import as_objective
+from jifem.optim.stored import stored
 
 __all__ = ["QP_ITERATIONS", "PIVOT_FLOOR", "N_ACTIVE", "INITIAL_STEP", "MaxMinParams",
            "MaxMinState", "NEWTON", "dual_weights", "maxmin_init", "maxmin_step",
@@ -297,9 +298,11 @@ def maxmin_position(state: MaxMinState, lower: ArrayLike, upper: ArrayLike) -> A
     return lower + (upper - lower) * state.u
 
 
-@jax.jit
-def _init_jit(pieces, x0, aux, lower, upper, params):
+def _init_impl(pieces, x0, aux, lower, upper, params):
     return maxmin_init(pieces, x0, aux, lower, upper, params)
+
+
+_init_jit = stored(jax.jit(_init_impl), _init_impl)  # stored across processes (optim.stored)
 
 
 def maxmin_init_jit(pieces: Pieces, x0: ArrayLike, aux, lower: ArrayLike, upper: ArrayLike,
@@ -309,8 +312,7 @@ def maxmin_init_jit(pieces: Pieces, x0: ArrayLike, aux, lower: ArrayLike, upper:
     return _init_jit(as_objective(pieces), x0, aux, lower, upper, params)
 
 
-@functools.partial(jax.jit, static_argnames=("n_steps",))
-def _continue_jit(state, pieces, aux, params, lower, upper, periodic, n_steps):
+def _continue_impl(state, pieces, aux, params, lower, upper, periodic, n_steps):
     stop_at = state.step + n_steps
 
     def cond(st):
@@ -318,6 +320,10 @@ def _continue_jit(state, pieces, aux, params, lower, upper, periodic, n_steps):
 
     return jax.lax.while_loop(
         cond, lambda st: maxmin_step(st, pieces, aux, params, lower, upper, periodic), state)
+
+
+_continue_jit = stored(jax.jit(_continue_impl, static_argnames=("n_steps",)), _continue_impl,
+                       ("n_steps",))
 
 
 def maxmin_continue(state: MaxMinState, pieces: Pieces, aux, params: MaxMinParams,

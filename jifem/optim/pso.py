@@ -48,6 +48,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from jifem import distributed
 from jifem._typing import Array, ArrayLike
 from jifem.optim.objective import as_objective
+from jifem.optim.stored import stored
 
 __all__ = ["N_PARTICLES", "N_ITERATIONS", "PSOParams", "PSOState", "PSOResult", "pso_init",
            "pso_ask", "pso_tell", "pso_step", "pso_scan", "pso_run", "uses_host_eig",
@@ -507,12 +508,21 @@ def _scan_swarms_impl(data, states, objective, lower, upper, params, start, n, i
     return _constrain(states, sharding), _constrain(hist, sharding)
 
 
-_init_swarms = jax.jit(_init_swarms_impl, static_argnames=("n_particles", "impl", "sharding"))
-_scan_swarms = jax.jit(_scan_swarms_impl, static_argnames=("n", "impl", "sharding"))
+_INIT_STATIC = ("n_particles", "impl", "sharding")
+_SCAN_STATIC = ("n", "impl", "sharding")
+_RUN_STATIC = ("n_particles", "n_iterations", "impl", "sharding")
+# Stored across processes when the command line switches the store on (jifem.optim.stored).
+_init_swarms = stored(jax.jit(_init_swarms_impl, static_argnames=_INIT_STATIC), _init_swarms_impl,
+                      _INIT_STATIC)
+_scan_swarms = stored(jax.jit(_scan_swarms_impl, static_argnames=_SCAN_STATIC), _scan_swarms_impl,
+                      _SCAN_STATIC)
 
 
-@functools.partial(jax.jit, static_argnames=("n_particles", "n_iterations", "impl", "sharding"))
-def _run_swarms(data, objective, n_particles, lower, upper, params, n_iterations, impl, sharding):
+def _run_swarms_impl(data, objective, n_particles, lower, upper, params, n_iterations, impl, sharding):
     states = _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding)
     return _scan_swarms_impl(data, states, objective, lower, upper, params,
                              jnp.zeros((), jnp.int32), n_iterations, impl, sharding)
+
+
+_run_swarms = stored(jax.jit(_run_swarms_impl, static_argnames=_RUN_STATIC), _run_swarms_impl,
+                     _RUN_STATIC)

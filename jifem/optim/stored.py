@@ -1,0 +1,208 @@
+"""Compiled programs stored across processes: a second ``jifem place`` loads the search's
+executables instead of tracing, lowering and compiling them again (docs/placement.md).
+
+:func:`stored` wraps a module-level ``jax.jit`` function. While a store folder is set
+(:func:`jifem.config.enable_program_store`, which the command line switches on beside the
+persistent compilation cache), a call looks up its executable by a key of everything the program
+depends on: the function's qualified name, the static arguments, the pytree structure and the
+shape, dtype and weak type of every array argument (functions in it by module, qualified
+name and closure), the jax and jaxlib versions, the backend,
+its devices, float64, ``XLA_FLAGS`` and a hash of jifem's own sources (any edit of the package
+invalidates every stored program). A hit is loaded with
+``jax.experimental.serialize_executable.deserialize_and_load``; a miss is lowered, compiled and
+written (atomically); a file that cannot be read is compiled again and replaced. Calls that
+cannot be keyed safely (a static argument, pytree node or closure value without a stable name,
+a sharding, several processes) and calls with no store set go to the plain jit.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+import os
+import pickle
+import sys
+
+import jax
+
+from jifem import config
+
+__all__ = ["stored", "program_key"]
+
+_LOADED: dict[str, object] = {}  # key -> executable, this process
+_SOURCE_HASH: list[str] = []
+
+
+def _source_hash() -> str:
+    """sha256 of every .py file of the jifem package (computed once per process)."""
+    if not _SOURCE_HASH:
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        h = hashlib.sha256()
+        for folder, dirs, files in sorted(os.walk(root)):
+            dirs.sort()
+            for name in sorted(files):
+                if name.endswith(".py"):
+                    path = os.path.join(folder, name)
+                    h.update(os.path.relpath(path, root).encode())
+                    with open(path, "rb") as f:
+                        h.update(f.read())
+        _SOURCE_HASH.append(h.hexdigest())
+    return _SOURCE_HASH[0]
+
+
+def _environment() -> tuple:
+    import jaxlib  # noqa: PLC0415
+
+    devices = jax.devices()
+    return (jax.__version__, jaxlib.__version__, jax.default_backend(),
+            devices[0].device_kind, len(devices), config.x64_enabled(),
+            os.environ.get("XLA_FLAGS", ""), _source_hash())
+
+
+def _describe(obj, depth: int = 0) -> str | None:
+    """A text naming ``obj`` the same way in every process (functions by module, qualified name,
+    closure and defaults), or None when it has no such name (an arbitrary object)."""
+    if depth > 8:
+        return None
+    if obj is None or isinstance(obj, (bool, int, float, str, bytes)):
+        return repr(obj)
+    if isinstance(obj, type):
+        return f"{obj.__module__}.{obj.__qualname__}"
+    if isinstance(obj, functools.partial):
+        parts = [obj.func, obj.args, tuple(sorted(obj.keywords.items()))]
+        texts = [_describe(x, depth + 1) for x in parts]
+        return None if None in texts else f"partial({','.join(texts)})"
+    if inspect.isfunction(obj):
+        parts = [c.cell_contents for c in (obj.__closure__ or ())] + list(obj.__defaults__ or ())
+        texts = [_describe(x, depth + 1) for x in parts]
+        if None in texts:
+            return None
+        return f"{obj.__module__}.{obj.__qualname__}({','.join(texts)})"
+    if isinstance(obj, (tuple, list)):
+        texts = [_describe(x, depth + 1) for x in obj]
+        name = type(obj).__qualname__
+        return None if None in texts else f"{name}({','.join(texts)})"
+    if isinstance(obj, dict):
+        texts = [_describe(x, depth + 1) for kv in sorted(obj.items(), key=repr) for x in kv]
+        return None if None in texts else f"dict({','.join(texts)})"
+    if callable(obj) and hasattr(obj, "__module__") and hasattr(obj, "__qualname__"):
+        return f"{obj.__module__}.{obj.__qualname__}"  # a builtin (jnp.max, ...)
+    return None
+
+
+def _tree_text(tree) -> str | None:
+    """:func:`_describe` of a pytree structure (node types, their static data, children)."""
+    data = tree.node_data()
+    if data is None:
+        return "*"
+    kind, aux = data
+    texts = [_describe(kind), _describe(aux)] + [_tree_text(c) for c in tree.children()]
+    return None if None in texts else f"{texts[0]}[{texts[1]}]({','.join(texts[2:])})"
+
+
+def program_key(name: str, statics: dict, dynamic: dict) -> str | None:
+    """The store key of one call (hex), or None when it cannot be keyed safely.
+
+    Args:
+      name: the function's qualified name.
+      statics: static argument name -> value (each must have a stable name: :func:`_describe`).
+      dynamic: the other arguments by name (a pytree: structure with its functions named by
+        module, qualified name and closure; shapes, dtypes, weak types).
+    """
+    leaves, tree = jax.tree_util.tree_flatten(dynamic)
+    parts = [_describe(statics), _tree_text(tree)]
+    if None in parts:
+        return None
+    avals = tuple(str(jax.typeof(leaf)) for leaf in leaves)
+    h = hashlib.sha256()
+    for part in (name, *parts, repr(avals), repr(_environment())):
+        h.update(part.encode())
+    return h.hexdigest()
+
+
+_PREPARED: list[bool] = []
+
+
+def _prepare() -> None:
+    """Set up what a loaded CPU executable calls but only lowering would set up: LAPACK's
+    function table (a stored program with an eig custom call segfaults without it)."""
+    if _PREPARED:
+        return
+    if jax.default_backend() == "cpu":
+        import jax.numpy as jnp  # noqa: PLC0415
+
+        jax.jit(jnp.linalg.eigvals).lower(jnp.eye(2))  # initializes jaxlib's LAPACK table
+    _PREPARED.append(True)
+
+
+def _load(path: str, in_tree):
+    from jax.experimental import serialize_executable as se  # noqa: PLC0415
+
+    _prepare()
+
+    with open(path, "rb") as f:
+        payload, out_tree = pickle.load(f)
+    return se.deserialize_and_load(payload, in_tree, out_tree)
+
+
+def _save(path: str, compiled) -> None:
+    """The executable and its output structure (the input structure is the caller's: its
+    functions, e.g. an objective's closure, need not pickle)."""
+    from jax.experimental import serialize_executable as se  # noqa: PLC0415
+
+    payload, _, out_tree = se.serialize(compiled)
+    blob = pickle.dumps((payload, out_tree))
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "wb") as f:
+        f.write(blob)
+    os.replace(tmp, path)
+
+
+def stored(jitted, fun, static_argnames=()):
+    """``jitted`` (``jax.jit(fun, static_argnames=...)``) with its executables stored.
+
+    Args:
+      jitted: the jit-wrapped function (called when nothing is stored).
+      fun: the Python function it wraps (its signature and qualified name).
+      static_argnames: the names ``jitted`` treats as static.
+    """
+    signature = inspect.signature(fun)
+    name = f"{fun.__module__}.{fun.__qualname__}"
+    static = frozenset(static_argnames)
+
+    @functools.wraps(fun)
+    def call(*args, **kwargs):
+        folder = config.program_store_dir()
+        if folder is None:
+            return jitted(*args, **kwargs)
+        bound = signature.bind(*args, **kwargs)
+        statics = {k: v for k, v in bound.arguments.items() if k in static}
+        dynamic = {k: v for k, v in bound.arguments.items() if k not in static}
+        if statics.get("sharding") is not None or jax.process_count() > 1:
+            return jitted(*args, **kwargs)
+        key = program_key(name, statics, dynamic)
+        if key is None:
+            return jitted(*args, **kwargs)
+        exe = _LOADED.get(key)
+        if exe is None:
+            path = os.path.join(folder, f"{fun.__name__.strip('_')}-{key[:40]}.exe")
+            try:
+                in_tree = jax.tree_util.tree_structure(((), dynamic))
+                exe = _load(path, in_tree) if os.path.exists(path) else None
+            except Exception as err:  # noqa: BLE001 (stale or truncated: compile again)
+                print(f"jifem: stored program {path} unreadable ({type(err).__name__}); "
+                      "compiling it again", file=sys.stderr)
+                exe = None
+            if exe is None:
+                exe = jitted.lower(**bound.arguments).compile()
+                try:
+                    os.makedirs(folder, exist_ok=True)
+                    _save(path, exe)
+                except Exception as err:  # noqa: BLE001 (a read-only or full disk: run on)
+                    print(f"jifem: could not store {path} ({type(err).__name__}: {err})",
+                          file=sys.stderr)
+            _LOADED[key] = exe
+        return exe(**dynamic)
+
+    return call

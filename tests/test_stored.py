@@ -1,0 +1,76 @@
+"""Stored compiled programs (jifem.optim.stored): the key names everything a program depends on,
+a loaded program gives the plain jit's answer, and an unreadable file is compiled again."""
+
+from __future__ import annotations
+
+import glob
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jifem import config
+from jifem.optim import pso, stored
+
+
+def _sphere(x, centre):
+    return jnp.sum((x - centre) ** 2)
+
+
+def _shifted(shift):
+    def f(x, centre):
+        return jnp.sum((x - centre - shift) ** 2)
+    return f
+
+
+@pytest.fixture
+def store(tmp_path):
+    config.enable_program_store(str(tmp_path))
+    stored._LOADED.clear()
+    yield str(tmp_path)
+    config.enable_program_store(None)
+    stored._LOADED.clear()
+
+
+def _run():
+    obj = jax.tree_util.Partial(_sphere, jnp.array([0.3, -0.2]))
+    keys = jax.random.split(jax.random.key(3), 2)
+    return pso.pso_run_swarms(keys, obj, -jnp.ones(2), jnp.ones(2), n_particles=5,
+                              n_iterations=4, shard=False)
+
+
+def test_key_names_shapes_statics_and_closures():
+    dyn = {"x": jnp.zeros(3), "f": jax.tree_util.Partial(_sphere, jnp.ones(3))}
+    k = stored.program_key("f", {"n": 2}, dyn)
+    assert k == stored.program_key("f", {"n": 2}, dyn)
+    assert k != stored.program_key("f", {"n": 3}, dyn)
+    assert k != stored.program_key("f", {"n": 2}, {**dyn, "x": jnp.zeros(4)})
+    assert k != stored.program_key("f", {"n": 2}, {**dyn, "x": jnp.zeros(3, jnp.int32)})
+    a = stored.program_key("f", {}, {"f": jax.tree_util.Partial(_shifted(1.0), jnp.ones(3))})
+    b = stored.program_key("f", {}, {"f": jax.tree_util.Partial(_shifted(2.0), jnp.ones(3))})
+    assert a is not None and b is not None and a != b  # same code, other closure value
+    assert stored.program_key("f", {"n": object()}, dyn) is None  # no stable name: not stored
+
+
+def test_stored_program_loads_and_equals_the_plain_jit(store):
+    config.enable_program_store(None)
+    plain = _run()
+    config.enable_program_store(store)
+    first = _run()  # compiled and written
+    files = glob.glob(os.path.join(store, "*.exe"))
+    assert files
+    stored._LOADED.clear()
+    loaded = _run()  # read back from the files
+    for r in (first, loaded):
+        np.testing.assert_array_equal(np.asarray(r.state.global_best_value), np.asarray(plain.state.global_best_value))
+        np.testing.assert_array_equal(np.asarray(r.state.global_best_position),
+                                      np.asarray(plain.state.global_best_position))
+    for f in files:  # truncated files: compiled again, same answer
+        with open(f, "wb") as fh:
+            fh.write(b"not a program")
+    stored._LOADED.clear()
+    again = _run()
+    np.testing.assert_array_equal(np.asarray(again.state.global_best_value),
+                                  np.asarray(plain.state.global_best_value))
