@@ -16,7 +16,8 @@ The objective every peer gets is one plain numpy callable ``cost(U) -> (n,)`` of
 of the unit box (minimised; the gap negated): the robust problems the Monte-Carlo worst ratio on
 ``--peer-draws`` fixed draws (C3/C4 on the same draws), +1e3 where a layout cannot be solved or
 breaks the spacing; the gap the jitted gap with the tilted row as the last coordinate (as in
-bench_time_to_quality). It is compiled before a peer's clock starts. jifem runs as whole
+bench_time_to_quality). It evaluates one point or chunks of 16 (the last padded), both compiled
+before any peer's clock starts, so that no population size compiles on a peer's clock. jifem runs as whole
 commands (``jifem place ... --json``, a subprocess, the persistent cache warm from a priming run
 of the same sizes): its ``seconds`` is the command's wall clock, start-up included.
 
@@ -90,6 +91,7 @@ SIZES = {"tiny": dict(budgets=(2.0,), seeds=(0,), problems=("gap-6",),
                        tools=TOOLS, peer_draws=1000, judge_draws=4000),
          "full": dict(budgets=(5.0, 15.0, 60.0, 240.0), seeds=(0, 1, 2), problems=tuple(PROBLEMS),
                       tools=TOOLS, peer_draws=1000, judge_draws=4000)}
+CHUNK = 16  # points per evaluation of the objective (a population is evaluated in chunks)
 BAD = 1e3  # the cost of an unusable layout (finite: CMA-ES and annealing need numbers)
 
 
@@ -140,8 +142,9 @@ class Problem:
         self.lo, self.hi = np.asarray(lo), np.asarray(hi)
         self.dim = self.lo.size
         lo_j, hi_j = jnp.asarray(lo), jnp.asarray(hi)
-        self.cost_jax = jax.jit(jax.vmap(lambda u: cost(lo_j + jnp.clip(u, 0, 1) * (hi_j - lo_j))))
-        self.cost_jax(jnp.full((3, self.dim), 0.5)).block_until_ready()  # compiled before the clock
+        self._batch = jax.jit(jax.vmap(lambda u: cost(lo_j + jnp.clip(u, 0, 1) * (hi_j - lo_j))))
+        for n in (1, CHUNK):  # the only two shapes ever evaluated: compiled before any clock
+            self._batch(jnp.full((n, self.dim), 0.5)).block_until_ready()
         if cfg["kind"] == "robust":  # fresh draws no search saw, the baseline on the same draws
             fj = rc.robust_model(self.tube, self.space.site_member(), jax.random.key(20261221),
                                  estimator="montecarlo", n_draws=judge_draws,
@@ -150,6 +153,20 @@ class Problem:
             self.judge_fn = lambda s: ratio(s, fj)  # noqa: E731
         else:
             self.judge_fn = jax.jit(self.value_fn)
+
+    def cost_jax(self, U):
+        """Costs of points U (n, dim) of the unit box, jax: one point, or chunks of CHUNK (the
+        last padded), so that no population size compiles a program on a peer's clock."""
+        jnp = self.jnp
+        U = jnp.atleast_2d(jnp.asarray(U))
+        n = U.shape[0]
+        if n == 1:
+            return self._batch(U)
+        pad = (-n) % CHUNK
+        if pad:
+            U = jnp.concatenate([U, jnp.broadcast_to(U[:1], (pad, U.shape[1]))])
+        out = [self._batch(U[i:i + CHUNK]) for i in range(0, U.shape[0], CHUNK)]
+        return jnp.concatenate(out)[:n]
 
     # --- decoding and judging -------------------------------------------------------------
     def sites_of_u(self, u):
