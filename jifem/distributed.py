@@ -34,14 +34,13 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jifem.names import DEFAULT_TIMEOUT
 
 __all__ = ["DEFAULT_TIMEOUT", "EXIT_STATUS", "WAIT_EVERY", "check_port", "DistributedError",
            "Runtime", "runtime",
            "detected_cluster", "initialize", "deadline", "Block", "block", "is_split",
            "take_block", "any_process", "gather_blocks"]
 
-#: Seconds a process waits for the coordinator or a peer before it gives up (CLI ``--timeout``).
-DEFAULT_TIMEOUT = 300.0
 #: Exit status of a process that gave up waiting on its peers.
 EXIT_STATUS = 1
 #: Seconds between the "still waiting" lines of a process waiting on its peers.

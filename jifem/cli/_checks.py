@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from jifem.section_fits import FORMS
+from jifem.names import FORMS
 
 __all__ = ["GRATINGS_PER_PARAMETER", "max_gratings", "refuse_flags", "check_threshold",
            "check_gratings", "check_spacing"]
@@ -64,6 +62,8 @@ def check_spacing(min_spacing: float, n_gratings: int, spans, radii) -> None:
     """
     if not min_spacing > 0:
         return
+    import numpy as np  # noqa: PLC0415  (jifem --help imports no numpy)
+
     spans, radii = np.asarray(spans, float), np.asarray(radii, float)
     if n_gratings <= spans.size:
         return

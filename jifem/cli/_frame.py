@@ -7,16 +7,9 @@ from __future__ import annotations
 import sys
 import time
 
-import jax
-import numpy as np
-
 from jifem.cli._checks import check_gratings, check_spacing, refuse_flags
 from jifem.cli._common import beta_bounds_arg, format_table, print_json, progress_printer
-from jifem.frame import member_axes
-from jifem.io.model_file import load_model
 from jifem.placement import presets
-from jifem.placement.report import place_model
-from jifem.studies.frame import DOFS, frame_robustness
 
 FRAME_SPLITS = presets.FRAME_SPLITS
 
@@ -77,6 +70,14 @@ def tilted_fail_safe(args) -> None:
 def run_place(args) -> int:
     """``jifem place --model M.toml --gratings N --criterion robust``
     (:func:`jifem.placement.report.place_model`)."""
+    import jax  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
+    from jifem.io.model_file import load_model  # noqa: PLC0415
+    from jifem.frame import member_axes  # noqa: PLC0415
+    from jifem.placement.report import place_model  # noqa: PLC0415
+    from jifem.studies.frame import DOFS  # noqa: PLC0415
+
     t0 = time.perf_counter()
     if args.criterion not in ("robust", "robust_ratio"):
         raise ValueError(f"--model searches the robust criterion (the worst RMSD ratio to "
@@ -142,6 +143,9 @@ def run_place(args) -> int:
 
 def run_robustness(args) -> int:
     """``jifem robustness --model M.toml --layout FILE|C3|C4``."""
+    from jifem.io.model_file import load_model  # noqa: PLC0415
+    from jifem.studies.frame import DOFS, frame_robustness  # noqa: PLC0415
+
     refuse_flags(args, "with --model (give --forms for the model's members)",
                  {"--form": None, "--gauge-sigma": 0.0, "--drift-ue": 0.0})
     model = load_model(args.model)

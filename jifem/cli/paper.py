@@ -8,9 +8,6 @@ import os
 import sys
 import time
 
-from jifem.report import write_report
-from jifem.studies.suite import paper_config, run_studies
-
 
 def register(sub) -> None:
     p = sub.add_parser("paper", help="run every study and write a report beside the paper's values",
@@ -29,6 +26,9 @@ def run(args) -> int:
     if os.path.exists(args.out) and not os.path.isdir(args.out):
         raise ValueError(f"--out {args.out!r} is a file, not a folder; give a folder for the "
                          "report (it is created if it does not exist)")
+    from jifem.report import write_report  # noqa: PLC0415
+    from jifem.studies.suite import paper_config, run_studies  # noqa: PLC0415
+
     t0 = time.perf_counter()
     studies = run_studies(paper_config(quick=args.quick, seed=args.seed), workers=args.workers)
     path = write_report(studies, args.out, figures=not args.no_figures)
