@@ -36,6 +36,8 @@ from jifem.materials import isotropic as isotropic
 from jifem.sections import CrossSection as CrossSection
 from jifem.sections import solid_circle as solid_circle
 from jifem.sections import tube as tube
+from jifem.sensors import PointSensors as PointSensors
 from jifem.sensors import Sites as Sites
+from jifem.sensors import make_point_sensors as make_point_sensors
 from jifem.sensors import make_sites as make_sites
 from jifem.sensors import sites_from_degrees as sites_from_degrees

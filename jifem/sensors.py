@@ -1,8 +1,14 @@
-"""Strain gratings on a circular member: sites, the strain-transfer row, FBG wavelengths.
+"""Sensors on a frame: strain gratings (sites, the strain-transfer row, FBG wavelengths) and the
+point sensors of the other kinds (a displacement along a direction, a rotation about an axis).
 
 A site is (member, x, theta, beta) (docs/reference.md section 0): x in mm from the member's start node, theta the
 circumferential angle from +y towards +z (surface point y = R cos theta, z = R sin theta), beta the
 grating's angle from the member axis, turning towards the +theta tangent.
+
+A point sensor (:class:`PointSensors`, docs/sensor-kinds.md) reads one component of the six global
+displacements (u, v, w mm; theta_x, theta_y, theta_z rad) at (member, x): ``reading_rows`` gives
+its row d (6,), with the unit direction in the translations for a displacement and in the
+rotations for a rotation; the kind is data (the row), not a branch.
 """
 
 from __future__ import annotations
@@ -16,7 +22,8 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 
 __all__ = ["PHOTOELASTIC_SILICA", "Sites", "make_sites", "sites_from_degrees", "strain_row",
-           "wavelength_to_strain", "strain_to_wavelength"]
+           "wavelength_to_strain", "strain_to_wavelength", "SENSOR_KINDS", "STRAIN_SIGMA",
+           "PointSensors", "make_point_sensors", "reading_rows", "sensor_weights"]
 
 #: Photo-elastic coefficient of silica fibre (docs/reference.md section 7).
 PHOTOELASTIC_SILICA = 0.22
@@ -153,3 +160,101 @@ def strain_to_wavelength(strain: ArrayLike, wavelength0: ArrayLike,
                          photoelastic: float = PHOTOELASTIC_SILICA) -> Array:
     """Inverse of :func:`wavelength_to_strain` without temperature: lambda = lambda0 (1 + (1-p_e) eps)."""
     return jnp.asarray(wavelength0) * (1.0 + (1.0 - photoelastic) * jnp.asarray(strain))
+
+
+#: Kinds of point sensor, in the order of :attr:`PointSensors.kind` (0 displacement, 1 rotation).
+SENSOR_KINDS = ("displacement", "rotation")
+#: Default standard deviation of one grating strain, mm/mm (1 microstrain, a typical FBG
+#: interrogator's resolution): the scale that weighs the strain functional against the readings.
+STRAIN_SIGMA = 1.0e-6
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class PointSensors:
+    """Displacement and rotation sensors, one entry per sensor, in reading (column) order.
+
+    Attributes:
+      x: position from the member's start node, mm; shape (n,).
+      direction: (n, 3) unit vector in global axes: the displacement component read, or the axis
+        of the rotation read.
+      sigma: (n,) one standard deviation of the reading, mm (displacement) or rad (rotation).
+      kind: (n,) int, index into :data:`SENSOR_KINDS`.
+      member: (n,) int member index (fixed at build time, like a grating's).
+      strain_sigma: () standard deviation of one grating strain, mm/mm (:data:`STRAIN_SIGMA`).
+    """
+
+    x: Array
+    direction: Array
+    sigma: Array
+    kind: Array
+    member: Array
+    strain_sigma: Array
+
+    @property
+    def n_sensors(self) -> int:
+        return int(np.shape(self.x)[-1])
+
+
+def make_point_sensors(kind, member: ArrayLike, x: ArrayLike, direction: ArrayLike,
+                       sigma: ArrayLike, strain_sigma: float = STRAIN_SIGMA) -> PointSensors:
+    """Build :class:`PointSensors` (build time: checks and normalises).
+
+    Args:
+      kind: a name of :data:`SENSOR_KINDS` or a sequence of them, one per sensor.
+      member: (n,) member indices; x: (n,) mm from each member's start node.
+      direction: (n, 3) (or (3,) for one sensor) direction in global axes; normalised here.
+      sigma: (n,) or scalar standard deviation, mm or rad, > 0.
+      strain_sigma: standard deviation of one grating strain, mm/mm, > 0.
+
+    Raises:
+      ValueError: on an unknown kind, a zero direction, sigma <= 0 or arrays of different lengths.
+    """
+    x = np.atleast_1d(np.asarray(x, float))
+    n = x.size
+    kinds = [kind] * n if isinstance(kind, str) else list(kind)
+    bad = [k for k in kinds if k not in SENSOR_KINDS]
+    if bad:
+        raise ValueError(f"unknown sensor kind {bad[0]!r}; choose from {list(SENSOR_KINDS)}")
+    d = np.asarray(direction, float).reshape(-1, 3) if np.size(direction) else np.zeros((0, 3))
+    norm = np.linalg.norm(d, axis=1)
+    sig = np.broadcast_to(np.asarray(sigma, float), (n,))
+    mem = np.broadcast_to(np.asarray(member, int), (n,))
+    if len(kinds) != n or d.shape[0] != n:
+        raise ValueError(f"point sensors: {n} positions, {len(kinds)} kinds, {d.shape[0]} "
+                         "directions; give one of each per sensor")
+    if n and not (norm > 0).all():
+        raise ValueError(f"point sensor {int(np.argmin(norm))}: the direction is zero")
+    if n and not (sig > 0).all():
+        raise ValueError(f"point sensor {int(np.argmin(sig))}: sigma must be > 0, got "
+                         f"{float(sig.min())}")
+    if not strain_sigma > 0:
+        raise ValueError(f"strain_sigma must be > 0, got {strain_sigma}")
+    f = jnp.result_type(float)
+    return PointSensors(x=jnp.asarray(x, f), direction=jnp.asarray(d / np.where(norm > 0, norm, 1)[:, None], f),
+                        sigma=jnp.asarray(sig, f),
+                        kind=jnp.asarray([SENSOR_KINDS.index(k) for k in kinds], jnp.int32).reshape(n),
+                        member=jnp.asarray(mem, jnp.int32), strain_sigma=jnp.asarray(strain_sigma, f))
+
+
+def reading_rows(sensors: PointSensors) -> Array:
+    """Row d (n, 6) of each sensor: reading = d @ (u, v, w, theta_x, theta_y, theta_z) in global
+    axes (the direction in the translations for a displacement, in the rotations for a rotation)."""
+    d = jnp.asarray(sensors.direction)
+    rot = (jnp.asarray(sensors.kind) == 1)[:, None]
+    zero = jnp.zeros_like(d)
+    return jnp.concatenate([jnp.where(rot, zero, d), jnp.where(rot, d, zero)], axis=-1)
+
+
+def sensor_weights(sensors: PointSensors, station_weight: ArrayLike) -> Array:
+    """Weight of each reading's squared residual in the inverse functional, (n,).
+
+    lambda = c sigma_eps^2 / sigma^2 with c the station weight (mm) of the sensor's member: a
+    reading of std sigma weighs as one station's section strains known to sigma_eps (the strain
+    functional sums w_k c_i (e_k - e_k^eps)^2), so the ratio of the weights is the ratio of the
+    noises' inverse variances (weighted least squares).
+
+    Args:
+      station_weight: (n,) station weight c (mm) of each sensor's member.
+    """
+    return jnp.asarray(station_weight) * (sensors.strain_sigma / jnp.asarray(sensors.sigma)) ** 2

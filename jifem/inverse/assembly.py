@@ -20,7 +20,7 @@ from jifem.frame import Frame, member_axes, transformation
 from jifem.inverse.elements import element_matrices, shape_rows, spd_solve, strain_weights
 
 __all__ = ["InverseSystem", "kind_index", "element_system", "member_loads", "assemble",
-           "solve_global", "point_operator"]
+           "solve_global", "point_rows", "add_readings", "point_operator"]
 
 
 class InverseSystem(NamedTuple):
@@ -107,6 +107,78 @@ def solve_global(system: InverseSystem, dofs: np.ndarray, free: np.ndarray, n_do
     return jnp.zeros_like(R).at[free].set(Gf), cond
 
 
+def point_rows(frame: Frame, system: InverseSystem, elements, point_member: np.ndarray,
+               point_xi: ArrayLike) -> tuple[Array, Array]:
+    """The element shape functions at points inside members, condensed, in global axes.
+
+    Args:
+      point_member: (n_points,) member of each point (numpy); point_xi: (n_points,) x / L.
+
+    Returns:
+      (Na, Ne): Na (n_points, 6, 12) and Ne (n_points, 6, n_stations, 6) with the point's global
+      (u, v, w, theta_x, theta_y, theta_z) = Na @ a + einsum(Ne, e) for the member's nodal dof a
+      (global axes) and its station section strains e (the interior dof recovered from both).
+    """
+    point_member = np.asarray(point_member, int)
+    n_st = system.s.shape[2]
+    Na_all = jnp.zeros((point_member.size, 6, 12), system.k.dtype)
+    Ne_all = jnp.zeros((point_member.size, 6, n_st, 6), system.k.dtype)
+    if point_member.size == 0:
+        return Na_all, Ne_all
+    length, rot = member_axes(frame)
+    point_xi = jnp.asarray(point_xi, system.k.dtype)
+    for kind, idx in kind_index(elements).items():
+        pos = {int(m): j for j, m in enumerate(idx)}
+        sel = np.flatnonzero(np.isin(point_member, idx))
+        if sel.size == 0:
+            continue
+        pm = point_member[sel]
+        j = np.array([pos[int(m)] for m in pm])
+        em = jax.tree_util.tree_map(lambda a: a[j], system.local[kind])
+        N, _ = shape_rows(kind, point_xi[sel], length[pm])  # (n_p, 6, nq)
+        Na = N[:, :, :12] - jnp.einsum("pdb,pba->pda", N[:, :, 12:], em.r_a)
+        Ne = jnp.einsum("pdb,pbxk->pdxk", N[:, :, 12:], em.r_e)
+        R = jnp.swapaxes(rot[pm], -1, -2)  # local -> global
+        zero = jnp.zeros_like(R)
+        R6 = jnp.concatenate([jnp.concatenate([R, zero], -1), jnp.concatenate([zero, R], -1)], -2)
+        Na_all = Na_all.at[sel].set(jnp.einsum("pde,pea,pab->pdb", R6, Na, system.T[pm]))
+        Ne_all = Ne_all.at[sel].set(jnp.einsum("pde,pexk->pdxk", R6, Ne))
+    return Na_all, Ne_all
+
+
+def add_readings(system: InverseSystem, F: ArrayLike, frame: Frame, elements, E: ArrayLike,
+                 sensor_member: np.ndarray, sensor_xi: ArrayLike, rows: ArrayLike,
+                 weights: ArrayLike, columns: np.ndarray) -> tuple[InverseSystem, Array]:
+    """Add point readings to the functional: one more squared residual per reading.
+
+    A reading r_j = d_j . u(x_j) (d_j from :func:`jifem.sensors.reading_rows`) adds
+    lambda_j (d_j . (Na a + Ne e) - r_j)^2 to the functional of its member, with the nodal dof a
+    and the station strains e of that member; its k^e gains lambda h h^T (h = Na^T d) and its f^e
+    lambda h (r_j - d . Ne e) as maps of the input, so the assembly and both solves are the
+    strain functional's own.
+
+    Args:
+      F: (n_members, 12, n_in) element right-hand-side maps; E: (n_members, n_stations, 6, n_in).
+      sensor_member: (n,) numpy; sensor_xi: (n,) x / L; rows: (n, 6); weights: (n,) lambda_j.
+      columns: (n,) numpy, the input column of each reading.
+
+    Returns:
+      (system with k augmented, F augmented).
+    """
+    sensor_member = np.asarray(sensor_member, int)
+    if sensor_member.size == 0:
+        return system, jnp.asarray(F)
+    E, rows, weights = jnp.asarray(E), jnp.asarray(rows), jnp.asarray(weights)
+    Na, Ne = point_rows(frame, system, elements, sensor_member, sensor_xi)
+    h = jnp.einsum("pd,pda->pa", rows, Na)  # (n, 12)
+    g = jnp.einsum("pd,pdxk,pxkn->pn", rows, Ne, E[sensor_member])  # (n, n_in)
+    pick = jnp.zeros_like(g).at[np.arange(sensor_member.size), np.asarray(columns)].set(1.0)
+    k = system.k.at[sensor_member].add(weights[:, None, None] * h[:, :, None] * h[:, None, :])
+    F = jnp.asarray(F).at[sensor_member].add(weights[:, None, None] * h[:, :, None]
+                                             * (pick - g)[:, None, :])
+    return system._replace(k=k), F
+
+
 def point_operator(frame: Frame, system: InverseSystem, elements, dofs: np.ndarray,
                    G: ArrayLike, E: ArrayLike, point_member: np.ndarray,
                    point_xi: ArrayLike) -> Array:
@@ -121,25 +193,8 @@ def point_operator(frame: Frame, system: InverseSystem, elements, dofs: np.ndarr
     """
     G, E = jnp.asarray(G), jnp.asarray(E)
     point_member = np.asarray(point_member, int)
-    out = jnp.zeros((point_member.size, 6, G.shape[-1]), G.dtype)
     if point_member.size == 0:
-        return out
-    length, rot = member_axes(frame)
-    point_xi = jnp.asarray(point_xi, G.dtype)
-    for kind, idx in kind_index(elements).items():
-        pos = {int(m): j for j, m in enumerate(idx)}
-        sel = np.flatnonzero(np.isin(point_member, idx))
-        if sel.size == 0:
-            continue
-        pm = point_member[sel]
-        j = np.array([pos[int(m)] for m in pm])
-        em = jax.tree_util.tree_map(lambda a: a[j], system.local[kind])
-        N, _ = shape_rows(kind, point_xi[sel], length[pm])  # (n_p, 6, nq)
-        Na = N[:, :, :12] - jnp.einsum("pdb,pba->pda", N[:, :, 12:], em.r_a)
-        Ne = jnp.einsum("pdb,pbxk->pdxk", N[:, :, 12:], em.r_e)
-        a = jnp.einsum("pab,pbn->pan", system.T[pm], G[dofs[pm]])  # (n_p, 12, n_in) local
-        u_loc = jnp.einsum("pda,pan->pdn", Na, a) + jnp.einsum("pdxk,pxkn->pdn", Ne, E[pm])
-        R = jnp.swapaxes(rot[pm], -1, -2)  # local -> global
-        u = jnp.concatenate([R @ u_loc[:, :3], R @ u_loc[:, 3:]], axis=1)
-        out = out.at[sel].set(u)
-    return out
+        return jnp.zeros((0, 6, G.shape[-1]), G.dtype)
+    Na, Ne = point_rows(frame, system, elements, point_member, point_xi)
+    return (jnp.einsum("pda,pan->pdn", Na, G[dofs[point_member]])
+            + jnp.einsum("pdxk,pxkn->pdn", Ne, E[point_member]))

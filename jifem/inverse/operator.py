@@ -14,16 +14,18 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import jax.numpy as jnp
+import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.config import warn_if_x32
 from jifem.frame import Frame, member_axes, member_properties
-from jifem.inverse.assembly import element_system, member_loads, point_operator, solve_global
+from jifem.inverse.assembly import (add_readings, element_system, member_loads, point_operator,
+                                   solve_global)
 from jifem.inverse.plan import (InverseOperator, InversePlan, at_top_level, check_operator,
                                 make_plan)
 from jifem.inverse.sequential import solve_sequential
 from jifem.section_fits import cond_limit, fit_operator, section_strain_map
-from jifem.sensors import Sites, strain_row
+from jifem.sensors import PointSensors, Sites, reading_rows, sensor_weights, strain_row
 
 __all__ = ["strain_map", "solve_maps", "inverse_operator", "build_operator", "Reconstruction",
            "reconstruct"]
@@ -70,19 +72,37 @@ def strain_map(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
 
 
 def solve_maps(plan: InversePlan, frame: Frame, E: ArrayLike, stations: ArrayLike,
-               station_weights: ArrayLike) -> tuple[Array, Array, Array]:
+               station_weights: ArrayLike,
+               sensors: PointSensors | None = None) -> tuple[Array, Array, Array]:
     """Nodal and point maps from a station-strain map E (n_members, n_stations, 6, n_in).
+
+    With point sensors (the plan's ``sensor_member``), their readings are appended to the input:
+    n_in grows by n_sensors, and each reading adds its weighted squared residual to the
+    functional (:func:`jifem.inverse.assembly.add_readings`, weights
+    :func:`jifem.sensors.sensor_weights`).
 
     Returns:
       (G (n_dof, n_in), G_points (n_points, 6, n_in), cond ()).
     """
+    E = jnp.asarray(E)
     system = element_system(frame, plan.elements, stations, station_weights)
+    length, _ = member_axes(frame)
+    if plan.n_sensors:
+        n_in = E.shape[-1]
+        E = jnp.concatenate([E, jnp.zeros(E.shape[:-1] + (plan.n_sensors,), E.dtype)], axis=-1)
     F = member_loads(system, E)  # (n_members, 12, n_in)
+    if plan.n_sensors:
+        sm = plan.sensor_member
+        c = (jnp.sum(jnp.asarray(station_weights), axis=1)
+             / np.maximum(np.sum(plan.station_mask, axis=1), 1))[sm]
+        system, F = add_readings(system, F, frame, plan.elements, E, sm,
+                                 jnp.asarray(sensors.x, E.dtype) / length[sm],
+                                 reading_rows(sensors), sensor_weights(sensors, c),
+                                 n_in + np.arange(plan.n_sensors))
     if plan.solve == "global":
         G, cond = solve_global(system, plan.dofs, plan.free, plan.n_dof, F)
     else:
         G, cond = solve_sequential(system, plan.dofs, plan.blocks, plan.n_dof, F)
-    length, _ = member_axes(frame)
     xi = jnp.asarray(plan.point_x, G.dtype) / length[plan.point_member] if plan.point_x.size \
         else jnp.zeros(0, G.dtype)
     Gp = point_operator(frame, system, plan.elements, plan.dofs, G, E, plan.point_member, xi)
@@ -90,27 +110,31 @@ def solve_maps(plan: InversePlan, frame: Frame, E: ArrayLike, stations: ArrayLik
 
 
 def inverse_operator(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLike,
-                     beta: ArrayLike) -> InverseOperator:
-    """G for the gratings at (x, theta, beta) (pure jnp: jit, vmap and grad through the sites).
+                     beta: ArrayLike, sensors: PointSensors | None = None) -> InverseOperator:
+    """G for the gratings at (x, theta, beta) and the plan's point sensors (pure jnp: jit, vmap
+    and grad through the sites and the sensors' x, direction and sigma).
 
     Args:
       plan: from :func:`make_plan` (the member of each grating is fixed there).
       frame: the inverse frame.
       x: (n_sites,) grating positions from each member's start node, mm.
       theta: (n_sites,) circumferential angles, rad. beta: (n_sites,) grating angles, rad.
+      sensors: the point sensors of the plan (required when it has some); their readings are the
+        last n_sensors columns of G.
 
     Returns:
       :class:`InverseOperator` (never raises; see ``ok``). Called eagerly it runs op by op; wrap
       it in ``jax.jit`` (plan static or closed over), or use :func:`build_operator` for one build.
     """
     E, stations, weights, fit_cond, fit_ok = strain_map(plan, frame, x, theta, beta)
-    G, Gp, cond = solve_maps(plan, frame, E, stations, weights)
+    G, Gp, cond = solve_maps(plan, frame, E, stations, weights, sensors)
     lim = cond_limit(G.dtype)
     ok = fit_ok & (cond < lim) & jnp.all(jnp.isfinite(G))
     return InverseOperator(G=G, G_points=Gp, cond=cond, fit_cond=fit_cond, ok=ok)
 
 
-def build_operator(frame: Frame, sites: Sites, forms, **plan_kwargs) -> InverseOperator:
+def build_operator(frame: Frame, sites: Sites, forms, sensors: PointSensors | None = None,
+                   **plan_kwargs) -> InverseOperator:
     """:func:`make_plan` + :func:`inverse_operator` + :func:`check_operator`, outside jit.
 
     Examples:
@@ -124,8 +148,8 @@ def build_operator(frame: Frame, sites: Sites, forms, **plan_kwargs) -> InverseO
       ValueError: see :func:`make_plan` and :func:`check_operator`.
     """
     warn_if_x32("jifem.inverse.build_operator")
-    plan = make_plan(frame, sites, forms, **plan_kwargs)
-    op = at_top_level(inverse_operator, plan, frame, sites.x, sites.theta, sites.beta)
+    plan = make_plan(frame, sites, forms, sensors=sensors, **plan_kwargs)
+    op = at_top_level(inverse_operator, plan, frame, sites.x, sites.theta, sites.beta, sensors)
     return check_operator(op, plan)
 
 
@@ -142,11 +166,12 @@ class Reconstruction(NamedTuple):
 
 
 def reconstruct(op: InverseOperator, strains: ArrayLike) -> Reconstruction:
-    """Apply G to a batch of grating strains (NaN where ``op.ok`` is False).
+    """Apply G to a batch of readings (NaN where ``op.ok`` is False).
 
     Args:
       op: :class:`InverseOperator`.
-      strains: (..., n_sites) grating strains, mm/mm (e.g. (n_samples, n_sites)).
+      strains: (..., n_sites + n_sensors) grating strains, mm/mm, then the point sensors'
+        readings, mm or rad (e.g. (n_samples, n_sites)).
 
     Raises:
       ValueError: when the last axis of ``strains`` is not the operator's number of gratings
@@ -157,8 +182,9 @@ def reconstruct(op: InverseOperator, strains: ArrayLike) -> Reconstruction:
     if eps.ndim == 0 or eps.shape[-1] != n:
         got = "a scalar" if eps.ndim == 0 else (
             f"{eps.shape[-1]} strains" + (f" (shape {eps.shape})" if eps.ndim > 1 else ""))
-        raise ValueError(f"reconstruct: the operator has {n} gratings, got {got}; strains are "
-                         "(..., n_gratings), one per grating in the layout's order")
+        raise ValueError(f"reconstruct: the operator has {n} readings (gratings, then point "
+                         f"sensors), got {got}; strains are (..., n_readings), one per grating in "
+                         "the layout's order, then one per point sensor")
     u = jnp.einsum("dn,...n->...d", op.G, eps)
     p = jnp.einsum("pdn,...n->...pd", op.G_points, eps)
     u = jnp.where(op.ok, u, jnp.nan)

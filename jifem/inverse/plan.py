@@ -24,7 +24,7 @@ from jifem.inverse.elements import (BUILD_COMPILER_OPTIONS, DEFAULT_STATIONS, MI
                                     check_element, check_stations, default_stations)
 from jifem.inverse.sequential import sequential_blocks, sequential_order
 from jifem.section_fits import check_form, cond_limit
-from jifem.sensors import Sites
+from jifem.sensors import PointSensors, Sites
 
 __all__ = ["SOLVES", "SOURCES", "DEFAULT_ELEMENT", "default_element", "InversePlan", "per_member",
            "make_plan", "station_plan", "check_solve", "output_points", "InverseOperator",
@@ -69,6 +69,8 @@ class InversePlan(NamedTuple):
         :func:`jifem.frame.free_dofs`).
       solve: ``"global"`` or ``"sequential"``; blocks: sequential steps or None.
       point_member: (n_points,) int; point_x: (n_points,) mm from the member's start node.
+      sensor_member: (n_sensors,) int, the member of each point sensor (displacement, rotation;
+        :class:`jifem.sensors.PointSensors`), whose readings follow the strains in the input.
     """
 
     forms: tuple
@@ -85,6 +87,12 @@ class InversePlan(NamedTuple):
     blocks: tuple | None
     point_member: np.ndarray
     point_x: np.ndarray
+    sensor_member: np.ndarray = np.zeros(0, int)
+
+    @property
+    def n_sensors(self) -> int:
+        """Number of point sensors (readings after the strains in the input)."""
+        return int(self.sensor_member.size)
 
     # A plan is a static (hashable) argument of the jitted operator: equal contents, equal plan,
     # so identical models share one compilation.
@@ -130,7 +138,7 @@ def per_member(value, n_members: int, name: str) -> tuple:
 
 def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
               n_stations: int = DEFAULT_STATIONS, points=None, solve: str = "global",
-              station_tol: float = 1e-6) -> InversePlan:
+              station_tol: float = 1e-6, sensors: PointSensors | None = None) -> InversePlan:
     """Check the inverse model once and fix its topology (build time, numpy).
 
     Args:
@@ -145,10 +153,12 @@ def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
       points: optional output points, a sequence of (member, x_mm).
       solve: ``"global"`` (all members at once) or ``"sequential"`` (the paper's, member by member).
       station_tol: gratings closer than this (mm) share a station.
+      sensors: optional displacement and rotation sensors (concrete ``member`` and ``x``); their
+        readings follow the strains in the operator's input.
 
     Raises:
       ValueError: unknown names, a member without (enough) gratings, too few stations, points
-        outside their member, or (sequential) members not connected to a support.
+        or sensors outside their member, or (sequential) members not connected to a support.
     """
     check_solve(solve)
     n_members = frame.n_members
@@ -195,9 +205,15 @@ def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
         else:
             stations[m, :n_stations] = check_stations(elements[m], default_stations(n_stations))
         mask[m, :n_real[m]] = True
+    sensor_member = np.zeros(0, int)
+    if sensors is not None and sensors.n_sensors:
+        sm = np.asarray(sensors.member, int)
+        sensor_member, _ = output_points(np.stack([sm, np.asarray(sensors.x)], axis=1), length,
+                                         "point sensor")
     return InversePlan(forms=forms, elements=elements, site_groups=groups,
                        station_groups=tuple(station_groups), stations=stations, station_mask=mask,
-                       n_sites=int(member.size), **_topology(frame, solve, points, length))
+                       n_sites=int(member.size), **_topology(frame, solve, points, length),
+                       sensor_member=sensor_member)
 
 
 def station_plan(frame: Frame, elements, stations, *, solve: str = "global",
@@ -245,7 +261,8 @@ def _topology(frame, solve, points, length) -> dict:
                 point_member=pm, point_x=px)
 
 
-def output_points(points, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def output_points(points, length: np.ndarray,
+                  what: str = "output point") -> tuple[np.ndarray, np.ndarray]:
     """(member, x) of the output points, checked against the member lengths (mm).
 
     Args:
@@ -265,21 +282,23 @@ def output_points(points, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"points must be a sequence of (member, x_mm), got shape {arr.shape}")
     pm, px = arr[:, 0].astype(int), arr[:, 1]
     if pm.min() < 0 or pm.max() >= length.size:
-        raise ValueError(f"point members must lie in [0, {length.size - 1}]")
+        raise ValueError(f"{what} members must lie in [0, {length.size - 1}]")
     L = length[pm]
     bad = np.flatnonzero((px < -1e-9 * L) | (px > L * (1 + 1e-9)))
     if bad.size:
-        raise ValueError(f"output point(s) {bad.tolist()} lie outside their member (x must be in "
+        raise ValueError(f"{what}(s) {bad.tolist()} lie outside their member (x must be in "
                          "[0, L])")
     return pm, np.clip(px, 0.0, L)
 
 
 class InverseOperator(NamedTuple):
-    """The fixed linear map from grating strains to the shape.
+    """The fixed linear map from the readings (grating strains, then the point sensors' readings)
+    to the shape.
 
     Attributes:
-      G: (n_dof, n_sites) nodal dof = G @ eps (global axes; dof 6 i + (u, v, w, tx, ty, tz)).
-      G_points: (n_points, 6, n_sites) displacements and rotations at the requested points.
+      G: (n_dof, n_sites + n_sensors) nodal dof = G @ readings (global axes; dof 6 i + (u, v, w,
+        tx, ty, tz)).
+      G_points: (n_points, 6, n_sites + n_sensors) displacements and rotations at the points.
       cond: () scaled condition number of the reduced system (global) or of the worst member
         block (sequential); inf when the frame keeps rigid-body modes.
       fit_cond: (n_members,) scaled condition number of each member's grating fit.
