@@ -71,6 +71,9 @@ def every_key_model():
     d["loads"] = [{"name": "tip", "nodal": [[1, 0.0, -100.0, 80.0]],
                    "distributed": [[0, 0.0, 0.0, 0.0]]}]
     d["checks"] = {"off": []}
+    # a sensor so uncertain that it does not move the strains' columns of G
+    d["sensors"] = [{"name": "laser", "kind": "displacement", "member": 0, "x": 660.0,
+                     "direction": [0.0, 0.0, 1.0], "sigma": 1e9}]
     return d
 
 
@@ -83,12 +86,15 @@ def test_every_documented_key_is_accepted_and_neutral_values_change_nothing():
         written |= {(t, "NODE" if t == "[supports]" else key) for key in d[k]}
     written |= {("[sections.NAME]", key) for s in d["sections"].values() for key in s}
     written |= {("[forward]", key) for key in d["forward"]}
-    for k in ("members", "gratings", "points", "forward_members", "loads"):
+    for k in ("members", "gratings", "points", "forward_members", "loads", "sensors"):
         written |= {(f"[[{k}]]", key) for e in d[k] for key in e}
     assert written == {(t, k) for t, keys in SCHEMA.items() for k in keys}
     m = parse_model(d)
     assert m.reference == "ref" and m.index_columns == ("time",) and m.wavelength0.shape == (8,)
-    assert_same_operator(model_operator(m), model_operator(parse_model(example())))
+    op = model_operator(m)
+    assert op.G.shape[1] == 9  # the sensor's reading after the 8 gratings
+    assert_same_operator(op._replace(G=op.G[:, :8], G_points=op.G_points[..., :8]),
+                         model_operator(parse_model(example())))
 
 
 def test_G_is_derived_from_E_and_nu_when_left_out():

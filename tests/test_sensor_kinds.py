@@ -90,3 +90,141 @@ def test_sensor_checks_name_the_value():
     sensors = make_point_sensors("displacement", [0], [2 * L], [0, 0, 1], 0.05)
     with pytest.raises(ValueError, match="point sensor"):
         build_operator(line_frame([0.0, L]), paper.layout_sites("C3"), "end", sensors=sensors)
+
+
+# -- uncertainty with mixed kinds -------------------------------------------------------------
+
+MC_DRAWS = 4000  # the std of a std of N draws is 1/sqrt(2N) = 1.1 %: 5 % is > 4 of it
+
+
+@pytest.fixture(scope="module")
+def tube_ref():
+    from jifem.paper.reference import cantilever_reference
+    return cantilever_reference(20, cases=("A",))
+
+
+def _tube_setup(ref, sensors):
+    from jifem.paper import cantilever_inverse_frame
+    from jifem.studies.cantilever import cantilever_setup
+    sites = paper.layout_sites("C3")
+    op = build_operator(cantilever_inverse_frame(), sites, "end", sensors=sensors)
+    return cantilever_setup(ref, "A", sites, "end", G=op.G[-6:], sensors=sensors)
+
+
+def test_analytic_std_with_mixed_kinds_matches_the_monte_carlo(tube_ref):
+    """C3 on the paper's tube under the tip load A, plus a laser reading w at the tip (3 sigma
+    = 0.05 mm) and an inclinometer at mid-span: the analytic std of the tip v, w within 5 % of
+    a Monte Carlo of the same perturbation model (gratings misplaced and noisy, sensors noisy)."""
+    import jax
+    from jifem.studies.cantilever import run_robustness
+    from jifem.uncertainty import perturbation as pert
+    from jifem.uncertainty.measured import setup_std
+    sensors = make_point_sensors(["displacement", "rotation"], [0, 0], [L, L / 2],
+                                 [[0, 0, 1], [0, 1, 0]], [0.05 / 3, 2e-5])
+    setup = _tube_setup(tube_ref, sensors)
+    std = np.asarray(setup_std(setup))
+    mc = np.asarray(run_robustness(jax.random.key(3), setup, pert.paper_perturbation(),
+                                   MC_DRAWS).values).std(axis=0, ddof=1)
+    np.testing.assert_allclose(std[1:3], mc[1:3], rtol=0.05)
+    # the test can fail: without the sensors the tip w is far less certain
+    alone = np.asarray(setup_std(_tube_setup(tube_ref, None)))
+    assert std[2] < 0.5 * alone[2]
+
+
+def test_noise_only_std_with_sensors_is_the_closed_form(tube_ref):
+    """sqrt(sum_i G_ki^2 eps_i^2 sigma_n^2 + sum_j G_kj^2 sigma_j^2) over strains and sensors."""
+    from jifem.uncertainty.measured import setup_std
+    from jifem.uncertainty.sampling import nominal_strains
+    sensors = make_point_sensors("displacement", [0], [L], [0, 0, 1], 0.02)
+    setup = _tube_setup(tube_ref, sensors)
+    G, eps = np.asarray(setup.G), np.asarray(nominal_strains(setup))
+    n = eps.size
+    want = np.sqrt((G[:, :n] ** 2) @ (eps ** 2) * (0.05 / 3) ** 2 + G[:, n:] ** 2 @ [0.02 ** 2])
+    np.testing.assert_allclose(setup_std(setup, uncertainty="noise"), want, rtol=1e-12)
+
+
+# -- model files and sense --------------------------------------------------------------------
+
+def _model_dict(sensors):
+    import pathlib
+    import tomllib
+    root = pathlib.Path(__file__).resolve().parents[1]
+    d = tomllib.loads((root / "examples" / "cantilever" / "model.toml").read_text())
+    d["sensors"] = sensors
+    return d
+
+
+LASER = {"name": "laser", "kind": "displacement", "member": 0, "x": 660.0,
+         "direction": [0.0, 0.0, 1.0], "sigma": 0.02}
+
+
+def test_model_file_sensors_round_trip_and_checks(tmp_path):
+    from jifem.io.model_file import load_model, parse_model
+    from jifem.io.model_writer import write_model
+    incl = {"name": "incl", "kind": "rotation", "member": 0, "x": 330.0,
+            "direction": [0.0, 1.0, 0.0], "sigma": 1e-4}
+    model = parse_model(_model_dict([LASER, incl]))
+    assert model.sensor_names == ("laser", "incl")
+    assert np.asarray(model.sensors.kind).tolist() == [0, 1]
+    write_model(model, tmp_path / "m.toml")
+    again = load_model(tmp_path / "m.toml")
+    assert again.sensor_names == model.sensor_names
+    for f in ("x", "direction", "sigma", "kind", "member"):
+        np.testing.assert_array_equal(getattr(again.sensors, f), getattr(model.sensors, f))
+    bad = [({"kind": "laser"}, "kind = 'laser' is not one of"),
+           ({"direction": [0.0, 0.0, 2.0]}, "direction .* must be a unit vector"),
+           ({"sigma": 0.0}, "sigma = 0 mm must be positive"),
+           ({"x": 700.0}, "outside member 0"),
+           ({"name": "g1"}, "also a grating"),
+           ({"sigma_mm": 1.0}, "has no key 'sigma_mm'")]
+    for change, msg in bad:
+        with pytest.raises(ValueError, match=msg):
+            parse_model(_model_dict([dict(LASER, **change)]))
+    with pytest.raises(ValueError, match="needs 'direction'"):
+        parse_model(_model_dict([{k: v for k, v in LASER.items() if k != "direction"}]))
+
+
+def test_sense_reads_the_sensor_column(tmp_path):
+    """A laser at the tip: sense reads its column (mm), the output is G @ (strains, reading),
+    and a reading with a tiny sigma is what the tip w becomes."""
+    import csv
+    from jifem.io.model_file import load_model, model_operator
+    from jifem.io.model_writer import write_model
+    from jifem.io.model_file import parse_model
+    from jifem.io.strain_csv import sense
+    model = parse_model(_model_dict([dict(LASER, sigma=1e-9)]))
+    write_model(model, tmp_path / "m.toml")
+    eps = [50.73814, 263.13689, -313.87503, 31.711338, 164.46056, 12.684535, 29.02978, -78.468758]
+    names = [f"g{i}" for i in range(1, 9)]
+    (tmp_path / "s.csv").write_text("laser," + ",".join(names) + "\n"
+                                    + "1.25," + ",".join(map(str, eps)) + "\n")
+    assert sense(tmp_path / "m.toml", tmp_path / "s.csv", tmp_path / "out.csv",
+                 uncertainty="noise") == 1
+    with open(tmp_path / "out.csv") as fh:
+        row = next(csv.DictReader(fh))
+    assert abs(float(row["node1.w"]) - 1.25) < 1e-6
+    op = model_operator(load_model(tmp_path / "m.toml"))
+    want = np.asarray(op.G) @ np.concatenate([np.asarray(eps) * 1e-6, [1.25]])
+    np.testing.assert_allclose(float(row["node1.v"]), want[7], rtol=1e-8)
+    assert float(row["node1.w_std"]) < 1e-6  # pinned: the tip w is as certain as the laser
+    (tmp_path / "s2.csv").write_text(",".join(names) + "\n" + ",".join(map(str, eps)) + "\n")
+    with pytest.raises(ValueError, match=r"missing column\(s\) \['laser'\]"):
+        sense(tmp_path / "m.toml", tmp_path / "s2.csv", tmp_path / "out2.csv")
+
+
+def test_setup_moments_with_sensors_match_the_monte_carlo(tube_ref):
+    """The placement's analytic moments (quadrature) with a tip laser: the covariance of the tip
+    v, w and the bias against a Monte Carlo of the same setup."""
+    import jax
+    from jifem.studies.cantilever import run_robustness
+    from jifem.uncertainty import perturbation as pert
+    from jifem.uncertainty.moments import setup_moments
+    sensors = make_point_sensors("displacement", [0], [L], [0, 0.6, 0.8], 0.05 / 3)
+    setup = _tube_setup(tube_ref, sensors)
+    mom = setup_moments(setup, pert.paper_perturbation())
+    err = np.asarray(run_robustness(jax.random.key(5), setup, pert.paper_perturbation(),
+                                    MC_DRAWS).values) - np.asarray(setup.reference)
+    std = np.sqrt(np.diagonal(np.asarray(mom.cov)))
+    np.testing.assert_allclose(std[1:3], err.std(axis=0, ddof=1)[1:3], rtol=0.05)
+    assert np.all(np.abs(np.asarray(mom.bias)[1:3] - err.mean(axis=0)[1:3])
+                  < 4 * std[1:3] / np.sqrt(MC_DRAWS))

@@ -14,7 +14,8 @@ def register(sub) -> None:
     p = sub.add_parser("sense", help="displacements from a strain CSV and a model file",
                        description=__doc__)
     p.add_argument("model", help="model file (.toml or .json)")
-    p.add_argument("strains", help="strain CSV: header of grating names, one row per sample")
+    p.add_argument("strains", help="strain CSV: header of grating names (and of the model's "
+                                   "[[sensors]], their readings in mm or rad), one row per sample")
     p.add_argument("-o", "--output", required=True,
                    help="output CSV (written atomically; never one of the inputs)")
     p.add_argument("--delimiter", default=None,

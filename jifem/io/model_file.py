@@ -28,7 +28,7 @@ from jifem.io.schema import (E_RANGE_MPA, G_TOLERANCE, MAX_SLENDERNESS, REQUIRED
                              SCHEMA, TABLES, UNITS, WAVELENGTH_RANGE_NM)
 from jifem.materials import isotropic
 from jifem.sections import solid_circle, tube
-from jifem.sensors import Sites, make_sites
+from jifem.sensors import SENSOR_KINDS, PointSensors, Sites, make_point_sensors, make_sites
 
 __all__ = ["MonitorModel", "parse_model", "load_model", "check_unit", "model_operator",
            "output_columns"]
@@ -51,6 +51,9 @@ class MonitorModel(NamedTuple):
         extras when the file has none: the forward frame is the inverse one, cut into elements).
       loads: tuple of :class:`~jifem.io.model_forward.LoadCase` (``[[loads]]``).
       checks_off: the checks of :mod:`jifem.io.checks` the file silences (``[checks] off``).
+      sensors: :class:`~jifem.sensors.PointSensors` of ``[[sensors]]`` (displacement and
+        rotation sensors) or None; sensor_names: their names, the strain file's columns of their
+        readings (mm or rad), in the order of the operator's input after the gratings.
     """
 
     frame: Frame
@@ -72,6 +75,8 @@ class MonitorModel(NamedTuple):
     forward: ForwardSpec | None = None
     loads: tuple = ()
     checks_off: frozenset = frozenset()
+    sensors: PointSensors | None = None
+    sensor_names: tuple = ()
 
 
 def _bad(msg: str):
@@ -416,6 +421,11 @@ def parse_model(d: dict) -> MonitorModel:
     dup = sorted({n for n in labels if labels.count(n) > 1})
     if dup:
         raise _bad(f"[[points]]: name(s) {dup} used twice (nodes are named node0, node1, ...)")
+    sensors, snames_ = _sensors(d, len(members), lengths)
+    clash = sorted(set(snames_) & (set(names) | set(idx) | ({reference} if reference else set())))
+    if clash:
+        raise _bad(f"[[sensors]]: name(s) {clash} are also a grating, reference or index column; "
+                   "every column of the strain file needs its own name")
     forward = _forward(d, n_nodes, len(members), sections)
     loads = _loads(d, n_nodes + forward.nodes.shape[0], forward.elements.size)
     return MonitorModel(supports=supports, section_names=tuple(snames), forward=forward,
@@ -425,7 +435,38 @@ def parse_model(d: dict) -> MonitorModel:
                         point_names=tuple(pnames), unit=unit,
                         wavelength0=None if not any(given) else np.asarray(wl0),
                         reference=reference, reference0=reference0, index_columns=tuple(idx),
-                        checks_off=off)
+                        checks_off=off, sensors=sensors, sensor_names=snames_)
+
+
+def _sensors(d: dict, n_members: int, lengths: np.ndarray) -> tuple:
+    """The ``[[sensors]]`` entries: (PointSensors or None, names)."""
+    entries = _entries(d, "sensors")
+    if not entries:
+        return None, ()
+    names, kinds, member, x, direction, sigma = [], [], [], [], [], []
+    for i, e in enumerate(entries):
+        where = _entry("sensors", i, e)
+        _table(e, "[[sensors]]", where)
+        names.append(_string(e["name"], where, "name"))
+        kinds.append(_choice(e["kind"], SENSOR_KINDS, where, "kind"))
+        member.append(_member_index(e["member"], n_members, where))
+        x.append(_on_member(_number(e["x"], where, "x", "mm"), member[-1], lengths, where))
+        v = _vectors(e["direction"], 3, where, "direction")
+        n = float(np.linalg.norm(v[0])) if v.shape[0] == 1 else 0.0
+        if v.shape[0] != 1 or not abs(n - 1.0) <= 1e-6:
+            raise _bad(f"{where} direction = {e['direction']!r} must be a unit vector [x, y, z] in "
+                       f"global axes (its length is {n:.6g})")
+        direction.append(v[0] / n)
+        unit = "mm" if kinds[-1] == "displacement" else "rad"
+        sg = _number(e["sigma"], where, "sigma", unit)
+        if not sg > 0.0:
+            raise _bad(f"{where} sigma = {sg:g} {unit} must be positive (one standard deviation "
+                       "of the reading)")
+        sigma.append(sg)
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise _bad(f"[[sensors]]: duplicate name(s) {dup}")
+    return make_point_sensors(kinds, member, x, np.asarray(direction), sigma), tuple(names)
 
 
 def _count(v, where: str, key: str) -> int:
@@ -557,7 +598,7 @@ def model_operator(model: MonitorModel) -> InverseOperator:
     """
     try:
         return build_operator(model.frame, model.sites, model.forms, elements=model.elements,
-                              points=model.points, solve=model.solve)
+                              points=model.points, solve=model.solve, sensors=model.sensors)
     except ValueError as err:
         msg, where = str(err), f"model file {model.source}:" if model.source else "model file:"
         if "rigid-body" in msg:

@@ -9,6 +9,7 @@ import json
 import numpy as np
 
 from jifem.frame import SUPPORTS, default_orientation, member_axes
+from jifem.sensors import SENSOR_KINDS
 
 __all__ = ["model_dict", "dumps_toml", "write_model"]
 
@@ -72,6 +73,12 @@ def model_dict(model) -> dict:
             g["wavelength0"] = float(model.wavelength0[i])
         gr.append(g)
     d["gratings"] = gr
+    ps = model.sensors
+    if ps is not None and model.sensor_names:
+        d["sensors"] = [{"name": nm, "kind": SENSOR_KINDS[int(ps.kind[i])],
+                         "member": int(ps.member[i]), "x": float(ps.x[i]),
+                         "direction": [float(c) for c in np.asarray(ps.direction)[i]],
+                         "sigma": float(ps.sigma[i])} for i, nm in enumerate(model.sensor_names)]
     pts = [{"name": nm, "member": int(m), "x": float(x)}
            for nm, (m, x) in zip(model.point_names, model.points)]
     if pts:

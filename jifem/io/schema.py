@@ -70,6 +70,14 @@ SCHEMA = {
         "beta": Key("number", "deg", REQUIRED),
         "wavelength0": Key("number", "nm", None),
     },
+    "[[sensors]]": {
+        "name": Key("string", "", REQUIRED),
+        "kind": Key("string", "", REQUIRED),
+        "member": Key("integer", "", REQUIRED),
+        "x": Key("number", "mm", REQUIRED),
+        "direction": Key("[x, y, z]", "", REQUIRED),
+        "sigma": Key("number", "mm or rad", REQUIRED),
+    },
     "[strains]": {
         "unit": Key("string", "", "microstrain"),
         "reference": Key("string", "", None),

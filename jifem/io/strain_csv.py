@@ -67,7 +67,8 @@ class StrainColumns(NamedTuple):
       delimiter: the column separator. header: column names, stripped.
       order: column of each grating, in site order. reference: column of the reference grating
         or None. index: columns carried to the output. sample: the carried column named
-        ``sample`` (written as the output's first column) or None.
+        ``sample`` (written as the output's first column) or None. sensors: column of each
+        point sensor's readings (mm or rad), in the model's ``[[sensors]]`` order.
     """
 
     delimiter: str
@@ -76,6 +77,7 @@ class StrainColumns(NamedTuple):
     reference: int | None
     index: list
     sample: int | None
+    sensors: tuple = ()
 
 
 def check_delimiter(delimiter: str | None) -> str | None:
@@ -123,7 +125,8 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     Raises:
       ValueError: a missing, unexpected or duplicate column, or an index column not in the header.
     """
-    expected = list(model.names) + ([model.reference] if model.reference else [])
+    expected = (list(model.names) + ([model.reference] if model.reference else [])
+                + list(model.sensor_names))
     if delimiter is None:
         delimiter = max(DELIMITERS, key=lambda d: (
             len({c.strip() for c in _split(line, d)} & set(expected)), d == ","))
@@ -145,7 +148,9 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
             hint = "; is the delimiter right (--delimiter)?"
         raise ValueError(f"strain file: missing column(s) {missing}"
                          + (f", unexpected column(s) {extra}" if extra else "")
-                         + f" (the model's gratings are {list(model.names)}; columns are separated "
+                         + f" (the model's gratings are {list(model.names)}"
+                         + (f", its sensors {list(model.sensor_names)}" if model.sensor_names
+                            else "") + "; columns are separated "
                            f"by {DELIMITERS[delimiter]}s){hint}")
     if extra:
         raise ValueError(f"strain file: unexpected column(s) {extra}; the columns must be the "
@@ -159,7 +164,8 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     return StrainColumns(delimiter=delimiter, header=header,
                          order=[header.index(n) for n in model.names],
                          reference=header.index(model.reference) if model.reference else None,
-                         index=index, sample=sample)
+                         index=index, sample=sample,
+                         sensors=tuple(header.index(n) for n in model.sensor_names))
 
 
 def _to_strain(values, ref, unit, model):
@@ -418,13 +424,14 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     """The standard deviations of a model's outputs as a function of a batch of strains.
 
     Args:
-      model: the parsed model file. G: (n_out, n_sites) its operator (nodes, then points).
+      model: the parsed model file. G: (n_out, n_sites + n_sensors) its operator (nodes, then
+        points; the point sensors' columns after the gratings', their noise their sigma).
       uncertainty: "full" or "noise" (:mod:`jifem.uncertainty.measured`).
       perturbation: default the paper's (dx = 5 % of the length of the member's piece each grating
         lies on, 9 deg, 9 deg, 3 sigma = 5 %).
 
     Returns:
-      A function (n_rows, n_sites) strains, mm/mm -> (n_rows, n_out) numpy std, mm and rad.
+      A function (n_rows, n_sites + n_sensors) readings -> (n_rows, n_out) numpy std, mm, rad.
 
     Raises:
       ValueError: on an unknown uncertainty.
@@ -438,8 +445,10 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
     widths = error_model.half_widths(perturbation, lengths, plan.n_sites)
 
+    sigma = None if model.sensors is None else model.sensors.sigma
+
     def std(eps):
-        return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty))
+        return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty, sigma))
 
     return std
 
@@ -492,12 +501,16 @@ def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int):
 
 def chunk_strains(block: Chunk, cols: StrainColumns, unit: str, model: MonitorModel,
                   max_micro: float, strict: bool, rec: _Range) -> tuple[np.ndarray, _Range]:
-    """(n_rows, n_sites) strains (mm/mm) of a chunk in the model's grating order (temperature
-    compensated, wavelengths converted), and the plausibility record updated."""
+    """(n_rows, n_sites + n_sensors) readings of a chunk: the strains (mm/mm) in the model's
+    grating order (temperature compensated, wavelengths converted), then the point sensors'
+    readings as written (mm, rad); and the plausibility record (of the strains) updated."""
     a = block.values
     ref = None if cols.reference is None else a[:, cols.reference]
     eps = _to_strain(a[:, cols.order], ref, unit, model)
-    return eps, _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+    rec = _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+    if cols.sensors:
+        eps = np.concatenate([eps, a[:, list(cols.sensors)]], axis=1)
+    return eps, rec
 
 
 def apply_operator(eps: np.ndarray, Gall: np.ndarray, std=None) -> np.ndarray:

@@ -51,7 +51,7 @@ ZERO_REL = 1e-9
 
 
 def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
-                     form: str, G=None) -> MonteCarloSetup:
+                     form: str, G=None, sensors=None) -> MonteCarloSetup:
     """:class:`~jifem.uncertainty.sampling.MonteCarloSetup` of a layout under a load case: the
     tube is one member of one piece, from 0 to :data:`jifem.paper.LENGTH`
     (:func:`jifem.uncertainty.readout.readout`).
@@ -64,6 +64,8 @@ def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
       G: optional (6, n_sites) tip operator already built (e.g. the tip rows of
         :func:`jifem.inverse.build_operator`'s G); default
         :func:`jifem.inverse.cantilever_tip_operator`.
+      sensors: optional :class:`~jifem.sensors.PointSensors` on the tube (then give ``G``, with
+        their columns after the gratings').
 
     Raises:
       ValueError: unknown case or form, or a layout the tip operator cannot solve.
@@ -78,7 +80,7 @@ def cantilever_setup(reference: CantileverReference, case: str, sites: Sites,
                              f"condition number {float(op.cond):.3g})")
         G = op.G
     return readout(reference.model, reference.solutions[case], reference.chain, sites,
-                   make_pieces([(0.0, paper.LENGTH)]), G, reference.tip[case])
+                   make_pieces([(0.0, paper.LENGTH)]), G, reference.tip[case], sensors)
 
 
 @functools.partial(jax.jit, static_argnames=("form",))

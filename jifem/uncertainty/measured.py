@@ -111,7 +111,8 @@ def _jac(row, x, theta, beta, g, P):
     return jnp.einsum("ipk,pj->ikj", d, P)
 
 
-def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
+def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation,
+               sensor_sigma: ArrayLike | None = None) -> Array:
     """Standard deviation of each output of u = G eps, the readings independent with variances
     ``v`` (plus the common drift of ``perturbation``).
 
@@ -120,18 +121,21 @@ def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
         (:func:`jifem.uncertainty.moments.reading_moments` or
         :func:`~jifem.uncertainty.moments.quadrature_readings`).
       perturbation: its ``temperature_sigma`` (common apparent strain, mm/mm).
+      sensor_sigma: optional (n_sensors,) noise of the point sensors, mm or rad, whose readings
+        are G's last columns (:func:`jifem.uncertainty.moments.output_variances`).
 
     Returns:
       (..., n_out) standard deviations, mm or rad: 0 where the variance is 0 (held dof), with a
       gradient of 0 there, not 0 * inf. Pure jnp (jit, vmap, grad).
     """
-    var = error_model.output_variances(G, v, perturbation)
+    var = error_model.output_variances(G, v, perturbation, sensor_sigma)
     pos = var > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, var, 1.0)), 0.0)
 
 
 def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,
-                 perturbation: Perturbation, uncertainty: str = "full") -> Array:
+                 perturbation: Perturbation, uncertainty: str = "full",
+                 sensor_sigma: ArrayLike | None = None) -> Array:
     """Standard deviation of each output of u = G eps for measured strains (module docstring).
 
     Args:
@@ -143,6 +147,8 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
       perturbation: noise (and gauge, drift) parameters.
       uncertainty: "full" (misplacement and noise, first order) or "noise" (noise alone: the
         closed form sqrt(sum_i G_ki^2 eps_i^2 sigma_n^2)). A Python string (static).
+      sensor_sigma: optional (n_sensors,) noise of the point sensors, mm or rad: G and
+        ``strains`` then carry their readings after the strains (ignored in the strains' model).
 
     Returns:
       (..., n_out) standard deviations, mm or rad (0 for held dof). Pure jnp (jit, vmap, grad).
@@ -151,12 +157,12 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
       ValueError: on an unknown uncertainty (static).
     """
     check_uncertainty(uncertainty)
-    eps = jnp.asarray(strains)
+    eps = jnp.asarray(strains)[..., :jnp.shape(K)[0]]
     J = jnp.einsum("ikj,...j->...ik", jnp.asarray(K, eps.dtype), eps)
     sens = error_model.SiteSensitivity(eps=eps, jac=J, hess=jnp.zeros(J.shape + (3,), eps.dtype))
     order = 1 if uncertainty == "full" else 0
     v, _, _ = error_model.reading_moments(sens, widths, perturbation, order)
-    return output_std(G, v, perturbation)
+    return output_std(G, v, perturbation, sensor_sigma)
 
 
 def setup_std(setup: MonteCarloSetup, perturbation: Perturbation | None = None,
@@ -214,4 +220,5 @@ def _setup_std(setup, perturbation, uncertainty, shear_model):
     else:
         v = error_model.quadrature_readings(strain, setup.s, setup.theta, setup.beta, widths,
                                             perturbation).k2
-    return output_std(setup.G, v, perturbation)
+    return output_std(setup.G, v, perturbation,
+                      None if setup.sensor_sigma.size == 0 else setup.sensor_sigma)

@@ -46,7 +46,7 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.forward.recovery import site_strains_on_chain
 from jifem.uncertainty.perturbation import Perturbation
-from jifem.uncertainty.sampling import MonteCarloSetup
+from jifem.uncertainty.sampling import MonteCarloSetup, sensor_readings
 from jifem.uncertainty.statistics import QUANTILE, abs_quantile
 
 __all__ = ["KAPPA4_UNIFORM", "QUADRATURE_NODES", "METHODS", "StrainFn", "SiteSensitivity",
@@ -168,19 +168,31 @@ def reading_moments(sens: SiteSensitivity, widths: ArrayLike, perturbation: Pert
     return v, shift, k4_site
 
 
-def output_variances(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
+def output_variances(G: ArrayLike, v: ArrayLike, perturbation: Perturbation,
+                     sensor_sigma: ArrayLike | None = None) -> Array:
     """Diagonal of the output covariance, G diag(v) G^T + T^2 (G 1)^2, without forming it.
 
     Args:
-      G: (n_out, n) operator. v: (..., n) reading variances (:func:`reading_moments`).
-      perturbation: its ``temperature_sigma`` (common apparent strain T, mm/mm).
+      G: (n_out, n) operator, or (n_out, n + n_sensors) when ``sensor_sigma`` is given: its
+        last columns are the point sensors' readings (:class:`jifem.sensors.PointSensors`).
+      v: (..., n) variances of the strain readings (:func:`reading_moments`).
+      perturbation: its ``temperature_sigma`` (common apparent strain T, mm/mm; strains only).
+      sensor_sigma: optional (n_sensors,) standard deviation of each sensor's reading, mm or
+        rad: its noise, independent of the strains' (sum_j G_kj^2 sigma_j^2 added).
 
     Returns:
       (..., n_out) variance of each output, mm^2 or rad^2.
     """
     G = jnp.asarray(G)
-    g1 = jnp.sum(G, axis=1)
-    return jnp.asarray(v) @ (G * G).T + perturbation.temperature_sigma ** 2 * g1 * g1
+    v = jnp.asarray(v)
+    n = v.shape[-1]
+    Gs = G[:, :n]
+    g1 = jnp.sum(Gs, axis=1)
+    var = v @ (Gs * Gs).T + perturbation.temperature_sigma ** 2 * g1 * g1
+    if sensor_sigma is not None:
+        Gp = G[:, n:]
+        var = var + (jnp.asarray(sensor_sigma, G.dtype) ** 2) @ (Gp * Gp).T
+    return var
 
 
 def output_moments(G: ArrayLike, sens: SiteSensitivity, widths: ArrayLike,
@@ -345,6 +357,10 @@ def setup_moments(setup: MonteCarloSetup, perturbation: Perturbation,
     """Analytic twin of :func:`~jifem.uncertainty.sampling.draw_outputs`: mean, covariance and
     cumulants of the output errors (:func:`moments`; no draws).
 
+    With point sensors (``setup.sensor_sigma``), G's last columns read their exact readings
+    plus Gaussian noise: their nominal readings enter the mean, G_p diag(sigma^2) G_p^T the
+    covariance, nothing the third and fourth cumulants.
+
     Args:
       setup: :class:`~jifem.uncertainty.sampling.MonteCarloSetup`.
       perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation`.
@@ -353,9 +369,17 @@ def setup_moments(setup: MonteCarloSetup, perturbation: Perturbation,
     def strain(x, t, b):
         return site_strains_on_chain(setup.model, setup.solution, setup.chain, x, t, b)
 
-    widths = half_widths(perturbation, setup.length, setup.s.shape[0])
-    return moments(strain, setup.G, setup.s, setup.theta, setup.beta, widths, perturbation,
-                   setup.reference, method, order)
+    n = setup.s.shape[0]
+    widths = half_widths(perturbation, setup.length, n)
+    G = jnp.asarray(setup.G)
+    if setup.sensor_sigma.shape[0] == 0:
+        return moments(strain, G, setup.s, setup.theta, setup.beta, widths, perturbation,
+                       setup.reference, method, order)
+    Gp = G[:, n:]
+    ref = jnp.asarray(setup.reference) - Gp @ sensor_readings(setup)
+    m = moments(strain, G[:, :n], setup.s, setup.theta, setup.beta, widths, perturbation, ref,
+                method, order)
+    return m._replace(cov=m.cov + (Gp * jnp.asarray(setup.sensor_sigma) ** 2) @ Gp.T)
 
 
 def entry_quantiles(moments: Moments, quantile: ArrayLike = QUANTILE) -> Array:

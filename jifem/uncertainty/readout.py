@@ -19,7 +19,7 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.forward.recovery import Chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
-from jifem.sensors import Sites
+from jifem.sensors import PointSensors, Sites, reading_rows
 from jifem.uncertainty.sampling import MonteCarloSetup
 
 __all__ = ["Pieces", "make_pieces", "site_lengths", "chain_positions", "readout"]
@@ -93,7 +93,8 @@ def chain_positions(sites: Sites, pieces: Pieces) -> Array:
 
 
 def readout(model: ForwardModel, solution: ForwardSolution, chain: Chain, sites: Sites,
-            pieces: Pieces, G: ArrayLike, reference: ArrayLike) -> MonteCarloSetup:
+            pieces: Pieces, G: ArrayLike, reference: ArrayLike,
+            sensors: PointSensors | None = None) -> MonteCarloSetup:
     """The :class:`~jifem.uncertainty.sampling.MonteCarloSetup` of a layout under one load.
 
     Args:
@@ -104,13 +105,21 @@ def readout(model: ForwardModel, solution: ForwardSolution, chain: Chain, sites:
       pieces: the members on the chain and their pieces (:func:`make_pieces`).
       G: (n_out, n_sites) the fixed inverse operator's rows of the outputs, in ``sites``' order.
       reference: the forward values of the outputs, any shape of n_out entries (flattened).
+      sensors: optional point sensors (displacement, rotation) on the inverse members, read on
+        the same chain; G then carries their columns after the gratings'.
 
     Returns:
       :class:`~jifem.uncertainty.sampling.MonteCarloSetup` (arrays of the default float dtype).
     """
     f = jnp.result_type(float)
+    extra = {}
+    if sensors is not None and sensors.n_sensors:
+        extra = dict(sensor_s=jnp.asarray(pieces.offset[jnp.asarray(sensors.member)]
+                                          + jnp.asarray(sensors.x), f),
+                     sensor_rows=jnp.asarray(reading_rows(sensors), f),
+                     sensor_sigma=jnp.asarray(sensors.sigma, f))
     return MonteCarloSetup(model=model, solution=solution, chain=chain,
                            s=jnp.asarray(chain_positions(sites, pieces), f),
                            theta=jnp.asarray(sites.theta, f), beta=jnp.asarray(sites.beta, f),
                            length=site_lengths(sites, pieces), G=jnp.asarray(G, f),
-                           reference=jnp.asarray(reference, f).reshape(-1))
+                           reference=jnp.asarray(reference, f).reshape(-1), **extra)

@@ -20,16 +20,18 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jifem import distributed
 from jifem._typing import Array
-from jifem.forward.recovery import Chain, site_strains_on_chain
+from jifem.forward.recovery import Chain, chain_state, site_strains_on_chain
 from jifem.forward.solve import ForwardModel, ForwardSolution
 from jifem.sensors import Sites
 from jifem.uncertainty import perturbation as pert
 
-__all__ = ["MonteCarloSetup", "nominal_strains", "measured_strains", "outputs", "draw_outputs",
-           "draw_keys", "gather_draws", "keyed_outputs", "nominal_outputs"]
+__all__ = ["MonteCarloSetup", "nominal_strains", "sensor_readings", "sensor_noise",
+           "measured_strains", "outputs", "draw_outputs", "draw_keys", "gather_draws",
+           "keyed_outputs", "nominal_outputs"]
 
 
 class MonteCarloSetup(NamedTuple):
@@ -45,8 +47,13 @@ class MonteCarloSetup(NamedTuple):
       beta: (n_sites,) nominal grating angles, rad.
       length: (n_sites,) length that the axial misplacement is a fraction of (the member or
         section that carries each grating), mm.
-      G: (n_out, n_sites) the fixed inverse operator at the nominal layout (outputs = G eps).
+      G: (n_out, n_sites + n_sensors) the fixed inverse operator at the nominal layout
+        (outputs = G readings: the strains, then the point sensors').
       reference: (n_out,) the forward model's values of the outputs.
+      sensor_s: (n_sensors,) positions of the point sensors (displacement, rotation) along the
+        chain, mm; sensor_rows: (n_sensors, 6) their rows
+        (:func:`jifem.sensors.reading_rows`); sensor_sigma: (n_sensors,) their noise, mm or rad.
+        Empty without point sensors.
     """
 
     model: ForwardModel
@@ -58,12 +65,33 @@ class MonteCarloSetup(NamedTuple):
     length: Array
     G: Array
     reference: Array
+    sensor_s: Array = np.zeros(0)
+    sensor_rows: Array = np.zeros((0, 6))
+    sensor_sigma: Array = np.zeros(0)
 
 
 def nominal_strains(setup: MonteCarloSetup) -> Array:
     """Exact grating strains at the nominal sites; (n_sites,), mm/mm."""
     return site_strains_on_chain(setup.model, setup.solution, setup.chain, setup.s, setup.theta,
                                  setup.beta)
+
+
+def sensor_readings(setup: MonteCarloSetup) -> Array:
+    """Exact readings of the point sensors at their nominal positions; (n_sensors,), mm or rad
+    (the forward fields in global axes along each sensor's row)."""
+    if setup.sensor_sigma.shape[0] == 0:
+        return jnp.zeros(0, setup.s.dtype)
+    st = chain_state(setup.model, setup.solution, setup.chain, setup.sensor_s)
+    u = jnp.concatenate([st.displacement_global, st.rotation_global], axis=-1)  # (n, 6)
+    return jnp.einsum("pd,pd->p", jnp.asarray(setup.sensor_rows, u.dtype), u)
+
+
+def sensor_noise(keys: Array, n_sensors: int, dtype=None) -> Array:
+    """(n_keys, n_sensors) N(0, 1) noise of the point sensors, one row per draw key, from a key
+    folded off the draw's (the gratings' draws are unchanged by the sensors)."""
+    dtype = jnp.result_type(float) if dtype is None else dtype
+    return jax.vmap(lambda k: jax.random.normal(jax.random.fold_in(k, 1), (n_sensors,),
+                                                dtype))(keys)
 
 
 def _nominal_sites(setup: MonteCarloSetup) -> Sites:
@@ -91,19 +119,27 @@ def measured_strains(draws: pert.Draws, setup: MonteCarloSetup,
     return pert.noisy(eps, draws, perturbation)
 
 
-def outputs(draws: pert.Draws, setup: MonteCarloSetup, perturbation: pert.Perturbation) -> Array:
+def outputs(draws: pert.Draws, setup: MonteCarloSetup, perturbation: pert.Perturbation,
+            sensor_z: Array | None = None) -> Array:
     """Outputs G eps of the perturbed measurements of given draws (pure; no jit of its own).
 
     Args:
       draws: standardised draws, leading axis (n_draws,), columns in ``setup``'s site order.
       setup: :class:`MonteCarloSetup` (its sites may be traced: differentiable in them).
       perturbation: :class:`jifem.uncertainty.perturbation.Perturbation`.
+      sensor_z: (n_draws, n_sensors) N(0, 1) noise of the point sensors (:func:`sensor_noise`);
+        needed when the setup has some: their readings are the exact ones plus sigma z.
 
     Returns:
       (n_draws, n_out) outputs of each draw (mm, rad); subtract ``setup.reference`` for errors.
     """
     eps = measured_strains(draws, setup, perturbation)  # (n_draws, n_sites)
-    return jnp.einsum("os,ds->do", setup.G, eps)
+    n = eps.shape[-1]
+    out = jnp.einsum("os,ds->do", setup.G[:, :n], eps)
+    if setup.sensor_sigma.shape[0]:
+        r = sensor_readings(setup) + jnp.asarray(sensor_z) * setup.sensor_sigma
+        out = out + jnp.einsum("op,dp->do", setup.G[:, n:], r)
+    return out
 
 
 def draw_outputs(key: Array, setup: MonteCarloSetup, perturbation: pert.Perturbation,
@@ -159,9 +195,10 @@ def keyed_outputs(keys: Array, setup: MonteCarloSetup, perturbation: pert.Pertur
     """
     n_sites, dtype = setup.s.shape[0], setup.s.dtype
     draws = jax.vmap(lambda k: pert.draw_one(k, n_sites, dtype))(keys)
-    return outputs(draws, setup, perturbation)
+    z = sensor_noise(keys, setup.sensor_sigma.shape[0], dtype)
+    return outputs(draws, setup, perturbation, z)
 
 
 def nominal_outputs(setup: MonteCarloSetup) -> Array:
-    """Noise-free outputs G eps(nominal sites); (n_out,)."""
-    return setup.G @ nominal_strains(setup)
+    """Noise-free outputs G eps(nominal sites) (with the sensors' exact readings); (n_out,)."""
+    return setup.G @ jnp.concatenate([nominal_strains(setup), sensor_readings(setup)])
