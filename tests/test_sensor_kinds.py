@@ -228,3 +228,16 @@ def test_setup_moments_with_sensors_match_the_monte_carlo(tube_ref):
     np.testing.assert_allclose(std[1:3], err.std(axis=0, ddof=1)[1:3], rtol=0.05)
     assert np.all(np.abs(np.asarray(mom.bias)[1:3] - err.mean(axis=0)[1:3])
                   < 4 * std[1:3] / np.sqrt(MC_DRAWS))
+
+
+def test_placement_refuses_a_model_with_sensors_by_name():
+    """Placement does not take point sensors yet: said, naming them, not silently ignored."""
+    import pathlib
+    from jifem.io.model_file import load_model
+    from jifem.placement.problem import model_problem
+    root = pathlib.Path(__file__).resolve().parents[1]
+    model = load_model(root / "examples" / "wing-frame" / "model-spar.toml")
+    with_laser = model._replace(sensor_names=("laser",), sensors=make_point_sensors(
+        "displacement", [0], [2000.0], [0, 1, 0], 0.02))
+    with pytest.raises(ValueError, match=r"\[\[sensors\]\] \(laser\).*do not take them yet"):
+        model_problem(with_laser)

@@ -191,7 +191,8 @@ def model_problem(model, forms=None) -> PlacementProblem:
     (build time). ``forms`` (one per member) replaces the model's.
 
     Raises:
-      ValueError: a model without ``[[loads]]`` or without ``[[points]]``, naming the file.
+      ValueError: a model without ``[[loads]]`` or without ``[[points]]``, or with
+        ``[[sensors]]`` (not taken by placement yet), naming the file.
     """
     where = f"model file {model.source}" if model.source else "model file"
     if not model.loads:
@@ -200,6 +201,10 @@ def model_problem(model, forms=None) -> PlacementProblem:
     if not model.points:
         raise ValueError(f"{where} has no [[points]]: placement over a frame needs evaluation "
                          "points for the RMSD")
+    if model.sensor_names:
+        raise ValueError(f"{where} has [[sensors]] ({', '.join(model.sensor_names)}): jifem sense "
+                         "reads them, placement and robustness over a frame do not take them yet "
+                         "(docs/sensor-kinds.md); use the file without them here")
     forward, loads = model_forward(model)
     forms = model.forms if forms is None else forms
     return frame_problem(model.frame, forms, model.points, forward, loads,
