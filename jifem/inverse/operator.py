@@ -182,9 +182,9 @@ def reconstruct(op: InverseOperator, strains: ArrayLike) -> Reconstruction:
     if eps.ndim == 0 or eps.shape[-1] != n:
         got = "a scalar" if eps.ndim == 0 else (
             f"{eps.shape[-1]} strains" + (f" (shape {eps.shape})" if eps.ndim > 1 else ""))
-        raise ValueError(f"reconstruct: the operator has {n} readings (gratings, then point "
-                         f"sensors), got {got}; strains are (..., n_readings), one per grating in "
-                         "the layout's order, then one per point sensor")
+        raise ValueError(f"reconstruct: the operator has {n} gratings, got {got}; strains are "
+                         "(..., n_gratings), one per grating in the layout's order (with point "
+                         "sensors: their readings after the strains, counted in n)")
     u = jnp.einsum("dn,...n->...d", op.G, eps)
     p = jnp.einsum("pdn,...n->...pd", op.G_points, eps)
     u = jnp.where(op.ok, u, jnp.nan)

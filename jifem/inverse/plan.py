@@ -282,7 +282,8 @@ def output_points(points, length: np.ndarray,
         raise ValueError(f"points must be a sequence of (member, x_mm), got shape {arr.shape}")
     pm, px = arr[:, 0].astype(int), arr[:, 1]
     if pm.min() < 0 or pm.max() >= length.size:
-        raise ValueError(f"{what} members must lie in [0, {length.size - 1}]")
+        raise ValueError(f"{'point' if what == 'output point' else what} members must lie in "
+                         f"[0, {length.size - 1}]")
     L = length[pm]
     bad = np.flatnonzero((px < -1e-9 * L) | (px > L * (1 + 1e-9)))
     if bad.size:
