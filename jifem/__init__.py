@@ -42,6 +42,8 @@ _EXPORTS = {
     "CrossSection": "jifem.sections:CrossSection",
     "solid_circle": "jifem.sections:solid_circle",
     "tube": "jifem.sections:tube",
+    "PointSensors": "jifem.sensors:PointSensors",
+    "make_point_sensors": "jifem.sensors:make_point_sensors",
     "Sites": "jifem.sensors:Sites",
     "make_sites": "jifem.sensors:make_sites",
     "sites_from_degrees": "jifem.sensors:sites_from_degrees",

@@ -80,6 +80,8 @@ class StrainColumns(NamedTuple):
         or None. index: columns carried to the output. sample: the carried column named
         ``sample`` (written as the output's first column) or None. absent: site indices of
         dropped gratings whose column the file does not have (their ``order`` entry is 0).
+        sensors: column of each point sensor's readings (mm or rad), in the model's
+        ``[[sensors]]`` order.
     """
 
     delimiter: str
@@ -89,6 +91,7 @@ class StrainColumns(NamedTuple):
     index: list
     sample: int | None
     absent: tuple = ()
+    sensors: tuple = ()
 
 
 def check_drop(model: MonitorModel, drop=()) -> tuple:
@@ -156,7 +159,8 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     Raises:
       ValueError: a missing, unexpected or duplicate column, or an index column not in the header.
     """
-    expected = list(model.names) + ([model.reference] if model.reference else [])
+    expected = (list(model.names) + ([model.reference] if model.reference else [])
+                + list(model.sensor_names))
     if delimiter is None:
         delimiter = max(DELIMITERS, key=lambda d: (
             len({c.strip() for c in _split(line, d)} & set(expected)), d == ","))
@@ -178,7 +182,9 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
             hint = "; is the delimiter right (--delimiter)?"
         raise ValueError(f"strain file: missing column(s) {missing}"
                          + (f", unexpected column(s) {extra}" if extra else "")
-                         + f" (the model's gratings are {list(model.names)}; columns are separated "
+                         + f" (the model's gratings are {list(model.names)}"
+                         + (f", its sensors {list(model.sensor_names)}" if model.sensor_names
+                            else "") + "; columns are separated "
                            f"by {DELIMITERS[delimiter]}s){hint}")
     if extra:
         raise ValueError(f"strain file: unexpected column(s) {extra}; the columns must be the "
@@ -193,7 +199,8 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
                          order=[header.index(n) if n in header else 0 for n in model.names],
                          reference=header.index(model.reference) if model.reference else None,
                          index=index, sample=sample,
-                         absent=tuple(i for i, n in enumerate(model.names) if n not in header))
+                         absent=tuple(i for i, n in enumerate(model.names) if n not in header),
+                         sensors=tuple(header.index(n) for n in model.sensor_names))
 
 
 def _to_strain(values, ref, unit, model):
@@ -363,6 +370,10 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     std = None if uncertainty is None else sample_std(model, Gall, uncertainty, perturbation)
     patterns = widths = None
     if dropped or missing == "reconstruct" or check is not None:
+        if model.sensors is not None:
+            raise ValueError(f"{os.fspath(model_path)!r} has [[sensors]]: gratings not read "
+                             "(drop, missing) and the residual check are not yet available "
+                             "beside displacement and rotation sensors (docs/sensor-kinds.md)")
         patterns = missing_patterns(model, Gall, dropped)
     if check is not None:
         widths = reading_widths(model, perturbation)
@@ -499,15 +510,16 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     """The standard deviations of a model's outputs as a function of a batch of strains.
 
     Args:
-      model: the parsed model file. G: (n_out, n_sites) its operator (nodes, then points).
+      model: the parsed model file. G: (n_out, n_sites + n_sensors) its operator (nodes, then
+        points; the point sensors' columns after the gratings', their noise their sigma).
       uncertainty: "full" or "noise" (:mod:`jifem.uncertainty.measured`).
       perturbation: default the paper's (dx = 5 % of the length of the member's piece each grating
         lies on, 9 deg, 9 deg, 3 sigma = 5 %).
 
     Returns:
-      A function (n_rows, n_sites) strains, mm/mm -> (n_rows, n_out) numpy std, mm and rad;
-      its optional ``G`` and ``K`` replace the model's operator and strain Jacobian map (those of
-      a pattern of gratings not read: :func:`jifem.inverse.patterns.jacobian_map`).
+      A function (n_rows, n_sites + n_sensors) readings -> (n_rows, n_out) numpy std, mm and
+      rad; its optional ``G`` and ``K`` replace the model's operator and strain Jacobian map
+      (those of a pattern of gratings not read: :func:`jifem.inverse.patterns.jacobian_map`).
 
     Raises:
       ValueError: on an unknown uncertainty.
@@ -521,8 +533,10 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
     widths = error_model.half_widths(perturbation, lengths, plan.n_sites)
 
+    sigma = None if model.sensors is None else model.sensors.sigma
+
     def std(eps, G=G, K=K):
-        return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty))
+        return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty, sigma))
 
     return std
 
@@ -576,14 +590,18 @@ def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int, missing: str 
 
 def chunk_strains(block: Chunk, cols: StrainColumns, unit: str, model: MonitorModel,
                   max_micro: float, strict: bool, rec: _Range) -> tuple[np.ndarray, _Range]:
-    """(n_rows, n_sites) strains (mm/mm) of a chunk in the model's grating order (temperature
-    compensated, wavelengths converted), and the plausibility record updated."""
+    """(n_rows, n_sites + n_sensors) readings of a chunk: the strains (mm/mm) in the model's
+    grating order (temperature compensated, wavelengths converted), then the point sensors'
+    readings as written (mm, rad); and the plausibility record (of the strains) updated."""
     a = block.values
     ref = None if cols.reference is None else a[:, cols.reference]
     eps = _to_strain(a[:, cols.order], ref, unit, model)
     if cols.absent:
         eps[:, list(cols.absent)] = np.nan
-    return eps, _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+    rec = _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+    if cols.sensors:
+        eps = np.concatenate([eps, a[:, list(cols.sensors)]], axis=1)
+    return eps, rec
 
 
 def apply_operator(eps: np.ndarray, Gall: np.ndarray, std=None) -> np.ndarray:
