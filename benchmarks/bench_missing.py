@@ -118,7 +118,8 @@ def main(argv=None) -> int:
     same_nan = bool(np.array_equal(np.isnan(want), np.isnan(u_mem)))
     d_mem = float(np.nanmax(np.abs(u_mem - want)) / scale)
     d_csv = float(np.nanmax(np.abs(u_csv - want)) / scale)
-    common = dict(model="wing spar, 24 gratings (layout-24-spar.json)", samples=n,
+    common = dict(case="wing-spar-24", model="wing spar, 24 gratings (layout-24-spar.json)",
+                  samples=n,
                   n_sites=n_sites, n_out=n_out, fraction_missing=FRACTION)
     rep.emit(impl="sense-complete", median_s=times["complete"], compile_s=0.0,
              rate=n / times["complete"], **common)

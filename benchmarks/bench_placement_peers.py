@@ -45,7 +45,7 @@ One JSON object a line per (problem, tool, budget, seed) in
 command's wall clock), ``value`` (judged) and ``better`` ("max"/"min"); the same lines with
 ``seed`` and ``layout`` (rows x/L, theta deg, beta deg) in ``..._layouts.jsonl``. ``--figures``: value against seconds, one line per tool, per problem.
 
-Needs the peers (``pip install -e ".[bench]"``, in a venv of its own). Example (reduced ladder):
+Needs the peers (``pip install -e ".[peers]"``, in a venv of its own). Example (reduced ladder):
 
     nice -n 10 python benchmarks/bench_placement_peers.py --budgets 5,15,60 --seeds 0 \\
         --problems tube-c3-rule,gap-6
