@@ -152,11 +152,14 @@ def large_deflection(u, span: float, dofs, what=lambda k, j: f"sample {k}, colum
       u: (n_samples, n_out) displacements (mm) and rotations (rad); ``dofs``: (n_out,) the dof of
         each column, 0-5 (u, v, w, theta_x, theta_y, theta_z). span: the structure's size, mm.
       what: (sample row, column) -> how to name that value.
+
+    NaN values (a sample left unobservable by gratings not read, named by ``sense``'s status
+    column) are not beyond the range.
     """
     u = np.asarray(u, float)
     dofs = np.asarray(dofs)
     limit = np.where(dofs < 3, MAX_DEFLECTION_OVER_SPAN * span, MAX_ROTATION_RAD)
-    over = ~(np.abs(u) <= limit)
+    over = np.abs(u) > limit  # inf counts; NaN is a sample left unobservable (its status says so)
     if not over.any():
         return "", 0
     k, j = np.argwhere(over)[0]
