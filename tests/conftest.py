@@ -2,6 +2,7 @@
 the closed-form Timoshenko cantilever the inverse tests check against (independent of
 jifem.forward; ``from conftest import ...``)."""
 
+import csv
 import gc
 import os
 
@@ -174,3 +175,12 @@ def numpy_gap(A):
     d[np.diag_indices(len(w))] = np.inf
     return d.min()
 
+
+def write_csv(path, header, rows, comment=None):
+    """Write a CSV file: an optional comment line, the header, the rows (strain files in tests)."""
+    with open(path, "w", newline="") as fh:
+        if comment:
+            fh.write(comment + "\n")
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(rows)

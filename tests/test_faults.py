@@ -14,6 +14,7 @@ from jifem.cli import main  # noqa: E402
 from jifem.io.model_file import load_model, model_operator, output_columns  # noqa: E402
 from jifem.io.strain_csv import missing_patterns  # noqa: E402
 from jifem.uncertainty.residuals import chi2_sf, null_basis, residual_check  # noqa: E402
+from conftest import write_csv  # noqa: E402
 
 MODEL = pathlib.Path(__file__).parent.parent / "examples" / "cantilever" / "model.toml"
 
@@ -80,13 +81,6 @@ def test_statistic_is_chi_square_and_an_offset_is_found(end):
         residual_check(pb, eps, v, alpha=1.5)
     with pytest.raises(ValueError, match="unknown residual test"):
         residual_check(pb, eps, v, test="z")
-
-
-def write_csv(path, header, rows):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
 
 
 def test_sense_check_names_and_excludes_the_offset_grating(end, tmp_path):

@@ -16,6 +16,7 @@ from jifem.inverse.patterns import (PatternCache, group_patterns, pattern_basis,
 from jifem.inverse.plan import make_plan  # noqa: E402
 from jifem.io.model_file import load_model, model_operator, output_columns  # noqa: E402
 from jifem.io.strain_csv import sense  # noqa: E402
+from conftest import write_csv  # noqa: E402
 
 MODEL = pathlib.Path(__file__).parent.parent / "examples" / "cantilever" / "model.toml"
 
@@ -34,13 +35,6 @@ def without(path, names, out):
     keep = [b for b in blocks[1:] if not any(f'name = "{n}"' in b for n in names)]
     out.write_text("[[gratings]]".join([blocks[0]] + keep))
     return out
-
-
-def write_csv(path, header, rows):
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
 
 
 def read_out(path):

@@ -18,6 +18,7 @@ from jifem.cli import main  # noqa: E402
 from jifem.inverse import reconstruct  # noqa: E402
 from jifem.io.strain_csv import load_model, model_operator, output_columns, sense  # noqa: E402
 from jifem.sensors import strain_to_wavelength  # noqa: E402
+from conftest import write_csv  # noqa: E402
 
 EXAMPLE = pathlib.Path(__file__).parent.parent / "examples" / "cantilever"
 MODEL = EXAMPLE / "model.toml"
@@ -26,15 +27,6 @@ MODEL = EXAMPLE / "model.toml"
 @pytest.fixture(scope="module")
 def model():
     return load_model(MODEL)
-
-
-def write_csv(path, header, rows, comment=None):
-    with open(path, "w", newline="") as fh:
-        if comment:
-            fh.write(comment + "\n")
-        w = csv.writer(fh)
-        w.writerow(header)
-        w.writerows(rows)
 
 
 def read_out(path):
