@@ -578,8 +578,8 @@ def load_model(path) -> MonitorModel:
     """Read a TOML or JSON model file (docs/model-file.md); a byte-order mark is ignored.
 
     Raises:
-      ValueError: naming the file, table and key at fault (see :func:`parse_model`);
-      FileNotFoundError.
+      ValueError: naming the file, table and key at fault (see :func:`parse_model`).
+      FileNotFoundError: where ``path`` does not exist.
     """
     with open(path, "rb") as fh:
         raw = fh.read()
