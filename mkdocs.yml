@@ -113,7 +113,7 @@ nav:
       - Tables 2-4 in full, the wing's solves: inverse.md
       - Tables 5-9 in full: studies.md
   - Benchmarks:
-      - benchmarks.md
+      - measurements.md
       - Speed against other tools: benchmarks/README.md
       - Eigenvalue kernel: benchmarks/README_eig.md
       - Placement searches: placement.md

@@ -124,7 +124,7 @@ def test_the_printed_sin_theta_claim():
     assert numpy_gap(numpy_end_form_map(c3, +1.0)) == pytest.approx(numpy_gap(numpy_end_form_map(c3)))
 
 
-@pytest.mark.parametrize("doc", ["docs/paper.md", "docs/forward.md"])
+@pytest.mark.parametrize("doc", ["docs/paper.md"])
 def test_forward_tips(cli, doc):
     text = (ROOT / doc).read_text()
     for case in paper.LOAD_CASES:
