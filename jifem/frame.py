@@ -84,7 +84,9 @@ def default_orientation(axis: ArrayLike) -> np.ndarray:
 
 
 def check_topology(nodes: ArrayLike, members: ArrayLike, orientation: ArrayLike) -> None:
-    """Build-time checks shared by :func:`make_frame` and the solvers (numpy).
+    """Build-time checks shared by :func:`make_frame` and the solvers (numpy): ``nodes``
+    (n_nodes, 3) coordinates in mm, ``members`` (n_members, 2) node indices, ``orientation``
+    (n_members, 3) vectors (unit-free).
 
     Raises:
       ValueError: on a node that no member touches, a zero-length member, or an orientation vector

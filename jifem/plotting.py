@@ -175,7 +175,8 @@ def plot_error_distributions(errors: Mapping[str, np.ndarray], *, xlabel: str = 
 
 def plot_scaling(x: np.ndarray, series: Mapping[str, np.ndarray], *, xlabel: str, ylabel: str,
                  loglog: bool = True):
-    """Scaling curves (e.g. time against batch size), one line per series."""
+    """Scaling curves (e.g. time in seconds against batch size), one line per series; ``x`` and
+    the series are plotted as given, in the units their labels name."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     for label, y in series.items():

@@ -256,7 +256,10 @@ def fit_parameters(A: ArrayLike, strains: ArrayLike, weights: ArrayLike | None =
 
 
 def solve_parameters(A: ArrayLike, strains: ArrayLike, weights: ArrayLike | None = None) -> Array:
-    """:func:`fit_parameters` outside jit, raising on a singular or hopeless layout.
+    """:func:`fit_parameters` outside jit, raising on a singular or hopeless layout: ``A``
+    the sensor map, ``strains`` (..., n_sites) mm/mm; returns the form's parameters p
+    (docs/reference.md section 3), so that e(x) = H(x) p gives the section strains (mm/mm for
+    the stretch and shear, mm^-1 for the curvatures and twist).
 
     Raises:
       ValueError: naming the condition number when the layout cannot be solved.

@@ -87,7 +87,7 @@ def tube(R: float, t: float, k2: float | None = None) -> CrossSection:
 
 
 def solid_circle(R: float, k2: float = K2_SOLID) -> CrossSection:
-    """Solid circular rod of radius R (k^2 = 0.887 by default).
+    """Solid circular rod of radius R (mm; k^2 = 0.887 by default, unit-free).
 
     Raises:
       ValueError: if R or k2 is not positive.

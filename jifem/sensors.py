@@ -158,7 +158,8 @@ def wavelength_to_strain(wavelength: ArrayLike, wavelength0: ArrayLike,
 
 def strain_to_wavelength(strain: ArrayLike, wavelength0: ArrayLike,
                          photoelastic: float = PHOTOELASTIC_SILICA) -> Array:
-    """Inverse of :func:`wavelength_to_strain` without temperature: lambda = lambda0 (1 + (1-p_e) eps)."""
+    """Inverse of :func:`wavelength_to_strain` without temperature: lambda = lambda0 (1 + (1-p_e) eps),
+    ``strain`` in mm/mm, ``wavelength0`` and the result in nm."""
     return jnp.asarray(wavelength0) * (1.0 + (1.0 - photoelastic) * jnp.asarray(strain))
 
 

@@ -233,7 +233,8 @@ def chain_locate(chain: Chain, s: ArrayLike) -> tuple[Array, Array]:
 
 
 def chain_sites(chain: Chain, s: ArrayLike, theta: ArrayLike, beta: ArrayLike) -> Sites:
-    """Sites at beam-level positions ``s`` along a chain (jit/vmap-able); shapes (...,)."""
+    """Sites at beam-level positions ``s`` (mm) along a chain, with ``theta``, ``beta`` (rad)
+    (jit/vmap-able); shapes (...,)."""
     member, x = chain_locate(chain, s)
     theta, beta = jnp.broadcast_arrays(jnp.asarray(theta, x.dtype), jnp.asarray(beta, x.dtype))
     return Sites(x=x, theta=theta, beta=beta, member=member)

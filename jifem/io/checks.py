@@ -135,7 +135,8 @@ def likely_radians(angles_deg) -> bool:
 
 
 def radians_message(what: str, angles_deg) -> str:
-    """The message of check "radian-angles" for the angles of ``what``."""
+    """The message of check "radian-angles" for the angles of ``what`` (``angles_deg``: as
+    written in the file, which should be deg)."""
     a = np.asarray(angles_deg, float).ravel()
     shown = ", ".join(f"{v:g}" for v in sorted(set(np.round(a, 7).tolist()))[:6])
     return (f"{what}: every angle ({shown}) is a small multiple of pi/12 = {RADIAN_STEP:.6g}: "

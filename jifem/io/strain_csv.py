@@ -635,7 +635,8 @@ def missing_patterns(model: MonitorModel, Gall: np.ndarray, dropped=()) -> Patte
 
 
 def apply_patterns(cache: PatternCache, eps: np.ndarray, std, names) -> tuple:
-    """:func:`apply_operator` per pattern of gratings not read (NaN cells and ``cache.dropped``).
+    """:func:`apply_operator` per pattern of gratings not read (NaN cells and ``cache.dropped``):
+    ``eps`` (n_rows, n_sites) strains, mm/mm; ``std`` the :func:`sample_std` function or None.
 
     Returns:
       (u (n_rows, n_out [+ n_out std]), status: per row ``ok``, ``without <names;...>`` (the
@@ -708,7 +709,8 @@ def exclude_suspects(cache: PatternCache, eps: np.ndarray, widths, alpha: float 
     """The flagged samples' strains without their suspects (NaN), one suspect at a time: a
     sample still flagged after its first suspect is gone (a fault the first w-test misnamed, or
     a second fault) loses its next suspect, up to ``max_excluded``, as long as every section
-    stays observable.
+    stays observable. ``eps``: (n, n_sites) strains, mm/mm; ``widths``: the misplacement
+    half-widths (:func:`reading_widths`: mm, rad, rad).
 
     Returns:
       (eps with NaN where excluded, excluded (n, n_sites) bool, and the first check's
@@ -737,7 +739,8 @@ def checked_rows(cache: PatternCache, eps: np.ndarray, std, names, widths, alpha
     """:func:`apply_patterns` and :func:`check_patterns` of a batch: (u, per row [status,
     suspect, p_value]) as :func:`sense` writes them with ``check`` (with
     ``exclude_suspect``: :func:`exclude_suspects`, the suspect column naming every grating
-    excluded, separated by ``;``)."""
+    excluded, separated by ``;``). ``eps`` (n_rows, n_sites) strains, mm/mm; u in mm and rad;
+    ``widths`` as :func:`exclude_suspects`'s."""
     u, status = apply_patterns(cache, eps, std, names)
     names = np.asarray(names)
     if exclude_suspect:

@@ -204,7 +204,7 @@ def output_moments(G: ArrayLike, sens: SiteSensitivity, widths: ArrayLike,
       G: (n_out, n_sites) operator of the nominal layout.
       sens: :class:`SiteSensitivity` at the nominal sites (measured strains in ``eps`` for a
         reconstruction).
-      widths: (n_sites, 3) half-widths (:func:`half_widths`).
+      widths: (n_sites, 3) half-widths of (x mm, theta rad, beta rad) (:func:`half_widths`).
       perturbation: :class:`~jifem.uncertainty.perturbation.Perturbation` (noise, gauge, drift).
       reference: (n_out,) true outputs (None: the error is taken about G eps, bias = the
         second-order shift only).
@@ -339,7 +339,9 @@ def moments(strain_fn: StrainFn, G: ArrayLike, x: ArrayLike, theta: ArrayLike, b
             widths: ArrayLike, perturbation: Perturbation, reference: ArrayLike | None = None,
             method: str = "quadrature", order: int = 2) -> Moments:
     """Error moments of u = G eps by ``method``: "quadrature" (:func:`quadrature_moments`) or
-    "taylor" (:func:`site_sensitivities` then :func:`output_moments` with ``order``).
+    "taylor" (:func:`site_sensitivities` then :func:`output_moments` with ``order``): the
+    nominal sites ``x`` (mm), ``theta``, ``beta`` (rad), ``widths`` (n_sites, 3) their
+    half-widths (mm, rad, rad); the moments in the units of G's outputs (mm, rad).
 
     Raises:
       ValueError: on an unknown method (static).

@@ -96,7 +96,9 @@ def reading_variances(pb: PatternBasis, P: ArrayLike, eps: ArrayLike, widths: Ar
     """(n, n_sites) variance of each reading under the perturbation model, first order, from
     the sample's own fit ``P`` (the pattern's, :attr:`~jifem.inverse.patterns.PatternOperator.P`):
     v_i = J_i S_d J_i^T (1 + sigma_n^2) + eps_i^2 (sigma_n^2 + sigma_g^2), J = K eps
-    (:func:`jifem.inverse.patterns.jacobian_map`), as :func:`jifem.uncertainty.measured.measured_std`."""
+    (:func:`jifem.inverse.patterns.jacobian_map`), as :func:`jifem.uncertainty.measured.measured_std`:
+    ``eps`` (n, n_sites) strains, mm/mm; ``widths`` (n_sites, 3) half-widths, mm, rad, rad; the
+    variances in (mm/mm)^2."""
     eps = jnp.asarray(eps)
     K = jnp.asarray(jacobian_map(pb, P), eps.dtype)
     J = jnp.einsum("ikj,...j->...ik", K, eps)
