@@ -10,7 +10,6 @@ theme:
   name: material
   features:
     - navigation.sections
-    - navigation.indexes
     - navigation.top
     - content.code.copy
     - search.suggest
@@ -96,7 +95,7 @@ nav:
       - Conventions and equations: reference.md
       - Architecture: architecture.md
       - API:
-          - reference/api/index.md
+          - Overview: reference/api/index.md
           - jifem (data types): reference/api/core.md
           - jifem.forward: reference/api/forward.md
           - jifem.inverse: reference/api/inverse.md
@@ -109,11 +108,11 @@ nav:
           - jifem.studies: reference/api/studies.md
           - jifem.report and plotting: reference/api/report.md
   - The paper reproduced:
-      - paper.md
+      - Overview: paper.md
       - Tables 2-4 in full, the wing's solves: inverse.md
       - Tables 5-9 in full: studies.md
   - Benchmarks:
-      - measurements.md
+      - Overview: measurements.md
       - Speed against other tools: benchmarks/README.md
       - Eigenvalue kernel: benchmarks/README_eig.md
       - Placement searches: placement.md
