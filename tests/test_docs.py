@@ -153,3 +153,30 @@ def test_every_public_module_has_an_api_page():
         documented |= set(re.findall(r"^::: ([\w.]+)", page.read_text(), re.MULTILINE))
     missing = sorted(m.__name__ for m in public_modules() if m.__name__ not in documented)
     assert not missing, f"public modules without an API page (docs/reference/api): {missing}"
+
+
+def _json_keys(section: str) -> set:
+    """The top-level keys that docs/reference/json.md's section ``## `jifem ...` `` lists (the
+    first column of its table, leaving out ``.field`` rows and the ``C1 ... C4`` row)."""
+    text = (DOCS / "reference" / "json.md").read_text()
+    body = text.split(f"## `{section}`")[1].split("\n## ")[0]
+    keys = set()
+    for line in body.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `") and not cells[0].startswith("`."):
+            keys |= set(re.findall(r"`([\w]+)`", cells[0]))
+    return keys
+
+
+@pytest.mark.parametrize("argv, section, expected_extra", [
+    (["table1"], "jifem table1 --json", {"C1", "C2", "C3", "C4"}),
+    (["forward", "--case", "A", "--elements", "4", "--layout", "C3"], "jifem forward --json", set()),
+])
+def test_the_json_reference_lists_the_keys_of_the_output(argv, section, expected_extra, capsys):
+    import json
+
+    from jifem.cli import main
+    assert main([*argv, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    documented = _json_keys(section) - {"C1", "C2", "C3", "C4"} | expected_extra
+    assert set(out) == documented, f"docs/reference/json.md, {section}: {sorted(documented)}"
