@@ -5,7 +5,7 @@ it from here (``jifem.section_fits.FORMS``, ``jifem.inverse.SOLVES``, ...)."""
 from __future__ import annotations
 
 __all__ = ["FORMS", "SOLVES", "UNCERTAINTIES", "EIG_METHODS", "QUANTILE", "DEFAULT_TIMEOUT",
-           "DOF_NAMES"]
+           "DOF_NAMES", "SENSOR_KINDS"]
 
 #: Section-strain forms and their parameter counts (end loads: 6; distributed loads: 8).
 FORMS = {"end": 6, "distributed": 8}
@@ -21,3 +21,5 @@ QUANTILE = 0.95
 DEFAULT_TIMEOUT = 300.0
 #: The six dofs of a node, in order: displacements (mm) and rotations (rad).
 DOF_NAMES = ("u", "v", "w", "theta_x", "theta_y", "theta_z")
+#: Kinds of point sensor (jifem.sensors.PointSensors.kind indexes them).
+SENSOR_KINDS = ("displacement", "rotation")

@@ -19,11 +19,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jifem import names as _names
 from jifem._typing import Array, ArrayLike
 
 __all__ = ["PHOTOELASTIC_SILICA", "Sites", "make_sites", "sites_from_degrees", "strain_row",
            "wavelength_to_strain", "strain_to_wavelength", "SENSOR_KINDS", "STRAIN_SIGMA",
-           "PointSensors", "make_point_sensors", "reading_rows", "sensor_weights"]
+           "SENSOR_SIGMA", "PointSensors", "make_point_sensors", "join_sensors", "reading_rows",
+           "sensor_weights"]
 
 #: Photo-elastic coefficient of silica fibre (docs/reference.md section 7).
 PHOTOELASTIC_SILICA = 0.22
@@ -163,10 +165,15 @@ def strain_to_wavelength(strain: ArrayLike, wavelength0: ArrayLike,
 
 
 #: Kinds of point sensor, in the order of :attr:`PointSensors.kind` (0 displacement, 1 rotation).
-SENSOR_KINDS = ("displacement", "rotation")
+SENSOR_KINDS = _names.SENSOR_KINDS
 #: Default standard deviation of one grating strain, mm/mm (1 microstrain, a typical FBG
 #: interrogator's resolution): the scale that weighs the strain functional against the readings.
 STRAIN_SIGMA = 1.0e-6
+#: Default one standard deviation of a point sensor's reading of each kind, when a placement
+#: search adds one without a model-file entry to copy (docs/sensor-kinds.md): a displacement
+#: sensor (a laser) 3 sigma = 0.05 mm, mm; a rotation sensor (an inclinometer) 3 sigma =
+#: 0.0005 rad (0.03 deg), rad.
+SENSOR_SIGMA = {"displacement": 0.05 / 3.0, "rotation": 0.0005 / 3.0}
 
 
 @jax.tree_util.register_dataclass
@@ -235,6 +242,21 @@ def make_point_sensors(kind, member: ArrayLike, x: ArrayLike, direction: ArrayLi
                         sigma=jnp.asarray(sig, f),
                         kind=jnp.asarray([SENSOR_KINDS.index(k) for k in kinds], jnp.int32).reshape(n),
                         member=jnp.asarray(mem, jnp.int32), strain_sigma=jnp.asarray(strain_sigma, f))
+
+
+def join_sensors(*groups: PointSensors | None) -> PointSensors | None:
+    """The sensors of several groups, one after another (reading order); None when every group
+    is None or empty. The first group's ``strain_sigma`` is kept (pure jnp: the searched
+    sensors' x may be traced)."""
+    groups = [g for g in groups if g is not None and g.n_sensors]
+    if not groups:
+        return None
+    if len(groups) == 1:
+        return groups[0]
+    cat = lambda name: jnp.concatenate([jnp.asarray(getattr(g, name)) for g in groups])  # noqa: E731
+    return PointSensors(x=cat("x"), direction=cat("direction"), sigma=cat("sigma"),
+                        kind=cat("kind"), member=cat("member"),
+                        strain_sigma=groups[0].strain_sigma)
 
 
 def reading_rows(sensors: PointSensors) -> Array:

@@ -225,7 +225,9 @@ def run(capsys, argv):
     (["place", "--model", str(STEEL), "--gratings", "6", "--form", "distributed"],
      "--form means nothing with --model"),
     (["place", "--model", str(STEEL), "--gratings", "6", "--sensors", "8"],
-     "--sensors means nothing with --model"),
+     "--sensors 8 means nothing with --model as a number of gratings"),
+    (["place", "--sensors", "displacement:1"], "--sensors kind:count (point sensors) needs "
+     "--model"),
     (["place", "--gratings", "6"], "--gratings means nothing without --model"),
     (["place", "--x-bounds", "0.2,0.8"], "--x-bounds means nothing without --model"),
     (["place", "--criterion", "robust", "--threshold", "1"], "--threshold means nothing with "

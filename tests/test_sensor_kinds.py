@@ -230,14 +230,89 @@ def test_setup_moments_with_sensors_match_the_monte_carlo(tube_ref):
                   < 4 * std[1:3] / np.sqrt(MC_DRAWS))
 
 
-def test_placement_refuses_a_model_with_sensors_by_name():
-    """Placement does not take point sensors yet: said, naming them, not silently ignored."""
+# -- placement over mixed kinds ----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def doubled_tube():
+    """The paper's tube (10 forward elements) under load A and twice load A: one load shape."""
+    from jifem.forward.assembly import Loads
+    from jifem.paper.structures import cantilever_loads
+    from jifem.placement.problem import tube_problem
+    from jifem.frame import line_frame as lf
+    from jifem.placement.problem import tube_frame
+    from jifem.frame import member_properties
+    sec, mat = member_properties(tube_frame(), 0)
+    fwd = lf(np.linspace(0.0, paper.LENGTH, 11), sec, mat, supports={0: "clamped"})
+    a = cantilever_loads(fwd, "A")
+    twice = Loads(nodal=2 * jnp.asarray(a.nodal), member_uniform=2 * jnp.asarray(a.member_uniform))
+    return tube_problem("end", n_elements=10, loads=[a, twice], load_names=("A", "2A"))
+
+
+def test_searched_sensor_space_decodes_and_clips():
+    """A point sensor adds one coordinate, its x along its member, clipped into its box."""
+    from jifem.placement import space as sp
+    spec = sp.PointSpec("displacement", (0.0, 0.0, 2.0), 0.01, x_bounds_over_L=(0.5, 1.0))
+    space = sp.tube_space(6, point_sensors=[spec])
+    assert space.n_dims == 13 and space.sensor_members == (0,)
+    lo, hi = (np.asarray(b) for b in sp.bounds(space))
+    assert (lo[-1], hi[-1]) == (0.5 * paper.LENGTH, paper.LENGTH)
+    z = sp.encode(paper.layout_sites("C3"), space)
+    assert float(z[-1]) == 0.75 * paper.LENGTH  # the box's middle without a sensor given
+    s = sp.decode_sensors(jnp.asarray(z).at[-1].set(1e4), space)
+    assert float(s.x[0]) == paper.LENGTH and np.allclose(s.direction, [[0, 0, 1]])
+    with pytest.raises(ValueError, match="point sensor laser: x bounds"):
+        sp.tube_space(6, point_sensors=[spec._replace(name="laser", x_bounds_over_L=(0.5, 1.5))])
+
+
+def test_robust_model_reads_searched_and_fixed_sensors(doubled_tube):
+    """A tip laser on w lowers the analytic p95 of w (by a third: the strains outweigh it,
+    docs/sensor-kinds.md), more at the tip than at mid-span; its
+    noise does not grow with the load (alone, it gives 2A the error of A, not twice it);
+    the same sensor fixed in the problem gives the same statistic; the Monte Carlo agrees."""
+    import jax
+    from jifem.placement import criteria as rc, space as sp
+    sites = paper.layout_sites("C3")
+    spec = sp.PointSpec("displacement", (0.0, 0.0, 1.0), 0.05 / 3)
+    space = sp.tube_space(6, point_sensors=[spec])
+    kw = dict(dofs=("v", "w"))
+    alone = np.asarray(rc.rmsd_statistics(sites, rc.robust_model(doubled_tube, [0] * 6, **kw))[0])
+    fm = rc.robust_model(doubled_tube, [0] * 6, sensors=sp.space_sensors(space), **kw)
+    stat = jax.jit(lambda x: rc.rmsd_statistics(sites, rc.with_sensors(
+        fm, sp.decode_sensors(jnp.asarray(sp.encode(sites, space)).at[-1].set(x), space)))[0])
+    tip, mid = np.asarray(stat(paper.LENGTH)), np.asarray(stat(0.5 * paper.LENGTH))
+    assert tip[0, 1] < 0.8 * alone[0, 1] and tip[0, 1] < mid[0, 1]
+    np.testing.assert_allclose(alone[1], 2 * alone[0], rtol=1e-9)
+    from jifem.uncertainty.perturbation import NO_PERTURBATION
+    quiet = rc.robust_model(doubled_tube, [0] * 6, sensors=sp.space_sensors(space),
+                            perturbation=NO_PERTURBATION, **kw)
+    only = np.asarray(rc.rmsd_statistics(sites, quiet)[0])  # the sensor's noise alone
+    assert only[0, 1] > 1e-3 and abs(only[1, 1] - only[0, 1]) < 1e-9 * only[0, 1]
+    fixed = doubled_tube._replace(sensors=make_point_sensors("displacement", [0], [paper.LENGTH],
+                                                             [0, 0, 1], 0.05 / 3))
+    got = np.asarray(rc.rmsd_statistics(sites, rc.robust_model(fixed, [0] * 6, **kw))[0])
+    np.testing.assert_allclose(got, tip, rtol=1e-9)
+    mc = rc.robust_model(fixed, [0] * 6, jax.random.key(2), estimator="montecarlo",
+                         n_draws=1000, **kw)
+    np.testing.assert_allclose(np.asarray(rc.rmsd_statistics(sites, mc)[0]), tip, rtol=0.15)
+
+
+def test_sensor_request_and_model_problem_with_sensors():
+    """--sensors kind:count is parsed or refused with the reason; model_problem keeps a model's
+    [[sensors]] as the problem's fixed sensors; the searched ones copy the model's entries."""
     import pathlib
+    from jifem.cli._checks import sensor_request
     from jifem.io.model_file import load_model
-    from jifem.placement.problem import model_problem
+    from jifem.placement.report import searched_sensors
+    assert sensor_request("displacement:1, rotation:2") == {"displacement": 1, "rotation": 2}
+    for bad in ("laser:1", "displacement", "displacement:0", "rotation:1,rotation:1"):
+        with pytest.raises(ValueError, match="--sensors"):
+            sensor_request(bad)
     root = pathlib.Path(__file__).resolve().parents[1]
     model = load_model(root / "examples" / "wing-frame" / "model-spar.toml")
-    with_laser = model._replace(sensor_names=("laser",), sensors=make_point_sensors(
-        "displacement", [0], [2000.0], [0, 1, 0], 0.02))
-    with pytest.raises(ValueError, match=r"\[\[sensors\]\] \(laser\).*do not take them yet"):
-        model_problem(with_laser)
+    two = model._replace(sensor_names=("laser", "tilt"), sensors=make_point_sensors(
+        ["displacement", "rotation"], [0, 0], [2000.0, 1000.0], [[0, 1, 0], [0, 0, 1]],
+        [0.02, 1e-4]))
+    rest, moved, names = searched_sensors(two, {"displacement": 1})
+    assert names == ("laser",) and rest.sensor_names == ("tilt",)
+    assert float(moved.sigma[0]) == 0.02 and float(rest.sensors.x[0]) == 1000.0
+

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import math
 
-from jifem.names import FORMS
+from jifem.names import FORMS, SENSOR_KINDS
 
 __all__ = ["GRATINGS_PER_PARAMETER", "max_gratings", "refuse_flags", "check_threshold",
-           "check_gratings", "check_spacing"]
+           "check_gratings", "check_spacing", "sensor_request", "sensors_arg"]
 
 #: The search holds at most this many gratings per parameter of a member's form (a member's
 #: least-squares fit gains little beyond a few times its parameter count, and each grating is
@@ -73,3 +73,40 @@ def check_spacing(min_spacing: float, n_gratings: int, spans, radii) -> None:
                          f"gratings of one member are at most {far:.4g} mm apart (the axial span "
                          f"they may use and half the circumference), and {n_gratings} gratings "
                          f"on {spans.size} member(s) put two on one")
+
+
+def sensor_request(text: str, flag: str = "--sensors") -> dict:
+    """{kind: count} of ``kind:count[,kind:count]`` (e.g. ``displacement:1``): the point
+    sensors a search places beside the gratings; refused at once with the reason."""
+    out = {}
+    for part in (p.strip() for p in str(text).split(",")):
+        kind, sep, count = part.partition(":")
+        kind = kind.strip()
+        if not sep or kind not in SENSOR_KINDS:
+            raise ValueError(f"{flag} {text!r}: give kind:count for kinds {list(SENSOR_KINDS)} "
+                             "(e.g. displacement:1), comma-separated")
+        try:
+            n = int(count)
+        except ValueError:
+            n = -1
+        if n < 1 or kind in out:
+            raise ValueError(f"{flag} {text!r}: each kind once, with a count >= 1 (got "
+                             f"{part!r})")
+        out[kind] = n
+    return out
+
+
+def sensors_arg(text: str):
+    """``--sensors``' type: a number (the tube's gratings) or ``kind:count[,...]`` (point
+    sensors, :func:`sensor_request`); argparse refuses anything else (no JAX imported)."""
+    import argparse  # noqa: PLC0415
+
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return sensor_request(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"a number of gratings, or {e}".replace(
+            f"--sensors {text!r}: ", "")) from None

@@ -116,7 +116,8 @@ def run_place(args) -> int:
                       progress=progress_printer(sizes["iterations"], t0,
                                                 what="best screened ratio"),
                       log=lambda line: print(f"  {line} ({time.perf_counter() - t0:.1f} s)",
-                                             file=sys.stderr, flush=True))
+                                             file=sys.stderr, flush=True),
+                      sensors=args.sensors)
     rep = out.pop("_report")
     out["seconds"] = time.perf_counter() - t0
     if args.json:
@@ -133,6 +134,11 @@ def run_place(args) -> int:
           f"{c['worst_ratio_analytic']:.4g}; against the baseline's {args.against}; beta "
           f"{args.beta}; {c['splits_searched']} of {c['splits']} member assignments searched)")
     print(_rows_table(out["layout"]))
+    if out.get("sensors"):
+        print(format_table(["point sensor", "kind", "member", "x (mm)", "direction", "sigma"],
+                           [[e["name"], e["kind"], e["member"], f"{e['x']:.1f}",
+                             "[" + ", ".join(f"{v:g}" for v in e["direction"]) + "]",
+                             f"{e['sigma']:.4g}"] for e in out["sensors"]]))
     print(format_table(["dof", "p95 RMSD found (mm)", f"p95 RMSD {b} (mm)", "ratio"],
                        [[d, f"{found['rmsd'][d]['p95']:.4g}", f"{ref['rmsd'][d]['p95']:.4g}",
                          f"{c['p95_ratio_to_baseline'][d]:.3f}"] for d in DOFS]))

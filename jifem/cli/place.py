@@ -67,8 +67,10 @@ def register(subparsers) -> None:
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--form", choices=sorted(FORMS), default=None,
                    help="section-strain form: end (6 parameters, default) or distributed (8)")
-    p.add_argument("--sensors", type=int, default=None,
-                   help="number of gratings (default: the form's parameter count, 6 or 8)")
+    p.add_argument("--sensors", type=_checks.sensors_arg, default=None,
+                   help="the tube: number of gratings (default: the form's parameter count, 6 "
+                        "or 8); --model: point sensors placed with the gratings, kind:count "
+                        "(displacement:1, rotation:1, comma-separated; docs/sensor-kinds.md)")
     p.add_argument("--criterion", default="gap",
                    help="gap, cond, sigma_min, logdet, robust (the worst ratio of the p95 per "
                         "entry to --baseline's), robust_ratio or robust_relative (default gap)")
@@ -167,8 +169,11 @@ def run(args) -> int:
 
     if args.model is not None:
         _checks.refuse_flags(args, "with --model (the model's members and forms: give "
-                             "--gratings N and --forms)", {"--form": None, "--sensors": None,
-                                                           "--threshold": None})
+                             "--gratings N and --forms)", {"--form": None, "--threshold": None})
+        if isinstance(args.sensors, int):
+            raise ValueError(f"--sensors {args.sensors} means nothing with --model as a number "
+                             "of gratings (give --gratings N); point sensors are kind:count, "
+                             "e.g. --sensors displacement:1")
         return run_frame_place(args)
     _checks.refuse_flags(args, "without --model", {
         "--gratings": None, "--forms": None, "--baseline-model": None, "--against": "entry",
@@ -179,6 +184,9 @@ def run(args) -> int:
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
     if args.sensors is not None:
+        if not isinstance(args.sensors, int):
+            raise ValueError("--sensors kind:count (point sensors) needs --model; without it "
+                             "--sensors is the number of gratings on the tube")
         _checks.check_gratings(args.sensors, 1, "--sensors")
     m = registry.check_sensor_count(args.form, args.sensors, name)
     robust_name = name in ROBUST_CRITERIA

@@ -43,6 +43,14 @@ fits' parameters map times each section's fit without those rows
 leaves a section unobservable makes the statistic infinite. So the ratio criteria and
 :func:`error_norm` score a layout by what it still does after any K gratings failed; the
 baseline's denominators stay those of the intact baseline.
+
+Point sensors (displacement, rotation; docs/sensor-kinds.md): the problem's fixed ones
+(``PlacementProblem.sensors``) and a search's (``robust_model(..., sensors=)``,
+:func:`with_sensors` at each z) are read by every layout: their columns of G, their exact
+readings plus Gaussian noise of their own sigma (fixed standard draws ``sensor_z`` for the Monte
+Carlo; analytic: their variance in the moments). Their noise does not scale with the load, so a
+model with sensors evaluates every load case (not only each distinct load shape) with each
+sensor's sigma divided by the case's multiple. Fail-safe does not take point sensors.
 """
 
 from __future__ import annotations
@@ -62,7 +70,7 @@ from jifem.inverse.patterns import fit_blocks
 from jifem.section_fits import fit_operator
 from jifem.inverse.plan import InversePlan, make_plan
 from jifem.placement.problem import PlacementProblem, piece_table
-from jifem.sensors import Sites
+from jifem.sensors import PointSensors, Sites, join_sensors
 from jifem.uncertainty import moments
 from jifem.uncertainty import perturbation as pert
 from jifem.uncertainty import sampling as mc
@@ -72,7 +80,7 @@ from jifem.uncertainty.statistics import QUANTILE, SOFT_MAX_TAU, STATISTICS  # n
 
 __all__ = ["ESTIMATORS", "DOF_NAMES", "DOFS", "AGAINST", "RobustModel", "robust_model",
            "loss_weights", "check_fail_safe", "lost_operators", "dof_indices", "rmsd_statistics", "point_errors", "rmsd_draws", "entry_ratios",
-           "worst_ratio", "soft_worst_ratio", "error_norm", "error_norm_draws"]
+           "worst_ratio", "soft_worst_ratio", "error_norm", "error_norm_draws", "with_sensors"]
 
 ESTIMATORS = ("analytic", "montecarlo")
 #: Names of the six dofs read at a point (global axes).
@@ -113,6 +121,10 @@ class RobustModel:
         the RMS of the forward values over the points), or None.
       fail_safe: K (static): every statistic at its worst over the loss of any K gratings
         (0: the intact layout).
+      sensors: the point sensors every layout reads (the problem's fixed ones, then the
+        searched ones: :func:`with_sensors`), or None.
+      sensor_z: (n_draws, n_sensors) N(0, 1) noise of their readings (fixed draws), or None.
+      n_fixed: how many of ``sensors`` are the problem's fixed ones (static).
     """
 
     estimator: str = dataclasses.field(metadata=dict(static=True))
@@ -134,6 +146,21 @@ class RobustModel:
     perturbation: pert.Perturbation
     baseline: Array | None = None
     fail_safe: int = dataclasses.field(default=0, metadata=dict(static=True))
+    sensors: PointSensors | None = None
+    sensor_z: Array | None = None
+    n_fixed: int = dataclasses.field(default=0, metadata=dict(static=True))
+
+
+def with_sensors(fm: RobustModel, searched: PointSensors | None) -> RobustModel:
+    """``fm`` with its searched point sensors replaced by ``searched`` (e.g. decoded from a
+    search vector; traced x are fine): the same count, kinds and members as the model's plan."""
+    if searched is None:
+        return fm
+    fixed = None
+    if fm.n_fixed:
+        fixed = jax.tree_util.tree_map(lambda a: a if jnp.ndim(a) == 0 else a[:fm.n_fixed],
+                                       fm.sensors)
+    return dataclasses.replace(fm, sensors=join_sensors(fixed, searched))
 
 
 def check_fail_safe(fail_safe: int, n_sites: int | None = None) -> int:
@@ -243,7 +270,8 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
                  worst_of: int = 1000, dofs=DOFS,
                  perturbation: pert.Perturbation | None = None, baseline=None,
                  against: str = "entry", baseline_problem: PlacementProblem | None = None,
-                 draws: pert.Draws | None = None, fail_safe: int = 0) -> RobustModel:
+                 draws: pert.Draws | None = None, fail_safe: int = 0,
+                 sensors: PointSensors | None = None) -> RobustModel:
     """A :class:`RobustModel` for layouts whose rows sit on ``site_member`` (build time).
 
     Args:
@@ -268,11 +296,15 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
         ``n_draws`` from ``key``.
       fail_safe: K: every statistic at its worst over the loss of any K gratings (the baseline
         is judged intact).
+      sensors: the searched point sensors (nominal; their members, kinds, directions and
+        sigmas fix the plan, their x is replaced at each layout by :func:`with_sensors`),
+        read after the problem's fixed ones (``problem.sensors``). The baseline reads the fixed
+        ones only.
 
     Raises:
       ValueError: an unknown estimator, statistic or ``against``, a quantile outside (0, 1),
         no key for the Monte Carlo, a member without enough gratings for its form, an
-        unsolvable baseline.
+        unsolvable baseline, fail-safe with point sensors.
     """
     if estimator not in ESTIMATORS:
         raise ValueError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}")
@@ -287,19 +319,29 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
     key = jax.random.key(0) if key is None else key
     dofs = dof_indices(dofs)
     fail_safe = check_fail_safe(fail_safe, len(site_member) if fail_safe else None)
+    if fail_safe and (sensors is not None or problem.sensors is not None):
+        raise ValueError("fail-safe placement does not take point sensors yet (the losses' "
+                         "operators are the gratings' fits); search without --fail-safe or "
+                         "without [[sensors]] / --sensors")
 
-    def build(member, base, problem=problem, fail_safe=0):
+    def build(member, base, problem=problem, fail_safe=0, searched=None):
         member = np.asarray(member, np.int32)
         if np.any(np.diff(member) < 0):
             raise ValueError("layouts must list their rows grouped by member, in order")
         dummy = Sites(x=np.zeros(member.size), theta=np.zeros(member.size),
                       beta=np.zeros(member.size), member=member)
+        every = join_sensors(problem.sensors, searched)
         plan = make_plan(problem.inverse, dummy, problem.forms, elements=problem.elements,
-                         points=list(problem.points), solve=problem.solve)
+                         points=list(problem.points), solve=problem.solve, sensors=every)
         f = jnp.result_type(float)
         d = draws
         if d is None or d.z.shape[1] != member.size:
             d = pert.draw(key, 1 if estimator == "analytic" else int(n_draws), member.size)
+        sensor_z = None
+        if every is not None:
+            sensor_z = jax.random.normal(jax.random.fold_in(key, 1),
+                                         (d.z.shape[0], every.n_sensors), f)
+        n_fixed = 0 if problem.sensors is None else problem.sensors.n_sensors
         return RobustModel(
             estimator=estimator, plan=plan, statistic=statistic, dofs=dofs,
             worst_of=int(worst_of), against=against, quantile=jnp.asarray(quantile, f),
@@ -310,7 +352,8 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
             load_scale=jnp.asarray(problem.load_scale, f),
             draws=d,
             perturbation=pert.Perturbation() if perturbation is None else perturbation,
-            baseline=base, fail_safe=fail_safe)
+            baseline=base, fail_safe=fail_safe, sensors=every, sensor_z=sensor_z,
+            n_fixed=n_fixed)
 
     base = None
     if against == "reference":
@@ -326,7 +369,7 @@ def robust_model(problem: PlacementProblem, site_member, key=None, *,
             raise ValueError("the baseline layout cannot be solved with the members' forms")
         base = (stat if against == "entry"
                 else jnp.broadcast_to(jnp.max(stat, axis=0), stat.shape))
-    return build(site_member, base, fail_safe=fail_safe)
+    return build(site_member, base, fail_safe=fail_safe, searched=sensors)
 
 
 def _analytic_rmsd(mom: moments.Moments, n_points: int, n_dofs: int, fm: RobustModel,
@@ -361,21 +404,40 @@ def _point_G(op, fm: RobustModel) -> tuple[Array, int]:
     return G, n_pts
 
 
+def _load_cases(fm: RobustModel, one) -> Array:
+    """``one(solution, reference, sensors)`` of every load case, times the case's multiple of
+    its load shape: (n_loads, ...). Without point sensors each distinct shape is evaluated
+    once (the errors are linear in the load); with them every case, each sensor's sigma divided
+    by the case's multiple (their noise does not grow with the load)."""
+    if fm.sensors is None:
+        out = jax.vmap(lambda sol, ref: one(sol, ref, None))(fm.solutions, fm.reference)
+        out = out[fm.load_shape]
+    else:
+        idx = fm.load_shape
+        sols = jax.tree_util.tree_map(lambda a: a[idx], fm.solutions)
+        sig = fm.sensors.sigma[None, :] / fm.load_scale[:, None]
+        out = jax.vmap(lambda sol, ref, sg: one(sol, ref, dataclasses.replace(
+            fm.sensors, sigma=sg)))(sols, fm.reference[idx], sig)
+    return out * fm.load_scale.reshape((-1,) + (1,) * (out.ndim - 1))
+
+
+def _operator(sites: Sites, fm: RobustModel):
+    return inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta, fm.sensors)
+
+
 def _analytic(sites: Sites, fm: RobustModel, combined: bool) -> tuple[Array, Array]:
-    op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
+    op = _operator(sites, fm)
     G0, n_pts = _point_G(op, fm)
 
     def stat_of(G):
-        def one(sol, ref):
-            setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref)
+        def one(sol, ref, sensors):
+            setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref, sensors)
             mom = moments.setup_moments(setup, fm.perturbation)
             return _analytic_rmsd(mom, n_pts, len(fm.dofs), fm, combined)
 
-        return jax.vmap(one)(fm.solutions, fm.reference)
+        return _load_cases(fm, one)
 
-    stat, ok = _worst_over_losses(stat_of, sites, fm, G0, op.ok)
-    scale = fm.load_scale if combined else fm.load_scale[:, None]
-    return stat[fm.load_shape] * scale, ok
+    return _worst_over_losses(stat_of, sites, fm, G0, op.ok)
 
 
 def rmsd_statistics(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
@@ -399,7 +461,7 @@ def rmsd_statistics(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
 
 def _montecarlo_worst(sites: Sites, fm: RobustModel, reduce) -> tuple[Array, Array]:
     """The Monte-Carlo statistic of ``reduce(point errors)`` at its worst over the losses."""
-    op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
+    op = _operator(sites, fm)
     G0, n_pts = _point_G(op, fm)
 
     def stat_of(G):
@@ -413,7 +475,7 @@ def point_errors(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:
     """Reconstructed minus forward values of the dofs at every point, draw and load case:
     ((n_loads, n_draws, n_points, n_dofs) mm or rad, () ok). Draw columns follow the gratings'
     positions along the chain, ties by theta then beta, so the rows' order does not matter."""
-    op = inverse_operator(fm.plan, fm.inverse, sites.x, sites.theta, sites.beta)
+    op = _operator(sites, fm)
     G, n_pts = _point_G(op, fm)
     return _errors_of(G, n_pts, sites, fm), op.ok
 
@@ -426,13 +488,12 @@ def _errors_of(G: Array, n_pts: int, sites: Sites, fm: RobustModel) -> Array:
     d = fm.draws
     draws = pert.Draws(u=d.u[:, rank], z=d.z[:, rank], g=d.g[:, rank], tau=d.tau)
 
-    def one(sol, ref):
-        setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref)
-        out = mc.outputs(draws, setup, fm.perturbation) - setup.reference
+    def one(sol, ref, sensors):
+        setup = readout(fm.model, sol, fm.chain, sites, fm.pieces, G, ref, sensors)
+        out = mc.outputs(draws, setup, fm.perturbation, fm.sensor_z) - setup.reference
         return out.reshape(-1, n_pts, len(fm.dofs))
 
-    err = jax.vmap(one)(fm.solutions, fm.reference)
-    return err[fm.load_shape] * fm.load_scale[:, None, None, None]
+    return _load_cases(fm, one)
 
 
 def rmsd_draws(sites: Sites, fm: RobustModel) -> tuple[Array, Array]:

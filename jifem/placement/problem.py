@@ -27,6 +27,7 @@ from jifem.frame import Frame, line_frame, member_axes, member_properties
 from jifem.io.model_forward import model_forward, model_pieces
 from jifem.materials import Material
 from jifem.sections import CrossSection
+from jifem.sensors import PointSensors
 from jifem.uncertainty.readout import Pieces, make_pieces
 
 __all__ = ["PlacementProblem", "frame_problem", "load_shapes", "model_problem", "piece_table",
@@ -52,6 +53,9 @@ class PlacementProblem(NamedTuple):
       pieces: per inverse member, its pieces' boundaries (0, joints..., L), mm
         (:func:`jifem.io.model_forward.member_pieces`): the axial misplacement is a
         fraction of the piece a grating lies on.
+      sensors: the fixed point sensors (displacement, rotation; a model file's
+        ``[[sensors]]``, :class:`~jifem.sensors.PointSensors`) every layout of the problem
+        reads beside its gratings, or None; sensor_names: their names.
     """
 
     inverse: Frame
@@ -68,6 +72,8 @@ class PlacementProblem(NamedTuple):
     offsets: np.ndarray
     reference: np.ndarray
     pieces: tuple = ()
+    sensors: PointSensors | None = None
+    sensor_names: tuple = ()
 
 
 def load_shapes(loads) -> tuple[np.ndarray, np.ndarray, list]:
@@ -91,7 +97,8 @@ def load_shapes(loads) -> tuple[np.ndarray, np.ndarray, list]:
 
 
 def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_names=None, *,
-                  solve: str = "global", elements=None, pieces=None) -> PlacementProblem:
+                  solve: str = "global", elements=None, pieces=None,
+                  sensors: PointSensors | None = None, sensor_names=()) -> PlacementProblem:
     """Build a :class:`PlacementProblem` (build time: forward factorisation and solutions).
 
     Args:
@@ -102,6 +109,8 @@ def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_nam
       solve: "global" or "sequential". elements: inverse elements (None: the forms' default).
       pieces: per inverse member, its pieces' boundaries (0, ..., L) in mm (default: each
         member one piece; a model's are :func:`jifem.io.model_forward.model_pieces`).
+      sensors: fixed point sensors on the inverse frame (read by every layout), or None;
+        sensor_names: their names (default "sensor0", ...).
 
     Raises:
       ValueError: no loads, no points, an inverse member with no forward chain along it, or
@@ -141,7 +150,17 @@ def frame_problem(inverse: Frame, forms, points, forward: Frame, loads, load_nam
     return PlacementProblem(inverse=inverse, forms=forms, elements=elements, points=pts,
                             solve=solve, model=model, solutions=sols, load_names=names,
                             load_shape=shape, load_scale=scale, chain=chain, offsets=offsets,
-                            reference=np.asarray(ref), pieces=pieces)
+                            reference=np.asarray(ref), pieces=pieces,
+                            sensors=sensors if sensors is not None and sensors.n_sensors else None,
+                            sensor_names=_sensor_names(sensors, sensor_names))
+
+
+def _sensor_names(sensors, names) -> tuple:
+    n = 0 if sensors is None else sensors.n_sensors
+    names = tuple(names) if names else tuple(f"sensor{i}" for i in range(n))
+    if len(names) != n:
+        raise ValueError(f"sensor_names: one per point sensor ({n}), got {len(names)}")
+    return names
 
 
 def tube_frame(section: CrossSection | None = None, material: Material | None = None,
@@ -190,9 +209,11 @@ def model_problem(model, forms=None) -> PlacementProblem:
     """The :class:`PlacementProblem` of a :class:`~jifem.io.model_file.MonitorModel`
     (build time). ``forms`` (one per member) replaces the model's.
 
+    Its ``[[sensors]]`` are the problem's fixed point sensors: every layout reads them
+    beside its gratings (docs/sensor-kinds.md).
+
     Raises:
-      ValueError: a model without ``[[loads]]`` or without ``[[points]]``, or with
-        ``[[sensors]]`` (not taken by placement yet), naming the file.
+      ValueError: a model without ``[[loads]]`` or without ``[[points]]``, naming the file.
     """
     where = f"model file {model.source}" if model.source else "model file"
     if not model.loads:
@@ -201,15 +222,12 @@ def model_problem(model, forms=None) -> PlacementProblem:
     if not model.points:
         raise ValueError(f"{where} has no [[points]]: placement over a frame needs evaluation "
                          "points for the RMSD")
-    if model.sensor_names:
-        raise ValueError(f"{where} has [[sensors]] ({', '.join(model.sensor_names)}): jifem sense "
-                         "reads them, placement and robustness over a frame do not take them yet "
-                         "(docs/sensor-kinds.md); use the file without them here")
     forward, loads = model_forward(model)
     forms = model.forms if forms is None else forms
     return frame_problem(model.frame, forms, model.points, forward, loads,
                          [c.name for c in model.loads], solve=model.solve,
-                         elements=model.elements, pieces=model_pieces(model))
+                         elements=model.elements, pieces=model_pieces(model),
+                         sensors=model.sensors, sensor_names=model.sensor_names)
 
 
 def piece_table(problem: PlacementProblem) -> Pieces:

@@ -23,9 +23,11 @@ from jifem.placement import presets
 from jifem.placement import space as sp
 from jifem.placement.problem import PlacementProblem, check_same_cases, model_problem
 from jifem.placement.search import place_robust
+from jifem.sensors import SENSOR_KINDS, join_sensors
 from jifem.uncertainty.statistics import QUANTILE, over_draws, summarize_draws
 
-__all__ = ["form_candidates", "place_model", "summarize_rmsd", "tube_entries"]
+__all__ = ["form_candidates", "place_model", "searched_sensors", "summarize_rmsd",
+           "tube_entries"]
 
 
 def summarize_rmsd(rmsd: np.ndarray, load_names, quantile: float = QUANTILE) -> dict:
@@ -55,6 +57,33 @@ def form_candidates(model, forms: str | None = None) -> list[tuple]:
     return [(forms,) * n]
 
 
+def searched_sensors(model, request) -> tuple:
+    """(model, templates, names): ``model`` without the ``[[sensors]]`` a search moves, and
+    those (:class:`~jifem.sensors.PointSensors` or None, their names). For ``{kind: count}``
+    the first ``count`` entries of each kind are moved (their direction, sigma and name kept);
+    the others stay fixed, part of the problem (build time)."""
+    request = dict(request or {})
+    if not model.sensor_names or not request:
+        return model, None, ()
+    kinds = np.asarray(model.sensors.kind)
+    moved = []
+    for kind, count in request.items():
+        rows = [i for i in range(kinds.size) if SENSOR_KINDS[int(kinds[i])] == kind]
+        moved += rows[:int(count)]
+    moved = sorted(moved)
+    keep = [i for i in range(kinds.size) if i not in moved]
+
+    def take(rows):
+        if not rows:
+            return None
+        r = np.asarray(rows)
+        return jax.tree_util.tree_map(lambda a: a if np.ndim(a) == 0 else a[r], model.sensors)
+
+    names = tuple(model.sensor_names)
+    rest = model._replace(sensors=take(keep), sensor_names=tuple(names[i] for i in keep))
+    return rest, take(moved), tuple(names[i] for i in moved)
+
+
 def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                 baseline: str = "paper", baseline_model=None, against: str = "entry",
                 x_bounds_over_L=presets.FRAME_X_BOUNDS, n_tilted: int = 1,
@@ -62,8 +91,15 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                 splits: int | None = presets.FRAME_SPLITS, sizes: dict | None = None,
                 report_draws: int = presets.REPORT_DRAWS, fail_safe: int = 0,
                 progress: Callable[[int, float], None] | None = None,
-                log: Callable[[str], None] | None = None) -> dict:
+                log: Callable[[str], None] | None = None, sensors: dict | None = None,
+                sensor_x_bounds_over_L=(0.0, 1.0)) -> dict:
     """Search a model file's frame for the layout of ``n_gratings`` that beats ``baseline``.
+
+    The model's ``[[sensors]]`` are read by every layout (the baseline's too); ``sensors``
+    (``{kind: count}``, e.g. ``{"displacement": 1}``) adds point sensors whose places are
+    searched with the gratings: each copies the model's first entries of its kind (those are
+    then moved, not fixed), else the defaults (:func:`jifem.placement.space.point_specs`,
+    docs/sensor-kinds.md). The baseline does not read the searched ones.
 
     Args:
       model: :class:`~jifem.io.model_file.MonitorModel` with ``[[loads]]`` and
@@ -84,9 +120,12 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
         gratings (:class:`jifem.placement.criteria.RobustModel`'s ``fail_safe``).
       progress: ``progress(iterations_done, best_screened_value)``; log: ``log(line)`` at each
         stage (:func:`jifem.placement.search.place_robust`).
+      sensors: searched point sensors per kind; sensor_x_bounds_over_L: their x bounds,
+        fractions of their member's length (default the whole member).
 
     Returns:
       The ``jifem place --model --json`` object without "seconds": {"best", "layout",
+      "sensors" (with point sensors: the ``[[sensors]]`` entries, fixed then searched),
       "criteria", "evaluations"}, and under "_report" what the text output prints
       (the found and baseline RMSD summaries).
 
@@ -95,6 +134,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
         load cases, bounds or counts the space refuses.
     """
     size = dict(presets.FRAME, **(sizes or {}))
+    model, templates, template_names = searched_sensors(model, sensors)
     structure = bl.structure_of(model)
     candidates = form_candidates(model, forms)
     if baseline == "none":
@@ -113,13 +153,17 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
     pb = (problems[tuple(fb)] if bmodel is model and tuple(fb) in problems
           else model_problem(bmodel, fb))
     check_same_cases(problem, pb, model.source or "model", bmodel.source or "baseline model")
+    lo_s, hi_s = sensor_x_bounds_over_L
+    specs = [s._replace(x_bounds_over_L=(float(lo_s), float(hi_s)))
+             for s in sp.point_specs(sensors or {}, problem, templates, template_names)]
     spaces, space_problems, errors = [], [], []
     for f in candidates:
         try:
             found = sp.layout_spaces(model.frame, f, n_gratings, n_tilted=n_tilted,
                                      x_bounds_over_L=tuple(x_bounds_over_L),
                                      free_beta=free_beta, beta_bounds_deg=beta_bounds_deg,
-                                     pieces=problem.pieces, min_spacing=min_spacing)
+                                     pieces=problem.pieces, min_spacing=min_spacing,
+                                     point_sensors=specs)
         except ValueError as e:  # e.g. too few gratings for the distributed form
             errors.append(e)
             continue
@@ -134,14 +178,18 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                        model={"fail_safe": int(fail_safe)} if fail_safe else None)
     n_rep = max(int(report_draws), 1)
     problem = res.problem
-    found = summarize_rmsd(_report_draws(res.sites, problem, k_report, n_rep),
+    found = summarize_rmsd(_report_draws(res.sites, problem, k_report, n_rep, res.sensors),
                            problem.load_names)
     # The baseline on the same fresh draws, in its own forms.
     ref = summarize_rmsd(_report_draws(base, pb, k_report, n_rep), problem.load_names)
     dofs = rc.DOFS
     ratio = {d: found["rmsd"][d]["p95"] / ref["rmsd"][d]["p95"] for d in dofs}
+    every = join_sensors(problem.sensors, res.sensors)
+    rows = sp.sensor_rows(every, model.frame,
+                          tuple(problem.sensor_names) + tuple(s.name for s in specs))
     return {"best": res.value,
             "layout": sp.layout_rows(res.sites, model.frame),
+            **({"sensors": rows} if rows else {}),
             "criteria": {"worst_ratio_decided": res.value,
                          "worst_ratio_analytic": res.screened,
                          "worst_ratio_polished": res.polished, "against": against,
@@ -161,9 +209,10 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
             "_report": {"found": found, "baseline": ref, "baseline_name": b}}
 
 
-def _report_draws(sites, problem: PlacementProblem, key, n_draws: int) -> np.ndarray:
+def _report_draws(sites, problem: PlacementProblem, key, n_draws: int,
+                  sensors=None) -> np.ndarray:
     fm = rc.robust_model(problem, np.asarray(sites.member), key, estimator="montecarlo",
-                         n_draws=n_draws)
+                         n_draws=n_draws, sensors=sensors)
     return np.asarray(jax.jit(rc.rmsd_draws)(sites, fm)[0])
 
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import functools
 import time
-from typing import Callable, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -358,6 +358,8 @@ class RobustPlacement(NamedTuple):
       sites: the best layout (rows grouped by member; mm, rad). space: its
         :class:`~jifem.placement.space.LayoutSpace`. problem: its problem (its members'
         forms).
+      sensors: the searched point sensors at their best places
+        (:class:`~jifem.sensors.PointSensors`), or None when the space searches none.
       value: its Monte-Carlo worst ratio to the baseline (the decision's draws).
       screened: its analytic worst ratio. polished: its worst ratio on the polish's draws.
       n_spaces: member assignments searched (after the screen, if any).
@@ -374,6 +376,7 @@ class RobustPlacement(NamedTuple):
     n_spaces: int
     evaluations: int
     seconds: float
+    sensors: Any = None
 
 
 def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=None,
@@ -392,11 +395,18 @@ def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=No
     return starts, screened, sw.evaluations, sw.result
 
 
+def _layout(z, space, fm):
+    """(sites, model with z's point sensors) of search vector z: the gratings
+    (:func:`~jifem.placement.space.decode`) and the searched sensors' x
+    (:func:`~jifem.placement.space.decode_sensors`, :func:`~jifem.placement.criteria.with_sensors`)."""
+    return sp.decode(z, space), rc.with_sensors(fm, sp.decode_sensors(z, space))
+
+
 def _screen_cost(z, data):
     """The analytic worst ratio of search vector z in (space, model) ``data``; +inf where
     unusable or infeasible."""
     space, fm = data
-    v = rc.worst_ratio(sp.decode(z, space), fm)
+    v = rc.worst_ratio(*_layout(z, space, fm))
     return jnp.where(jnp.isfinite(v) & sp.feasible(z, space), v, jnp.inf)
 
 
@@ -408,7 +418,7 @@ def _space_ratios(z, data):
     """Per-entry ratios of search vector z in (space, model) ``data`` (the corrected polish's
     ratio function)."""
     space, fm = data
-    r, ok = rc.entry_ratios(sp.decode(z, space), fm)
+    r, ok = rc.entry_ratios(*_layout(z, space, fm))
     return r, ok & sp.feasible(z, space)
 
 
@@ -438,7 +448,8 @@ def rank_spaces(key: Array, problem: PlacementProblem, spaces, baseline: Sites |
     problems = [problem] * len(spaces) if problems is None else list(problems)
     for i, space in enumerate(spaces):
         analytic = rc.robust_model(problems[i], space.site_member(), baseline=baseline,
-                                   against=against, baseline_problem=baseline_problem, **model)
+                                   against=against, baseline_problem=baseline_problem,
+                                   sensors=sp.space_sensors(space), **model)
         _, screened, n_eval, _ = _starts(jax.random.fold_in(key, i), space, analytic, screen, 1,
                                          None if baseline is None else sp.encode(baseline, space))
         values.append(float(np.min(screened)))
@@ -517,7 +528,8 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
             log(f"searching member assignment {i + 1}/{len(spaces)} (counts "
                 f"{list(space.counts)}, forms {list(problem.forms)})")
         member = space.site_member()
-        kw = dict(baseline=baseline, against=against, baseline_problem=baseline_problem, **model)
+        kw = dict(baseline=baseline, against=against, baseline_problem=baseline_problem,
+                  sensors=sp.space_sensors(space), **model)
         analytic = rc.robust_model(problem, member, **kw)
         polish = rc.robust_model(problem, member, k_polish, estimator="montecarlo",
                                  n_draws=polish_draws, **kw)
@@ -536,12 +548,12 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         evaluations += n_eval + out.evaluations
         j = int(np.argmin(out.decided))
         if best is None or out.decided[j] < best[0]:
-            sites = sp.decode(out.z[j], space)
+            sites, fm = _layout(out.z[j], space, analytic)
             best = (float(out.decided[j]), sites, space,
-                    float(_worst_ratio_jit(sites, analytic)), float(out.polished[j]),
-                    problem)
-    value, sites, space, screened, polished, problem = best
+                    float(_worst_ratio_jit(sites, fm)), float(out.polished[j]),
+                    problem, sp.decode_sensors(out.z[j], space))
+    value, sites, space, screened, polished, problem, sensors = best
     return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
-                           screened=screened,
-                          polished=polished, n_spaces=len(spaces), evaluations=evaluations,
-                          seconds=time.perf_counter() - t0)
+                           screened=screened, polished=polished, n_spaces=len(spaces),
+                           evaluations=evaluations, seconds=time.perf_counter() - t0,
+                           sensors=sensors)

@@ -28,13 +28,20 @@ section strains from its own gratings, so each needs at least its form's paramet
 
 :func:`decode` clips every x into its member's bounds, so a decoded layout never leaves its
 members, whatever z is.
+
+Point sensors (displacement, rotation; docs/sensor-kinds.md) are searched beside the gratings:
+each :class:`PointSpec` (a kind, its direction and sigma, the members it may sit on) adds one
+coordinate to z, its x along its member (mm, in ``sensor_box``), after the gratings'. Its member
+is discrete like a grating's: :func:`layout_spaces` gives one space per member of every sensor
+(:func:`sensor_assignments`) and count split of the gratings; :func:`decode_sensors` gives the
+:class:`~jifem.sensors.PointSensors` of z.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import chex
 import jax
@@ -45,13 +52,15 @@ from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_axes, member_properties
 from jifem.placement.problem import tube_frame
 from jifem.section_fits import FORMS
-from jifem.sensors import Sites, make_sites
+from jifem.sensors import (SENSOR_KINDS, SENSOR_SIGMA, STRAIN_SIGMA, PointSensors, Sites,
+                           make_point_sensors, make_sites)
 
-__all__ = ["LayoutSpace", "count_splits", "layout_spaces", "tube_space", "bounds", "tilt_choices",
+__all__ = ["LayoutSpace", "PointSpec", "point_specs", "count_splits", "sensor_assignments", "layout_spaces", "tube_space", "bounds", "tilt_choices",
            "n_choices", "choice_betas", "decode", "min_distance", "feasible", "as_cost",
            "choice_values", "best_choice", "make_objective", "make_fixed_cost",
            "make_fixed_pieces", "slot_bounds", "slot_of", "make_slot_objective", "periodic_mask",
-           "encode", "layout_rows", "sites_from_rows", "sort_by_member"]
+           "encode", "layout_rows", "sites_from_rows", "sort_by_member", "decode_sensors",
+           "space_sensors", "sensor_rows"]
 
 
 @jax.tree_util.register_dataclass
@@ -79,6 +88,11 @@ class LayoutSpace:
         spacing).
       min_spacing: () smallest surface distance between two gratings of one member, mm; a
         layout that violates it is infeasible. 0: no constraint.
+      sensor_members: inverse member of each searched point sensor (static; () without).
+      sensor_kinds: kind of each (names of :data:`jifem.sensors.SENSOR_KINDS`, static).
+      sensor_box: (n_point, 2) each sensor's x bounds along its member, mm.
+      sensor_direction: (n_point, 3) unit direction read, global axes.
+      sensor_sigma: (n_point,) one standard deviation of its reading, mm or rad.
     """
 
     members: tuple = dataclasses.field(metadata=dict(static=True))
@@ -94,10 +108,20 @@ class LayoutSpace:
     beta_bounds: Array | None = None
     radius: Array | None = None
     min_spacing: Array | None = None
+    sensor_members: tuple = dataclasses.field(default=(), metadata=dict(static=True))
+    sensor_kinds: tuple = dataclasses.field(default=(), metadata=dict(static=True))
+    sensor_box: Array | None = None
+    sensor_direction: Array | None = None
+    sensor_sigma: Array | None = None
 
     @property
     def n_sensors(self) -> int:
         return self.n_sites
+
+    @property
+    def n_point(self) -> int:
+        """Searched point sensors (displacement, rotation): their x are z's last coordinates."""
+        return len(self.sensor_members)
 
     @property
     def n_sites(self) -> int:
@@ -105,7 +129,7 @@ class LayoutSpace:
 
     @property
     def n_dims(self) -> int:
-        return (3 if self.free_beta else 2) * self.n_sites
+        return (3 if self.free_beta else 2) * self.n_sites + self.n_point
 
     def site_member(self) -> np.ndarray:
         """(n_sites,) inverse member of every row (numpy)."""
@@ -114,6 +138,92 @@ class LayoutSpace:
     def site_group(self) -> np.ndarray:
         """(n_sites,) index into ``members`` of every row (numpy)."""
         return np.repeat(np.arange(len(self.members)), self.counts)
+
+
+class PointSpec(NamedTuple):
+    """One searched point sensor: what it reads and where it may go (build time).
+
+    Attributes:
+      kind: "displacement" or "rotation" (:data:`jifem.sensors.SENSOR_KINDS`).
+      direction: (3,) direction read in global axes (a displacement's component, a rotation's
+        axis); normalised.
+      sigma: one standard deviation of its reading, mm or rad (> 0).
+      members: inverse members it may sit on (None: every member).
+      x_bounds_over_L: (lo, hi) its x bounds as fractions of its member's length (default the
+        whole member: a laser or an inclinometer is not kept off the joints).
+      name: its name (a strain file's column), for outputs.
+    """
+
+    kind: str
+    direction: tuple
+    sigma: float
+    members: tuple | None = None
+    x_bounds_over_L: tuple = (0.0, 1.0)
+    name: str = ""
+
+
+def point_specs(request, problem, templates: PointSensors | None = None,
+                template_names=(), dofs=(0, 1, 2)) -> list[PointSpec]:
+    """The :class:`PointSpec` of ``{kind: count}`` searched sensors (build time).
+
+    Sensor i of a kind copies the i-th of ``templates`` of that kind (direction, sigma, member,
+    name; a model file's ``[[sensors]]``), when there is one; otherwise it takes the defaults
+    (docs/sensor-kinds.md): sigma :data:`jifem.sensors.SENSOR_SIGMA` of its kind; the direction
+    of a displacement sensor the global axis, among ``dofs`` (the translations the evaluation
+    points report), whose forward values at the points are largest (RMS over the points and
+    load cases, ``problem.reference``); of a rotation sensor the same for the rotations
+    (theta_x, theta_y, theta_z); any member.
+
+    Raises:
+      ValueError: an unknown kind or a count < 0.
+    """
+    out = []
+    ref = np.asarray(problem.reference)  # (n_shapes, n_points, 6)
+    scale = np.asarray(problem.load_scale)
+    for kind, count in dict(request).items():
+        if kind not in SENSOR_KINDS:
+            raise ValueError(f"unknown sensor kind {kind!r}; choose from {list(SENSOR_KINDS)}")
+        if int(count) != count or count < 0:
+            raise ValueError(f"{kind}: the number of sensors must be an integer >= 0, got "
+                             f"{count!r}")
+        k = SENSOR_KINDS.index(kind)
+        rows = ([] if templates is None else
+                [i for i in range(templates.n_sensors) if int(templates.kind[i]) == k])
+        for j in range(int(count)):
+            if j < len(rows):
+                i = rows[j]
+                out.append(PointSpec(kind, tuple(np.asarray(templates.direction[i], float)),
+                                     float(templates.sigma[i]), None,
+                                     name=template_names[i] if template_names else f"{kind}{j}"))
+                continue
+            comp = [d for d in range(3)] if kind == "rotation" else [
+                d for d in dofs if d < 3] or [0, 1, 2]
+            off = 3 if kind == "rotation" else 0
+            rms = [float(np.sqrt(np.mean((ref[problem.load_shape][..., off + c]
+                                          * scale[:, None]) ** 2))) for c in comp]
+            d = np.zeros(3)
+            d[comp[int(np.argmax(rms))]] = 1.0
+            out.append(PointSpec(kind, tuple(d), SENSOR_SIGMA[kind], name=f"{kind}{j}"))
+    return out
+
+
+def sensor_assignments(frame: Frame, specs) -> list[tuple[int, ...]]:
+    """Every choice of member per searched sensor (build time): the product of each spec's
+    allowed members; [()] without sensors.
+
+    Raises:
+      ValueError: a spec naming a member the frame does not have.
+    """
+    per = []
+    for i, spec in enumerate(specs):
+        members = list(range(frame.n_members)) if spec.members is None else [
+            int(m) for m in spec.members]
+        bad = [m for m in members if not 0 <= m < frame.n_members]
+        if bad or not members:
+            raise ValueError(f"point sensor {spec.name or i}: members {members} must lie in "
+                             f"0..{frame.n_members - 1}")
+        per.append(members)
+    return [tuple(c) for c in itertools.product(*per)]
 
 
 def count_splits(total: int, min_counts, max_counts=None) -> list[tuple[int, ...]]:
@@ -155,8 +265,9 @@ def layout_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_cou
                   theta_bounds_deg=(-180.0, 180.0), n_tilted=1, beta_tilted_deg: float = 45.0,
                   beta_axial_deg: float = 0.0, free_beta: bool = False,
                   beta_bounds_deg=(0.0, 90.0), pieces=None,
-                  min_spacing: float = 0.0) -> list[LayoutSpace]:
-    """One :class:`LayoutSpace` per split of ``n_gratings`` over the carrying members.
+                  min_spacing: float = 0.0, point_sensors=()) -> list[LayoutSpace]:
+    """One :class:`LayoutSpace` per split of ``n_gratings`` over the carrying members (and,
+    with ``point_sensors``, per choice of member of every searched point sensor).
 
     Args:
       frame: the inverse frame. forms: its members' forms (one name, or one per member).
@@ -179,10 +290,13 @@ def layout_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_cou
         member one piece; :func:`jifem.io.model_forward.model_pieces`). A member cut at
         joints allows the bounds on every piece: a grating keeps off the joints.
       min_spacing: minimum surface distance between two gratings of one member, mm (0: none).
+      point_sensors: :class:`PointSpec` of each searched point sensor (:func:`point_specs`);
+        each adds its x along its member to z.
 
     Raises:
       ValueError: an unknown member or form, bounds outside [0, 1] or inverted, a member the
-        forms need but that carries nothing, impossible counts, inverted beta bounds.
+        forms need but that carries nothing, impossible counts, inverted beta bounds, a point
+        sensor of an unknown kind, zero direction, sigma <= 0 or bounds outside [0, 1].
     """
     n_members = frame.n_members
     forms = (forms,) * n_members if isinstance(forms, str) else tuple(forms)
@@ -221,10 +335,31 @@ def layout_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_cou
     length = np.asarray(member_axes(frame, np)[0])[members]
     segments, starts = _segments(frame, members, xb, pieces)
     f = jnp.result_type(float)
+    specs = list(point_sensors)
+    for i, spec in enumerate(specs):  # the checks of make_point_sensors, naming the sensor
+        lo, hi = spec.x_bounds_over_L
+        if not 0 <= lo < hi <= 1:
+            raise ValueError(f"point sensor {spec.name or i}: x bounds must satisfy 0 <= lower "
+                             f"< upper <= 1 (fractions of L), got {spec.x_bounds_over_L}")
+        make_point_sensors(spec.kind, 0, 0.0, spec.direction, spec.sigma)
+    all_length = np.asarray(member_axes(frame, np)[0])
+    point = {}
+    if specs:
+        ps = make_point_sensors([s.kind for s in specs], 0, np.zeros(len(specs)),
+                                [s.direction for s in specs], [s.sigma for s in specs])
+        point = dict(sensor_kinds=tuple(s.kind for s in specs),
+                     sensor_direction=jnp.asarray(ps.direction, f),
+                     sensor_sigma=jnp.asarray(ps.sigma, f))
     spaces = []
-    for counts in count_splits(n_gratings, lo_c, hi_c):
+    for sensor_members, counts in itertools.product(sensor_assignments(frame, specs),
+                                                    count_splits(n_gratings, lo_c, hi_c)):
         if any(not 0 <= t <= c for t, c in zip(tilt, counts)):
             raise ValueError(f"n_tilted {tilt} must lie in [0, count] per member (counts {counts})")
+        box = {}
+        if specs:
+            box = dict(sensor_members=tuple(sensor_members), sensor_box=jnp.asarray(
+                [[sp_.x_bounds_over_L[0] * all_length[m], sp_.x_bounds_over_L[1] * all_length[m]]
+                 for sp_, m in zip(specs, sensor_members)], f), **point)
         spaces.append(LayoutSpace(
             members=tuple(members), counts=tuple(counts), n_tilted=tuple(tilt),
             length=jnp.asarray(length, f), x_segments=jnp.asarray(segments, f),
@@ -233,7 +368,7 @@ def layout_spaces(frame: Frame, forms, n_gratings: int, *, members=None, min_cou
             beta_tilted=jnp.deg2rad(jnp.asarray(beta_tilted_deg, f)),
             beta_axial=jnp.deg2rad(jnp.asarray(beta_axial_deg, f)), free_beta=bool(free_beta),
             beta_bounds=jnp.deg2rad(jnp.asarray([blo, bhi], f)),
-            radius=jnp.asarray(radius, f), min_spacing=jnp.asarray(min_spacing, f)))
+            radius=jnp.asarray(radius, f), min_spacing=jnp.asarray(min_spacing, f), **box))
     return spaces
 
 
@@ -314,15 +449,19 @@ def _t_of(x: np.ndarray, space: LayoutSpace, g: np.ndarray) -> np.ndarray:
 
 
 def bounds(space: LayoutSpace) -> tuple[Array, Array]:
-    """Box of z = (x (n,), theta (n,)[, beta (n,)]): (lower, upper), each (n_dims,); x's search
-    coordinate in each row's member (mm: x itself on a member of one piece, else its allowed
-    intervals laid end to end), theta and beta in rad."""
+    """Box of z = (x (n,), theta (n,)[, beta (n,)][, sensor x (n_point,)]): (lower, upper),
+    each (n_dims,); x's search coordinate in each row's member (mm: x itself on a member of one
+    piece, else its allowed intervals laid end to end), theta and beta in rad, each point
+    sensor's x along its member in ``sensor_box`` (mm)."""
     g = jnp.asarray(space.site_group())
     n = space.n_sites
     xlo, xhi = _x_box(space)
     angles = [space.theta_bounds] + ([space.beta_bounds] if space.free_beta else [])
     lower = jnp.concatenate([xlo[g]] + [jnp.full((n,), b[0]) for b in angles])
     upper = jnp.concatenate([xhi[g]] + [jnp.full((n,), b[1]) for b in angles])
+    if space.n_point:
+        lower = jnp.concatenate([lower, space.sensor_box[:, 0].astype(lower.dtype)])
+        upper = jnp.concatenate([upper, space.sensor_box[:, 1].astype(upper.dtype)])
     return lower, upper
 
 
@@ -527,10 +666,12 @@ def periodic_mask(space: LayoutSpace) -> np.ndarray:
     return mask
 
 
-def encode(sites: Sites, space: LayoutSpace) -> Array | None:
+def encode(sites: Sites, space: LayoutSpace,
+           sensors: PointSensors | None = None) -> Array | None:
     """z of a concrete layout in ``space`` (rows reordered: each member's tilted rows first), or
     None when its counts or tilted counts per member are not the space's, or (``free_beta``) an
-    angle lies outside ``beta_bounds`` (numpy)."""
+    angle lies outside ``beta_bounds`` (numpy). The searched point sensors' x are ``sensors``'
+    (clipped into their boxes), or without them each box's middle."""
     m, beta = np.asarray(sites.member), np.asarray(sites.beta)
     tilted = (np.zeros(beta.shape, bool) if space.free_beta
               else np.isclose(beta, float(space.beta_tilted)))
@@ -551,7 +692,51 @@ def encode(sites: Sites, space: LayoutSpace) -> Array | None:
         if np.any(beta < lo - eps) or np.any(beta > hi + eps):
             return None
         parts.append(jnp.asarray(sites.beta)[order])
+    if space.n_point:
+        box = np.asarray(space.sensor_box)
+        sx = (box.mean(axis=1) if sensors is None
+              else np.clip(np.asarray(sensors.x, float), box[:, 0], box[:, 1]))
+        parts.append(jnp.asarray(sx, parts[0].dtype))
     return jnp.concatenate(parts)
+
+
+def decode_sensors(z: ArrayLike, space: LayoutSpace,
+                   strain_sigma: float = STRAIN_SIGMA) -> PointSensors | None:
+    """The searched point sensors of search vector z (jit/vmap/grad): each x the last
+    coordinates of z, clipped into its ``sensor_box``; None when the space searches none."""
+    if not space.n_point:
+        return None
+    z = jnp.asarray(z)
+    chex.assert_shape(z, (space.n_dims,))
+    x = jnp.clip(z[-space.n_point:], space.sensor_box[:, 0], space.sensor_box[:, 1])
+    return PointSensors(x=x, direction=space.sensor_direction.astype(z.dtype),
+                        sigma=space.sensor_sigma.astype(z.dtype),
+                        kind=jnp.asarray([SENSOR_KINDS.index(k) for k in space.sensor_kinds],
+                                         jnp.int32),
+                        member=jnp.asarray(space.sensor_members, jnp.int32),
+                        strain_sigma=jnp.asarray(strain_sigma, z.dtype))
+
+
+def space_sensors(space: LayoutSpace) -> PointSensors | None:
+    """The searched point sensors at the middle of their boxes (a nominal value: their members,
+    kinds, directions and sigmas, what a robust model's plan needs); None without."""
+    if not space.n_point:
+        return None
+    lo, hi = bounds(space)
+    return decode_sensors(0.5 * (lo + hi), space)
+
+
+def sensor_rows(sensors: PointSensors | None, frame: Frame, names=()) -> list[dict]:
+    """The ``[[sensors]]`` entries of point sensors (JSON-able; the model file's keys: name,
+    kind, member, x mm, direction, sigma): what a layout output file carries."""
+    if sensors is None:
+        return []
+    n = sensors.n_sensors
+    names = list(names) if names else [f"sensor{i}" for i in range(n)]
+    return [{"name": names[i], "kind": SENSOR_KINDS[int(sensors.kind[i])],
+             "member": int(sensors.member[i]), "x": float(sensors.x[i]),
+             "direction": [float(v) for v in np.asarray(sensors.direction[i])],
+             "sigma": float(sensors.sigma[i])} for i in range(n)]
 
 
 def layout_rows(sites: Sites, frame: Frame) -> list[list[float]]:
