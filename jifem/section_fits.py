@@ -17,6 +17,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import jax.scipy.linalg  # noqa: F401
 
 from jifem._typing import Array, ArrayLike
@@ -27,7 +28,8 @@ from jifem.names import FORMS
 
 __all__ = ["FORMS", "check_form", "shear_ratios", "basis", "sensor_matrix", "sites_matrix",
            "column_scales", "FitOperator", "cond_limit", "fit_operator", "section_strain_map",
-           "FitResult", "fit_parameters", "solve_parameters", "section_strains"]
+           "FitResult", "fit_parameters", "solve_parameters", "section_strains", "null_fit",
+           "fit_rank"]
 
 
 
@@ -198,6 +200,47 @@ def fit_operator(A: ArrayLike, weights: ArrayLike | None = None) -> FitOperator:
     cond = jnp.where(good, s[..., 0] / jnp.where(good, s[..., -1], 1.0), jnp.inf)
     ok = good & (cond < cond_limit(A.dtype)) & jnp.all(jnp.isfinite(A), axis=(-2, -1))
     return FitOperator(P=P, cond=cond, ok=ok)
+
+
+def fit_rank(A: np.ndarray) -> int:
+    """Numerical rank of the column-scaled fit matrix A (n_sites, n_params) (build time, numpy):
+    the singular values above :func:`cond_limit`'s share of the largest."""
+    A = np.asarray(A, float)
+    if A.shape[0] == 0:
+        return 0
+    d = np.asarray(column_scales(A))
+    s = np.linalg.svd(A * d[None, :], compute_uv=False)
+    return int(np.sum(s > s[0] / cond_limit(A.dtype)))
+
+
+def null_fit(A: ArrayLike, n_null: int) -> tuple[Array, Array, FitOperator]:
+    """The fit of an under-determined section: the parameters the gratings read, and the
+    directions they leave free (pure jnp; ``n_null`` static).
+
+    With the column-scaled A D = U S V^T and its ``n_null`` smallest singular directions
+    dropped: P = D V_r S_r^-1 U_r^T (n_params, n_sites) the minimum-norm fit of the read
+    part, N = D V_0 (n_params, n_null) the unread directions (p = P eps + N z for every z
+    fits the strains as well). The readings of other sensors fix z (docs/sensor-kinds.md,
+    :mod:`jifem.inverse.observability`).
+
+    Returns:
+      (P, N, :class:`FitOperator` with ``cond`` of the kept part).
+    """
+    A = jnp.asarray(A)
+    n_par = A.shape[-1]
+    r = n_par - int(n_null)
+    d = column_scales(A)
+    if r <= 0:
+        return (jnp.zeros((n_par, A.shape[0]), A.dtype), jnp.diag(d),
+                FitOperator(P=jnp.zeros((n_par, A.shape[0]), A.dtype),
+                            cond=jnp.ones((), A.dtype), ok=jnp.asarray(True)))
+    u, sv, vh = jnp.linalg.svd(A * d[None, :], full_matrices=True)
+    v = vh.T
+    P = d[:, None] * (v[:, :r] / sv[None, :r]) @ u[:, :r].T
+    N = d[:, None] * v[:, r:]
+    cond = sv[0] / sv[r - 1]
+    ok = (cond < cond_limit(A.dtype)) & jnp.all(jnp.isfinite(A))
+    return P, N, FitOperator(P=P, cond=cond, ok=ok)
 
 
 def section_strain_map(sites: Sites, section: CrossSection, material: Material, form: str,

@@ -316,3 +316,32 @@ def test_sensor_request_and_model_problem_with_sensors():
     assert names == ("laser",) and rest.sensor_names == ("tilt",)
     assert float(moved.sigma[0]) == 0.02 and float(rest.sensors.x[0]) == 1000.0
 
+
+# -- observability ---------------------------------------------------------------------------
+
+def test_twist_unread_by_axial_gratings_is_fixed_by_an_inclinometer_only():
+    """C3 without its tilted grating (five axial gratings: the end form's twist unread). An
+    inclinometer on theta_x at the tip makes the tube observable and the reconstruction of a
+    tip load with a torque exact; a laser on w leaves the twist free, and the check names it."""
+    from jifem.inverse.observability import check_observable, observability
+    from jifem.sensors import make_sites
+    strains, disp = cantilever_field(tip=(0.0, -100.0, 80.0), torque=2.0e4)
+    c3 = paper.layout_sites("C3")
+    axial = np.flatnonzero(np.asarray(c3.beta) == 0)
+    sites = make_sites(*(np.asarray(a)[axial] for a in (c3.x, c3.theta, c3.beta)))
+    frame = line_frame([0.0, L])
+    eps = _strains(strains, sites, [0.0])
+    tilt = make_point_sensors("rotation", [0], [L], [1, 0, 0], 1e-4)
+    rep = observability(frame, sites, "end", tilt, ("tilt",))
+    assert rep.observable and rep.unread == (("e6 (twist)",),)
+    assert "node 1 theta_x" in rep.fixed_by["tilt"]
+    op = build_operator(frame, sites, "end", sensors=tilt)
+    rec = reconstruct(op, jnp.concatenate([eps, _readings(tilt, disp, [0.0])]))
+    assert scaled_err(rec.nodes, disp([0.0, L])) < 1e-9
+    laser = make_point_sensors("displacement", [0], [L], [0, 0, 1], 0.01)
+    rep = observability(frame, sites, "end", laser, ("laser",))
+    assert not rep.observable and "node 1 theta_x" in rep.unobserved
+    with pytest.raises(ValueError, match=r"e6 \(twist\) unread.*no reading fixes node 1 theta_x"):
+        check_observable(rep)
+    with pytest.raises(ValueError, match="do not fix what the gratings leave unread"):
+        build_operator(frame, sites, "end", sensors=laser)

@@ -27,3 +27,5 @@ from jifem.inverse.operator import inverse_operator as inverse_operator
 from jifem.inverse.operator import reconstruct as reconstruct
 from jifem.inverse.stations import solve_station_strains as solve_station_strains
 from jifem.inverse.stations import station_operator as station_operator
+from jifem.inverse.observability import Observability as Observability
+from jifem.inverse.observability import check_observable as check_observable

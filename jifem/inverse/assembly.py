@@ -20,7 +20,8 @@ from jifem.frame import Frame, member_axes, transformation
 from jifem.inverse.elements import element_matrices, shape_rows, spd_solve, strain_weights
 
 __all__ = ["InverseSystem", "kind_index", "element_system", "member_loads", "assemble",
-           "solve_global", "point_rows", "add_readings", "point_operator"]
+           "solve_global", "point_rows", "reading_residuals", "add_readings", "data_terms",
+           "point_operator"]
 
 
 class InverseSystem(NamedTuple):
@@ -146,6 +147,27 @@ def point_rows(frame: Frame, system: InverseSystem, elements, point_member: np.n
     return Na_all, Ne_all
 
 
+def reading_residuals(system: InverseSystem, frame: Frame, elements, E: ArrayLike,
+                      sensor_member: np.ndarray, sensor_xi: ArrayLike, rows: ArrayLike,
+                      columns: np.ndarray) -> tuple[Array, Array]:
+    """The residual of every point reading as maps: d_j . u(x_j) - r_j = h_j . a - q_j . input.
+
+    Args:
+      E: (n_members, n_stations, 6, n_in) station-strain map; sensor_member: (n,) numpy;
+        sensor_xi: (n,) x / L; rows: (n, 6) (:func:`jifem.sensors.reading_rows`); columns:
+        (n,) numpy, the input column of each reading.
+
+    Returns:
+      (h (n, 12) on the member's nodal dof a, global axes; q (n, n_in) = pick - d . Ne E).
+    """
+    E, rows = jnp.asarray(E), jnp.asarray(rows)
+    Na, Ne = point_rows(frame, system, elements, sensor_member, sensor_xi)
+    h = jnp.einsum("pd,pda->pa", rows, Na)  # (n, 12)
+    g = jnp.einsum("pd,pdxk,pxkn->pn", rows, Ne, E[sensor_member])  # (n, n_in)
+    pick = jnp.zeros_like(g).at[np.arange(sensor_member.size), np.asarray(columns)].set(1.0)
+    return h, pick - g
+
+
 def add_readings(system: InverseSystem, F: ArrayLike, frame: Frame, elements, E: ArrayLike,
                  sensor_member: np.ndarray, sensor_xi: ArrayLike, rows: ArrayLike,
                  weights: ArrayLike, columns: np.ndarray) -> tuple[InverseSystem, Array]:
@@ -154,8 +176,8 @@ def add_readings(system: InverseSystem, F: ArrayLike, frame: Frame, elements, E:
     A reading r_j = d_j . u(x_j) (d_j from :func:`jifem.sensors.reading_rows`) adds
     lambda_j (d_j . (Na a + Ne e) - r_j)^2 to the functional of its member, with the nodal dof a
     and the station strains e of that member; its k^e gains lambda h h^T (h = Na^T d) and its f^e
-    lambda h (r_j - d . Ne e) as maps of the input, so the assembly and both solves are the
-    strain functional's own.
+    lambda h (r_j - d . Ne e) as maps of the input (:func:`reading_residuals`), so the assembly
+    and both solves are the strain functional's own.
 
     Args:
       F: (n_members, 12, n_in) element right-hand-side maps; E: (n_members, n_stations, 6, n_in).
@@ -168,15 +190,38 @@ def add_readings(system: InverseSystem, F: ArrayLike, frame: Frame, elements, E:
     sensor_member = np.asarray(sensor_member, int)
     if sensor_member.size == 0:
         return system, jnp.asarray(F)
-    E, rows, weights = jnp.asarray(E), jnp.asarray(rows), jnp.asarray(weights)
-    Na, Ne = point_rows(frame, system, elements, sensor_member, sensor_xi)
-    h = jnp.einsum("pd,pda->pa", rows, Na)  # (n, 12)
-    g = jnp.einsum("pd,pdxk,pxkn->pn", rows, Ne, E[sensor_member])  # (n, n_in)
-    pick = jnp.zeros_like(g).at[np.arange(sensor_member.size), np.asarray(columns)].set(1.0)
+    weights = jnp.asarray(weights)
+    h, q = reading_residuals(system, frame, elements, E, sensor_member, sensor_xi, rows, columns)
     k = system.k.at[sensor_member].add(weights[:, None, None] * h[:, :, None] * h[:, None, :])
     F = jnp.asarray(F).at[sensor_member].add(weights[:, None, None] * h[:, :, None]
-                                             * (pick - g)[:, None, :])
+                                             * q[:, None, :])
     return system._replace(k=k), F
+
+
+def data_terms(frame: Frame, system: InverseSystem, elements, stations: ArrayLike,
+               station_weights: ArrayLike) -> Array:
+    """The condensed elements' data terms: (n_members, n_stations, 6, n_stations, 6).
+
+    An element's functional of its station strains e after its interior dof are condensed is
+    a^T k a - 2 a^T s e + e^T D e with D = diag(w_k c_i) - S_b^T K_bb^-1 S_b (S_b the interior
+    rows of the load map; :func:`jifem.inverse.elements.element_matrices`): what the
+    functional's minimum keeps of e, which the solve needs when some station strains are
+    unknowns (a fit under-determined by its gratings).
+    """
+    length, _ = member_axes(frame)
+    w = strain_weights(frame.section)  # (n_members, 6)
+    stations = jnp.asarray(stations, length.dtype)
+    cw = jnp.asarray(station_weights, length.dtype)[:, :, None] * w[:, None, :]  # (m, n, 6)
+    n_m, n_st = stations.shape
+    out = jnp.zeros((n_m, n_st, 6, n_st, 6), length.dtype)
+    eye = jnp.eye(n_st * 6, dtype=length.dtype).reshape(n_st, 6, n_st, 6)
+    for kind, idx in kind_index(elements).items():
+        _, B = jax.vmap(lambda st, L: shape_rows(kind, st, L))(stations[idx], length[idx])
+        Sb = jnp.einsum("mik,mikb->mbik", cw[idx], B[:, :, :, 12:])  # (m, nb, n, 6)
+        D = (eye[None] * cw[idx][:, :, :, None, None]
+             - jnp.einsum("mbik,mbjl->mikjl", Sb, system.local[kind].r_e))
+        out = out.at[idx].set(D)
+    return out
 
 
 def point_operator(frame: Frame, system: InverseSystem, elements, dofs: np.ndarray,

@@ -70,6 +70,9 @@ class InversePlan(NamedTuple):
       point_member: (n_points,) int; point_x: (n_points,) mm from the member's start node.
       sensor_member: (n_sensors,) int, the member of each point sensor (displacement, rotation;
         :class:`jifem.sensors.PointSensors`), whose readings follow the strains in the input.
+      null_dims: per member, the section-strain directions its gratings leave unread (a fit
+        under-determined by strains alone, :func:`jifem.section_fits.null_fit`), fixed by the
+        point sensors' readings in the solve; () when every fit is determined.
     """
 
     forms: tuple
@@ -87,11 +90,17 @@ class InversePlan(NamedTuple):
     point_member: np.ndarray
     point_x: np.ndarray
     sensor_member: np.ndarray = np.zeros(0, int)
+    null_dims: tuple = ()
 
     @property
     def n_sensors(self) -> int:
         """Number of point sensors (readings after the strains in the input)."""
         return int(self.sensor_member.size)
+
+    @property
+    def n_null(self) -> int:
+        """Section-strain directions left unread by the gratings, over every member."""
+        return int(sum(self.null_dims))
 
     # A plan is a static (hashable) argument of the jitted operator: equal contents, equal plan,
     # so identical models share one compilation.
@@ -137,7 +146,8 @@ def per_member(value, n_members: int, name: str) -> tuple:
 
 def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
               n_stations: int = DEFAULT_STATIONS, points=None, solve: str = "global",
-              station_tol: float = 1e-6, sensors: PointSensors | None = None) -> InversePlan:
+              station_tol: float = 1e-6, sensors: PointSensors | None = None,
+              null_dims=None) -> InversePlan:
     """Check the inverse model once and fix its topology (build time, numpy).
 
     Args:
@@ -153,7 +163,13 @@ def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
       solve: ``"global"`` (all members at once) or ``"sequential"`` (the paper's, member by member).
       station_tol: gratings closer than this (mm) share a station.
       sensors: optional displacement and rotation sensors (concrete ``member`` and ``x``); their
-        readings follow the strains in the operator's input.
+        readings follow the strains in the operator's input. With sensors, a fitted member may
+        carry fewer gratings than its form's parameters: the directions they leave unread are
+        fixed by every reading together (:mod:`jifem.inverse.observability` says whether they
+        are).
+      null_dims: per member, the section-strain directions its gratings leave unread (default:
+        with sensors, the form's parameters minus the member's gratings where that is > 0;
+        :func:`jifem.inverse.observability.null_dims` counts a concrete layout's).
 
     Raises:
       ValueError: unknown names, a member without (enough) gratings, too few stations, points
@@ -170,6 +186,7 @@ def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
     if member.size and (member.min() < 0 or member.max() >= n_members):
         raise ValueError(f"grating member indices must lie in [0, {n_members - 1}]")
     groups = tuple(np.flatnonzero(member == m) for m in range(n_members))
+    has_sensors = sensors is not None and sensors.n_sensors > 0
     station_groups, n_real = [], []
     for m, (f, g) in enumerate(zip(forms, groups)):
         if f == "stations":
@@ -184,7 +201,7 @@ def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
             n_real.append(len(st))
         else:
             n_par = check_form(f)
-            if g.size < n_par:
+            if g.size < n_par and not (has_sensors or null_dims is not None):
                 raise ValueError(f"member {m}: the {f!r} form needs at least {n_par} gratings on the "
                                  f"member, it has {g.size}")
             station_groups.append(())
@@ -209,10 +226,24 @@ def make_plan(frame: Frame, sites: Sites, forms, *, elements=None,
         sm = np.asarray(sensors.member, int)
         sensor_member, _ = output_points(np.stack([sm, np.asarray(sensors.x)], axis=1), length,
                                          "point sensor")
+    if null_dims is None:
+        null_dims = tuple(0 if f == "stations" else max(check_form(f) - g.size, 0)
+                          for f, g in zip(forms, groups)) if has_sensors else ()
+    null_dims = tuple(int(k) for k in null_dims)
+    if null_dims and len(null_dims) != n_members:
+        raise ValueError(f"null_dims: one per member ({n_members}), got {len(null_dims)}")
+    if any(k and f == "stations" for k, f in zip(null_dims, forms)):
+        raise ValueError("null_dims: a member of six gratings per station has no fit to leave "
+                         "under-determined")
+    if any(null_dims) and solve == "sequential":
+        raise ValueError("a section fit under-determined by its gratings needs the global solve "
+                         "(the point sensors fix it together with the other members); give "
+                         "solve = \"global\"")
     return InversePlan(forms=forms, elements=elements, site_groups=groups,
                        station_groups=tuple(station_groups), stations=stations, station_mask=mask,
                        n_sites=int(member.size), **_topology(frame, solve, points, length),
-                       sensor_member=sensor_member)
+                       sensor_member=sensor_member,
+                       null_dims=null_dims if any(null_dims) else ())
 
 
 def station_plan(frame: Frame, elements, stations, *, solve: str = "global",
@@ -325,6 +356,12 @@ def check_operator(op: InverseOperator, plan: InversePlan) -> InverseOperator:
             f"{plan.forms[m]!r}): condition number of the column-scaled sensor matrix is "
             f"{fc[m]:.3g} (limit {lim:.3g}); a layout needs gratings off the axis direction "
             "(some beta != 0) and spread in x")
+    if not float(op.cond) < lim and plan.n_null:
+        raise ValueError(
+            f"the readings do not fix what the gratings leave unread (member(s) "
+            f"{[m for m, k in enumerate(plan.null_dims) if k]} carry too few gratings for their "
+            "form): jifem.inverse.observability.observability names the unobserved dofs; add "
+            "gratings or a point sensor that reads them")
     if not float(op.cond) < lim:
         raise ValueError(
             f"the inverse frame keeps rigid-body modes: the reduced k is singular (scaled condition "

@@ -13,6 +13,7 @@ import difflib
 import json
 import math
 import re
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -20,6 +21,7 @@ import numpy as np
 from jifem.config import warn_if_x32
 from jifem.frame import DOF_NAMES, SUPPORTS, Frame, default_orientation, make_frame
 from jifem.inverse.elements import MIN_STATIONS
+from jifem.inverse.observability import check_observable, describe, null_dims, observability
 from jifem.inverse.operator import build_operator
 from jifem.inverse.plan import SOLVES, SOURCES, InverseOperator
 from jifem.io import checks
@@ -609,8 +611,22 @@ def model_operator(model: MonitorModel) -> InverseOperator:
         model file's words).
     """
     try:
+        null = None
+        if model.sensors is not None:  # a fit under-determined by its gratings may be fixed
+            null = null_dims(model.frame, model.sites, model.forms)
+            if any(null):
+                where = f"model file {model.source}" if model.source else "the model file"
+                report = check_observable(observability(
+                    model.frame, model.sites, model.forms, model.sensors, model.sensor_names,
+                    elements=model.elements, solve=model.solve), where)
+                warnings.warn(f"{where}: a section fit under-determined by its gratings, fixed by "
+                              "the point sensors: " + describe(report).replace("\n", "; "),
+                              stacklevel=2)
+            else:
+                null = None
         return build_operator(model.frame, model.sites, model.forms, elements=model.elements,
-                              points=model.points, solve=model.solve, sensors=model.sensors)
+                              points=model.points, solve=model.solve, sensors=model.sensors,
+                              null_dims=null)
     except ValueError as err:
         msg, where = str(err), f"model file {model.source}:" if model.source else "model file:"
         if "rigid-body" in msg:
