@@ -91,6 +91,19 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
         assert s["p95"] == max(p[d]["p95"] for p in rob["per_load"])
 
 
+def test_place_with_a_point_sensor_prints_it_as_a_sensors_entry(model, capsys):
+    """--sensors displacement:1: the search places one sensor on either member (two spaces
+    per count split) and the JSON carries it with the [[sensors]] keys, inside its member."""
+    assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
+                 "--baseline", "C3", "--sensors", "displacement:1", "--json", *SMALL]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (s,) = out["sensors"]
+    assert set(s) == {"name", "kind", "member", "x", "direction", "sigma"}
+    assert s["kind"] == "displacement" and s["member"] in (0, 1) and 0 <= s["x"] <= 330.0
+    assert s["direction"] == [0.0, 1.0, 0.0] or s["direction"] == [0.0, 0.0, 1.0]
+    assert out["criteria"]["splits"] == 2 and len(out["layout"]) == 12
+
+
 def test_place_with_free_angles_keeps_them_in_their_bounds(model, capsys):
     """--beta free, --against dof and --splits (13 gratings: 6/7 or 7/6, the better screened
     searched); the report's draws default (1000)."""
