@@ -166,9 +166,9 @@ def point_specs(request, problem, templates: PointSensors | None = None,
                 template_names=(), dofs=(0, 1, 2)) -> list[PointSpec]:
     """The :class:`PointSpec` of ``{kind: count}`` searched sensors (build time).
 
-    Sensor i of a kind copies the i-th of ``templates`` of that kind (direction, sigma, member,
-    name; a model file's ``[[sensors]]``), when there is one; otherwise it takes the defaults
-    (docs/sensor-kinds.md): sigma :data:`jifem.sensors.SENSOR_SIGMA` of its kind; the direction
+    Sensor i of a kind copies the i-th of ``templates`` of that kind (a model file's
+    ``[[sensors]]``: its direction, sigma and name; any member), when there is one; otherwise it
+    takes the defaults (docs/sensor-kinds.md): sigma :data:`jifem.sensors.SENSOR_SIGMA` of its kind; the direction
     of a displacement sensor the global axis, among ``dofs`` (the translations the evaluation
     points report), whose forward values at the points are largest (RMS over the points and
     load cases, ``problem.reference``); of a rotation sensor the same for the rotations
