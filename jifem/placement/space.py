@@ -169,9 +169,9 @@ def point_specs(request, problem, templates: PointSensors | None = None,
     Sensor i of a kind copies the i-th of ``templates`` of that kind (a model file's
     ``[[sensors]]``: its direction, sigma and name; any member), when there is one; otherwise it
     takes the defaults (docs/sensor-kinds.md): sigma :data:`jifem.sensors.SENSOR_SIGMA` of
-    its kind; the direction of a displacement sensor the global axis, among ``dofs`` (the translations the evaluation
-    points report), whose forward values at the points are largest (RMS over the points and
-    load cases, ``problem.reference``); of a rotation sensor the same for the rotations
+    its kind; the direction of a displacement sensor the global axis, among ``dofs`` (the
+    translations the evaluation points report), whose forward values at the points are largest
+    (RMS over the points and load cases, ``problem.reference``); of a rotation sensor the same for the rotations
     (theta_x, theta_y, theta_z); any member.
 
     Raises:
