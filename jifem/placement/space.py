@@ -171,8 +171,8 @@ def point_specs(request, problem, templates: PointSensors | None = None,
     takes the defaults (docs/sensor-kinds.md): sigma :data:`jifem.sensors.SENSOR_SIGMA` of
     its kind; the direction of a displacement sensor the global axis, among ``dofs`` (the
     translations the evaluation points report), whose forward values at the points are largest
-    (RMS over the points and load cases, ``problem.reference``); of a rotation sensor the same for the rotations
-    (theta_x, theta_y, theta_z); any member.
+    (RMS over the points and load cases, ``problem.reference``); of a rotation sensor the same
+    for the rotations (theta_x, theta_y, theta_z); any member.
 
     Raises:
       ValueError: an unknown kind or a count < 0.
