@@ -345,3 +345,19 @@ def test_twist_unread_by_axial_gratings_is_fixed_by_an_inclinometer_only():
         check_observable(rep)
     with pytest.raises(ValueError, match="do not fix what the gratings leave unread"):
         build_operator(frame, sites, "end", sensors=laser)
+
+
+def test_model_file_refuses_an_unobservable_layout_by_name():
+    """The cantilever's model with its seven axial gratings (the tilted one, the only reader of
+    the twist, left out): with a laser on w refused naming the twist and the tip's theta_x; with
+    an inclinometer on theta_x built, with a warning saying what it fixes."""
+    from jifem.io.model_file import model_operator, parse_model
+    d = _model_dict([LASER])
+    d["gratings"] = [g for g in d["gratings"] if float(g.get("beta", 0.0)) == 0.0]
+    with pytest.raises(ValueError, match=r"not observable: .*e6 \(twist\).*node 1 theta_x"):
+        model_operator(parse_model(d))
+    d["sensors"] = [dict(LASER, name="incl", kind="rotation", direction=[1.0, 0.0, 0.0],
+                         sigma=1e-4)]
+    with pytest.warns(UserWarning, match="incl fixes node 1 theta_x"):
+        op = model_operator(parse_model(d))
+    assert op.G.shape == (12, 8)

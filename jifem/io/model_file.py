@@ -615,10 +615,10 @@ def model_operator(model: MonitorModel) -> InverseOperator:
         if model.sensors is not None:  # a fit under-determined by its gratings may be fixed
             null = null_dims(model.frame, model.sites, model.forms)
             if any(null):
-                where = f"model file {model.source}" if model.source else "the model file"
+                where = f"model file {model.source}" if model.source else "model file"
                 report = check_observable(observability(
                     model.frame, model.sites, model.forms, model.sensors, model.sensor_names,
-                    elements=model.elements, solve=model.solve), where)
+                    elements=model.elements, solve=model.solve), "its layout")
                 warnings.warn(f"{where}: a section fit under-determined by its gratings, fixed by "
                               "the point sensors: " + describe(report).replace("\n", "; "),
                               stacklevel=2)
