@@ -1,6 +1,8 @@
 """Displacement and rotation sensors in the inverse functional (docs/sensor-kinds.md): one more
 weighted row each of the same least-squares system, on the nodal dof through the shape functions."""
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -266,34 +268,34 @@ def test_searched_sensor_space_decodes_and_clips():
 
 def test_robust_model_reads_searched_and_fixed_sensors(doubled_tube):
     """A tip laser on w lowers the analytic p95 of w (by a third: the strains outweigh it,
-    docs/sensor-kinds.md), more at the tip than at mid-span; its
-    noise does not grow with the load (alone, it gives 2A the error of A, not twice it);
-    the same sensor fixed in the problem gives the same statistic; the Monte Carlo agrees."""
+    docs/sensor-kinds.md), more at the tip than at mid-span; its noise does not grow with the
+    load (alone, it gives 2A the error of A, not twice it); the same sensor fixed in the problem
+    gives the same statistic. (The Monte Carlo of the moments with sensors:
+    test_setup_moments_with_sensors_match_the_monte_carlo.)"""
     import jax
     from jifem.placement import criteria as rc, space as sp
+    from jifem.uncertainty.perturbation import NO_PERTURBATION
     sites = paper.layout_sites("C3")
-    spec = sp.PointSpec("displacement", (0.0, 0.0, 1.0), 0.05 / 3)
-    space = sp.tube_space(6, point_sensors=[spec])
+    space = sp.tube_space(6, point_sensors=[sp.PointSpec("displacement", (0.0, 0.0, 1.0),
+                                                         0.05 / 3)])
+    z = jnp.asarray(sp.encode(sites, space))
     kw = dict(dofs=("v", "w"))
-    alone = np.asarray(rc.rmsd_statistics(sites, rc.robust_model(doubled_tube, [0] * 6, **kw))[0])
+    stat = jax.jit(lambda fm: rc.rmsd_statistics(sites, fm)[0])
+    alone = np.asarray(stat(rc.robust_model(doubled_tube, [0] * 6, **kw)))
     fm = rc.robust_model(doubled_tube, [0] * 6, sensors=sp.space_sensors(space), **kw)
-    stat = jax.jit(lambda x: rc.rmsd_statistics(sites, rc.with_sensors(
-        fm, sp.decode_sensors(jnp.asarray(sp.encode(sites, space)).at[-1].set(x), space)))[0])
-    tip, mid = np.asarray(stat(paper.LENGTH)), np.asarray(stat(0.5 * paper.LENGTH))
+
+    def at(x, model=fm):
+        return np.asarray(stat(rc.with_sensors(model, sp.decode_sensors(z.at[-1].set(x), space))))
+
+    tip, mid = at(paper.LENGTH), at(0.5 * paper.LENGTH)
     assert tip[0, 1] < 0.8 * alone[0, 1] and tip[0, 1] < mid[0, 1]
     np.testing.assert_allclose(alone[1], 2 * alone[0], rtol=1e-9)
-    from jifem.uncertainty.perturbation import NO_PERTURBATION
-    quiet = rc.robust_model(doubled_tube, [0] * 6, sensors=sp.space_sensors(space),
-                            perturbation=NO_PERTURBATION, **kw)
-    only = np.asarray(rc.rmsd_statistics(sites, quiet)[0])  # the sensor's noise alone
+    only = at(paper.LENGTH, dataclasses.replace(fm, perturbation=NO_PERTURBATION))
     assert only[0, 1] > 1e-3 and abs(only[1, 1] - only[0, 1]) < 1e-9 * only[0, 1]
     fixed = doubled_tube._replace(sensors=make_point_sensors("displacement", [0], [paper.LENGTH],
                                                              [0, 0, 1], 0.05 / 3))
-    got = np.asarray(rc.rmsd_statistics(sites, rc.robust_model(fixed, [0] * 6, **kw))[0])
+    got = np.asarray(stat(rc.robust_model(fixed, [0] * 6, **kw)))
     np.testing.assert_allclose(got, tip, rtol=1e-9)
-    mc = rc.robust_model(fixed, [0] * 6, jax.random.key(2), estimator="montecarlo",
-                         n_draws=1000, **kw)
-    np.testing.assert_allclose(np.asarray(rc.rmsd_statistics(sites, mc)[0]), tip, rtol=0.15)
 
 
 def test_sensor_request_and_model_problem_with_sensors():
