@@ -1,6 +1,8 @@
 """Displacement and rotation sensors in the inverse functional (docs/sensor-kinds.md): one more
 weighted row each of the same least-squares system, on the nodal dof through the shape functions."""
 
+import dataclasses
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -230,14 +232,134 @@ def test_setup_moments_with_sensors_match_the_monte_carlo(tube_ref):
                   < 4 * std[1:3] / np.sqrt(MC_DRAWS))
 
 
-def test_placement_refuses_a_model_with_sensors_by_name():
-    """Placement does not take point sensors yet: said, naming them, not silently ignored."""
+# -- placement over mixed kinds ----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def doubled_tube():
+    """The paper's tube (10 forward elements) under load A and twice load A: one load shape."""
+    from jifem.forward.assembly import Loads
+    from jifem.paper.structures import cantilever_loads
+    from jifem.placement.problem import tube_problem
+    from jifem.frame import line_frame as lf
+    from jifem.placement.problem import tube_frame
+    from jifem.frame import member_properties
+    sec, mat = member_properties(tube_frame(), 0)
+    fwd = lf(np.linspace(0.0, paper.LENGTH, 11), sec, mat, supports={0: "clamped"})
+    a = cantilever_loads(fwd, "A")
+    twice = Loads(nodal=2 * jnp.asarray(a.nodal), member_uniform=2 * jnp.asarray(a.member_uniform))
+    return tube_problem("end", n_elements=10, loads=[a, twice], load_names=("A", "2A"))
+
+
+def test_searched_sensor_space_decodes_and_clips():
+    """A point sensor adds one coordinate, its x along its member, clipped into its box."""
+    from jifem.placement import space as sp
+    spec = sp.PointSpec("displacement", (0.0, 0.0, 2.0), 0.01, x_bounds_over_L=(0.5, 1.0))
+    space = sp.tube_space(6, point_sensors=[spec])
+    assert space.n_dims == 13 and space.sensor_members == (0,)
+    lo, hi = (np.asarray(b) for b in sp.bounds(space))
+    assert (lo[-1], hi[-1]) == (0.5 * paper.LENGTH, paper.LENGTH)
+    z = sp.encode(paper.layout_sites("C3"), space)
+    assert float(z[-1]) == 0.75 * paper.LENGTH  # the box's middle without a sensor given
+    s = sp.decode_sensors(jnp.asarray(z).at[-1].set(1e4), space)
+    assert float(s.x[0]) == paper.LENGTH and np.allclose(s.direction, [[0, 0, 1]])
+    with pytest.raises(ValueError, match="point sensor laser: x bounds"):
+        sp.tube_space(6, point_sensors=[spec._replace(name="laser", x_bounds_over_L=(0.5, 1.5))])
+
+
+def test_robust_model_reads_searched_and_fixed_sensors(doubled_tube):
+    """A tip laser on w lowers the analytic p95 of w (by a third: the strains outweigh it,
+    docs/sensor-kinds.md), more at the tip than at mid-span; its noise does not grow with the
+    load (alone, it gives 2A the error of A, not twice it); the same sensor fixed in the problem
+    gives the same statistic. (The Monte Carlo of the moments with sensors:
+    test_setup_moments_with_sensors_match_the_monte_carlo.)"""
+    import jax
+    from jifem.placement import criteria as rc, space as sp
+    from jifem.uncertainty.perturbation import NO_PERTURBATION
+    sites = paper.layout_sites("C3")
+    space = sp.tube_space(6, point_sensors=[sp.PointSpec("displacement", (0.0, 0.0, 1.0),
+                                                         0.05 / 3)])
+    z = jnp.asarray(sp.encode(sites, space))
+    kw = dict(dofs=("v", "w"))
+    stat = jax.jit(lambda fm: rc.rmsd_statistics(sites, fm)[0])
+    alone = np.asarray(stat(rc.robust_model(doubled_tube, [0] * 6, **kw)))
+    fm = rc.robust_model(doubled_tube, [0] * 6, sensors=sp.space_sensors(space), **kw)
+
+    def at(x, model=fm):
+        return np.asarray(stat(rc.with_sensors(model, sp.decode_sensors(z.at[-1].set(x), space))))
+
+    tip, mid = at(paper.LENGTH), at(0.5 * paper.LENGTH)
+    assert tip[0, 1] < 0.8 * alone[0, 1] and tip[0, 1] < mid[0, 1]
+    np.testing.assert_allclose(alone[1], 2 * alone[0], rtol=1e-9)
+    only = at(paper.LENGTH, dataclasses.replace(fm, perturbation=NO_PERTURBATION))
+    assert only[0, 1] > 1e-3 and abs(only[1, 1] - only[0, 1]) < 1e-9 * only[0, 1]
+    fixed = doubled_tube._replace(sensors=make_point_sensors("displacement", [0], [paper.LENGTH],
+                                                             [0, 0, 1], 0.05 / 3))
+    got = np.asarray(stat(rc.robust_model(fixed, [0] * 6, **kw)))
+    np.testing.assert_allclose(got, tip, rtol=1e-9)
+
+
+def test_sensor_request_and_model_problem_with_sensors():
+    """--sensors kind:count is parsed or refused with the reason; model_problem keeps a model's
+    [[sensors]] as the problem's fixed sensors; the searched ones copy the model's entries."""
     import pathlib
+    from jifem.cli._checks import sensor_request
     from jifem.io.model_file import load_model
-    from jifem.placement.problem import model_problem
+    from jifem.placement.report import searched_sensors
+    assert sensor_request("displacement:1, rotation:2") == {"displacement": 1, "rotation": 2}
+    for bad in ("laser:1", "displacement", "displacement:0", "rotation:1,rotation:1"):
+        with pytest.raises(ValueError, match="--sensors"):
+            sensor_request(bad)
     root = pathlib.Path(__file__).resolve().parents[1]
     model = load_model(root / "examples" / "wing-frame" / "model-spar.toml")
-    with_laser = model._replace(sensor_names=("laser",), sensors=make_point_sensors(
-        "displacement", [0], [2000.0], [0, 1, 0], 0.02))
-    with pytest.raises(ValueError, match=r"\[\[sensors\]\] \(laser\).*do not take them yet"):
-        model_problem(with_laser)
+    two = model._replace(sensor_names=("laser", "tilt"), sensors=make_point_sensors(
+        ["displacement", "rotation"], [0, 0], [2000.0, 1000.0], [[0, 1, 0], [0, 0, 1]],
+        [0.02, 1e-4]))
+    rest, moved, names = searched_sensors(two, {"displacement": 1})
+    assert names == ("laser",) and rest.sensor_names == ("tilt",)
+    assert float(moved.sigma[0]) == 0.02 and float(rest.sensors.x[0]) == 1000.0
+
+
+# -- observability ---------------------------------------------------------------------------
+
+def test_twist_unread_by_axial_gratings_is_fixed_by_an_inclinometer_only():
+    """C3 without its tilted grating (five axial gratings: the end form's twist unread). An
+    inclinometer on theta_x at the tip makes the tube observable and the reconstruction of a
+    tip load with a torque exact; a laser on w leaves the twist free, and the check names it."""
+    from jifem.inverse.observability import check_observable, observability
+    from jifem.sensors import make_sites
+    strains, disp = cantilever_field(tip=(0.0, -100.0, 80.0), torque=2.0e4)
+    c3 = paper.layout_sites("C3")
+    axial = np.flatnonzero(np.asarray(c3.beta) == 0)
+    sites = make_sites(*(np.asarray(a)[axial] for a in (c3.x, c3.theta, c3.beta)))
+    frame = line_frame([0.0, L])
+    eps = _strains(strains, sites, [0.0])
+    tilt = make_point_sensors("rotation", [0], [L], [1, 0, 0], 1e-4)
+    rep = observability(frame, sites, "end", tilt, ("tilt",))
+    assert rep.observable and rep.unread == (("e6 (twist)",),)
+    assert "node 1 theta_x" in rep.fixed_by["tilt"]
+    op = build_operator(frame, sites, "end", sensors=tilt)
+    rec = reconstruct(op, jnp.concatenate([eps, _readings(tilt, disp, [0.0])]))
+    assert scaled_err(rec.nodes, disp([0.0, L])) < 1e-9
+    laser = make_point_sensors("displacement", [0], [L], [0, 0, 1], 0.01)
+    rep = observability(frame, sites, "end", laser, ("laser",))
+    assert not rep.observable and "node 1 theta_x" in rep.unobserved
+    with pytest.raises(ValueError, match=r"e6 \(twist\) unread.*no reading fixes node 1 theta_x"):
+        check_observable(rep)
+    with pytest.raises(ValueError, match="do not fix what the gratings leave unread"):
+        build_operator(frame, sites, "end", sensors=laser)
+
+
+def test_model_file_refuses_an_unobservable_layout_by_name():
+    """The cantilever's model with its seven axial gratings (the tilted one, the only reader of
+    the twist, left out): with a laser on w refused naming the twist and the tip's theta_x; with
+    an inclinometer on theta_x built, with a warning saying what it fixes."""
+    from jifem.io.model_file import model_operator, parse_model
+    d = _model_dict([LASER])
+    d["gratings"] = [g for g in d["gratings"] if float(g.get("beta", 0.0)) == 0.0]
+    with pytest.raises(ValueError, match=r"not observable: .*e6 \(twist\).*node 1 theta_x"):
+        model_operator(parse_model(d))
+    d["sensors"] = [dict(LASER, name="incl", kind="rotation", direction=[1.0, 0.0, 0.0],
+                         sigma=1e-4)]
+    with pytest.warns(UserWarning, match="incl fixes node 1 theta_x"):
+        op = model_operator(parse_model(d))
+    assert op.G.shape == (12, 8)
