@@ -140,7 +140,8 @@ def unread_system(plan: InversePlan, frame: Frame, x: ArrayLike, theta: ArrayLik
     functional's curvature in their amplitudes z once the nodal dof are eliminated, as a share
     of their strains' own data term (:data:`OBSERVED_TOL`), and the nodal dof each moves with
     every reading held at zero. A direction with Q_zz z = 0 is fixed by no reading
-    (:mod:`jifem.inverse.observability` names the dofs G_z z moves)."""
+    (:mod:`jifem.inverse.observability` names the dofs G_z z moves). The sites as in
+    :func:`strain_map`: x (mm along each member), theta and beta (rad)."""
     E, stations, weights, _, _ = strain_map(plan, frame, x, theta, beta)
     G, _, _, Qz, Czz = _maps(plan, frame, E, stations, weights, sensors)
     n = plan.n_sites + plan.n_sensors

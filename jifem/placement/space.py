@@ -703,7 +703,9 @@ def encode(sites: Sites, space: LayoutSpace,
 def decode_sensors(z: ArrayLike, space: LayoutSpace,
                    strain_sigma: float = STRAIN_SIGMA) -> PointSensors | None:
     """The searched point sensors of search vector z (jit/vmap/grad): each x the last
-    coordinates of z, clipped into its ``sensor_box``; None when the space searches none."""
+    coordinates of z (mm along its member), clipped into its ``sensor_box``; strain_sigma the
+    gratings' strain noise (one std, strain) the sensors' weights are relative to; None when the
+    space searches none."""
     if not space.n_point:
         return None
     z = jnp.asarray(z)
