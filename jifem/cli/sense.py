@@ -52,6 +52,16 @@ def register(sub) -> None:
     p.add_argument("--exclude-suspect", action="store_true",
                    help="with --check, reconstruct a flagged sample without its suspect "
                         "(status excluded)")
+    p.add_argument("--calibrate", default=None, metavar="REPORT.json",
+                   help="write a calibration report of the file as a record: each grating's "
+                        "gain (reads_percent: what fraction of what it should it reads) and "
+                        "offset (microstrain) against its prediction from the other gratings of "
+                        "its section, with standard errors and a status (ok, suspect gain, "
+                        "suspect offset, not calibrated: a section without a spare reading) "
+                        "(docs/faults.md)")
+    p.add_argument("--calibrate-alpha", type=float, default=0.05, metavar="ALPHA",
+                   help="significance of the calibration report: at most this chance that any "
+                        "sound grating is called suspect (default 0.05)")
     p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
@@ -70,8 +80,21 @@ def run(args) -> int:
                   index_columns=args.index_column, strict=args.strict,
                   max_microstrain=args.max_microstrain, uncertainty=args.uncertainty,
                   drop=args.drop, missing=args.missing, check=args.check,
-                  exclude_suspect=args.exclude_suspect)
+                  exclude_suspect=args.exclude_suspect, calibrate=args.calibrate,
+                  calibrate_alpha=args.calibrate_alpha)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)
+    if args.calibrate is not None:
+        import json  # noqa: PLC0415
+
+        with open(args.calibrate) as f:  # noqa: PTH123
+            rep = json.load(f)
+        sus = ", ".join(f"{g['name']} ({g['status']}: reads {g['reads_percent']:.1f} %, offset "
+                        f"{g['offset_microstrain']:.1f} microstrain)"
+                        for g in rep["gratings"] if g["status"].startswith("suspect"))
+        print(f"jifem sense: calibration of {rep['samples']} samples -> {args.calibrate}: "
+              + (f"suspect {sus}" if sus else "no suspect grating"), file=sys.stderr)
+        for where in rep.get("not_calibrated_sections", []):
+            print(f"jifem sense: warning: not calibrated: {where}", file=sys.stderr)
     return 0

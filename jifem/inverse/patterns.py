@@ -17,6 +17,10 @@ the pattern unobservable: its operator is NaN and :attr:`PatternOperator.why` sa
 
 :func:`reconstruct_missing` groups a batch of samples by pattern (NaN = not read) and applies one
 matmul per pattern; :class:`PatternCache` keeps the operators of the patterns met so far.
+
+:func:`leave_one_out` is the same refit of a block without some rows, one pattern per grating:
+each grating's strain predicted from the other gratings of its block (the calibration of a record,
+:mod:`jifem.uncertainty.calibration`).
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from jifem.sensors import Sites, strain_row
 
 __all__ = ["FitBlock", "fit_blocks", "block_label", "PatternBasis", "pattern_basis",
            "PatternOperator", "pattern_operator", "jacobian_map", "PatternCache", "group_patterns",
-           "reconstruct_missing"]
+           "reconstruct_missing", "LeaveOneOut", "leave_one_out"]
 
 
 class FitBlock(NamedTuple):
@@ -284,3 +288,57 @@ def reconstruct_missing(cache: PatternCache, strains: ArrayLike, apply=None):
             u = np.empty((eps.shape[0], uk.shape[1]))
         u[rows] = uk
     return u, why, missing
+
+
+class LeaveOneOut(NamedTuple):
+    """Each grating's strain predicted from the others of its block (:func:`leave_one_out`).
+
+    Attributes:
+      L: (n_sites, n_sites) predicted = L eps: row j is grating j's row of its block's fit
+        (the residual test's rows, :attr:`PatternBasis.A_check`) times the fit of the block
+        without grating j and without the ``excluded`` ones; L[j, j] = 0, zero outside the block.
+      ok: (n_sites,) bool, the block without grating j (and the excluded) still determines its
+        parameters (a square block, or one left square by the excluded, cannot predict).
+    """
+
+    L: Array
+    ok: Array
+
+
+@functools.lru_cache(maxsize=None)
+def _loo_block():
+    def one(A, keep, limit):  # A (n_g, n_p), keep (n_g,) 0/1 -> (n_g, n_g), (n_g,)
+        n_g, n_p = A.shape
+        W = keep[None, :] * (1.0 - jnp.eye(n_g, dtype=A.dtype))  # row j: the block without j
+        fo = jax.vmap(fit_operator, (None, 0))(A, W)  # P (n_g, n_p, n_g)
+        L = jnp.einsum("jp,jpk->jk", A, fo.P)
+        ok = fo.ok & (fo.cond < limit) & (jnp.sum(W, axis=1) >= n_p)
+        return jnp.where(ok[:, None], L, jnp.nan), ok
+
+    return jax.jit(one)
+
+
+def leave_one_out(pb: PatternBasis, excluded: ArrayLike | None = None) -> LeaveOneOut:
+    """Every grating's strain predicted from the other gratings of its block, none of the
+    ``excluded`` (n_sites,) bool among them (pure jnp per block, each block's refits batched:
+    the fits of :func:`pattern_operator` with one more grating missing, a zero weight).
+
+    The rows are the residual test's (:attr:`PatternBasis.A_check`): an ``"end"`` member of more
+    than 8 gratings predicts in the ``"distributed"`` form, so a uniform load along it is no
+    misreading. Rows of gratings that cannot be predicted (``ok`` False) are NaN.
+    """
+    f = jnp.result_type(float)
+    ex = (jnp.zeros(pb.n_sites, f) if excluded is None
+          else jnp.asarray(np.asarray(excluded, bool), f))
+    L = jnp.zeros((pb.n_sites, pb.n_sites), f)
+    ok = jnp.zeros(pb.n_sites, bool)
+    for b, blk in enumerate(pb.blocks):
+        A = jnp.asarray(pb.A_check[b] if pb.A_check else blk.A, f)
+        g = blk.sites
+        if g.size <= A.shape[1]:  # no spare reading: nothing to predict from
+            L = L.at[np.ix_(g, g)].set(jnp.nan)
+            continue
+        Lb, okb = _loo_block()(A, 1.0 - ex[g], pb.limit)
+        L = L.at[np.ix_(g, g)].set(Lb)
+        ok = ok.at[g].set(okb)
+    return LeaveOneOut(L=L, ok=ok)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import difflib
+import json
 import math
 import os
 import secrets
@@ -43,6 +44,10 @@ from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.measured import check_uncertainty, measured_std, strain_jacobian_map
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
+from jifem.uncertainty.calibration import ALPHA as CALIBRATION_ALPHA
+from jifem.uncertainty.calibration import calibrate as calibrate_record
+from jifem.uncertainty.calibration import report as calibration_dict
+from jifem.uncertainty.calibration import unobservable_blocks
 from jifem.uncertainty.residuals import ALPHA, reading_variances, residual_check
 
 __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
@@ -50,7 +55,7 @@ __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "apply_operator", "write_rows", "check_delimiter", "strain_columns",
            "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns",
            "reading_widths", "check_patterns", "MAX_EXCLUDED", "exclude_suspects", "checked_rows",
-           "sense",
+           "calibration_report", "sense",
            "sample_std"]
 
 #: What a NaN or empty strain cell does: refused (``"error"``) or the sample reconstructed without
@@ -300,7 +305,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           index_columns=(), strict: bool = False,
           max_microstrain: float = MAX_MICROSTRAIN, uncertainty: str | None = None,
           perturbation: Perturbation | None = None, drop=(), missing: str = "error",
-          check: float | None = None, exclude_suspect: bool = False) -> int:
+          check: float | None = None, exclude_suspect: bool = False,
+          calibrate: str | None = None, calibrate_alpha: float = CALIBRATION_ALPHA) -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
@@ -338,6 +344,14 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         without the next one while it is still flagged (up to :data:`MAX_EXCLUDED`;
         :func:`exclude_suspects`): status ``excluded``, the suspect column naming them
         (``fault`` where the first would leave a section unobservable).
+      calibrate: None or the path of a calibration report (JSON) to write: every grating's
+        gain and offset over the file's complete samples (the file is the record;
+        :func:`jifem.uncertainty.calibration.calibrate`, against the reading variances of the
+        perturbation model), ``reads_percent`` and a status (``ok``, ``suspect gain``,
+        ``suspect offset``, ``not calibrated``; :func:`calibration_report`). The outputs are
+        written as without it.
+      calibrate_alpha: the report's significance (at most this chance of any sound grating
+        flagged).
 
     Returns:
       The number of samples written.
@@ -349,7 +363,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     Raises:
       ValueError: naming the file, row or column at fault (missing/extra column, non-numeric cell,
         unknown unit, unsolvable layout, output equal to an input or in a missing folder, a
-        dropped grating the model does not have, or drops that leave a section unobservable);
+        dropped grating the model does not have, or drops that leave a section unobservable;
+        with ``calibrate``: no section with a spare reading, fewer than 3 complete samples);
         FileNotFoundError.
     """
     if missing not in MISSING:
@@ -369,14 +384,28 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
     std = None if uncertainty is None else sample_std(model, Gall, uncertainty, perturbation)
     patterns = widths = None
-    if dropped or missing == "reconstruct" or check is not None:
+    if calibrate is not None:
+        check_output(calibrate, [("model file", model_path), ("strain file", strains_path),
+                                 ("output", out_path)])
+        if not 0.0 < calibrate_alpha < 1.0:
+            raise ValueError("the calibration's significance must lie in (0, 1), got "
+                             f"{calibrate_alpha}")
+    if dropped or missing == "reconstruct" or check is not None or calibrate is not None:
         if model.sensors is not None:
             raise ValueError(f"{os.fspath(model_path)!r} has [[sensors]]: gratings not read "
                              "(drop, missing) and the residual check are not yet available "
                              "beside displacement and rotation sensors (docs/sensor-kinds.md)")
         patterns = missing_patterns(model, Gall, dropped)
-    if check is not None:
+    if check is not None or calibrate is not None:
         widths = reading_widths(model, perturbation)
+    record = []
+    if calibrate is not None:
+        cal_missing = patterns.dropped
+        unobs = unobservable_blocks(patterns.basis, cal_missing)
+        if len(unobs) == len(patterns.basis.blocks):
+            raise ValueError(f"{os.fspath(model_path)!r} cannot be calibrated: no section has a "
+                             "spare reading (" + "; ".join(unobs) + "); a calibration predicts "
+                             "each grating from the others of its section")
     with open(strains_path, newline="", encoding="utf-8-sig") as fh:
         try:
             total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
@@ -402,6 +431,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                        + (["suspect", "p_value"] if check is not None else []))
             for chunk_ in read_chunks(fh, cols, line_no, chunk, missing):
                 eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
+                if calibrate is not None:
+                    record.append(eps[np.all(np.isfinite(eps) | patterns.dropped, axis=1)])
                 if patterns is None:
                     u, extra = apply_operator(eps, Gall, std), None
                 elif check is not None:
@@ -423,6 +454,12 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             if show:
                 _progress(n_done, total, stream)
                 bar = True
+        if calibrate is not None:
+            rep = calibration_report(patterns, np.concatenate(record), widths, model.names,
+                                     calibrate_alpha, perturbation)
+            with open(calibrate, "w") as fr:  # noqa: PTH123
+                json.dump(rep, fr, indent=1)
+                fr.write("\n")
         try:
             os.replace(tmp, out_path)
         except OSError as err:
@@ -730,6 +767,31 @@ def exclude_suspects(cache: PatternCache, eps: np.ndarray, widths, alpha: float 
         fault, suspect, _, _ = check_patterns(cache, trial, widths, alpha, perturbation)
         rows, sus = rows[fault], suspect[fault]
     return out, excluded, first
+
+
+def calibration_report(cache: PatternCache, record: np.ndarray, widths, names,
+                       alpha: float = CALIBRATION_ALPHA,
+                       perturbation: Perturbation | None = None, scatter: str = "noise",
+                       **kw) -> dict:
+    """The calibration report of a record (:func:`jifem.uncertainty.calibration.calibrate` and
+    :func:`~jifem.uncertainty.calibration.report`): its samples (n, n_sites) mm/mm, complete
+    but for ``cache.dropped``, against the reading variances of the perturbation model (default
+    the paper's) from each sample's own fit; ``kw`` go to ``calibrate``.
+
+    ``scatter`` is what varies from sample to sample: ``"noise"`` (default: a record of one
+    installation, whose misplaced gratings are the same in every sample; the strain noise alone)
+    or ``"full"`` (misplacement and noise drawn afresh per sample, as in a Monte-Carlo study).
+
+    Raises:
+      ValueError: no section with a spare reading, fewer than 3 complete samples.
+    """
+    perturbation = paper_perturbation() if perturbation is None else perturbation
+    eps = np.where(cache.dropped, 0.0, np.asarray(record, float))
+    op = cache.get(cache.dropped)
+    widths = np.asarray(widths) * (1.0 if scatter == "full" else 0.0)
+    v = reading_variances(cache.basis, op.P, eps, widths, perturbation) if len(eps) else None
+    cal = calibrate_record(cache.basis, eps, v, alpha, missing=cache.dropped, **kw)
+    return calibration_dict(cal, names, cache.basis, cache.dropped)
 
 
 def checked_rows(cache: PatternCache, eps: np.ndarray, std, names, widths, alpha: float,

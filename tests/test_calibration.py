@@ -1,0 +1,133 @@
+"""Per-grating gains and offsets from a record (jifem.uncertainty.calibration, sense --calibrate)."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import json  # noqa: E402
+import pathlib  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from jifem.cli import main  # noqa: E402
+from jifem.inverse.patterns import leave_one_out, pattern_operator  # noqa: E402
+from jifem.io.model_file import load_model, model_operator  # noqa: E402
+from jifem.io.strain_csv import missing_patterns  # noqa: E402
+from jifem.uncertainty.calibration import STATUSES, calibrate, correct, regress  # noqa: E402
+from conftest import write_csv  # noqa: E402
+
+MODEL = pathlib.Path(__file__).parent.parent / "examples" / "cantilever" / "model.toml"
+
+
+def _twelve(path):
+    """The cantilever in the distributed form (8 parameters) with 12 gratings: 4 spare."""
+    head = MODEL.read_text().split("[[gratings]]")[0]
+    rows = []
+    for i, (x, th, be) in enumerate((x, th, be) for x in (0.1, 0.35, 0.6, 0.85)
+                                    for th, be in ((-120.0, 0.0), (0.0, 30.0), (120.0, -30.0))):
+        rows.append(f'[[gratings]]\nname = "g{i + 1}"\nmember = 0\nx = {x * 660.0}\n'
+                    f'theta = {th + 20.0 * x}\nbeta = {be}\n')
+    path.write_text(head + "".join(rows))
+    return path
+
+
+@pytest.fixture(scope="module")
+def twelve(tmp_path_factory):
+    path = _twelve(tmp_path_factory.mktemp("m") / "twelve.toml")
+    model = load_model(path)
+    op = model_operator(model)
+    n = len(model.names)
+    G = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, n)])
+    return path, model, missing_patterns(model, G)
+
+
+def _record(A, T, seed):
+    """(T, n) readings of smooth fields of the section's form plus independent noise of
+    variance v (2 % of the strain and 5 microstrain), and v."""
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(T, A.shape[1])) * 5e-4 / np.abs(A).max(axis=0)
+    clean = p @ A.T
+    v = (0.02 * np.abs(clean) + 5e-6) ** 2
+    return clean + rng.normal(size=clean.shape) * np.sqrt(v), v
+
+
+def test_leave_one_out_is_the_pattern_refit(twelve):
+    _, _, cache = twelve
+    pb = cache.basis
+    loo = leave_one_out(pb)
+    assert np.asarray(loo.ok).all()
+    L = np.asarray(loo.L)
+    A = pb.blocks[0].A  # the distributed form: the residual test's rows are the fit's
+    eps = np.random.default_rng(1).normal(size=(4, 12)) * 1e-4
+    for j in (0, 7):
+        missing = np.zeros(12, bool)
+        missing[j] = True
+        P = pattern_operator(pb, missing).P
+        np.testing.assert_allclose(eps @ L[j], eps @ (A[j] @ P).T, rtol=1e-10, atol=1e-18)
+        assert L[j, j] == 0.0
+    # with g2 excluded from every prediction, g2 itself is predicted from all the others
+    ex = np.zeros(12, bool)
+    ex[1] = True
+    L2 = np.asarray(leave_one_out(pb, ex).L)
+    assert np.all(L2[:, 1] == 0.0)
+    P = pattern_operator(pb, ex).P
+    np.testing.assert_allclose(L2[1], A[1] @ P, rtol=1e-10, atol=1e-14)
+
+
+def test_gain_and_offset_recovered_within_their_standard_errors(twelve):
+    """A record with g3 at gain 0.6 (a debond) and g8 reading +300 microstrain: both recovered
+    within 3 standard errors and named; the ten sound gratings come out ok."""
+    _, model, cache = twelve
+    pb = cache.basis
+    eps, v = _record(pb.blocks[0].A, 1500, 0)
+    bad = eps.copy()
+    bad[:, 2] *= 0.6
+    bad[:, 7] += 300e-6
+    cal = calibrate(pb, bad, v)
+    st = [STATUSES[s] for s in cal.status]
+    assert st[2] == "suspect gain" and st[7] == "suspect offset"
+    assert st[:2] + st[3:7] + st[8:] == ["ok"] * 10
+    assert abs(cal.gain[2] - 0.6) < 3 * cal.gain_se[2]
+    assert abs(cal.offset[7] - 300e-6) < 3 * cal.offset_se[7]
+    assert cal.offset_se[7] < 5e-6 and cal.gain_se[2] < 0.01
+    assert cal.excluded[2] and cal.excluded[7]
+    # corrected readings are the sound ones
+    np.testing.assert_allclose(correct(bad, cal)[:, [2, 7]], eps[:, [2, 7]],
+                               atol=3 * (cal.offset_se[7] + 1e-3 * np.abs(eps).max()))
+    # without the prediction's error variance a grating far from the others reads less (the
+    # errors-in-variables bias): the gains are never larger
+    reg = regress(eps, eps @ np.asarray(leave_one_out(pb).L).T)
+    assert np.all(np.asarray(reg.gain) < 1.0 + 3 * np.asarray(reg.gain_se))
+
+
+def test_a_section_without_spare_readings_cannot_be_calibrated(tmp_path):
+    """The cantilever's C4 (8 gratings, distributed form: 8 parameters) has no spare reading."""
+    model = load_model(MODEL)
+    op = model_operator(model)
+    G = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, 8)])
+    cache = missing_patterns(model, G)
+    with pytest.raises(ValueError, match=r"member 0 \(8 gratings read for 8 parameters\)"):
+        calibrate(cache.basis, np.ones((10, 8)))
+    write_csv(tmp_path / "s.csv", list(model.names), np.ones((4, 8)) * 100.0)
+    assert main(["sense", str(MODEL), str(tmp_path / "s.csv"), "-o", str(tmp_path / "o.csv"),
+                 "--calibrate", str(tmp_path / "r.json"), "--no-progress"]) == 2
+    assert not (tmp_path / "r.json").exists() and not (tmp_path / "o.csv").exists()
+
+
+def test_sense_calibrate_writes_the_report(twelve, tmp_path, capsys):
+    path, model, cache = twelve
+    eps, _ = _record(cache.basis.blocks[0].A, 400, 2)
+    eps[:, 7] += 300e-6
+    write_csv(tmp_path / "s.csv", list(model.names), eps * 1e6)
+    assert main(["sense", str(path), str(tmp_path / "s.csv"), "-o", str(tmp_path / "o.csv"),
+                 "--calibrate", str(tmp_path / "r.json"), "--no-progress"]) == 0
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["samples"] == 400 and rep["suspects"] == ["g8"]
+    g8 = rep["gratings"][7]
+    assert g8["status"] == "suspect offset"
+    assert abs(g8["offset_microstrain"] - 300.0) < 3 * g8["offset_se_microstrain"] + 5.0
+    assert set(rep["gratings"][0]) == {"name", "status", "reads_percent", "gain", "gain_se",
+                                       "offset_microstrain", "offset_se_microstrain",
+                                       "excluded_from_predictions"}
+    assert "suspect g8 (suspect offset" in capsys.readouterr().err
