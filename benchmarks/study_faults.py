@@ -22,7 +22,22 @@ model's covariance, chi-square, alpha = 0.05 per sample):
 - detection and naming rates against the offset, 50-500 microstrain, as a figure
   (``--figure``, default benchmarks/results/faults_detection.png).
 
+``--persistent``: the fault of the must-show as it happens, a *persistent* offset (300
+microstrain, random sign) on one grating, the same in every sample of a record; each of the 24
+gratings in turn (each equally likely to be the one). Two remedies, both against the fault-free
+samples reconstructed with all gratings: (a) the per-sample exclusion above (``--check
+--exclude-suspect``) and (b) the calibration: the offset estimated from an independent record
+of the same installation (the same fault; 11 load steps x the same draws on another seed;
+:func:`jifem.io.strain_csv.record_calibration`, ``scatter="full"`` as the study draws the
+misplacement per sample), the readings corrected by it (:func:`jifem.uncertainty.calibration.
+correct`: the suspects' offsets only, the gains left: the fault is an offset) and reconstructed with all gratings. The p95 RMSD ratios pooled
+over every sample and grating (u, v, w), and the worst load step and dof (p95 over the draws of
+one step, pooled over the gratings), go to ``--persistent-out``
+(benchmarks/results/faults_persistent.jsonl) with the calibration's hits (the faulty grating
+called ``suspect offset``), its offset error and the sound gratings called suspect.
+
     python benchmarks/study_faults.py --draws 400
+    nice -n 10 python benchmarks/study_faults.py --persistent --draws 200
 """
 
 from __future__ import annotations
@@ -76,8 +91,14 @@ def main(argv=None) -> int:
     ap.add_argument("--alpha", type=float, default=0.05)
     ap.add_argument("--figure", default=os.path.join(HERE, "results", "faults_detection.png"))
     ap.add_argument("--out", default=os.path.join(HERE, "results", "faults.jsonl"))
+    ap.add_argument("--persistent", action="store_true",
+                    help="the persistent-offset study instead (module docstring)")
+    ap.add_argument("--persistent-out",
+                    default=os.path.join(HERE, "results", "faults_persistent.jsonl"))
     args = ap.parse_args(argv)
     C.setup_jax()
+    if args.persistent:
+        return persistent(args)
     from jifem.io.model_file import model_operator  # noqa: PLC0415
     from jifem.io.strain_csv import (check_patterns, exclude_suspects,  # noqa: PLC0415
                                      missing_patterns, reading_widths)
@@ -173,6 +194,83 @@ def main(argv=None) -> int:
         os.makedirs(os.path.dirname(os.path.abspath(args.figure)), exist_ok=True)
         fig.savefig(args.figure, dpi=120)
         print(f"figure: {args.figure}", file=sys.stderr)
+    return 0
+
+
+def persistent(args, offset: float = 300.0) -> int:
+    """The persistent-offset study (module docstring, ``--persistent``)."""
+    import time  # noqa: PLC0415
+
+    from jifem.io.model_file import model_operator  # noqa: PLC0415
+    from jifem.io.strain_csv import (exclude_suspects, missing_patterns,  # noqa: PLC0415
+                                     reading_widths, record_calibration)
+    from jifem.inverse.patterns import reconstruct_missing  # noqa: PLC0415
+    from jifem.uncertainty.calibration import correct  # noqa: PLC0415
+
+    t0 = time.perf_counter()
+    model = C.wing_spar_24()
+    n = len(model.names)
+    eps, ref = samples(model, args.draws, args.seed)
+    rec, _ = samples(model, args.draws, args.seed + 7)  # the calibration record
+    n_loads, N = eps.shape[:2]
+    op = model_operator(model)
+    Gall = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, n)])
+    n_nodes = np.asarray(op.G).shape[0]
+    cache = missing_patterns(model, Gall)
+    widths = reading_widths(model)
+    flat, rflat = eps.reshape(-1, n), rec.reshape(-1, n)
+    sign = np.random.default_rng(args.seed).choice([-1.0, 1.0], n)
+
+    def rmsd(u):  # (n_loads, N, 3)
+        err = u[:, n_nodes:].reshape(n_loads, N, -1, 6)[..., :3] - ref
+        return np.sqrt(np.mean(err * err, axis=2))
+
+    r0 = rmsd(flat @ Gall.T)
+    r_excl, r_cal, r_raw, cals = [], [], [], []
+    for j in range(n):
+        b = np.zeros(n)
+        b[j] = sign[j] * offset * 1e-6
+        bad, rbad = flat + b, rflat + b
+        ex, _, _ = exclude_suspects(cache, bad, widths, args.alpha)
+        r_excl.append(rmsd(reconstruct_missing(cache, ex)[0]))
+        cal = record_calibration(cache, rbad, widths, scatter="full")
+        r_cal.append(rmsd(correct(bad, cal, gains=False) @ Gall.T))
+        r_raw.append(rmsd(bad @ Gall.T))
+        sus = np.isin(cal.status, (1, 2, 3))
+        cals.append(dict(grating=model.names[j], offset_microstrain=float(b[j] * 1e6),
+                         estimate_microstrain=float(cal.offset[j] * 1e6),
+                         se_microstrain=float(cal.offset_se[j] * 1e6),
+                         gain=float(cal.gain[j]), status=int(cal.status[j]),
+                         hit=bool(cal.status[j] in (2, 3)),
+                         sound_called_suspect=[model.names[k] for k in np.flatnonzero(sus)
+                                               if k != j]))
+        print(json.dumps(cals[-1]), flush=True)
+
+    def ratios(rs):  # rs: list over j of (n_loads, N, 3)
+        pooled = np.concatenate([r.reshape(-1, 3) for r in rs])
+        q_all = np.quantile(pooled, 0.95, axis=0) / np.quantile(r0.reshape(-1, 3), 0.95, axis=0)
+        per = np.quantile(np.concatenate(rs, axis=1), 0.95, axis=1)  # (n_loads, 3)
+        q0 = np.quantile(r0, 0.95, axis=1)
+        return q_all.tolist(), float(np.max(per / q0))
+
+    row = dict(study="faults_persistent", offset_microstrain=offset,
+               model="wing spar, 24 gratings (layout-24-spar.json)", draws=N, load_cases=n_loads,
+               samples_per_grating=int(flat.shape[0]), alpha=args.alpha,
+               calibration_record_samples=int(rflat.shape[0]), calibration_scatter="full")
+    for name, rs in (("excluded", r_excl), ("calibrated", r_cal), ("as_read", r_raw)):
+        pooled, worst = ratios(rs)
+        row[f"p95_pooled_ratio_{name}"] = pooled
+        row[f"p95_worst_step_ratio_{name}"] = worst
+    row.update(calibration_hits=sum(c["hit"] for c in cals),
+               calibration_max_offset_error_microstrain=float(max(
+                   abs(c["estimate_microstrain"] - c["offset_microstrain"]) for c in cals)),
+               sound_called_suspect=sum(len(c["sound_called_suspect"]) for c in cals),
+               seconds=time.perf_counter() - t0)
+    print(json.dumps(row), flush=True)
+    if args.persistent_out:
+        with open(args.persistent_out, "w") as f:
+            for r in [row, *cals]:
+                f.write(json.dumps(r) + "\n")
     return 0
 
 

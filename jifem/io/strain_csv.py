@@ -55,7 +55,7 @@ __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "apply_operator", "write_rows", "check_delimiter", "strain_columns",
            "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns",
            "reading_widths", "check_patterns", "MAX_EXCLUDED", "exclude_suspects", "checked_rows",
-           "calibration_report", "sense",
+           "record_calibration", "calibration_report", "sense",
            "sample_std"]
 
 #: What a NaN or empty strain cell does: refused (``"error"``) or the sample reconstructed without
@@ -769,12 +769,11 @@ def exclude_suspects(cache: PatternCache, eps: np.ndarray, widths, alpha: float 
     return out, excluded, first
 
 
-def calibration_report(cache: PatternCache, record: np.ndarray, widths, names,
+def record_calibration(cache: PatternCache, record: np.ndarray, widths,
                        alpha: float = CALIBRATION_ALPHA,
-                       perturbation: Perturbation | None = None, scatter: str = "noise",
-                       **kw) -> dict:
-    """The calibration report of a record (:func:`jifem.uncertainty.calibration.calibrate` and
-    :func:`~jifem.uncertainty.calibration.report`): its samples (n, n_sites) mm/mm, complete
+                       perturbation: Perturbation | None = None, scatter: str = "noise", **kw):
+    """The :class:`~jifem.uncertainty.calibration.Calibration` of a record
+    (:func:`jifem.uncertainty.calibration.calibrate`): its samples (n, n_sites) mm/mm, complete
     but for ``cache.dropped``, against the reading variances of the perturbation model (default
     the paper's) from each sample's own fit; ``kw`` go to ``calibrate``.
 
@@ -783,14 +782,26 @@ def calibration_report(cache: PatternCache, record: np.ndarray, widths, names,
     or ``"full"`` (misplacement and noise drawn afresh per sample, as in a Monte-Carlo study).
 
     Raises:
-      ValueError: no section with a spare reading, fewer than 3 complete samples.
+      ValueError: no section with a spare reading, fewer than 3 complete samples, an unknown
+        scatter.
     """
+    if scatter not in ("noise", "full"):
+        raise ValueError(f"unknown scatter {scatter!r}; choose from ('noise', 'full')")
     perturbation = paper_perturbation() if perturbation is None else perturbation
     eps = np.where(cache.dropped, 0.0, np.asarray(record, float))
     op = cache.get(cache.dropped)
     widths = np.asarray(widths) * (1.0 if scatter == "full" else 0.0)
     v = reading_variances(cache.basis, op.P, eps, widths, perturbation) if len(eps) else None
-    cal = calibrate_record(cache.basis, eps, v, alpha, missing=cache.dropped, **kw)
+    return calibrate_record(cache.basis, eps, v, alpha, missing=cache.dropped, **kw)
+
+
+def calibration_report(cache: PatternCache, record: np.ndarray, widths, names,
+                       alpha: float = CALIBRATION_ALPHA,
+                       perturbation: Perturbation | None = None, scatter: str = "noise",
+                       **kw) -> dict:
+    """:func:`record_calibration` as the JSON-able report of ``sense(calibrate=...)``
+    (:func:`jifem.uncertainty.calibration.report`, ``names`` the gratings')."""
+    cal = record_calibration(cache, record, widths, alpha, perturbation, scatter, **kw)
     return calibration_dict(cal, names, cache.basis, cache.dropped)
 
 

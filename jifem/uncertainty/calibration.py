@@ -40,7 +40,7 @@ from jifem._typing import Array, ArrayLike
 from jifem.inverse.patterns import PatternBasis, block_label, leave_one_out
 
 __all__ = ["ALPHA", "STATUSES", "Regression", "Calibration", "regress", "grating_status",
-           "calibrate", "unobservable_blocks", "correct", "report"]
+           "calibrate", "chosen_offset", "unobservable_blocks", "correct", "report"]
 
 #: Default significance of :func:`calibrate`: at most this chance that a sound grating is flagged,
 #: over the whole report.
@@ -50,21 +50,26 @@ STATUSES = ("ok", "suspect gain", "suspect offset", "suspect gain and offset", "
 
 
 class Regression(NamedTuple):
-    """Per grating (n_sites,): gain g, offset c (mm/mm), their standard errors, samples used."""
+    """Per grating (n_sites,): gain g, offset c (mm/mm), their standard errors, samples used,
+    and the offset of the line of gain 1 (the mean of measured - predicted) with its standard
+    error: the offset of a grating whose gain is sound, free of the gain's scatter."""
 
     gain: Array
     offset: Array
     gain_se: Array
     offset_se: Array
     n: Array
+    offset1: Array
+    offset1_se: Array
 
 
 class Calibration(NamedTuple):
     """A record's calibration (:func:`calibrate`).
 
     Attributes:
-      gain, offset, gain_se, offset_se: (n_sites,) as :class:`Regression` (offset in mm/mm;
-        NaN where not calibrated). status: (n_sites,) int index into :data:`STATUSES`.
+      gain, offset, gain_se, offset_se: (n_sites,) as :class:`Regression` (offset in mm/mm:
+        the line of gain 1's where the gain is not suspect, :func:`chosen_offset`; NaN where
+        not calibrated). status: (n_sites,) int index into :data:`STATUSES`.
       ok: (n_sites,) bool, the grating could be predicted from the others of its section.
       excluded: (n_sites,) bool, taken out of the other gratings' predictions (the suspects of
         the iteration). samples: complete samples of the record used. alpha: the significance.
@@ -126,10 +131,15 @@ def regress(measured: ArrayLike, predicted: ArrayLike, predicted_var: ArrayLike 
     vm = scale * jnp.sum(r * r, axis=0) / jnp.maximum(n, 1.0) ** 2
     cgm = scale * jnp.sum(dq * r * r, axis=0) / (sqq * jnp.maximum(n, 1.0))
     vc = vm + qm * qm * vg - 2.0 * qm * cgm
+    c1 = ym - qm  # the line of gain 1
+    r1 = (dy - dq) * u
+    v1 = scale * jnp.sum(r1 * r1, axis=0) / jnp.maximum(n, 1.0) ** 2
     nan = jnp.nan
+    ok1 = n > 2
     return Regression(gain=jnp.where(good, gain, nan), offset=jnp.where(good, offset, nan),
                       gain_se=jnp.where(good, jnp.sqrt(vg), nan),
-                      offset_se=jnp.where(good, jnp.sqrt(jnp.maximum(vc, 0.0)), nan), n=n)
+                      offset_se=jnp.where(good, jnp.sqrt(jnp.maximum(vc, 0.0)), nan), n=n,
+                      offset1=jnp.where(ok1, c1, nan), offset1_se=jnp.where(ok1, jnp.sqrt(v1), nan))
 
 
 def grating_status(reg: Regression, ok: ArrayLike, alpha: float = ALPHA,
@@ -138,18 +148,30 @@ def grating_status(reg: Regression, ok: ArrayLike, alpha: float = ALPHA,
 
     A deviation is suspect where its z-score exceeds the two-sided normal quantile of
     alpha / (2 n_ok) (Bonferroni over the report) and it exceeds its tolerance (gain: |g - 1|,
-    offset: |c| in mm/mm). Pure jnp.
+    offset: |c| in mm/mm). A grating whose gain cannot be told (NaN: the record's load does not
+    vary enough against its prediction's error) is still tested for an offset, the line of gain
+    1's. Pure jnp.
     """
-    ok = jnp.asarray(ok, bool) & jnp.isfinite(reg.gain)
+    ok = jnp.asarray(ok, bool) & jnp.isfinite(reg.offset1)
+    ok_g = ok & jnp.isfinite(reg.gain)  # the load varies enough to tell a gain
     n_ok = jnp.maximum(jnp.sum(ok), 1)
     crit = -jsp.ndtri(alpha / (4.0 * n_ok))  # P(|N(0, 1)| > crit) = alpha / (2 n_ok)
-    zg = jnp.abs(reg.gain - 1.0) / reg.gain_se
-    zc = jnp.abs(reg.offset) / reg.offset_se
-    sg = ok & (zg > crit) & (jnp.abs(reg.gain - 1.0) > gain_tolerance)
-    sc = ok & (zc > crit) & (jnp.abs(reg.offset) > offset_tolerance)
+    zg = jnp.where(ok_g, jnp.abs(reg.gain - 1.0) / reg.gain_se, 0.0)
+    sg = ok_g & (zg > crit) & (jnp.abs(reg.gain - 1.0) > gain_tolerance)
+    c, c_se = chosen_offset(reg, sg)
+    zc = jnp.abs(c) / c_se
+    sc = ok & (zc > crit) & (jnp.abs(c) > offset_tolerance)
     status = jnp.where(~ok, 4, jnp.where(sg & sc, 3, jnp.where(sc, 2, jnp.where(sg, 1, 0))))
     z = jnp.where(ok, jnp.maximum(jnp.where(sg, zg, 0.0), jnp.where(sc, zc, 0.0)), 0.0)
     return status, z
+
+
+def chosen_offset(reg: Regression, gain_suspect: ArrayLike):
+    """The offset and its standard error a report gives: the line of gain 1's where the gain
+    is not suspect (nested models: the sound gain is 1, and that offset does not carry the
+    gain's scatter), the free line's where it is."""
+    gs = jnp.asarray(gain_suspect, bool)
+    return (jnp.where(gs, reg.offset, reg.offset1), jnp.where(gs, reg.offset_se, reg.offset1_se))
 
 
 def unobservable_blocks(pb: PatternBasis, missing: ArrayLike | None = None) -> list:
@@ -231,18 +253,21 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
         if not np.array_equal(np.asarray(nxt.ok), np.asarray(loo.ok)):
             break  # a section would lose its last spare reading
         excluded, loo = trial, nxt
-    return Calibration(gain=np.asarray(reg.gain), offset=np.asarray(reg.offset),
-                       gain_se=np.asarray(reg.gain_se), offset_se=np.asarray(reg.offset_se),
+    c, c_se = chosen_offset(reg, np.isin(status, (1, 3)))
+    return Calibration(gain=np.asarray(reg.gain), offset=np.asarray(c),
+                       gain_se=np.asarray(reg.gain_se), offset_se=np.asarray(c_se),
                        status=status, ok=np.asarray(loo.ok), excluded=excluded & ~missing,
                        samples=int(eps.shape[0]), alpha=float(alpha))
 
 
-def correct(eps: ArrayLike, cal: Calibration, which: ArrayLike | None = None) -> np.ndarray:
+def correct(eps: ArrayLike, cal: Calibration, which: ArrayLike | None = None,
+            gains: bool = True) -> np.ndarray:
     """Readings corrected by a calibration: (eps - c) / g for the gratings ``which`` (n_sites,)
-    bool (default the suspects: status 1-3; the others unchanged). (n, n_sites) mm/mm."""
+    bool (default the suspects: status 1-3; the others unchanged), the gain only where it is
+    suspect (and ``gains``), the offset only where it is. (n, n_sites) mm/mm."""
     eps = np.asarray(eps, float)
     which = (np.isin(cal.status, (1, 2, 3)) if which is None else np.asarray(which, bool))
-    g = np.where(which & np.isin(cal.status, (1, 3)), cal.gain, 1.0)
+    g = np.where(which & gains & np.isin(cal.status, (1, 3)), cal.gain, 1.0)
     c = np.where(which & np.isin(cal.status, (2, 3)), cal.offset, 0.0)
     return (eps - c) / g
 
