@@ -4,7 +4,9 @@ The model: the wing with one inverse member over the main spar and the 24 gratin
 (``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; end form, 6 parameters). A
 strain file of N samples (random strains, 300 microstrain rms) is written twice: complete, and
 with 1 % of its cells empty at random. Both go through :func:`jifem.io.strain_csv.sense` (the
-whole file: read, strains, operator, write; alternated, the fastest of 2 runs each at ``small``), the complete one as it always did (one operator),
+whole file: read, strains, operator, write; alternated, the fastest of 2 runs each at ``small``;
+every run's time and the load average before and after, ``runs_s``, ``load_before``,
+``load_after``: the machine is shared), the complete one as it always did (one operator),
 the other with ``missing="reconstruct"`` (the samples grouped by their pattern of missing
 gratings, one operator per pattern, :mod:`jifem.inverse.patterns`). Reported: samples per second
 of each, their ratio (target >= 0.5), the number of patterns, and the check that every sample's
@@ -82,12 +84,15 @@ def main(argv=None) -> int:
     write_file(warm, model.names, micro[:50], holes[:50])
     sense(mpath, warm, os.path.join(tmp, "w.csv"), progress=False, missing="reconstruct")
     times = {"complete": [], "missing": []}
+    load_before = os.getloadavg()
     for _ in range(REPEATS[args.size]):  # alternated, the fastest of each: the machine is shared
         for what, src, kw in (("complete", full, {}),
                               ("missing", gaps, {"missing": "reconstruct"})):
             t0 = time.perf_counter()
             sense(mpath, src, os.path.join(tmp, f"out-{what}.csv"), progress=False, **kw)
             times[what].append(time.perf_counter() - t0)
+    load_after = os.getloadavg()
+    runs = {k: [round(t, 3) for t in v] for k, v in times.items()}
     times = {k: min(v) for k, v in times.items()}
     ratio = times["complete"] / times["missing"]
     # the check: every sample against a model without its missing gratings
@@ -120,7 +125,8 @@ def main(argv=None) -> int:
     d_csv = float(np.nanmax(np.abs(u_csv - want)) / scale)
     common = dict(case="wing-spar-24", model="wing spar, 24 gratings (layout-24-spar.json)",
                   samples=n,
-                  n_sites=n_sites, n_out=n_out, fraction_missing=FRACTION)
+                  n_sites=n_sites, n_out=n_out, fraction_missing=FRACTION,
+                  runs_s=runs, load_before=list(load_before), load_after=list(load_after))
     rep.emit(impl="sense-complete", median_s=times["complete"], compile_s=0.0,
              rate=n / times["complete"], **common)
     rep.emit(impl="sense-missing-reconstruct", median_s=times["missing"], compile_s=0.0,

@@ -29,7 +29,10 @@ samples reconstructed with all gratings: (a) the per-sample exclusion above (``-
 --exclude-suspect``) and (b) the calibration: the offset estimated from an independent record
 of the same installation (the same fault; 11 load steps x the same draws on another seed;
 :func:`jifem.io.strain_csv.record_calibration`, ``scatter="full"`` as the study draws the
-misplacement per sample), the readings corrected by it (:func:`jifem.uncertainty.calibration.
+misplacement per sample; the gain test off: with misplacement drawn afresh per sample the far
+gratings' predictions are too uncertain to tell a gain, and the fault is an offset; an offset
+tolerance of ``--offset-tolerance`` microstrain, 50: the sound gratings' predictions are biased
+by up to ~30 microstrain here), the readings corrected by it (:func:`jifem.uncertainty.calibration.
 correct`: the suspects' offsets only, the gains left: the fault is an offset) and reconstructed with all gratings. The p95 RMSD ratios pooled
 over every sample and grating (u, v, w), and the worst load step and dof (p95 over the draws of
 one step, pooled over the gratings), go to ``--persistent-out``
@@ -93,6 +96,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=os.path.join(HERE, "results", "faults.jsonl"))
     ap.add_argument("--persistent", action="store_true",
                     help="the persistent-offset study instead (module docstring)")
+    ap.add_argument("--offset-tolerance", type=float, default=50.0,
+                    help="--persistent: the calibration's offset tolerance, microstrain")
     ap.add_argument("--persistent-out",
                     default=os.path.join(HERE, "results", "faults_persistent.jsonl"))
     args = ap.parse_args(argv)
@@ -233,7 +238,8 @@ def persistent(args, offset: float = 300.0) -> int:
         bad, rbad = flat + b, rflat + b
         ex, _, _ = exclude_suspects(cache, bad, widths, args.alpha)
         r_excl.append(rmsd(reconstruct_missing(cache, ex)[0]))
-        cal = record_calibration(cache, rbad, widths, scatter="full")
+        cal = record_calibration(cache, rbad, widths, scatter="full", gain_tolerance=np.inf,
+                                 offset_tolerance=args.offset_tolerance * 1e-6)
         r_cal.append(rmsd(correct(bad, cal, gains=False) @ Gall.T))
         r_raw.append(rmsd(bad @ Gall.T))
         sus = np.isin(cal.status, (1, 2, 3))
@@ -256,7 +262,9 @@ def persistent(args, offset: float = 300.0) -> int:
     row = dict(study="faults_persistent", offset_microstrain=offset,
                model="wing spar, 24 gratings (layout-24-spar.json)", draws=N, load_cases=n_loads,
                samples_per_grating=int(flat.shape[0]), alpha=args.alpha,
-               calibration_record_samples=int(rflat.shape[0]), calibration_scatter="full")
+               calibration_record_samples=int(rflat.shape[0]), calibration_scatter="full",
+               calibration_gain_test="off", calibration_offset_tolerance_microstrain=float(
+                   args.offset_tolerance))
     for name, rs in (("excluded", r_excl), ("calibrated", r_cal), ("as_read", r_raw)):
         pooled, worst = ratios(rs)
         row[f"p95_pooled_ratio_{name}"] = pooled
