@@ -57,6 +57,11 @@ def main(argv=None) -> int:
     ap.add_argument("--paper", action="store_true", help="the tube rows of C3 and C4")
     ap.add_argument("--wing", action="store_true", help="the wing rows")
     ap.add_argument("--wing-draws", type=int, default=500)
+    ap.add_argument("--wing-layout", action="append", default=[], metavar="NAME=FILE",
+                    help="with --wing: also a layout file of the spar's 24 gratings (a `jifem "
+                         "place --model ... --json` output), e.g. the fail-safe optimum")
+    ap.add_argument("--wing-only-extra", action="store_true",
+                    help="with --wing-layout: only those layouts")
     ap.add_argument("--fresh", action="store_true", help="start --out anew")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
                                                   "results", "fail_safe.jsonl"))
@@ -138,9 +143,20 @@ def main(argv=None) -> int:
         spar = load_model(C.WING_SPAR)
         problem = model_problem(chosen)
         c4, _ = repeated_pattern("C4", structure_of(spar))
-        for name, sites in (("chosen 24 (layout-24-spar.json, ordinary robust optimum)",
-                             chosen.sites), ("paper C4 repeated per section", c4),
-                            ("paper C3 repeated per section (model-spar.toml)", spar.sites)):
+        from jifem.io.layout_file import read_layout_file  # noqa: PLC0415
+        from jifem.sensors import sites_from_degrees  # noqa: PLC0415
+
+        layouts = [] if args.wing_only_extra else [
+            ("chosen 24 (layout-24-spar.json, ordinary robust optimum)", chosen.sites),
+            ("paper C4 repeated per section", c4),
+            ("paper C3 repeated per section (model-spar.toml)", spar.sites)]
+        length = float(np.linalg.norm(np.diff(np.asarray(spar.frame.nodes)[:2], axis=0)))
+        for item in args.wing_layout:
+            name, path = item.split("=", 1)
+            rows = read_layout_file(path, width=4)
+            layouts.append((name, sites_from_degrees(rows[:, 1:], length,
+                                                     rows[:, 0].astype(int))))
+        for name, sites in layouts:
             member = np.asarray(sites.member)
             out = []
             for k in (0, 1):
