@@ -18,24 +18,27 @@ of the unit box (minimised; the gap negated): the robust problems the Monte-Carl
 breaks the spacing; the gap the jitted gap with the tilted row as the last coordinate (as in
 bench_time_to_quality). It evaluates one point or chunks of 16 (the last padded), both compiled
 before any peer's clock starts, so that no population size compiles on a peer's clock. jifem runs as whole
-commands (``jifem place ... --json``, a subprocess, the persistent cache warm from a priming run
-of the same sizes): its ``seconds`` is the command's wall clock, start-up included.
+commands (``jifem place ... --budget B --json``, the default sizes, a subprocess, the stored
+programs and the persistent cache warm from one priming command at the largest budget, another
+seed): its ``seconds`` is the command's wall clock, start-up included.
 
 Peers: ``scipy-de`` (differential_evolution, vectorised, popsize 20, deferred updating, no
 polish), ``scipy-da`` (dual_annealing), ``cma`` (CMA-ES with restarts, doubled population),
 ``evosax-cma`` (evosax's CMA_ES, jitted ask/eval/tell on the jax objective), ``pyswarms``
 (GlobalBestPSO, the paper's 50 particles, w 0.7298, c1 = c2 = 1.49618), ``pysensors-qr``
 (PySensors SSPOR, QR pivoting on the candidate rows of the sensor-to-parameter map A, identity
-basis) and ``greedy-dopt`` (greedy D-optimal: each step adds the candidate row that most raises
-log det(A_S^T A_S / sigma^2 + eps I), the Fisher information of the readings under one noise
-std sigma per reading; the columns of A scaled to unit norm). The two greedy tools pick from a candidate grid (x: 25 stations in the bounds; theta:
-24 angles; beta: 0 and 45 deg, or 0..90 deg in 15-deg steps for free angles) under the rule
-(exactly one 45-degree row), once: the same layout at every budget.
+basis) and ``greedy-dopt`` (jifem's greedy D-optimal pick, :mod:`jifem.placement.greedy`: each
+step adds the candidate row that most raises log det of the Fisher information of the readings
+under the grating noise, the parameters in the strain they cause; the one ``--init greedy``
+seeds the swarms with). The two greedy tools pick from a candidate grid (x: 25 stations in the
+bounds; theta: 24 angles; beta: 0 and 45 deg, or 0..90 deg in 15-deg steps for free angles)
+under the rule (exactly one 45-degree row), once: the same layout at every budget.
 
 Budgets (``--budgets``, s): the iterative peers run once per seed for the largest budget and the
 best point found by each budget is that budget's layout (they are anytime: a smaller budget
-would have stopped there). jifem: a ladder of search sizes (``JIFEM_SIZES``); at each budget the
-best run whose command fits in it. Every final layout is judged on the same fresh draws
+would have stopped there). jifem: one command per budget with ``--budget B`` (the anytime
+search: the best layout found by B s from the command's start); a command whose wall clock
+exceeds B has no value at B (its layout is kept in ``..._layouts.jsonl``). Every final layout is judged on the same fresh draws
 (``--judge-draws``, a key no search saw; ``criteria.worst_ratio`` of a Monte-Carlo robust model,
 the baseline on the same draws), the gap exactly.
 
@@ -76,15 +79,8 @@ PROBLEMS = {
 }
 TOOLS = ("jifem", "scipy-de", "scipy-da", "cma", "evosax-cma", "pyswarms", "pysensors-qr",
          "greedy-dopt")
-#: jifem's ladder of search sizes (flags of ``jifem place``), smallest first.
-JIFEM_SIZES = {
-    "robust": (["--swarms", "1", "--particles", "16", "--iterations", "20", "--rounds", "1",
-                "--refine-steps", "20", "--candidates", "2", "--draws", "1000"],
-               ["--swarms", "2", "--particles", "24", "--iterations", "40", "--rounds", "2",
-                "--refine-steps", "40", "--candidates", "4", "--draws", "2000"],
-               []),
-    "gap": (["--swarms", "16", "--epigraph-steps", "40"], ["--swarms", "64"], []),
-}
+#: jifem's flags besides --budget (the defaults; the budget stops the anytime search).
+JIFEM_FLAGS = {"robust": [], "gap": []}
 SIZES = {"tiny": dict(budgets=(2.0,), seeds=(0,), problems=("gap-6",),
                       tools=("scipy-de", "greedy-dopt"), peer_draws=200, judge_draws=500),
          "small": dict(budgets=(5.0, 15.0, 60.0, 240.0), seeds=(0,), problems=tuple(PROBLEMS),
@@ -377,26 +373,12 @@ def pick_pysensors(pb: Problem, seed: int) -> np.ndarray:
 
 
 def pick_dopt(pb: Problem, seed: int) -> np.ndarray:
-    X, T, B, tilted = candidates(pb)
-    A = sensor_rows(pb, X, T, B)
-    sigma = 1.0  # one noise std for every reading: the greedy order does not depend on it
-    p = A.shape[1]
-    free = pb.cfg.get("beta") == "free"
-    quota = {True: 1, False: pb.m - 1}
-    chosen, F = [], 1e-9 * np.eye(p)
-    for _ in range(pb.m):
-        Finv = np.linalg.inv(F)
-        gain = np.log1p(np.einsum("ij,jk,ik->i", A, Finv, A) / sigma**2)  # det lemma
-        gain[chosen] = -np.inf
-        if not free:
-            for flag in (True, False):
-                if sum(tilted[c] == flag for c in chosen) >= quota[flag]:
-                    gain[tilted == flag] = -np.inf
-        i = int(np.argmax(gain))
-        chosen.append(i)
-        F = F + np.outer(A[i], A[i]) / sigma**2
-    sel = np.asarray(chosen)
-    return np.stack([X[sel], T[sel], B[sel]])
+    """jifem's greedy D-optimal pick (:func:`jifem.placement.greedy.greedy_d_optimal`, the one
+    ``--init greedy`` seeds the swarms with) on the same grid: 25 stations, 24 angles."""
+    from jifem.placement import greedy, registry  # noqa: PLC0415
+
+    s = greedy.greedy_d_optimal(registry.make_problem(pb.form), pb.space)
+    return np.stack([np.asarray(s.x), np.asarray(s.theta), np.asarray(s.beta)])
 
 
 GREEDY = {"pysensors-qr": pick_pysensors, "greedy-dopt": pick_dopt}
@@ -411,50 +393,48 @@ def sites_of_rows(pb: Problem, xtb: np.ndarray):
 
 
 # --- jifem as whole commands ----------------------------------------------------------------
-def jifem_runs(pb: Problem, seed: int, cache: str, n_sizes: int) -> list[tuple[float, object]]:
-    """(wall seconds, sites) of ``jifem place`` at each size of the ladder (cache warm)."""
+def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float, object]]:
+    """(wall seconds, sites) of ``jifem place ... --budget B`` at each budget B (the store warm
+    from one priming command of the same sizes, another seed, the largest budget)."""
     from jifem.sensors import sites_from_degrees  # noqa: PLC0415
 
     cfg = pb.cfg
     base = ["place", "--form", cfg["form"], "--sensors", str(cfg["m"]), "--report-draws", "0",
-            "--json", "--seed", str(seed)]
+            "--json", *JIFEM_FLAGS[cfg["kind"]]]
     if cfg["kind"] == "gap":
         base += ["--criterion", "gap"]
     else:
         base += ["--criterion", "robust", "--baseline", cfg["baseline"], "--beta", cfg["beta"]]
     env = dict(os.environ, JIFEM_CACHE_DIR=cache)
     env["PYTHONPATH"] = C._ROOT + os.pathsep + env.get("PYTHONPATH", "")
+    cmd = [sys.executable, "-m", "jifem", *base]
+    t = time.perf_counter()
+    subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(max(budgets))], env=env,
+                   capture_output=True, check=True)  # primes the store (cold)
+    print(f"  jifem priming (cold, --budget {max(budgets):g}): {time.perf_counter() - t:.1f} s",
+          flush=True)
     out = []
-    for extra in JIFEM_SIZES[cfg["kind"]][:n_sizes]:
-        cmd = [sys.executable, "-m", "jifem", *base, *extra]
-        subprocess.run([*cmd, "--seed", str(seed + 100)], env=env, capture_output=True,
-                       check=True)  # primes the cache for these sizes (another seed: last wins)
+    for b in budgets:
         t = time.perf_counter()
-        r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+        r = subprocess.run([*cmd, "--seed", str(seed), "--budget", str(b)], env=env,
+                           capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t
         rows = np.asarray(json.loads(r.stdout)["layout"], float)
         out.append((wall, sites_from_degrees([tuple(row) for row in rows], pb.length)))
-        print(f"  jifem {' '.join(extra) or '(defaults)'}: {wall:.1f} s", flush=True)
+        print(f"  jifem --budget {b:g}: {wall:.1f} s", flush=True)
     return out
 
 
-def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit, n_sizes=3):
+def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit):
     pb = Problem(name, peer_draws, judge_draws)
     for seed in seeds:
         for tool in tools:
             print(f"{name} {tool} seed {seed}", flush=True)
             if tool == "jifem":
                 with tempfile.TemporaryDirectory(prefix="jifem-peers-") as cache:
-                    runs = jifem_runs(pb, seed, cache, n_sizes)
-                judged = [(w, s, pb.judge(s)) for w, s in runs]
-                for b in budgets:
-                    fit = [r for r in judged if r[0] <= b]
-                    if not fit:
-                        emit(pb, tool, b, None, None, None, seed)
-                        continue
-                    sign = 1 if pb.better == "max" else -1
-                    w, s, v = max(fit, key=lambda r: sign * r[2])
-                    emit(pb, tool, b, w, v, s, seed)
+                    runs = jifem_runs(pb, seed, cache, budgets)
+                for b, (w, s) in zip(budgets, runs):  # a command over its budget: no value
+                    emit(pb, tool, b, w, pb.judge(s) if w <= b else None, s, seed)
             elif tool in GREEDY:
                 sensor_rows(pb, *candidates(pb)[:3])  # the candidate map, untimed
                 t = time.perf_counter()
@@ -551,8 +531,6 @@ def main(argv=None) -> int:
     p.add_argument("--judge-draws", type=int, default=None)
     p.add_argument("--report", default=None, metavar="FILE",
                    help="no run: the markdown table and the figures of a results file")
-    p.add_argument("--jifem-sizes", type=int, default=3,
-                   help="how many sizes of jifem's ladder to run, smallest first (default all 3)")
     a = p.parse_args(argv)
     if a.report:
         with open(a.report) as f:
@@ -597,7 +575,7 @@ def main(argv=None) -> int:
 
     for name in problems:
         run_problem(name, tools, budgets, seeds, a.peer_draws or cfg["peer_draws"],
-                    a.judge_draws or cfg["judge_draws"], emit, a.jifem_sizes)
+                    a.judge_draws or cfg["judge_draws"], emit)
     if a.figures != "none":
         figures(rows, a.figures or os.path.join(os.path.dirname(os.path.abspath(__file__)),
                                                 "figures"))

@@ -9,6 +9,11 @@ Every criterion is a pure function of A (..., m, n) that works under jit, vmap a
 - On the column-scaled A D (unit-norm columns: dimensionless, order-free): :func:`cond`
   (smaller is better), :func:`sigma_min` (larger), :func:`logdet` = log det((AD)^T AD) (larger,
   D-optimal).
+- On the Fisher information F = W^T W of a whitened map W (:func:`fisher_information`; the
+  registry passes W = A S^-1 / sigma, parameters in units of the strain they cause, sigma the
+  grating noise): :func:`fisher_d` = log det F (D-optimal, larger), :func:`fisher_a` =
+  tr F^-1 (A-optimal, smaller), :func:`fisher_e` = lambda_min(F) (E-optimal, larger), and
+  :func:`soft_fisher_e` = tr(F^-q)^(-1/q) (a smooth lower bound of it).
 - Smoothed variants for gradient refinement: :func:`soft_gap` (soft-min of smoothed pairwise
   gaps), :func:`soft_log_cond`, :func:`soft_sigma_min` (power-trace bounds, differentiable
   wherever A has full rank, also at repeated singular values), and :func:`logdet` (already smooth).
@@ -28,6 +33,7 @@ from jifem.section_fits import column_scales
 
 __all__ = ["EIG_METHODS", "default_eig_method", "eigenvalues", "eig_gap", "soft_gap", "scaled",
            "singular_values", "cond", "cond_raw", "sigma_min", "logdet", "soft_log_cond",
+           "fisher_information", "fisher_d", "fisher_a", "fisher_e", "soft_fisher_e",
            "soft_sigma_min"]
 
 #: Eigenvalue back ends for the gap (one list, :data:`jifem.eig.METHODS`): "lapack"
@@ -175,3 +181,48 @@ def soft_sigma_min(A: ArrayLike, q: int = 8) -> Array:
     """Smooth lower bound of sigma_min(AD): tr(M^-q)^(-1/(2q)); 0 at a singular layout."""
     sign, safe, Minv = _gram_and_inverse(A)
     return jnp.where(sign > 0, jnp.exp(-_log_trace_power(Minv, q) / (2 * q)), 0.0)
+
+
+def fisher_information(W: ArrayLike) -> Array:
+    """F = W^T W (..., n, n): the Fisher information of the parameters q of readings
+    W q + noise with unit-variance independent noise (W: the map divided by the noise std)."""
+    W = jnp.asarray(W)
+    F = jnp.swapaxes(W, -1, -2) @ W
+    return 0.5 * (F + jnp.swapaxes(F, -1, -2))
+
+
+def fisher_d(W: ArrayLike) -> Array:
+    """log det F, F = W^T W (D-optimal: the log volume of the information ellipsoid; maximise).
+    -inf where F is singular."""
+    sign, ld = jnp.linalg.slogdet(fisher_information(W))
+    return jnp.where(sign > 0, ld, -jnp.inf)
+
+
+def _fisher_inverse(W: ArrayLike) -> tuple[Array, Array]:
+    """(whether F = W^T W is positive definite, F^-1 or I where it is not)."""
+    F = fisher_information(W)
+    sign, _ = jnp.linalg.slogdet(F)
+    ok = sign > 0
+    safe = jnp.where(ok[..., None, None], F, jnp.eye(F.shape[-1], dtype=F.dtype))
+    Finv = jnp.linalg.inv(safe)
+    return ok, 0.5 * (Finv + jnp.swapaxes(Finv, -1, -2))
+
+
+def fisher_a(W: ArrayLike) -> Array:
+    """tr F^-1, F = W^T W (A-optimal: the sum of the parameters' variances, the Cramer-Rao
+    bound of an unbiased fit; minimise). +inf where F is singular."""
+    ok, Finv = _fisher_inverse(W)
+    return jnp.where(ok, jnp.trace(Finv, axis1=-2, axis2=-1), jnp.inf)
+
+
+def fisher_e(W: ArrayLike) -> Array:
+    """lambda_min(F), F = W^T W (E-optimal: the information of the worst-determined parameter
+    combination, whose std is lambda_min^-1/2; maximise). 0 where F is singular."""
+    return jnp.maximum(jnp.linalg.eigvalsh(fisher_information(W))[..., 0], 0.0)
+
+
+def soft_fisher_e(W: ArrayLike, q: int = 8) -> Array:
+    """Smooth lower bound of :func:`fisher_e`: tr(F^-q)^(-1/q) (within a factor n^(1/q));
+    0 where F is singular; differentiable at repeated eigenvalues."""
+    ok, Finv = _fisher_inverse(W)
+    return jnp.where(ok, jnp.exp(-_log_trace_power(Finv, q) / q), 0.0)

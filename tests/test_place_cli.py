@@ -20,6 +20,7 @@ from jifem.cli import place as cli_place
     (["--quantile", "1.5"], "--quantile must lie in (0, 1)"),
     (["--tilted", "7"], "--tilted must lie in [0, 6]"),
     (["--min-spacing", "-1"], "--min-spacing must be >= 0 mm"),
+    (["--budget", "0"], "--budget must be > 0 s, got 0.0"),
     (["--criterion", "robust", "--rounds", "-1"], "--rounds must be >= 0, got -1"),
     (["--beta", "free", "--beta-bounds", "60,30"], "--beta-bounds must satisfy"),
     (["--beta", "free", "--beta-bounds", "0,100"], "--beta-bounds must satisfy"),

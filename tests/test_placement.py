@@ -218,6 +218,14 @@ def test_place_returns_consistent_best_not_worse_than_swarms():
     assert res.evaluations == 6 * 6 * 2 * 7 + 2 * 6 + 2 * 4 + 6
 
 
+def test_a_passed_deadline_stops_after_the_first_chunk_and_skips_the_refinement():
+    res = place(jax.random.key(0), "gap", END, SPACE6, swarm=SwarmConfig(2, 6, 10),
+                refine=RefineConfig(steps=4, n_starts=2), chunk=2, deadline=0.0)
+    assert np.all(res.iterations == 2) and res.history.shape == (2, 2)
+    assert np.isfinite(res.value) and res.value >= res.pso_value
+    assert res.evaluations == 6 * 2 * 3 + 2 * 6 + 6  # swarms, choices of the starts, final
+
+
 def test_cli_place_json(capsys):
     from jifem.cli import main
 
@@ -257,4 +265,5 @@ def test_sensor_count_rules_per_form_and_criterion():
     # A non-square A has no gap: evaluate_all leaves it out, keeps the rest.
     s7 = lay.decode(random_z(jax.random.key(4), lay.tube_space(7)), lay.tube_space(7), 0)
     values = registry.evaluate_all(s7, END)
-    assert set(values) == {"cond", "sigma_min", "logdet"} and np.all(np.isfinite(list(values.values())))
+    assert set(values) == {"cond", "sigma_min", "logdet", "d_optimal", "a_optimal", "e_optimal"}
+    assert np.all(np.isfinite(list(values.values())))

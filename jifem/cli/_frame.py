@@ -116,7 +116,9 @@ def run_place(args) -> int:
                       progress=progress_printer(sizes["iterations"], t0,
                                                 what="best screened ratio"),
                       log=lambda line: print(f"  {line} ({time.perf_counter() - t0:.1f} s)",
-                                             file=sys.stderr, flush=True))
+                                             file=sys.stderr, flush=True),
+                      deadline=None if args.budget is None else t0 + args.budget,
+                      init=args.init)
     rep = out.pop("_report")
     out["seconds"] = time.perf_counter() - t0
     if args.json:

@@ -14,7 +14,9 @@ Carlo with fixed draws and decided on other draws; the report uses fresh draws. 
 makes every grating's angle a search variable (bounded by ``--beta-bounds``) instead of the
 one-45-degree rule. The layout is printed as the paper's Table 1 rows (x/L, theta deg, beta deg)
 with every registry criterion.
-``--threshold V`` stops the whole search as soon as V is reached. Progress goes to stderr (a
+``--threshold V`` stops the whole search as soon as V is reached; ``--budget S`` stops it at
+the first stage boundary past S seconds from the command's start (an anytime search: the best
+layout found by then). Progress goes to stderr (a
 line every few seconds when stderr is not a terminal).
 
 ``--json`` prints {"best", "layout", "criteria", "evaluations", "seconds", "search_seconds",
@@ -53,6 +55,8 @@ N_POLISH = presets.ROBUST["candidates"]
 ROBUST_CRITERIA = ("robust", "robust_ratio", "robust_relative")
 DOF_INDEX = {"u": 0, "v": 1, "w": 2, "theta_x": 3, "theta_y": 4, "theta_z": 5}
 CHUNK = 25
+#: Iterations per jitted chunk under --budget (how soon the swarms see the deadline).
+BUDGET_CHUNK = 5
 
 
 def _default(what: str) -> str:
@@ -131,6 +135,15 @@ def register(subparsers) -> None:
                    help="score each layout by its worst case over the loss of any K gratings "
                         "(the robust statistic, or cond / sigma_min / logdet; not the gap); the "
                         "report is of the intact layout (default 0: off; docs/faults.md)")
+    p.add_argument("--budget", type=float, default=None, metavar="S",
+                   help="wall-clock budget of the command, s: the search stops at the first "
+                        "stage boundary past S s from the command's start and reports the best "
+                        "layout found by then (the robust searches: at least the baseline's; "
+                        "default: none)")
+    p.add_argument("--init", choices=("random", "greedy"), default="random",
+                   help="swarm start: random (uniform particles, default) or greedy (one "
+                        "particle of every swarm at the greedy D-optimal layout of a candidate "
+                        "grid, Fisher information with the grating noise)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _distributed.add_flags(p)
@@ -153,6 +166,8 @@ def _setting(args, what: str, robust: bool, minimum: int) -> int:
 
 def run(args) -> int:
     _checks.check_threshold(args.threshold)
+    if args.budget is not None and not args.budget > 0:
+        raise ValueError(f"--budget must be > 0 s, got {args.budget}")
     import jax  # noqa: PLC0415
     import numpy as np  # noqa: PLC0415
 
@@ -176,6 +191,7 @@ def run(args) -> int:
         "--x-bounds": ",".join(f"{v:g}" for v in presets.FRAME_X_BOUNDS)})
     args.form = args.form or "end"
     t0 = time.perf_counter()
+    deadline = None if args.budget is None else t0 + args.budget
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
     if args.sensors is not None:
@@ -229,7 +245,8 @@ def run(args) -> int:
             swarm=SwarmConfig(swarms, particles, iterations),
             corrected=CorrectedConfig(steps=refine, rounds=args.rounds,
                                       candidates=args.candidates, draws=args.draws),
-            against=against, model=model_kw, chunk=CHUNK, progress=progress)
+            against=against, model=model_kw, chunk=BUDGET_CHUNK if deadline else CHUNK,
+            progress=progress, deadline=deadline, init=args.init)
         search_compile = compile_seconds() - compile_before
         report = registry.make_problem(args.form, eig_method=method)
         if report_draws > 0:
@@ -242,7 +259,8 @@ def run(args) -> int:
                        refine=RefineConfig(steps=refine, n_starts=args.refine_particles),
                        polish=PolishConfig(steps=polish),
                        epigraph=EpigraphConfig(steps=epigraph, n_starts=swarms),
-                       threshold=args.threshold, chunk=CHUNK, progress=progress)
+                       threshold=args.threshold, chunk=BUDGET_CHUNK if deadline else CHUNK,
+                       progress=progress, deadline=deadline, init=args.init)
         search_compile = compile_seconds() - compile_before
         report = problem
         if report_draws > 0:

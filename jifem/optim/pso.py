@@ -271,10 +271,21 @@ def pso_step(key: Array, state: PSOState, objective: Objective, params: PSOParam
     return pso_tell(state, x, _values(objective, x), params)
 
 
+def seeded(state: PSOState, seeds: Array | None, lower: Array, upper: Array) -> PSOState:
+    """``state`` (not yet evaluated) with its first particles at ``seeds`` (k, n_dims), clipped
+    to the box (the first min(k, n_particles)); unchanged for None."""
+    if seeds is None:
+        return state
+    k = min(int(seeds.shape[0]), state.position.shape[0])
+    pos = state.position.at[:k].set(jnp.clip(jnp.asarray(seeds[:k], lower.dtype), lower, upper))
+    return state._replace(position=pos, best_position=pos, global_best_position=pos[0])
+
+
 def _start(key: Array, objective: Objective, lower: Array, upper: Array, n_particles: int,
-           params: PSOParams) -> PSOState:
-    """:func:`pso_init` with its positions evaluated and told (step 0)."""
-    state = pso_init(key, lower, upper, n_particles, params)
+           params: PSOParams, seeds: Array | None = None) -> PSOState:
+    """:func:`pso_init` (its first particles at ``seeds``) with its positions evaluated and
+    told (step 0)."""
+    state = seeded(pso_init(key, lower, upper, n_particles, params), seeds, lower, upper)
     return pso_tell(state, state.position, _values(objective, state.position), params)
 
 
@@ -395,7 +406,8 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
                    params: PSOParams = PSOParams(), *, n_particles: int = N_PARTICLES,
                    n_iterations: int = N_ITERATIONS, shard: bool | None = None,
                    chunk: int | None = None,
-                   callback: Callable[[int, PSOState], None] | None = None) -> PSOResult:
+                   callback: Callable[[int, PSOState], None] | None = None,
+                   seeds: ArrayLike | None = None) -> PSOResult:
     """Independent swarms, one per key: ``vmap`` of :func:`pso_run`, sharded over devices.
 
     Swarm s is exactly ``pso_run(keys[s], ...)``. With several processes
@@ -419,6 +431,8 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
       shard: None: shard when more than one device exists; True/False force it.
       chunk: iterations per jitted call (None: all at once).
       callback: called as ``callback(done, state)`` after each chunk, outside jit; True: stop.
+      seeds: (k, n_dims) starting positions of the first k particles of every swarm (the
+        others uniform; e.g. a greedy pick, :mod:`jifem.placement.greedy`); None: all uniform.
 
     Returns:
       :class:`PSOResult` with a leading (n_swarms,) axis on every field.
@@ -430,6 +444,8 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
     """
     lower, upper = _box(lower, upper)
     objective = as_objective(objective)
+    if seeds is not None:
+        seeds = jnp.asarray(seeds, lower.dtype).reshape(-1, lower.shape[0])
     n_dev = jax.local_device_count()
     shard = (n_dev > 1) if shard is None else bool(shard)
     shard = shard and n_dev > 1
@@ -457,10 +473,11 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
     # exchange the same stop votes.
     if chunk == n_iterations and callback is None and not distributed.is_split():
         states, history = _run_swarms(data, objective, n_particles, lower, upper, params,
-                                      n_iterations, impl, sharding)
+                                      n_iterations, impl, sharding, seeds)
         return distributed.gather_blocks(PSOResult(state=states, history=history), n_all,
                                          "the swarms' results")
-    states = _init_swarms(data, objective, n_particles, lower, upper, params, impl, sharding)
+    states = _init_swarms(data, objective, n_particles, lower, upper, params, impl, sharding,
+                          seeds)
     histories = []
     done = 0
     while done < n_iterations:
@@ -489,10 +506,12 @@ def _swarm_keys(data, impl):
     return ks[:, 0], ks[:, 1]
 
 
-def _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding):
+def _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding,
+                      seeds=None):
     data = _constrain(data, sharding)
     k_init, _ = _swarm_keys(data, impl)
-    states = jax.vmap(lambda k: _start(k, objective, lower, upper, n_particles, params))(k_init)
+    states = jax.vmap(lambda k: _start(k, objective, lower, upper, n_particles, params,
+                                       seeds))(k_init)
     return _constrain(states, sharding)
 
 
@@ -518,8 +537,10 @@ _scan_swarms = stored(jax.jit(_scan_swarms_impl, static_argnames=_SCAN_STATIC), 
                       _SCAN_STATIC)
 
 
-def _run_swarms_impl(data, objective, n_particles, lower, upper, params, n_iterations, impl, sharding):
-    states = _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding)
+def _run_swarms_impl(data, objective, n_particles, lower, upper, params, n_iterations, impl, sharding,
+                     seeds=None):
+    states = _init_swarms_impl(data, objective, n_particles, lower, upper, params, impl, sharding,
+                               seeds)
     return _scan_swarms_impl(data, states, objective, lower, upper, params,
                              jnp.zeros((), jnp.int32), n_iterations, impl, sharding)
 

@@ -6,7 +6,7 @@ executables instead of tracing, lowering and compiling them again (docs/placemen
 persistent compilation cache), a call looks up its executable by a key of everything the program
 depends on: the function's qualified name, the static arguments, the pytree structure and the
 shape, dtype and weak type of every array argument (functions in it by module, qualified
-name and closure), the jax and jaxlib versions, the backend,
+name and closure; numpy arrays in static data by dtype, shape and a hash of their bytes), the jax and jaxlib versions, the backend,
 its devices, float64, ``XLA_FLAGS`` and a hash of jifem's own sources (any edit of the package
 invalidates every stored program). A hit is loaded with
 ``jax.experimental.serialize_executable.deserialize_and_load``; a miss is lowered, compiled and
@@ -25,6 +25,7 @@ import pickle
 import sys
 
 import jax
+import numpy as np
 
 from jifem import config
 
@@ -67,6 +68,13 @@ def _describe(obj, depth: int = 0) -> str | None:
         return None
     if obj is None or isinstance(obj, (bool, int, float, str, bytes)):
         return repr(obj)
+    if isinstance(obj, np.generic):
+        return f"{obj.dtype}({obj.item()!r})"
+    if isinstance(obj, np.ndarray):  # static data (a plan's index arrays): by value
+        if obj.dtype == object:
+            return None
+        digest = hashlib.sha256(np.ascontiguousarray(obj).tobytes()).hexdigest()[:32]
+        return f"ndarray({obj.dtype},{obj.shape},{digest})"
     if isinstance(obj, type):
         return f"{obj.__module__}.{obj.__qualname__}"
     if isinstance(obj, functools.partial):

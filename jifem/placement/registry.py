@@ -2,8 +2,11 @@
 
 Names: ``gap`` (the paper's eq. 24, in its convention: mm, rows in sensor order; one member with a
 square A), ``cond``, ``sigma_min``, ``logdet`` (on the column-scaled A of each member: order- and
-unit-free; over a frame the worst member's cond and sigma_min, the sum of the logdets), and the
-robust criteria of :mod:`jifem.placement.criteria` on the problem's robust model: ``robust`` (mm,
+unit-free; over a frame the worst member's cond and sigma_min, the sum of the logdets), the
+Fisher criteria ``d_optimal``, ``a_optimal``, ``e_optimal`` (log det, tr of the inverse, smallest
+eigenvalue of the Fisher information F of the section fit's parameters from readings with
+independent noise of std ``strain_sigma``, each parameter in microstrain of the RMS surface strain
+it causes: :func:`whitened`; over a frame the sums and the worst member's), and the robust criteria of :mod:`jifem.placement.criteria` on the problem's robust model: ``robust`` (mm,
 the worst load case of the p95 of the output error's norm; a tube's tip |(dv, dw)|),
 ``robust_relative`` (the worst, over load cases and dofs, of the error statistic over the RMS of
 the forward value) and ``robust_ratio`` (the worst ratio to a baseline layout's).
@@ -26,13 +29,14 @@ from jifem import conditioning, eig
 from jifem._typing import Array
 from jifem.config import warn_if_x32
 from jifem.frame import member_axes, member_properties
+from jifem.optim.stored import stored
 from jifem.placement import criteria as rc
 from jifem.placement.problem import PlacementProblem, tube_frame
 from jifem.section_fits import FORMS, check_form, sensor_matrix, shear_ratios
-from jifem.sensors import Sites
+from jifem.sensors import STRAIN_SIGMA, Sites
 
 __all__ = ["CRITERIA", "Criterion", "Problem", "make_problem", "problem_of", "matrix",
-           "matrices", "get", "check_sensor_count", "evaluate_all"]
+           "matrices", "parameter_scales", "whitened", "get", "check_sensor_count", "evaluate_all"]
 
 
 @jax.tree_util.register_dataclass
@@ -49,9 +53,11 @@ class Problem:
         ratios (mm^2) and length L (mm) of each inverse member.
       robust: the robust criteria's model (:class:`jifem.placement.criteria.RobustModel`), or
         None when no robust criterion is used.
-      fail_safe: K (static): the conditioning criteria (cond, sigma_min, logdet) at their worst
-        over the loss of any K gratings (a lost grating: its row of A zero); the robust criteria
-        take theirs from ``robust.fail_safe``.
+      fail_safe: K (static): the conditioning criteria (cond, sigma_min, logdet and the Fisher
+        criteria) at their worst over the loss of any K gratings (a lost grating: its row of A
+        zero); the robust criteria take theirs from ``robust.fail_safe``.
+      strain_sigma: () standard deviation of one grating's strain noise, mm/mm (the Fisher
+        criteria's noise model: independent, additive; :data:`jifem.sensors.STRAIN_SIGMA`).
     """
 
     forms: tuple = dataclasses.field(metadata=dict(static=True))
@@ -63,6 +69,7 @@ class Problem:
     length: Array
     robust: Any = None
     fail_safe: int = dataclasses.field(default=0, metadata=dict(static=True))
+    strain_sigma: Array = STRAIN_SIGMA
 
     @property
     def form(self) -> str:
@@ -75,12 +82,13 @@ class Problem:
 
 
 def problem_of(placement: PlacementProblem, *, eig_method: str | None = None,
-               robust: Any = None, fail_safe: int = 0) -> Problem:
+               robust: Any = None, fail_safe: int = 0,
+               strain_sigma: float = STRAIN_SIGMA) -> Problem:
     """The :class:`Problem` of a :class:`~jifem.placement.problem.PlacementProblem` (build
     time): its inverse members' sections, materials, lengths and forms.
 
     Raises:
-      ValueError: on an unknown form or eigenvalue method.
+      ValueError: on an unknown form or eigenvalue method, or strain_sigma <= 0.
     """
     warn_if_x32("jifem.placement.registry.problem_of")
     for f in placement.forms:
@@ -89,6 +97,8 @@ def problem_of(placement: PlacementProblem, *, eig_method: str | None = None,
     if eig_method not in conditioning.EIG_METHODS:
         raise ValueError(f"unknown eigenvalue method {eig_method!r}; choose from "
                          f"{conditioning.EIG_METHODS}")
+    if not strain_sigma > 0:
+        raise ValueError(f"strain_sigma must be > 0 mm/mm, got {strain_sigma}")
     frame = placement.inverse
     rows = []
     for m in range(frame.n_members):
@@ -101,11 +111,12 @@ def problem_of(placement: PlacementProblem, *, eig_method: str | None = None,
     return Problem(forms=tuple(placement.forms), eig_method=eig_method,
                    radius=jnp.asarray(r, f), nu=jnp.asarray(nu, f), m_y=jnp.asarray(my, f),
                    m_z=jnp.asarray(mz, f), length=jnp.asarray(length, f), robust=robust,
-                   fail_safe=rc.check_fail_safe(fail_safe))
+                   fail_safe=rc.check_fail_safe(fail_safe),
+                   strain_sigma=jnp.asarray(strain_sigma, f))
 
 
 def make_problem(form: str, *, eig_method: str | None = None, robust: Any = None,
-                 fail_safe: int = 0, **tube) -> Problem:
+                 fail_safe: int = 0, strain_sigma: float = STRAIN_SIGMA, **tube) -> Problem:
     """A :class:`Problem` for one tube (default: the paper's cantilever), ``form`` its
     member's form; ``tube`` as :func:`jifem.placement.problem.tube_problem` (section,
     material, length; no forward solve is needed for the A-matrix criteria).
@@ -115,7 +126,8 @@ def make_problem(form: str, *, eig_method: str | None = None, robust: Any = None
     """
     check_form(form)
     return problem_of(_Geometry(inverse=tube_frame(**tube), forms=(form,)),
-                      eig_method=eig_method, robust=robust, fail_safe=fail_safe)
+                      eig_method=eig_method, robust=robust, fail_safe=fail_safe,
+                      strain_sigma=strain_sigma)
 
 
 class _Geometry(NamedTuple):
@@ -189,12 +201,37 @@ def _soft_gap(s, p):
     return conditioning.soft_gap(matrix(s, p), method=p.eig_method)
 
 
-def _worst(fn, reduce, sense):
+def parameter_scales(problem: Problem, member: int = 0) -> Array:
+    """(n_params,) the RMS strain (mm/mm) a unit of each section-fit parameter causes over the
+    member's surface: a fixed grid of 21 stations over [0, L], 16 angles theta and grating
+    angles 0, 45 and 90 deg (independent of the layout: the Fisher criteria's parameter units)."""
+    L = problem.length[member]
+    x, th, be = jnp.meshgrid(jnp.linspace(0.0, 1.0, 21) * L,
+                             jnp.linspace(0.0, 2 * jnp.pi, 16, endpoint=False),
+                             jnp.radians(jnp.asarray([0.0, 45.0, 90.0])), indexing="ij")
+    A = sensor_matrix(x.ravel(), th.ravel(), be.ravel(), problem.forms[member],
+                      radius=problem.radius[member], nu=problem.nu[member],
+                      m_y=problem.m_y[member], m_z=problem.m_z[member])
+    return jnp.sqrt(jnp.mean(A * A, axis=0))
+
+
+def whitened(As: list, problem: Problem) -> list:
+    """Each member's A S^-1 / sigma_ue: the parameters in microstrain of the RMS surface strain
+    they cause (:func:`parameter_scales`), the readings in units of their noise std (so that
+    W^T W is the Fisher information of the parameters, 1/ue^2)."""
+    sigma_ue = 1e6 * problem.strain_sigma
+    return [A / (parameter_scales(problem, m) * sigma_ue) for m, A in enumerate(As)]
+
+
+def _worst(fn, reduce, sense, prepare=None):
     """A per-member criterion over a frame: one member's value, or ``reduce`` of them; with
     ``p.fail_safe = K`` its worst (the largest for ``sense`` "min", else the smallest) over the
-    loss of any K gratings (their rows of A zero)."""
+    loss of any K gratings (their rows of A zero). ``prepare(As, p)``: the maps ``fn`` reads
+    (default each member's A)."""
     def intact(s, p, w=None):
         As = matrices(s, p)
+        if prepare is not None:
+            As = prepare(As, p)
         if w is not None:
             As = [A * w[:, None] for A in As]
         vals = [fn(A) for A in As]
@@ -215,6 +252,12 @@ _soft_log_cond = _worst(conditioning.soft_log_cond, jnp.max, "min")
 _sigma_min = _worst(conditioning.sigma_min, jnp.min, "max")
 _soft_sigma_min = _worst(conditioning.soft_sigma_min, jnp.min, "max")
 _logdet = _worst(conditioning.logdet, jnp.sum, "max")
+# Fisher information per member (independent parameters): the log volumes add, the variances
+# add, the worst direction is the worst member's.
+_d_optimal = _worst(conditioning.fisher_d, jnp.sum, "max", whitened)
+_a_optimal = _worst(conditioning.fisher_a, jnp.sum, "min", whitened)
+_e_optimal = _worst(conditioning.fisher_e, jnp.min, "max", whitened)
+_soft_e_optimal = _worst(conditioning.soft_fisher_e, jnp.min, "max", whitened)
 
 
 def _robust_model(p: Problem) -> rc.RobustModel:
@@ -247,6 +290,15 @@ CRITERIA: dict[str, Criterion] = {
                            "smallest singular value of the column-scaled A"),
     "logdet": Criterion(_logdet, _logdet, "max", True, "-",
                         "log det((AD)^T AD), D-optimal"),
+    # The Fisher information F of the fit's parameters (each in ue of the RMS surface strain it
+    # causes) from readings with independent noise of std strain_sigma (docs/placement.md).
+    "d_optimal": Criterion(_d_optimal, _d_optimal, "max", True, "log(ue^-2)",
+                           "log det F, the Fisher information of the readings (D-optimal)"),
+    "a_optimal": Criterion(_a_optimal, _a_optimal, "min", True, "ue^2",
+                           "tr F^-1, the parameters' total variance (A-optimal)"),
+    "e_optimal": Criterion(_e_optimal, _soft_e_optimal, "max", True, "ue^-2",
+                           "lambda_min(F), the worst-determined direction's information "
+                           "(E-optimal)"),
     # Exactly row-order invariant: draws follow the gratings' positions (jifem.placement.criteria).
     "robust": Criterion(_robust, _robust, "min", True, "mm",
                         "95th percentile of the output error's norm under misplacement and "
@@ -315,16 +367,20 @@ def _applies(name: str, sites: Sites, problem: Problem) -> bool:
     return True
 
 
+def _values_impl(sites, problem, names):
+    return [jnp.asarray(get(n).value(sites, problem)) for n in names]
+
+
+# One program of every applicable criterion, stored across processes (jifem.optim.stored).
+_values = stored(jax.jit(_values_impl, static_argnames=("names",)), _values_impl, ("names",))
+
+
 def evaluate_all(sites: Sites, problem: Problem, names=None) -> dict[str, float]:
-    """Every registry criterion at one layout (outside jit), as floats.
+    """Every registry criterion at one layout (outside jit), as floats (one program).
 
     A criterion that does not apply (the gap of a non-square A, the robust
     criterion when ``problem.robust`` is None) is skipped (absent from the dict).
     """
     names = list(CRITERIA) if names is None else list(names)
-    out = {}
-    for name in names:
-        if not _applies(name, sites, problem):
-            continue
-        out[name] = float(jax.jit(get(name).value)(sites, problem))
-    return out
+    names = tuple(n for n in names if _applies(n, sites, problem))
+    return {n: float(v) for n, v in zip(names, _values(sites, problem, names=names))}

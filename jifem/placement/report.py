@@ -62,7 +62,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                 splits: int | None = presets.FRAME_SPLITS, sizes: dict | None = None,
                 report_draws: int = presets.REPORT_DRAWS, fail_safe: int = 0,
                 progress: Callable[[int, float], None] | None = None,
-                log: Callable[[str], None] | None = None) -> dict:
+                log: Callable[[str], None] | None = None,
+                deadline: float | None = None, init: str = "random") -> dict:
     """Search a model file's frame for the layout of ``n_gratings`` that beats ``baseline``.
 
     Args:
@@ -84,6 +85,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
         gratings (:class:`jifem.placement.criteria.RobustModel`'s ``fail_safe``).
       progress: ``progress(iterations_done, best_screened_value)``; log: ``log(line)`` at each
         stage (:func:`jifem.placement.search.place_robust`).
+      deadline, init: the search's (:func:`jifem.placement.search.place_robust`).
 
     Returns:
       The ``jifem place --model --json`` object without "seconds": {"best", "layout",
@@ -130,7 +132,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
     k_search, k_report = jax.random.split(key)
     res = place_robust(k_search, problem, spaces, base, problems=space_problems,
                        against=against, n_spaces=splits or None, baseline_problem=pb,
-                       progress=progress, log=log, **cf.from_sizes(size),
+                       progress=progress, log=log, deadline=deadline, init=init,
+                       **cf.from_sizes(size),
                        model={"fail_safe": int(fail_safe)} if fail_safe else None)
     n_rep = max(int(report_draws), 1)
     problem = res.problem

@@ -37,12 +37,14 @@ from jifem import distributed
 from jifem._typing import Array
 from jifem.optim import maxmin as mm
 from jifem.optim import pso
+from jifem.optim.stored import stored
 from jifem.placement import configs as cf
 from jifem.placement import criteria as rc
 from jifem.placement import space as sp
 from jifem.placement import stages as st_
 from jifem.placement.problem import PlacementProblem
-from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get
+from jifem.placement import greedy
+from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get, problem_of
 from jifem.sensors import Sites
 
 __all__ = ["PlacementResult", "place", "summary", "RobustPlacement", "place_robust",
@@ -95,7 +97,8 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
           polish: cf.PolishConfig = cf.PolishConfig(),
           epigraph: cf.EpigraphConfig = cf.EpigraphConfig(), slot_search: bool = True,
           threshold: float | None = None, shard: bool | None = None, chunk: int | None = None,
-          progress: Callable[[int, float], None] | None = None) -> PlacementResult:
+          progress: Callable[[int, float], None] | None = None,
+          deadline: float | None = None, init: str = "random") -> PlacementResult:
     """Search the best layout of ``criterion`` (a registry name).
 
     Args:
@@ -123,6 +126,13 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
       chunk: iterations per jitted call (progress, and how soon a threshold stops the swarms;
         default 25 with a threshold, else all at once).
       progress: called as ``progress(iterations_done, best_value_so_far)``.
+      deadline: a :func:`time.perf_counter` value (None: none): the swarms stop at the first
+        chunk (default 25 iterations) that ends past it and no later stage starts after it,
+        so the search returns the best layout found by then (an anytime search; the swarms'
+        first chunk always runs).
+      init: "random" (uniform particles) or "greedy": the first particle of every swarm at the
+        greedy D-optimal layout of the space (:func:`jifem.placement.greedy.greedy_d_optimal`;
+        its best tilt slot).
 
     Returns:
       :class:`PlacementResult`.
@@ -133,6 +143,7 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     """
     t0 = time.perf_counter()
     entry = get(criterion)
+    _check_init(init)
     if len(space.members) != 1 or problem.n_members != 1:
         raise ValueError("place searches one member; frames: place_robust over layout_spaces")
     check_sensor_count(problem.form, space.n_sensors, criterion)
@@ -151,6 +162,7 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     if threshold is not None:
         params = params._replace(threshold=cut)
         polish_params = polish_params._replace(threshold=cut)
+    if threshold is not None or deadline is not None:
         chunk = CHUNK if chunk is None else chunk
     lower, upper = sp.bounds(space)
     # Every cost of the stages is a Partial of one function per criterion with the data
@@ -170,21 +182,28 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     k_swarm, _ = jax.random.split(key)
 
     cb = None
-    if progress is not None or threshold is not None:
+    if progress is not None or threshold is not None or deadline is not None:
         def cb(done, states):
             best = float(jnp.min(states.global_best_value))
             if progress is not None:
                 progress(done, sign * best)
-            return best <= cut  # stop every swarm once one reached the threshold
+            # stop every swarm once one reached the threshold, or at the deadline
+            return best <= cut or st_.late(deadline)
 
     n_dims = space.n_dims
     # Starts: each swarm's best (distinct), then the best other personal bests if more are asked.
     n_starts = max(n_refine if refine_steps > 0 else 0,
                    (n_polish or n_swarms) if polish_steps > 0 else 0,
                    n_epigraph if epigraph_steps > 0 and entry.pieces is not None else 0)
+    seeds = None
+    if init == "greedy":
+        z0 = jnp.asarray(greedy.seed_vector(problem, space), lower.dtype)
+        if slots:  # its best tilt slot, mid-interval
+            z0 = jnp.append(z0, 0.5 + _choose(z0[None], data, criterion, all_choices)[0][0])
+        seeds = z0[None]
     sw = st_.swarm_starts(k_swarm, objective, s_lower, s_upper, max(n_starts, 1),
                           swarm._replace(params=params), shard=shard, chunk=chunk, callback=cb,
-                          n_dims=n_dims)
+                          n_dims=n_dims, seeds=seeds)
     res, st = sw.result, sw.result.state
     pso_cost = float(jnp.min(st.global_best_value))
     iterations = np.asarray(st.step)
@@ -203,7 +222,7 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         costs = jnp.where(jnp.isfinite(vals), sign * vals, jnp.inf)
         evaluations += int(n_starts * n_choices) if all_choices else 0
 
-    if search_on and refine_steps > 0 and n_refine > 0:
+    if search_on and refine_steps > 0 and n_refine > 0 and not st_.late(deadline):
         r = int(min(n_refine, n_starts))
         true_cost, smooth_cost = _refine_costs(criterion)
         out = st_.refine_many(true_cost, smooth_cost, starts[:r], choices[:r], lower, upper,
@@ -216,7 +235,7 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     if search_on and polish_steps > 0:
         rounds = st_.halving_rounds(n_starts, polish_steps)
         out = st_.polish(Partial(fns.fixed_cost, data), starts, choices, lower, upper, rounds,
-                         polish_params)
+                         polish_params, deadline=deadline)
         evaluations += out.evaluations
         starts, choices, costs = out.survivors
 
@@ -230,7 +249,7 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                                                    st_.halving_rounds(int(order.shape[0]),
                                                                       epigraph_steps)
                                                    [:st_.EPIGRAPH_ROUNDS],
-                                                   entry.sense, mp)
+                                                   entry.sense, mp, deadline=deadline)
         evaluations += ev
         starts, choices, costs = z_e, c_e, cost_e
 
@@ -252,6 +271,11 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                            iterations=iterations, evaluations=evaluations,
                            seconds=time.perf_counter() - t0,
                            reached=bool(sign * float(value) <= cut))
+
+
+def _check_init(init: str) -> None:
+    if init not in greedy.INITS:
+        raise ValueError(f"unknown init {init!r}; choose from {list(greedy.INITS)}")
 
 
 class _Costs(NamedTuple):
@@ -292,13 +316,17 @@ def _costs(criterion: str, all_choices: bool) -> _Costs:
                   None if entry.pieces is None else fixed_pieces)
 
 
-@functools.partial(jax.jit, static_argnames=("criterion", "all_choices"))
-def _choose(zs, data, criterion, all_choices):
+def _choose_impl(zs, data, criterion, all_choices):
     """Best tilt choice and its value at each of zs (B, n_dims): ((B,), (B,))."""
     space, problem = data
     entry = get(criterion)
     return jax.vmap(lambda z: sp.best_choice(lambda s: entry.value(s, problem), z, space,
                                              entry.sense, all_choices))(zs)
+
+
+_CHOOSE_STATIC = ("criterion", "all_choices")
+_choose = stored(jax.jit(_choose_impl, static_argnames=_CHOOSE_STATIC), _choose_impl,
+                 _CHOOSE_STATIC)  # stored across processes
 
 
 @functools.lru_cache(maxsize=None)
@@ -360,7 +388,7 @@ class RobustPlacement(NamedTuple):
         forms).
       value: its Monte-Carlo worst ratio to the baseline (the decision's draws).
       screened: its analytic worst ratio. polished: its worst ratio on the polish's draws.
-      n_spaces: member assignments searched (after the screen, if any).
+      n_spaces: member assignments searched (after the screen, if any; fewer past a deadline).
       evaluations: criterion evaluations (screen, PSO, polish, decision).
       seconds: wall time, compilation included.
     """
@@ -377,14 +405,14 @@ class RobustPlacement(NamedTuple):
 
 
 def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=None,
-            callback=None):
+            callback=None, seeds=None):
     """(starts (k, n_dims), screened values (k,), evaluations, PSO result): the swarms'
-    ``n_starts`` best personal bests on the analytic worst ratio of model ``screen``, and
-    ``start`` (the baseline) first when given."""
+    ``n_starts`` best personal bests on the analytic worst ratio of model ``screen`` (the
+    swarms' first particles at ``seeds``), and ``start`` (the baseline) first when given."""
     lower, upper = sp.bounds(space)
     cost = Partial(_screen_cost, data=(space, screen))  # traced data: one compilation
     sw = st_.swarm_starts(key, cost, lower, upper, n_starts, swarm, chunk=chunk,
-                          callback=callback, personal=True)
+                          callback=callback, personal=True, seeds=seeds)
     starts, screened = sw.starts, np.asarray(sw.costs)
     if start is not None:
         starts = jnp.concatenate([jnp.asarray(start, starts.dtype)[None], starts])
@@ -400,8 +428,8 @@ def _screen_cost(z, data):
     return jnp.where(jnp.isfinite(v) & sp.feasible(z, space), v, jnp.inf)
 
 
-_screen_jit = jax.jit(_screen_cost)
-_worst_ratio_jit = jax.jit(rc.worst_ratio)
+_screen_jit = stored(jax.jit(_screen_cost), _screen_cost)  # stored across processes
+_worst_ratio_jit = stored(jax.jit(rc.worst_ratio), rc.worst_ratio)
 
 
 def _space_ratios(z, data):
@@ -458,7 +486,8 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
                  baseline_problem: PlacementProblem | None = None, model: dict | None = None,
                  chunk: int | None = None,
                  progress: Callable[[int, float], None] | None = None,
-                 problems=None, log: Callable[[str], None] | None = None) -> RobustPlacement:
+                 problems=None, log: Callable[[str], None] | None = None,
+                 deadline: float | None = None, init: str = "random") -> RobustPlacement:
     """Search the layout that minimises the worst ratio of its error statistic to
     ``baseline``'s (or, ``against="reference"``, to the forward values), over any tube or frame.
 
@@ -491,11 +520,19 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         every one): the inverse form of each member becomes one more choice of the search.
       log: called with a line of text at each stage (the screen of each member assignment, the
         search of each), for progress on long runs.
+      deadline: a :func:`time.perf_counter` value (None: none): the swarms stop at the first
+        chunk that ends past it (default 25 iterations), no round of the corrected polish and no
+        further member assignment starts after it; the candidates so far (the baseline first,
+        where it lies in the space) are decided and the best returned (an anytime search).
+      init: "random" or "greedy": the first particle of every swarm of each space at its
+        greedy D-optimal layout (:func:`jifem.placement.greedy.greedy_d_optimal`, on the
+        space's problem's sections).
 
     Returns:
       :class:`RobustPlacement`.
     """
     t0 = time.perf_counter()
+    _check_init(init)
     k_search, k_polish, k_decide = jax.random.split(key, 3)
     decide_draws = int(corrected.draws)
     polish_draws = decide_draws if corrected.polish_draws is None else int(corrected.polish_draws)
@@ -512,7 +549,13 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         keep = sorted(order[:max(int(n_spaces), 1)])
         spaces, problems = [spaces[i] for i in keep], [problems[i] for i in keep]
     model = {} if model is None else dict(model)
+    if deadline is not None and chunk is None:
+        chunk = CHUNK
+    searched = 0
     for i, (space, problem) in enumerate(zip(spaces, problems)):
+        if best is not None and st_.late(deadline):
+            break
+        searched += 1
         if log is not None:
             log(f"searching member assignment {i + 1}/{len(spaces)} (counts "
                 f"{list(space.counts)}, forms {list(problem.forms)})")
@@ -524,15 +567,22 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         decide = rc.robust_model(problem, member, k_decide, estimator="montecarlo",
                                  n_draws=decide_draws, **kw)
         cb = None
-        if progress is not None and i == 0:
-            def cb(done, states):
-                progress(done, float(jnp.min(states.global_best_value)))
+        if (progress is not None and i == 0) or deadline is not None:
+            def cb(done, states, first=i == 0):
+                if progress is not None and first:
+                    progress(done, float(jnp.min(states.global_best_value)))
+                return st_.late(deadline)
         start = None if baseline is None else sp.encode(baseline, space)
+        seeds = None
+        if init == "greedy":
+            seeds = greedy.seed_vector(problem_of(problem), space)[None]
         starts, screened, n_eval, _ = _starts(jax.random.fold_in(k_search, i), space, analytic,
-                                              swarm, int(corrected.candidates), start, chunk, cb)
+                                              swarm, int(corrected.candidates), start, chunk, cb,
+                                              seeds)
         lower, upper = sp.bounds(space)
         out = st_.polish_and_decide(_space_ratios, starts, lower, upper, (space, analytic),
-                                    (space, polish), (space, decide), corrected)
+                                    (space, polish), (space, decide), corrected,
+                                    deadline=deadline)
         evaluations += n_eval + out.evaluations
         j = int(np.argmin(out.decided))
         if best is None or out.decided[j] < best[0]:
@@ -543,5 +593,5 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
     value, sites, space, screened, polished, problem = best
     return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
                            screened=screened,
-                          polished=polished, n_spaces=len(spaces), evaluations=evaluations,
+                          polished=polished, n_spaces=searched, evaluations=evaluations,
                           seconds=time.perf_counter() - t0)

@@ -22,6 +22,7 @@ start reaches the threshold.
 from __future__ import annotations
 
 import functools
+import time
 from typing import Callable, NamedTuple
 
 import chex
@@ -35,10 +36,11 @@ from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
+from jifem.optim.stored import stored
 from jifem.placement.configs import CorrectedConfig, SwarmConfig
 from jifem.uncertainty.statistics import soft_max
 
-__all__ = ["HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
+__all__ = ["late", "HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
            "polish", "epigraph_polish", "SwarmStarts", "swarm_starts", "refine_many",
            "STEP_DECAY", "PolishOutcome",
            "polish_and_decide"]
@@ -98,8 +100,15 @@ def _take(state: nm.NMState, idx: Array) -> nm.NMState:
                       step=state.step)
 
 
+def late(deadline: float | None) -> bool:
+    """Whether ``deadline`` (a :func:`time.perf_counter` value; None: never) has passed: every
+    stage checks it between its rounds and returns what it has (an anytime search)."""
+    return deadline is not None and time.perf_counter() > deadline
+
+
 def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
-           rounds: list[tuple[int, int]], params: nm.NMParams = nm.NMParams()) -> PolishResult:
+           rounds: list[tuple[int, int]], params: nm.NMParams = nm.NMParams(), *,
+           deadline: float | None = None) -> PolishResult:
     """Polish ``starts`` (B, 2 m) at fixed ``choices`` (B,) by successive-halving Nelder-Mead.
 
     Args:
@@ -110,6 +119,7 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
       lower, upper: (2 m,) box.
       rounds: [(starts kept, steps), ...] (:func:`halving_rounds`); the first count is capped at B.
       params: :class:`~jifem.optim.neldermead.NMParams` (threshold in the cost's sense).
+      deadline: no round starts after it (:func:`late`); the best so far is returned.
 
     Returns:
       :class:`PolishResult`.
@@ -120,6 +130,8 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
     round_costs = []
     choices = jnp.asarray(choices)
     for n_keep, steps in rounds:
+        if late(deadline):
+            break
         n_keep = min(n_keep, state.values.shape[0])
         order = jnp.argsort(state.values[:, 0])[:n_keep]
         # simplices dropped here are paid for already
@@ -143,7 +155,8 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
 
 def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: Array,
                     periodic, rounds: list[tuple[int, int]], sense: str,
-                    params: mm.MaxMinParams = mm.MaxMinParams()) -> tuple[Array, Array, Array, int]:
+                    params: mm.MaxMinParams = mm.MaxMinParams(), *,
+                    deadline: float | None = None) -> tuple[Array, Array, Array, int]:
     """Polish ``starts`` (B, 2 m) at fixed ``choices`` by proximal epigraph steps
     (:mod:`jifem.optim.maxmin`) on the pieces of a max-min criterion (maximised), by
     successive halving: ``rounds`` [(starts kept, steps), ...] as in :func:`polish`.
@@ -155,6 +168,7 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
       lower, upper: (2 m,) box. periodic: (2 m,) bool, coordinates that wrap.
       rounds: [(starts kept, steps), ...]. sense: must be "max".
       params: :class:`~jifem.optim.maxmin.MaxMinParams` (threshold in the criterion's sense).
+      deadline: no round starts after it (:func:`late`).
 
     Returns:
       (z (k, 2 m), choices (k,), cost (k,) in the minimisation sense, evaluations): the last
@@ -166,6 +180,8 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     periodic = jnp.asarray(periodic)
     spent = 0
     for n_keep, steps in rounds:
+        if late(deadline):
+            break
         order = jnp.argsort(-state.value)[:min(n_keep, state.value.shape[0])]
         spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
         state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
@@ -200,7 +216,7 @@ class SwarmStarts(NamedTuple):
 def swarm_starts(key: Array, objective, lower: Array, upper: Array, n_starts: int,
                  swarm: SwarmConfig = SwarmConfig(), *, shard: bool | None = False,
                  chunk: int | None = None, callback=None, n_dims: int | None = None,
-                 personal: bool = False) -> SwarmStarts:
+                 personal: bool = False, seeds: Array | None = None) -> SwarmStarts:
     """Run ``swarm.n_swarms`` swarms (one key each, split from ``key``) and keep the
     ``n_starts`` best distinct starts.
 
@@ -214,13 +230,14 @@ def swarm_starts(key: Array, objective, lower: Array, upper: Array, n_starts: in
       n_dims: keep only the first ``n_dims`` coordinates (a tilt slot coordinate dropped).
       personal: rank every personal best of every swarm together (the robust searches) instead
         of each swarm's best first.
+      seeds: (k, objective's n_dims) the first particles of every swarm (None: uniform).
     """
     chex.assert_shape([lower, upper], (lower.shape[0],))
     n_particles = int(swarm.n_particles)
     res = pso.pso_run_swarms(jax.random.split(key, swarm.n_swarms), objective, lower, upper,
                              swarm.params, n_particles=n_particles,
                              n_iterations=swarm.n_iterations, shard=shard, chunk=chunk,
-                             callback=callback)
+                             callback=callback, seeds=seeds)
     st = res.state
     d = st.best_position.shape[-1] if n_dims is None else n_dims
     evaluations = int(n_particles * np.sum(1 + np.asarray(st.step)))
@@ -304,7 +321,8 @@ class PolishOutcome(NamedTuple):
 
 def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array, screen,
                       polish, decide,
-                      config: CorrectedConfig = CorrectedConfig()) -> PolishOutcome:
+                      config: CorrectedConfig = CorrectedConfig(), *,
+                      deadline: float | None = None) -> PolishOutcome:
     """Polish ``starts`` on the analytic model corrected by the Monte Carlo, then judge them.
 
     Args:
@@ -319,6 +337,8 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
       config: :class:`~jifem.placement.configs.CorrectedConfig` (its ``steps`` per round,
         ``rounds``, ``learning_rate`` and ``tau``; ``steps=0``: the candidates are judged as
         they are; its draws and candidates are the caller's, who built the models and starts).
+      deadline: no round of the polish starts after it (:func:`late`); the decision is always
+        made (on the candidates as polished so far).
 
     Returns:
       :class:`PolishOutcome`.
@@ -340,6 +360,8 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     evaluations = n
     if polish_steps > 0:
         for k in range(int(polish_rounds)):
+            if late(deadline):
+                break
             corr = r_mc / measure(cands, screen)
             corr = jnp.where(jnp.isfinite(corr) & (corr > 0), corr, 1.0)
             moved = steer(cands, corr, jnp.asarray(learning_rate * STEP_DECAY ** k),
@@ -357,32 +379,51 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     return PolishOutcome(z=cands, polished=best_v, decided=decided, evaluations=evaluations + n)
 
 
-@functools.lru_cache(maxsize=32)
+def _masked(ratios, z, model):
+    r, ok = ratios(z, model)
+    return jnp.where(ok & jnp.all(jnp.isfinite(r)), r, jnp.inf)
+
+
+def _measure_impl(zs, model, ratios):
+    """(n, ...) per-entry ratios of zs (n, n_dims), inf where unusable."""
+    return jax.lax.map(lambda z: _masked(ratios, z, model), zs)
+
+
+def _steer_impl(zs, corr, lr, lower, upper, model, ratios, polish_steps, tau):
+    """Adam on the corrected analytic ratios from each of zs: (n, n_dims)."""
+    def one(x0, c):
+        def true_cost(z):
+            return jnp.max(c * _masked(ratios, z, model))
+
+        def smooth_cost(z):
+            r, _ = ratios(z, model)
+            return soft_max(c * r, tau)
+
+        init, update = make_refiner(true_cost, smooth_cost, lower, upper, optax.adam(lr))
+        s, _ = jax.lax.scan(lambda st_, _: update(st_), init(x0), None, length=polish_steps)
+        return s.best_position
+
+    return jax.vmap(one)(zs, corr)
+
+
+_MEASURE_STATIC = ("ratios",)
+_STEER_STATIC = ("ratios", "polish_steps", "tau")
+# Stored across processes when the command line switches the store on (jifem.optim.stored):
+# the ratio function is a module-level function (named), the models are traced pytrees.
+_measure = stored(jax.jit(_measure_impl, static_argnames=_MEASURE_STATIC), _measure_impl,
+                  _MEASURE_STATIC)
+_steer = stored(jax.jit(_steer_impl, static_argnames=_STEER_STATIC), _steer_impl,
+                _STEER_STATIC)
+
+
 def _corrected_jits(ratios: RatioFn, polish_steps: int, tau: float):
-    """(measure, steer) of :func:`polish_and_decide`, jitted once per ratio function."""
+    """(measure, steer) of :func:`polish_and_decide` for one ratio function."""
 
-    def masked(z, model):
-        r, ok = ratios(z, model)
-        return jnp.where(ok & jnp.all(jnp.isfinite(r)), r, jnp.inf)
+    def measure(zs, model):
+        return _measure(zs, model, ratios=ratios)
 
-    @jax.jit
-    def measure(zs, model):  # (n, ...) per-entry ratios, inf where unusable
-        return jax.lax.map(lambda z: masked(z, model), zs)
-
-    @jax.jit
-    def steer(zs, corr, lr, lower, upper, model):  # Adam on the corrected analytic ratios
-        def one(x0, c):
-            def true_cost(z):
-                return jnp.max(c * masked(z, model))
-
-            def smooth_cost(z):
-                r, _ = ratios(z, model)
-                return soft_max(c * r, tau)
-
-            init, update = make_refiner(true_cost, smooth_cost, lower, upper, optax.adam(lr))
-            s, _ = jax.lax.scan(lambda st_, _: update(st_), init(x0), None, length=polish_steps)
-            return s.best_position
-
-        return jax.vmap(one)(zs, corr)
+    def steer(zs, corr, lr, lower, upper, model):
+        return _steer(zs, corr, lr, lower, upper, model, ratios=ratios,
+                      polish_steps=polish_steps, tau=tau)
 
     return measure, steer
