@@ -20,7 +20,9 @@ bench_time_to_quality). It evaluates one point or chunks of 16 (the last padded)
 before any peer's clock starts, so that no population size compiles on a peer's clock. jifem runs as whole
 commands (``jifem place ... --budget B --json``, the default sizes, a subprocess, the stored
 programs and the persistent cache warm from one priming command at the largest budget, another
-seed): its ``seconds`` is the command's wall clock, start-up included.
+seed): its ``seconds`` is the command's wall clock, start-up included. ``jifem-api`` is the
+same anytime search called in the benchmark's process (``deadline``), its programs compiled by
+a first search before the clock starts, as the peers' objective is.
 
 Peers: ``scipy-de`` (differential_evolution, vectorised, popsize 20, deferred updating, no
 polish), ``scipy-da`` (dual_annealing), ``cma`` (CMA-ES with restarts, doubled population),
@@ -77,7 +79,7 @@ PROBLEMS = {
     "gap-6": dict(kind="gap", form="end", m=6),
     "gap-8": dict(kind="gap", form="distributed", m=8),
 }
-TOOLS = ("jifem", "scipy-de", "scipy-da", "cma", "evosax-cma", "pyswarms", "pysensors-qr",
+TOOLS = ("jifem", "jifem-api", "scipy-de", "scipy-da", "cma", "evosax-cma", "pyswarms", "pysensors-qr",
          "greedy-dopt")
 #: jifem's flags besides --budget (the defaults; the budget stops the anytime search).
 JIFEM_FLAGS = {"robust": [], "gap": []}
@@ -425,6 +427,41 @@ def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float,
     return out
 
 
+def jifem_api_runs(pb: Problem, seed: int, budgets) -> list[tuple[float, object]]:
+    """(seconds, sites) of the library's anytime search (``place`` / ``place_robust`` with
+    ``deadline``, the default sizes, chunks of 5 iterations) at each budget, in this process:
+    its programs compiled by a first search (another seed, the largest budget) before any clock,
+    as the peers' objective is."""
+    import jax  # noqa: PLC0415
+
+    from jifem.placement import configs as cf  # noqa: PLC0415
+    from jifem.placement import presets, registry  # noqa: PLC0415
+    from jifem.placement.search import place, place_robust  # noqa: PLC0415
+
+    cfg = pb.cfg
+    if cfg["kind"] == "gap":
+        problem, kw = registry.make_problem(pb.form), cf.from_sizes(presets.GAP)
+
+        def run(key, deadline):
+            return place(key, "gap", problem, pb.space, chunk=5, deadline=deadline, **kw).sites
+    else:
+        kw = cf.from_sizes(presets.sizes("robust", free_beta=cfg["beta"] == "free"))
+
+        def run(key, deadline):
+            return place_robust(key, pb.tube, [pb.space], pb.baseline, model={"dofs": (1, 2)},
+                                chunk=5, deadline=deadline, **kw).sites
+    t = time.perf_counter()
+    run(jax.random.key(seed + 100), t + max(budgets))
+    print(f"  jifem-api warm-up: {time.perf_counter() - t:.1f} s", flush=True)
+    out = []
+    for b in budgets:
+        t = time.perf_counter()
+        s = run(jax.random.key(seed), t + b)
+        out.append((time.perf_counter() - t, s))
+        print(f"  jifem-api deadline {b:g} s: {out[-1][0]:.1f} s", flush=True)
+    return out
+
+
 def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit):
     pb = Problem(name, peer_draws, judge_draws)
     for seed in seeds:
@@ -434,6 +471,9 @@ def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit)
                 with tempfile.TemporaryDirectory(prefix="jifem-peers-") as cache:
                     runs = jifem_runs(pb, seed, cache, budgets)
                 for b, (w, s) in zip(budgets, runs):  # a command over its budget: no value
+                    emit(pb, tool, b, w, pb.judge(s) if w <= b else None, s, seed)
+            elif tool == "jifem-api":
+                for b, (w, s) in zip(budgets, jifem_api_runs(pb, seed, budgets)):
                     emit(pb, tool, b, w, pb.judge(s) if w <= b else None, s, seed)
             elif tool in GREEDY:
                 sensor_rows(pb, *candidates(pb)[:3])  # the candidate map, untimed

@@ -52,7 +52,7 @@ from jifem.optim.stored import stored
 
 __all__ = ["N_PARTICLES", "N_ITERATIONS", "PSOParams", "PSOState", "PSOResult", "pso_init",
            "pso_ask", "pso_tell", "pso_step", "pso_scan", "pso_run", "uses_host_eig",
-           "pso_run_swarms"]
+           "pso_run_swarms", "seeded"]
 
 #: Defaults of the paper's Section 3: 50 particles, 1000 iterations.
 N_PARTICLES = 50

@@ -6,9 +6,9 @@ executables instead of tracing, lowering and compiling them again (docs/placemen
 persistent compilation cache), a call looks up its executable by a key of everything the program
 depends on: the function's qualified name, the static arguments, the pytree structure and the
 shape, dtype and weak type of every array argument (functions in it by module, qualified
-name and closure; numpy arrays in static data by dtype, shape and a hash of their bytes), the jax and jaxlib versions, the backend,
-its devices, float64, ``XLA_FLAGS`` and a hash of jifem's own sources (any edit of the package
-invalidates every stored program). A hit is loaded with
+name and closure; numpy arrays in static data by dtype, shape and a hash of their bytes), the
+jax and jaxlib versions, the backend, its devices, float64, ``XLA_FLAGS`` and a hash of jifem's
+own sources (any edit of the package invalidates every stored program). A hit is loaded with
 ``jax.experimental.serialize_executable.deserialize_and_load``; a miss is lowered, compiled and
 written (atomically); a file that cannot be read is compiled again and replaced. Calls that
 cannot be keyed safely (a static argument, pytree node or closure value without a stable name,
