@@ -22,7 +22,8 @@ commands (``jifem place ... --budget B --json``, the default sizes, a subprocess
 programs and the persistent cache warm from one priming command at the largest budget, another
 seed): its ``seconds`` is the command's wall clock, start-up included. ``jifem-api`` is the
 same anytime search called in the benchmark's process (``deadline``), its programs compiled by
-a first search before the clock starts, as the peers' objective is.
+a first search (one chunk of swarm iterations, every later stage once) before the clock starts,
+as the peers' objective is.
 
 Peers: ``scipy-de`` (differential_evolution, vectorised, popsize 20, deferred updating, no
 polish), ``scipy-da`` (dual_annealing), ``cma`` (CMA-ES with restarts, doubled population),
@@ -430,8 +431,9 @@ def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float,
 def jifem_api_runs(pb: Problem, seed: int, budgets) -> list[tuple[float, object]]:
     """(seconds, sites) of the library's anytime search (``place`` / ``place_robust`` with
     ``deadline``, the default sizes, chunks of 5 iterations) at each budget, in this process:
-    its programs compiled by a first search (another seed, the largest budget) before any clock,
-    as the peers' objective is."""
+    its programs compiled before any clock, as the peers' objective is, by a first search of the
+    same sizes but one chunk of swarm iterations and no deadline (another seed: every later
+    stage runs once, so no program compiles on a clock)."""
     import jax  # noqa: PLC0415
 
     from jifem.placement import configs as cf  # noqa: PLC0415
@@ -442,16 +444,16 @@ def jifem_api_runs(pb: Problem, seed: int, budgets) -> list[tuple[float, object]
     if cfg["kind"] == "gap":
         problem, kw = registry.make_problem(pb.form), cf.from_sizes(presets.GAP)
 
-        def run(key, deadline):
+        def run(key, deadline, kw=kw):
             return place(key, "gap", problem, pb.space, chunk=5, deadline=deadline, **kw).sites
     else:
         kw = cf.from_sizes(presets.sizes("robust", free_beta=cfg["beta"] == "free"))
 
-        def run(key, deadline):
+        def run(key, deadline, kw=kw):
             return place_robust(key, pb.tube, [pb.space], pb.baseline, model={"dofs": (1, 2)},
                                 chunk=5, deadline=deadline, **kw).sites
     t = time.perf_counter()
-    run(jax.random.key(seed + 100), t + max(budgets))
+    run(jax.random.key(seed + 100), None, dict(kw, swarm=kw["swarm"]._replace(n_iterations=5)))
     print(f"  jifem-api warm-up: {time.perf_counter() - t:.1f} s", flush=True)
     out = []
     for b in budgets:

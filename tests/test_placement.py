@@ -226,6 +226,16 @@ def test_a_passed_deadline_stops_after_the_first_chunk_and_skips_the_refinement(
     assert res.evaluations == 6 * 2 * 3 + 2 * 6 + 6  # swarms, choices of the starts, final
 
 
+def test_the_epigraph_polish_in_pieces_under_a_deadline_equals_it_whole():
+    from jifem.placement import EpigraphConfig
+
+    kw = dict(swarm=SwarmConfig(2, 6, 4), epigraph=EpigraphConfig(steps=20, n_starts=2))
+    whole = place(jax.random.key(1), "gap", END, SPACE6, **kw)
+    pieces = place(jax.random.key(1), "gap", END, SPACE6, deadline=1e12, **kw)  # never late
+    assert pieces.value == pytest.approx(whole.value, rel=1e-9)
+    assert pieces.evaluations == whole.evaluations
+
+
 def test_cli_place_json(capsys):
     from jifem.cli import main
 

@@ -40,7 +40,7 @@ from jifem.optim.stored import stored
 from jifem.placement.configs import CorrectedConfig, SwarmConfig
 from jifem.uncertainty.statistics import soft_max
 
-__all__ = ["late", "HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
+__all__ = ["late", "DEADLINE_STEPS", "HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
            "polish", "epigraph_polish", "SwarmStarts", "swarm_starts", "refine_many",
            "STEP_DECAY", "PolishOutcome",
            "polish_and_decide"]
@@ -51,6 +51,8 @@ HALVING_FACTOR = 8
 STEP_GROWTH = 4
 #: Rounds of the epigraph polish (a third round of 1/64 of the starts paid nothing measured).
 EPIGRAPH_ROUNDS = 2
+#: Steps per call of a round run under a deadline (how soon the epigraph polish sees it).
+DEADLINE_STEPS = 10
 
 
 class PolishResult(NamedTuple):
@@ -168,7 +170,8 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
       lower, upper: (2 m,) box. periodic: (2 m,) bool, coordinates that wrap.
       rounds: [(starts kept, steps), ...]. sense: must be "max".
       params: :class:`~jifem.optim.maxmin.MaxMinParams` (threshold in the criterion's sense).
-      deadline: no round starts after it (:func:`late`).
+      deadline: no round starts after it (:func:`late`), and a round runs in pieces of
+        :data:`DEADLINE_STEPS` steps, none started after it (the state carries over exactly).
 
     Returns:
       (z (k, 2 m), choices (k,), cost (k,) in the minimisation sense, evaluations): the last
@@ -186,8 +189,14 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
         spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
         state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
         choices = choices[order]
-        state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
-                                   n_steps=steps)
+        done = 0
+        while done < steps:  # under a deadline in pieces of DEADLINE_STEPS, checked between
+            n = steps if deadline is None else min(DEADLINE_STEPS, steps - done)
+            if done and late(deadline):
+                break
+            state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
+                                       n_steps=n)
+            done += n
         if float(jnp.max(state.value)) >= float(params.threshold):
             break
     spent += int(jnp.sum(state.evaluations))
