@@ -543,23 +543,26 @@ def figures(rows, folder):
 
 
 def table(rows) -> str:
-    """Markdown: per problem and budget, each tool's value (median over seeds), and jifem's
-    margin over the best peer (positive: jifem better)."""
+    """Markdown: per problem and budget, each tool's value (median over seeds), and each jifem
+    line's margin over the best peer (positive: jifem better)."""
     med = _median_rows(rows)
     better = {r["problem"]: r["better"] for r in rows}
-    tools = [t for t in TOOLS if any(k[1] == t for k in med)]
-    lines = ["| problem | budget (s) | " + " | ".join(tools) + " | jifem - best peer |",
-             "|---|---|" + "---|" * (len(tools) + 1)]
+    tools = [t for t in TOOLS if any(r["tool"] == t for r in rows)]
+    ours = [t for t in ("jifem", "jifem-api") if t in tools]
+    lines = ["| problem | budget (s) | " + " | ".join(tools) + " | "
+             + " | ".join(f"{t} - best peer" for t in ours) + " |",
+             "|---|---|" + "---|" * (len(tools) + len(ours))]
     for problem in sorted(better):
         for b in sorted({k[2] for k in med if k[0] == problem}):
             vals = {t: med.get((problem, t, b)) for t in tools}
             cells = ["-" if v is None else f"{v[1]:.4g}" for v in vals.values()]
             sign = 1 if better[problem] == "max" else -1
-            peers = [v[1] for t, v in vals.items() if t != "jifem" and v is not None]
-            j = vals.get("jifem")
-            margin = ("-" if j is None or not peers
-                      else f"{sign * (j[1] - (max if sign > 0 else min)(peers)):+.4g}")
-            lines.append(f"| {problem} | {b:g} | " + " | ".join(cells) + f" | {margin} |")
+            peers = [v[1] for t, v in vals.items() if not t.startswith("jifem") and v is not None]
+            best = None if not peers else (max if sign > 0 else min)(peers)
+            for t in ours:
+                j = vals.get(t)
+                cells.append("-" if j is None or best is None else f"{sign * (j[1] - best):+.4g}")
+            lines.append(f"| {problem} | {b:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
