@@ -74,8 +74,10 @@ def register(subparsers) -> None:
     p.add_argument("--sensors", type=int, default=None,
                    help="number of gratings (default: the form's parameter count, 6 or 8)")
     p.add_argument("--criterion", default="gap",
-                   help="gap, cond, sigma_min, logdet, robust (the worst ratio of the p95 per "
-                        "entry to --baseline's), robust_ratio or robust_relative (default gap)")
+                   help="gap, cond, sigma_min, logdet, d_optimal, a_optimal, e_optimal (the "
+                        "Fisher information of the readings), robust (the worst ratio of the "
+                        "p95 per entry to --baseline's), robust_ratio or robust_relative "
+                        "(default gap)")
     p.add_argument("--baseline", default="paper",
                    help="robust: layout to beat in every entry, C1..C4, a layout file, 'paper' "
                         "(C3 for the end form, C4 for distributed) or 'none' (error relative to "
