@@ -117,7 +117,9 @@ def run_place(args) -> int:
                                                 what="best screened ratio"),
                       log=lambda line: print(f"  {line} ({time.perf_counter() - t0:.1f} s)",
                                              file=sys.stderr, flush=True),
-                      sensors=args.sensors)
+                      sensors=args.sensors,
+                      deadline=None if args.budget is None else t0 + args.budget,
+                      init=args.init)
     rep = out.pop("_report")
     out["seconds"] = time.perf_counter() - t0
     if args.json:
