@@ -117,7 +117,7 @@ def test_the_code_of_the_page_runs(page, tmp_path, monkeypatch, capsys):
 def test_the_run_blocks_leave_the_criteria_registry_as_it_was():
     """docs/howto/custom-criterion.md registers a criterion and removes it again."""
     from jifem.placement import CRITERIA
-    assert "a_optimal" not in CRITERIA
+    assert "a_scaled" not in CRITERIA
 
 
 def test_every_public_callable_has_a_docstring():

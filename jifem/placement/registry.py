@@ -85,7 +85,8 @@ def problem_of(placement: PlacementProblem, *, eig_method: str | None = None,
                robust: Any = None, fail_safe: int = 0,
                strain_sigma: float = STRAIN_SIGMA) -> Problem:
     """The :class:`Problem` of a :class:`~jifem.placement.problem.PlacementProblem` (build
-    time): its inverse members' sections, materials, lengths and forms.
+    time): its inverse members' sections, materials, lengths and forms; strain_sigma one
+    grating's strain noise (one std, mm/mm) for the Fisher criteria.
 
     Raises:
       ValueError: on an unknown form or eigenvalue method, or strain_sigma <= 0.
@@ -119,10 +120,11 @@ def make_problem(form: str, *, eig_method: str | None = None, robust: Any = None
                  fail_safe: int = 0, strain_sigma: float = STRAIN_SIGMA, **tube) -> Problem:
     """A :class:`Problem` for one tube (default: the paper's cantilever), ``form`` its
     member's form; ``tube`` as :func:`jifem.placement.problem.tube_problem` (section,
-    material, length; no forward solve is needed for the A-matrix criteria).
+    material, length; no forward solve is needed for the A-matrix criteria); strain_sigma one
+    grating's strain noise (one std, mm/mm) for the Fisher criteria.
 
     Raises:
-      ValueError: on an unknown form or eigenvalue method.
+      ValueError: on an unknown form or eigenvalue method, or strain_sigma <= 0.
     """
     check_form(form)
     return problem_of(_Geometry(inverse=tube_frame(**tube), forms=(form,)),

@@ -9,7 +9,6 @@ prints.
 
 from __future__ import annotations
 
-import time
 from typing import Callable
 
 import jax
