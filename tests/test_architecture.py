@@ -29,6 +29,7 @@ LAYERS = (
     ("solvers", lambda m: m.split(".")[1] in {"forward", "inverse", "optim"}),
     ("paper", lambda m: m.split(".")[1] == "paper"),
     ("uncertainty", lambda m: m.split(".")[1] == "uncertainty"),
+    ("records", lambda m: m.split(".")[1] == "records"),
     ("io", lambda m: m.split(".")[1] == "io"),
     ("placement", lambda m: m.split(".")[1] == "placement"),
     ("studies", lambda m: m.split(".")[1] == "studies"),

@@ -1,0 +1,20 @@
+"""Records: shapes over time. A Kalman filter and RTS smoother over a strain record (state: the
+section-strain parameters of the inverse frame), sequential and parallel in time; its
+hyperparameters by the marginal likelihood; the uncertainty split into the random part (what
+smoothing reduces) and the systematic part of the installation; metrics of a band (docs/records.md).
+"""
+
+from jifem.records.kalman import METHODS as METHODS
+from jifem.records.kalman import Filtered as Filtered
+from jifem.records.kalman import RecordPosterior as RecordPosterior
+from jifem.records.kalman import filter_block as filter_block
+from jifem.records.kalman import run_record as run_record
+from jifem.records.kalman import smooth_block as smooth_block
+from jifem.records.statespace import PRIORS as PRIORS
+from jifem.records.statespace import Hyper as Hyper
+from jifem.records.statespace import RecordModel as RecordModel
+from jifem.records.statespace import StateSpace as StateSpace
+from jifem.records.statespace import parameter_map as parameter_map
+from jifem.records.statespace import reading_variances as reading_variances
+from jifem.records.statespace import record_model as record_model
+from jifem.records.statespace import state_space as state_space
