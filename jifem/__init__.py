@@ -24,6 +24,7 @@ from jifem import materials as materials
 from jifem import optim as optim
 from jifem import paper as paper
 from jifem import placement as placement
+from jifem import records as records
 from jifem import section_fits as section_fits
 from jifem import sections as sections
 from jifem import sensors as sensors

@@ -34,6 +34,17 @@ def register(sub) -> None:
                         "and dbeta 9 deg) and strain noise (3 sigma 5 %%) (full, the default of "
                         "the bare flag), or the noise alone (noise); first order, from the "
                         "sample's own strains (docs/inverse.md)")
+    rec = p.add_mutually_exclusive_group()
+    rec.add_argument("--smooth", dest="record", action="store_const", const="smooth",
+                     help="smooth the whole record (Kalman filter and RTS smoother over the "
+                          "section-strain parameters, process noise fitted by the marginal "
+                          "likelihood): the <column>_std columns become its posterior stds "
+                          "(docs/records.md)")
+    rec.add_argument("--filter", dest="record", action="store_const", const="filter",
+                     help="the on-line filter instead: each sample from the samples up to it")
+    p.add_argument("--prior", choices=("rw", "irw"), default="rw",
+                   help="prior of --smooth/--filter: random walk (rw, default) or integrated "
+                        "random walk (irw) of the parameters")
     p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
@@ -50,7 +61,8 @@ def run(args) -> int:
         n = sense(args.model, args.strains, args.output, chunk=args.chunk,
                   progress=False if args.no_progress else None, delimiter=args.delimiter,
                   index_columns=args.index_column, strict=args.strict,
-                  max_microstrain=args.max_microstrain, uncertainty=args.uncertainty)
+                  max_microstrain=args.max_microstrain, uncertainty=args.uncertainty,
+                  record=args.record, prior=args.prior)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)

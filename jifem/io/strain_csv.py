@@ -34,6 +34,7 @@ from jifem.io import checks
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                  output_columns)
 from jifem.io.model_forward import model_pieces
+from jifem.io.record_io import check_record, record_columns
 from jifem.io.schema import UNITS
 from jifem.sensors import wavelength_to_strain
 from jifem.uncertainty import moments as error_model
@@ -257,7 +258,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           progress: bool | None = None, stream=None, *, delimiter: str | None = None,
           index_columns=(), strict: bool = False,
           max_microstrain: float = MAX_MICROSTRAIN, uncertainty: str | None = None,
-          perturbation: Perturbation | None = None) -> int:
+          perturbation: Perturbation | None = None, record: str | None = None,
+          prior: str = "rw") -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
@@ -276,6 +278,9 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         ``<column>_std`` column per displacement column (:func:`sample_std`).
       perturbation: the perturbation model of the std columns (default the paper's,
         :func:`jifem.uncertainty.perturbation.paper_perturbation`).
+      record: None (each sample on its own), "smooth" or "filter": the whole record through
+        the smoother or the on-line filter (:func:`jifem.io.record_io.record_columns`; the std
+        columns are then its posterior stds). prior: the record's prior, "rw" or "irw".
 
     Returns:
       The number of samples written.
@@ -297,7 +302,9 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     G = np.asarray(op.G)
     Gp = np.asarray(op.G_points).reshape(-1, G.shape[1])
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
-    std = None if uncertainty is None else sample_std(model, Gall, uncertainty, perturbation)
+    std = None if uncertainty is None or record else sample_std(model, Gall, uncertainty,
+                                                                 perturbation)
+    record = None if record is None else check_record(record)
     with open(strains_path, newline="", encoding="utf-8-sig") as fh:
         try:
             total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
@@ -318,10 +325,24 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             w = csv.writer(out)
             w.writerow((["sample"] if cols.sample is None else [])
                        + [cols.header[i] for i in cols.index] + output_columns(model)
-                       + ([] if std is None else [f"{c}_std" for c in output_columns(model)]))
-            for chunk_ in read_chunks(fh, cols, line_no, chunk):
-                eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
-                u = apply_operator(eps, Gall, std)
+                       + ([] if uncertainty is None else [f"{c}_std"
+                                                          for c in output_columns(model)]))
+            blocks, rows = read_chunks(fh, cols, line_no, chunk), None
+            if record:  # the smoother reads the whole record before it writes a sample
+                blocks, parts = list(blocks), []
+                for b in blocks:
+                    e, rec = chunk_strains(b, cols, unit, model, max_microstrain, strict, rec)
+                    parts.append(e)
+                u_all = record_columns(model, Gall, np.concatenate(parts), record, uncertainty,
+                                       perturbation, prior)
+                rows = iter(np.split(u_all, np.cumsum([len(p) for p in parts])[:-1]))
+            for chunk_ in blocks:
+                if rows is None:
+                    eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict,
+                                             rec)
+                    u = apply_operator(eps, Gall, std)
+                else:
+                    u = next(rows)
                 if large_on:
                     rec = _check_deflection(u[:, :Gall.shape[0]], chunk_, output_columns(model),
                                             span, strict, rec)

@@ -18,3 +18,14 @@ from jifem.records.statespace import parameter_map as parameter_map
 from jifem.records.statespace import reading_variances as reading_variances
 from jifem.records.statespace import record_model as record_model
 from jifem.records.statespace import state_space as state_space
+from jifem.records.hyper import fit_hyper as fit_hyper
+from jifem.records.hyper import log_likelihood as log_likelihood
+from jifem.records.metrics import coverage as coverage
+from jifem.records.metrics import crps_gaussian as crps_gaussian
+from jifem.records.metrics import nrmse as nrmse
+from jifem.records.metrics import rmse as rmse
+from jifem.records.split import FIT_SAMPLES as FIT_SAMPLES
+from jifem.records.split import RecordShape as RecordShape
+from jifem.records.split import per_sample_shape as per_sample_shape
+from jifem.records.split import record_shape as record_shape
+from jifem.records.split import systematic_std as systematic_std

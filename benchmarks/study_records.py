@@ -1,0 +1,218 @@
+"""Records (issue 28): calibration, accuracy and speed of the smoother over strain records.
+
+    python benchmarks/study_records.py --size small [--parts calibration,accuracy,speed]
+
+On the paper's cantilever (layout C4, distributed form; load case A scaled by a load history):
+
+- calibration: over simulated installations (misplacement drawn once per record, noise per
+  sample, the paper's perturbation model), the fraction of samples whose 95 % band covers the
+  true tip v and w, for per-sample iFEM (the ``sense --uncertainty`` std) and for the smoother
+  (random and systematic parts combined). Target 93-97 %.
+- accuracy: the RMS error of the random part (nominal installation: no misplacement) of the
+  smoother vs per-sample iFEM on a record sampled 50x faster than its load changes
+  (a(t) = 1 + 0.5 sin(t / 50)), and on a step (a = 1, then 2 at the middle), with the error in
+  the 20 samples after the step.
+- speed: samples/s of the parallel and sequential smoother (blocks of 4096) and of a numpy
+  Kalman filter + RTS smoother of the same model written here (one Python loop per sample).
+
+Sizes: tiny (smoke), small (20 installations x 1,000 samples; 100,000 samples for speed),
+full (the issue's 200 x 2,000; 1,000,000 samples).
+"""
+
+from __future__ import annotations
+
+import time
+
+import _common
+
+SIZES = {"tiny": dict(installs=2, T=200, speed_T=2000, fit=100),
+         "small": dict(installs=20, T=1000, speed_T=100_000, fit=150),
+         "full": dict(installs=200, T=2000, speed_T=1_000_000, fit=150)}
+
+
+def _setup():
+    import jax.numpy as jnp
+
+    from jifem import paper
+    from jifem.inverse import build_operator, make_plan
+    from jifem.paper.reference import cantilever_reference
+    from jifem.paper.structures import cantilever_inverse_frame
+    from jifem.records import parameter_map, record_model
+    from jifem.uncertainty import half_widths, paper_perturbation, strain_jacobian_map
+    frame, sites = cantilever_inverse_frame(), paper.layout_sites("C4")
+    op = build_operator(frame, sites, "distributed")
+    plan = make_plan(frame, sites, "distributed")
+    pert = paper_perturbation()
+    model = record_model(op.G, parameter_map(plan, frame, sites), pert.noise_3sigma)
+    K = strain_jacobian_map(plan, frame, sites.x, sites.theta, sites.beta)
+    widths = half_widths(pert, jnp.full(8, paper.LENGTH), 8)
+    ref = cantilever_reference(cases=("A",))
+    return dict(op=op, model=model, K=K, widths=widths, pert=pert, ref=ref, sites=sites)
+
+
+def _strains(s, key, load, misplaced=True):
+    """(T, 8) readings of one installation under the load history ``load`` (T,)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jifem import paper
+    from jifem.studies.cantilever import layout_strains
+    from jifem.uncertainty import perturbation as pert_mod
+    k1, k2 = jax.random.split(key)
+    sites = s["sites"]
+    if misplaced:
+        d = pert_mod.draw_one(k1, 8)
+        d = pert_mod.Draws(**{f: getattr(d, f)[None] for f in d._fields})
+        act = pert_mod.perturb_sites(sites, d, s["pert"], paper.LENGTH)
+        sites = type(act)(x=act.x[0], theta=act.theta[0], beta=act.beta[0],
+                          member=act.member[0])
+    eps = layout_strains(s["ref"], "A", sites)
+    z = jax.random.normal(k2, (load.shape[0], 8))
+    return load[:, None] * eps[None, :] * (1.0 + s["pert"].noise_3sigma / 3.0 * z)
+
+
+def calibration(s, size, key):
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jifem.records import coverage, crps_gaussian, fit_hyper, per_sample_shape, record_shape
+    T = SIZES[size]["T"]
+    t = jnp.arange(T)
+    load = 1.0 + 0.5 * jnp.sin(2 * jnp.pi * t / T)  # quasi-static: one cycle per record
+    truth = load[:, None] * s["ref"].tip["A"][None, 1:3]  # tip v, w
+    keys = jax.random.split(key, SIZES[size]["installs"])
+    y0 = _strains(s, keys[0], load)
+    hyper, _ = fit_hyper(s["model"], y0, "rw", steps=SIZES[size]["fit"])
+    cov = {"ifem": [], "smooth": []}
+    crps = {"ifem": [], "smooth": []}
+    parts = {"ifem": [], "smooth": []}
+    for k in keys:
+        y = _strains(s, k, load)
+        for tag, sh in (("ifem", per_sample_shape(s["op"].G, s["K"], y, s["widths"], s["pert"])),
+                        ("smooth", record_shape(s["model"], s["op"].G, s["K"], y, s["widths"],
+                                                s["pert"], hyper=hyper, block=1024))):
+            m, sd = sh.mean[:, 7:9], sh.std[:, 7:9]
+            cov[tag].append(np.asarray(coverage(m, sd, truth, axis=0)))
+            crps[tag].append(np.asarray(crps_gaussian(m, sd, truth, axis=0)))
+            parts[tag].append([float(jnp.median(sh.random_std[:, 7])),
+                               float(jnp.median(sh.systematic_std[:, 7]))])
+    out = {}
+    for tag in cov:
+        c = np.mean(np.stack(cov[tag]), axis=0)
+        out[tag] = {"coverage_v": float(c[0]), "coverage_w": float(c[1]),
+                    "crps_v_mm": float(np.mean(np.stack(crps[tag])[:, 0])),
+                    "crps_w_mm": float(np.mean(np.stack(crps[tag])[:, 1])),
+                    "median_random_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 0])),
+                    "median_systematic_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 1]))}
+    return {"part": "calibration", "installations": len(keys), "samples": T,
+            "q": float(jnp.exp(hyper.log_q)), **out}
+
+
+def accuracy(s, size, key):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jifem.records import per_sample_shape, record_shape, rmse
+    T = max(SIZES[size]["T"], 400)
+    t = jnp.arange(T)
+    rows = []
+    for name, load in (("slow (50x)", 1.0 + 0.5 * jnp.sin(t / 50.0)),
+                       ("step", jnp.where(t < T // 2, 1.0, 2.0))):
+        y = _strains(s, key, load, misplaced=False)
+        truth = load[:, None] * s["ref"].tip["A"][None, 1:3]
+        ifem = per_sample_shape(s["op"].G, s["K"], y, s["widths"], s["pert"])
+        row = {"part": "accuracy", "record": name, "samples": T}
+        for prior in ("rw", "irw"):
+            sm = record_shape(s["model"], s["op"].G, s["K"], y, s["widths"], s["pert"],
+                              prior=prior, block=1024)
+            for j, dof in ((0, "v"), (1, "w")):
+                ei = float(rmse(ifem.mean[:, 7 + j], truth[:, j]))
+                es = float(rmse(sm.mean[:, 7 + j], truth[:, j]))
+                row[f"{prior}_ratio_{dof}"] = ei / es
+                row[f"ifem_rmse_{dof}_mm"] = ei
+                row[f"{prior}_rmse_{dof}_mm"] = es
+            if name == "step":
+                w = slice(T // 2, T // 2 + 20)
+                row[f"{prior}_transient_rmse_v_mm"] = float(rmse(sm.mean[w, 7], truth[w, 0]))
+                row["ifem_transient_rmse_v_mm"] = float(rmse(ifem.mean[w, 7], truth[w, 0]))
+            row[f"{prior}_q"] = float(np.exp(sm.hyper.log_q))
+        rows.append(row)
+    return rows
+
+
+def numpy_smoother(F, Q, H, m0, P0, y, R):
+    """Kalman filter + RTS smoother in numpy, one sample per Python step (the baseline)."""
+    import numpy as np
+    T, nx = y.shape[0], m0.shape[0]
+    ms, Ps = np.empty((T, nx)), np.empty((T, nx, nx))
+    m, P = m0, P0
+    for t in range(T):
+        S = H @ P @ H.T + np.diag(R[t])
+        K = np.linalg.solve(S, H @ P).T
+        m = m + K @ (y[t] - H @ m)
+        P = P - K @ S @ K.T
+        ms[t], Ps[t] = m, P
+        m, P = F @ m, F @ P @ F.T + Q
+    out = np.empty_like(ms)
+    out[-1], Pn = ms[-1], Ps[-1]
+    for t in range(T - 2, -1, -1):
+        Pp = F @ Ps[t] @ F.T + Q
+        E = np.linalg.solve(Pp, F @ Ps[t]).T
+        out[t] = ms[t] + E @ (out[t + 1] - F @ ms[t])
+        Pn = Ps[t] + E @ (Pn - Pp) @ E.T
+    return out
+
+
+def speed(s, size, key, repeats):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jifem.records import Hyper, reading_variances, run_record, state_space
+    T = SIZES[size]["speed_T"]
+    load = 1.0 + 0.5 * jnp.sin(jnp.arange(T) / 50.0)
+    y = _strains(s, key, load, misplaced=False)
+    R = reading_variances(s["model"], y, 0.0)
+    ss = state_space(s["model"], R, Hyper(), "rw")
+    rows = []
+    for method in ("parallel", "sequential"):
+        c, med, post = _common.time_jax(lambda: run_record(ss, y, R, method=method, block=4096),
+                                        repeats)
+        rows.append({"part": "speed", "method": method, "samples": T, "compile_s": c,
+                     "median_s": med, "samples_per_s": T / med})
+    n_np = min(T, 20_000)
+    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0)]
+    t0 = time.perf_counter()
+    ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
+    dt = time.perf_counter() - t0
+    sub = run_record(ss, y[:n_np], R[:n_np], method="sequential")
+    agree = float(np.max(np.abs(ref - np.asarray(sub.mean)) / np.max(np.abs(ref), axis=0)))
+    rows.append({"part": "speed", "method": "numpy", "samples": n_np, "median_s": dt,
+                 "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": agree})
+    return rows
+
+
+def main(argv=None) -> int:
+    p = _common.parser(__doc__.splitlines()[0])
+    p.add_argument("--parts", default="calibration,accuracy,speed")
+    args = p.parse_args(argv)
+    _common.setup_jax()
+    import jax
+    s = _setup()
+    key = jax.random.key(0)
+    parts = args.parts.split(",")
+    rep = _common.Reporter("records", args.size, args.out)
+    rows = []
+    if "calibration" in parts:
+        rows.append(calibration(s, args.size, jax.random.fold_in(key, 1)))
+    if "accuracy" in parts:
+        rows += accuracy(s, args.size, jax.random.fold_in(key, 2))
+    if "speed" in parts:
+        rows += speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3)
+    for r in rows:
+        rep.emit(**r)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

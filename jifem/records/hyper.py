@@ -1,0 +1,77 @@
+"""Hyperparameters of a record by maximising its marginal likelihood with gradients (optax).
+
+The log-likelihood log p(record | q, g) is the filter's (:func:`log_likelihood`, the parallel
+scan, differentiable end to end); :func:`fit_hyper` runs Adam on minus it per reading, from
+:class:`~jifem.records.statespace.Hyper`'s defaults. ``fit_noise=False`` keeps the model's noise
+level (g = 1) and fits the process noise q alone; with True the noise level is fitted too (a
+record whose noise is unknown).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from jifem._typing import Array, ArrayLike
+from jifem.records.kalman import run_record
+from jifem.records.statespace import Hyper, RecordModel, reading_variances, state_space
+
+__all__ = ["log_likelihood", "fit_hyper"]
+
+
+def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: str = "rw",
+                   block: int | None = None) -> Array:
+    """() log p(strains | hyper): the filter's marginal likelihood (pure jnp; grad in ``hyper``).
+
+    Args:
+      hyper: :class:`~jifem.records.statespace.Hyper`. model: the record model.
+      strains: (T, n_sites) readings, mm/mm (NaN: missing). prior: "rw" or "irw".
+      block: samples per block of the filter (None: one).
+    """
+    R = reading_variances(model, strains, hyper.log_noise)
+    ss = state_space(model, R, hyper, prior)
+    return run_record(ss, strains, R, smooth=False, method="parallel", block=block).loglik
+
+
+@functools.partial(jax.jit, static_argnames=("prior", "fit_noise", "steps", "block"))
+def fit_hyper(model: RecordModel, strains: ArrayLike, prior: str = "rw", *,
+              fit_noise: bool = False, steps: int = 150, learning_rate: float = 0.1,
+              block: int | None = None, init: Hyper | None = None) -> tuple[Hyper, Array]:
+    """The hyperparameters that maximise the record's marginal likelihood (Adam, ``steps``).
+
+    Args:
+      model: :class:`~jifem.records.statespace.RecordModel`.
+      strains: (T, n_sites) readings, mm/mm (a few thousand samples are plenty: a long record
+        can pass a stretch of itself).
+      prior: "rw" or "irw". fit_noise: fit the noise level g as well (else g = 1).
+      steps: Adam steps. learning_rate: on the log-parameters. block: of the filter.
+      init: the starting point (default :class:`Hyper`'s defaults).
+
+    Returns:
+      (hyper, loglik): the fitted :class:`Hyper` and its () log-likelihood.
+    """
+    y = jnp.asarray(strains)
+    n_obs = jnp.maximum(jnp.sum(jnp.isfinite(y)), 1)
+    h0 = Hyper() if init is None else init
+    theta0 = jnp.asarray([h0.log_q, h0.log_noise], y.dtype)
+
+    def loss(theta):
+        log_noise = theta[1] if fit_noise else jnp.asarray(h0.log_noise, y.dtype)
+        h = Hyper(log_q=theta[0], log_noise=log_noise)
+        return -log_likelihood(h, model, y, prior, block) / n_obs
+
+    opt = optax.adam(learning_rate)
+
+    def step(carry, _):
+        theta, state = carry
+        g = jax.grad(loss)(theta)
+        upd, state = opt.update(g, state, theta)
+        return (optax.apply_updates(theta, upd), state), None
+
+    (theta, _), _ = jax.lax.scan(step, (theta0, opt.init(theta0)), None, length=steps)
+    log_noise = theta[1] if fit_noise else jnp.asarray(h0.log_noise, y.dtype)
+    h = Hyper(log_q=theta[0], log_noise=log_noise)
+    return h, log_likelihood(h, model, y, prior, block)

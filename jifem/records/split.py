@@ -1,0 +1,131 @@
+"""The uncertainty of a record's shape in two parts, and the one call that smooths a record.
+
+- random: the posterior std of the filter or smoother (:mod:`jifem.records.kalman`): the strain
+  noise that changes every sample, which smoothing reduces (per-sample iFEM: the "noise" std of
+  :func:`jifem.uncertainty.measured.measured_std`).
+- systematic: the installation's error, fixed once the gratings are glued: misplacement (and
+  gauge-factor error and common drift where the perturbation model has them). It is the same at
+  every sample for a given installation, so averaging does not remove it; the smoother passes
+  such slow errors through unchanged, and its std is the per-sample error model's with the noise
+  switched off, evaluated at the smoothed strains A x (first order:
+  :func:`jifem.uncertainty.measured.measured_std`).
+
+A band combines them: std = sqrt(random^2 + systematic^2) (``uncertainty="full"``), or is the
+random part alone (``"noise"``). Over installations (misplacement drawn once per record) the
+combined 95 % band should cover the truth in 95 % of the samples; within one record it covers
+all or nothing of a slow bias, which is why the parts are reported apart.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from jifem._typing import Array, ArrayLike
+from jifem.records.hyper import fit_hyper
+from jifem.records.kalman import check_method, run_record
+from jifem.records.statespace import (Hyper, RecordModel, check_prior, reading_variances,
+                                      state_space)
+from jifem.uncertainty.measured import check_uncertainty, measured_std
+from jifem.uncertainty.perturbation import Perturbation
+
+__all__ = ["FIT_SAMPLES", "RecordShape", "systematic_std", "per_sample_shape", "record_shape"]
+
+#: Samples of a record (its start) that the hyperparameter fit reads by default.
+FIT_SAMPLES = 4000
+
+
+class RecordShape(NamedTuple):
+    """Shape of every sample with its uncertainty split.
+
+    Attributes:
+      mean: (T, n_out) outputs (nodes, then points), mm and rad.
+      random_std: (T, n_out) the noise part. systematic_std: (T, n_out) the installation's part
+        (0 for ``uncertainty="noise"``). std: (T, n_out) the band's std, both combined.
+      hyper: the :class:`~jifem.records.statespace.Hyper` used. loglik: () its log-likelihood
+        (NaN for per-sample iFEM).
+    """
+
+    mean: Array
+    random_std: Array
+    systematic_std: Array
+    std: Array
+    hyper: Hyper
+    loglik: Array
+
+
+def systematic_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,
+                   perturbation: Perturbation) -> Array:
+    """(T, n_out) std of the installation's error: misplacement (and gauge, drift), no noise.
+
+    Args:
+      G: (n_out, n_sites) operator. K: (n_sites, 3, n_sites)
+        (:func:`jifem.uncertainty.measured.strain_jacobian_map`).
+      strains: (T, n_sites) noise-free strain estimates (the smoothed A x), mm/mm.
+      widths: (n_sites, 3) misplacement half-widths. perturbation: the model.
+    """
+    quiet = perturbation._replace(noise_3sigma=jnp.zeros_like(
+        jnp.asarray(perturbation.noise_3sigma, jnp.result_type(float))))
+    return measured_std(G, K, strains, widths, quiet, "full")
+
+
+def _combine(mean, rnd, sysd, uncertainty, hyper, loglik):
+    if uncertainty == "noise":
+        sysd = jnp.zeros_like(rnd)
+    return RecordShape(mean=mean, random_std=rnd, systematic_std=sysd,
+                       std=jnp.sqrt(rnd * rnd + sysd * sysd), hyper=hyper, loglik=loglik)
+
+
+def per_sample_shape(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,
+                     perturbation: Perturbation, uncertainty: str = "full") -> RecordShape:
+    """Per-sample iFEM (u = G eps) with the same split: the baseline a record is compared to."""
+    check_uncertainty(uncertainty)
+    eps = jnp.asarray(strains)
+    rnd = measured_std(G, K, eps, widths, perturbation, "noise")
+    sysd = systematic_std(G, K, eps, widths, perturbation)
+    return _combine(eps @ jnp.asarray(G).T, rnd, sysd, uncertainty, Hyper(),
+                    jnp.asarray(jnp.nan, eps.dtype))
+
+
+def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayLike,
+                 widths: ArrayLike, perturbation: Perturbation, *, smooth: bool = True,
+                 prior: str = "rw", method: str = "parallel", block: int | None = 4096,
+                 hyper: Hyper | None = None, fit_noise: bool = False,
+                 fit_samples: int = FIT_SAMPLES, uncertainty: str = "full") -> RecordShape:
+    """Smooth (or filter) a record and split its uncertainty (the Python API of
+    ``jifem sense --smooth``/``--filter``).
+
+    Args:
+      model: :class:`~jifem.records.statespace.RecordModel` (its noise level is the
+        perturbation's). G: (n_out, n_sites) the operator (``model.M = G A``).
+      K: (n_sites, 3, n_sites) the strain Jacobian map. widths: (n_sites, 3) half-widths.
+      strains: (T, n_sites) readings, mm/mm (NaN: missing).
+      perturbation: the perturbation model (misplacement, noise, gauge, drift).
+      smooth: smoother (True) or on-line filter (False). prior: "rw" or "irw".
+      method: "parallel" or "sequential". block: samples per block (None: one block).
+      hyper: fixed hyperparameters; None fits them on the first ``fit_samples`` samples
+        (:func:`jifem.records.hyper.fit_hyper`, the noise level too if ``fit_noise``).
+      uncertainty: "full" (both parts) or "noise" (the random part alone).
+
+    Returns:
+      :class:`RecordShape`.
+
+    Raises:
+      ValueError: an unknown prior, method or uncertainty.
+    """
+    check_prior(prior)
+    check_method(method)
+    check_uncertainty(uncertainty)
+    y = jnp.asarray(strains)
+    if hyper is None:
+        n_fit = int(min(fit_samples, y.shape[0]))
+        hyper, _ = fit_hyper(model, y[:n_fit], prior, fit_noise=fit_noise,
+                             block=None if block is None else int(min(block, n_fit)))
+    R = reading_variances(model, y, hyper.log_noise)
+    ss = state_space(model, R, hyper, prior)
+    post = run_record(ss, y, R, smooth=smooth, method=method, block=block)
+    eps_hat = post.mean[:, :model.A.shape[1]] @ model.A.T
+    rnd = jnp.sqrt(jnp.maximum(post.out_var, 0.0))
+    sysd = systematic_std(G, K, eps_hat, widths, perturbation)
+    return _combine(post.out_mean, rnd, sysd, uncertainty, hyper, post.loglik)
