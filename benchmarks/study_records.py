@@ -202,15 +202,14 @@ def main(argv=None) -> int:
     key = jax.random.key(0)
     parts = args.parts.split(",")
     rep = _common.Reporter("records", args.size, args.out)
-    rows = []
     if "calibration" in parts:
-        rows.append(calibration(s, args.size, jax.random.fold_in(key, 1)))
+        rep.emit(**calibration(s, args.size, jax.random.fold_in(key, 1)))
     if "accuracy" in parts:
-        rows += accuracy(s, args.size, jax.random.fold_in(key, 2))
+        for r in accuracy(s, args.size, jax.random.fold_in(key, 2)):
+            rep.emit(**r)
     if "speed" in parts:
-        rows += speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3)
-    for r in rows:
-        rep.emit(**r)
+        for r in speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3):
+            rep.emit(**r)
     return 0
 
 
