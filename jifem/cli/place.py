@@ -32,28 +32,14 @@ from __future__ import annotations
 import sys
 import time
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-
 from jifem import paper
 from jifem.cli import _checks, _distributed
 from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
                                print_json, progress_printer)
-from jifem.cli._frame import add_model_arguments
+from jifem.cli._frame import add_model_arguments, tilted_fail_safe
 from jifem.cli._frame import run_place as run_frame_place
-from jifem.io.layout_file import resolve_layout
-from jifem.placement import registry
 from jifem.placement import presets
-from jifem.placement.criteria import robust_model
-from jifem.placement.problem import tube_problem
-from jifem.placement.report import tube_entries
-from jifem.placement.configs import (CorrectedConfig, EpigraphConfig, PolishConfig,
-                                     RefineConfig, SwarmConfig)
-from jifem.placement.search import place, place_robust, summary
-from jifem.placement.space import tilt_choices, tube_space
-from jifem.section_fits import FORMS
-from jifem.uncertainty.statistics import QUANTILE
+from jifem.names import FORMS, QUANTILE
 
 #: Defaults (jifem.placement.presets): the gap's, the tube's robust search's, with --beta free.
 DEFAULTS = presets.GAP
@@ -141,6 +127,10 @@ def register(subparsers) -> None:
                         f"--draws, others {REPORT_DRAWS}; 0: skip)")
     p.add_argument("--eig", choices=("lapack", "kernel"), default=None,
                    help="eigenvalue back end of the gap (default lapack)")
+    p.add_argument("--fail-safe", type=int, default=0, metavar="K",
+                   help="score each layout by its worst case over the loss of any K gratings "
+                        "(the robust statistic, or cond / sigma_min / logdet; not the gap); the "
+                        "report is of the intact layout (default 0: off; docs/faults.md)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _distributed.add_flags(p)
@@ -163,6 +153,18 @@ def _setting(args, what: str, robust: bool, minimum: int) -> int:
 
 def run(args) -> int:
     _checks.check_threshold(args.threshold)
+    import jax  # noqa: PLC0415
+    import numpy as np  # noqa: PLC0415
+
+    from jifem.placement import registry  # noqa: PLC0415
+    from jifem.placement.criteria import robust_model  # noqa: PLC0415
+    from jifem.placement.problem import tube_problem  # noqa: PLC0415
+    from jifem.placement.report import tube_entries  # noqa: PLC0415
+    from jifem.placement.configs import (CorrectedConfig, EpigraphConfig,  # noqa: PLC0415
+                                         PolishConfig, RefineConfig, SwarmConfig)
+    from jifem.placement.search import place, place_robust, summary  # noqa: PLC0415
+    from jifem.placement.space import tilt_choices, tube_space  # noqa: PLC0415
+
     if args.model is not None:
         _checks.refuse_flags(args, "with --model (the model's members and forms: give "
                              "--gratings N and --forms)", {"--form": None, "--sensors": None,
@@ -199,6 +201,7 @@ def run(args) -> int:
         raise ValueError(f"--tilted must lie in [0, {m}] for {m} gratings, got {args.tilted}")
     if args.min_spacing < 0:
         raise ValueError(f"--min-spacing must be >= 0 mm, got {args.min_spacing}")
+    _check_fail_safe(args, m)
     method = args.eig
 
     key = jax.random.key(args.seed)  # the only place a seed becomes a key
@@ -217,6 +220,8 @@ def run(args) -> int:
     compile_before = compile_seconds()
     if robust_name:
         name, baseline, model_kw = _robust_setup(args, m)
+        if args.fail_safe:
+            model_kw["fail_safe"] = args.fail_safe
         tube = tube_problem(args.form)
         against = "entry" if name == "robust_ratio" else "reference"
         result = place_robust(
@@ -231,7 +236,7 @@ def run(args) -> int:
             entries, robust_values = tube_entries(result.sites, tube, k_report, report_draws,
                                                   baseline, model_kw)
     else:
-        problem = registry.make_problem(args.form, eig_method=method)
+        problem = registry.make_problem(args.form, eig_method=method, fail_safe=args.fail_safe)
         result = place(k_search, name, problem, space,
                        swarm=SwarmConfig(swarms, particles, iterations),
                        refine=RefineConfig(steps=refine, n_starts=args.refine_particles),
@@ -260,6 +265,8 @@ def run(args) -> int:
         return 0
     if entries is not None:
         out["criterion"], out["entries"] = name, entries
+    if args.fail_safe:
+        out["fail_safe"] = args.fail_safe
     out["search_seconds"] = result.seconds
     out["compile_seconds"] = search_compile
     units = {c: registry.get(c).unit for c in out["criteria"]}
@@ -308,8 +315,23 @@ def run(args) -> int:
     return 0
 
 
+def _check_fail_safe(args, m: int) -> None:
+    """--fail-safe K: an integer in [0, m - 1], not with the gap (a square A loses its rank)."""
+    from jifem.placement import registry  # noqa: PLC0415
+    if not 0 <= args.fail_safe < m:
+        raise ValueError(f"--fail-safe must lie in [0, {m - 1}] for {m} gratings, got "
+                         f"{args.fail_safe}")
+    if args.fail_safe and registry.get(args.criterion).needs_square:
+        raise ValueError(f"--fail-safe with --criterion {args.criterion}: the gap needs a square "
+                         "sensor map, which the loss of any grating leaves singular; use "
+                         "cond, sigma_min, logdet or robust with more gratings (--sensors)")
+    tilted_fail_safe(args)
+
+
 def _robust_setup(args, m: int):
     """(criterion name, baseline sites or None, robust_model keywords) of the robust flags."""
+    from jifem.io.layout_file import resolve_layout  # noqa: PLC0415
+
     try:
         dofs = tuple(DOF_INDEX[d.strip()] for d in args.dofs.split(",") if d.strip())
     except KeyError as e:

@@ -14,7 +14,8 @@ def register(sub) -> None:
     p = sub.add_parser("sense", help="displacements from a strain CSV and a model file",
                        description=__doc__)
     p.add_argument("model", help="model file (.toml or .json)")
-    p.add_argument("strains", help="strain CSV: header of grating names, one row per sample")
+    p.add_argument("strains", help="strain CSV: header of grating names (and of the model's "
+                                   "[[sensors]], their readings in mm or rad), one row per sample")
     p.add_argument("-o", "--output", required=True,
                    help="output CSV (written atomically; never one of the inputs)")
     p.add_argument("--delimiter", default=None,
@@ -34,6 +35,23 @@ def register(sub) -> None:
                         "and dbeta 9 deg) and strain noise (3 sigma 5 %%) (full, the default of "
                         "the bare flag), or the noise alone (noise); first order, from the "
                         "sample's own strains (docs/inverse.md)")
+    p.add_argument("--drop", default="", metavar="G1,G2",
+                   help="gratings not read (names separated by commas; besides the model's "
+                        "[strains] drop): every sample is reconstructed without them, their "
+                        "columns may be left out (docs/faults.md)")
+    p.add_argument("--missing", choices=("error", "reconstruct"), default="error",
+                   help="a NaN or empty strain cell: refused (error, default) or the sample "
+                        "reconstructed without that grating, with a last status column (ok, "
+                        "'without <names>', or 'unobservable: ...' with NaN outputs)")
+    p.add_argument("--check", nargs="?", type=float, const=0.05, default=None, metavar="ALPHA",
+                   help="residual test of each sample where a section has more gratings than "
+                        "parameters, against the perturbation model's covariance (chi-square; "
+                        "false-alarm rate ALPHA per sample, 0.05 for the bare flag): adds the "
+                        "columns status (ok, fault, excluded, unchecked), suspect (the grating "
+                        "whose exclusion explains the residual) and p_value (docs/faults.md)")
+    p.add_argument("--exclude-suspect", action="store_true",
+                   help="with --check, reconstruct a flagged sample without its suspect "
+                        "(status excluded)")
     rec = p.add_mutually_exclusive_group()
     rec.add_argument("--smooth", dest="record", action="store_const", const="smooth",
                      help="smooth the whole record (Kalman filter and RTS smoother over the "
@@ -62,6 +80,8 @@ def run(args) -> int:
                   progress=False if args.no_progress else None, delimiter=args.delimiter,
                   index_columns=args.index_column, strict=args.strict,
                   max_microstrain=args.max_microstrain, uncertainty=args.uncertainty,
+                  drop=args.drop, missing=args.missing, check=args.check,
+                  exclude_suspect=args.exclude_suspect,
                   record=args.record, prior=args.prior)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)

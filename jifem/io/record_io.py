@@ -23,7 +23,7 @@ from jifem.uncertainty.measured import check_uncertainty, strain_jacobian_map
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
 
-__all__ = ["RECORDS", "check_record", "record_columns"]
+__all__ = ["RECORDS", "check_record", "record_columns", "record_status"]
 
 #: What ``sense`` does with a record: smooth it (every sample from the whole record) or filter
 #: it (every sample from the samples up to it, as on-line).
@@ -71,3 +71,14 @@ def record_columns(model: MonitorModel, G, strains, record: str = "smooth",
     if uncertainty is not None:
         cols.append(np.asarray(shape.std))
     return np.concatenate(cols, axis=1)
+
+
+def record_status(strains, names) -> list[list[str]]:
+    """The status column of a record's rows (``missing="reconstruct"``): ``ok``, or ``without
+    <names;...>`` for the gratings not read in that sample (the smoother skips them there).
+
+    Args: strains: (n_rows, n_sites) mm/mm, NaN where not read. names: the gratings' names.
+    """
+    miss = np.isnan(np.asarray(strains, float))
+    names = np.asarray(names)
+    return [["without " + ";".join(names[m]) if m.any() else "ok"] for m in miss]

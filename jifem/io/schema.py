@@ -70,11 +70,20 @@ SCHEMA = {
         "beta": Key("number", "deg", REQUIRED),
         "wavelength0": Key("number", "nm", None),
     },
+    "[[sensors]]": {
+        "name": Key("string", "", REQUIRED),
+        "kind": Key("string", "", REQUIRED),
+        "member": Key("integer", "", REQUIRED),
+        "x": Key("number", "mm", REQUIRED),
+        "direction": Key("[x, y, z]", "", REQUIRED),
+        "sigma": Key("number", "mm or rad", REQUIRED),
+    },
     "[strains]": {
         "unit": Key("string", "", "microstrain"),
         "reference": Key("string", "", None),
         "reference0": Key("number", "nm", None),
         "index_columns": Key("string or array of strings", "", None),
+        "drop": Key("string or array of strings", "", None),
     },
     "[[points]]": {
         "name": Key("string", "", None, "point<i>"),

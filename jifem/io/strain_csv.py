@@ -20,6 +20,7 @@ member length, dtheta = dbeta = 9 deg, 3 sigma noise = 5 %) from the sample's ow
 from __future__ import annotations
 
 import csv
+import difflib
 import math
 import os
 import secrets
@@ -29,23 +30,33 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jifem.inverse.patterns import (PatternCache, group_patterns, jacobian_map, pattern_basis,
+                                    reconstruct_missing)
 from jifem.inverse.plan import make_plan
 from jifem.io import checks
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                  output_columns)
 from jifem.io.model_forward import model_pieces
-from jifem.io.record_io import check_record, record_columns
+from jifem.io.record_io import check_record, record_columns, record_status
 from jifem.io.schema import UNITS
 from jifem.sensors import wavelength_to_strain
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.measured import check_uncertainty, measured_std, strain_jacobian_map
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
+from jifem.uncertainty.residuals import ALPHA, reading_variances, residual_check
 
 __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "StrainRangeWarning", "StrainColumns", "Chunk", "read_chunks", "chunk_strains",
-           "apply_operator", "write_rows", "check_delimiter", "strain_columns",
-           "check_output", "sense", "sample_std"]
+           "apply_operator", "sample_rows", "write_rows", "check_delimiter", "strain_columns",
+           "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns",
+           "reading_widths", "check_patterns", "MAX_EXCLUDED", "exclude_suspects", "checked_rows",
+           "sense",
+           "sample_std"]
+
+#: What a NaN or empty strain cell does: refused (``"error"``) or the sample reconstructed without
+#: that grating (``"reconstruct"``, docs/faults.md).
+MISSING = ("error", "reconstruct")
 
 #: Column separators a strain file may use, and their names (for ``delimiter``).
 DELIMITERS = {",": "comma", ";": "semicolon", "\t": "tab"}
@@ -68,7 +79,10 @@ class StrainColumns(NamedTuple):
       delimiter: the column separator. header: column names, stripped.
       order: column of each grating, in site order. reference: column of the reference grating
         or None. index: columns carried to the output. sample: the carried column named
-        ``sample`` (written as the output's first column) or None.
+        ``sample`` (written as the output's first column) or None. absent: site indices of
+        dropped gratings whose column the file does not have (their ``order`` entry is 0).
+        sensors: column of each point sensor's readings (mm or rad), in the model's
+        ``[[sensors]]`` order.
     """
 
     delimiter: str
@@ -77,6 +91,27 @@ class StrainColumns(NamedTuple):
     reference: int | None
     index: list
     sample: int | None
+    absent: tuple = ()
+    sensors: tuple = ()
+
+
+def check_drop(model: MonitorModel, drop=()) -> tuple:
+    """The gratings not read: the model's ``[strains] drop`` and ``drop`` (names, or one string
+    of names separated by commas), in site order.
+
+    Raises:
+      ValueError: a name that is no grating of the model (with the nearest one).
+    """
+    if isinstance(drop, str):
+        drop = [d for d in (c.strip() for c in drop.split(",")) if d]
+    unknown = [d for d in drop if d not in model.names]
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], model.names, n=1, cutoff=0.6)
+        raise ValueError(f"--drop: {unknown} name(s) no grating of the model"
+                         + (f"; did you mean {close[0]!r}?" if close else "")
+                         + f" (its gratings are {list(model.names)})")
+    gone = set(model.drop) | set(drop)
+    return tuple(n for n in model.names if n in gone)
 
 
 def check_delimiter(delimiter: str | None) -> str | None:
@@ -112,7 +147,7 @@ def _header(fh):
 
 
 def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
-                   index_columns=()) -> StrainColumns:
+                   index_columns=(), drop=()) -> StrainColumns:
     """Read the header line of a strain file.
 
     Args:
@@ -120,11 +155,13 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
       delimiter: the separator, or None to take the one of :data:`DELIMITERS` that finds the most
         grating names (comma on a tie).
       index_columns: names of columns to carry to the output, besides the model's.
+      drop: names of gratings not read (:func:`check_drop`): their columns may be left out.
 
     Raises:
       ValueError: a missing, unexpected or duplicate column, or an index column not in the header.
     """
-    expected = list(model.names) + ([model.reference] if model.reference else [])
+    expected = (list(model.names) + ([model.reference] if model.reference else [])
+                + list(model.sensor_names))
     if delimiter is None:
         delimiter = max(DELIMITERS, key=lambda d: (
             len({c.strip() for c in _split(line, d)} & set(expected)), d == ","))
@@ -138,7 +175,7 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     if (header and header[0] not in expected and header[0] not in wanted
             and header[0].lower().startswith(INDEX_PREFIXES)):
         wanted.insert(0, header[0])
-    missing = [n for n in expected if n not in header]
+    missing = [n for n in expected if n not in header and n not in drop]
     extra = [h for h in header if h not in expected and h not in wanted]
     if missing:
         hint = ""
@@ -146,7 +183,9 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
             hint = "; is the delimiter right (--delimiter)?"
         raise ValueError(f"strain file: missing column(s) {missing}"
                          + (f", unexpected column(s) {extra}" if extra else "")
-                         + f" (the model's gratings are {list(model.names)}; columns are separated "
+                         + f" (the model's gratings are {list(model.names)}"
+                         + (f", its sensors {list(model.sensor_names)}" if model.sensor_names
+                            else "") + "; columns are separated "
                            f"by {DELIMITERS[delimiter]}s){hint}")
     if extra:
         raise ValueError(f"strain file: unexpected column(s) {extra}; the columns must be the "
@@ -158,9 +197,11 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     index = sorted((header.index(c) for c in wanted), key=lambda i: header[i].lower() != "sample")
     sample = index[0] if index and header[index[0]].lower() == "sample" else None
     return StrainColumns(delimiter=delimiter, header=header,
-                         order=[header.index(n) for n in model.names],
+                         order=[header.index(n) if n in header else 0 for n in model.names],
                          reference=header.index(model.reference) if model.reference else None,
-                         index=index, sample=sample)
+                         index=index, sample=sample,
+                         absent=tuple(i for i, n in enumerate(model.names) if n not in header),
+                         sensors=tuple(header.index(n) for n in model.sensor_names))
 
 
 def _to_strain(values, ref, unit, model):
@@ -235,10 +276,11 @@ class _Range(NamedTuple):
 
 
 def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _Range:
-    over = np.abs(eps) > max_micro * 1e-6
-    largest = max(rec.largest, float(np.max(np.abs(eps), initial=0.0)))
-    rec = rec._replace(lowest=min(rec.lowest, float(np.min(eps, initial=math.inf))),
-                       highest=max(rec.highest, float(np.max(eps, initial=-math.inf))))
+    over = np.abs(eps) > max_micro * 1e-6  # False on NaN (not read)
+    read = eps[np.isfinite(eps)]
+    largest = max(rec.largest, float(np.max(np.abs(read), initial=0.0)))
+    rec = rec._replace(lowest=min(rec.lowest, float(np.min(read, initial=math.inf))),
+                       highest=max(rec.highest, float(np.max(read, initial=-math.inf))))
     if not over.any():
         return rec._replace(largest=largest)
     k, j = np.argwhere(over)[0]
@@ -258,7 +300,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           progress: bool | None = None, stream=None, *, delimiter: str | None = None,
           index_columns=(), strict: bool = False,
           max_microstrain: float = MAX_MICROSTRAIN, uncertainty: str | None = None,
-          perturbation: Perturbation | None = None, record: str | None = None,
+          perturbation: Perturbation | None = None, drop=(), missing: str = "error",
+          check: float | None = None, exclude_suspect: bool = False, record: str | None = None,
           prior: str = "rw") -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
@@ -278,9 +321,30 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         ``<column>_std`` column per displacement column (:func:`sample_std`).
       perturbation: the perturbation model of the std columns (default the paper's,
         :func:`jifem.uncertainty.perturbation.paper_perturbation`).
+      drop: gratings not read (names, or names separated by commas), besides the model's
+        ``[strains] drop``: every sample is reconstructed without them (their columns may be
+        left out of the file).
+      missing: ``"error"`` (a NaN or empty cell is refused) or ``"reconstruct"``: each sample
+        is reconstructed without its gratings not read, through the operator of its pattern
+        (:mod:`jifem.inverse.patterns`, built once per pattern), and a ``status`` column is
+        written last: ``ok``, ``without <names;...>`` or ``unobservable: ...`` (NaN outputs and
+        std).
+      check: None (no check) or the false-alarm rate alpha per sample, in (0, 1): the residual
+        test of every section with more gratings than parameters
+        (:mod:`jifem.uncertainty.residuals`, against the perturbation model's covariance), and
+        three last columns: ``status`` (``ok``, ``fault``, ``excluded``, ``unchecked``: no
+        section with spare readings, or as with ``missing``), ``suspect`` (the grating whose
+        exclusion explains the residual best, on flagged samples) and ``p_value`` (the smallest
+        section p-value).
+      exclude_suspect: with ``check``, reconstruct a flagged sample without its suspect, and
+        without the next one while it is still flagged (up to :data:`MAX_EXCLUDED`;
+        :func:`exclude_suspects`): status ``excluded``, the suspect column naming them
+        (``fault`` where the first would leave a section unobservable).
       record: None (each sample on its own), "smooth" or "filter": the whole record through
         the smoother or the on-line filter (:func:`jifem.io.record_io.record_columns`; the std
         columns are then its posterior stds). prior: the record's prior, "rw" or "irw".
+        With ``missing="reconstruct"`` a missing reading is skipped in that sample (the
+        status column as below); not with ``drop``, ``check`` or ``[[sensors]]``.
 
     Returns:
       The number of samples written.
@@ -291,20 +355,41 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
 
     Raises:
       ValueError: naming the file, row or column at fault (missing/extra column, non-numeric cell,
-        unknown unit, unsolvable layout, output equal to an input or in a missing folder);
+        unknown unit, unsolvable layout, output equal to an input or in a missing folder, a
+        dropped grating the model does not have, or drops that leave a section unobservable);
         FileNotFoundError.
     """
+    if missing not in MISSING:
+        raise ValueError(f"unknown missing {missing!r}; choose from {MISSING}")
+    if check is not None and not 0.0 < check < 1.0:
+        raise ValueError(f"the check's false-alarm rate must lie in (0, 1), got {check}")
+    if exclude_suspect and check is None:
+        raise ValueError("exclude_suspect needs check (the false-alarm rate, e.g. 0.05)")
     stream = stream or sys.stderr
     delimiter = check_delimiter(delimiter)
     folder = check_output(out_path, [("model file", model_path), ("strain file", strains_path)])
     model = load_model(model_path)
+    dropped = check_drop(model, drop)
     op = model_operator(model)
     G = np.asarray(op.G)
     Gp = np.asarray(op.G_points).reshape(-1, G.shape[1])
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
+    record = None if record is None else check_record(record)
+    if record and (dropped or check is not None or model.sensors is not None):
+        raise ValueError(f"--{record} takes neither drop, check nor [[sensors]] (of "
+                         f"{os.fspath(model_path)!r}) yet: a missing reading is handled per "
+                         "sample with missing='reconstruct' (docs/records.md)")
     std = None if uncertainty is None or record else sample_std(model, Gall, uncertainty,
                                                                  perturbation)
-    record = None if record is None else check_record(record)
+    patterns = widths = None
+    if not record and (dropped or missing == "reconstruct" or check is not None):
+        if model.sensors is not None:
+            raise ValueError(f"{os.fspath(model_path)!r} has [[sensors]]: gratings not read "
+                             "(drop, missing) and the residual check are not yet available "
+                             "beside displacement and rotation sensors (docs/sensor-kinds.md)")
+        patterns = missing_patterns(model, Gall, dropped)
+    if check is not None:
+        widths = reading_widths(model, perturbation)
     with open(strains_path, newline="", encoding="utf-8-sig") as fh:
         try:
             total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
@@ -321,32 +406,38 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                 os.fdopen(fd, "w", newline="") as out:
             line, unit, line_no = _header(fh)
             unit = check_unit(unit or model.unit)
-            cols = strain_columns(line, model, delimiter, index_columns)
+            cols = strain_columns(line, model, delimiter, index_columns, dropped)
             w = csv.writer(out)
             w.writerow((["sample"] if cols.sample is None else [])
                        + [cols.header[i] for i in cols.index] + output_columns(model)
                        + ([] if uncertainty is None else [f"{c}_std"
-                                                          for c in output_columns(model)]))
-            blocks, rows = read_chunks(fh, cols, line_no, chunk), None
+                                                          for c in output_columns(model)])
+                       + (["status"] if missing == "reconstruct" or check is not None else [])
+                       + (["suspect", "p_value"] if check is not None else []))
+            blocks, rows = read_chunks(fh, cols, line_no, chunk, missing), None
             if record:  # the smoother reads the whole record before it writes a sample
                 blocks, parts = list(blocks), []
                 for b in blocks:
                     e, rec = chunk_strains(b, cols, unit, model, max_microstrain, strict, rec)
                     parts.append(e)
-                u_all = record_columns(model, Gall, np.concatenate(parts), record, uncertainty,
-                                       perturbation, prior)
-                rows = iter(np.split(u_all, np.cumsum([len(p) for p in parts])[:-1]))
+                eps_all = np.concatenate(parts)
+                u_all = record_columns(model, Gall, eps_all, record, uncertainty, perturbation,
+                                       prior)
+                cuts = np.cumsum([len(p) for p in parts])[:-1]
+                rows = iter(zip(np.split(u_all, cuts), np.split(eps_all, cuts)))
             for chunk_ in blocks:
-                if rows is None:
+                if rows is not None:  # the record's rows, computed above
+                    u, e = next(rows)
+                    extra = None if missing != "reconstruct" else record_status(e, model.names)
+                else:
                     eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict,
                                              rec)
-                    u = apply_operator(eps, Gall, std)
-                else:
-                    u = next(rows)
+                    u, extra = sample_rows(eps, Gall, std, patterns, model.names, missing,
+                                           check, widths, exclude_suspect, perturbation)
                 if large_on:
                     rec = _check_deflection(u[:, :Gall.shape[0]], chunk_, output_columns(model),
                                             span, strict, rec)
-                n_done = write_rows(w, u, chunk_, cols, n_done)
+                n_done = write_rows(w, u, chunk_, cols, n_done, extra)
                 if show and len(chunk_.lines) == chunk:  # a full chunk (the last: below)
                     _progress(n_done, total, stream)
                     bar = True
@@ -420,15 +511,19 @@ def _too_small(rec: _Range, unit: str) -> str:
             f"{unit!r}), below {MIN_MICROSTRAIN:g} microstrain; is the unit right?")
 
 
-def _cell(cell: str, line_no: int, column: str, delimiter: str) -> float:
+def _cell(cell: str, line_no: int, column: str, delimiter: str, blank: bool = False) -> float:
     try:
         v = float(cell)
     except ValueError:
         v = math.nan
     if not math.isfinite(v):
+        if blank and cell.strip().lower() in ("", "nan"):  # not read
+            return math.nan
         hint = ""
         if delimiter != "," and "," in cell:
             hint = " (a decimal comma? write decimal points)"
+        if not blank and cell.strip().lower() in ("", "nan"):
+            hint += " (a grating not read? --missing reconstruct reconstructs without it)"
         raise ValueError(f"strain file line {line_no}, column {column!r}: {cell!r} is not a "
                          f"finite number{hint}")
     return v
@@ -439,13 +534,16 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     """The standard deviations of a model's outputs as a function of a batch of strains.
 
     Args:
-      model: the parsed model file. G: (n_out, n_sites) its operator (nodes, then points).
+      model: the parsed model file. G: (n_out, n_sites + n_sensors) its operator (nodes, then
+        points; the point sensors' columns after the gratings', their noise their sigma).
       uncertainty: "full" or "noise" (:mod:`jifem.uncertainty.measured`).
       perturbation: default the paper's (dx = 5 % of the length of the member's piece each grating
         lies on, 9 deg, 9 deg, 3 sigma = 5 %).
 
     Returns:
-      A function (n_rows, n_sites) strains, mm/mm -> (n_rows, n_out) numpy std, mm and rad.
+      A function (n_rows, n_sites + n_sensors) readings -> (n_rows, n_out) numpy std, mm and
+      rad; its optional ``G`` and ``K`` replace the model's operator and strain Jacobian map
+      (those of a pattern of gratings not read: :func:`jifem.inverse.patterns.jacobian_map`).
 
     Raises:
       ValueError: on an unknown uncertainty.
@@ -459,8 +557,10 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
     widths = error_model.half_widths(perturbation, lengths, plan.n_sites)
 
-    def std(eps):
-        return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty))
+    sigma = None if model.sensors is None else model.sensors.sigma
+
+    def std(eps, G=G, K=K):
+        return np.asarray(measured_std(G, K, eps, widths, perturbation, uncertainty, sigma))
 
     return std
 
@@ -478,15 +578,16 @@ class Chunk(NamedTuple):
     lines: list
 
 
-def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int):
+def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int, missing: str = "error"):
     """The reader of :func:`sense`: yield :class:`Chunk` s of at most ``chunk`` samples from an
     open strain CSV after its header (``line_no``: the header's line), skipping blank and ``#``
-    lines.
+    lines. With ``missing="reconstruct"`` an empty or ``nan`` cell is read as NaN (not read).
 
     Raises:
       ValueError: a row with another number of cells than the header, a non-numeric cell
         (naming the line and column).
     """
+    blank = missing == "reconstruct"
     numeric = [c for c in range(len(cols.header)) if c not in cols.index]
     rows, labels, lines = [], [], []
     for line in fh:
@@ -500,7 +601,7 @@ def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int):
                              f"has {len(cols.header)}")
         vals = [0.0] * len(cells)
         for c in numeric:
-            vals[c] = _cell(cells[c], line_no, cols.header[c], cols.delimiter)
+            vals[c] = _cell(cells[c], line_no, cols.header[c], cols.delimiter, blank)
         rows.append(vals)
         labels.append([cells[i].strip() for i in cols.index])
         lines.append(line_no)
@@ -513,12 +614,18 @@ def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int):
 
 def chunk_strains(block: Chunk, cols: StrainColumns, unit: str, model: MonitorModel,
                   max_micro: float, strict: bool, rec: _Range) -> tuple[np.ndarray, _Range]:
-    """(n_rows, n_sites) strains (mm/mm) of a chunk in the model's grating order (temperature
-    compensated, wavelengths converted), and the plausibility record updated."""
+    """(n_rows, n_sites + n_sensors) readings of a chunk: the strains (mm/mm) in the model's
+    grating order (temperature compensated, wavelengths converted), then the point sensors'
+    readings as written (mm, rad); and the plausibility record (of the strains) updated."""
     a = block.values
     ref = None if cols.reference is None else a[:, cols.reference]
     eps = _to_strain(a[:, cols.order], ref, unit, model)
-    return eps, _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+    if cols.absent:
+        eps[:, list(cols.absent)] = np.nan
+    rec = _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+    if cols.sensors:
+        eps = np.concatenate([eps, a[:, list(cols.sensors)]], axis=1)
+    return eps, rec
 
 
 def apply_operator(eps: np.ndarray, Gall: np.ndarray, std=None) -> np.ndarray:
@@ -530,10 +637,175 @@ def apply_operator(eps: np.ndarray, Gall: np.ndarray, std=None) -> np.ndarray:
     return u
 
 
-def write_rows(writer, u: np.ndarray, block: Chunk, cols: StrainColumns, n_done: int) -> int:
+def sample_rows(eps, Gall, std, patterns, names, missing, check, widths, exclude_suspect,
+                perturbation):
+    """One chunk of :func:`sense`, each sample on its own: (u, extra) with u the (n_rows, n_out
+    [+ n_out std]) outputs and extra the last columns per row (status [, suspect, p_value]) or
+    None."""
+    if patterns is None:
+        return apply_operator(eps, Gall, std), None
+    if check is not None:
+        return checked_rows(patterns, eps, std, names, widths, check, exclude_suspect,
+                            perturbation)
+    u, status = apply_patterns(patterns, eps, std, names)
+    return u, None if missing != "reconstruct" else [[s] for s in status]
+
+
+def missing_patterns(model: MonitorModel, Gall: np.ndarray, dropped=()) -> PatternCache:
+    """The :class:`~jifem.inverse.patterns.PatternCache` of a model's operator ``Gall`` (n_out,
+    n_sites), with the gratings ``dropped`` (names) missing in every pattern (``cache.dropped``,
+    bool per site).
+
+    Raises:
+      ValueError: the model without ``dropped`` leaves a section unobservable (naming it).
+    """
+    plan = make_plan(model.frame, model.sites, model.forms, elements=model.elements,
+                     points=model.points, solve=model.solve)
+    cache = PatternCache(pattern_basis(plan, model.frame, model.sites, Gall),
+                         np.isin(np.asarray(model.names), list(dropped)))
+    if dropped:
+        op = cache.get(cache.dropped)
+        if not op.ok:
+            raise ValueError(f"dropping {list(dropped)} leaves the layout {op.why} (a model "
+                             "needs at least as many independent gratings per section as its "
+                             "form's parameters)")
+    return cache
+
+
+def apply_patterns(cache: PatternCache, eps: np.ndarray, std, names) -> tuple:
+    """:func:`apply_operator` per pattern of gratings not read (NaN cells and ``cache.dropped``).
+
+    Returns:
+      (u (n_rows, n_out [+ n_out std]), status: per row ``ok``, ``without <names;...>`` (the
+      gratings not read besides the dropped ones) or the pattern's ``unobservable: ...``).
+    """
+    eps = np.where(cache.dropped, np.nan, eps)
+
+    def apply(e, op):
+        s = None if std is None else (lambda x: std(x, op.G, jacobian_map(cache.basis, op.P)))
+        return apply_operator(e, op.G, s)
+
+    u, why, miss = reconstruct_missing(cache, eps, apply)
+    extra = miss & ~cache.dropped
+    status = np.where(why != "", why, "ok").astype(object)
+    for k in np.flatnonzero(extra.any(axis=1) & (why == "")):
+        status[k] = "without " + ";".join(np.asarray(names)[extra[k]])
+    return u, status
+
+
+def reading_widths(model: MonitorModel, perturbation: Perturbation | None = None):
+    """(n_sites, 3) half-widths of each grating's misplacement under ``perturbation`` (default
+    the paper's): dx a fraction of the length of the piece it lies on, dtheta, dbeta."""
+    perturbation = paper_perturbation() if perturbation is None else perturbation
+    lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
+    return error_model.half_widths(perturbation, lengths, len(model.names))
+
+
+def check_patterns(cache: PatternCache, eps: np.ndarray, widths, alpha: float = ALPHA,
+                   perturbation: Perturbation | None = None) -> tuple:
+    """The residual test (:func:`jifem.uncertainty.residuals.residual_check`) of a batch of
+    samples, pattern by pattern of gratings not read (NaN cells and ``cache.dropped``).
+
+    Args:
+      cache: the layout's :class:`~jifem.inverse.patterns.PatternCache`. eps: (n, n_sites)
+        mm/mm, NaN where not read. widths: :func:`reading_widths`. alpha: false alarms per sample.
+      perturbation: the error model (default the paper's).
+
+    Returns:
+      (fault (n,) bool, suspect (n,) int site or -1, p_min (n,) smallest p-value or NaN,
+      tested (n,) bool: a section had spare readings).
+    """
+    perturbation = paper_perturbation() if perturbation is None else perturbation
+    eps = np.where(cache.dropped, np.nan, np.asarray(eps, float))
+    missing = ~np.isfinite(eps)
+    eps = np.where(missing, 0.0, eps)
+    n = eps.shape[0]
+    fault, suspect = np.zeros(n, bool), np.full(n, -1)
+    p_min, tested = np.full(n, np.nan), np.zeros(n, bool)
+    patterns, inverse = group_patterns(missing)
+    for k, pat in enumerate(patterns):
+        rows = np.flatnonzero(inverse == k)
+        op = cache.get(pat)
+        if not op.ok:
+            continue
+        v = reading_variances(cache.basis, op.P, eps[rows], widths, perturbation)
+        chk = residual_check(cache.basis, eps[rows], v, alpha, pat,
+                             float(perturbation.temperature_sigma))
+        fault[rows], suspect[rows] = chk.fault, chk.suspect
+        p_min[rows], tested[rows] = chk.p_min, chk.tested
+    return fault, suspect, p_min, tested
+
+
+#: Most suspects :func:`exclude_suspects` takes out of one sample.
+MAX_EXCLUDED = 3
+
+
+def exclude_suspects(cache: PatternCache, eps: np.ndarray, widths, alpha: float = ALPHA,
+                     perturbation: Perturbation | None = None,
+                     max_excluded: int = MAX_EXCLUDED) -> tuple:
+    """The flagged samples' strains without their suspects (NaN), one suspect at a time: a
+    sample still flagged after its first suspect is gone (a fault the first w-test misnamed, or
+    a second fault) loses its next suspect, up to ``max_excluded``, as long as every section
+    stays observable.
+
+    Returns:
+      (eps with NaN where excluded, excluded (n, n_sites) bool, and the first check's
+      :func:`check_patterns` tuple (fault, suspect, p_min, tested)).
+    """
+    first = check_patterns(cache, eps, widths, alpha, perturbation)
+    out = np.where(cache.dropped, np.nan, np.asarray(eps, float))
+    excluded = np.zeros(out.shape, bool)
+    rows, sus = np.flatnonzero(first[0]), first[1][first[0]]
+    for _ in range(max_excluded):
+        if not rows.size:
+            break
+        trial = out[rows].copy()
+        trial[np.arange(rows.size), sus] = np.nan
+        ok = np.asarray([cache.get(~np.isfinite(t)).ok for t in trial], bool)
+        rows, sus, trial = rows[ok], sus[ok], trial[ok]
+        out[rows] = trial
+        excluded[rows, sus] = True
+        fault, suspect, _, _ = check_patterns(cache, trial, widths, alpha, perturbation)
+        rows, sus = rows[fault], suspect[fault]
+    return out, excluded, first
+
+
+def checked_rows(cache: PatternCache, eps: np.ndarray, std, names, widths, alpha: float,
+                 exclude_suspect: bool = False, perturbation: Perturbation | None = None):
+    """:func:`apply_patterns` and :func:`check_patterns` of a batch: (u, per row [status,
+    suspect, p_value]) as :func:`sense` writes them with ``check`` (with
+    ``exclude_suspect``: :func:`exclude_suspects`, the suspect column naming every grating
+    excluded, separated by ``;``)."""
+    u, status = apply_patterns(cache, eps, std, names)
+    names = np.asarray(names)
+    if exclude_suspect:
+        again, excluded, (fault, suspect, p_min, tested) = exclude_suspects(
+            cache, eps, widths, alpha, perturbation)
+    else:
+        fault, suspect, p_min, tested = check_patterns(cache, eps, widths, alpha, perturbation)
+    status = np.where(tested | (status != "ok"), status, "unchecked").astype(object)
+    status[fault] = "fault"
+    sus = [names[suspect[k]] if fault[k] else "" for k in range(len(status))]
+    if exclude_suspect:
+        rows = np.flatnonzero(excluded.any(axis=1))
+        if rows.size:
+            u2, _ = apply_patterns(cache, again[rows], std, names)
+            u[rows] = u2
+            status[rows] = "excluded"
+            for k in rows:
+                sus[k] = ";".join(names[excluded[k]])
+    extra = [[status[k], sus[k], "" if np.isnan(p_min[k]) else f"{p_min[k]:.4g}"]
+             for k in range(len(status))]
+    return u, extra
+
+
+def write_rows(writer, u: np.ndarray, block: Chunk, cols: StrainColumns, n_done: int,
+               extra=None) -> int:
     """The writer of :func:`sense`: one CSV row per sample (its number when the file has no
-    sample column, the index cells, the outputs to 10 digits); returns the samples written."""
+    sample column, the index cells, the outputs to 10 digits, then the cells of ``extra``, a
+    list per row, if given); returns the samples written."""
     for k, row in enumerate(u):
         first = [] if cols.sample is not None else [n_done + k]
-        writer.writerow(first + block.labels[k] + [f"{v:.10g}" for v in row])
+        writer.writerow(first + block.labels[k] + [f"{v:.10g}" for v in row]
+                        + ([] if extra is None else list(extra[k])))
     return n_done + len(u)

@@ -41,19 +41,18 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.forward.recovery import site_strains_on_chain
-from jifem.frame import Frame, member_properties
+from jifem.frame import Frame
+from jifem.inverse.patterns import fit_blocks
 from jifem.inverse.plan import InversePlan
-from jifem.section_fits import basis, fit_operator, shear_ratios, sites_matrix
-from jifem.sensors import Sites, strain_row
+from jifem.section_fits import fit_operator
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.sampling import MonteCarloSetup
+from jifem.names import UNCERTAINTIES
 
 __all__ = ["UNCERTAINTIES", "check_uncertainty", "strain_jacobian_map", "output_std",
            "measured_std", "setup_std"]
 
-#: What the standard deviation covers: misplacement and noise, or the strain noise alone.
-UNCERTAINTIES = ("full", "noise")
 
 
 def check_uncertainty(uncertainty: str) -> str:
@@ -78,40 +77,16 @@ def strain_jacobian_map(plan: InversePlan, frame: Frame, x: ArrayLike, theta: Ar
       1/rad, 1/rad); zero where j is not in i's fit.
     """
     f = jnp.result_type(float)
-    x, theta, beta = (jnp.asarray(a, f) for a in (x, theta, beta))
     K = jnp.zeros((plan.n_sites, 3, plan.n_sites), f)
-    for m in range(len(plan.forms)):
-        sec, mat = member_properties(frame, m)
-        if plan.forms[m] == "stations":
-            for sg in plan.station_groups[m]:
-                P = fit_operator(strain_row(theta[sg], beta[sg], sec.R, mat.nu)).P  # (6, n_g)
-
-                def row(s):  # (6,): section strains -> strain at s; no x-dependence
-                    return strain_row(s[1], s[2], sec.R, mat.nu)
-
-                K = K.at[np.ix_(sg, np.arange(3), sg)].set(_jac(row, x, theta, beta, sg, P))
-            continue
-        g = plan.site_groups[m]
-        on_m = Sites(x=x[g], theta=theta[g], beta=beta[g], member=jnp.full(g.shape, m))
-        P = fit_operator(sites_matrix(on_m, sec, mat, plan.forms[m])).P  # (n_par, n_g)
-        m_y, m_z = shear_ratios(sec, mat)
-        form = plan.forms[m]
-
-        def row(s):  # (n_par,): parameters -> strain at s = (x, theta, beta)
-            return strain_row(s[1], s[2], sec.R, mat.nu) @ basis(s[0], form, m_y, m_z)
-
-        K = K.at[np.ix_(g, np.arange(3), g)].set(_jac(row, x, theta, beta, g, P))
+    for b in fit_blocks(plan, frame, x, theta, beta):  # d A_i / ds times the block's fit P
+        g = b.sites
+        P = fit_operator(b.A).P  # (n_p, n_g)
+        K = K.at[np.ix_(g, np.arange(3), g)].set(jnp.einsum("ikp,pj->ikj", b.D, P))
     return K
 
 
-def _jac(row, x, theta, beta, g, P):
-    """(n_g, 3, n_g): jacfwd of ``row`` at each site of ``g``, times the fit operator P."""
-    s = jnp.stack([x[g], theta[g], beta[g]], axis=-1)  # (n_g, 3)
-    d = jax.vmap(jax.jacfwd(row))(s)  # (n_g, n_par, 3)
-    return jnp.einsum("ipk,pj->ikj", d, P)
-
-
-def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
+def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation,
+               sensor_sigma: ArrayLike | None = None) -> Array:
     """Standard deviation of each output of u = G eps, the readings independent with variances
     ``v`` (plus the common drift of ``perturbation``).
 
@@ -120,18 +95,21 @@ def output_std(G: ArrayLike, v: ArrayLike, perturbation: Perturbation) -> Array:
         (:func:`jifem.uncertainty.moments.reading_moments` or
         :func:`~jifem.uncertainty.moments.quadrature_readings`).
       perturbation: its ``temperature_sigma`` (common apparent strain, mm/mm).
+      sensor_sigma: optional (n_sensors,) noise of the point sensors, mm or rad, whose readings
+        are G's last columns (:func:`jifem.uncertainty.moments.output_variances`).
 
     Returns:
       (..., n_out) standard deviations, mm or rad: 0 where the variance is 0 (held dof), with a
       gradient of 0 there, not 0 * inf. Pure jnp (jit, vmap, grad).
     """
-    var = error_model.output_variances(G, v, perturbation)
+    var = error_model.output_variances(G, v, perturbation, sensor_sigma)
     pos = var > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, var, 1.0)), 0.0)
 
 
 def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,
-                 perturbation: Perturbation, uncertainty: str = "full") -> Array:
+                 perturbation: Perturbation, uncertainty: str = "full",
+                 sensor_sigma: ArrayLike | None = None) -> Array:
     """Standard deviation of each output of u = G eps for measured strains (module docstring).
 
     Args:
@@ -143,6 +121,8 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
       perturbation: noise (and gauge, drift) parameters.
       uncertainty: "full" (misplacement and noise, first order) or "noise" (noise alone: the
         closed form sqrt(sum_i G_ki^2 eps_i^2 sigma_n^2)). A Python string (static).
+      sensor_sigma: optional (n_sensors,) noise of the point sensors, mm or rad: G and
+        ``strains`` then carry their readings after the strains (ignored in the strains' model).
 
     Returns:
       (..., n_out) standard deviations, mm or rad (0 for held dof). Pure jnp (jit, vmap, grad).
@@ -151,12 +131,12 @@ def measured_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLi
       ValueError: on an unknown uncertainty (static).
     """
     check_uncertainty(uncertainty)
-    eps = jnp.asarray(strains)
+    eps = jnp.asarray(strains)[..., :jnp.shape(K)[0]]
     J = jnp.einsum("ikj,...j->...ik", jnp.asarray(K, eps.dtype), eps)
     sens = error_model.SiteSensitivity(eps=eps, jac=J, hess=jnp.zeros(J.shape + (3,), eps.dtype))
     order = 1 if uncertainty == "full" else 0
     v, _, _ = error_model.reading_moments(sens, widths, perturbation, order)
-    return output_std(G, v, perturbation)
+    return output_std(G, v, perturbation, sensor_sigma)
 
 
 def setup_std(setup: MonteCarloSetup, perturbation: Perturbation | None = None,
@@ -214,4 +194,5 @@ def _setup_std(setup, perturbation, uncertainty, shear_model):
     else:
         v = error_model.quadrature_readings(strain, setup.s, setup.theta, setup.beta, widths,
                                             perturbation).k2
-    return output_std(setup.G, v, perturbation)
+    return output_std(setup.G, v, perturbation,
+                      None if setup.sensor_sigma.size == 0 else setup.sensor_sigma)
