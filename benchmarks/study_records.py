@@ -16,7 +16,10 @@ On the paper's cantilever (layout C4, distributed form; load case A scaled by a 
   Kalman filter + RTS smoother of the same model written here (one Python loop per sample).
 
 Sizes: tiny (smoke), small (20 installations x 1,000 samples; 100,000 samples for speed),
-full (the issue's 200 x 2,000; 1,000,000 samples).
+full (the issue's 200 x 2,000; 1,000,000 samples); ``--installs``, ``--samples`` and
+``--speed-samples`` override them. ``--figures DIR`` saves records_slow.png (a record: the true
+tip, per-sample iFEM, the smoothed shape and its band) and records_step.png (the step's
+transient). The numpy baseline smooths at most ``--numpy-samples`` (default 100,000).
 """
 
 from __future__ import annotations
@@ -71,17 +74,17 @@ def _strains(s, key, load, misplaced=True):
     return load[:, None] * eps[None, :] * (1.0 + s["pert"].noise_3sigma / 3.0 * z)
 
 
-def calibration(s, size, key):
+def calibration(s, size, key, installs=None, T=None):
     import jax
     import jax.numpy as jnp
     import numpy as np
 
     from jifem.records import coverage, crps_gaussian, fit_hyper, per_sample_shape, record_shape
-    T = SIZES[size]["T"]
+    T = T or SIZES[size]["T"]
     t = jnp.arange(T)
     load = 1.0 + 0.5 * jnp.sin(2 * jnp.pi * t / T)  # quasi-static: one cycle per record
     truth = load[:, None] * s["ref"].tip["A"][None, 1:3]  # tip v, w
-    keys = jax.random.split(key, SIZES[size]["installs"])
+    keys = jax.random.split(key, installs or SIZES[size]["installs"])
     y0 = _strains(s, keys[0], load)
     hyper, _ = fit_hyper(s["model"], y0, "rw", steps=SIZES[size]["fit"])
     cov = {"ifem": [], "smooth": []}
@@ -109,12 +112,36 @@ def calibration(s, size, key):
             "q": float(jnp.exp(hyper.log_q)), **out}
 
 
-def accuracy(s, size, key):
+def _figure(path, t, truth, ifem, sm, title):
+    """Tip v of a record: truth, per-sample iFEM, the smoother's mean and its 95 % band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.plot(t, ifem.mean[:, 7], ".", ms=2, color="0.6", label="per-sample iFEM")
+    m, sd = np.asarray(sm.mean[:, 7]), np.asarray(sm.random_std[:, 7])
+    ax.fill_between(t, m - 1.96 * sd, m + 1.96 * sd, color="C0", alpha=0.3,
+                    label="smoother, 95 % band (random part)")
+    ax.plot(t, m, color="C0", lw=1.2, label="smoother")
+    ax.plot(t, truth[:, 0], "k--", lw=1, label="true tip v")
+    ax.set_xlabel("sample")
+    ax.set_ylabel("tip v (mm)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def accuracy(s, size, key, T=None, figures=None):
     import jax.numpy as jnp
     import numpy as np
 
     from jifem.records import per_sample_shape, record_shape, rmse
-    T = max(SIZES[size]["T"], 400)
+    T = max(T or SIZES[size]["T"], 400)
     t = jnp.arange(T)
     rows = []
     for name, load in (("slow (50x)", 1.0 + 0.5 * jnp.sin(t / 50.0)),
@@ -137,6 +164,20 @@ def accuracy(s, size, key):
                 row[f"{prior}_transient_rmse_v_mm"] = float(rmse(sm.mean[w, 7], truth[w, 0]))
                 row["ifem_transient_rmse_v_mm"] = float(rmse(ifem.mean[w, 7], truth[w, 0]))
             row[f"{prior}_q"] = float(np.exp(sm.hyper.log_q))
+            best = sm if prior == "irw" else None
+        if figures:
+            import os
+            tag = "slow" if name.startswith("slow") else "step"
+            w = slice(None) if tag == "slow" else slice(T // 2 - 60, T // 2 + 140)
+            tt = np.arange(T)[w]
+            sub = type(best)(*[a[w] if hasattr(a, "shape") and a.ndim == 2 else a
+                               for a in best])
+            isub = type(ifem)(*[a[w] if hasattr(a, "shape") and a.ndim == 2 else a
+                                for a in ifem])
+            row["figure"] = _figure(os.path.join(figures, f"records_{tag}.png"), tt,
+                                    np.asarray(truth)[w], isub, sub,
+                                    f"cantilever C4, load A x {name} record, nominal "
+                                    "installation, noise 3 sigma 5 %, irw smoother")
         rows.append(row)
     return rows
 
@@ -164,12 +205,12 @@ def numpy_smoother(F, Q, H, m0, P0, y, R):
     return out
 
 
-def speed(s, size, key, repeats):
+def speed(s, size, key, repeats, T=None, n_numpy=100_000):
     import jax.numpy as jnp
     import numpy as np
 
     from jifem.records import Hyper, reading_variances, run_record, state_space
-    T = SIZES[size]["speed_T"]
+    T = T or SIZES[size]["speed_T"]
     load = 1.0 + 0.5 * jnp.sin(jnp.arange(T) / 50.0)
     y = _strains(s, key, load, misplaced=False)
     R = reading_variances(s["model"], y, 0.0)
@@ -180,7 +221,7 @@ def speed(s, size, key, repeats):
                                         repeats)
         rows.append({"part": "speed", "method": method, "samples": T, "compile_s": c,
                      "median_s": med, "samples_per_s": T / med})
-    n_np = min(T, 20_000)
+    n_np = min(T, n_numpy)
     args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0)]
     t0 = time.perf_counter()
     ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
@@ -195,6 +236,10 @@ def speed(s, size, key, repeats):
 def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--parts", default="calibration,accuracy,speed")
+    p.add_argument("--installs", type=int, default=None)
+    p.add_argument("--samples", type=int, default=None)
+    p.add_argument("--speed-samples", type=int, default=None)
+    p.add_argument("--numpy-samples", type=int, default=100_000)
     args = p.parse_args(argv)
     _common.setup_jax()
     import jax
@@ -203,12 +248,15 @@ def main(argv=None) -> int:
     parts = args.parts.split(",")
     rep = _common.Reporter("records", args.size, args.out)
     if "calibration" in parts:
-        rep.emit(**calibration(s, args.size, jax.random.fold_in(key, 1)))
+        rep.emit(**calibration(s, args.size, jax.random.fold_in(key, 1), args.installs,
+                               args.samples))
     if "accuracy" in parts:
-        for r in accuracy(s, args.size, jax.random.fold_in(key, 2)):
+        figures = None if args.figures is None else _common.figures_dir(args.figures)
+        for r in accuracy(s, args.size, jax.random.fold_in(key, 2), args.samples, figures):
             rep.emit(**r)
     if "speed" in parts:
-        for r in speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3):
+        for r in speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3,
+                       args.speed_samples, args.numpy_samples):
             rep.emit(**r)
     return 0
 

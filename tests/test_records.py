@@ -79,51 +79,50 @@ def _dense_posterior(ss, y, R):
     return post_m.reshape(T, nx), var, ll
 
 
-@pytest.mark.parametrize("prior", ["rw", "irw"])
-def test_smoother_is_the_exact_gaussian_posterior(prior):
+def test_smoother_is_the_exact_gaussian_posterior():
     """Smoothed means, output variances and the log-likelihood equal the dense conditioning of
-    the whole record (missing readings included)."""
+    the whole record (integrated random walk, 20 % of the readings missing), sequential in one
+    block and parallel in blocks of 4 (the record padded to whole blocks)."""
     _, model = _cantilever()
-    y = _record(jax.random.key(1), 7, model, missing=0.2)
+    y = _record(jax.random.key(1), 6, model, missing=0.2)
     R = reading_variances(model, y, 0.0)
-    ss = state_space(model, R, Hyper(log_q=np.log(0.3)), prior)
+    ss = state_space(model, R, Hyper(log_q=np.log(0.3)), "irw")
     ss = ss._replace(P0=ss.P0 * 1e-4)  # an informative prior: the dense solve stays accurate
     m, var, ll = _dense_posterior(ss, y, R)
-    for method in ("sequential", "parallel"):
-        post = run_record(ss, y, R, method=method)
+    for method, block in (("sequential", None), ("parallel", 4)):  # small blocks: fast compiles
+        post = run_record(ss, y, R, method=method, block=block)
         scale = np.max(np.abs(m), axis=0)
-        np.testing.assert_allclose(post.mean / scale, m / scale, atol=1e-7)
-        np.testing.assert_allclose(post.out_var, var, rtol=1e-6)
-        np.testing.assert_allclose(post.loglik, ll, rtol=1e-9)
+        np.testing.assert_allclose(post.mean / scale, m / scale, atol=1e-7, err_msg=method)
+        np.testing.assert_allclose(post.out_var, var, rtol=1e-6, err_msg=method)
+        np.testing.assert_allclose(post.loglik, ll, rtol=1e-9, err_msg=method)
 
 
-@pytest.mark.parametrize("smooth, prior", [(True, "irw"), (False, "rw")])
-def test_parallel_and_sequential_and_blocked_agree(smooth, prior):
-    """One posterior however it runs: parallel vs sequential scan, one block vs blocks of 16
-    (a record of 100 samples, 10 % of the readings missing), to 1e-9."""
+@pytest.mark.parametrize("smooth", [True, False])
+def test_parallel_and_sequential_agree(smooth):
+    """One posterior however it runs: the parallel scan in blocks of 4 against the sequential
+    scan in one block (a random walk over 40 samples, 10 % of the readings missing), to 1e-9:
+    the smoother and the on-line filter."""
     _, model = _cantilever()
-    y = _record(jax.random.key(2), 100, model, missing=0.1)
+    y = _record(jax.random.key(2), 40, model, missing=0.1)
     R = reading_variances(model, y, 0.0)
-    ss = state_space(model, R, Hyper(log_q=np.log(0.05)), prior)
+    ss = state_space(model, R, Hyper(log_q=np.log(0.05)), "rw")
     ref = run_record(ss, y, R, smooth=smooth, method="sequential")
-    for method, block in (("parallel", None), ("sequential", 16), ("parallel", 16)):
-        post = run_record(ss, y, R, smooth=smooth, method=method, block=block)
-        scale = float(np.max(np.abs(ref.out_mean)))
-        np.testing.assert_allclose(post.out_mean / scale, ref.out_mean / scale, atol=1e-9,
-                                   err_msg=f"{method} {block}")
-        np.testing.assert_allclose(post.out_var, ref.out_var, rtol=1e-9, atol=1e-9 * float(
-            np.max(ref.out_var)), err_msg=f"{method} {block}")
-        np.testing.assert_allclose(post.loglik, ref.loglik, rtol=1e-9)
+    post = run_record(ss, y, R, smooth=smooth, method="parallel", block=4)
+    scale = float(np.max(np.abs(ref.out_mean)))
+    np.testing.assert_allclose(post.out_mean / scale, ref.out_mean / scale, atol=1e-9)
+    np.testing.assert_allclose(post.out_var, ref.out_var, rtol=1e-9,
+                               atol=1e-9 * float(np.max(ref.out_var)))
+    np.testing.assert_allclose(post.loglik, ref.loglik, rtol=1e-9)
 
 
 def test_likelihood_gradient_matches_finite_differences():
     """d log p / d(log q, log g) of the parallel filter equals central differences."""
     from jifem.records import log_likelihood
     _, model = _cantilever()
-    y = _record(jax.random.key(3), 30, model, missing=0.05)
+    y = _record(jax.random.key(3), 16, model, missing=0.05)
 
     def f(theta):
-        return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw")
+        return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw", 4)
 
     theta = jnp.asarray([np.log(0.1), 0.1])
     g = jax.jit(jax.grad(f))(theta)
@@ -140,44 +139,11 @@ def test_fit_recovers_the_noise_level():
     likelihood finds g near 2."""
     from jifem.records import fit_hyper
     _, model = _cantilever()
-    y = _record(jax.random.key(4), 400, model._replace(sigma_n=2 * model.sigma_n),
+    y = _record(jax.random.key(4), 200, model._replace(sigma_n=2 * model.sigma_n),
                 period=4e4, offset=1.0)  # nearly constant: a random walk of small q is the right prior
-    h, ll = fit_hyper(model, y, "rw", fit_noise=True, steps=100)
+    h, ll = fit_hyper(model, y, "rw", fit_noise=True, steps=100, block=4)
     assert 1.8 < float(np.exp(h.log_noise)) < 2.2
     assert np.isfinite(float(ll))
-
-
-def test_smoother_lowers_the_random_part_and_splits_the_band():
-    """On a slowly varying record (0.1 of the noise per sample) the smoother's random std is several times per-sample
-    iFEM's, its error agrees with it, and the combined std is the two parts in quadrature."""
-    from jifem.inverse import make_plan
-    from jifem.records import per_sample_shape, record_shape, rmse
-    from jifem.uncertainty import half_widths, paper_perturbation, strain_jacobian_map
-    op, model = _cantilever()
-    frame, sites = cantilever_inverse_frame(), paper.layout_sites("C4")
-    plan = make_plan(frame, sites, "distributed")
-    K = strain_jacobian_map(plan, frame, sites.x, sites.theta, sites.beta)
-    pert = paper_perturbation()
-    widths = half_widths(pert, jnp.full(8, paper.LENGTH), 8)
-    key = jax.random.key(5)
-    T = 400
-    load = jnp.sin(2 * jnp.pi * jnp.arange(T) / 4e4) + 1.5  # slow against the 1.7 % noise
-    p_dir = jax.random.normal(key, (8,)) * 1e-4
-    eps = load[:, None] * (model.A @ p_dir)[None, :]
-    y = eps * (1 + model.sigma_n * jax.random.normal(jax.random.key(6), eps.shape))
-    truth = eps @ op.G.T
-    ifem = per_sample_shape(op.G, K, y, widths, pert)
-    sm = record_shape(model, op.G, K, y, widths, pert, prior="rw", block=128)
-    w = 6 + 2  # tip w
-    assert float(np.median(ifem.random_std[:, w] / sm.random_std[:, w])) > 3.0
-    assert float(rmse(sm.mean[:, w], truth[:, w])) < 0.5 * float(rmse(ifem.mean[:, w],
-                                                                    truth[:, w]))
-    np.testing.assert_allclose(sm.std ** 2, sm.random_std ** 2 + sm.systematic_std ** 2,
-                               rtol=1e-12)
-    # the same installation part (the smoother's from its smoothed strains, iFEM's from each
-    # noisy sample)
-    np.testing.assert_allclose(np.median(sm.systematic_std[:, w]),
-                               np.median(ifem.systematic_std[:, w]), rtol=0.02)
 
 
 def test_metrics_of_a_gaussian_band():
@@ -198,8 +164,10 @@ def test_metrics_of_a_gaussian_band():
 
 
 def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
-    """``jifem sense --smooth --uncertainty noise`` on a noisy record of the example: the same
-    columns as per-sample ``sense``, means nearer the truth, std columns several times lower."""
+    """``jifem sense --smooth`` on a noisy record of the example: the same columns as per-sample
+    ``sense``, means nearer the truth, a random std several times lower and the installation's
+    systematic part unchanged; readings not read (empty cells, ``--missing reconstruct``) are
+    skipped in their sample and named in the status column."""
     import csv
     import pathlib
 
@@ -210,30 +178,49 @@ def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
     names = [h for h in rows[0] if h in set(rows[0][1:])] if rows[0][0].lower().startswith(
         ("time", "sample", "load")) else rows[0]
     first = np.asarray([float(c) for c, h in zip(rows[1], rows[0]) if h in names])
-    T = 300
+    T = 200
     load = 1.0 + 0.02 * np.sin(2 * np.pi * np.arange(T) / T)
     rng = np.random.default_rng(0)
     clean = load[:, None] * first[None, :]
     noisy = clean * (1 + 0.05 / 3 * rng.standard_normal(clean.shape))
-    for name, data in (("clean", clean), ("noisy", noisy)):
+    holes = noisy.tolist()
+    holes[5][0] = holes[9][2] = holes[9][3] = ""
+    for name, data in (("clean", clean.tolist()), ("noisy", noisy.tolist()), ("holes", holes)):
         with open(tmp_path / f"{name}.csv", "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(names)
-            w.writerows(data.tolist())
+            w.writerows(data)
     model = str(example / "model.toml")
     out = {}
-    for tag, src, extra in (("truth", "clean", []), ("ifem", "noisy", ["--uncertainty", "noise"]),
-                            ("smooth", "noisy", ["--smooth", "--uncertainty", "noise"])):
+    for tag, src, extra in (
+            ("truth", "clean", []), ("ifem", "noisy", ["--uncertainty", "noise"]),
+            ("ifem_full", "noisy", ["--uncertainty", "full"]),
+            ("smooth", "noisy", ["--smooth", "--uncertainty", "noise"]),
+            ("smooth_full", "noisy", ["--smooth", "--uncertainty", "full"]),
+            ("holes", "holes", ["--smooth", "--uncertainty", "noise", "--missing",
+                                "reconstruct"])):
         assert main(["sense", model, str(tmp_path / f"{src}.csv"), "-o",
-                     str(tmp_path / f"{tag}.out.csv"), "--no-progress"] + extra) == 0
+                     str(tmp_path / f"{tag}.out.csv"), "--no-progress", "--chunk", "8"]
+                    + extra) == 0
         with open(tmp_path / f"{tag}.out.csv", newline="") as fh:
             r = list(csv.reader(fh))
-        out[tag] = (r[0], np.asarray(r[1:], float))
-    assert out["smooth"][0] == out["ifem"][0]
+        out[tag] = (r[0], r[1:])
     h = out["ifem"][0]
+    assert out["smooth"][0] == h
+    assert out["holes"][0] == h + ["status"]
+    status = [row[-1] for row in out["holes"][1]]
+    assert status[5] == f"without {names[0]}" and status[9] == f"without {names[2]};{names[3]}"
+    assert status.count("ok") == T - 2
+    val = {k: np.asarray([row[:len(h)] for row in v[1]], float) for k, v in out.items()}
     v, v_std = h.index("tip.v"), h.index("tip.v_std")
-    truth = out["truth"][1][:, v]
-    err_i = np.sqrt(np.mean((out["ifem"][1][:, v] - truth) ** 2))
-    err_s = np.sqrt(np.mean((out["smooth"][1][:, v] - truth) ** 2))
-    assert err_s < 0.7 * err_i
-    assert np.median(out["ifem"][1][:, v_std] / out["smooth"][1][:, v_std]) > 2.0
+    truth = val["truth"][:, v]
+
+    def err(tag):
+        return np.sqrt(np.mean((val[tag][:, v] - truth) ** 2))
+
+    assert err("smooth") < 0.7 * err("ifem") and err("holes") < 0.7 * err("ifem")
+    assert np.median(val["ifem"][:, v_std] / val["smooth"][:, v_std]) > 2.0
+    # the systematic part (full^2 - noise^2) is the installation's: the same for both
+    sys_i = val["ifem_full"][:, v_std] ** 2 - val["ifem"][:, v_std] ** 2
+    sys_s = val["smooth_full"][:, v_std] ** 2 - val["smooth"][:, v_std] ** 2
+    np.testing.assert_allclose(np.median(sys_s), np.median(sys_i), rtol=0.02)

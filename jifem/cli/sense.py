@@ -63,7 +63,8 @@ def register(sub) -> None:
     p.add_argument("--prior", choices=("rw", "irw"), default="rw",
                    help="prior of --smooth/--filter: random walk (rw, default) or integrated "
                         "random walk (irw) of the parameters")
-    p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
+    p.add_argument("--chunk", type=int, default=4096,
+                   help="rows per chunk, and samples per block of --smooth/--filter (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
 

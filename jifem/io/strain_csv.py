@@ -311,7 +311,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
 
     Args:
       model_path: TOML/JSON model file. strains_path: CSV. out_path: output CSV (not an input).
-      chunk: rows per chunk. progress: show a text bar on ``stream`` (default stderr) when the
+      chunk: rows per chunk (and samples per block of ``record``'s filter). progress: show a text bar on ``stream`` (default stderr) when the
         file has more than one chunk (None) or always (True) / never (False).
       delimiter: ``","``, ``";"`` or tab; default detected from the header.
       index_columns: names of columns carried to the output, besides the model's.
@@ -422,7 +422,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                     parts.append(e)
                 eps_all = np.concatenate(parts)
                 u_all = record_columns(model, Gall, eps_all, record, uncertainty, perturbation,
-                                       prior)
+                                       prior, block=chunk)
                 cuts = np.cumsum([len(p) for p in parts])[:-1]
                 rows = iter(zip(np.split(u_all, cuts), np.split(eps_all, cuts)))
             for chunk_ in blocks:

@@ -39,6 +39,7 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.optim.objective import as_objective
 from jifem.optim.stored import stored
+from jifem.small_linalg import cho_solve, cholesky
 
 __all__ = ["QP_ITERATIONS", "PIVOT_FLOOR", "N_ACTIVE", "INITIAL_STEP", "MaxMinParams",
            "MaxMinState", "NEWTON", "dual_weights", "maxmin_init", "maxmin_step",
@@ -116,28 +117,14 @@ def _project_simplex(v: Array) -> Array:
 def _cholesky_solve(M: Array, R: Array) -> Array:
     """Solve M X = R for a small symmetric positive definite M (k, k), R (k, r).
 
-    A Cholesky factorisation unrolled over the static k in plain jnp: under ``vmap`` every
-    operation is one vector operation across the batch, where a LAPACK solve is one call per
-    matrix (1.2-1.35x slower for k = 12 on a quiet CPU, 3-4x on shared cores:
-    benchmarks/bench_epigraph_step.py).
+    :mod:`jifem.small_linalg`'s plain-jnp Cholesky, unrolled over the static k: under ``vmap``
+    every operation is one vector operation across the batch, where a LAPACK solve is one call
+    per matrix (1.2-1.35x slower for k = 12 on a quiet CPU, 3-4x on shared cores:
+    benchmarks/bench_epigraph_step.py). A pivot lost to rounding (M nearly singular: the gap's
+    conjugate pairs give equal rows of G) is floored instead of turning the step into NaN.
     """
-    k = M.shape[-1]
-    L = jnp.zeros_like(M)
     floor = PIVOT_FLOOR * jnp.max(jnp.abs(jnp.diag(M))) + jnp.finfo(M.dtype).tiny
-    for j in range(k):
-        # a pivot lost to rounding (M nearly singular: the gap's conjugate pairs give equal
-        # rows of G) is floored instead of turning the step into NaN
-        d = jnp.sqrt(jnp.maximum(M[j, j] - jnp.dot(L[j, :j], L[j, :j]), floor))
-        L = L.at[j, j].set(d)
-        if j + 1 < k:
-            L = L.at[j + 1:, j].set((M[j + 1:, j] - L[j + 1:, :j] @ L[j, :j]) / d)
-    Y = jnp.zeros_like(R)
-    for i in range(k):  # L Y = R
-        Y = Y.at[i].set((R[i] - L[i, :i] @ Y[:i]) / L[i, i])
-    X = jnp.zeros_like(R)
-    for i in reversed(range(k)):  # L^T X = Y
-        X = X.at[i].set((Y[i] - L[i + 1:, i] @ X[i + 1:]) / L[i, i])
-    return X
+    return cho_solve(cholesky(M, floor, unroll=True), R, unroll=True)
 
 
 def _dense_newton(H: Array, s: Array, lam: Array, rhs: Array, r_p: Array) -> tuple[Array, Array]:

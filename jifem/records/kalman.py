@@ -6,6 +6,9 @@ Two ways to the same posterior of a :class:`~jifem.records.statespace.StateSpace
 García-Fernández (2021), "Temporal parallelization of Bayesian smoothers", IEEE TAC 66(1),
 eqs. 12-17 and 22-23; log depth in the record length). A missing reading (NaN) is a zero row of
 the observation matrix with unit variance for that sample: the update takes nothing from it.
+Every factorisation and solve is :mod:`jifem.small_linalg`'s plain jnp, never LAPACK: the
+filter's steps are vmapped over a block, and jaxlib's batched LAPACK can deadlock on a 2-thread
+CPU pool (the first version hung there, docs/records.md).
 
 A record runs in blocks of ``block`` samples (:func:`run_record`): the forward pass carries the
 filtered state from block to block and keeps only each block's prior; the backward pass redoes
@@ -29,10 +32,10 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-from jax.scipy.linalg import cho_factor, cho_solve
 
 from jifem._typing import Array, ArrayLike
 from jifem.records.statespace import StateSpace
+from jifem.small_linalg import cho_logdet, cho_solve, cholesky, solve
 
 __all__ = ["METHODS", "check_method", "Filtered", "RecordPosterior", "filter_block",
            "smooth_block", "run_record"]
@@ -74,13 +77,13 @@ def _masked(ss: StateSpace, y, R):
 def _update(m, P, H, y, R, ok):
     """One Kalman update of the prior N(m, P): posterior (m, P) and log p(y)."""
     S = _sym(H @ P @ H.T + jnp.diag(R))
-    c = cho_factor(S, lower=True)
+    c = cholesky(S)
     v = y - H @ m
     K = cho_solve(c, H @ P).T  # (n_x, n_y)
     m_new = m + K @ v
     I_KH = jnp.eye(m.shape[0], dtype=m.dtype) - K @ H
     P_new = _sym(I_KH @ P @ I_KH.T + (K * R) @ K.T)  # Joseph form
-    logdet = 2.0 * jnp.sum(jnp.log(jnp.diagonal(c[0])))
+    logdet = cho_logdet(c)
     n_obs = jnp.sum(ok)
     ll = -0.5 * (v @ cho_solve(c, v) + logdet + n_obs * jnp.log(2.0 * jnp.pi))
     return m_new, P_new, ll
@@ -109,7 +112,7 @@ def _filter_elements(ss: StateSpace, m0, P0, y, R):
     def generic(yt, Rt):
         H, yt, Rt, _ = _masked(ss, yt, Rt)
         S = _sym(H @ ss.Q @ H.T + jnp.diag(Rt))
-        c = cho_factor(S, lower=True)
+        c = cholesky(S)
         K = cho_solve(c, H @ ss.Q).T
         HF = H @ ss.F
         A = (eye - K @ H) @ ss.F
@@ -126,18 +129,22 @@ def _filter_elements(ss: StateSpace, m0, P0, y, R):
     return tuple(e.at[0].set(f) for e, f in zip(els, first))
 
 
+#: :func:`jifem.small_linalg.solve` over the scan's batch of pairs (no batched LAPACK).
+_solve = jnp.vectorize(solve, signature="(k,k),(k,m)->(k,m)")
+
+
 def _filter_combine(ei, ej):
     """(element i, then element j) -> their combination (vmapped over the scan's pairs)."""
     Ai, bi, Ci, etai, Ji = ei
     Aj, bj, Cj, etaj, Jj = ej
     eye = jnp.eye(Ai.shape[-1], dtype=Ai.dtype)
     # Aj (I + Ci Jj)^-1 = ((I + Jj Ci)^-T Aj^T)^T
-    W = jnp.linalg.solve(jnp.swapaxes(eye + Ci @ Jj, -1, -2), jnp.swapaxes(Aj, -1, -2))
+    W = _solve(jnp.swapaxes(eye + Ci @ Jj, -1, -2), jnp.swapaxes(Aj, -1, -2))
     W = jnp.swapaxes(W, -1, -2)
     A = W @ Ai
     b = (W @ (bi + (Ci @ etaj[..., None])[..., 0])[..., None])[..., 0] + bj
     C = _sym(W @ Ci @ jnp.swapaxes(Aj, -1, -2) + Cj)
-    V = jnp.swapaxes(jnp.linalg.solve(jnp.swapaxes(eye + Jj @ Ci, -1, -2), Ai), -1, -2)
+    V = jnp.swapaxes(_solve(jnp.swapaxes(eye + Jj @ Ci, -1, -2), Ai), -1, -2)
     eta = (V @ (etaj - (Jj @ bi[..., None])[..., 0])[..., None])[..., 0] + etai
     J = _sym(V @ Jj @ Ai + Ji)
     return A, b, C, eta, J
@@ -183,8 +190,7 @@ def filter_block(ss: StateSpace, m0: ArrayLike, P0: ArrayLike, strains: ArrayLik
 def _gain(ss: StateSpace, m, P):
     """The RTS elements (E, g, L) of one filtered state: x_t | x_{t+1} ~ N(E x_{t+1} + g, L)."""
     pm, pP = _predict(ss, m, P)
-    c = cho_factor(pP, lower=True)
-    E = cho_solve(c, ss.F @ P).T
+    E = cho_solve(cholesky(pP), ss.F @ P).T
     return E, m - E @ pm, _sym(P - E @ ss.F @ P)
 
 
