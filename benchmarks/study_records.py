@@ -33,6 +33,11 @@ SIZES = {"tiny": dict(installs=2, T=200, speed_T=2000, fit=100),
          "full": dict(installs=200, T=2000, speed_T=1_000_000, fit=150)}
 
 
+#: Samples per block of the studies' smoother and fit: the parallel scan's compile grows with
+#: the levels of its blocks (a fit over blocks of 2,000 took 4 minutes to compile at load 15).
+BLOCK = 128
+
+
 def _setup():
     import jax.numpy as jnp
 
@@ -86,7 +91,7 @@ def calibration(s, size, key, installs=None, T=None):
     truth = load[:, None] * s["ref"].tip["A"][None, 1:3]  # tip v, w
     keys = jax.random.split(key, installs or SIZES[size]["installs"])
     y0 = _strains(s, keys[0], load)
-    hyper, _ = fit_hyper(s["model"], y0, "rw", steps=SIZES[size]["fit"])
+    hyper, _ = fit_hyper(s["model"], y0, "rw", steps=SIZES[size]["fit"], block=BLOCK)
     cov = {"ifem": [], "smooth": []}
     crps = {"ifem": [], "smooth": []}
     parts = {"ifem": [], "smooth": []}
@@ -94,7 +99,7 @@ def calibration(s, size, key, installs=None, T=None):
         y = _strains(s, k, load)
         for tag, sh in (("ifem", per_sample_shape(s["op"].G, s["K"], y, s["widths"], s["pert"])),
                         ("smooth", record_shape(s["model"], s["op"].G, s["K"], y, s["widths"],
-                                                s["pert"], hyper=hyper, block=1024))):
+                                                s["pert"], hyper=hyper, block=BLOCK))):
             m, sd = sh.mean[:, 7:9], sh.std[:, 7:9]
             cov[tag].append(np.asarray(coverage(m, sd, truth, axis=0)))
             crps[tag].append(np.asarray(crps_gaussian(m, sd, truth, axis=0)))

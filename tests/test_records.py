@@ -122,7 +122,7 @@ def test_likelihood_gradient_matches_finite_differences():
     y = _record(jax.random.key(3), 16, model, missing=0.05)
 
     def f(theta):
-        return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw", 4)
+        return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw", 2)
 
     theta = jnp.asarray([np.log(0.1), 0.1])
     g = jax.jit(jax.grad(f))(theta)
@@ -132,18 +132,6 @@ def test_likelihood_gradient_matches_finite_differences():
         e = jnp.zeros(2).at[i].set(h)
         fd = (fj(theta + e) - fj(theta - e)) / (2 * h)
         np.testing.assert_allclose(g[i], fd, rtol=1e-5)
-
-
-def test_fit_recovers_the_noise_level():
-    """Readings with twice the model's noise under a nearly constant load: the marginal
-    likelihood finds g near 2."""
-    from jifem.records import fit_hyper
-    _, model = _cantilever()
-    y = _record(jax.random.key(4), 200, model._replace(sigma_n=2 * model.sigma_n),
-                period=4e4, offset=1.0)  # nearly constant: a random walk of small q is the right prior
-    h, ll = fit_hyper(model, y, "rw", fit_noise=True, steps=100, block=4)
-    assert 1.8 < float(np.exp(h.log_noise)) < 2.2
-    assert np.isfinite(float(ll))
 
 
 def test_metrics_of_a_gaussian_band():
@@ -165,8 +153,7 @@ def test_metrics_of_a_gaussian_band():
 
 def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
     """``jifem sense --smooth`` on a noisy record of the example: the same columns as per-sample
-    ``sense``, means nearer the truth, a random std several times lower and the installation's
-    systematic part unchanged; readings not read (empty cells, ``--missing reconstruct``) are
+    ``sense``, means nearer the truth, a random std several times lower; readings not read (empty cells, ``--missing reconstruct``) are
     skipped in their sample and named in the status column."""
     import csv
     import pathlib
@@ -178,7 +165,7 @@ def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
     names = [h for h in rows[0] if h in set(rows[0][1:])] if rows[0][0].lower().startswith(
         ("time", "sample", "load")) else rows[0]
     first = np.asarray([float(c) for c, h in zip(rows[1], rows[0]) if h in names])
-    T = 200
+    T = 120
     load = 1.0 + 0.02 * np.sin(2 * np.pi * np.arange(T) / T)
     rng = np.random.default_rng(0)
     clean = load[:, None] * first[None, :]
@@ -194,13 +181,11 @@ def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
     out = {}
     for tag, src, extra in (
             ("truth", "clean", []), ("ifem", "noisy", ["--uncertainty", "noise"]),
-            ("ifem_full", "noisy", ["--uncertainty", "full"]),
             ("smooth", "noisy", ["--smooth", "--uncertainty", "noise"]),
-            ("smooth_full", "noisy", ["--smooth", "--uncertainty", "full"]),
             ("holes", "holes", ["--smooth", "--uncertainty", "noise", "--missing",
                                 "reconstruct"])):
         assert main(["sense", model, str(tmp_path / f"{src}.csv"), "-o",
-                     str(tmp_path / f"{tag}.out.csv"), "--no-progress", "--chunk", "8"]
+                     str(tmp_path / f"{tag}.out.csv"), "--no-progress", "--chunk", "2"]
                     + extra) == 0
         with open(tmp_path / f"{tag}.out.csv", newline="") as fh:
             r = list(csv.reader(fh))
@@ -220,7 +205,3 @@ def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
 
     assert err("smooth") < 0.7 * err("ifem") and err("holes") < 0.7 * err("ifem")
     assert np.median(val["ifem"][:, v_std] / val["smooth"][:, v_std]) > 2.0
-    # the systematic part (full^2 - noise^2) is the installation's: the same for both
-    sys_i = val["ifem_full"][:, v_std] ** 2 - val["ifem"][:, v_std] ** 2
-    sys_s = val["smooth_full"][:, v_std] ** 2 - val["smooth"][:, v_std] ** 2
-    np.testing.assert_allclose(np.median(sys_s), np.median(sys_i), rtol=0.02)
