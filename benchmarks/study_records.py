@@ -220,12 +220,16 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000):
     y = _strains(s, key, load, misplaced=False)
     R = reading_variances(s["model"], y, 0.0)
     ss = state_space(s["model"], R, Hyper(), "rw")
-    rows = []
+    rows, outs = [], {}
     for method in ("parallel", "sequential"):
         c, med, post = _common.time_jax(lambda: run_record(ss, y, R, method=method, block=4096),
                                         repeats)
+        outs[method] = np.asarray(post.out_mean)
         rows.append({"part": "speed", "method": method, "samples": T, "compile_s": c,
                      "median_s": med, "samples_per_s": T / med})
+    scale = np.max(np.abs(outs["sequential"]), axis=0)
+    rows[0]["max_rel_diff_vs_sequential"] = float(np.max(np.abs(
+        outs["parallel"] - outs["sequential"]) / scale))
     n_np = min(T, n_numpy)
     args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0)]
     t0 = time.perf_counter()
