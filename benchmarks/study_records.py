@@ -228,8 +228,9 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000):
         rows.append({"part": "speed", "method": method, "samples": T, "compile_s": c,
                      "median_s": med, "samples_per_s": T / med})
     scale = np.max(np.abs(outs["sequential"]), axis=0)
+    live = scale > 0  # the supports' dofs are zero
     rows[0]["max_rel_diff_vs_sequential"] = float(np.max(np.abs(
-        outs["parallel"] - outs["sequential"]) / scale))
+        outs["parallel"] - outs["sequential"])[:, live] / scale[live]))
     n_np = min(T, n_numpy)
     args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0)]
     t0 = time.perf_counter()
