@@ -30,6 +30,7 @@ _EXPORTS = {
     "optim": "jifem.optim",
     "paper": "jifem.paper",
     "placement": "jifem.placement",
+    "records": "jifem.records",
     "section_fits": "jifem.section_fits",
     "sections": "jifem.sections",
     "sensors": "jifem.sensors",

@@ -62,7 +62,19 @@ def register(sub) -> None:
     p.add_argument("--calibrate-alpha", type=float, default=0.05, metavar="ALPHA",
                    help="significance of the calibration report: at most this chance that any "
                         "sound grating is called suspect (default 0.05)")
-    p.add_argument("--chunk", type=int, default=4096, help="rows per chunk (default 4096)")
+    rec = p.add_mutually_exclusive_group()
+    rec.add_argument("--smooth", dest="record", action="store_const", const="smooth",
+                     help="smooth the whole record (Kalman filter and RTS smoother over the "
+                          "section-strain parameters, process noise fitted by the marginal "
+                          "likelihood): the <column>_std columns become its posterior stds "
+                          "(docs/records.md)")
+    rec.add_argument("--filter", dest="record", action="store_const", const="filter",
+                     help="the on-line filter instead: each sample from the samples up to it")
+    p.add_argument("--prior", choices=("rw", "irw"), default="rw",
+                   help="prior of --smooth/--filter: random walk (rw, default) or integrated "
+                        "random walk (irw) of the parameters")
+    p.add_argument("--chunk", type=int, default=4096,
+                   help="rows per chunk, and samples per block of --smooth/--filter (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run)
 
@@ -81,7 +93,8 @@ def run(args) -> int:
                   max_microstrain=args.max_microstrain, uncertainty=args.uncertainty,
                   drop=args.drop, missing=args.missing, check=args.check,
                   exclude_suspect=args.exclude_suspect, calibrate=args.calibrate,
-                  calibrate_alpha=args.calibrate_alpha)
+                  calibrate_alpha=args.calibrate_alpha,
+                  record=args.record, prior=args.prior)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)

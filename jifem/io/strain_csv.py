@@ -38,6 +38,7 @@ from jifem.io import checks
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                  output_columns)
 from jifem.io.model_forward import model_pieces
+from jifem.io.record_io import check_record, record_columns, record_status
 from jifem.io.schema import UNITS
 from jifem.sensors import wavelength_to_strain
 from jifem.uncertainty import moments as error_model
@@ -52,7 +53,7 @@ from jifem.uncertainty.residuals import ALPHA, reading_variances, residual_check
 
 __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "StrainRangeWarning", "StrainColumns", "Chunk", "read_chunks", "chunk_strains",
-           "apply_operator", "write_rows", "check_delimiter", "strain_columns",
+           "apply_operator", "sample_rows", "write_rows", "check_delimiter", "strain_columns",
            "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns",
            "reading_widths", "check_patterns", "MAX_EXCLUDED", "exclude_suspects", "checked_rows",
            "record_calibration", "calibration_report", "sense",
@@ -306,7 +307,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           max_microstrain: float = MAX_MICROSTRAIN, uncertainty: str | None = None,
           perturbation: Perturbation | None = None, drop=(), missing: str = "error",
           check: float | None = None, exclude_suspect: bool = False,
-          calibrate: str | None = None, calibrate_alpha: float = CALIBRATION_ALPHA) -> int:
+          calibrate: str | None = None, calibrate_alpha: float = CALIBRATION_ALPHA,
+          record: str | None = None, prior: str = "rw") -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
@@ -315,8 +317,9 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
 
     Args:
       model_path: TOML/JSON model file. strains_path: CSV. out_path: output CSV (not an input).
-      chunk: rows per chunk. progress: show a text bar on ``stream`` (default stderr) when the
-        file has more than one chunk (None) or always (True) / never (False).
+      chunk: rows per chunk (and samples per block of ``record``'s filter).
+      progress: show a text bar on ``stream`` (default stderr) when the file has more than one
+        chunk (None) or always (True) / never (False).
       delimiter: ``","``, ``";"`` or tab; default detected from the header.
       index_columns: names of columns carried to the output, besides the model's.
       strict: refuse (ValueError) instead of warn on implausible strains.
@@ -352,6 +355,11 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         written as without it.
       calibrate_alpha: the report's significance (at most this chance of any sound grating
         flagged).
+      record: None (each sample on its own), "smooth" or "filter": the whole record through
+        the smoother or the on-line filter (:func:`jifem.io.record_io.record_columns`; the std
+        columns are then its posterior stds). prior: the record's prior, "rw" or "irw".
+        With ``missing="reconstruct"`` a missing reading is skipped in that sample (the
+        status column as below); not with ``drop``, ``check``, ``calibrate`` or ``[[sensors]]``.
 
     Returns:
       The number of samples written.
@@ -382,7 +390,14 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     G = np.asarray(op.G)
     Gp = np.asarray(op.G_points).reshape(-1, G.shape[1])
     Gall = np.concatenate([G, Gp])  # (n_out, n_sites)
-    std = None if uncertainty is None else sample_std(model, Gall, uncertainty, perturbation)
+    record = None if record is None else check_record(record)
+    if record and (dropped or check is not None or calibrate is not None
+                   or model.sensors is not None):
+        raise ValueError(f"--{record} takes neither drop, check, calibrate nor [[sensors]] (of "
+                         f"{os.fspath(model_path)!r}) yet: a missing reading is handled per "
+                         "sample with missing='reconstruct' (docs/records.md)")
+    std = None if uncertainty is None or record else sample_std(model, Gall, uncertainty,
+                                                                 perturbation)
     patterns = widths = None
     if calibrate is not None:
         check_output(calibrate, [("model file", model_path), ("strain file", strains_path),
@@ -390,7 +405,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         if not 0.0 < calibrate_alpha < 1.0:
             raise ValueError("the calibration's significance must lie in (0, 1), got "
                              f"{calibrate_alpha}")
-    if dropped or missing == "reconstruct" or check is not None or calibrate is not None:
+    if not record and (dropped or missing == "reconstruct" or check is not None
+                       or calibrate is not None):
         if model.sensors is not None:
             raise ValueError(f"{os.fspath(model_path)!r} has [[sensors]]: gratings not read "
                              "(drop, missing) and the residual check are not yet available "
@@ -398,7 +414,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         patterns = missing_patterns(model, Gall, dropped)
     if check is not None or calibrate is not None:
         widths = reading_widths(model, perturbation)
-    record = []
+    complete = []  # the complete samples of a calibration
     if calibrate is not None:
         cal_missing = patterns.dropped
         unobs = unobservable_blocks(patterns.basis, cal_missing)
@@ -426,21 +442,32 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             w = csv.writer(out)
             w.writerow((["sample"] if cols.sample is None else [])
                        + [cols.header[i] for i in cols.index] + output_columns(model)
-                       + ([] if std is None else [f"{c}_std" for c in output_columns(model)])
+                       + ([] if uncertainty is None else [f"{c}_std"
+                                                          for c in output_columns(model)])
                        + (["status"] if missing == "reconstruct" or check is not None else [])
                        + (["suspect", "p_value"] if check is not None else []))
-            for chunk_ in read_chunks(fh, cols, line_no, chunk, missing):
-                eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict, rec)
-                if calibrate is not None:
-                    record.append(eps[np.all(np.isfinite(eps) | patterns.dropped, axis=1)])
-                if patterns is None:
-                    u, extra = apply_operator(eps, Gall, std), None
-                elif check is not None:
-                    u, extra = checked_rows(patterns, eps, std, model.names, widths, check,
-                                            exclude_suspect, perturbation)
+            blocks, rows = read_chunks(fh, cols, line_no, chunk, missing), None
+            if record:  # the smoother reads the whole record before it writes a sample
+                blocks, parts = list(blocks), []
+                for b in blocks:
+                    e, rec = chunk_strains(b, cols, unit, model, max_microstrain, strict, rec)
+                    parts.append(e)
+                eps_all = np.concatenate(parts)
+                u_all = record_columns(model, Gall, eps_all, record, uncertainty, perturbation,
+                                       prior, block=chunk)
+                cuts = np.cumsum([len(p) for p in parts])[:-1]
+                rows = iter(zip(np.split(u_all, cuts), np.split(eps_all, cuts)))
+            for chunk_ in blocks:
+                if rows is not None:  # the record's rows, computed above
+                    u, e = next(rows)
+                    extra = None if missing != "reconstruct" else record_status(e, model.names)
                 else:
-                    u, status = apply_patterns(patterns, eps, std, model.names)
-                    extra = None if missing != "reconstruct" else [[s] for s in status]
+                    eps, rec = chunk_strains(chunk_, cols, unit, model, max_microstrain, strict,
+                                             rec)
+                    if calibrate is not None:
+                        complete.append(eps[np.all(np.isfinite(eps) | patterns.dropped, axis=1)])
+                    u, extra = sample_rows(eps, Gall, std, patterns, model.names, missing,
+                                           check, widths, exclude_suspect, perturbation)
                 if large_on:
                     rec = _check_deflection(u[:, :Gall.shape[0]], chunk_, output_columns(model),
                                             span, strict, rec)
@@ -455,7 +482,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                 _progress(n_done, total, stream)
                 bar = True
         if calibrate is not None:
-            rep = calibration_report(patterns, np.concatenate(record), widths, model.names,
+            rep = calibration_report(patterns, np.concatenate(complete), widths, model.names,
                                      calibrate_alpha, perturbation)
             with open(calibrate, "w") as fr:  # noqa: PTH123
                 json.dump(rep, fr, indent=1)
@@ -648,6 +675,20 @@ def apply_operator(eps: np.ndarray, Gall: np.ndarray, std=None) -> np.ndarray:
     if std is not None:
         u = np.concatenate([u, std(eps)], axis=1)
     return u
+
+
+def sample_rows(eps, Gall, std, patterns, names, missing, check, widths, exclude_suspect,
+                perturbation):
+    """One chunk of :func:`sense`, each sample on its own: (u, extra) with u the (n_rows, n_out
+    [+ n_out std]) outputs and extra the last columns per row (status [, suspect, p_value]) or
+    None."""
+    if patterns is None:
+        return apply_operator(eps, Gall, std), None
+    if check is not None:
+        return checked_rows(patterns, eps, std, names, widths, check, exclude_suspect,
+                            perturbation)
+    u, status = apply_patterns(patterns, eps, std, names)
+    return u, None if missing != "reconstruct" else [[s] for s in status]
 
 
 def missing_patterns(model: MonitorModel, Gall: np.ndarray, dropped=()) -> PatternCache:

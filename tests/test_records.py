@@ -1,0 +1,207 @@
+"""Records: the filter and smoother of a strain record (jifem.records)."""
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jifem import paper
+from jifem.inverse import build_operator, make_plan
+from jifem.paper.structures import cantilever_inverse_frame
+from jifem.records import (Hyper, parameter_map, reading_variances, record_model, run_record,
+                           state_space)
+
+
+@functools.lru_cache(maxsize=None)
+def _cantilever(form="distributed", layout="C4"):
+    frame = cantilever_inverse_frame()
+    sites = paper.layout_sites(layout)
+    op = build_operator(frame, sites, form)
+    plan = make_plan(frame, sites, form)
+    A = parameter_map(plan, frame, sites)
+    return op, record_model(op.G, A, 0.05)
+
+
+def _record(key, T, model, missing=0.0, period=40.0, offset=0.0):
+    """Strains of a slowly varying load through A, with multiplicative noise; some NaN."""
+    k1, k2, k3 = jax.random.split(key, 3)
+    p_dir = jax.random.normal(k1, (model.A.shape[1],))
+    t = jnp.arange(T)
+    p = (offset + jnp.sin(2 * jnp.pi * t / period))[:, None] * p_dir[None, :] * 1e-4
+    eps = p @ model.A.T
+    y = eps * (1.0 + model.sigma_n * jax.random.normal(k2, eps.shape))
+    drop = jax.random.uniform(k3, eps.shape) < missing
+    return jnp.where(drop, jnp.nan, y)
+
+
+def test_parameter_map_factors_the_operator():
+    """G = M P: the per-sample reconstruction is M applied to the fitted parameters."""
+    op, model = _cantilever()
+    eps = jax.random.normal(jax.random.key(0), (model.A.shape[0],)) * 1e-4
+    np.testing.assert_allclose(model.M @ (model.P @ eps), op.G @ eps, rtol=1e-9,
+                               atol=1e-12 * float(jnp.max(jnp.abs(op.G @ eps))))
+
+
+def _dense_posterior(ss, y, R):
+    """The exact posterior of a short record by one Gaussian conditioning over all samples."""
+    T, n = y.shape
+    nx = ss.m0.shape[0]
+    Fp = [np.eye(nx)]
+    for _ in range(T):
+        Fp.append(np.asarray(ss.F) @ Fp[-1])
+    cov = np.zeros((T * nx, T * nx))
+    P = [np.asarray(ss.P0)]
+    for t in range(1, T):
+        P.append(np.asarray(ss.F) @ P[-1] @ np.asarray(ss.F).T + np.asarray(ss.Q))
+    for s in range(T):
+        for t in range(s, T):
+            c = Fp[t - s] @ P[s]
+            cov[t * nx:(t + 1) * nx, s * nx:(s + 1) * nx] = c
+            cov[s * nx:(s + 1) * nx, t * nx:(t + 1) * nx] = c.T
+    mean = np.concatenate([np.linalg.matrix_power(np.asarray(ss.F), t) @ np.asarray(ss.m0)
+                           for t in range(T)])
+    ok = np.isfinite(np.asarray(y)).reshape(-1)
+    Hb = np.kron(np.eye(T), np.asarray(ss.H))[ok]
+    Rb = np.asarray(R).reshape(-1)[ok]
+    yb = np.asarray(y).reshape(-1)[ok]
+    S = Hb @ cov @ Hb.T + np.diag(Rb)
+    K = cov @ Hb.T @ np.linalg.inv(S)
+    v = yb - Hb @ mean
+    post_m = mean + K @ v
+    post_c = cov - K @ S @ K.T
+    sign, logdet = np.linalg.slogdet(S)
+    ll = -0.5 * (v @ np.linalg.solve(S, v) + logdet + len(yb) * np.log(2 * np.pi))
+    Mx = np.asarray(ss.Mx)
+    var = np.stack([np.diag(Mx @ post_c[t * nx:(t + 1) * nx, t * nx:(t + 1) * nx] @ Mx.T)
+                    for t in range(T)])
+    return post_m.reshape(T, nx), var, ll
+
+
+def test_smoother_is_the_exact_gaussian_posterior():
+    """Smoothed means, output variances and the log-likelihood equal the dense conditioning of
+    the whole record (integrated random walk, 20 % of the readings missing), sequential in one
+    block and parallel in blocks of 4 (the record padded to whole blocks)."""
+    _, model = _cantilever()
+    y = _record(jax.random.key(1), 6, model, missing=0.2)
+    R = reading_variances(model, y, 0.0)
+    ss = state_space(model, R, Hyper(log_q=np.log(0.3)), "irw")
+    ss = ss._replace(P0=ss.P0 * 1e-4)  # an informative prior: the dense solve stays accurate
+    m, var, ll = _dense_posterior(ss, y, R)
+    for method, block in (("sequential", None), ("parallel", 4)):  # small blocks: fast compiles
+        post = run_record(ss, y, R, method=method, block=block)
+        scale = np.max(np.abs(m), axis=0)
+        np.testing.assert_allclose(post.mean / scale, m / scale, atol=1e-7, err_msg=method)
+        np.testing.assert_allclose(post.out_var, var, rtol=1e-6, err_msg=method)
+        np.testing.assert_allclose(post.loglik, ll, rtol=1e-9, err_msg=method)
+
+
+@pytest.mark.parametrize("smooth", [True, False])
+def test_parallel_and_sequential_agree(smooth):
+    """One posterior however it runs: the parallel scan in blocks of 4 against the sequential
+    scan in one block (a random walk over 40 samples, 10 % of the readings missing), to 1e-9:
+    the smoother and the on-line filter."""
+    _, model = _cantilever()
+    y = _record(jax.random.key(2), 40, model, missing=0.1)
+    R = reading_variances(model, y, 0.0)
+    ss = state_space(model, R, Hyper(log_q=np.log(0.05)), "rw")
+    ref = run_record(ss, y, R, smooth=smooth, method="sequential")
+    post = run_record(ss, y, R, smooth=smooth, method="parallel", block=4)
+    scale = float(np.max(np.abs(ref.out_mean)))
+    np.testing.assert_allclose(post.out_mean / scale, ref.out_mean / scale, atol=1e-9)
+    np.testing.assert_allclose(post.out_var, ref.out_var, rtol=1e-9,
+                               atol=1e-9 * float(np.max(ref.out_var)))
+    np.testing.assert_allclose(post.loglik, ref.loglik, rtol=1e-9)
+
+
+def test_likelihood_gradient_matches_finite_differences():
+    """d log p / d(log q, log g) of the parallel filter equals central differences."""
+    from jifem.records import log_likelihood
+    _, model = _cantilever()
+    y = _record(jax.random.key(3), 16, model, missing=0.05)
+
+    def f(theta):
+        return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw", 2)
+
+    theta = jnp.asarray([np.log(0.1), 0.1])
+    g = jax.jit(jax.grad(f))(theta)
+    fj = jax.jit(f)
+    h = 1e-3  # the parallel scan's round-off in log p (~1e-9 relative) rules out smaller steps
+    for i in range(2):
+        e = jnp.zeros(2).at[i].set(h)
+        fd = (fj(theta + e) - fj(theta - e)) / (2 * h)
+        np.testing.assert_allclose(g[i], fd, rtol=1e-5)
+
+
+def test_metrics_of_a_gaussian_band():
+    """Coverage of N(0, 1) draws by the 95 % band is 0.95; CRPS equals its integral."""
+    from jifem.records import coverage, crps_gaussian, nrmse
+    z = jax.random.normal(jax.random.key(7), (200_000,))
+    assert abs(float(coverage(0.0, 1.0, z)) - 0.95) < 0.003
+    # CRPS(N(0, s), x) = int (F(t) - 1{t >= x})^2 dt, by quadrature
+    from jax.scipy.stats import norm
+    t = jnp.linspace(-30, 30, 600_001)
+    for x, s in ((0.3, 1.0), (-2.0, 0.5)):
+        integrand = (norm.cdf(t, scale=s) - (t >= x)) ** 2
+        np.testing.assert_allclose(crps_gaussian(0.0, s, x), jnp.trapezoid(integrand, t),
+                                   rtol=1e-4)
+    np.testing.assert_allclose(crps_gaussian(1.0, 0.0, 3.0), 2.0)
+    np.testing.assert_allclose(nrmse(jnp.asarray([1.1, 2.2]), jnp.asarray([1.0, 2.0])), 0.1,
+                               rtol=1e-12)
+
+
+def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
+    """``jifem sense --smooth`` on a noisy record of the example: the same columns as per-sample
+    ``sense``, means nearer the truth, a random std several times lower; readings not read (empty cells, ``--missing reconstruct``) are
+    skipped in their sample and named in the status column."""
+    import csv
+    import pathlib
+
+    from jifem.cli import main
+    example = pathlib.Path(__file__).parent.parent / "examples" / "cantilever"
+    with open(example / "strains.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    names = [h for h in rows[0] if h in set(rows[0][1:])] if rows[0][0].lower().startswith(
+        ("time", "sample", "load")) else rows[0]
+    first = np.asarray([float(c) for c, h in zip(rows[1], rows[0]) if h in names])
+    T = 120
+    load = 1.0 + 0.02 * np.sin(2 * np.pi * np.arange(T) / T)
+    rng = np.random.default_rng(0)
+    clean = load[:, None] * first[None, :]
+    noisy = clean * (1 + 0.05 / 3 * rng.standard_normal(clean.shape))
+    holes = noisy.tolist()
+    holes[5][0] = holes[9][2] = holes[9][3] = ""
+    for name, data in (("clean", clean.tolist()), ("noisy", noisy.tolist()), ("holes", holes)):
+        with open(tmp_path / f"{name}.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(names)
+            w.writerows(data)
+    model = str(example / "model.toml")
+    out = {}
+    for tag, src, extra in (
+            ("truth", "clean", []), ("ifem", "noisy", ["--uncertainty", "noise"]),
+            ("smooth", "noisy", ["--smooth", "--uncertainty", "noise"]),
+            ("holes", "holes", ["--smooth", "--uncertainty", "noise", "--missing",
+                                "reconstruct"])):
+        assert main(["sense", model, str(tmp_path / f"{src}.csv"), "-o",
+                     str(tmp_path / f"{tag}.out.csv"), "--no-progress", "--chunk", "2"]
+                    + extra) == 0
+        with open(tmp_path / f"{tag}.out.csv", newline="") as fh:
+            r = list(csv.reader(fh))
+        out[tag] = (r[0], r[1:])
+    h = out["ifem"][0]
+    assert out["smooth"][0] == h
+    assert out["holes"][0] == h + ["status"]
+    status = [row[-1] for row in out["holes"][1]]
+    assert status[5] == f"without {names[0]}" and status[9] == f"without {names[2]};{names[3]}"
+    assert status.count("ok") == T - 2
+    val = {k: np.asarray([row[:len(h)] for row in v[1]], float) for k, v in out.items()}
+    v, v_std = h.index("tip.v"), h.index("tip.v_std")
+    truth = val["truth"][:, v]
+
+    def err(tag):
+        return np.sqrt(np.mean((val[tag][:, v] - truth) ** 2))
+
+    assert err("smooth") < 0.7 * err("ifem") and err("holes") < 0.7 * err("ifem")
+    assert np.median(val["ifem"][:, v_std] / val["smooth"][:, v_std]) > 2.0
