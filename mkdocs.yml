@@ -75,6 +75,7 @@ nav:
       - The forward reference model: forward.md
       - Sensor kinds: sensor-kinds.md
       - Gratings that fail: faults.md
+      - Shapes over time: records.md
       - Input checks: checks.md
   - How-to guides:
       - Monitor your own frame: howto/monitor.md
@@ -101,6 +102,7 @@ nav:
           - jifem.inverse: reference/api/inverse.md
           - jifem.uncertainty: reference/api/uncertainty.md
           - jifem.placement: reference/api/placement.md
+          - jifem.records: reference/api/records.md
           - jifem.optim: reference/api/optim.md
           - jifem.eig: reference/api/eig.md
           - jifem.io: reference/api/io.md

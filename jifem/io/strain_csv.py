@@ -681,7 +681,9 @@ def sample_rows(eps, Gall, std, patterns, names, missing, check, widths, exclude
                 perturbation):
     """One chunk of :func:`sense`, each sample on its own: (u, extra) with u the (n_rows, n_out
     [+ n_out std]) outputs and extra the last columns per row (status [, suspect, p_value]) or
-    None."""
+    None. eps (n_rows, n_sites) strains, mm/mm (NaN: not read); std whether the std columns
+    follow (in the outputs' units, mm and rad); widths (n_sites, 3) the misplacement's
+    half-widths (mm along the member, rad about it and of the angle)."""
     if patterns is None:
         return apply_operator(eps, Gall, std), None
     if check is not None:

@@ -29,7 +29,8 @@ def nrmse(estimate: ArrayLike, truth: ArrayLike, axis=None) -> Array:
 
 def coverage(mean: ArrayLike, std: ArrayLike, truth: ArrayLike, level: float = 0.95,
              axis=None) -> Array:
-    """Fraction of the truth inside the central Gaussian band mean +- z std of ``level``."""
+    """Fraction of the truth inside the central Gaussian band mean +- z std of ``level`` (mean, std
+    and truth in one unit, e.g. mm; the result a fraction in [0, 1])."""
     z = ndtri(0.5 + 0.5 * level)
     inside = jnp.abs(jnp.asarray(truth) - jnp.asarray(mean)) <= z * jnp.asarray(std)
     return jnp.mean(inside, axis=axis)

@@ -79,7 +79,9 @@ def _combine(mean, rnd, sysd, uncertainty, hyper, loglik):
 
 def per_sample_shape(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,
                      perturbation: Perturbation, uncertainty: str = "full") -> RecordShape:
-    """Per-sample iFEM (u = G eps) with the same split: the baseline a record is compared to."""
+    """Per-sample iFEM (u = G eps) with the same split: the baseline a record is compared to.
+    strains (T, n_sites) readings, mm/mm; widths (n_sites, 3) the misplacement's half-widths
+    (mm, rad, rad); G, K and perturbation as :func:`record_shape`'s."""
     check_uncertainty(uncertainty)
     eps = jnp.asarray(strains)
     rnd = measured_std(G, K, eps, widths, perturbation, "noise")

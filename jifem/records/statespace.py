@@ -156,7 +156,7 @@ def reading_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLi
 
 def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = "rw") -> StateSpace:
     """The :class:`StateSpace` of a record whose readings have variances R (T, n_sites, NaN
-    where missing; :func:`reading_variances`).
+    where missing; :func:`reading_variances`), in (mm/mm)^2.
 
     S = P diag(mean over the readings present of R) P^T; Q = q^2 S (``"rw"``) or the integrated
     random walk's q^2 [[1/3, 1/2], [1/2, 1]] (x) S (``"irw"``). The prior of x_1 is diffuse:
