@@ -621,7 +621,9 @@ def main(argv=None) -> int:
     for name in problems:
         run_problem(name, tools, budgets, seeds, a.peer_draws or cfg["peer_draws"],
                     a.judge_draws or cfg["judge_draws"], emit)
-    if a.figures != "none":
+    # At --size tiny (the smoke test) the figures go only where --figures says: the repository's
+    # figures are the measured run's.
+    if a.figures != "none" and (a.figures or a.size != "tiny"):
         figures(rows, a.figures or os.path.join(os.path.dirname(os.path.abspath(__file__)),
                                                 "figures"))
     return 0
