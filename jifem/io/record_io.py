@@ -23,7 +23,7 @@ from jifem.uncertainty.measured import check_uncertainty, strain_jacobian_map
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
 
-__all__ = ["RECORDS", "check_record", "record_columns", "record_status"]
+__all__ = ["RECORDS", "check_record", "model_error_setup", "record_columns", "record_status"]
 
 #: What ``sense`` does with a record: smooth it (every sample from the whole record) or filter
 #: it (every sample from the samples up to it, as on-line).
@@ -57,12 +57,7 @@ def record_columns(model: MonitorModel, G, strains, record: str = "smooth",
     if uncertainty is not None:
         check_uncertainty(uncertainty)
     perturbation = paper_perturbation() if perturbation is None else perturbation
-    plan = make_plan(model.frame, model.sites, model.forms, elements=model.elements,
-                     points=model.points, solve=model.solve)
-    K = strain_jacobian_map(plan, model.frame, model.sites.x, model.sites.theta,
-                            model.sites.beta)
-    lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
-    widths = error_model.half_widths(perturbation, lengths, plan.n_sites)
+    plan, K, widths = model_error_setup(model, perturbation)
     rm = record_model(G, parameter_map(plan, model.frame, model.sites), perturbation.noise_3sigma)
     shape = record_shape(rm, np.asarray(G), K, np.asarray(strains, float), widths, perturbation,
                          smooth=record == "smooth", prior=prior, block=block,
@@ -82,3 +77,15 @@ def record_status(strains, names) -> list[list[str]]:
     miss = np.isnan(np.asarray(strains, float))
     names = np.asarray(names)
     return [["without " + ";".join(names[m]) if m.any() else "ok"] for m in miss]
+
+
+def model_error_setup(model: MonitorModel, perturbation: Perturbation):
+    """The inputs of the analytic error model of a model file's layout, shared by ``sense``'s
+    std columns and the records' split: (plan, K (n_sites, 3, n_sites) the strain Jacobian map,
+    widths (n_sites, 3) the misplacement's half-widths, mm along the member and rad)."""
+    plan = make_plan(model.frame, model.sites, model.forms, elements=model.elements,
+                     points=model.points, solve=model.solve)
+    K = strain_jacobian_map(plan, model.frame, model.sites.x, model.sites.theta,
+                            model.sites.beta)
+    lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
+    return plan, K, error_model.half_widths(perturbation, lengths, plan.n_sites)

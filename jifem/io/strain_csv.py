@@ -38,11 +38,11 @@ from jifem.io import checks
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                  output_columns)
 from jifem.io.model_forward import model_pieces
-from jifem.io.record_io import check_record, record_columns, record_status
+from jifem.io.record_io import check_record, model_error_setup, record_columns, record_status
 from jifem.io.schema import UNITS
 from jifem.sensors import wavelength_to_strain
 from jifem.uncertainty import moments as error_model
-from jifem.uncertainty.measured import check_uncertainty, measured_std, strain_jacobian_map
+from jifem.uncertainty.measured import check_uncertainty, measured_std
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
 from jifem.uncertainty.calibration import ALPHA as CALIBRATION_ALPHA
@@ -590,12 +590,7 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
     """
     check_uncertainty(uncertainty)
     perturbation = paper_perturbation() if perturbation is None else perturbation
-    plan = make_plan(model.frame, model.sites, model.forms, elements=model.elements,
-                     points=model.points, solve=model.solve)
-    K = strain_jacobian_map(plan, model.frame, model.sites.x, model.sites.theta,
-                            model.sites.beta)
-    lengths = site_lengths(model.sites, make_pieces(model_pieces(model)))
-    widths = error_model.half_widths(perturbation, lengths, plan.n_sites)
+    _, K, widths = model_error_setup(model, perturbation)
 
     sigma = None if model.sensors is None else model.sensors.sigma
 
