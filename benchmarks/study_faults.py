@@ -87,6 +87,21 @@ def samples(model, n_draws: int, seed: int):
     return np.stack(eps), np.stack(ref)  # (n_loads, N, n), (n_loads, N, n_pts, 3)
 
 
+
+def wing_setup(args):
+    """The wing's 24 gratings, its perturbed samples (n_loads, N, n) and references, the
+    operator rows of every output and the pattern cache: what both studies start from."""
+    from jifem.io.model_file import model_operator  # noqa: PLC0415
+    from jifem.io.strain_csv import missing_patterns, reading_widths  # noqa: PLC0415
+
+    model = C.wing_spar_24()
+    n = len(model.names)
+    eps, ref = samples(model, args.draws, args.seed)
+    op = model_operator(model)
+    Gall = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, n)])
+    return (model, n, eps, ref, Gall, np.asarray(op.G).shape[0],
+            missing_patterns(model, Gall), reading_widths(model))
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--draws", type=int, default=400, help="draws per load case")
@@ -104,20 +119,11 @@ def main(argv=None) -> int:
     C.setup_jax()
     if args.persistent:
         return persistent(args)
-    from jifem.io.model_file import model_operator  # noqa: PLC0415
-    from jifem.io.strain_csv import (check_patterns, exclude_suspects,  # noqa: PLC0415
-                                     missing_patterns, reading_widths)
+    from jifem.io.strain_csv import check_patterns, exclude_suspects  # noqa: PLC0415
     from jifem.inverse.patterns import reconstruct_missing  # noqa: PLC0415
 
-    model = C.wing_spar_24()
-    n = len(model.names)
-    eps, ref = samples(model, args.draws, args.seed)
+    model, n, eps, ref, Gall, n_nodes, cache, widths = wing_setup(args)
     n_loads, N = eps.shape[:2]
-    op = model_operator(model)
-    Gall = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, n)])
-    n_nodes = np.asarray(op.G).shape[0]
-    cache = missing_patterns(model, Gall)
-    widths = reading_widths(model)
     flat = eps.reshape(-1, n)
     rng = np.random.default_rng(args.seed)
     which = rng.integers(0, n, flat.shape[0])
@@ -206,23 +212,14 @@ def persistent(args, offset: float = 300.0) -> int:
     """The persistent-offset study (module docstring, ``--persistent``)."""
     import time  # noqa: PLC0415
 
-    from jifem.io.model_file import model_operator  # noqa: PLC0415
-    from jifem.io.strain_csv import (exclude_suspects, missing_patterns,  # noqa: PLC0415
-                                     reading_widths, record_calibration)
+    from jifem.io.strain_csv import exclude_suspects, record_calibration  # noqa: PLC0415
     from jifem.inverse.patterns import reconstruct_missing  # noqa: PLC0415
     from jifem.uncertainty.calibration import correct  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    model = C.wing_spar_24()
-    n = len(model.names)
-    eps, ref = samples(model, args.draws, args.seed)
+    model, n, eps, ref, Gall, n_nodes, cache, widths = wing_setup(args)
     rec, _ = samples(model, args.draws, args.seed + 7)  # the calibration record
     n_loads, N = eps.shape[:2]
-    op = model_operator(model)
-    Gall = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, n)])
-    n_nodes = np.asarray(op.G).shape[0]
-    cache = missing_patterns(model, Gall)
-    widths = reading_widths(model)
     flat, rflat = eps.reshape(-1, n), rec.reshape(-1, n)
     sign = np.random.default_rng(args.seed).choice([-1.0, 1.0], n)
 
