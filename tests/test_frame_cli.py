@@ -91,30 +91,24 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
         assert s["p95"] == max(p[d]["p95"] for p in rob["per_load"])
 
 
-def test_place_with_a_point_sensor_prints_it_as_a_sensors_entry(model, capsys):
-    """--sensors displacement:1: the search places one sensor on either member (two spaces
-    per count split) and the JSON carries it with the [[sensors]] keys, inside its member."""
-    assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
-                 "--baseline", "C3", "--sensors", "displacement:1", "--json", *SMALL]) == 0
+def test_place_with_free_angles_and_a_point_sensor_keeps_them_in_their_bounds(model, capsys):
+    """--beta free, --against dof and --splits (13 gratings: 6/7 or 7/6, the better screened
+    searched); the report's draws default (1000); --sensors displacement:1: one sensor searched
+    with the gratings, printed with the [[sensors]] keys, inside its member (one search: each
+    CLI search costs about a minute of compilation)."""
+    small = SMALL[:SMALL.index("--report-draws")]
+    assert main(["place", "--model", str(model), "--gratings", "13", "--criterion", "robust",
+                 "--baseline", "C3", "--beta", "free", "--beta-bounds", "0,60", "--against",
+                 "dof", "--splits", "1", "--sensors", "displacement:1", "--json", *small]) == 0
     out = json.loads(capsys.readouterr().out)
     (s,) = out["sensors"]
     assert set(s) == {"name", "kind", "member", "x", "direction", "sigma"}
     assert s["kind"] == "displacement" and s["member"] in (0, 1) and 0 <= s["x"] <= 330.0
     assert s["direction"] == [0.0, 1.0, 0.0] or s["direction"] == [0.0, 0.0, 1.0]
-    assert out["criteria"]["splits"] == 2 and len(out["layout"]) == 12
-
-
-def test_place_with_free_angles_keeps_them_in_their_bounds(model, capsys):
-    """--beta free, --against dof and --splits (13 gratings: 6/7 or 7/6, the better screened
-    searched); the report's draws default (1000)."""
-    small = SMALL[:SMALL.index("--report-draws")]
-    assert main(["place", "--model", str(model), "--gratings", "13", "--criterion", "robust",
-                 "--baseline", "C3", "--beta", "free", "--beta-bounds", "0,60", "--against",
-                 "dof", "--splits", "1", "--json", *small]) == 0
-    out = json.loads(capsys.readouterr().out)
     c = out["criteria"]
     assert c["beta"] == "free" and c["against"] == "dof" and c["report_draws"] == 1000
-    assert c["splits"] == 2 and c["splits_searched"] == 1 and c["counts"] in ([6, 7], [7, 6])
+    # two count splits (6/7, 7/6) times the sensor's two members; the best screened searched
+    assert c["splits"] == 4 and c["splits_searched"] == 1 and c["counts"] in ([6, 7], [7, 6])
     assert len(out["layout"]) == 13
     assert all(-1e-9 <= r[3] <= 60 + 1e-9 for r in out["layout"])
     assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
