@@ -138,7 +138,12 @@ def logdet(A: ArrayLike) -> Array:
 
     Smooth wherever A has full rank; -inf at a singular layout.
     """
-    sign, ld = jnp.linalg.slogdet(_gram(A))
+    return _logdet_pd(_gram(A))
+
+
+def _logdet_pd(M: Array) -> Array:
+    """log det M of a symmetric M, -inf where M is not positive definite."""
+    sign, ld = jnp.linalg.slogdet(M)
     return jnp.where(sign > 0, ld, -jnp.inf)
 
 
@@ -159,7 +164,11 @@ def _log_trace_power(M: Array, q: int) -> Array:
 
 def _gram_and_inverse(A: ArrayLike) -> tuple[Array, Array, Array]:
     """(sign of det M, M or I where singular, symmetrised M^-1) for M = (AD)^T AD."""
-    M = _gram(A)
+    return _safe_inverse(_gram(A))
+
+
+def _safe_inverse(M: Array) -> tuple[Array, Array, Array]:
+    """(sign of det M, M or I where singular, symmetrised M^-1) of a symmetric M."""
     sign, _ = jnp.linalg.slogdet(M)
     safe = jnp.where((sign > 0)[..., None, None], M, jnp.eye(M.shape[-1], dtype=M.dtype))
     Minv = jnp.linalg.inv(safe)
@@ -194,18 +203,13 @@ def fisher_information(W: ArrayLike) -> Array:
 def fisher_d(W: ArrayLike) -> Array:
     """log det F, F = W^T W (D-optimal: the log volume of the information ellipsoid; maximise).
     -inf where F is singular."""
-    sign, ld = jnp.linalg.slogdet(fisher_information(W))
-    return jnp.where(sign > 0, ld, -jnp.inf)
+    return _logdet_pd(fisher_information(W))
 
 
 def _fisher_inverse(W: ArrayLike) -> tuple[Array, Array]:
     """(whether F = W^T W is positive definite, F^-1 or I where it is not)."""
-    F = fisher_information(W)
-    sign, _ = jnp.linalg.slogdet(F)
-    ok = sign > 0
-    safe = jnp.where(ok[..., None, None], F, jnp.eye(F.shape[-1], dtype=F.dtype))
-    Finv = jnp.linalg.inv(safe)
-    return ok, 0.5 * (Finv + jnp.swapaxes(Finv, -1, -2))
+    sign, _, Finv = _safe_inverse(fisher_information(W))
+    return sign > 0, Finv
 
 
 def fisher_a(W: ArrayLike) -> Array:
