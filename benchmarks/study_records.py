@@ -61,7 +61,6 @@ def _setup():
 def _strains(s, key, load, misplaced=True):
     """(T, 8) readings of one installation under the load history ``load`` (T,)."""
     import jax
-    import jax.numpy as jnp
 
     from jifem import paper
     from jifem.studies.cantilever import layout_strains
@@ -214,11 +213,11 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000):
     import jax.numpy as jnp
     import numpy as np
 
-    from jifem.records import Hyper, reading_variances, run_record, state_space
+    from jifem.records import Hyper, noise_variances, run_record, state_space
     T = T or SIZES[size]["speed_T"]
     load = 1.0 + 0.5 * jnp.sin(jnp.arange(T) / 50.0)
     y = _strains(s, key, load, misplaced=False)
-    R = reading_variances(s["model"], y, 0.0)
+    R = noise_variances(s["model"], y, 0.0)
     ss = state_space(s["model"], R, Hyper(), "rw")
     rows, outs = [], {}
     for method in ("parallel", "sequential"):

@@ -10,7 +10,7 @@ import pytest
 from jifem import paper
 from jifem.inverse import build_operator, make_plan
 from jifem.paper.structures import cantilever_inverse_frame
-from jifem.records import (Hyper, parameter_map, reading_variances, record_model, run_record,
+from jifem.records import (Hyper, parameter_map, noise_variances, record_model, run_record,
                            state_space)
 
 
@@ -85,7 +85,7 @@ def test_smoother_is_the_exact_gaussian_posterior():
     block and parallel in blocks of 4 (the record padded to whole blocks)."""
     _, model = _cantilever()
     y = _record(jax.random.key(1), 6, model, missing=0.2)
-    R = reading_variances(model, y, 0.0)
+    R = noise_variances(model, y, 0.0)
     ss = state_space(model, R, Hyper(log_q=np.log(0.3)), "irw")
     ss = ss._replace(P0=ss.P0 * 1e-4)  # an informative prior: the dense solve stays accurate
     m, var, ll = _dense_posterior(ss, y, R)
@@ -104,7 +104,7 @@ def test_parallel_and_sequential_agree(smooth):
     the smoother and the on-line filter."""
     _, model = _cantilever()
     y = _record(jax.random.key(2), 40, model, missing=0.1)
-    R = reading_variances(model, y, 0.0)
+    R = noise_variances(model, y, 0.0)
     ss = state_space(model, R, Hyper(log_q=np.log(0.05)), "rw")
     ref = run_record(ss, y, R, smooth=smooth, method="sequential")
     post = run_record(ss, y, R, smooth=smooth, method="parallel", block=4)

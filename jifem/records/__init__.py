@@ -15,7 +15,7 @@ from jifem.records.statespace import Hyper as Hyper
 from jifem.records.statespace import RecordModel as RecordModel
 from jifem.records.statespace import StateSpace as StateSpace
 from jifem.records.statespace import parameter_map as parameter_map
-from jifem.records.statespace import reading_variances as reading_variances
+from jifem.records.statespace import noise_variances as noise_variances
 from jifem.records.statespace import record_model as record_model
 from jifem.records.statespace import state_space as state_space
 from jifem.records.hyper import fit_hyper as fit_hyper

@@ -17,7 +17,7 @@ import optax
 
 from jifem._typing import Array, ArrayLike
 from jifem.records.kalman import run_record
-from jifem.records.statespace import Hyper, RecordModel, reading_variances, state_space
+from jifem.records.statespace import Hyper, RecordModel, noise_variances, state_space
 
 __all__ = ["log_likelihood", "fit_hyper"]
 
@@ -31,7 +31,7 @@ def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: 
       strains: (T, n_sites) readings, mm/mm (NaN: missing). prior: "rw" or "irw".
       block: samples per block of the filter (None: one).
     """
-    R = reading_variances(model, strains, hyper.log_noise)
+    R = noise_variances(model, strains, hyper.log_noise)
     ss = state_space(model, R, hyper, prior)
     return run_record(ss, strains, R, smooth=False, method="parallel", block=block).loglik
 

@@ -176,7 +176,7 @@ def filter_block(ss: StateSpace, m0: ArrayLike, P0: ArrayLike, strains: ArrayLik
       ss: :class:`~jifem.records.statespace.StateSpace`.
       m0: (n_x,) and P0: (n_x, n_x) the prior of the block's first state.
       strains: (B, n_sites) readings, mm/mm (NaN: missing).
-      R: (B, n_sites) their noise variances (:func:`~jifem.records.statespace.reading_variances`).
+      R: (B, n_sites) their noise variances (:func:`~jifem.records.statespace.noise_variances`).
       method: "parallel" or "sequential" (the same posterior).
 
     Returns:

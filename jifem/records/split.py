@@ -25,7 +25,7 @@ import jax.numpy as jnp
 from jifem._typing import Array, ArrayLike
 from jifem.records.hyper import fit_hyper
 from jifem.records.kalman import check_method, run_record
-from jifem.records.statespace import (Hyper, RecordModel, check_prior, reading_variances,
+from jifem.records.statespace import (Hyper, RecordModel, check_prior, noise_variances,
                                       state_space)
 from jifem.uncertainty.measured import check_uncertainty, measured_std
 from jifem.uncertainty.perturbation import Perturbation
@@ -124,7 +124,7 @@ def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayL
         n_fit = int(min(fit_samples, y.shape[0]))
         hyper, _ = fit_hyper(model, y[:n_fit], prior, fit_noise=fit_noise,
                              block=None if block is None else int(min(block, n_fit)))
-    R = reading_variances(model, y, hyper.log_noise)
+    R = noise_variances(model, y, hyper.log_noise)
     ss = state_space(model, R, hyper, prior)
     post = run_record(ss, y, R, smooth=smooth, method=method, block=block)
     eps_hat = post.mean[:, :model.A.shape[1]] @ model.A.T

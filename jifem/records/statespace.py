@@ -36,7 +36,7 @@ from jifem.section_fits import fit_operator, sites_matrix
 from jifem.sensors import Sites
 
 __all__ = ["PRIORS", "FLOOR", "check_prior", "Hyper", "RecordModel", "parameter_map",
-           "record_model", "StateSpace", "reading_variances", "state_space"]
+           "record_model", "StateSpace", "noise_variances", "state_space"]
 
 #: State priors: random walk of the parameters, or integrated random walk (parameters and rates).
 PRIORS = ("rw", "irw")
@@ -134,8 +134,10 @@ class StateSpace(NamedTuple):
     P0: Array
 
 
-def reading_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLike) -> Array:
-    """(T, n_sites) R_t,i: the noise variance of every reading, (mm/mm)^2.
+def noise_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLike) -> Array:
+    """(T, n_sites) R_t,i: the noise variance of every reading, (mm/mm)^2: the random part only
+    (the residual test's :func:`jifem.uncertainty.residuals.reading_variances` adds the
+    misplacement).
 
     Args:
       model: :class:`RecordModel`. strains: (T, n_sites) readings, mm/mm, NaN where missing.
@@ -156,7 +158,7 @@ def reading_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLi
 
 def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = "rw") -> StateSpace:
     """The :class:`StateSpace` of a record whose readings have variances R (T, n_sites, NaN
-    where missing; :func:`reading_variances`), in (mm/mm)^2.
+    where missing; :func:`noise_variances`), in (mm/mm)^2.
 
     S = P diag(mean over the readings present of R) P^T; Q = q^2 S (``"rw"``) or the integrated
     random walk's q^2 [[1/3, 1/2], [1/2, 1]] (x) S (``"irw"``). The prior of x_1 is diffuse:
