@@ -5,7 +5,7 @@ it from here (``jifem.section_fits.FORMS``, ``jifem.inverse.SOLVES``, ...)."""
 from __future__ import annotations
 
 __all__ = ["FORMS", "SOLVES", "UNCERTAINTIES", "EIG_METHODS", "QUANTILE", "DEFAULT_TIMEOUT",
-           "DOF_NAMES", "SENSOR_KINDS"]
+           "DOF_NAMES", "SENSOR_KINDS", "PRIORS", "DEFAULT_PRIOR"]
 
 #: Section-strain forms and their parameter counts (end loads: 6; distributed loads: 8).
 FORMS = {"end": 6, "distributed": 8}
@@ -23,3 +23,9 @@ DEFAULT_TIMEOUT = 300.0
 DOF_NAMES = ("u", "v", "w", "theta_x", "theta_y", "theta_z")
 #: Kinds of point sensor (jifem.sensors.PointSensors.kind indexes them).
 SENSOR_KINDS = ("displacement", "rotation")
+#: Priors of a record's parameters: random walk, integrated random walk (jifem.records).
+PRIORS = ("rw", "irw")
+#: The default prior: the integrated random walk follows a slowly varying load by its slope, so
+#: it smooths 4.4-5.2x on a record sampled 50x faster than its load changes where the random walk
+#: gives 2.5x (docs/records.md).
+DEFAULT_PRIOR = "irw"

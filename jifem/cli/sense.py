@@ -9,6 +9,8 @@ from __future__ import annotations
 import sys
 import warnings
 
+from jifem import names
+
 
 def register(sub) -> None:
     p = sub.add_parser("sense", help="displacements from a strain CSV and a model file",
@@ -70,9 +72,10 @@ def register(sub) -> None:
                           "(docs/records.md)")
     rec.add_argument("--filter", dest="record", action="store_const", const="filter",
                      help="the on-line filter instead: each sample from the samples up to it")
-    p.add_argument("--prior", choices=("rw", "irw"), default="rw",
-                   help="prior of --smooth/--filter: random walk (rw, default) or integrated "
-                        "random walk (irw) of the parameters")
+    p.add_argument("--prior", choices=names.PRIORS, default=names.DEFAULT_PRIOR,
+                   help="prior of --smooth/--filter: integrated random walk (irw, default: "
+                        "follows a slowly varying load by its slope) or random walk (rw) of the "
+                        "parameters")
     p.add_argument("--chunk", type=int, default=4096,
                    help="rows per chunk, and samples per block of --smooth/--filter (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")

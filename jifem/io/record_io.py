@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from jifem import names
 from jifem.inverse.plan import make_plan
 from jifem.io.model_file import MonitorModel
 from jifem.io.model_forward import model_pieces
@@ -39,7 +40,7 @@ def check_record(record: str) -> str:
 
 def record_columns(model: MonitorModel, G, strains, record: str = "smooth",
                    uncertainty: str | None = None, perturbation: Perturbation | None = None,
-                   prior: str = "rw", block: int = 4096) -> np.ndarray:
+                   prior: str = names.DEFAULT_PRIOR, block: int = 4096) -> np.ndarray:
     """The output columns of a record: (T, n_out) means, then (T, n_out) stds if
     ``uncertainty``.
 

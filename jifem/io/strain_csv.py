@@ -31,6 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from jifem import names
 from jifem.inverse.patterns import (PatternCache, group_patterns, jacobian_map, pattern_basis,
                                     reconstruct_missing)
 from jifem.inverse.plan import make_plan
@@ -308,7 +309,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           perturbation: Perturbation | None = None, drop=(), missing: str = "error",
           check: float | None = None, exclude_suspect: bool = False,
           calibrate: str | None = None, calibrate_alpha: float = CALIBRATION_ALPHA,
-          record: str | None = None, prior: str = "rw") -> int:
+          record: str | None = None, prior: str = names.DEFAULT_PRIOR) -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes

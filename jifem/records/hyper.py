@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from jifem import names
 from jifem._typing import Array, ArrayLike
 from jifem.records.kalman import run_record
 from jifem.records.statespace import Hyper, RecordModel, noise_variances, state_space
@@ -22,7 +23,7 @@ from jifem.records.statespace import Hyper, RecordModel, noise_variances, state_
 __all__ = ["log_likelihood", "fit_hyper"]
 
 
-def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: str = "rw",
+def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT_PRIOR,
                    block: int | None = None) -> Array:
     """() log p(strains | hyper): the filter's marginal likelihood (pure jnp; grad in ``hyper``).
 
@@ -37,7 +38,7 @@ def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: 
 
 
 @functools.partial(jax.jit, static_argnames=("prior", "fit_noise", "steps", "block"))
-def fit_hyper(model: RecordModel, strains: ArrayLike, prior: str = "rw", *,
+def fit_hyper(model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT_PRIOR, *,
               fit_noise: bool = False, steps: int = 150, learning_rate: float = 0.1,
               block: int | None = None, init: Hyper | None = None) -> tuple[Hyper, Array]:
     """The hyperparameters that maximise the record's marginal likelihood (Adam, ``steps``).

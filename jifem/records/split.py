@@ -22,6 +22,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from jifem import names
 from jifem._typing import Array, ArrayLike
 from jifem.records.hyper import fit_hyper
 from jifem.records.kalman import check_method, run_record
@@ -92,7 +93,7 @@ def per_sample_shape(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: Arr
 
 def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayLike,
                  widths: ArrayLike, perturbation: Perturbation, *, smooth: bool = True,
-                 prior: str = "rw", method: str = "parallel", block: int | None = 4096,
+                 prior: str = names.DEFAULT_PRIOR, method: str = "parallel", block: int | None = 4096,
                  hyper: Hyper | None = None, fit_noise: bool = False,
                  fit_samples: int = FIT_SAMPLES, uncertainty: str = "full") -> RecordShape:
     """Smooth (or filter) a record and split its uncertainty (the Python API of

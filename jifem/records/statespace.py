@@ -29,6 +29,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from jifem import names
 from jifem._typing import Array, ArrayLike
 from jifem.frame import Frame, member_properties
 from jifem.inverse.plan import InversePlan
@@ -39,7 +40,7 @@ __all__ = ["PRIORS", "FLOOR", "check_prior", "Hyper", "RecordModel", "parameter_
            "record_model", "StateSpace", "noise_variances", "state_space"]
 
 #: State priors: random walk of the parameters, or integrated random walk (parameters and rates).
-PRIORS = ("rw", "irw")
+PRIORS = names.PRIORS
 #: Absolute noise floor of a reading, as a fraction of sigma_n times its RMS over the record.
 FLOOR = 1e-3
 
@@ -156,7 +157,7 @@ def noise_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLike
     return jnp.where(ok, (s * y0) ** 2 + floor ** 2, jnp.nan)
 
 
-def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = "rw") -> StateSpace:
+def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = names.DEFAULT_PRIOR) -> StateSpace:
     """The :class:`StateSpace` of a record whose readings have variances R (T, n_sites, NaN
     where missing; :func:`noise_variances`), in (mm/mm)^2.
 
