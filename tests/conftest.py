@@ -184,3 +184,21 @@ def write_csv(path, header, rows, comment=None):
         w = csv.writer(fh)
         w.writerow(header)
         w.writerows(rows)
+
+
+def json_reference_keys(section: str) -> set:
+    """The top-level keys that docs/reference/json.md's section ``## `<section>` `` lists: the
+    first column of its table, leaving out the ``.field`` rows. The tests that check a command's
+    ``--json`` keys take them from here, so that the page and the output cannot drift apart."""
+    import pathlib
+    import re
+
+    text = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "reference" / "json.md").read_text()
+    assert f"## `{section}`" in text, f"docs/reference/json.md has no section `{section}`"
+    body = text.split(f"## `{section}`")[1].split("\n## ")[0]
+    keys = set()
+    for line in body.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `") and not cells[0].startswith("`."):
+            keys |= set(re.findall(r"`(\w+)`", cells[0]))
+    return keys

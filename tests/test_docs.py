@@ -21,6 +21,7 @@ import pkgutil
 import re
 
 import pytest
+from conftest import json_reference_keys
 
 import jifem
 
@@ -155,19 +156,6 @@ def test_every_public_module_has_an_api_page():
     assert not missing, f"public modules without an API page (docs/reference/api): {missing}"
 
 
-def _json_keys(section: str) -> set:
-    """The top-level keys that docs/reference/json.md's section ``## `jifem ...` `` lists (the
-    first column of its table, leaving out ``.field`` rows and the ``C1 ... C4`` row)."""
-    text = (DOCS / "reference" / "json.md").read_text()
-    body = text.split(f"## `{section}`")[1].split("\n## ")[0]
-    keys = set()
-    for line in body.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("| `") and not cells[0].startswith("`."):
-            keys |= set(re.findall(r"`([\w]+)`", cells[0]))
-    return keys
-
-
 @pytest.mark.parametrize("argv, section, expected_extra", [
     (["table1"], "jifem table1 --json", {"C1", "C2", "C3", "C4"}),
     (["forward", "--case", "A", "--elements", "4", "--layout", "C3"], "jifem forward --json", set()),
@@ -178,5 +166,16 @@ def test_the_json_reference_lists_the_keys_of_the_output(argv, section, expected
     from jifem.cli import main
     assert main([*argv, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    documented = _json_keys(section) - {"C1", "C2", "C3", "C4"} | expected_extra
+    documented = json_reference_keys(section) - {"C1", "C2", "C3", "C4"} | expected_extra
     assert set(out) == documented, f"docs/reference/json.md, {section}: {sorted(documented)}"
+
+
+def test_every_json_section_is_checked_against_its_command():
+    """Each ``## `jifem ... --json` `` section of docs/reference/json.md is named by a test
+    that runs the command and compares its top-level keys with the page's
+    (:func:`conftest.json_reference_keys`)."""
+    text = (DOCS / "reference" / "json.md").read_text()
+    sections = [s for s in re.findall(r"^## `([^`]+)`", text, re.MULTILINE) if "--json" in s]
+    tests = "\n".join(p.read_text() for p in (ROOT / "tests").glob("test_*.py"))
+    unchecked = [s for s in sections if f'"{s}"' not in tests]
+    assert len(sections) >= 6 and not unchecked, f"json.md sections no test checks: {unchecked}"

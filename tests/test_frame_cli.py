@@ -5,6 +5,7 @@ import json
 import pathlib
 
 import pytest
+from conftest import json_reference_keys
 
 from jifem.cli import main
 
@@ -71,7 +72,7 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
     assert main(["place", "--model", str(model), "--gratings", "12", "--criterion", "robust",
                  "--baseline", "C3", "--json", *SMALL]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds"}
+    assert set(out) == json_reference_keys("jifem place --model ... --json") - {"sensors"}
     rows = out["layout"]
     assert len(rows) == 12 and [r[0] for r in rows] == [0] * 6 + [1] * 6
     assert all(0.05 - 1e-9 <= r[1] <= 0.95 + 1e-9 and len(r) == 4 for r in rows)  # the default
@@ -81,7 +82,7 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
     assert main(["robustness", "--model", str(model), "--layout", str(f), "--draws", "50",
                  "--seed", "3", "--json"]) == 0
     rob = json.loads(capsys.readouterr().out)
-    assert set(rob) == {"rmsd", "per_load"}
+    assert set(rob) == json_reference_keys("jifem robustness --model ... --json")
     assert set(rob["rmsd"]) == {"u", "v", "w"}
     assert set(rob["rmsd"]["v"]) == {"p95", "mean", "worst"}
     assert [p["load"] for p in rob["per_load"]] == ["tip", "spread"]

@@ -17,8 +17,8 @@ from jifem.inverse import (build_operator, cantilever_tip_operator, default_elem
 from jifem.section_fits import section_strains, shear_ratios, sites_matrix  # noqa: E402
 from jifem.inverse.elements import default_stations, element_matrices, strain_weights  # noqa: E402
 from jifem.sensors import make_sites, strain_row  # noqa: E402
-from conftest import (MAT, SEC, TRANSVERSE, L, cantilever_field, line_frame,  # noqa: E402
-                      scaled_err, station_strains)
+from conftest import (MAT, SEC, L, cantilever_field, json_reference_keys,  # noqa: E402
+                      line_frame)
 from jifem.studies.wing import section_sites  # noqa: E402
 
 SPAR = [0.0, 666.0, 1332.0, 1998.0]
@@ -28,19 +28,6 @@ def grating_strains(strains, sites, cuts):
     x_abs = np.asarray(cuts)[np.asarray(sites.member)] + np.asarray(sites.x)
     return jnp.einsum("sk,sk->s", strain_row(sites.theta, sites.beta, SEC.R, MAT.nu),
                       strains(x_abs))
-
-
-def test_end_element_converges_at_second_order_under_linear_load():
-    """A linearly varying load is outside the end-load element's span; fed the exact station
-    strains, the tip error falls as h^2 (measured slope -2.00 for 1..16 elements)."""
-    strains, disp = cantilever_field(q=(0.0, Poly([0, -2.0 / L]), Poly([0, 3.0 / L])))
-    ns, errs = [1, 2, 4], []
-    for n in ns:
-        cuts = np.linspace(0.0, L, n + 1)
-        rec = solve_station_strains(line_frame(cuts), station_strains(strains, cuts, 6), "end")
-        errs.append(scaled_err(rec.nodes[-1:], disp(cuts[-1:])))
-    slope = np.polyfit(np.log(ns), np.log(errs), 1)[0]
-    assert abs(slope + 2.0) < 0.1, (slope, errs)
 
 
 @pytest.fixture(scope="module")
@@ -207,7 +194,7 @@ def test_reconstruct_cli_json(capsys):
     from jifem.cli import main
     assert main(["reconstruct", "--case", "A", "--layout", "C3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"ifem", "reference", "abs_error", "pct_error", "std", "units"}
+    assert set(out) == json_reference_keys("jifem reconstruct --json")
     assert out["units"] == {"length": "mm", "angle": "rad", "pct_error": "%"}
     assert set(out["ifem"]) == {"u", "v", "w", "theta_x", "theta_y", "theta_z"}
     assert out["pct_error"]["u"] is None and out["pct_error"]["theta_x"] is None

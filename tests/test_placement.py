@@ -19,6 +19,7 @@ from jifem.placement.problem import tube_problem  # noqa: E402
 from jifem.placement import RefineConfig, SwarmConfig  # noqa: E402
 from jifem.placement.search import place  # noqa: E402
 from jifem.section_fits import sites_matrix  # noqa: E402
+from conftest import json_reference_keys  # noqa: E402
 from jifem.sensors import Sites  # noqa: E402
 
 SPACE6 = lay.tube_space(6)
@@ -243,8 +244,7 @@ def test_cli_place_json(capsys):
                "4", "--iterations", "3", "--refine-steps", "2", "--report-draws", "0", "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"best", "layout", "criteria", "evaluations", "seconds", "search_seconds",
-                        "compile_seconds", "units"}
+    assert set(out) == json_reference_keys("jifem place --json")
     assert np.shape(out["layout"]) == (6, 3)
     assert sum(r[2] == 45.0 for r in out["layout"]) == 1
     assert {"gap", "cond", "sigma_min", "logdet"} <= set(out["criteria"])

@@ -277,3 +277,30 @@ def test_wing_tips_in_forward_md(wing_result):
     dist_v = [s[:2] for s in wing.LOAD_STEPS].index(("distributed", "v"))
     check(m.group(1), wing_result.reference[tip_vi, -1, 1], "wing tip v, 5.57 kg")
     check(m.group(2), wing_result.reference[dist_v, -1, 1], "wing tip v, 6.02 kg")
+
+
+def test_convergence_slopes_in_inverse_md():
+    """docs/inverse.md: under a linearly varying load (outside both elements' spans), fed the
+    exact station strains, the end-load element's tip error falls as h^2 (one log-log slope over
+    1..16 elements) and the distributed-load element's about as h^4 (the slope of each halving)."""
+    from numpy.polynomial import Polynomial as Poly
+
+    from conftest import L, cantilever_field, line_frame, scaled_err, station_strains
+    from jifem.inverse import solve_station_strains
+
+    strains, disp = cantilever_field(q=(0.0, Poly([0, -2.0 / L]), Poly([0, 3.0 / L])))
+    ns = [1, 2, 4, 8, 16]
+    errs = {}
+    for form in ("end", "distributed"):
+        errs[form] = []
+        for n in ns:
+            cuts = np.linspace(0.0, L, n + 1)
+            rec = solve_station_strains(line_frame(cuts), station_strains(strains, cuts, 6), form)
+            errs[form].append(scaled_err(rec.nodes[-1:], disp(cuts[-1:])))
+    m = search(rf"measured log-log slope ({NUMBER}) for 1, 2, 4, 8, 16 elements", INVERSE_MD)
+    check(m.group(1), np.polyfit(np.log(ns), np.log(errs["end"]), 1)[0], "end-load slope")
+    m = search(rf"\(slopes ({NUMBER}), ({NUMBER}), ({NUMBER}), ({NUMBER}) over 1..16 elements\)",
+               INVERSE_MD)
+    halvings = np.diff(np.log(errs["distributed"])) / np.log(2.0)
+    for printed, value in zip(m.groups(), halvings):
+        check(printed, value, "distributed-load slope per halving")

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import json_reference_keys
 
 from jifem import paper
 from jifem.cli import main
@@ -113,7 +114,7 @@ def test_robustness_json_has_exactly_the_specified_fields(capsys):
     assert main(["robustness", "--case", "A", "--layout", "C3", "--draws", "16", "--seed", "2",
                  "--elements", str(N_ELEMENTS), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert {"worst", "mean", "p95"} <= set(out)
+    assert set(out) == json_reference_keys("jifem robustness --case ... --json")
     assert out["units"]["length"] == "mm" and out["units"]["angle"] == "rad"
     assert out["units"]["pct"] == "%" and out["units"]["strain"] == "strain"
     assert out["case"] == "A" and out["layout"] == "C3" and out["draws"] == 16 and out["seed"] == 2
