@@ -299,7 +299,7 @@ def test_convergence_slopes_in_inverse_md():
             errs[form].append(scaled_err(rec.nodes[-1:], disp(cuts[-1:])))
     m = search(rf"measured log-log slope ({NUMBER}) for 1, 2, 4, 8, 16 elements", INVERSE_MD)
     check(m.group(1), np.polyfit(np.log(ns), np.log(errs["end"]), 1)[0], "end-load slope")
-    m = search(rf"\(slopes ({NUMBER}), ({NUMBER}), ({NUMBER}), ({NUMBER}) over 1..16 elements\)",
+    m = search(rf"\(slopes ({NUMBER}), ({NUMBER}), ({NUMBER}), ({NUMBER}) over 1..16 elements",
                INVERSE_MD)
     halvings = np.diff(np.log(errs["distributed"])) / np.log(2.0)
     for printed, value in zip(m.groups(), halvings):
