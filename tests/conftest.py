@@ -5,6 +5,8 @@ jifem.forward; ``from conftest import ...``)."""
 import csv
 import gc
 import os
+import pathlib
+import re
 
 import jax
 import numpy as np
@@ -190,9 +192,6 @@ def json_reference_keys(section: str) -> set:
     """The top-level keys that docs/reference/json.md's section ``## `<section>` `` lists: the
     first column of its table, leaving out the ``.field`` rows. The tests that check a command's
     ``--json`` keys take them from here, so that the page and the output cannot drift apart."""
-    import pathlib
-    import re
-
     text = (pathlib.Path(__file__).resolve().parents[1] / "docs" / "reference" / "json.md").read_text()
     assert f"## `{section}`" in text, f"docs/reference/json.md has no section `{section}`"
     body = text.split(f"## `{section}`")[1].split("\n## ")[0]
@@ -202,3 +201,59 @@ def json_reference_keys(section: str) -> set:
         if line.startswith("| `") and not cells[0].startswith("`."):
             keys |= set(re.findall(r"`(\w+)`", cells[0]))
     return keys
+
+
+# -- numbers quoted in the documents (tests/test_readme_numbers.py and the tests that rerun a
+#    page's measured numbers) ------------------------------------------------------------------
+ROUND_OFF = 1e-9
+NUMBER = r"[-−]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
+
+
+def agrees(printed: str, value) -> bool:
+    """``value`` rounded to the digits of ``printed`` ("-14.73", "1.757e+07", "19.3%", "**8**")
+    is ``printed``; a printed value in (0, 1e-9) only asks for a value below 1e-9."""
+    s = printed.strip().strip("*").rstrip("%").strip().replace("−", "-")
+    want = float(s)
+    if value is None:
+        return False
+    if 0 < abs(want) < ROUND_OFF:
+        return abs(value) < ROUND_OFF
+    mantissa, _, exponent = s.partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    half = 0.5 * 10.0 ** (int(exponent or 0) - decimals)
+    return abs(value - want) <= half * (1 + 1e-9) + 1e-12 * abs(want)
+
+
+def check(printed, value, what):
+    assert agrees(printed, value), f"{what}: the document says {printed}, the command gives {value}"
+
+
+def search(pattern: str, text: str):
+    """``re.search`` with every space of ``pattern`` matching any run of white space (so that a
+    sentence may be re-wrapped); asserts that the sentence is there."""
+    m = re.search(pattern.replace(" ", r"\s+"), text)
+    assert m, f"the documents no longer say {pattern!r}"
+    return m
+
+
+def table_rows(text: str, first: str) -> list[list[str]]:
+    """The cells of the rows of the markdown table whose first cell is ``first``."""
+    out = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and cells[0] == first:
+            out.append(cells)
+    return out
+
+
+
+
+def doc_table(path: str, header: str) -> dict:
+    """{first cell: the row's other cells} of the markdown table of ``path`` (relative to the
+    repository) whose header line starts with ``header``."""
+    text = (pathlib.Path(__file__).resolve().parents[1] / path).read_text()
+    assert header in text, f"{path} no longer has the table {header!r}"
+    body = text.split(header, 1)[1].split("\n\n", 1)[0]
+    rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in body.splitlines()[2:]
+            if ln.startswith("|")]
+    return {r[0]: r[1:] for r in rows}

@@ -20,7 +20,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import numpy_end_form_map, numpy_gap
+from conftest import NUMBER, check, numpy_end_form_map, numpy_gap, search, table_rows
 
 from jifem import paper
 from jifem.cli import main
@@ -36,47 +36,6 @@ PAPER_MD = (ROOT / "docs" / "paper.md").read_text()
 FORWARD_MD = (ROOT / "docs" / "forward.md").read_text()
 INVERSE_MD = (ROOT / "docs" / "inverse.md").read_text()
 STUDIES_MD = (ROOT / "docs" / "studies.md").read_text()
-ROUND_OFF = 1e-9
-NUMBER = r"[-−]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
-
-
-def agrees(printed: str, value) -> bool:
-    """``value`` rounded to the digits of ``printed`` ("-14.73", "1.757e+07", "19.3%", "**8**")
-    is ``printed``; a printed value in (0, 1e-9) only asks for a value below 1e-9."""
-    s = printed.strip().strip("*").rstrip("%").strip().replace("−", "-")
-    want = float(s)
-    if value is None:
-        return False
-    if 0 < abs(want) < ROUND_OFF:
-        return abs(value) < ROUND_OFF
-    mantissa, _, exponent = s.partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    half = 0.5 * 10.0 ** (int(exponent or 0) - decimals)
-    return abs(value - want) <= half * (1 + 1e-9) + 1e-12 * abs(want)
-
-
-def check(printed, value, what):
-    assert agrees(printed, value), f"{what}: the document says {printed}, the command gives {value}"
-
-
-def search(pattern: str, text: str):
-    """``re.search`` with every space of ``pattern`` matching any run of white space (so that a
-    sentence may be re-wrapped); asserts that the sentence is there."""
-    m = re.search(pattern.replace(" ", r"\s+"), text)
-    assert m, f"the documents no longer say {pattern!r}"
-    return m
-
-
-def table_rows(text: str, first: str) -> list[list[str]]:
-    """The cells of the rows of the markdown table whose first cell is ``first``."""
-    out = []
-    for line in text.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if line.startswith("|") and cells[0] == first:
-            out.append(cells)
-    return out
-
-
 @pytest.fixture(scope="module")
 def cli():
     """``cli(*argv)`` -> the parsed ``--json`` output of ``jifem *argv --json`` (which must carry

@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import check, doc_table
 
 from jifem import paper
 from jifem.inverse.plan import make_plan
@@ -50,6 +51,13 @@ def test_std_within_10_percent_of_the_monte_carlo(ref, case):
             ratios[name, d] = res.std[d] / mc[i]
     bad = {k: round(r, 3) for k, r in ratios.items() if abs(r - 1.0) > 0.10}
     assert not bad, bad
+    # docs/inverse.md prints these ratios' range over C1-C4 for this case, to its digits
+    row = doc_table("docs/inverse.md", "| load | std ratio, tip v")[case]
+    for d, cell in zip("vw", row):
+        lo, hi = cell.split("-")
+        got = [ratios[name, d] for name in paper.LAYOUT_ORDER]
+        check(lo, min(got), f"docs/inverse.md: lowest std ratio of {d} under {case}")
+        check(hi, max(got), f"docs/inverse.md: highest std ratio of {d} under {case}")
     # the test can fail: the noise alone is far below the Monte Carlo's spread
     noise = reconstruct_tip(case, "C4", reference=ref, uncertainty="noise").std["v"]
     assert noise < 0.5 * reconstruct_tip(case, "C4", reference=ref).std["v"]
@@ -97,15 +105,18 @@ def test_measured_model_matches_the_forward_model_for_c4(ref):
     std = sample_std(model, G)
     sites = paper.layout_sites("C4")
     np.testing.assert_allclose(np.asarray(model.sites.x), np.asarray(sites.x))
+    printed = doc_table("docs/inverse.md", "| load | measured-strain, v")
     for case in sorted(paper.LOAD_CASES):
         eps = np.asarray(layout_strains(ref, case, sites))
         got = std(eps[None])[0, -6:]  # the "tip" point
         setup = cantilever_setup(ref, case, sites, "distributed")
         want = np.asarray(setup_std(setup))
         np.testing.assert_allclose(got[1:3], want[1:3], rtol=0.05, err_msg=case)
-    setup_b = cantilever_setup(ref, "B", sites, "distributed")
-    taylor = setup_moments(setup_b, pert.paper_perturbation(), "taylor", 1).std
-    assert abs(float(taylor[2]) / float(setup_std(setup_b)[2]) - 1.0) > 0.10
+        taylor = np.asarray(setup_moments(setup, pert.paper_perturbation(), "taylor", 1).std)
+        for cell, value in zip(printed[case], [*(got[1:3] / want[1:3]), *(taylor[1:3] / want[1:3])]):
+            check(cell, value, f"docs/inverse.md: the std ratios under {case}")
+        if case == "B":
+            assert abs(taylor[2] / want[2] - 1.0) > 0.10
 
 
 def test_measured_std_jit_vmap_grad():
