@@ -1,0 +1,92 @@
+"""The numbers docs/placement.md and docs/paper.md print for layouts they print: each layout's
+criteria and Monte-Carlo tip errors, re-evaluated from the rows as printed (rounded) to the
+digits printed. The searches that found the layouts (minutes each, their commands beside the
+tables) are not rerun here."""
+
+import pathlib
+import re
+
+import jax
+import numpy as np
+import pytest
+from conftest import check, doc_table, search
+
+from jifem import paper
+from jifem.placement import criteria, registry, tube_problem
+from jifem.sensors import sites_from_degrees
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+PLACEMENT_MD = (ROOT / "docs" / "placement.md").read_text()
+FORMS = {"end": 6, "distributed": 8}
+#: The rows of each table, by its label in docs/placement.md and in docs/paper.md.
+PAPER_ROWS = {"end": {"C1": "C1 (quoted)", "C3": "C3 (paper's optimum)"},
+              "distributed": {"C2": "C2 (quoted)", "C4": "C4 (paper's optimum)"}}
+CRITERIA = ("gap", "cond", "sigma_min", "logdet")
+
+
+def printed_rows(label: str) -> np.ndarray:
+    """The (x/L, theta deg, beta deg) rows docs/placement.md prints after ``label``."""
+    text = PLACEMENT_MD.split(label, 1)[1].split("\n- ", 1)[0].split("\n\n", 1)[0]
+    rows = re.findall(r"\(([\d.]+)L, ([−\-\d.]+), (\d+)\)", text)
+    return np.array([[float(a), float(t.replace("−", "-")), float(b)] for a, t, b in rows])
+
+
+def layouts(form: str) -> dict:
+    """{row label in docs/placement.md: layout rows}."""
+    out = {f"{c} (paper, {'quoted' if c in ('C1', 'C2') else 'optimum'})": np.asarray(paper.LAYOUTS[c])
+           for c in PAPER_ROWS[form]}
+    out["optimum of `gap`"] = printed_rows("- `gap_end` (gap" if form == "end" else "- `gap_dist` (gap")
+    for c in ("cond", "sigma_min", "logdet", "robust"):
+        out[f"optimum of `{c}`"] = printed_rows(f"- `{c}`, {form}:")
+    return out
+
+
+@pytest.fixture(scope="module", params=sorted(FORMS))
+def evaluated(request):
+    """(form, {label: [gap, cond, sigma_min, logdet, p95, worst]}) on the tables' 1000 draws."""
+    form = request.param
+    m = FORMS[form]
+    rm = criteria.robust_model(tube_problem(form), [0] * m, jax.random.key(2026),
+                               estimator="montecarlo", n_draws=1000, dofs=("v", "w"))
+    problem = registry.make_problem(form)
+    norms_of = jax.jit(criteria.error_norm_draws)
+    out = {}
+    for label, rows in layouts(form).items():
+        assert rows.shape == (m, 3), (label, rows)
+        sites = sites_from_degrees(rows, paper.LENGTH)
+        values = registry.evaluate_all(sites, problem, names=CRITERIA)
+        norms = np.asarray(norms_of(sites, rm)[0])  # (load cases, draws) |(dv, dw)|, mm
+        # p95: the robust criterion (the 95th percentile per load case, the worst case's)
+        out[label] = [*(values[c] for c in CRITERIA),
+                      float(np.quantile(norms, 0.95, axis=1).max()), float(norms.max())]
+    return form, out
+
+
+def test_the_criteria_tables_are_the_printed_layouts_values(evaluated):
+    form, values = evaluated
+    heading = {"end": "End-load form, 6 gratings:", "distributed": "Distributed-load form, 8 gratings:"}
+    table = doc_table("docs/placement.md", heading[form] + "\n\n| layout")
+    assert set(table) == set(values)
+    twin = doc_table("docs/paper.md", f"| {'end, 6' if form == 'end' else 'distributed, 8'} gratings | gap")
+    for label, got in values.items():
+        for printed, value, column in zip(table[label], got, (*CRITERIA, "p95", "worst")):
+            check(printed, value, f"docs/placement.md, {form}: {label}, {column}")
+        paper_label = PAPER_ROWS[form].get(label.split(" ")[0], label)
+        assert twin[paper_label] == table[label], (form, label, twin[paper_label])
+    # the claim the tables make: only the robust optimum beats the paper's optimum on both
+    best = {"end": "C3 (paper, optimum)", "distributed": "C4 (paper, optimum)"}[form]
+    beats = [k for k, v in values.items() if v[4] < values[best][4] and v[5] < values[best][5]]
+    assert beats == ["optimum of `robust`"], beats
+
+
+def test_the_fisher_criteria_of_the_paper_s_layouts():
+    m = search(r"On the paper's layouts \(end form, σ = 1 µε\): C3 d (\S+), a (\S+) µε², e (\S+) "
+               r"µε⁻²; C1 d (\S+), a (\S+), e (\S+) \(", PLACEMENT_MD)
+    problem = registry.make_problem("end")
+    got = []
+    for name in ("C3", "C1"):
+        v = registry.evaluate_all(sites_from_degrees(np.asarray(paper.LAYOUTS[name]), paper.LENGTH),
+                                  problem, names=("d_optimal", "a_optimal", "e_optimal"))
+        got += [float(v["d_optimal"]), float(v["a_optimal"]), float(v["e_optimal"])]
+    for printed, value in zip(m.groups(), got):
+        check(printed, value, "docs/placement.md: the Fisher criteria of C3 and C1")
