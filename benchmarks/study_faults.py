@@ -59,13 +59,18 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 OFFSETS = (50, 100, 150, 200, 250, 300, 350, 400, 450, 500)
 
 
-def samples(model, n_draws: int, seed: int):
-    """(eps (M, n_sites) mm/mm, reference (M, n_points, 3) mm) over every load case and draw."""
+def samples(model, n_draws: int, seed: int, record: int = 0):
+    """(eps (n_loads, N, n) mm/mm, reference (n_loads, N, n_points, 3) mm) over every load case
+    and draw (each draw one installation: its misplacement, gauge errors and noise), and with
+    ``record`` > 0 each installation's record (N, n_loads * record, n): the same misplaced
+    gratings under every load step ``record`` times, each at a load factor drawn in [0.2, 1]
+    with fresh noise (a record of one installation under loads that vary), else None."""
     import jax  # noqa: PLC0415
 
     from jifem.io.model_file import model_operator  # noqa: PLC0415
     from jifem.placement.criteria import robust_model  # noqa: PLC0415
     from jifem.placement.problem import model_problem  # noqa: PLC0415
+    from jifem.uncertainty import perturbation as pert  # noqa: PLC0415
     from jifem.uncertainty import sampling as mc  # noqa: PLC0415
     from jifem.uncertainty.readout import readout  # noqa: PLC0415
 
@@ -75,32 +80,50 @@ def samples(model, n_draws: int, seed: int):
     op = model_operator(model)
     n = len(model.names)
     Gp = np.asarray(op.G_points)[:, :3, :].reshape(-1, n)
-    eps, ref = [], []
+    if record:  # the installations' records: misplacement and gauge of each draw, fresh noise
+        fresh = pert.draw(jax.random.key(seed + 1000), n_draws * record, n)
+        rec_draws = fresh._replace(u=jnp_repeat(fm.draws.u, record),
+                                   g=jnp_repeat(fm.draws.g, record))
+        factor = np.random.default_rng(seed + 1000).uniform(0.2, 1.0, (len(fm.load_scale),
+                                                                      n_draws * record))
+    eps, ref, rec = [], [], []
+    measured = jax.jit(mc.measured_strains)
     for c, shape in enumerate(np.asarray(fm.load_shape)):
         sol = jax.tree_util.tree_map(lambda a: a[shape], fm.solutions)
         setup = readout(fm.model, sol, fm.chain, model.sites, fm.pieces, Gp, fm.reference[shape])
         scale = float(fm.load_scale[c])
-        eps.append(np.asarray(jax.jit(mc.measured_strains)(fm.draws, setup, fm.perturbation))
-                   * scale)
+        eps.append(np.asarray(measured(fm.draws, setup, fm.perturbation)) * scale)
         ref.append(np.broadcast_to(np.asarray(fm.reference[shape]) * scale,
                                    (n_draws,) + fm.reference.shape[1:]))
-    return np.stack(eps), np.stack(ref)  # (n_loads, N, n), (n_loads, N, n_pts, 3)
+        if record:
+            r = np.asarray(measured(rec_draws, setup, fm.perturbation)) * scale
+            rec.append((r * factor[c][:, None]).reshape(n_draws, record, n))
+    recs = np.concatenate(rec, axis=1) if record else None  # (N, n_loads * record, n)
+    return np.stack(eps), np.stack(ref), recs
 
 
+def jnp_repeat(a, k):
+    """Each row of ``a`` repeated ``k`` times in place (row d at rows d k .. d k + k - 1)."""
+    import jax.numpy as jnp  # noqa: PLC0415
 
-def wing_setup(args):
+    return jnp.repeat(jnp.asarray(a), k, axis=0)
+
+
+def wing_setup(args, record: int = 0):
     """The wing's 24 gratings, its perturbed samples (n_loads, N, n) and references, the
-    operator rows of every output and the pattern cache: what both studies start from."""
+    operator rows of every output and the pattern cache: what both studies start from (and
+    with ``record`` each installation's record, :func:`samples`)."""
     from jifem.io.model_file import model_operator  # noqa: PLC0415
     from jifem.io.strain_csv import missing_patterns, reading_widths  # noqa: PLC0415
 
     model = C.wing_spar_24()
     n = len(model.names)
-    eps, ref = samples(model, args.draws, args.seed)
+    eps, ref, recs = samples(model, args.draws, args.seed, record)
     op = model_operator(model)
     Gall = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, n)])
-    return (model, n, eps, ref, Gall, np.asarray(op.G).shape[0],
-            missing_patterns(model, Gall), reading_widths(model))
+    out = (model, n, eps, ref, Gall, np.asarray(op.G).shape[0],
+           missing_patterns(model, Gall), reading_widths(model))
+    return out + (recs,) if record else out
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -111,8 +134,11 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=os.path.join(HERE, "results", "faults.jsonl"))
     ap.add_argument("--persistent", action="store_true",
                     help="the persistent-offset study instead (module docstring)")
-    ap.add_argument("--offset-tolerance", type=float, default=50.0,
-                    help="--persistent: the calibration's offset tolerance, microstrain")
+    ap.add_argument("--record", type=int, default=10,
+                    help="--persistent: each installation's record, repetitions of the load "
+                    "steps (each at a random load factor)")
+    ap.add_argument("--gain-installations", type=int, default=20,
+                    help="--persistent: installations whose records also get a 0.6 gain")
     ap.add_argument("--persistent-out",
                     default=os.path.join(HERE, "results", "faults_persistent.jsonl"))
     args = ap.parse_args(argv)
@@ -208,7 +234,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def persistent(args, offset: float = 300.0) -> int:
+def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
     """The persistent-offset study (module docstring, ``--persistent``)."""
     import time  # noqa: PLC0415
 
@@ -217,36 +243,61 @@ def persistent(args, offset: float = 300.0) -> int:
     from jifem.uncertainty.calibration import correct  # noqa: PLC0415
 
     t0 = time.perf_counter()
-    model, n, eps, ref, Gall, n_nodes, cache, widths = wing_setup(args)
-    rec, _ = samples(model, args.draws, args.seed + 7)  # the calibration record
+    model, n, eps, ref, Gall, n_nodes, cache, widths, recs = wing_setup(args, args.record)
     n_loads, N = eps.shape[:2]
-    flat, rflat = eps.reshape(-1, n), rec.reshape(-1, n)
+    flat = eps.reshape(-1, n)  # row c N + d: load step c, installation d
     sign = np.random.default_rng(args.seed).choice([-1.0, 1.0], n)
+    names = list(model.names)
+    n_gain = min(N, args.gain_installations)
 
     def rmsd(u):  # (n_loads, N, 3)
         err = u[:, n_nodes:].reshape(n_loads, N, -1, 6)[..., :3] - ref
         return np.sqrt(np.mean(err * err, axis=2))
 
+    def suspects(cal):
+        return np.isin(cal.status, (1, 2, 3))
+
     r0 = rmsd(flat @ Gall.T)
+    free_flags, zc, zg = [], [], []  # sound gratings called suspect in the fault-free records
+    for d in range(N):
+        cal = record_calibration(cache, recs[d], widths)
+        free_flags.append(int(suspects(cal).sum()))
+        zc.append(cal.offset / cal.offset_se)
+        zg.append((cal.gain - 1.0) / cal.gain_se)
+    zc, zg = np.concatenate(zc), np.concatenate(zg)
+    z_std = dict(offset=float(np.nanstd(zc)), gain=float(np.nanstd(zg)),
+                 offset_max=float(np.nanmax(np.abs(zc))), gain_max=float(np.nanmax(np.abs(zg))))
+    print(json.dumps(dict(fault_free_records=N, records_with_a_false_flag=sum(
+        f > 0 for f in free_flags), false_flags=sum(free_flags), z_sound=z_std)), flush=True)
     r_excl, r_cal, r_raw, cals = [], [], [], []
     for j in range(n):
         b = np.zeros(n)
         b[j] = sign[j] * offset * 1e-6
-        bad, rbad = flat + b, rflat + b
+        bad = flat + b
         ex, _, _ = exclude_suspects(cache, bad, widths, args.alpha)
         r_excl.append(rmsd(reconstruct_missing(cache, ex)[0]))
-        cal = record_calibration(cache, rbad, widths, scatter="full", gain_tolerance=np.inf,
-                                 offset_tolerance=args.offset_tolerance * 1e-6)
-        r_cal.append(rmsd(correct(bad, cal, gains=False) @ Gall.T))
+        fixed = np.empty_like(bad)
+        hits, flags, errs, ghits, gflags = 0, 0, [], 0, 0
+        for d in range(N):
+            rows = np.arange(n_loads) * N + d
+            cal = record_calibration(cache, recs[d] + b, widths)  # the library's defaults
+            fixed[rows] = correct(bad[rows], cal)
+            hits += int(cal.status[j] in (2, 3))
+            flags += int(suspects(cal).sum() - suspects(cal)[j])
+            errs.append(abs(cal.offset[j] - b[j]) * 1e6)
+            if d < n_gain:  # the same grating reading 60 % instead
+                rg = recs[d].copy()
+                rg[:, j] *= gain
+                calg = record_calibration(cache, rg, widths)
+                ghits += int(calg.status[j] in (1, 3))
+                gflags += int(suspects(calg).sum() - suspects(calg)[j])
+        r_cal.append(rmsd(fixed @ Gall.T))
         r_raw.append(rmsd(bad @ Gall.T))
-        sus = np.isin(cal.status, (1, 2, 3))
-        cals.append(dict(grating=model.names[j], offset_microstrain=float(b[j] * 1e6),
-                         estimate_microstrain=float(cal.offset[j] * 1e6),
-                         se_microstrain=float(cal.offset_se[j] * 1e6),
-                         gain=float(cal.gain[j]), status=int(cal.status[j]),
-                         hit=bool(cal.status[j] in (2, 3)),
-                         sound_called_suspect=[model.names[k] for k in np.flatnonzero(sus)
-                                               if k != j]))
+        cals.append(dict(grating=names[j], offset_microstrain=float(b[j] * 1e6),
+                         offset_named=hits, offset_false_flags=flags,
+                         offset_error_median_microstrain=float(np.median(errs)),
+                         offset_error_max_microstrain=float(np.max(errs)),
+                         gain_named=ghits, gain_false_flags=gflags))
         print(json.dumps(cals[-1]), flush=True)
 
     def ratios(rs):  # rs: list over j of (n_loads, N, 3)
@@ -256,20 +307,24 @@ def persistent(args, offset: float = 300.0) -> int:
         q0 = np.quantile(r0, 0.95, axis=1)
         return q_all.tolist(), float(np.max(per / q0))
 
-    row = dict(study="faults_persistent", offset_microstrain=offset,
+    row = dict(study="faults_persistent", offset_microstrain=offset, gain=gain,
                model="wing spar, 24 gratings (layout-24-spar.json)", draws=N, load_cases=n_loads,
-               samples_per_grating=int(flat.shape[0]), alpha=args.alpha,
-               calibration_record_samples=int(rflat.shape[0]), calibration_scatter="full",
-               calibration_gain_test="off", calibration_offset_tolerance_microstrain=float(
-                   args.offset_tolerance))
+               seed=args.seed, samples_per_grating=int(flat.shape[0]), alpha=args.alpha,
+               calibration="library defaults (record_calibration: scatter noise, the "
+               "installation's systematic part, no tolerance)",
+               record_samples_per_installation=int(recs.shape[1]),
+               fault_free_records_with_a_false_flag=sum(f > 0 for f in free_flags),
+               fault_free_false_flags=sum(free_flags), fault_free_z_std=z_std)
     for name, rs in (("excluded", r_excl), ("calibrated", r_cal), ("as_read", r_raw)):
         pooled, worst = ratios(rs)
         row[f"p95_pooled_ratio_{name}"] = pooled
         row[f"p95_worst_step_ratio_{name}"] = worst
-    row.update(calibration_hits=sum(c["hit"] for c in cals),
-               calibration_max_offset_error_microstrain=float(max(
-                   abs(c["estimate_microstrain"] - c["offset_microstrain"]) for c in cals)),
-               sound_called_suspect=sum(len(c["sound_called_suspect"]) for c in cals),
+    row.update(offset_named=sum(c["offset_named"] for c in cals), offset_records=N * n,
+               offset_false_flags=sum(c["offset_false_flags"] for c in cals),
+               gain_named=sum(c["gain_named"] for c in cals), gain_records=n_gain * n,
+               gain_false_flags=sum(c["gain_false_flags"] for c in cals),
+               offset_error_max_microstrain=max(c["offset_error_max_microstrain"]
+                                                for c in cals),
                seconds=time.perf_counter() - t0)
     print(json.dumps(row), flush=True)
     if args.persistent_out:

@@ -13,7 +13,9 @@ import pytest  # noqa: E402
 from jifem.cli import main  # noqa: E402
 from jifem.inverse.patterns import leave_one_out, pattern_operator  # noqa: E402
 from jifem.io.model_file import load_model, model_operator  # noqa: E402
-from jifem.io.strain_csv import missing_patterns  # noqa: E402
+from jifem.io.strain_csv import missing_patterns, reading_widths, record_calibration  # noqa: E402
+from jifem.uncertainty.perturbation import paper_perturbation  # noqa: E402
+from jifem.uncertainty.residuals import reading_variances, site_jacobians  # noqa: E402
 from jifem.uncertainty.calibration import STATUSES, calibrate, correct, regress  # noqa: E402
 from conftest import write_csv  # noqa: E402
 
@@ -50,6 +52,74 @@ def _record(A, T, seed):
     clean = p @ A.T
     v = (0.02 * np.abs(clean) + 5e-6) ** 2
     return clean + rng.normal(size=clean.shape) * np.sqrt(v), v
+
+
+WING = pathlib.Path(__file__).parent.parent / "examples" / "wing-frame"
+
+
+@pytest.fixture(scope="module")
+def spar(tmp_path_factory):
+    """The wing's 24 gratings (``model.toml``, three sections of 8) on the one end-form member
+    over the main spar (``model-spar.toml``; 18 spare readings, the residual test's rows in the
+    distributed form) as notebook 04 builds it: path, model, cache, and the forward model's
+    strains at the gratings under the 11 load steps (``strains.csv``), mm/mm."""
+    m3 = load_model(WING / "model.toml")
+    start = np.asarray(m3.frame.nodes)[np.asarray(m3.frame.members)[:, 0], 0]
+    text = (WING / "model-spar.toml").read_text()
+    rest = text.index("\n[", text.rindex("[[gratings]]") + 1)
+    rows = "".join(f'[[gratings]]\nname = "{nm}"\nmember = 0\nx = {start[m] + x}\n'
+                   f'theta = {np.rad2deg(th)}\nbeta = {np.rad2deg(b)}\n'
+                   for nm, m, x, th, b in zip(m3.names, np.asarray(m3.sites.member),
+                                              np.asarray(m3.sites.x), np.asarray(m3.sites.theta),
+                                              np.asarray(m3.sites.beta)))
+    path = tmp_path_factory.mktemp("w") / "spar-24.toml"
+    path.write_text(text[:text.index("[[gratings]]")] + rows + text[rest + 1:] + "\n")
+    model = load_model(path)
+    op = model_operator(model)
+    G = np.concatenate([np.asarray(op.G), np.asarray(op.G_points).reshape(-1, 24)])
+    lines = [r for r in (WING / "strains.csv").read_text().splitlines()
+             if r and not r.startswith("#")]
+    head = lines[0].split(",")
+    vals = np.asarray([r.split(",") for r in lines[1:]])
+    eps = 1e-6 * vals[:, [head.index(g) for g in model.names]].astype(float)
+    return path, model, missing_patterns(model, G), eps
+
+
+def _installed(cache, widths, eps, seed, repeats=10):
+    """A record of one installation: the load steps ``eps`` each at ``repeats`` load factors
+    in [0.2, 1], read by gratings misplaced once within the perturbation model's half-widths
+    (the same in every sample: to first order eps + J d, J the fields' site Jacobians), with
+    5 % (3 sigma) noise; mm/mm."""
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(-1.0, 1.0, np.shape(widths)) * np.asarray(widths)
+    J = np.asarray(site_jacobians(cache.basis, cache.get(cache.dropped).P, eps))
+    steps = np.repeat(eps + np.einsum("tik,ik->ti", J, d), repeats, axis=0)
+    steps = steps * rng.uniform(0.2, 1.0, (steps.shape[0], 1))
+    return steps * (1.0 + 0.05 / 3.0 * rng.normal(size=steps.shape))
+
+
+def test_defaults_call_a_sound_installation_ok_and_find_the_faults(spar):
+    """A record of one misplaced installation: the misfit it leaves on sound gratings is the
+    installation's systematic part, which the defaults allow for (no tolerance), so every sound
+    grating is ok; a 300 microstrain offset and a 0.6 gain are found. Against the record's
+    noise alone (the installation's part left out) the same sound record has suspects."""
+    _, model, cache, eps = spar
+    widths = reading_widths(model)
+    sound = [_installed(cache, widths, eps, seed) for seed in range(4)]
+    # alpha = 0.05: at most that chance that a sound record has any suspect (seed 2 has one)
+    assert sum(np.any(record_calibration(cache, rec, widths).status != 0) for rec in sound) <= 1
+    v = np.asarray(reading_variances(cache.basis, cache.get(cache.dropped).P, sound[0],
+                                     0.0 * np.asarray(widths), paper_perturbation()))
+    assert np.sum(calibrate(cache.basis, sound[0], v).status != 0) >= 2
+    bad = sound[0].copy()
+    bad[:, 12] *= 0.6  # s2g13 debonded
+    bad[:, 4] += 300e-6  # s1g5's connector
+    cal = record_calibration(cache, bad, widths)
+    st = [STATUSES[k] for k in cal.status]
+    assert st[12] in ("suspect gain", "suspect gain and offset") and st[4] == "suspect offset"
+    assert sum(s != "ok" for s in st) == 2
+    assert abs(cal.gain[12] - 0.6) < 3 * cal.gain_se[12]
+    assert abs(cal.offset[4] - 300e-6) < 3 * cal.offset_se[4]
 
 
 def test_leave_one_out_is_the_pattern_refit(twelve):
@@ -115,19 +185,21 @@ def test_a_section_without_spare_readings_cannot_be_calibrated(tmp_path):
     assert not (tmp_path / "r.json").exists() and not (tmp_path / "o.csv").exists()
 
 
-def test_sense_calibrate_writes_the_report(twelve, tmp_path, capsys):
-    path, model, cache = twelve
-    eps, _ = _record(cache.basis.blocks[0].A, 400, 2)
-    eps[:, 7] += 300e-6
-    write_csv(tmp_path / "s.csv", list(model.names), eps * 1e6)
+def test_sense_calibrate_writes_the_report(spar, tmp_path, capsys):
+    """The CLI's bare defaults on a misplaced installation's record: the offset found, no sound
+    grating suspect."""
+    path, model, cache, eps = spar
+    rec = _installed(cache, reading_widths(model), eps, 5)
+    rec[:, 7] += 300e-6
+    write_csv(tmp_path / "s.csv", list(model.names), rec * 1e6)
     assert main(["sense", str(path), str(tmp_path / "s.csv"), "-o", str(tmp_path / "o.csv"),
                  "--calibrate", str(tmp_path / "r.json"), "--no-progress"]) == 0
     rep = json.loads((tmp_path / "r.json").read_text())
-    assert rep["samples"] == 400 and rep["suspects"] == ["g8"]
+    assert rep["samples"] == 110 and rep["suspects"] == ["s1g8"]
     g8 = rep["gratings"][7]
     assert g8["status"] == "suspect offset"
-    assert abs(g8["offset_microstrain"] - 300.0) < 3 * g8["offset_se_microstrain"] + 5.0
+    assert abs(g8["offset_microstrain"] - 300.0) < 3 * g8["offset_se_microstrain"]
     assert set(rep["gratings"][0]) == {"name", "status", "reads_percent", "gain", "gain_se",
                                        "offset_microstrain", "offset_se_microstrain",
                                        "excluded_from_predictions"}
-    assert "suspect g8 (suspect offset" in capsys.readouterr().err
+    assert "suspect s1g8 (suspect offset" in capsys.readouterr().err

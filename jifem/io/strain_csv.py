@@ -47,10 +47,11 @@ from jifem.uncertainty.measured import check_uncertainty, measured_std
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
 from jifem.uncertainty.readout import make_pieces, site_lengths
 from jifem.uncertainty.calibration import ALPHA as CALIBRATION_ALPHA
+from jifem.uncertainty.calibration import Installation
 from jifem.uncertainty.calibration import calibrate as calibrate_record
 from jifem.uncertainty.calibration import report as calibration_dict
 from jifem.uncertainty.calibration import unobservable_blocks
-from jifem.uncertainty.residuals import ALPHA, reading_variances, residual_check
+from jifem.uncertainty.residuals import ALPHA, reading_variances, residual_check, site_jacobians
 
 __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "StrainRangeWarning", "StrainColumns", "Chunk", "read_chunks", "chunk_strains",
@@ -819,8 +820,11 @@ def record_calibration(cache: PatternCache, record: np.ndarray, widths,
     the paper's) from each sample's own fit; ``kw`` go to ``calibrate``.
 
     ``scatter`` is what varies from sample to sample: ``"noise"`` (default: a record of one
-    installation, whose misplaced gratings are the same in every sample; the strain noise alone)
-    or ``"full"`` (misplacement and noise drawn afresh per sample, as in a Monte-Carlo study).
+    installation, whose misplaced gratings are the same in every sample: the strain noise
+    varies, and the misplacement and gauge-factor errors of the perturbation model are its
+    systematic part, :class:`~jifem.uncertainty.calibration.Installation`, whose variance in
+    each gain and offset the tests allow for) or ``"full"`` (misplacement and noise drawn
+    afresh per sample, as in a Monte-Carlo study: all of it scatter).
 
     Raises:
       ValueError: no section with a spare reading, fewer than 3 complete samples, an unknown
@@ -831,9 +835,17 @@ def record_calibration(cache: PatternCache, record: np.ndarray, widths,
     perturbation = paper_perturbation() if perturbation is None else perturbation
     eps = np.where(cache.dropped, 0.0, np.asarray(record, float))
     op = cache.get(cache.dropped)
-    widths = np.asarray(widths) * (1.0 if scatter == "full" else 0.0)
-    v = reading_variances(cache.basis, op.P, eps, widths, perturbation) if len(eps) else None
-    return calibrate_record(cache.basis, eps, v, alpha, missing=cache.dropped, **kw)
+    if scatter == "full" or not len(eps):
+        v = reading_variances(cache.basis, op.P, eps, widths, perturbation) if len(eps) else None
+        return calibrate_record(cache.basis, eps, v, alpha, missing=cache.dropped, **kw)
+    noise = perturbation._replace(gauge_sigma=0.0)  # the gauge error is the installation's
+    v = reading_variances(cache.basis, op.P, eps, np.zeros_like(np.asarray(widths)), noise)
+    inst = Installation(jac=site_jacobians(cache.basis, op.P, eps), eps=eps,
+                        var_d=error_model.misplacement_variances(widths),
+                        gauge_var=float(perturbation.gauge_sigma) ** 2,
+                        L=np.zeros((len(widths), len(widths))))
+    return calibrate_record(cache.basis, eps, v, alpha, missing=cache.dropped, installation=inst,
+                            **kw)
 
 
 def calibration_report(cache: PatternCache, record: np.ndarray, widths, names,

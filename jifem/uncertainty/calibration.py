@@ -39,7 +39,8 @@ import numpy as np
 from jifem._typing import Array, ArrayLike
 from jifem.inverse.patterns import PatternBasis, block_label, leave_one_out
 
-__all__ = ["ALPHA", "STATUSES", "Regression", "Calibration", "regress", "grating_status",
+__all__ = ["ALPHA", "STATUSES", "Installation", "Regression", "Calibration", "regress",
+           "grating_status",
            "calibrate", "chosen_offset", "unobservable_blocks", "correct", "report"]
 
 #: Default significance of :func:`calibrate`: at most this chance that a sound grating is flagged,
@@ -49,10 +50,34 @@ ALPHA = 0.05
 STATUSES = ("ok", "suspect gain", "suspect offset", "suspect gain and offset", "not calibrated")
 
 
+class Installation(NamedTuple):
+    """The systematic part of the perturbation model over a record of one installation: each
+    grating sits misplaced, and reads with a gauge-factor error, the same in every sample.
+
+    Attributes:
+      jac: (T, n_sites, 3) d eps_i / d(x, theta, beta) of each grating in each sample
+        (:func:`jifem.uncertainty.residuals.site_jacobians`; mm/mm per mm, per rad, per rad).
+      eps: (T, n_sites) the strains, mm/mm (what a gauge-factor error multiplies).
+      var_d: (n_sites, 3) variance of each grating's misplacement, mm^2, rad^2, rad^2
+        (:func:`jifem.uncertainty.moments.misplacement_variances`).
+      gauge_var: variance of each grating's gauge-factor error (a fraction squared; 0: none).
+      L: (n_sites, n_sites) the leave-one-out predictions the regressions use
+        (:attr:`jifem.inverse.patterns.LeaveOneOut.L`, NaN rows allowed).
+    """
+
+    jac: Array
+    eps: Array
+    var_d: Array
+    gauge_var: ArrayLike
+    L: Array
+
+
 class Regression(NamedTuple):
     """Per grating (n_sites,): gain g, offset c (mm/mm), their standard errors, samples used,
     and the offset of the line of gain 1 (the mean of measured - predicted) with its standard
-    error: the offset of a grating whose gain is sound, free of the gain's scatter."""
+    error: the offset of a grating whose gain is sound, free of the gain's scatter. The
+    standard errors are the record's scatter and, with an :class:`Installation`, the
+    installation's systematic part (``*_sys``: its standard deviation alone)."""
 
     gain: Array
     offset: Array
@@ -61,6 +86,9 @@ class Regression(NamedTuple):
     n: Array
     offset1: Array
     offset1_se: Array
+    gain_sys: Array | None = None
+    offset_sys: Array | None = None
+    offset1_sys: Array | None = None
 
 
 class Calibration(NamedTuple):
@@ -86,9 +114,27 @@ class Calibration(NamedTuple):
     alpha: float
 
 
+def systematic_sd(weights: Array, inst: Installation) -> Array:
+    """(n,) standard deviation, over installations, of the coefficients sum_t W_tj (m_tj -
+    q_tj) of the misfits m - q (``weights`` W (T, n)): what one installation's misplacement
+    and gauge-factor errors put into a gain or an offset of a sound grating (first order).
+
+    Misfit of grating j in sample t: r_tj = sum_i C_ji (J_ti . d_i + g_i eps_ti), C = I - L
+    (its own error less its prediction's), d_i and g_i fixed over the record, independent
+    across gratings (variances ``var_d``, ``gauge_var``), so the coefficient's variance is
+    sum_i C_ji^2 [sum_k (sum_t W_tj J_tik)^2 var_d_ik + gauge_var (sum_t W_tj eps_ti)^2].
+    """
+    C = jnp.eye(inst.L.shape[0], dtype=inst.L.dtype) - jnp.nan_to_num(inst.L)
+    M = jnp.einsum("tj,tik->jik", weights, inst.jac)  # (n_j, n_i, 3)
+    E = weights.T @ inst.eps  # (n_j, n_i)
+    var = jnp.sum(C * C * (jnp.sum(M * M * inst.var_d[None], axis=-1)
+                           + inst.gauge_var * E * E), axis=1)
+    return jnp.sqrt(var)
+
+
 @jax.jit
 def regress(measured: ArrayLike, predicted: ArrayLike, predicted_var: ArrayLike | None = None,
-            use: ArrayLike | None = None) -> Regression:
+            use: ArrayLike | None = None, installation: Installation | None = None) -> Regression:
     """Per grating, the line measured = gain predicted + offset over the samples.
 
     Args:
@@ -98,11 +144,14 @@ def regress(measured: ArrayLike, predicted: ArrayLike, predicted_var: ArrayLike 
         grating whose prediction is uncertain is not biased towards 0; where it leaves less than
         a tenth of the spread, the record's load varies too little: NaN).
       use: optional (T,) 0/1 weights of the samples (default all).
+      installation: optional :class:`Installation`, a record of one installation: the
+        systematic part its misplacement and gauge errors put into each coefficient
+        (:func:`systematic_sd`) is added to the standard errors in quadrature.
 
     Returns:
       :class:`Regression`; standard errors from the residuals (White's sandwich,
-      heteroscedasticity-consistent, scaled by T / (T - 2)). NaN where the prediction does not
-      vary over the record (or is NaN).
+      heteroscedasticity-consistent, scaled by T / (T - 2)) and the installation's part. NaN
+      where the prediction does not vary over the record (or is NaN).
     """
     y, q = jnp.asarray(measured), jnp.asarray(predicted)
     u = jnp.ones(y.shape[:1], y.dtype) if use is None else jnp.asarray(use, y.dtype)
@@ -136,10 +185,20 @@ def regress(measured: ArrayLike, predicted: ArrayLike, predicted_var: ArrayLike 
     v1 = scale * jnp.sum(r1 * r1, axis=0) / jnp.maximum(n, 1.0) ** 2
     nan = jnp.nan
     ok1 = n > 2
+    sys = jnp.zeros((3,) + n.shape, y.dtype)
+    if installation is not None:  # the coefficients' weights on the misfits y - q
+        w1 = u / jnp.maximum(n, 1.0)  # offset1 = sum_t w1 (y - q)
+        wg = dq / sqq  # gain - 1 = sum_t wg (y - q), on the corrected spread
+        sys = jnp.stack([systematic_sd(wg, installation),
+                         systematic_sd(w1 - qm * wg, installation),  # offset = ym - gain qm
+                         systematic_sd(w1, installation)])
+    vg, vc, v1 = vg + sys[0] ** 2, jnp.maximum(vc, 0.0) + sys[1] ** 2, v1 + sys[2] ** 2
     return Regression(gain=jnp.where(good, gain, nan), offset=jnp.where(good, offset, nan),
                       gain_se=jnp.where(good, jnp.sqrt(vg), nan),
-                      offset_se=jnp.where(good, jnp.sqrt(jnp.maximum(vc, 0.0)), nan), n=n,
-                      offset1=jnp.where(ok1, c1, nan), offset1_se=jnp.where(ok1, jnp.sqrt(v1), nan))
+                      offset_se=jnp.where(good, jnp.sqrt(vc), nan), n=n,
+                      offset1=jnp.where(ok1, c1, nan), offset1_se=jnp.where(ok1, jnp.sqrt(v1), nan),
+                      gain_sys=jnp.where(good, sys[0], nan), offset_sys=jnp.where(good, sys[1], nan),
+                      offset1_sys=jnp.where(ok1, sys[2], nan))
 
 
 def grating_status(reg: Regression, ok: ArrayLike, alpha: float = ALPHA,
@@ -189,9 +248,10 @@ def unobservable_blocks(pb: PatternBasis, missing: ArrayLike | None = None) -> l
 
 
 def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None = None,
-              alpha: float = ALPHA, gain_tolerance: float = 0.02,
-              offset_tolerance: float = 5e-6, max_excluded: int | None = None,
-              missing: ArrayLike | None = None) -> Calibration:
+              alpha: float = ALPHA, gain_tolerance: float = 0.0,
+              offset_tolerance: float = 0.0, max_excluded: int | None = None,
+              missing: ArrayLike | None = None,
+              installation: Installation | None = None) -> Calibration:
     """The gains and offsets of every grating from a record (module docstring).
 
     Args:
@@ -202,14 +262,19 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
         variance, sum_k L_jk^2 v_k, is taken off its spread (:func:`regress`). Without it the
         gains of gratings whose prediction is uncertain are biased towards 0.
       alpha: significance of the report, in (0, 1).
-      gain_tolerance: |g - 1| a sound grating may show (default 0.02: a long record makes a
-        deviation of a few tenths of a per cent significant, which no one acts on; 0:
-        significance alone).
-      offset_tolerance: |c|, mm/mm, a sound grating may show (default 5e-6, 5 microstrain).
+      gain_tolerance: |g - 1| a sound grating may show besides what the standard errors
+        allow (default 0: significance alone).
+      offset_tolerance: |c|, mm/mm, likewise (default 0).
       max_excluded: most suspects taken out of the predictions (default: as many as keep a
         spare reading in every section).
       missing: optional (n_sites,) bool, gratings not read (``[strains] drop``): left out of
         every prediction and not calibrated; their cells may be NaN.
+      installation: optional :class:`Installation` (its ``L`` is replaced by each round's
+        predictions; its rows those of ``record``): a record of one installation, whose
+        misplaced gratings bend every sound grating's misfit the same way in every sample; the
+        systematic part this puts into each gain and offset (the perturbation model's, as in
+        the residual test) joins their standard errors, so a sound installation's misfit is
+        not called a fault (:func:`regress`). Without it the record's scatter alone.
 
     Returns:
       :class:`Calibration`.
@@ -225,6 +290,9 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
     full = np.all(np.isfinite(eps), axis=1)
     eps = eps[full]
     v = None if variances is None else jnp.asarray(np.asarray(variances, float)[full])
+    if installation is not None:
+        installation = installation._replace(jac=jnp.asarray(installation.jac)[full],
+                                             eps=jnp.asarray(eps))
     if eps.shape[0] < 3:
         raise ValueError(f"a calibration needs at least 3 complete samples (rows without an "
                          f"empty cell), got {eps.shape[0]}")
@@ -240,7 +308,8 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
     while True:
         L = jnp.nan_to_num(loo.L)
         pred = jnp.where(loo.ok, e @ L.T, jnp.nan)
-        reg = regress(e, pred, None if v is None else v @ (L * L).T)
+        inst = None if installation is None else installation._replace(L=L)
+        reg = regress(e, pred, None if v is None else v @ (L * L).T, None, inst)
         status, z = (np.asarray(a) for a in grating_status(reg, loo.ok, alpha, gain_tolerance,
                                                            offset_tolerance))
         z = np.where(excluded, 0.0, z)

@@ -50,7 +50,8 @@ from jifem.uncertainty.sampling import MonteCarloSetup, sensor_readings
 from jifem.uncertainty.statistics import QUANTILE, abs_quantile
 
 __all__ = ["KAPPA4_UNIFORM", "QUADRATURE_NODES", "METHODS", "StrainFn", "SiteSensitivity",
-           "Moments", "site_sensitivities", "half_widths", "reading_moments", "output_variances",
+           "Moments", "site_sensitivities", "half_widths", "misplacement_variances",
+           "reading_moments", "output_variances",
            "output_moments", "ReadingCumulants", "quadrature_readings", "quadrature_moments",
            "moments", "setup_moments", "entry_quantiles"]
 
@@ -133,6 +134,12 @@ def half_widths(perturbation: Perturbation, length: ArrayLike, n_sites: int) -> 
                       jnp.full((n_sites,), perturbation.dbeta, f)], axis=-1)
 
 
+def misplacement_variances(widths: ArrayLike) -> Array:
+    """(n, 3) variance of each grating's uniform misplacement U[-a, a]: a^2 / 3 (mm^2, rad^2,
+    rad^2) from its half-widths a (:func:`half_widths`)."""
+    return jnp.asarray(widths) ** 2 / 3.0
+
+
 def reading_moments(sens: SiteSensitivity, widths: ArrayLike, perturbation: Perturbation,
                     order: int = 2) -> tuple[Array, Array, Array]:
     """Per-reading terms of the Taylor model (the sites independent; any leading batch axes).
@@ -148,7 +155,7 @@ def reading_moments(sens: SiteSensitivity, widths: ArrayLike, perturbation: Pert
       parts per unit operator entry.
     """
     a2 = jnp.asarray(widths) ** 2
-    var_d = a2 / 3.0  # (n, 3)
+    var_d = misplacement_variances(widths)  # (n, 3)
     eps, J, H = sens.eps, sens.jac, sens.hess
     sn2 = (perturbation.noise_3sigma / 3.0) ** 2
     v = eps * eps * (sn2 + perturbation.gauge_sigma ** 2)

@@ -36,7 +36,8 @@ from jifem.inverse.patterns import PatternBasis, jacobian_map
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.perturbation import Perturbation
 
-__all__ = ["ALPHA", "TESTS", "ResidualCheck", "null_basis", "chi2_sf", "reading_variances",
+__all__ = ["ALPHA", "TESTS", "ResidualCheck", "null_basis", "chi2_sf", "site_jacobians",
+           "reading_variances",
            "residual_check"]
 
 #: Default false-alarm rate per sample of :func:`residual_check`.
@@ -91,17 +92,26 @@ def chi2_sf(stat: ArrayLike, dof: ArrayLike) -> np.ndarray:
     return np.where(ok, p, np.nan)
 
 
+def site_jacobians(pb: PatternBasis, P: ArrayLike, eps: ArrayLike):
+    """(n, n_sites, 3) J: d/d(x, theta, beta) of each grating's strain in each sample, from the
+    sample's own fitted strain field (the fit ``P``, :func:`jifem.inverse.patterns.jacobian_map`;
+    1/mm, 1/rad, 1/rad times mm/mm): what a misplacement of the grating does to its reading, to
+    first order. ``eps`` (n, n_sites) strains, mm/mm. jnp."""
+    eps = jnp.asarray(eps)
+    K = jnp.asarray(jacobian_map(pb, P), eps.dtype)
+    return jnp.einsum("ikj,...j->...ik", K, eps)
+
+
 def reading_variances(pb: PatternBasis, P: ArrayLike, eps: ArrayLike, widths: ArrayLike,
                       perturbation: Perturbation) -> np.ndarray:
     """(n, n_sites) variance of each reading under the perturbation model, first order, from
     the sample's own fit ``P`` (the pattern's, :attr:`~jifem.inverse.patterns.PatternOperator.P`):
     v_i = J_i S_d J_i^T (1 + sigma_n^2) + eps_i^2 (sigma_n^2 + sigma_g^2), J = K eps
-    (:func:`jifem.inverse.patterns.jacobian_map`), as :func:`jifem.uncertainty.measured.measured_std`:
+    (:func:`site_jacobians`), as :func:`jifem.uncertainty.measured.measured_std`:
     ``eps`` (n, n_sites) strains, mm/mm; ``widths`` (n_sites, 3) half-widths, mm, rad, rad; the
     variances in (mm/mm)^2."""
     eps = jnp.asarray(eps)
-    K = jnp.asarray(jacobian_map(pb, P), eps.dtype)
-    J = jnp.einsum("ikj,...j->...ik", K, eps)
+    J = site_jacobians(pb, P, eps)
     sens = error_model.SiteSensitivity(eps=eps, jac=J, hess=jnp.zeros(J.shape + (3,), eps.dtype))
     v, _, _ = error_model.reading_moments(sens, widths, perturbation, 1)
     return np.asarray(v)
