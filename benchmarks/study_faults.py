@@ -23,24 +23,34 @@ model's covariance, chi-square, alpha = 0.05 per sample):
   (``--figure``, default benchmarks/results/faults_detection.png).
 
 ``--persistent``: the fault of the must-show as it happens, a *persistent* offset (300
-microstrain, random sign) on one grating, the same in every sample of a record; each of the 24
-gratings in turn (each equally likely to be the one). Two remedies, both against the fault-free
-samples reconstructed with all gratings: (a) the per-sample exclusion above (``--check
---exclude-suspect``) and (b) the calibration: the offset estimated from an independent record
-of the same installation (the same fault; 11 load steps x the same draws on another seed;
-:func:`jifem.io.strain_csv.record_calibration`, ``scatter="full"`` as the study draws the
-misplacement per sample; the gain test off: with misplacement drawn afresh per sample the far
-gratings' predictions are too uncertain to tell a gain, and the fault is an offset; an offset
-tolerance of ``--offset-tolerance`` microstrain, 50: the sound gratings' predictions are biased
-by up to ~30 microstrain here), the readings corrected by it (:func:`jifem.uncertainty.calibration.
-correct`: the suspects' offsets only, the gains left: the fault is an offset) and reconstructed with all gratings. The p95 RMSD ratios pooled
-over every sample and grating (u, v, w), and the worst load step and dof (p95 over the draws of
-one step, pooled over the gratings), go to ``--persistent-out``
-(benchmarks/results/faults_persistent.jsonl) with the calibration's hits (the faulty grating
-called ``suspect offset``), its offset error and the sound gratings called suspect.
+microstrain, random sign) on one grating, the same in every sample of an installation; each
+of the 24 gratings in turn (each equally likely to be the one). Each draw is one installation
+(its misplaced gratings, gauge errors); its 11 load steps are the samples reconstructed, and
+its *record* (``--record`` repetitions of the 11 steps, each at a load factor in [0.2, 1],
+fresh noise, the same misplacement: :func:`samples`) is what a calibration reads. The
+remedies, all against the fault-free samples reconstructed with all gratings:
+
+- (a) the per-sample exclusion above (``--check --exclude-suspect``); with ``--gls`` also
+  refitted by generalised least squares (:func:`gls_outputs`), against the fault-free samples
+  by least squares and by the same GLS;
+- (b) the calibration of the installation's record with the library's bare defaults
+  (:func:`jifem.io.strain_csv.record_calibration`: the installation's systematic part in the
+  standard errors, no tolerance), its suspects' readings corrected
+  (:func:`jifem.uncertainty.calibration.correct`) and reconstructed with all gratings;
+- (c) the record's suspects left out of every sample (reconstructed without them);
+- (d) (b), then (a) on the corrected samples (a fault the record misnamed is still caught
+  per sample);
+- the price of the grating itself: the fault-free samples without it.
+
+Also: sound gratings called suspect in the fault-free records (and their z-scores' spread,
+1 if the error model is right), the faulty grating named ``suspect offset`` out of draws x 24
+records, and, on ``--gain-installations`` of them, the grating reading 60 % named ``suspect
+gain``. The p95 RMSD ratios pooled over every sample and grating (u, v, w) and the worst load
+step and dof (p95 over the draws of one step, pooled over the gratings) go to
+``--persistent-out`` (benchmarks/results/faults_persistent.jsonl).
 
     python benchmarks/study_faults.py --draws 400
-    nice -n 10 python benchmarks/study_faults.py --persistent --draws 200
+    nice -n 10 python benchmarks/study_faults.py --persistent --gls --draws 100 --seed 101
 """
 
 from __future__ import annotations
@@ -102,6 +112,40 @@ def samples(model, n_draws: int, seed: int, record: int = 0):
     return np.stack(eps), np.stack(ref), recs
 
 
+def gls_outputs(cache, eps, widths):
+    """Outputs of samples (n, n_sites) mm/mm (NaN: not read) by generalised least squares:
+    each section's fit weighted by 1 / v, v the perturbation model's variance of each reading
+    (first order, as :func:`jifem.uncertainty.residuals.reading_variances`: the site Jacobians
+    J = D p of the least-squares fit p of the sample's pattern), one small solve per sample (a
+    study's estimator, not ``sense``'s)."""
+    import jax.numpy as jnp  # noqa: PLC0415
+
+    from jifem.inverse.patterns import group_patterns  # noqa: PLC0415
+    from jifem.uncertainty import moments as error_model  # noqa: PLC0415
+    from jifem.uncertainty.perturbation import paper_perturbation  # noqa: PLC0415
+
+    pb = cache.basis
+    missing = ~np.isfinite(eps)
+    e = np.where(missing, 0.0, eps)
+    p_ls = np.empty((e.shape[0], pb.G_par.shape[1]))
+    patterns, inverse = group_patterns(missing)
+    for k, pat in enumerate(patterns):
+        rows = np.flatnonzero(inverse == k)
+        p_ls[rows] = e[rows] @ cache.get(pat).P.T
+    J = np.einsum("ikp,np->nik", pb.D, p_ls)
+    sens = error_model.SiteSensitivity(eps=jnp.asarray(e), jac=jnp.asarray(J),
+                                       hess=jnp.zeros(J.shape + (3,)))
+    v = np.asarray(error_model.reading_moments(sens, widths, paper_perturbation(), 1)[0])
+    w = np.where(missing, 0.0, 1.0 / np.maximum(v, 1e-30))
+    p = np.zeros_like(p_ls)
+    for blk, c in zip(pb.blocks, pb.cols):
+        A, wb = blk.A, w[:, blk.sites]
+        M = np.einsum("gi,ng,gj->nij", A, wb, A)
+        r = np.einsum("gi,ng,ng->ni", A, wb, e[:, blk.sites])
+        p[:, c] = np.linalg.solve(M, r[..., None])[..., 0]
+    return p @ pb.G_par.T
+
+
 def jnp_repeat(a, k):
     """Each row of ``a`` repeated ``k`` times in place (row d at rows d k .. d k + k - 1)."""
     import jax.numpy as jnp  # noqa: PLC0415
@@ -137,6 +181,9 @@ def main(argv=None) -> int:
     ap.add_argument("--record", type=int, default=10,
                     help="--persistent: each installation's record, repetitions of the load "
                     "steps (each at a random load factor)")
+    ap.add_argument("--gls", action="store_true",
+                    help="--persistent: also the exclusion refitted by generalised least squares "
+                    "(weights 1 / the perturbation model's reading variances)")
     ap.add_argument("--gain-installations", type=int, default=20,
                     help="--persistent: installations whose records also get a 0.6 gain")
     ap.add_argument("--persistent-out",
@@ -258,6 +305,8 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
         return np.isin(cal.status, (1, 2, 3))
 
     r0 = rmsd(flat @ Gall.T)
+    r0_gls = rmsd(gls_outputs(cache, flat, widths)) if args.gls else None
+    r_gls = []
     free_flags, zc, zg = [], [], []  # sound gratings called suspect in the fault-free records
     for d in range(N):
         cal = record_calibration(cache, recs[d], widths)
@@ -269,19 +318,22 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
                  offset_max=float(np.nanmax(np.abs(zc))), gain_max=float(np.nanmax(np.abs(zg))))
     print(json.dumps(dict(fault_free_records=N, records_with_a_false_flag=sum(
         f > 0 for f in free_flags), false_flags=sum(free_flags), z_sound=z_std)), flush=True)
-    r_excl, r_cal, r_raw, cals = [], [], [], []
+    r_excl, r_cal, r_cax, r_rex, r_lost, r_raw, cals = [], [], [], [], [], [], []
     for j in range(n):
         b = np.zeros(n)
         b[j] = sign[j] * offset * 1e-6
         bad = flat + b
         ex, _, _ = exclude_suspects(cache, bad, widths, args.alpha)
         r_excl.append(rmsd(reconstruct_missing(cache, ex)[0]))
-        fixed = np.empty_like(bad)
+        if args.gls:
+            r_gls.append(rmsd(gls_outputs(cache, ex, widths)))
+        fixed, dropped = np.empty_like(bad), np.empty_like(bad)
         hits, flags, errs, ghits, gflags = 0, 0, [], 0, 0
         for d in range(N):
             rows = np.arange(n_loads) * N + d
             cal = record_calibration(cache, recs[d] + b, widths)  # the library's defaults
             fixed[rows] = correct(bad[rows], cal)
+            dropped[rows] = np.where(suspects(cal), np.nan, bad[rows])  # (c): without them
             hits += int(cal.status[j] in (2, 3))
             flags += int(suspects(cal).sum() - suspects(cal)[j])
             errs.append(abs(cal.offset[j] - b[j]) * 1e6)
@@ -292,6 +344,12 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
                 ghits += int(calg.status[j] in (1, 3))
                 gflags += int(suspects(calg).sum() - suspects(calg)[j])
         r_cal.append(rmsd(fixed @ Gall.T))
+        again, _, _ = exclude_suspects(cache, fixed, widths, args.alpha)  # (d) then checked
+        r_cax.append(rmsd(reconstruct_missing(cache, again)[0]))
+        r_rex.append(rmsd(reconstruct_missing(cache, dropped)[0]))
+        lost = flat.copy()  # the price of the grating itself: fault-free samples without it
+        lost[:, j] = np.nan
+        r_lost.append(rmsd(reconstruct_missing(cache, lost)[0]))
         r_raw.append(rmsd(bad @ Gall.T))
         cals.append(dict(grating=names[j], offset_microstrain=float(b[j] * 1e6),
                          offset_named=hits, offset_false_flags=flags,
@@ -300,7 +358,7 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
                          gain_named=ghits, gain_false_flags=gflags))
         print(json.dumps(cals[-1]), flush=True)
 
-    def ratios(rs):  # rs: list over j of (n_loads, N, 3)
+    def ratios(rs, r0=r0):  # rs: list over j of (n_loads, N, 3)
         pooled = np.concatenate([r.reshape(-1, 3) for r in rs])
         q_all = np.quantile(pooled, 0.95, axis=0) / np.quantile(r0.reshape(-1, 3), 0.95, axis=0)
         per = np.quantile(np.concatenate(rs, axis=1), 0.95, axis=1)  # (n_loads, 3)
@@ -315,10 +373,19 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
                record_samples_per_installation=int(recs.shape[1]),
                fault_free_records_with_a_false_flag=sum(f > 0 for f in free_flags),
                fault_free_false_flags=sum(free_flags), fault_free_z_std=z_std)
-    for name, rs in (("excluded", r_excl), ("calibrated", r_cal), ("as_read", r_raw)):
+    for name, rs in (("excluded", r_excl), ("calibrated", r_cal),
+                     ("calibrated_then_excluded", r_cax),
+                     ("record_named_excluded", r_rex), ("lost_fault_free", r_lost),
+                     ("as_read", r_raw)):
         pooled, worst = ratios(rs)
         row[f"p95_pooled_ratio_{name}"] = pooled
         row[f"p95_worst_step_ratio_{name}"] = worst
+    if args.gls:  # the exclusion refitted by GLS: against LS fault-free, and GLS fault-free
+        for name, ref0 in (("excluded_gls", r0), ("excluded_gls_vs_gls", r0_gls),
+                           ("fault_free_gls", r0)):
+            pooled, worst = ratios([r0_gls] if name == "fault_free_gls" else r_gls, ref0)
+            row[f"p95_pooled_ratio_{name}"] = pooled
+            row[f"p95_worst_step_ratio_{name}"] = worst
     row.update(offset_named=sum(c["offset_named"] for c in cals), offset_records=N * n,
                offset_false_flags=sum(c["offset_false_flags"] for c in cals),
                gain_named=sum(c["gain_named"] for c in cals), gain_records=n_gain * n,

@@ -58,7 +58,9 @@ def register(sub) -> None:
                    help="write a calibration report of the file as a record: each grating's "
                         "gain (reads_percent: what fraction of what it should it reads) and "
                         "offset (microstrain) against its prediction from the other gratings of "
-                        "its section, with standard errors and a status (ok, suspect gain, "
+                        "its section, with standard errors (the record's noise and the "
+                        "installation's misplacement, from the perturbation model) and a "
+                        "status (ok, suspect gain, "
                         "suspect offset, not calibrated: a section without a spare reading) "
                         "(docs/faults.md)")
     p.add_argument("--calibrate-alpha", type=float, default=0.05, metavar="ALPHA",

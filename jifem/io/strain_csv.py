@@ -352,7 +352,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
       calibrate: None or the path of a calibration report (JSON) to write: every grating's
         gain and offset over the file's complete samples (the file is the record;
         :func:`jifem.uncertainty.calibration.calibrate`, against the reading variances of the
-        perturbation model), ``reads_percent`` and a status (``ok``, ``suspect gain``,
+        perturbation model: the noise per sample, and the misplacement of one installation,
+        the same in every sample, :func:`record_calibration`), ``reads_percent`` and a status (``ok``, ``suspect gain``,
         ``suspect offset``, ``not calibrated``; :func:`calibration_report`). The outputs are
         written as without it.
       calibrate_alpha: the report's significance (at most this chance of any sound grating

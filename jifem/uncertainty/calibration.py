@@ -11,11 +11,14 @@ rows). A grating that reads g times the strain plus an offset c follows
 and a per-grating linear regression over the record gives g (1 for a sound grating; a debonded
 one reads a fraction) and c (mm/mm; 0 for a sound one), with standard errors from the
 residuals' covariance (heteroscedasticity-consistent, White's sandwich: the errors of a reading
-grow with its strain). The status of each is at a stated significance ``alpha`` for the whole
-report (Bonferroni over the 2 n_calibrated tests): ``suspect gain`` where |g - 1| / se_g, and
-``suspect offset`` where |c| / se_c, exceeds the normal quantile of alpha / (2 n) on each side,
-and the deviation is beyond a tolerance (the part a sound installation explains:
-``gain_tolerance``, ``offset_tolerance``).
+grow with its strain) and, for a record of one installation (:class:`Installation`), the
+systematic part its misplaced gratings and gauge errors put into g and c, the same in every
+sample (the perturbation model's, first order: :func:`systematic_sd`), so that a sound
+installation's misfit is not called a fault. The status of each is at a stated significance
+``alpha`` for the whole report (Bonferroni over the 2 n_calibrated tests): ``suspect gain``
+where |g - 1| / se_g, and ``suspect offset`` where |c| / se_c, exceeds the normal quantile of
+alpha / (2 n) on each side (and, optionally, the deviation exceeds ``gain_tolerance`` or
+``offset_tolerance``; none by default).
 
 A faulty grating also bends its neighbours' predictions. The calibration is therefore iterated
 (:func:`calibrate`): the most significant suspect is taken out of every other grating's
