@@ -16,7 +16,9 @@ from jifem.io.model_file import load_model, model_operator  # noqa: E402
 from jifem.io.strain_csv import missing_patterns, reading_widths, record_calibration  # noqa: E402
 from jifem.uncertainty.perturbation import paper_perturbation  # noqa: E402
 from jifem.uncertainty.residuals import reading_variances, site_jacobians  # noqa: E402
-from jifem.uncertainty.calibration import STATUSES, calibrate, correct, regress  # noqa: E402
+from jifem.uncertainty.calibration import (STATUSES, Installation, calibrate, correct,  # noqa: E402
+                                           regress)
+from jifem.uncertainty.moments import misplacement_variances  # noqa: E402
 from conftest import write_csv  # noqa: E402
 
 MODEL = pathlib.Path(__file__).parent.parent / "examples" / "cantilever" / "model.toml"
@@ -96,6 +98,34 @@ def _installed(cache, widths, eps, seed, repeats=10):
     steps = np.repeat(eps + np.einsum("tik,ik->ti", J, d), repeats, axis=0)
     steps = steps * rng.uniform(0.2, 1.0, (steps.shape[0], 1))
     return steps * (1.0 + 0.05 / 3.0 * rng.normal(size=steps.shape))
+
+
+def test_installation_part_is_the_spread_over_installations(spar):
+    """The systematic standard deviations of each gain and offset (systematic_sd) are their
+    spread over installations: 400 installations of the wing's gratings (misplaced within the
+    perturbation model's widths, first order), the same noise-free record of load factors."""
+    _, model, cache, eps = spar
+    pb, widths = cache.basis, np.asarray(reading_widths(model))
+    J = np.asarray(site_jacobians(pb, cache.get(cache.dropped).P, eps))  # (11, 24, 3)
+    f = np.random.default_rng(0).uniform(0.2, 1.0, (4 * len(eps), 1))
+    rec, Jr = np.repeat(eps, 4, axis=0) * f, np.repeat(J, 4, axis=0) * f[:, :, None]
+    L = np.nan_to_num(np.asarray(leave_one_out(pb).L))
+    rng = np.random.default_rng(1)
+    gains, offsets = [], []
+    for _ in range(400):
+        r = rec + np.einsum("tik,ik->ti", Jr, rng.uniform(-1.0, 1.0, widths.shape) * widths)
+        reg = regress(r, r @ L.T)
+        gains.append(np.asarray(reg.gain))
+        offsets.append(np.asarray(reg.offset1))
+    inst = Installation(jac=Jr, eps=rec, var_d=misplacement_variances(widths), gauge_var=0.0, L=L)
+    sys = regress(rec, rec @ L.T, None, None, inst)
+    np.testing.assert_allclose(np.std(offsets, axis=0), sys.offset1_sys, rtol=0.12)
+    # the gains to first order: where one can be told (se < 0.3); on the tip gratings that read
+    # a few microstrain the prediction's own installation error rivals its spread (not linear)
+    told = np.asarray(sys.gain_sys) < 0.3
+    assert told.sum() >= 18
+    np.testing.assert_allclose(np.std(gains, axis=0)[told], np.asarray(sys.gain_sys)[told],
+                               rtol=0.12)
 
 
 def test_defaults_call_a_sound_installation_ok_and_find_the_faults(spar):

@@ -126,6 +126,10 @@ def systematic_sd(weights: Array, inst: Installation) -> Array:
     (its own error less its prediction's), d_i and g_i fixed over the record, independent
     across gratings (variances ``var_d``, ``gauge_var``), so the coefficient's variance is
     sum_i C_ji^2 [sum_k (sum_t W_tj J_tik)^2 var_d_ik + gauge_var (sum_t W_tj eps_ti)^2].
+    First order: a gain's weights are those of the measured prediction, so where the
+    prediction's own installation error rivals its spread over the record (a grating reading a
+    few microstrain, whose gain cannot be told: standard error near 1) the true spread is
+    larger.
     """
     C = jnp.eye(inst.L.shape[0], dtype=inst.L.dtype) - jnp.nan_to_num(inst.L)
     M = jnp.einsum("tj,tik->jik", weights, inst.jac)  # (n_j, n_i, 3)
