@@ -204,7 +204,8 @@ def regress(measured: ArrayLike, predicted: ArrayLike, predicted_var: ArrayLike 
                       gain_se=jnp.where(good, jnp.sqrt(vg), nan),
                       offset_se=jnp.where(good, jnp.sqrt(vc), nan), n=n,
                       offset1=jnp.where(ok1, c1, nan), offset1_se=jnp.where(ok1, jnp.sqrt(v1), nan),
-                      gain_sys=jnp.where(good, sys[0], nan), offset_sys=jnp.where(good, sys[1], nan),
+                      gain_sys=jnp.where(good, sys[0], nan),
+                      offset_sys=jnp.where(good, sys[1], nan),
                       offset1_sys=jnp.where(ok1, sys[2], nan))
 
 
