@@ -2,7 +2,12 @@
 
     python benchmarks/study_records.py --size small [--parts calibration,accuracy,speed]
 
-On the paper's cantilever (layout C4, distributed form; load case A scaled by a load history):
+On the paper's cantilever (layout C4, distributed form; load case A scaled by a load history),
+or with ``--structure wing`` the wing's main spar with its 24 gratings
+(``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; end form; the model file's
+largest load step scaled by the load history; strains and truth from the forward frame). The
+prior of the calibration and speed parts is ``--prior`` (default ``jifem.names.DEFAULT_PRIOR``,
+irw); the accuracy part runs rw and irw:
 
 - calibration: over simulated installations (misplacement drawn once per record, noise per
   sample, the paper's perturbation model), the fraction of samples whose 95 % band covers the
@@ -17,7 +22,7 @@ On the paper's cantilever (layout C4, distributed form; load case A scaled by a 
 
 Sizes: tiny (smoke), small (20 installations x 1,000 samples; 100,000 samples for speed),
 full (the issue's 200 x 2,000; 1,000,000 samples); ``--installs``, ``--samples`` and
-``--speed-samples`` override them. ``--figures DIR`` saves records_slow.png (a record: the true
+``--speed-samples`` override them. ``--figures DIR`` saves records_slow.png (records_wing_slow.png for the wing) (a record: the true
 tip, per-sample iFEM, the smoothed shape and its band) and records_step.png (the step's
 transient). The numpy baseline smooths at most ``--numpy-samples`` (default 100,000).
 """
@@ -27,6 +32,8 @@ from __future__ import annotations
 import time
 
 import _common
+
+from jifem import names
 
 SIZES = {"tiny": dict(installs=2, T=200, speed_T=2000, fit=100),
          "small": dict(installs=20, T=1000, speed_T=100_000, fit=150),
@@ -38,7 +45,9 @@ SIZES = {"tiny": dict(installs=2, T=200, speed_T=2000, fit=100),
 BLOCK = 128
 
 
-def _setup():
+def _cantilever():
+    """The paper's cantilever, layout C4, distributed form, load case A (8 gratings)."""
+    import jax
     import jax.numpy as jnp
 
     from jifem import paper
@@ -46,7 +55,9 @@ def _setup():
     from jifem.paper.reference import cantilever_reference
     from jifem.paper.structures import cantilever_inverse_frame
     from jifem.records import parameter_map, record_model
+    from jifem.studies.cantilever import layout_strains
     from jifem.uncertainty import half_widths, paper_perturbation, strain_jacobian_map
+    from jifem.uncertainty import perturbation as pert_mod
     frame, sites = cantilever_inverse_frame(), paper.layout_sites("C4")
     op = build_operator(frame, sites, "distributed")
     plan = make_plan(frame, sites, "distributed")
@@ -55,30 +66,83 @@ def _setup():
     K = strain_jacobian_map(plan, frame, sites.x, sites.theta, sites.beta)
     widths = half_widths(pert, jnp.full(8, paper.LENGTH), 8)
     ref = cantilever_reference(cases=("A",))
-    return dict(op=op, model=model, K=K, widths=widths, pert=pert, ref=ref, sites=sites)
+
+    def installed(key, misplaced=True):
+        """(8,) noise-free strains of one installation at load 1, mm/mm."""
+        act = sites
+        if misplaced:
+            d = pert_mod.draw_one(key, 8)
+            d = pert_mod.Draws(**{f: getattr(d, f)[None] for f in d._fields})
+            a = pert_mod.perturb_sites(sites, d, pert, paper.LENGTH)
+            act = type(a)(x=a.x[0], theta=a.theta[0], beta=a.beta[0], member=a.member[0])
+        return layout_strains(ref, "A", act)
+
+    return dict(name="cantilever", G=op.G, model=model, K=K, widths=widths, pert=pert,
+                installed=installed, tip_ref=jnp.asarray(ref.tip["A"])[1:3], tip=7,
+                label="cantilever C4, load A")
+
+
+def _wing():
+    """The wing's main spar with its 24 gratings (examples/wing-frame/model-spar.toml,
+    layout-24-spar.json; end form), its largest load step of the model file; the truth and the
+    strains are the forward frame's (thin-wall shear flow at the misplaced sites)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jifem.io.model_file import model_operator
+    from jifem.io.record_io import model_error_setup
+    from jifem.placement.criteria import robust_model
+    from jifem.placement.problem import model_problem
+    from jifem.records import parameter_map, record_model
+    from jifem.uncertainty import perturbation as pert_mod
+    from jifem.uncertainty import sampling as mc
+    from jifem.uncertainty.readout import readout
+    model = _common.wing_spar_24()
+    n = len(model.names)
+    pert = pert_mod.paper_perturbation()
+    fm = robust_model(model_problem(model), np.asarray(model.sites.member), jax.random.key(0),
+                      estimator="montecarlo", n_draws=2)
+    op = model_operator(model)
+    G = jnp.concatenate([op.G, op.G_points.reshape(-1, n)])
+    Gp = np.asarray(op.G_points)[:, :3, :].reshape(-1, n)
+    c = int(np.argmax(np.abs(np.asarray(fm.load_scale))))
+    shape, scale = int(np.asarray(fm.load_shape)[c]), float(fm.load_scale[c])
+    sol = jax.tree_util.tree_map(lambda a: a[shape], fm.solutions)
+    setup = readout(fm.model, sol, fm.chain, model.sites, fm.pieces, Gp, fm.reference[shape])
+    quiet = pert._replace(noise_3sigma=0.0)  # the noise is drawn per sample, below
+    exact = jax.jit(lambda d: mc.measured_strains(d, setup, quiet)[0] * scale)
+    plan, K, widths = model_error_setup(model, pert)
+    rm = record_model(G, parameter_map(plan, model.frame, model.sites), pert.noise_3sigma)
+
+    def installed(key, misplaced=True):
+        """(24,) noise-free strains of one installation at load 1 (the load step), mm/mm."""
+        d = pert_mod.draw_one(key, n)
+        d = pert_mod.Draws(**{f: getattr(d, f)[None] for f in d._fields})
+        if not misplaced:
+            d = d._replace(u=jnp.zeros_like(d.u))
+        return exact(d)
+
+    # node 1 of the inverse frame is the spar's tip (x = 2000 mm, also point p16)
+    return dict(name="wing", G=G, model=rm, K=K, widths=widths, pert=pert, installed=installed,
+                tip_ref=jnp.asarray(fm.reference[shape])[-1, 1:3] * scale, tip=7,
+                label=f"wing spar, 24 gratings, load step {c + 1}")
+
+
+SETUPS = {"cantilever": _cantilever, "wing": _wing}
 
 
 def _strains(s, key, load, misplaced=True):
-    """(T, 8) readings of one installation under the load history ``load`` (T,)."""
+    """(T, n_sites) readings of one installation under the load history ``load`` (T,):
+    misplacement drawn once, noise 3 sigma = 5 % of the value per sample."""
     import jax
-
-    from jifem import paper
-    from jifem.studies.cantilever import layout_strains
-    from jifem.uncertainty import perturbation as pert_mod
     k1, k2 = jax.random.split(key)
-    sites = s["sites"]
-    if misplaced:
-        d = pert_mod.draw_one(k1, 8)
-        d = pert_mod.Draws(**{f: getattr(d, f)[None] for f in d._fields})
-        act = pert_mod.perturb_sites(sites, d, s["pert"], paper.LENGTH)
-        sites = type(act)(x=act.x[0], theta=act.theta[0], beta=act.beta[0],
-                          member=act.member[0])
-    eps = layout_strains(s["ref"], "A", sites)
-    z = jax.random.normal(k2, (load.shape[0], 8))
+    eps = s["installed"](k1, misplaced)
+    z = jax.random.normal(k2, (load.shape[0], eps.shape[0]))
     return load[:, None] * eps[None, :] * (1.0 + s["pert"].noise_3sigma / 3.0 * z)
 
 
-def calibration(s, size, key, installs=None, T=None):
+def calibration(s, size, key, installs=None, T=None, prior=None):
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -87,23 +151,26 @@ def calibration(s, size, key, installs=None, T=None):
     T = T or SIZES[size]["T"]
     t = jnp.arange(T)
     load = 1.0 + 0.5 * jnp.sin(2 * jnp.pi * t / T)  # quasi-static: one cycle per record
-    truth = load[:, None] * s["ref"].tip["A"][None, 1:3]  # tip v, w
+    truth = load[:, None] * s["tip_ref"][None, :]  # tip v, w
+    prior = prior or names.DEFAULT_PRIOR
+    j = s["tip"]
     keys = jax.random.split(key, installs or SIZES[size]["installs"])
     y0 = _strains(s, keys[0], load)
-    hyper, _ = fit_hyper(s["model"], y0, "rw", steps=SIZES[size]["fit"], block=BLOCK)
+    hyper, _ = fit_hyper(s["model"], y0, prior, steps=SIZES[size]["fit"], block=BLOCK)
     cov = {"ifem": [], "smooth": []}
     crps = {"ifem": [], "smooth": []}
     parts = {"ifem": [], "smooth": []}
     for k in keys:
         y = _strains(s, k, load)
-        for tag, sh in (("ifem", per_sample_shape(s["op"].G, s["K"], y, s["widths"], s["pert"])),
-                        ("smooth", record_shape(s["model"], s["op"].G, s["K"], y, s["widths"],
-                                                s["pert"], hyper=hyper, block=BLOCK))):
-            m, sd = sh.mean[:, 7:9], sh.std[:, 7:9]
+        for tag, sh in (("ifem", per_sample_shape(s["G"], s["K"], y, s["widths"], s["pert"])),
+                        ("smooth", record_shape(s["model"], s["G"], s["K"], y, s["widths"],
+                                                s["pert"], hyper=hyper, prior=prior,
+                                                block=BLOCK))):
+            m, sd = sh.mean[:, j:j + 2], sh.std[:, j:j + 2]
             cov[tag].append(np.asarray(coverage(m, sd, truth, axis=0)))
             crps[tag].append(np.asarray(crps_gaussian(m, sd, truth, axis=0)))
-            parts[tag].append([float(jnp.median(sh.random_std[:, 7])),
-                               float(jnp.median(sh.systematic_std[:, 7]))])
+            parts[tag].append([float(jnp.median(sh.random_std[:, j])),
+                               float(jnp.median(sh.systematic_std[:, j]))])
     out = {}
     for tag in cov:
         c = np.mean(np.stack(cov[tag]), axis=0)
@@ -112,11 +179,12 @@ def calibration(s, size, key, installs=None, T=None):
                     "crps_w_mm": float(np.mean(np.stack(crps[tag])[:, 1])),
                     "median_random_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 0])),
                     "median_systematic_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 1]))}
-    return {"part": "calibration", "installations": len(keys), "samples": T,
+    return {"part": "calibration", "structure": s["name"], "prior": prior,
+            "installations": len(keys), "samples": T,
             "q": float(jnp.exp(hyper.log_q)), **out}
 
 
-def _figure(path, t, truth, ifem, sm, title):
+def _figure(path, t, truth, ifem, sm, title, j=7):
     """Tip v of a record: truth, per-sample iFEM, the smoother's mean and its 95 % band."""
     import matplotlib
 
@@ -124,8 +192,8 @@ def _figure(path, t, truth, ifem, sm, title):
     import matplotlib.pyplot as plt
     import numpy as np
     fig, ax = plt.subplots(figsize=(7, 3.2))
-    ax.plot(t, ifem.mean[:, 7], ".", ms=2, color="0.6", label="per-sample iFEM")
-    m, sd = np.asarray(sm.mean[:, 7]), np.asarray(sm.random_std[:, 7])
+    ax.plot(t, ifem.mean[:, j], ".", ms=2, color="0.6", label="per-sample iFEM")
+    m, sd = np.asarray(sm.mean[:, j]), np.asarray(sm.random_std[:, j])
     ax.fill_between(t, m - 1.96 * sd, m + 1.96 * sd, color="C0", alpha=0.3,
                     label="smoother, 95 % band (random part)")
     ax.plot(t, m, color="C0", lw=1.2, label="smoother")
@@ -151,27 +219,29 @@ def accuracy(s, size, key, T=None, figures=None):
     for name, load in (("slow (50x)", 1.0 + 0.5 * jnp.sin(t / 50.0)),
                        ("step", jnp.where(t < T // 2, 1.0, 2.0))):
         y = _strains(s, key, load, misplaced=False)
-        truth = load[:, None] * s["ref"].tip["A"][None, 1:3]
-        ifem = per_sample_shape(s["op"].G, s["K"], y, s["widths"], s["pert"])
-        row = {"part": "accuracy", "record": name, "samples": T}
+        truth = load[:, None] * s["tip_ref"][None, :]
+        ifem = per_sample_shape(s["G"], s["K"], y, s["widths"], s["pert"])
+        row = {"part": "accuracy", "structure": s["name"], "record": name, "samples": T}
+        i = s["tip"]
         for prior in ("rw", "irw"):
-            sm = record_shape(s["model"], s["op"].G, s["K"], y, s["widths"], s["pert"],
+            sm = record_shape(s["model"], s["G"], s["K"], y, s["widths"], s["pert"],
                               prior=prior, block=1024)
             for j, dof in ((0, "v"), (1, "w")):
-                ei = float(rmse(ifem.mean[:, 7 + j], truth[:, j]))
-                es = float(rmse(sm.mean[:, 7 + j], truth[:, j]))
+                ei = float(rmse(ifem.mean[:, i + j], truth[:, j]))
+                es = float(rmse(sm.mean[:, i + j], truth[:, j]))
                 row[f"{prior}_ratio_{dof}"] = ei / es
                 row[f"ifem_rmse_{dof}_mm"] = ei
                 row[f"{prior}_rmse_{dof}_mm"] = es
             if name == "step":
                 w = slice(T // 2, T // 2 + 20)
-                row[f"{prior}_transient_rmse_v_mm"] = float(rmse(sm.mean[w, 7], truth[w, 0]))
-                row["ifem_transient_rmse_v_mm"] = float(rmse(ifem.mean[w, 7], truth[w, 0]))
+                row[f"{prior}_transient_rmse_v_mm"] = float(rmse(sm.mean[w, i], truth[w, 0]))
+                row["ifem_transient_rmse_v_mm"] = float(rmse(ifem.mean[w, i], truth[w, 0]))
             row[f"{prior}_q"] = float(np.exp(sm.hyper.log_q))
             best = sm if prior == "irw" else None
         if figures:
             import os
-            tag = "slow" if name.startswith("slow") else "step"
+            tag = ("" if s["name"] == "cantilever" else s["name"] + "_") + (
+                "slow" if name.startswith("slow") else "step")
             w = slice(None) if tag == "slow" else slice(T // 2 - 60, T // 2 + 140)
             tt = np.arange(T)[w]
             sub = type(best)(*[a[w] if hasattr(a, "shape") and a.ndim == 2 else a
@@ -180,8 +250,8 @@ def accuracy(s, size, key, T=None, figures=None):
                                 for a in ifem])
             row["figure"] = _figure(os.path.join(figures, f"records_{tag}.png"), tt,
                                     np.asarray(truth)[w], isub, sub,
-                                    f"cantilever C4, load A x {name} record, nominal "
-                                    "installation, noise 3 sigma 5 %, irw smoother")
+                                    f"{s['label']} x {name} record, nominal "
+                                    "installation, noise 3 sigma 5 %, irw smoother", i)
         rows.append(row)
     return rows
 
@@ -209,7 +279,7 @@ def numpy_smoother(F, Q, H, m0, P0, y, R):
     return out
 
 
-def speed(s, size, key, repeats, T=None, n_numpy=100_000):
+def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     import jax.numpy as jnp
     import numpy as np
 
@@ -218,13 +288,16 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000):
     load = 1.0 + 0.5 * jnp.sin(jnp.arange(T) / 50.0)
     y = _strains(s, key, load, misplaced=False)
     R = noise_variances(s["model"], y, 0.0)
-    ss = state_space(s["model"], R, Hyper(), "rw")
+    prior = prior or names.DEFAULT_PRIOR
+    ss = state_space(s["model"], R, Hyper(), prior)
     rows, outs = [], {}
+    common = {"part": "speed", "structure": s["name"], "prior": prior,
+              "n_states": int(ss.F.shape[0]), "n_readings": int(y.shape[1])}
     for method in ("parallel", "sequential"):
         c, med, post = _common.time_jax(lambda: run_record(ss, y, R, method=method, block=4096),
                                         repeats)
         outs[method] = np.asarray(post.out_mean)
-        rows.append({"part": "speed", "method": method, "samples": T, "compile_s": c,
+        rows.append({**common, "method": method, "samples": T, "compile_s": c,
                      "median_s": med, "samples_per_s": T / med})
     scale = np.max(np.abs(outs["sequential"]), axis=0)
     live = scale > 0  # the supports' dofs are zero
@@ -237,7 +310,7 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000):
     dt = time.perf_counter() - t0
     sub = run_record(ss, y[:n_np], R[:n_np], method="sequential")
     agree = float(np.max(np.abs(ref - np.asarray(sub.mean)) / np.max(np.abs(ref), axis=0)))
-    rows.append({"part": "speed", "method": "numpy", "samples": n_np, "median_s": dt,
+    rows.append({**common, "method": "numpy", "samples": n_np, "median_s": dt,
                  "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": agree})
     return rows
 
@@ -249,23 +322,26 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=None)
     p.add_argument("--speed-samples", type=int, default=None)
     p.add_argument("--numpy-samples", type=int, default=100_000)
+    p.add_argument("--structure", choices=tuple(SETUPS), default="cantilever")
+    p.add_argument("--prior", choices=names.PRIORS, default=names.DEFAULT_PRIOR,
+                   help="prior of the calibration and speed parts (accuracy runs both)")
     args = p.parse_args(argv)
     _common.setup_jax()
     import jax
-    s = _setup()
+    s = SETUPS[args.structure]()
     key = jax.random.key(0)
     parts = args.parts.split(",")
     rep = _common.Reporter("records", args.size, args.out)
     if "calibration" in parts:
         rep.emit(**calibration(s, args.size, jax.random.fold_in(key, 1), args.installs,
-                               args.samples))
+                               args.samples, args.prior))
     if "accuracy" in parts:
         figures = None if args.figures is None else _common.figures_dir(args.figures)
         for r in accuracy(s, args.size, jax.random.fold_in(key, 2), args.samples, figures):
             rep.emit(**r)
     if "speed" in parts:
         for r in speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3,
-                       args.speed_samples, args.numpy_samples):
+                       args.speed_samples, args.numpy_samples, args.prior):
             rep.emit(**r)
     return 0
 
