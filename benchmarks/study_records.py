@@ -22,9 +22,9 @@ irw); the accuracy part runs rw and irw:
 
 Sizes: tiny (smoke), small (20 installations x 1,000 samples; 100,000 samples for speed),
 full (the issue's 200 x 2,000; 1,000,000 samples); ``--installs``, ``--samples`` and
-``--speed-samples`` override them. ``--figures DIR`` saves records_slow.png (records_wing_slow.png for the wing) (a record: the true
+``--speed-samples`` override them. ``--figures DIR`` saves records_slow.png (a record: the true
 tip, per-sample iFEM, the smoothed shape and its band) and records_step.png (the step's
-transient). The numpy baseline smooths at most ``--numpy-samples`` (default 100,000).
+transient); records_wing_slow.png and records_wing_step.png for the wing. The numpy baseline smooths at most ``--numpy-samples`` (default 100,000).
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ member length, dtheta = dbeta = 9 deg, 3 sigma noise = 5 %) from the sample's ow
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import difflib
 import json
@@ -41,6 +42,7 @@ from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_ope
 from jifem.io.model_forward import model_pieces
 from jifem.io.record_io import check_record, model_error_setup, record_columns, record_status
 from jifem.io.schema import UNITS
+from jifem.io.strain_binary import TableWriter, column_chunks, file_format, open_table
 from jifem.sensors import wavelength_to_strain
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.measured import check_uncertainty, measured_std
@@ -58,7 +60,8 @@ __all__ = ["DELIMITERS", "INDEX_PREFIXES", "MAX_MICROSTRAIN", "MIN_MICROSTRAIN",
            "check_output", "MISSING", "check_drop", "missing_patterns", "apply_patterns",
            "reading_widths", "check_patterns", "MAX_EXCLUDED", "exclude_suspects", "checked_rows",
            "record_calibration", "calibration_report", "sense",
-           "sample_std"]
+           "sample_std", "header_columns", "binary_columns", "binary_chunks",
+           "write_binary_rows"]
 
 #: What a NaN or empty strain cell does: refused (``"error"``) or the sample reconstructed without
 #: that grating (``"reconstruct"``, docs/faults.md).
@@ -152,6 +155,11 @@ def _header(fh):
     raise ValueError("strain file: no header row (one column per grating name)")
 
 
+def _expected(model: MonitorModel) -> list:
+    return (list(model.names) + ([model.reference] if model.reference else [])
+            + list(model.sensor_names))
+
+
 def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
                    index_columns=(), drop=()) -> StrainColumns:
     """Read the header line of a strain file.
@@ -166,17 +174,30 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     Raises:
       ValueError: a missing, unexpected or duplicate column, or an index column not in the header.
     """
-    expected = (list(model.names) + ([model.reference] if model.reference else [])
-                + list(model.sensor_names))
+    expected = _expected(model)
     if delimiter is None:
         delimiter = max(DELIMITERS, key=lambda d: (
             len({c.strip() for c in _split(line, d)} & set(expected)), d == ","))
     header = [h.strip() for h in _split(line, delimiter)]
+    hint = ""
+    if set(header) == {line.strip()} and any(d in line for d in DELIMITERS):
+        hint = "; is the delimiter right (--delimiter)?"
+    return header_columns(header, model, index_columns, drop, delimiter=delimiter,
+                          how=f"; columns are separated by {DELIMITERS[delimiter]}s){hint}")
+
+
+def header_columns(header: list, model: MonitorModel, index_columns=(), drop=(), *,
+                   what: str = "strain file", delimiter: str = ",",
+                   how: str = ")") -> StrainColumns:
+    """:func:`strain_columns` of a header given as its column names (a CSV's, or a binary
+    file's arrays, :mod:`jifem.io.strain_binary`); ``what`` names the file in the errors,
+    ``how`` ends the missing-column message (the CSV's separator)."""
+    expected = _expected(model)
     wanted = list(model.index_columns) + [c for c in index_columns
                                           if c not in model.index_columns]
     absent = [c for c in wanted if c not in header]
     if absent:
-        raise ValueError(f"strain file: index column(s) {absent} are not in the header "
+        raise ValueError(f"{what}: index column(s) {absent} are not in the header "
                          f"{header}")
     if (header and header[0] not in expected and header[0] not in wanted
             and header[0].lower().startswith(INDEX_PREFIXES)):
@@ -184,22 +205,18 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
     missing = [n for n in expected if n not in header and n not in drop]
     extra = [h for h in header if h not in expected and h not in wanted]
     if missing:
-        hint = ""
-        if set(header) == {line.strip()} and any(d in line for d in DELIMITERS):
-            hint = "; is the delimiter right (--delimiter)?"
-        raise ValueError(f"strain file: missing column(s) {missing}"
+        raise ValueError(f"{what}: missing column(s) {missing}"
                          + (f", unexpected column(s) {extra}" if extra else "")
                          + f" (the model's gratings are {list(model.names)}"
                          + (f", its sensors {list(model.sensor_names)}" if model.sensor_names
-                            else "") + "; columns are separated "
-                           f"by {DELIMITERS[delimiter]}s){hint}")
+                            else "") + how)
     if extra:
-        raise ValueError(f"strain file: unexpected column(s) {extra}; the columns must be the "
+        raise ValueError(f"{what}: unexpected column(s) {extra}; the columns must be the "
                          f"model's grating names {list(model.names)}, and label or time columns "
                          "named in [strains] index_columns or by --index-column")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
-        raise ValueError(f"strain file: duplicate column(s) {dup}")
+        raise ValueError(f"{what}: duplicate column(s) {dup}")
     index = sorted((header.index(c) for c in wanted), key=lambda i: header[i].lower() != "sample")
     sample = index[0] if index and header[index[0]].lower() == "sample" else None
     return StrainColumns(delimiter=delimiter, header=header,
@@ -281,7 +298,7 @@ class _Range(NamedTuple):
     large: str = ""
 
 
-def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _Range:
+def _check_range(eps, a, cols, block, unit, max_micro, strict, rec: _Range) -> _Range:
     over = np.abs(eps) > max_micro * 1e-6  # False on NaN (not read)
     read = eps[np.isfinite(eps)]
     largest = max(rec.largest, float(np.max(np.abs(read), initial=0.0)))
@@ -294,8 +311,8 @@ def _check_range(eps, a, cols, lines, unit, max_micro, strict, rec: _Range) -> _
     value = f"{a[k, cols.order[j]]:.6g} {unit}"
     if unit != "microstrain":
         value += f" = {eps[k, j] * 1e6:.4g} microstrain"
-    where = (f"strain file line {lines[k]}, column {col!r}: {value} is beyond the plausible range "
-             f"(|strain| <= {max_micro:g} microstrain); is the unit right?")
+    where = (f"{block.place} {block.lines[k]}, column {col!r}: {value} is beyond the plausible "
+             f"range (|strain| <= {max_micro:g} microstrain); is the unit right?")
     if strict:
         raise ValueError(where + " (refused by --strict)")
     return rec._replace(n_over=rec.n_over + int(over.sum()), first=rec.first or where,
@@ -423,37 +440,64 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             raise ValueError(f"{os.fspath(model_path)!r} cannot be calibrated: no section has a "
                              "spare reading (" + "; ".join(unobs) + "); a calibration predicts "
                              "each grating from the others of its section")
-    with open(strains_path, newline="", encoding="utf-8-sig") as fh:
-        try:
-            total = sum(1 for line in fh if line.strip() and not line.lstrip().startswith("#")) - 1
-        except UnicodeDecodeError as err:
-            raise ValueError(f"strain file {os.fspath(strains_path)!r} is not UTF-8 text ({err}); "
-                             "save it as CSV UTF-8") from None
-    show = progress if progress is not None else total > chunk
+    fmt_in, fmt_out = file_format(strains_path), file_format(out_path)
+    total = 0
+    if fmt_in == "csv":
+        with open(strains_path, newline="", encoding="utf-8-sig") as fh:
+            try:
+                total = sum(1 for line in fh
+                            if line.strip() and not line.lstrip().startswith("#")) - 1
+            except UnicodeDecodeError as err:
+                raise ValueError(f"strain file {os.fspath(strains_path)!r} is not UTF-8 text "
+                                 f"({err}); save it as CSV UTF-8") from None
+    elif not os.path.exists(strains_path):
+        raise FileNotFoundError(f"strain file {os.fspath(strains_path)!r} does not exist")
     tmp, fd = _temporary(out_path, folder)
     n_done, bar, rec = 0, False, _Range()
     span = float(np.linalg.norm(np.ptp(np.asarray(model.frame.nodes, float), axis=0)))
     large_on = "large-deflection" not in model.checks_off
     try:
-        with open(strains_path, newline="", encoding="utf-8-sig") as fh, \
-                os.fdopen(fd, "w", newline="") as out:
-            line, unit, line_no = _header(fh)
+        with contextlib.ExitStack() as stack:
+            if fmt_in == "csv":
+                fh = stack.enter_context(open(strains_path, newline="",  # noqa: SIM115
+                                              encoding="utf-8-sig"))
+                line, unit, line_no = _header(fh)
+                cols = strain_columns(line, model, delimiter, index_columns, dropped)
+                blocks = read_chunks(fh, cols, line_no, chunk, missing)
+            else:
+                table = open_table(strains_path)
+                stack.callback(table.close)
+                unit, total = table.unit, table.length
+                cols = binary_columns(table, strains_path, model, index_columns, dropped)
+                blocks = binary_chunks(table, cols, strains_path, chunk, missing)
             unit = check_unit(unit or model.unit)
-            cols = strain_columns(line, model, delimiter, index_columns, dropped)
-            w = csv.writer(out)
-            w.writerow((["sample"] if cols.sample is None else [])
-                       + [cols.header[i] for i in cols.index] + output_columns(model)
-                       + ([] if uncertainty is None else [f"{c}_std"
-                                                          for c in output_columns(model)])
-                       + (["status"] if missing == "reconstruct" or check is not None else [])
-                       + (["suspect", "p_value"] if check is not None else []))
-            blocks, rows = read_chunks(fh, cols, line_no, chunk, missing), None
+            show = progress if progress is not None else total > chunk
+            header = ((["sample"] if cols.sample is None else [])
+                      + [cols.header[i] for i in cols.index] + output_columns(model)
+                      + ([] if uncertainty is None else [f"{c}_std"
+                                                         for c in output_columns(model)])
+                      + (["status"] if missing == "reconstruct" or check is not None else [])
+                      + (["suspect", "p_value"] if check is not None else []))
+            if fmt_out == "csv":
+                w = csv.writer(stack.enter_context(os.fdopen(fd, "w", newline="")))
+                w.writerow(header)
+
+                def emit(u, block, n_done, extra):
+                    return write_rows(w, u, block, cols, n_done, extra)
+            else:  # the writer spools the numbers beside the output and writes it at the end
+                os.close(fd)
+                bw = TableWriter(tmp, fmt_out, folder)
+                stack.callback(bw.discard)
+
+                def emit(u, block, n_done, extra):
+                    return write_binary_rows(bw, header, u, block, cols, n_done, extra)
+            rows = None
             if record:  # the smoother reads the whole record before it writes a sample
                 blocks, parts = list(blocks), []
                 for b in blocks:
                     e, rec = chunk_strains(b, cols, unit, model, max_microstrain, strict, rec)
                     parts.append(e)
-                eps_all = np.concatenate(parts)
+                eps_all = np.concatenate(parts) if parts else np.zeros((0, len(model.names)))
                 u_all = record_columns(model, Gall, eps_all, record, uncertainty, perturbation,
                                        prior, block=chunk)
                 cuts = np.cumsum([len(p) for p in parts])[:-1]
@@ -472,7 +516,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                 if large_on:
                     rec = _check_deflection(u[:, :Gall.shape[0]], chunk_, output_columns(model),
                                             span, strict, rec)
-                n_done = write_rows(w, u, chunk_, cols, n_done, extra)
+                n_done = emit(u, chunk_, n_done, extra)
                 if show and len(chunk_.lines) == chunk:  # a full chunk (the last: below)
                     _progress(n_done, total, stream)
                     bar = True
@@ -482,6 +526,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             if show:
                 _progress(n_done, total, stream)
                 bar = True
+            if fmt_out != "csv":
+                bw.close(header)
         if calibrate is not None:
             rep = calibration_report(patterns, np.concatenate(complete), widths, model.names,
                                      calibrate_alpha, perturbation)
@@ -533,7 +579,7 @@ def _check_deflection(u, block: Chunk, names: list, span: float, strict: bool,
     first sample beyond the small-deflection range (refused when strict) and how many, in the
     plausibility record."""
     msg, n = checks.large_deflection(u, span, np.arange(u.shape[1]) % 6,
-                                     lambda k, j: f"strain file line {block.lines[k]}: {names[j]}")
+                                     lambda k, j: f"{block.place} {block.lines[k]}: {names[j]}")
     if msg and strict:
         raise ValueError(msg + " (refused by --strict)")
     return rec._replace(n_large=rec.n_large + n, large=rec.large or msg)
@@ -602,16 +648,19 @@ def sample_std(model: MonitorModel, G, uncertainty: str = "full",
 
 
 class Chunk(NamedTuple):
-    """A block of samples read from a strain CSV (:func:`read_chunks`).
+    """A block of samples read from a strain file (:func:`read_chunks`, :func:`binary_chunks`).
 
     Attributes:
       values: (n_rows, n_columns) the numeric cells (0 in index columns), file units.
-      labels: per row, the index columns' cells (text). lines: per row, its line number.
+      labels: per index column, its (n_rows,) cells (text from a CSV; a binary file's dtype).
+      lines: per row, its line number (a CSV) or row index from 0 (a binary file).
+      place: how a row is named in messages, before its number ("strain file line").
     """
 
     values: np.ndarray
     labels: list
     lines: list
+    place: str = "strain file line"
 
 
 def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int, missing: str = "error"):
@@ -626,6 +675,11 @@ def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int, missing: str 
     blank = missing == "reconstruct"
     numeric = [c for c in range(len(cols.header)) if c not in cols.index]
     rows, labels, lines = [], [], []
+
+    def done():
+        return Chunk(np.asarray(rows, float), [np.asarray(c, str) for c in zip(*labels)]
+                     if labels and cols.index else [], lines)
+
     for line in fh:
         line_no += 1
         s = line.strip()
@@ -642,10 +696,10 @@ def read_chunks(fh, cols: StrainColumns, line_no: int, chunk: int, missing: str 
         labels.append([cells[i].strip() for i in cols.index])
         lines.append(line_no)
         if len(rows) == chunk:
-            yield Chunk(np.asarray(rows, float), labels, lines)
+            yield done()
             rows, labels, lines = [], [], []
     if rows:
-        yield Chunk(np.asarray(rows, float), labels, lines)
+        yield done()
 
 
 def chunk_strains(block: Chunk, cols: StrainColumns, unit: str, model: MonitorModel,
@@ -658,7 +712,7 @@ def chunk_strains(block: Chunk, cols: StrainColumns, unit: str, model: MonitorMo
     eps = _to_strain(a[:, cols.order], ref, unit, model)
     if cols.absent:
         eps[:, list(cols.absent)] = np.nan
-    rec = _check_range(eps, a, cols, block.lines, unit, max_micro, strict, rec)
+    rec = _check_range(eps, a, cols, block, unit, max_micro, strict, rec)
     if cols.sensors:
         eps = np.concatenate([eps, a[:, list(cols.sensors)]], axis=1)
     return eps, rec
@@ -871,8 +925,7 @@ def checked_rows(cache: PatternCache, eps: np.ndarray, std, names, widths, alpha
             status[rows] = "excluded"
             for k in rows:
                 sus[k] = ";".join(names[excluded[k]])
-    extra = [[status[k], sus[k], "" if np.isnan(p_min[k]) else f"{p_min[k]:.4g}"]
-             for k in range(len(status))]
+    extra = [[status[k], sus[k], float(p_min[k])] for k in range(len(status))]
     return u, extra
 
 
@@ -883,6 +936,75 @@ def write_rows(writer, u: np.ndarray, block: Chunk, cols: StrainColumns, n_done:
     list per row, if given); returns the samples written."""
     for k, row in enumerate(u):
         first = [] if cols.sample is not None else [n_done + k]
-        writer.writerow(first + block.labels[k] + [f"{v:.10g}" for v in row]
-                        + ([] if extra is None else list(extra[k])))
+        writer.writerow(first + [c[k] for c in block.labels] + [f"{v:.10g}" for v in row]
+                        + ([] if extra is None else [_text(v) for v in extra[k]]))
+    return n_done + len(u)
+
+
+def _text(v) -> str:
+    """A cell of ``extra`` as :func:`write_rows` writes it: a float (a p-value) to 4 digits, ""
+    for NaN; text as it is."""
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.4g}"
+    return str(v)
+
+
+def binary_columns(table, path, model: MonitorModel, index_columns=(), drop=()) -> StrainColumns:
+    """:func:`strain_columns` of a binary strain file (:func:`jifem.io.strain_binary.open_table`):
+    its arrays are the columns.
+
+    Raises:
+      ValueError: naming the file: a missing, unexpected or duplicate column, or a strain or
+        sensor column that is not numbers.
+    """
+    where = f"strain file {os.fspath(path)!r}"
+    cols = header_columns(list(table.names), model, index_columns, drop, what=where)
+    for i, (name, dtype) in enumerate(zip(table.names, table.dtypes)):
+        if i not in cols.index and np.dtype(dtype).kind not in "biuf":
+            raise ValueError(f"{where}: column {name!r} holds {np.dtype(dtype)}, not numbers "
+                             "(a label or time column is named in [strains] index_columns or by "
+                             "--index-column)")
+    return cols
+
+
+def binary_chunks(table, cols: StrainColumns, path, chunk: int, missing: str = "error"):
+    """The reader of :func:`sense` for a binary strain file: yield :class:`Chunk` s of at most
+    ``chunk`` rows (``lines``: the row indices from 0). With ``missing="reconstruct"`` a NaN is
+    a grating not read.
+
+    Raises:
+      ValueError: a NaN (without ``missing="reconstruct"``) or infinite strain, naming the file,
+        row and column.
+    """
+    place = f"strain file {os.fspath(path)!r} row"
+    numeric = [c for c in range(len(cols.header)) if c not in cols.index]
+    for a, arrays in column_chunks(table, cols.header, chunk):
+        n = len(arrays[0])
+        values = np.zeros((n, len(cols.header)))
+        for c in numeric:
+            values[:, c] = arrays[c]
+        bad = ~np.isfinite(values)
+        if missing == "reconstruct":
+            bad &= ~np.isnan(values)
+        if bad.any():
+            k, c = np.argwhere(bad)[0]
+            hint = (" (a grating not read? --missing reconstruct reconstructs without it)"
+                    if np.isnan(values[k, c]) else "")
+            raise ValueError(f"{place} {a + k}, column {cols.header[c]!r}: {values[k, c]} is not "
+                             f"a finite number{hint}")
+        yield Chunk(values, [arrays[i] for i in cols.index], np.arange(a, a + n), place)
+
+
+def write_binary_rows(writer, header: list, u: np.ndarray, block: Chunk, cols: StrainColumns,
+                      n_done: int, extra=None) -> int:
+    """:func:`write_rows` for a binary output (:class:`jifem.io.strain_binary.TableWriter`):
+    one chunk of every column of ``header``: ``sample`` (int64) unless the file has one, the
+    index columns, the outputs (float64, mm and rad), then ``extra``'s columns (status and
+    suspect as text, p_value as float64). Returns the samples written."""
+    data = ([] if cols.sample is not None else [np.arange(n_done, n_done + len(u))])
+    data += list(block.labels) + list(np.asarray(u, float).T)
+    if extra is not None:
+        for name, c in zip(header[len(data):], zip(*extra)):
+            data.append(np.asarray(c, float) if name == "p_value" else np.asarray(c, str))
+    writer.append(list(zip(header, data)))
     return n_done + len(u)
