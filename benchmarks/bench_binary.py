@@ -60,12 +60,14 @@ def run_sense(mpath, src, out) -> float:
 
 
 def main(argv=None) -> int:
-    args = C.parser(__doc__.splitlines()[0]).parse_args(argv)
+    p = C.parser(__doc__.splitlines()[0])
+    p.add_argument("--samples", type=int, default=None, help="N (default by size)")
+    args = p.parse_args(argv)
     C.setup_jax()
     from jifem.io.model_file import model_operator, output_columns  # noqa: PLC0415
     from jifem.io.model_writer import write_model  # noqa: PLC0415
 
-    n = SIZES[args.size]
+    n = args.samples or SIZES[args.size]
     repeats = args.repeats or REPEATS[args.size]
     rep = C.Reporter("binary", args.size, args.out)
     model = C.wing_spar_24()

@@ -103,17 +103,18 @@ def test_cli_reads_and_writes_hdf5(record, tmp_path):
     h5py = pytest.importorskip("h5py")
     model, time, micro = record
     ok = np.nan_to_num(micro) + 1.0
-    with h5py.File(tmp_path / "s.h5", "w") as f:
+    with h5py.File(tmp_path / "s.h5", "w") as f:  # alphabetical: time is not first
+        f["time"] = time
         for j, n in enumerate(model.names):
             f[n] = ok[:, j] * 1e-6
         f.attrs["unit"] = "strain"
-    np.savez(tmp_path / "s.npz", unit=np.array("strain"),
+    np.savez(tmp_path / "s.npz", unit=np.array("strain"), time=time,
              **{n: ok[:, j] * 1e-6 for j, n in enumerate(model.names)})
     for src, out in (("s.h5", "o.h5"), ("s.npz", "o.npz")):
         assert main(["sense", str(MODEL), str(tmp_path / src), "-o", str(tmp_path / out),
                      "--no-progress"]) == 0
     z = np.load(tmp_path / "o.npz")
     with h5py.File(tmp_path / "o.h5") as f:
-        assert list(f.keys()) == sorted(z.keys())
+        assert list(f.keys()) == list(z.keys())
         for k in z.keys():
             np.testing.assert_array_equal(f[k][:], z[k])

@@ -315,7 +315,7 @@ class TableWriter:
 
     def _hdf5(self, cols) -> None:
         h5py = _h5py(self.path)
-        with h5py.File(self.path, "w") as f:
+        with h5py.File(self.path, "w", track_order=True) as f:  # the columns' order kept
             for name, (dtype, chunks) in zip(self.names, cols):
                 text = dtype.kind == "U"
                 ds = f.create_dataset(name, (self.n,), h5py.string_dtype() if text else dtype)

@@ -188,10 +188,12 @@ def strain_columns(line: str, model: MonitorModel, delimiter: str | None = None,
 
 def header_columns(header: list, model: MonitorModel, index_columns=(), drop=(), *,
                    what: str = "strain file", delimiter: str = ",",
-                   how: str = ")") -> StrainColumns:
+                   how: str = ")", leading: bool = True) -> StrainColumns:
     """:func:`strain_columns` of a header given as its column names (a CSV's, or a binary
     file's arrays, :mod:`jifem.io.strain_binary`); ``what`` names the file in the errors,
-    ``how`` ends the missing-column message (the CSV's separator)."""
+    ``how`` ends the missing-column message (the CSV's separator). A column named ``time...``,
+    ``sample...`` or ``load...`` is carried to the output if it leads the header (``leading``,
+    a CSV) or wherever it is (a binary file, whose arrays have no fixed order)."""
     expected = _expected(model)
     wanted = list(model.index_columns) + [c for c in index_columns
                                           if c not in model.index_columns]
@@ -199,9 +201,9 @@ def header_columns(header: list, model: MonitorModel, index_columns=(), drop=(),
     if absent:
         raise ValueError(f"{what}: index column(s) {absent} are not in the header "
                          f"{header}")
-    if (header and header[0] not in expected and header[0] not in wanted
-            and header[0].lower().startswith(INDEX_PREFIXES)):
-        wanted.insert(0, header[0])
+    for h in header[:1] if leading else header:
+        if h not in expected and h not in wanted and h.lower().startswith(INDEX_PREFIXES):
+            wanted.insert(0, h)
     missing = [n for n in expected if n not in header and n not in drop]
     extra = [h for h in header if h not in expected and h not in wanted]
     if missing:
@@ -958,7 +960,8 @@ def binary_columns(table, path, model: MonitorModel, index_columns=(), drop=()) 
         sensor column that is not numbers.
     """
     where = f"strain file {os.fspath(path)!r}"
-    cols = header_columns(list(table.names), model, index_columns, drop, what=where)
+    cols = header_columns(list(table.names), model, index_columns, drop, what=where,
+                          leading=False)
     for i, (name, dtype) in enumerate(zip(table.names, table.dtypes)):
         if i not in cols.index and np.dtype(dtype).kind not in "biuf":
             raise ValueError(f"{where}: column {name!r} holds {np.dtype(dtype)}, not numbers "
