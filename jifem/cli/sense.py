@@ -1,8 +1,9 @@
 """``jifem sense MODEL STRAINS -o OUT.csv``: monitoring from files. A model file (TOML/JSON:
 frame, sections, material, supports, gratings, forms, output points; docs/model-file.md) and a
 strain CSV (one column per grating, one row per sample, comma-, semicolon- or tab-separated;
-microstrain, strain, or wavelengths in nm; label or time columns carried through) give the
-displacements of every node and output point per sample (mm, rad), through one fixed operator G."""
+microstrain, strain, or wavelengths in nm; label or time columns carried through), or the same
+columns as a binary record (.npz, .npy, .h5), give the displacements of every node and output
+point per sample (mm, rad), through one fixed operator G."""
 
 from __future__ import annotations
 
@@ -17,12 +18,16 @@ def register(sub) -> None:
                        description=__doc__)
     p.add_argument("model", help="model file (.toml or .json)")
     p.add_argument("strains", help="strain CSV: header of grating names (and of the model's "
-                                   "[[sensors]], their readings in mm or rad), one row per sample")
+                                   "[[sensors]], their readings in mm or rad), one row per "
+                                   "sample; or a binary record of the same columns: .npz (one "
+                                   "array per column), .npy (a structured array), .h5 (one "
+                                   "dataset per column; needs h5py) (docs/model-file.md)")
     p.add_argument("-o", "--output", required=True,
-                   help="output CSV (written atomically; never one of the inputs)")
+                   help="output file (written atomically; never one of the inputs): CSV, or "
+                        "binary by its extension, .npz, .npy or .h5, the same columns")
     p.add_argument("--delimiter", default=None,
                    help="column separator of the strain CSV: ',', ';' or 'tab' (default: detected "
-                        "from the header)")
+                        "from the header; a binary record has none)")
     p.add_argument("--index-column", action="append", default=[], metavar="NAME",
                    help="a strain-file column carried to the output unchanged (a label or time; "
                         "repeatable; a leading time/sample/load column is recognised without it)")

@@ -1,6 +1,6 @@
-"""Files: the model file of `jifem sense` (read, check, write; its forward side), the strain CSV,
-layout files, the plausibility checks of every input (docs/checks.md), and JSON conversion of
-results (docs/model-file.md)."""
+"""Files: the model file of `jifem sense` (read, check, write; its forward side), the strain CSV
+and binary strain files (npy, npz, HDF5), layout files, the plausibility checks of every input
+(docs/checks.md), and JSON conversion of results (docs/model-file.md)."""
 
 from jifem.io.model_file import MonitorModel as MonitorModel
 from jifem.io.model_file import load_model as load_model

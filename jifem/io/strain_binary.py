@@ -48,13 +48,13 @@ def _h5py(path):
 
 
 class Table(NamedTuple):
-    """An open binary file: its column names (in file order), dtypes, length, unit (or None),
-    the reader of rows [a, b) of some columns (``read(names, a, b)`` -> list of 1-D arrays,
-    for :func:`column_chunks`) and ``close()``."""
+    """An open binary file: its column names (in file order), dtypes, number of rows (samples),
+    strain unit (or None: the model's), the reader of rows [a, b) of some columns
+    (``read(names, a, b)`` -> list of 1-D arrays, for :func:`column_chunks`) and ``close()``."""
 
     names: list
     dtypes: list
-    length: int
+    rows: int
     unit: str | None
     read: object
     close: object
@@ -105,8 +105,8 @@ def _npz_table(path) -> Table:
         zf.close()
 
     names = list(cols)
-    return Table(names, [cols[n][1] for n in names], _length(where, {n: cols[n][2] for n in names}),
-                 unit, read, close)
+    return Table(names, [cols[n][1] for n in names],
+                 _rows(where, {n: cols[n][2] for n in names}), unit, read, close)
 
 
 def _npy_header(f):
@@ -119,7 +119,7 @@ def _npy_header(f):
     return np.lib.format._read_array_header(f, version)  # noqa: SLF001  (3.0: utf-8 names)
 
 
-def _length(where, lengths: dict) -> int:
+def _rows(where, lengths: dict) -> int:
     if len(set(lengths.values())) > 1:
         raise ValueError(f"strain file {where!r}: its columns differ in length ({lengths}); "
                          "every column holds one value per sample")
@@ -155,7 +155,7 @@ def _hdf5_table(path) -> Table:
             lengths[n] = ds.shape[0]
         unit = f.attrs.get("unit")
         unit = None if unit is None else (unit.decode() if isinstance(unit, bytes) else str(unit))
-        length = _length(where, lengths)
+        rows = _rows(where, lengths)
     except BaseException:
         f.close()
         raise
@@ -168,7 +168,7 @@ def _hdf5_table(path) -> Table:
             out.append(np.asarray(ds.asstr()[a:b] if text else ds[a:b]))
         return out
 
-    return Table(names, dtypes, length, unit, read, f.close)
+    return Table(names, dtypes, rows, unit, read, f.close)
 
 
 def open_table(path) -> Table:
@@ -192,8 +192,8 @@ def open_table(path) -> Table:
 
 def column_chunks(table: Table, names, chunk: int):
     """Yield (first row, list of 1-D arrays of ``names``) of at most ``chunk`` rows, in order."""
-    for a in range(0, table.length, chunk):
-        b = min(a + chunk, table.length)
+    for a in range(0, table.rows, chunk):
+        b = min(a + chunk, table.rows)
         yield a, table.read(names, a, b)
 
 

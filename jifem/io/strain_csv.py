@@ -15,6 +15,9 @@ carried columns, then ``<node or point>.<dof>`` columns, mm and rad, global axes
 the standard deviation of that value under the paper's perturbation model (dx = 5 % of the
 member length, dtheta = dbeta = 9 deg, 3 sigma noise = 5 %) from the sample's own strains
 (:mod:`jifem.uncertainty.measured`).
+
+A binary record (.npy, .npz, .h5) is read and an output of that extension written through
+:mod:`jifem.io.strain_binary` with the same columns (docs/model-file.md, "Binary strain files").
 """
 
 from __future__ import annotations
@@ -336,7 +339,9 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     left, and the inputs are never written.
 
     Args:
-      model_path: TOML/JSON model file. strains_path: CSV. out_path: output CSV (not an input).
+      model_path: TOML/JSON model file. strains_path: CSV, or a binary record by its extension
+        (.npy, .npz, .h5: :mod:`jifem.io.strain_binary`, the same columns). out_path: output
+        (not an input), CSV or binary by its extension, the same columns.
       chunk: rows per chunk (and samples per block of ``record``'s filter).
       progress: show a text bar on ``stream`` (default stderr) when the file has more than one
         chunk (None) or always (True) / never (False).
@@ -469,7 +474,7 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
             else:
                 table = open_table(strains_path)
                 stack.callback(table.close)
-                unit, total = table.unit, table.length
+                unit, total = table.unit, table.rows
                 cols = binary_columns(table, strains_path, model, index_columns, dropped)
                 blocks = binary_chunks(table, cols, strains_path, chunk, missing)
             unit = check_unit(unit or model.unit)
