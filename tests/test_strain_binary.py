@@ -77,10 +77,14 @@ def test_binary_round_trip_equals_the_csv_path(record, tmp_path):
     cols = [h for h in header[2:] if not h.endswith("_std") and h != "status"]
     np.testing.assert_allclose(np.stack([z[h][[0, 10]] for h in cols], axis=1), u,
                                rtol=1e-12, atol=1e-15)
-    # .csv -> .npz and .npz -> .npz agree to the bit
+    # .csv -> .npz, .npz -> .npz and .npz -> .npy (one structured array) agree to the bit
     z2 = np.load(tmp_path / "s.csv-o.npz")
+    sense(MODEL, tmp_path / "s.npz", tmp_path / "o.npy", **kw)
+    y = np.load(tmp_path / "o.npy")
+    assert list(y.dtype.names) == header
     for h in header:
         np.testing.assert_array_equal(z2[h], z[h])
+        np.testing.assert_array_equal(y[h], z[h])
 
 
 def test_binary_record_refuses_a_missing_column_and_a_nan_by_name(record, tmp_path):
