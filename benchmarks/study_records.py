@@ -290,30 +290,31 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     R = noise_variances(s["model"], y, 0.0)
     prior = prior or names.DEFAULT_PRIOR
     ss = state_space(s["model"], R, Hyper(), prior)
-    rows, outs = [], {}
     common = {"part": "speed", "structure": s["name"], "prior": prior,
               "n_states": int(ss.F.shape[0]), "n_readings": int(y.shape[1])}
-    for method in ("parallel", "sequential"):
+    def smoother(method):
         c, med, post = _common.time_jax(lambda: run_record(ss, y, R, method=method, block=4096),
                                         repeats)
-        outs[method] = np.asarray(post.out_mean)
-        rows.append({**common, "method": method, "samples": T, "compile_s": c,
-                     "median_s": med, "samples_per_s": T / med})
-    scale = np.max(np.abs(outs["sequential"]), axis=0)
-    live = scale > 0  # the supports' dofs are zero
-    rows[0]["max_rel_diff_vs_sequential"] = float(np.max(np.abs(
-        outs["parallel"] - outs["sequential"])[:, live] / scale[live]))
+        return np.asarray(post.out_mean), {**common, "method": method, "samples": T,
+                                           "compile_s": c, "median_s": med,
+                                           "samples_per_s": T / med}
+
+    seq, row = smoother("sequential")  # each row as soon as it is measured
+    yield row
     n_np = min(T, n_numpy)
     args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0)]
     t0 = time.perf_counter()
     ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
     dt = time.perf_counter() - t0
-    sub = run_record(ss, y[:n_np], R[:n_np], method="sequential")
+    sub = run_record(ss, y[:n_np], R[:n_np], method="sequential", block=4096)
     agree = float(np.max(np.abs(ref - np.asarray(sub.mean)) / np.max(np.abs(ref), axis=0)))
-    rows.append({**common, "method": "numpy", "samples": n_np, "median_s": dt,
-                 "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": agree})
-    return rows
-
+    yield {**common, "method": "numpy", "samples": n_np, "median_s": dt,
+           "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": agree}
+    par, row = smoother("parallel")
+    scale = np.max(np.abs(seq), axis=0)
+    live = scale > 0  # the supports' dofs are zero
+    row["max_rel_diff_vs_sequential"] = float(np.max(np.abs(par - seq)[:, live] / scale[live]))
+    yield row
 
 def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
