@@ -33,10 +33,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as C  # noqa: E402
 
-SIZES = {"tiny": 20_000, "small": 1_000_000, "full": 1_000_000}
+SIZES = {"tiny": 2_000, "small": 1_000_000, "full": 1_000_000}
 REPEATS = {"tiny": 1, "small": 3, "full": 5}
 TARGET_RATIO = 10.0
-CHECK_ROWS = 10_000
+CHECK_ROWS = 10_000  # (all of a smaller record)
 
 
 def write_csv(path, names, time_s, micro):
