@@ -465,6 +465,10 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
     large_on = "large-deflection" not in model.checks_off
     try:
         with contextlib.ExitStack() as stack:
+            if fmt_out == "csv":
+                out = stack.enter_context(os.fdopen(fd, "w", newline=""))
+            else:  # the binary writer writes the temporary file itself, at the end
+                os.close(fd)
             if fmt_in == "csv":
                 fh = stack.enter_context(open(strains_path, newline="",  # noqa: SIM115
                                               encoding="utf-8-sig"))
@@ -486,13 +490,12 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                       + (["status"] if missing == "reconstruct" or check is not None else [])
                       + (["suspect", "p_value"] if check is not None else []))
             if fmt_out == "csv":
-                w = csv.writer(stack.enter_context(os.fdopen(fd, "w", newline="")))
+                w = csv.writer(out)
                 w.writerow(header)
 
                 def emit(u, block, n_done, extra):
                     return write_rows(w, u, block, cols, n_done, extra)
             else:  # the writer spools the numbers beside the output and writes it at the end
-                os.close(fd)
                 bw = TableWriter(tmp, fmt_out, folder)
                 stack.callback(bw.discard)
 
