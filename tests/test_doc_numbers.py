@@ -41,7 +41,7 @@ PAGES = sorted({*(p for p in (ROOT / "docs").rglob("*.md") if "api" not in p.par
 NUMBER = re.compile(r"(?<![\w.,])[-−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]?\d+)?(?![\w.]|,\d)")
 #: Columns of targets and verdicts, not of measurements.
 NOT_MEASURED = ("target", "met?")
-TABLE = re.compile(r"((?:^\|.*\|[ \t]*\n)+)", re.MULTILINE)
+TABLE = re.compile(r"((?:^[ \t]*\|.*\|[ \t]*\n)+)", re.MULTILINE)
 MARKER = re.compile(r"^<!-- numbers: (.+?) -->\s*$")
 
 
@@ -109,7 +109,7 @@ def tables():
             if not nums:
                 continue
             before = [ln for ln in text[:m.start()].splitlines() if ln.strip()]
-            marker = MARKER.match(before[-1]) if before else None
+            marker = MARKER.match(before[-1].strip()) if before else None
             line = text[:m.start()].count("\n") + 1
             out.append((page.relative_to(ROOT).as_posix(), line, marker and marker.group(1), nums))
     return out
