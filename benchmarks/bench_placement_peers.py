@@ -19,8 +19,9 @@ breaks the spacing; the gap the jitted gap with the tilted row as the last coord
 bench_time_to_quality). It evaluates one point or chunks of 16 (the last padded), both compiled
 before any peer's clock starts, so that no population size compiles on a peer's clock. jifem runs as whole
 commands (``jifem place ... --budget B --json``, the default sizes, a subprocess, the stored
-programs and the persistent cache warm from one priming command at the largest budget, another
-seed): its ``seconds`` is the command's wall clock, start-up included. ``jifem-api`` is the
+programs, the stored set-up and the persistent cache warm from one priming command at 4 times
+the largest budget, another seed): its ``seconds`` is the command's wall clock from the
+process's start, which is what ``--budget`` bounds. ``jifem-api`` is the
 same anytime search called in the benchmark's process (``deadline``), its programs compiled by
 a first search (one chunk of swarm iterations, every later stage once) before the clock starts,
 as the peers' objective is.
@@ -82,6 +83,9 @@ PROBLEMS = {
 }
 TOOLS = ("jifem", "jifem-api", "scipy-de", "scipy-da", "cma", "evosax-cma", "pyswarms", "pysensors-qr",
          "greedy-dopt")
+#: The priming command's budget, times the largest: cold, it compiles on its clock, and it must
+#: reach every stage the timed commands reach, or they would compile that stage on theirs.
+PRIME_FACTOR = 4
 #: jifem's flags besides --budget (the defaults; the budget stops the anytime search).
 JIFEM_FLAGS = {"robust": [], "gap": []}
 SIZES = {"tiny": dict(budgets=(2.0,), seeds=(0,), problems=("gap-6",),
@@ -412,9 +416,10 @@ def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float,
     env["PYTHONPATH"] = C._ROOT + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "jifem", *base]
     t = time.perf_counter()
-    subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(max(budgets))], env=env,
+    prime = PRIME_FACTOR * max(budgets)
+    subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(prime)], env=env,
                    capture_output=True, check=True)  # primes the store (cold)
-    print(f"  jifem priming (cold, --budget {max(budgets):g}): {time.perf_counter() - t:.1f} s",
+    print(f"  jifem priming (cold, --budget {prime:g}): {time.perf_counter() - t:.1f} s",
           flush=True)
     out = []
     for b in budgets:

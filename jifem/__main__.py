@@ -1,5 +1,3 @@
-import sys
+from jifem.cli import console
 
-from jifem.cli import main
-
-sys.exit(main())
+console()

@@ -10,7 +10,7 @@ import warnings
 
 __all__ = ["Float32Warning", "enable_x64", "x64_enabled", "warn_if_x32", "CACHE_DIR_ENV",
            "NO_CACHE_ENV", "compilation_cache_dir", "enable_compilation_cache",
-           "enable_program_store", "program_store_dir"]
+           "enable_program_store", "program_store_dir", "compile_seconds"]
 
 
 class Float32Warning(UserWarning):
@@ -99,6 +99,30 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     return path
+
+
+_COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
+                   "/jax/core/compile/jaxpr_to_mlir_module_duration",
+                   "/jax/core/compile/backend_compile_duration")
+_compile_seconds = [0.0]
+_listening = [False]
+
+
+def compile_seconds() -> float:
+    """Seconds JAX has spent tracing, lowering and compiling (or loading from the persistent
+    cache) since the first call of this function in the process (JAX's monitoring events): the
+    command line's ``compile_seconds``, and what a deadline's pace leaves out
+    (:func:`jifem.placement.stages.pacer`)."""
+    if not _listening[0]:
+        import jax  # noqa: PLC0415
+
+        def listen(event, duration, **kwargs):
+            if event in _COMPILE_EVENTS:
+                _compile_seconds[0] += float(duration)
+
+        jax.monitoring.register_event_duration_secs_listener(listen)
+        _listening[0] = True
+    return _compile_seconds[0]
 
 
 _PROGRAM_STORE: list[str | None] = [None]

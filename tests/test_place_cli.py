@@ -57,3 +57,41 @@ def test_progress_lines_when_stderr_is_not_a_terminal(monkeypatch):
     # the first call, then once LOG_EVERY s have passed, and the last iteration; no "\r"
     assert [ln.split()[2] for ln in lines] == ["10/100", "30/100", "100/100"]
     assert "\r" not in buf.getvalue()
+
+
+def test_a_tiny_budget_returns_a_layout_and_says_what_it_skipped(capsys):
+    """--budget counts from the process's start (long past in a test session): the gap's first
+    swarm chunk runs, every later stage is cut, and --json says so under "skipped"."""
+    import json
+
+    assert main(["place", "--sensors", "6", "--swarms", "2", "--particles", "4",
+                 "--iterations", "12", "--epigraph-steps", "4", "--report-draws", "50",
+                 "--budget", "0.01", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["layout"]) == 6 and out["best"] > 0
+    assert out["skipped"][0] == "swarm iterations 6-12 of 12"
+    assert any(s.startswith("epigraph round 1") for s in out["skipped"])
+    assert "report on 50 fresh draws" in out["skipped"] and "robust" not in out["criteria"]
+
+
+def test_a_tiny_robust_budget_still_decides_the_baseline(capsys):
+    import json
+
+    assert main(["place", "--criterion", "robust", "--swarms", "1", "--particles", "6",
+                 "--iterations", "10", "--rounds", "2", "--refine-steps", "2",
+                 "--candidates", "3", "--draws", "100", "--report-draws", "0",
+                 "--budget", "0.01", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["layout"]) == 6 and 0 < out["best"] <= 1.0 + 1e-9  # C3 at worst
+    assert out["skipped"][:2] == ["swarm iterations 6-10 of 10",
+                                  "polish rounds 1-2 of 2 (and its first measurement)"]
+    assert out["skipped"][2].startswith("decision of candidates 3-4 of 4")
+
+
+def test_without_a_budget_the_json_has_no_skipped_field(capsys):
+    import json
+
+    assert main(["place", "--sensors", "6", "--swarms", "1", "--particles", "4",
+                 "--iterations", "2", "--epigraph-steps", "0", "--report-draws", "0",
+                 "--json"]) == 0
+    assert "skipped" not in json.loads(capsys.readouterr().out)

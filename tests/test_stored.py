@@ -74,3 +74,34 @@ def test_stored_program_loads_and_equals_the_plain_jit(store):
     again = _run()
     np.testing.assert_array_equal(np.asarray(again.state.global_best_value),
                                   np.asarray(plain.state.global_best_value))
+
+
+_CALLS = []  # the builds _build ran
+
+
+def _build(n, scale):
+    _CALLS.append(n)
+    return {"x": np.arange(n) * scale, "y": jnp.ones(n)}
+
+
+def test_stored_values_load_by_value_and_rebuild_when_unreadable(store):
+    built = stored.stored_value(_build)
+    first = built(3, 2.0)
+    assert glob.glob(os.path.join(store, "build-*.pkl"))
+    _CALLS.clear()
+    again = built(3, 2.0)
+    assert _CALLS == []  # loaded, not built
+    np.testing.assert_array_equal(again["x"], first["x"])
+    assert isinstance(again["y"], jax.Array)
+    built(3, 3.0)  # another value: another key
+    assert _CALLS == [3]
+    assert stored.value_key("f", {"a": jnp.zeros(3)}) != stored.value_key("f", {"a": jnp.ones(3)})
+    assert stored.value_key("f", {"k": jax.random.key(1)}) != stored.value_key(
+        "f", {"k": jax.random.key(2)})
+    assert stored.value_key("f", {"o": object()}) is None  # no stable name: built, not stored
+    for f in glob.glob(os.path.join(store, "*.pkl")):
+        with open(f, "wb") as fh:
+            fh.write(b"not a value")
+    _CALLS.clear()
+    np.testing.assert_array_equal(built(3, 2.0)["x"], first["x"])
+    assert _CALLS == [3]

@@ -36,6 +36,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def console() -> None:
+    """The ``jifem`` executable and ``python -m jifem``: :func:`main`, then the process ends as
+    soon as its output is flushed, without the interpreter's teardown of JAX's runtime (about
+    0.9 s of a command on the 2 shared cores; a ``--budget`` counts it). Not when several
+    processes split the work: they shut down together."""
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:  # e.g. `jifem table1 --json | head`
+        pass
+    if "jax" in sys.modules:
+        from jifem import distributed  # noqa: PLC0415
+
+        if distributed.is_split():
+            sys.exit(code)
+    import logging  # noqa: PLC0415
+
+    logging.shutdown()
+    os._exit(code)
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0 ok, 2 bad input)."""
     args = build_parser().parse_args(argv)

@@ -3,8 +3,28 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
+
+from jifem.config import compile_seconds  # noqa: F401 (the subcommands import it here)
+
+_IMPORTED = time.perf_counter()  # the fallback start of the process (see process_start)
+
+
+def process_start() -> float:
+    """The :func:`time.perf_counter` value of this process's start, so that a budget counts the
+    interpreter's start and the imports too: Linux's start time of the process (/proc, to
+    1/100 s); elsewhere the first import of this module (the interpreter's own start, some
+    0.05 s, then not counted)."""
+    try:
+        with open("/proc/self/stat") as f:
+            started = float(f.read().rsplit(")", 1)[1].split()[19]) / os.sysconf("SC_CLK_TCK")
+        with open("/proc/uptime") as f:
+            up = float(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return _IMPORTED
+    return time.perf_counter() - max(up - started, 0.0)
 
 
 def json_units(**fields) -> dict:
@@ -37,28 +57,6 @@ def format_table(header, rows, floatfmt="{:.4g}") -> str:
     lines = ["  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
-
-
-_COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
-                   "/jax/core/compile/jaxpr_to_mlir_module_duration",
-                   "/jax/core/compile/backend_compile_duration")
-_compile_seconds = [0.0]
-_listening = [False]
-
-
-def compile_seconds() -> float:
-    """Seconds JAX has spent tracing, lowering and compiling (or loading from the persistent
-    cache) since the first call of this function in the process (JAX's monitoring events)."""
-    if not _listening[0]:
-        import jax  # noqa: PLC0415
-
-        def listen(event, duration, **kwargs):
-            if event in _COMPILE_EVENTS:
-                _compile_seconds[0] += float(duration)
-
-        jax.monitoring.register_event_duration_secs_listener(listen)
-        _listening[0] = True
-    return _compile_seconds[0]
 
 
 def beta_bounds_arg(text: str) -> tuple[float, float]:

@@ -14,9 +14,11 @@ Carlo with fixed draws and decided on other draws; the report uses fresh draws. 
 makes every grating's angle a search variable (bounded by ``--beta-bounds``) instead of the
 one-45-degree rule. The layout is printed as the paper's Table 1 rows (x/L, theta deg, beta deg)
 with every registry criterion.
-``--threshold V`` stops the whole search as soon as V is reached; ``--budget S`` stops it at
-the first stage boundary past S seconds from the command's start (an anytime search: the best
-layout found by then). Progress goes to stderr (a
+``--threshold V`` stops the whole search as soon as V is reached; ``--budget S`` is the whole
+command's wall clock from the process's start (imports included): every stage (swarm chunks,
+polish rounds, epigraph steps, the robust decision candidate by candidate, the report) starts
+only while it is expected to end in time, the best layout found by then is reported, and the
+JSON's "skipped" lists what was cut (docs/placement.md). Progress goes to stderr (a
 line every few seconds when stderr is not a terminal).
 
 ``--json`` prints {"best", "layout", "criteria", "evaluations", "seconds", "search_seconds",
@@ -37,7 +39,7 @@ import time
 from jifem import paper
 from jifem.cli import _checks, _distributed
 from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
-                               print_json, progress_printer)
+                               print_json, process_start, progress_printer)
 from jifem.cli._frame import add_model_arguments, tilted_fail_safe
 from jifem.cli._frame import run_place as run_frame_place
 from jifem.placement import presets
@@ -57,6 +59,12 @@ DOF_INDEX = {"u": 0, "v": 1, "w": 2, "theta_x": 3, "theta_y": 4, "theta_z": 5}
 CHUNK = 25
 #: Iterations per jitted chunk under --budget (how soon the swarms see the deadline).
 BUDGET_CHUNK = 5
+
+
+def finish_reserve(budget: float) -> float:
+    """Seconds of a ``--budget`` kept for what follows the search (the best layout's criteria,
+    the output, the exit): a tenth of it, between 0.3 and 2 s."""
+    return min(2.0, max(0.3, 0.1 * float(budget)))
 
 
 def _default(what: str) -> str:
@@ -140,10 +148,11 @@ def register(subparsers) -> None:
                         "(the robust statistic, or cond / sigma_min / logdet; not the gap); the "
                         "report is of the intact layout (default 0: off; docs/faults.md)")
     p.add_argument("--budget", type=float, default=None, metavar="S",
-                   help="wall-clock budget of the command, s: the search stops at the first "
-                        "stage boundary past S s from the command's start and reports the best "
-                        "layout found by then (the robust searches: at least the baseline's; "
-                        "default: none)")
+                   help="wall-clock budget of the whole command from the process's start, "
+                        "s: each stage starts only while it is expected to end in time, the "
+                        "best layout found by then is reported and --json lists what was cut "
+                        "under \"skipped\" (the robust searches: the baseline is always "
+                        "decided; default: none)")
     p.add_argument("--init", choices=("random", "greedy"), default="random",
                    help="swarm start: random (uniform particles, default) or greedy (one "
                         "particle of every swarm at the greedy D-optimal layout of a candidate "
@@ -182,6 +191,7 @@ def run(args) -> int:
     from jifem.placement.configs import (CorrectedConfig, EpigraphConfig,  # noqa: PLC0415
                                          PolishConfig, RefineConfig, SwarmConfig)
     from jifem.placement.search import place, place_robust, summary  # noqa: PLC0415
+    from jifem.placement.stages import late  # noqa: PLC0415
     from jifem.placement.space import tilt_choices, tube_space  # noqa: PLC0415
 
     if args.model is not None:
@@ -198,7 +208,9 @@ def run(args) -> int:
         "--x-bounds": ",".join(f"{v:g}" for v in presets.FRAME_X_BOUNDS)})
     args.form = args.form or "end"
     t0 = time.perf_counter()
-    deadline = None if args.budget is None else t0 + args.budget
+    # --budget: the whole command from the process's start; the search stops in time for the rest
+    deadline = (None if args.budget is None
+                else process_start() + args.budget - finish_reserve(args.budget))
     rt = _distributed.start(args)  # before any JAX work; process 0 alone prints
     name = args.criterion
     if args.sensors is not None:
@@ -259,7 +271,10 @@ def run(args) -> int:
             progress=progress, deadline=deadline, init=args.init)
         search_compile = compile_seconds() - compile_before
         report = registry.make_problem(args.form, eig_method=method)
-        if report_draws > 0:
+        skipped = list(result.skipped)
+        if report_draws > 0 and late(deadline):
+            skipped.append(f"report on {report_draws} fresh draws")
+        elif report_draws > 0:
             entries, robust_values = tube_entries(result.sites, tube, k_report, report_draws,
                                                   baseline, model_kw)
     else:
@@ -273,7 +288,10 @@ def run(args) -> int:
                        progress=progress, deadline=deadline, init=args.init)
         search_compile = compile_seconds() - compile_before
         report = problem
-        if report_draws > 0:
+        skipped = list(result.skipped)
+        if report_draws > 0 and late(deadline):
+            skipped.append(f"report on {report_draws} fresh draws")
+        elif report_draws > 0:
             tube = tube_problem(args.form)
             fm = robust_model(tube, np.zeros(m, np.int32), k_report, estimator="montecarlo",
                               n_draws=report_draws, dofs=("v", "w"))
@@ -295,6 +313,8 @@ def run(args) -> int:
         out["criterion"], out["entries"] = name, entries
     if args.fail_safe:
         out["fail_safe"] = args.fail_safe
+    if args.budget is not None:
+        out["skipped"] = skipped
     out["search_seconds"] = result.seconds
     out["compile_seconds"] = search_compile
     units = {c: registry.get(c).unit for c in out["criteria"]}
@@ -340,6 +360,9 @@ def run(args) -> int:
                             for e in entries]))
     print(f"{result.evaluations} criterion evaluations, {seconds:.1f} s (search "
           f"{result.seconds:.1f} s, of which compilation {search_compile:.1f} s)")
+    if args.budget is not None:
+        print(f"--budget {args.budget:g} s: " + ("; ".join(skipped) + " skipped" if skipped
+                                                 else "nothing skipped"))
     return 0
 
 

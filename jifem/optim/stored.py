@@ -13,6 +13,12 @@ own sources (any edit of the package invalidates every stored program). A hit is
 written (atomically); a file that cannot be read is compiled again and replaced. Calls that
 cannot be keyed safely (a static argument, pytree node or closure value without a stable name,
 a sharding, several processes) and calls with no store set go to the plain jit.
+
+:func:`stored_value` does the same for the set-up a search builds from its inputs (a problem's
+forward solutions, a robust model's draws and baseline statistics): data, not programs. Its key
+is the function's qualified name, the structure of every argument (static data by name or value)
+and the dtype, shape and bytes of every array in them, with the same versions, backend, float64
+and source hash; the value is pickled beside the programs (``*.pkl``) and loaded instead of built.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ import numpy as np
 
 from jifem import config
 
-__all__ = ["stored", "program_key"]
+__all__ = ["stored", "program_key", "stored_value", "value_key"]
 
 _LOADED: dict[str, object] = {}  # key -> executable, this process
 _SOURCE_HASH: list[str] = []
@@ -212,5 +218,73 @@ def stored(jitted, fun, static_argnames=()):
                           file=sys.stderr)
             _LOADED[key] = exe
         return exe(**dynamic)
+
+    return call
+
+
+def _leaf_text(leaf) -> str | None:
+    """An array leaf by dtype, shape and a hash of its bytes (a PRNG key by its implementation
+    and data); any other leaf by :func:`_describe`."""
+    if isinstance(leaf, jax.Array) and jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key):
+        return f"key({jax.random.key_impl(leaf)},{_describe(np.asarray(jax.random.key_data(leaf)))})"
+    if isinstance(leaf, (jax.Array, np.ndarray)):
+        return _describe(np.asarray(leaf))
+    return _describe(leaf)
+
+
+def value_key(name: str, arguments: dict) -> str | None:
+    """The store key of one build-time call (hex), by the value of every argument, or None when
+    one cannot be named stably (:func:`_describe`).
+
+    Args:
+      name: the function's qualified name.
+      arguments: argument name -> value (pytrees of arrays and plain values).
+    """
+    leaves, tree = jax.tree_util.tree_flatten(arguments)
+    parts = [_tree_text(tree), *(_leaf_text(leaf) for leaf in leaves)]
+    if None in parts:
+        return None
+    h = hashlib.sha256()
+    for part in (name, *parts, repr(_environment())):
+        h.update(part.encode())
+    return h.hexdigest()
+
+
+def stored_value(fun):
+    """``fun``, a build-time function of arrays and plain values (no side effects), with its
+    results stored across processes while a store folder is set (as :func:`stored`: keyed by
+    :func:`value_key`; a file that cannot be read is built again and replaced; a call that
+    cannot be keyed, or with several processes, builds as usual)."""
+    signature = inspect.signature(fun)
+    name = f"{fun.__module__}.{fun.__qualname__}"
+
+    @functools.wraps(fun)
+    def call(*args, **kwargs):
+        folder = config.program_store_dir()
+        if folder is None or jax.process_count() > 1:
+            return fun(*args, **kwargs)
+        bound = signature.bind(*args, **kwargs)
+        bound.apply_defaults()
+        key = value_key(name, dict(bound.arguments))
+        if key is None:
+            return fun(*args, **kwargs)
+        path = os.path.join(folder, f"{fun.__name__.strip('_')}-{key[:40]}.pkl")
+        if os.path.exists(path):
+            try:
+                with open(path, "rb") as f:
+                    return pickle.load(f)
+            except Exception as err:  # noqa: BLE001 (stale or truncated: build again)
+                print(f"jifem: stored value {path} unreadable ({type(err).__name__}); building "
+                      "it again", file=sys.stderr)
+        out = fun(*args, **kwargs)
+        try:
+            os.makedirs(folder, exist_ok=True)
+            tmp = f"{path}.{os.getpid()}.tmp"
+            with open(tmp, "wb") as f:
+                pickle.dump(out, f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        except Exception as err:  # noqa: BLE001 (a read-only or full disk: run on)
+            print(f"jifem: could not store {path} ({type(err).__name__}: {err})", file=sys.stderr)
+        return out
 
     return call

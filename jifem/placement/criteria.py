@@ -69,6 +69,7 @@ from jifem.inverse.operator import inverse_operator
 from jifem.inverse.patterns import fit_blocks
 from jifem.section_fits import fit_operator
 from jifem.inverse.plan import InversePlan, make_plan
+from jifem.optim.stored import stored_value
 from jifem.placement.problem import PlacementProblem, piece_table
 from jifem.sensors import PointSensors, Sites, join_sensors
 from jifem.uncertainty import moments
@@ -264,6 +265,7 @@ def dof_indices(dofs) -> tuple[int, ...]:
     return tuple(out)
 
 
+@stored_value  # its draws and baseline statistics are data: a second command loads them
 def robust_model(problem: PlacementProblem, site_member, key=None, *,
                  estimator: str = "analytic", n_draws: int = 1000,
                  quantile: float = QUANTILE, statistic: str = "quantile",

@@ -26,6 +26,7 @@ from jifem.forward.solve import ForwardModel, ForwardSolution, build_model, solv
 from jifem.frame import Frame, line_frame, member_axes, member_properties
 from jifem.io.model_forward import model_forward, model_pieces
 from jifem.materials import Material
+from jifem.optim.stored import stored_value
 from jifem.sections import CrossSection
 from jifem.sensors import PointSensors
 from jifem.uncertainty.readout import Pieces, make_pieces
@@ -173,6 +174,7 @@ def tube_frame(section: CrossSection | None = None, material: Material | None = 
     return line_frame(np.array([0.0, length]), section, material, supports={0: "clamped"})
 
 
+@stored_value  # the forward solutions are data: a second command loads them
 def tube_problem(form: str = "end", *, cases=tuple(paper.LOAD_CASES),
                  n_elements: int = paper.N_ELEMENTS, section: CrossSection | None = None,
                  material: Material | None = None, length: float | None = None,

@@ -68,6 +68,8 @@ class PlacementResult(NamedTuple):
         polish included.
       seconds: wall time of the search (compilation included).
       reached: whether the threshold was reached (False without one).
+      skipped: what a deadline cut, one line each (e.g. "swarm iterations 11-25 of 25");
+        empty without one or when nothing was cut.
     """
 
     sites: Sites
@@ -81,6 +83,7 @@ class PlacementResult(NamedTuple):
     evaluations: int
     seconds: float
     reached: bool
+    skipped: tuple = ()
 
 
 #: Iterations per jitted chunk when a threshold may stop the swarms.
@@ -182,13 +185,17 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     k_swarm, _ = jax.random.split(key)
 
     cb = None
+    stop = st_.pacer(_swarm_deadline(deadline, refine_steps * n_refine + polish_steps
+                                     + (epigraph_steps * n_epigraph if entry.pieces is not None
+                                        else 0)))
     if progress is not None or threshold is not None or deadline is not None:
         def cb(done, states):
             best = float(jnp.min(states.global_best_value))
             if progress is not None:
                 progress(done, sign * best)
-            # stop every swarm once one reached the threshold, or at the deadline
-            return best <= cut or st_.late(deadline)
+            # stop every swarm once one reached the threshold, or before a chunk that would
+            # end past the deadline
+            return best <= cut or stop()
 
     n_dims = space.n_dims
     # Starts: each swarm's best (distinct), then the best other personal bests if more are asked.
@@ -222,6 +229,10 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         costs = jnp.where(jnp.isfinite(vals), sign * vals, jnp.inf)
         evaluations += int(n_starts * n_choices) if all_choices else 0
 
+    skipped = list(_swarm_skipped(iterations, n_iterations,
+                                  None if pso_cost <= cut else deadline))
+    if search_on and refine_steps > 0 and n_refine > 0 and st_.late(deadline):
+        skipped.append("refinement")
     if search_on and refine_steps > 0 and n_refine > 0 and not st_.late(deadline):
         r = int(min(n_refine, n_starts))
         true_cost, smooth_cost = _refine_costs(criterion)
@@ -236,6 +247,9 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         rounds = st_.halving_rounds(n_starts, polish_steps)
         out = st_.polish(Partial(fns.fixed_cost, data), starts, choices, lower, upper, rounds,
                          polish_params, deadline=deadline)
+        if deadline is not None and len(out.round_costs) < len(rounds) and not out.reached:
+            skipped.append(f"polish rounds {len(out.round_costs) + 1}-{len(rounds)} of "
+                           f"{len(rounds)}")
         evaluations += out.evaluations
         starts, choices, costs = out.survivors
 
@@ -244,14 +258,14 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         order = jnp.argsort(costs)[:n_epigraph]
         pieces = Partial(fns.fixed_pieces, data)
         mp = mm.MaxMinParams(threshold=np.inf if threshold is None else float(threshold))
-        z_e, c_e, cost_e, ev = st_.epigraph_polish(pieces, starts[order], choices[order], lower,
-                                                   upper, sp.periodic_mask(space),
-                                                   st_.halving_rounds(int(order.shape[0]),
-                                                                      epigraph_steps)
-                                                   [:st_.EPIGRAPH_ROUNDS],
-                                                   entry.sense, mp, deadline=deadline)
-        evaluations += ev
-        starts, choices, costs = z_e, c_e, cost_e
+        e_rounds = st_.halving_rounds(int(order.shape[0]), epigraph_steps)[:st_.EPIGRAPH_ROUNDS]
+        ep = st_.epigraph_polish(pieces, starts[order], choices[order], lower, upper,
+                                 sp.periodic_mask(space), e_rounds, entry.sense, mp,
+                                 deadline=deadline)
+        evaluations += ep.evaluations
+        starts, choices, costs = ep.z, ep.choices, ep.cost
+        if deadline is not None and not float(jnp.min(costs)) <= cut:
+            skipped += _epigraph_skipped(ep.steps, e_rounds)
 
     if search_on:
         # Re-optimise the tilt choice at the best candidate.
@@ -270,7 +284,40 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                            history=sign * np.asarray(res.history),
                            iterations=iterations, evaluations=evaluations,
                            seconds=time.perf_counter() - t0,
-                           reached=bool(sign * float(value) <= cut))
+                           reached=bool(sign * float(value) <= cut), skipped=tuple(skipped))
+
+
+#: Under a deadline, the share of the time left at the swarms' start that they may use when a
+#: refinement, polish or epigraph stage follows (those climb where the swarms only found the
+#: basin: the gap's epigraph steps take it from about 85 to 128 at the default sizes).
+SWARM_SHARE = 0.5
+
+
+def _swarm_deadline(deadline: float | None, later_work: int) -> float | None:
+    """The swarms' own deadline: :data:`SWARM_SHARE` of the time left when later stages have
+    work (``later_work`` > 0), else ``deadline``."""
+    if deadline is None or later_work <= 0:
+        return deadline
+    now = time.perf_counter()
+    return now + SWARM_SHARE * max(deadline - now, 0.0)
+
+
+def _swarm_skipped(iterations, n_iterations: int, deadline) -> tuple[str, ...]:
+    """The swarm iterations a deadline cut (none without one)."""
+    done = int(np.max(iterations))
+    if deadline is None or done >= n_iterations:
+        return ()
+    return (f"swarm iterations {done + 1}-{n_iterations} of {n_iterations}",)
+
+
+def _epigraph_skipped(steps, rounds) -> list[str]:
+    """The epigraph steps a deadline cut: per round, the steps not run."""
+    out = []
+    for r, (_, asked) in enumerate(rounds):
+        done = steps[r] if r < len(steps) else 0
+        if done < asked:
+            out.append(f"epigraph round {r + 1}: steps {done + 1}-{asked} of {asked}")
+    return out
 
 
 def _check_init(init: str) -> None:
@@ -393,6 +440,8 @@ class RobustPlacement(NamedTuple):
       n_spaces: member assignments searched (after the screen, if any; fewer past a deadline).
       evaluations: criterion evaluations (screen, PSO, polish, decision).
       seconds: wall time, compilation included.
+      skipped: what a deadline cut, one line each (e.g. "decision of candidates 4-9 of 9");
+        empty without one or when nothing was cut.
     """
 
     sites: Sites
@@ -405,6 +454,7 @@ class RobustPlacement(NamedTuple):
     evaluations: int
     seconds: float
     sensors: Any = None
+    skipped: tuple = ()
 
 
 def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=None,
@@ -562,9 +612,10 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
     model = {} if model is None else dict(model)
     if deadline is not None and chunk is None:
         chunk = CHUNK
-    searched = 0
+    searched, skipped = 0, []
     for i, (space, problem) in enumerate(zip(spaces, problems)):
         if best is not None and st_.late(deadline):
+            skipped.append(f"member assignments {i + 1}-{len(spaces)} of {len(spaces)}")
             break
         searched += 1
         if log is not None:
@@ -580,21 +631,25 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
                                  n_draws=decide_draws, **kw)
         cb = None
         if (progress is not None and i == 0) or deadline is not None:
-            def cb(done, states, first=i == 0):
+            def cb(done, states, first=i == 0, stop=st_.pacer(deadline)):
                 if progress is not None and first:
                     progress(done, float(jnp.min(states.global_best_value)))
-                return st_.late(deadline)
+                return stop()  # before a chunk that would end past the deadline
         start = None if baseline is None else sp.encode(baseline, space)
         seeds = None
         if init == "greedy":
             seeds = greedy.seed_vector(problem_of(problem), space)[None]
-        starts, screened, n_eval, _ = _starts(jax.random.fold_in(k_search, i), space, analytic,
-                                              swarm, int(corrected.candidates), start, chunk, cb,
-                                              seeds)
+        starts, screened, n_eval, pso_res = _starts(jax.random.fold_in(k_search, i), space,
+                                                    analytic, swarm, int(corrected.candidates),
+                                                    start, chunk, cb, seeds)
         lower, upper = sp.bounds(space)
         out = st_.polish_and_decide(_space_ratios, starts, lower, upper, (space, analytic),
                                     (space, polish), (space, decide), corrected,
                                     deadline=deadline)
+        if deadline is not None:
+            skipped += _robust_skipped(int(np.max(np.asarray(pso_res.state.step))), swarm,
+                                       corrected, out, starts.shape[0],
+                                       i if len(spaces) > 1 else None)
         evaluations += n_eval + out.evaluations
         j = int(np.argmin(out.decided))
         if best is None or out.decided[j] < best[0]:
@@ -606,4 +661,22 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
     return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
                            screened=screened, polished=polished, n_spaces=searched,
                            evaluations=evaluations, seconds=time.perf_counter() - t0,
-                           sensors=sensors)
+                           sensors=sensors, skipped=tuple(skipped))
+
+
+def _robust_skipped(iterations: int, swarm: cf.SwarmConfig, corrected: cf.CorrectedConfig,
+                    out: st_.PolishOutcome, n_candidates: int, space) -> list[str]:
+    """What a deadline cut in one member assignment's search (the swarms ran ``iterations``):
+    swarm iterations, polish rounds, the decision of candidates ("assignment k: ..." when
+    there are several)."""
+    where = "" if space is None else f"assignment {space + 1}: "
+    out_ = [where + line for line in _swarm_skipped(iterations, swarm.n_iterations, True)]
+    if corrected.steps > 0 and out.rounds < corrected.rounds:
+        out_.append(f"{where}polish rounds {out.rounds + 1}-{corrected.rounds} of "
+                    f"{corrected.rounds}" + ("" if np.all(np.isfinite(out.polished))
+                                             else " (and its first measurement)"))
+    if out.n_decided < n_candidates:
+        out_.append(f"{where}decision of candidates {out.n_decided + 1}-{n_candidates} of "
+                    f"{n_candidates} (decided: the first, the baseline where there is one, and "
+                    f"the best polished)")
+    return out_

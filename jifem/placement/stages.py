@@ -32,6 +32,7 @@ import numpy as np
 import optax
 
 from jifem._typing import Array
+from jifem.config import compile_seconds
 from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
@@ -40,8 +41,8 @@ from jifem.optim.stored import stored
 from jifem.placement.configs import CorrectedConfig, SwarmConfig
 from jifem.uncertainty.statistics import soft_max
 
-__all__ = ["late", "DEADLINE_STEPS", "HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
-           "polish", "epigraph_polish", "SwarmStarts", "swarm_starts", "refine_many",
+__all__ = ["late", "pacer", "DEADLINE_STEPS", "HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
+           "polish", "EpigraphOutcome", "epigraph_polish", "SwarmStarts", "swarm_starts", "refine_many",
            "STEP_DECAY", "PolishOutcome",
            "polish_and_decide"]
 
@@ -51,8 +52,9 @@ HALVING_FACTOR = 8
 STEP_GROWTH = 4
 #: Rounds of the epigraph polish (a third round of 1/64 of the starts paid nothing measured).
 EPIGRAPH_ROUNDS = 2
-#: Steps per call of a round run under a deadline (how soon the epigraph polish sees it).
-DEADLINE_STEPS = 10
+#: Steps per call of a round run under a deadline (how soon the epigraph polish sees it: one
+#: step on the gap's 256 starts takes about 0.35 s on the 2 cores).
+DEADLINE_STEPS = 2
 
 
 class PolishResult(NamedTuple):
@@ -102,10 +104,32 @@ def _take(state: nm.NMState, idx: Array) -> nm.NMState:
                       step=state.step)
 
 
-def late(deadline: float | None) -> bool:
-    """Whether ``deadline`` (a :func:`time.perf_counter` value; None: never) has passed: every
-    stage checks it between its rounds and returns what it has (an anytime search)."""
-    return deadline is not None and time.perf_counter() > deadline
+def late(deadline: float | None, need: float = 0.0) -> bool:
+    """Whether ``deadline`` (a :func:`time.perf_counter` value; None: never) has passed, or
+    will have passed after ``need`` more seconds (the expected duration of the next unit of
+    work, s): every stage checks it before each unit and returns what it has (an anytime
+    search)."""
+    return deadline is not None and time.perf_counter() + need > deadline
+
+
+def pacer(deadline: float | None, work: float = 1.0) -> Callable[[float], bool]:
+    """A stop test for a loop of units of work under ``deadline``: ``stop(next_work)`` is
+    :func:`late` with the need of the next unit estimated from the last one's seconds per unit
+    of work (starts x steps, evaluations; 1 for equal units) times ``next_work``, its
+    compilation left out (a first call compiles or loads its program, the next ones do not).
+    ``work`` is the work done between this call and the first ``stop`` (the stage's set-up, or
+    its first unit)."""
+    last = {"t": time.perf_counter(), "c": compile_seconds(), "work": float(work)}
+
+    def stop(next_work: float = 1.0) -> bool:
+        if deadline is None:
+            return False
+        now, c = time.perf_counter(), compile_seconds()
+        rate = max(now - last["t"] - (c - last["c"]), 0.0) / max(last["work"], 1e-12)
+        last.update(t=now, c=c, work=float(next_work))
+        return late(deadline, rate * float(next_work))
+
+    return stop
 
 
 def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
@@ -121,20 +145,22 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
       lower, upper: (2 m,) box.
       rounds: [(starts kept, steps), ...] (:func:`halving_rounds`); the first count is capped at B.
       params: :class:`~jifem.optim.neldermead.NMParams` (threshold in the cost's sense).
-      deadline: no round starts after it (:func:`late`); the best so far is returned.
+      deadline: no round starts that would end after it (:func:`pacer`); the best so far is
+        returned (its ``round_costs`` one per round run).
 
     Returns:
       :class:`PolishResult`.
     """
+    stop = pacer(deadline, starts.shape[0] * (starts.shape[1] + 1))  # the simplices' vertices
     state = nm.nm_init_jit(cost, starts, choices, lower, upper, params)
     start_cost = jnp.min(state.values[:, 0])
     spent = 0
     round_costs = []
     choices = jnp.asarray(choices)
     for n_keep, steps in rounds:
-        if late(deadline):
-            break
         n_keep = min(n_keep, state.values.shape[0])
+        if stop(2 * n_keep * steps):  # about two evaluations a step
+            break
         order = jnp.argsort(state.values[:, 0])[:n_keep]
         # simplices dropped here are paid for already
         spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
@@ -155,10 +181,28 @@ def polish(cost, starts: Array, choices: Array, lower: Array, upper: Array,
                                    state.values[order, 0]))
 
 
+class EpigraphOutcome(NamedTuple):
+    """Outcome of :func:`epigraph_polish`.
+
+    Attributes:
+      z: (k, 2 m) the last round's points, best first. choices: (k,) their tilt choices.
+      cost: (k,) their costs in the minimisation sense (each <= its start's).
+      evaluations: criterion evaluations spent.
+      steps: the steps each round ran (one per round run; fewer than asked where a deadline
+        cut it).
+    """
+
+    z: Array
+    choices: Array
+    cost: Array
+    evaluations: int
+    steps: tuple = ()
+
+
 def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: Array,
                     periodic, rounds: list[tuple[int, int]], sense: str,
                     params: mm.MaxMinParams = mm.MaxMinParams(), *,
-                    deadline: float | None = None) -> tuple[Array, Array, Array, int]:
+                    deadline: float | None = None) -> EpigraphOutcome:
     """Polish ``starts`` (B, 2 m) at fixed ``choices`` by proximal epigraph steps
     (:mod:`jifem.optim.maxmin`) on the pieces of a max-min criterion (maximised), by
     successive halving: ``rounds`` [(starts kept, steps), ...] as in :func:`polish`.
@@ -170,39 +214,43 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
       lower, upper: (2 m,) box. periodic: (2 m,) bool, coordinates that wrap.
       rounds: [(starts kept, steps), ...]. sense: must be "max".
       params: :class:`~jifem.optim.maxmin.MaxMinParams` (threshold in the criterion's sense).
-      deadline: no round starts after it (:func:`late`), and a round runs in pieces of
-        :data:`DEADLINE_STEPS` steps, none started after it (the state carries over exactly).
+      deadline: a round runs in pieces of :data:`DEADLINE_STEPS` steps, and no piece starts
+        that would end after it (:func:`pacer`: the time of the last piece, or of the start's
+        evaluation for the first, per start and step; the state carries over exactly).
 
     Returns:
-      (z (k, 2 m), choices (k,), cost (k,) in the minimisation sense, evaluations): the last
-      round's points, best first; every cost <= its start's.
+      :class:`EpigraphOutcome`.
     """
     if sense != "max":
         raise ValueError("the epigraph polish maximises a minimum: sense must be 'max'")
+    stop = pacer(deadline, starts.shape[0])  # the start's evaluation: about one step each
     state = mm.maxmin_init_jit(pieces, starts, choices, lower, upper, params)
     periodic = jnp.asarray(periodic)
-    spent = 0
+    spent, ran, cut = 0, [], False
     for n_keep, steps in rounds:
-        if late(deadline):
-            break
         order = jnp.argsort(-state.value)[:min(n_keep, state.value.shape[0])]
-        spent += int(jnp.sum(state.evaluations)) - int(jnp.sum(state.evaluations[order]))
-        state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
-        choices = choices[order]
         done = 0
-        while done < steps:  # under a deadline in pieces of DEADLINE_STEPS, checked between
+        while done < steps:  # under a deadline in pieces of DEADLINE_STEPS, paced between
             n = steps if deadline is None else min(DEADLINE_STEPS, steps - done)
-            if done and late(deadline):
+            if stop(order.shape[0] * n):
+                cut = True
                 break
+            if done == 0:
+                spent += (int(jnp.sum(state.evaluations))
+                          - int(jnp.sum(state.evaluations[order])))
+                state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
+                choices = choices[order]
             state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
                                        n_steps=n)
             done += n
-        if float(jnp.max(state.value)) >= float(params.threshold):
+        if done:
+            ran.append(done)
+        if cut or float(jnp.max(state.value)) >= float(params.threshold):
             break
     spent += int(jnp.sum(state.evaluations))
     order = jnp.argsort(-state.value)
     z = mm.maxmin_position(state, lower, upper)[order]
-    return z, choices[order], -state.value[order], spent
+    return EpigraphOutcome(z, choices[order], -state.value[order], spent, tuple(ran))
 
 
 class SwarmStarts(NamedTuple):
@@ -317,15 +365,20 @@ class PolishOutcome(NamedTuple):
 
     Attributes:
       z: (n, n_dims) the polished candidates.
-      polished: (n,) their worst ratio on the ``polish`` draws (numpy).
-      decided: (n,) their worst ratio on the ``decide`` draws (numpy; +inf where unusable).
+      polished: (n,) their worst ratio on the ``polish`` draws (numpy; NaN where a deadline
+        left no time to measure them).
+      decided: (n,) their worst ratio on the ``decide`` draws (numpy; +inf where unusable or
+        not decided before a deadline).
       evaluations: criterion evaluations spent (measurements and Adam steps).
+      rounds: rounds of the polish run. n_decided: candidates decided.
     """
 
     z: Array
     polished: np.ndarray
     decided: np.ndarray
     evaluations: int
+    rounds: int = 0
+    n_decided: int = 0
 
 
 def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array, screen,
@@ -338,7 +391,8 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
       ratios: r(z, model) -> (per-entry ratios, usable), traceable; the worst entry is minimised
         (a module-level function: the jitted measurement and steps are cached on it, and
         ``model`` is passed to them as a pytree, never closed over).
-      starts: (n, n_dims) candidate search vectors.
+      starts: (n, n_dims) candidate search vectors (the first, e.g. the baseline, is decided
+        first under a deadline).
       lower, upper: (n_dims,) box of the search vector.
       screen: model of the analytic estimator (it steers the polish).
       polish: model of the Monte Carlo on fixed draws (the corrections).
@@ -346,8 +400,9 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
       config: :class:`~jifem.placement.configs.CorrectedConfig` (its ``steps`` per round,
         ``rounds``, ``learning_rate`` and ``tau``; ``steps=0``: the candidates are judged as
         they are; its draws and candidates are the caller's, who built the models and starts).
-      deadline: no round of the polish starts after it (:func:`late`); the decision is always
-        made (on the candidates as polished so far).
+      deadline: no measurement or round of the polish starts that would end after it
+        (:func:`pacer`); the decision then measures one candidate at a time, the first and the
+        best polished always, the others while they fit (the rest stay undecided, +inf).
 
     Returns:
       :class:`PolishOutcome`.
@@ -364,12 +419,15 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
         return np.max(np.asarray(r).reshape(n, -1), axis=1)
 
     cands = starts
-    r_mc = r_best = measure(cands, polish)
-    best_v = worst(r_mc)
-    evaluations = n
-    if polish_steps > 0:
-        for k in range(int(polish_rounds)):
-            if late(deadline):
+    evaluations, rounds = 0, 0
+    best_v = np.full(n, np.nan)
+    stop = pacer(deadline, 1.0 / 3.0)  # a round: about three times the measurement below
+    if not late(deadline):
+        r_mc = r_best = measure(cands, polish)
+        best_v = worst(r_mc)
+        evaluations = n
+        for k in range(int(polish_rounds) if polish_steps > 0 else 0):
+            if stop():
                 break
             corr = r_mc / measure(cands, screen)
             corr = jnp.where(jnp.isfinite(corr) & (corr > 0), corr, 1.0)
@@ -384,8 +442,26 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
             r_mc = jnp.where(keep, r_mc, r_best)
             best_v = np.where(better, v, best_v)
             r_best = r_mc
-    decided = worst(measure(cands, decide))
-    return PolishOutcome(z=cands, polished=best_v, decided=decided, evaluations=evaluations + n)
+            rounds += 1
+    if deadline is None:
+        decided = worst(measure(cands, decide))
+        return PolishOutcome(z=cands, polished=best_v, decided=decided,
+                             evaluations=evaluations + n, rounds=rounds, n_decided=n)
+    # Anytime: one candidate at a time (one program for any n), the first (the baseline) and
+    # the best polished always, the others best polished first while they fit.
+    ranked = [int(i) for i in np.argsort(np.nan_to_num(best_v, nan=np.inf), kind="stable")]
+    queue = [0] + [i for i in ranked if i != 0]
+    decided = np.full(n, np.inf)
+    n_decided = 0
+    stop = pacer(deadline, 2.0)  # its first test times the first two measurements
+    for i in queue:
+        if n_decided >= 2 and stop():
+            break
+        decided[i] = float(np.max(np.asarray(measure(cands[i][None], decide))))
+        n_decided += 1
+    return PolishOutcome(z=cands, polished=best_v, decided=decided,
+                         evaluations=evaluations + n_decided, rounds=rounds,
+                         n_decided=n_decided)
 
 
 def _masked(ratios, z, model):
