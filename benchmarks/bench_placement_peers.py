@@ -50,7 +50,9 @@ One JSON object a line per (problem, tool, budget, seed) in
 ``benchmarks/results/placement_peers_<size>.jsonl`` (not at tiny, unless ``--out``) with exactly the keys ``problem``, ``tool``,
 ``budget_s``, ``seconds`` (time the tool had used when it found that layout; jifem: the
 command's wall clock), ``value`` (judged) and ``better`` ("max"/"min"); the same lines with
-``seed`` and ``layout`` (rows x/L, theta deg, beta deg) in ``..._layouts.jsonl``. ``--figures``: value against seconds, one line per tool, per problem.
+``seed`` and ``layout`` (rows x/L, theta deg, beta deg) in ``..._layouts.jsonl``, jifem's also
+with ``judged`` (its layout's value even when the command ran over its budget), ``cpu_s``,
+``command_s`` and ``skipped`` (:func:`jifem_runs`). ``--figures``: value against seconds, one line per tool, per problem.
 
 Needs the peers (``pip install -e ".[peers]"``, in a venv of its own). Example (reduced ladder):
 
@@ -400,9 +402,14 @@ def sites_of_rows(pb: Problem, xtb: np.ndarray):
 
 
 # --- jifem as whole commands ----------------------------------------------------------------
-def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float, object]]:
-    """(wall seconds, sites) of ``jifem place ... --budget B`` at each budget B (the store warm
-    from one priming command of the same sizes, another seed, the largest budget)."""
+def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float, object, dict]]:
+    """(wall seconds, sites, what else the command said) of ``jifem place ... --budget B`` at
+    each budget B (the store warm from one priming command of the same sizes, another seed,
+    :data:`PRIME_FACTOR` times the largest budget). The third item, kept in the layouts file:
+    the command's CPU seconds (user + system: on a loaded machine the wall clock is mostly
+    waiting for a core), its own ``seconds`` (from the parser on) and ``skipped``."""
+    import resource  # noqa: PLC0415
+
     from jifem.sensors import sites_from_degrees  # noqa: PLC0415
 
     cfg = pb.cfg
@@ -423,13 +430,19 @@ def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float,
           flush=True)
     out = []
     for b in budgets:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
         r = subprocess.run([*cmd, "--seed", str(seed), "--budget", str(b)], env=env,
                            capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t
-        rows = np.asarray(json.loads(r.stdout)["layout"], float)
-        out.append((wall, sites_from_degrees([tuple(row) for row in rows], pb.length)))
-        print(f"  jifem --budget {b:g}: {wall:.1f} s", flush=True)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        res = json.loads(r.stdout)
+        rows = np.asarray(res["layout"], float)
+        said = dict(cpu_s=cpu, command_s=res.get("seconds"), skipped=res.get("skipped"))
+        out.append((wall, sites_from_degrees([tuple(row) for row in rows], pb.length), said))
+        print(f"  jifem --budget {b:g}: {wall:.1f} s ({cpu:.1f} s of CPU); skipped "
+              f"{res.get('skipped')}", flush=True)
     return out
 
 
@@ -477,8 +490,10 @@ def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit)
             if tool == "jifem":
                 with tempfile.TemporaryDirectory(prefix="jifem-peers-") as cache:
                     runs = jifem_runs(pb, seed, cache, budgets)
-                for b, (w, s) in zip(budgets, runs):  # a command over its budget: no value
-                    emit(pb, tool, b, w, pb.judge(s) if w <= b else None, s, seed)
+                for b, (w, s, said) in zip(budgets, runs):  # over its budget: no value
+                    late = pb.judge(s)  # the layout's value all the same (layouts file)
+                    emit(pb, tool, b, w, late if w <= b else None, s, seed,
+                         extra=dict(said, judged=late))
             elif tool == "jifem-api":
                 for b, (w, s) in zip(budgets, jifem_api_runs(pb, seed, budgets)):
                     emit(pb, tool, b, w, pb.judge(s) if w <= b else None, s, seed)
@@ -607,7 +622,7 @@ def main(argv=None) -> int:
     rep = C.Reporter("placement_peers", a.size)  # stdout: the benchmarks' common fields
     rows = []
 
-    def emit(pb, tool, budget, seconds, value, sites, seed, evaluations=None):
+    def emit(pb, tool, budget, seconds, value, sites, seed, evaluations=None, extra=None):
         row = dict(problem=pb.name, tool=tool, budget_s=budget, seconds=seconds, value=value,
                    better=pb.better)
         rows.append(row)
@@ -621,7 +636,7 @@ def main(argv=None) -> int:
                 f.write(json.dumps(row) + "\n")
             with open(out.replace(".jsonl", "_layouts.jsonl"), "a") as f:
                 f.write(json.dumps(dict(row, seed=seed, layout=None if sites is None
-                                        else pb.rows(sites))) + "\n")
+                                        else pb.rows(sites), **(extra or {}))) + "\n")
 
     for name in problems:
         run_problem(name, tools, budgets, seeds, a.peer_draws or cfg["peer_draws"],

@@ -27,6 +27,12 @@ def process_start() -> float:
     return time.perf_counter() - max(up - started, 0.0)
 
 
+def finish_reserve(budget: float) -> float:
+    """Seconds of a ``--budget`` kept for what follows the search (the best layout's criteria,
+    the output, the exit): a tenth of it, between 0.3 and 2 s."""
+    return min(2.0, max(0.3, 0.1 * float(budget)))
+
+
 def json_units(**fields) -> dict:
     """The ``"units"`` object of a ``--json`` output: the library's lengths in mm and angles in rad
     (docs/reference.md section 0), plus the units of the output's own fields (e.g.

@@ -8,7 +8,8 @@ import sys
 import time
 
 from jifem.cli._checks import check_gratings, check_spacing, refuse_flags
-from jifem.cli._common import beta_bounds_arg, format_table, print_json, progress_printer
+from jifem.cli._common import (beta_bounds_arg, finish_reserve, format_table, print_json,
+                               process_start, progress_printer)
 from jifem.placement import presets
 
 FRAME_SPLITS = presets.FRAME_SPLITS
@@ -118,7 +119,8 @@ def run_place(args) -> int:
                       log=lambda line: print(f"  {line} ({time.perf_counter() - t0:.1f} s)",
                                              file=sys.stderr, flush=True),
                       sensors=args.sensors,
-                      deadline=None if args.budget is None else t0 + args.budget,
+                      deadline=None if args.budget is None else (
+                          process_start() + args.budget - finish_reserve(args.budget)),
                       init=args.init)
     rep = out.pop("_report")
     out["seconds"] = time.perf_counter() - t0

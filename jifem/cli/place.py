@@ -38,8 +38,9 @@ import time
 
 from jifem import paper
 from jifem.cli import _checks, _distributed
-from jifem.cli._common import (beta_bounds_arg, compile_seconds, format_table, json_units,
-                               print_json, process_start, progress_printer)
+from jifem.cli._common import (beta_bounds_arg, compile_seconds, finish_reserve, format_table,
+                               json_units, print_json, process_start,
+                               progress_printer)
 from jifem.cli._frame import add_model_arguments, tilted_fail_safe
 from jifem.cli._frame import run_place as run_frame_place
 from jifem.placement import presets
@@ -59,12 +60,6 @@ DOF_INDEX = {"u": 0, "v": 1, "w": 2, "theta_x": 3, "theta_y": 4, "theta_z": 5}
 CHUNK = 25
 #: Iterations per jitted chunk under --budget (how soon the swarms see the deadline).
 BUDGET_CHUNK = 5
-
-
-def finish_reserve(budget: float) -> float:
-    """Seconds of a ``--budget`` kept for what follows the search (the best layout's criteria,
-    the output, the exit): a tenth of it, between 0.3 and 2 s."""
-    return min(2.0, max(0.3, 0.1 * float(budget)))
 
 
 def _default(what: str) -> str:

@@ -140,13 +140,20 @@ _PREPARED: list[bool] = []
 
 def _prepare() -> None:
     """Set up what a loaded CPU executable calls but only lowering would set up: LAPACK's
-    function table (a stored program with an eig custom call segfaults without it)."""
+    function table (a stored program with an eig custom call segfaults without it). As
+    ``jax.export`` does before it runs a deserialized program; where that private hook is
+    missing, by lowering a small eigvals (0.5-1 s more of a command on the loaded 2 cores)."""
     if _PREPARED:
         return
     if jax.default_backend() == "cpu":
-        import jax.numpy as jnp  # noqa: PLC0415
+        try:
+            from jax._src.lax import linalg  # noqa: PLC0415
 
-        jax.jit(jnp.linalg.eigvals).lower(jnp.eye(2))  # initializes jaxlib's LAPACK table
+            linalg.initialize_lapack()
+        except (ImportError, AttributeError):
+            import jax.numpy as jnp  # noqa: PLC0415
+
+            jax.jit(jnp.linalg.eigvals).lower(jnp.eye(2))  # initializes jaxlib's LAPACK table
     _PREPARED.append(True)
 
 

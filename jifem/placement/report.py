@@ -208,6 +208,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                          "report_draws": n_rep, "search_seconds": res.seconds,
                          **({"fail_safe": int(fail_safe)} if fail_safe else {})},
             "evaluations": res.evaluations,
+            **({"skipped": list(res.skipped)} if deadline is not None else {}),
             "_report": {"found": found, "baseline": ref, "baseline_name": b}}
 
 
