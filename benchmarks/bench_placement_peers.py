@@ -19,8 +19,9 @@ breaks the spacing; the gap the jitted gap with the tilted row as the last coord
 bench_time_to_quality). It evaluates one point or chunks of 16 (the last padded), both compiled
 before any peer's clock starts, so that no population size compiles on a peer's clock. jifem runs as whole
 commands (``jifem place ... --budget B --json``, the default sizes, a subprocess, the stored
-programs and the persistent cache warm from one priming command at the largest budget, another
-seed): its ``seconds`` is the command's wall clock, start-up included. ``jifem-api`` is the
+programs, the stored set-up and the persistent cache warm from one priming command at 4 times
+the largest budget, another seed): its ``seconds`` is the command's wall clock from the
+process's start, which is what ``--budget`` bounds. ``jifem-api`` is the
 same anytime search called in the benchmark's process (``deadline``), its programs compiled by
 a first search (one chunk of swarm iterations, every later stage once) before the clock starts,
 as the peers' objective is.
@@ -49,7 +50,9 @@ One JSON object a line per (problem, tool, budget, seed) in
 ``benchmarks/results/placement_peers_<size>.jsonl`` (not at tiny, unless ``--out``) with exactly the keys ``problem``, ``tool``,
 ``budget_s``, ``seconds`` (time the tool had used when it found that layout; jifem: the
 command's wall clock), ``value`` (judged) and ``better`` ("max"/"min"); the same lines with
-``seed`` and ``layout`` (rows x/L, theta deg, beta deg) in ``..._layouts.jsonl``. ``--figures``: value against seconds, one line per tool, per problem.
+``seed`` and ``layout`` (rows x/L, theta deg, beta deg) in ``..._layouts.jsonl``, jifem's also
+with ``judged`` (its layout's value even when the command ran over its budget), ``cpu_s``,
+``command_s`` and ``skipped`` (:func:`jifem_runs`). ``--figures``: value against seconds, one line per tool, per problem.
 
 Needs the peers (``pip install -e ".[peers]"``, in a venv of its own). Example (reduced ladder):
 
@@ -82,6 +85,9 @@ PROBLEMS = {
 }
 TOOLS = ("jifem", "jifem-api", "scipy-de", "scipy-da", "cma", "evosax-cma", "pyswarms", "pysensors-qr",
          "greedy-dopt")
+#: The priming command's budget, times the largest: cold, it compiles on its clock, and it must
+#: reach every stage the timed commands reach, or they would compile that stage on theirs.
+PRIME_FACTOR = 4
 #: jifem's flags besides --budget (the defaults; the budget stops the anytime search).
 JIFEM_FLAGS = {"robust": [], "gap": []}
 SIZES = {"tiny": dict(budgets=(2.0,), seeds=(0,), problems=("gap-6",),
@@ -396,9 +402,14 @@ def sites_of_rows(pb: Problem, xtb: np.ndarray):
 
 
 # --- jifem as whole commands ----------------------------------------------------------------
-def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float, object]]:
-    """(wall seconds, sites) of ``jifem place ... --budget B`` at each budget B (the store warm
-    from one priming command of the same sizes, another seed, the largest budget)."""
+def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float, object, dict]]:
+    """(wall seconds, sites, what else the command said) of ``jifem place ... --budget B`` at
+    each budget B (the store warm from one priming command of the same sizes, another seed,
+    :data:`PRIME_FACTOR` times the largest budget). The third item, kept in the layouts file:
+    the command's CPU seconds (user + system: on a loaded machine the wall clock is mostly
+    waiting for a core), its own ``seconds`` (from the parser on) and ``skipped``."""
+    import resource  # noqa: PLC0415
+
     from jifem.sensors import sites_from_degrees  # noqa: PLC0415
 
     cfg = pb.cfg
@@ -412,19 +423,26 @@ def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float,
     env["PYTHONPATH"] = C._ROOT + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "jifem", *base]
     t = time.perf_counter()
-    subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(max(budgets))], env=env,
+    prime = PRIME_FACTOR * max(budgets)
+    subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(prime)], env=env,
                    capture_output=True, check=True)  # primes the store (cold)
-    print(f"  jifem priming (cold, --budget {max(budgets):g}): {time.perf_counter() - t:.1f} s",
+    print(f"  jifem priming (cold, --budget {prime:g}): {time.perf_counter() - t:.1f} s",
           flush=True)
     out = []
     for b in budgets:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
         r = subprocess.run([*cmd, "--seed", str(seed), "--budget", str(b)], env=env,
                            capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t
-        rows = np.asarray(json.loads(r.stdout)["layout"], float)
-        out.append((wall, sites_from_degrees([tuple(row) for row in rows], pb.length)))
-        print(f"  jifem --budget {b:g}: {wall:.1f} s", flush=True)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        res = json.loads(r.stdout)
+        rows = np.asarray(res["layout"], float)
+        said = dict(cpu_s=cpu, command_s=res.get("seconds"), skipped=res.get("skipped"))
+        out.append((wall, sites_from_degrees([tuple(row) for row in rows], pb.length), said))
+        print(f"  jifem --budget {b:g}: {wall:.1f} s ({cpu:.1f} s of CPU); skipped "
+              f"{res.get('skipped')}", flush=True)
     return out
 
 
@@ -472,8 +490,10 @@ def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit)
             if tool == "jifem":
                 with tempfile.TemporaryDirectory(prefix="jifem-peers-") as cache:
                     runs = jifem_runs(pb, seed, cache, budgets)
-                for b, (w, s) in zip(budgets, runs):  # a command over its budget: no value
-                    emit(pb, tool, b, w, pb.judge(s) if w <= b else None, s, seed)
+                for b, (w, s, said) in zip(budgets, runs):  # over its budget: no value
+                    late = pb.judge(s)  # the layout's value all the same (layouts file)
+                    emit(pb, tool, b, w, late if w <= b else None, s, seed,
+                         extra=dict(said, judged=late))
             elif tool == "jifem-api":
                 for b, (w, s) in zip(budgets, jifem_api_runs(pb, seed, budgets)):
                     emit(pb, tool, b, w, pb.judge(s) if w <= b else None, s, seed)
@@ -602,7 +622,7 @@ def main(argv=None) -> int:
     rep = C.Reporter("placement_peers", a.size)  # stdout: the benchmarks' common fields
     rows = []
 
-    def emit(pb, tool, budget, seconds, value, sites, seed, evaluations=None):
+    def emit(pb, tool, budget, seconds, value, sites, seed, evaluations=None, extra=None):
         row = dict(problem=pb.name, tool=tool, budget_s=budget, seconds=seconds, value=value,
                    better=pb.better)
         rows.append(row)
@@ -616,7 +636,7 @@ def main(argv=None) -> int:
                 f.write(json.dumps(row) + "\n")
             with open(out.replace(".jsonl", "_layouts.jsonl"), "a") as f:
                 f.write(json.dumps(dict(row, seed=seed, layout=None if sites is None
-                                        else pb.rows(sites))) + "\n")
+                                        else pb.rows(sites), **(extra or {}))) + "\n")
 
     for name in problems:
         run_problem(name, tools, budgets, seeds, a.peer_draws or cfg["peer_draws"],
