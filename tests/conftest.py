@@ -61,14 +61,21 @@ def pytest_collection_modifyitems(config, items):
     items[:] = [i for i in items if not _is_bench_smoke(i)] + [i for i in items if _is_bench_smoke(i)]
 
 
+#: The modules whose subprocesses run in the background (tests/_background.py), in queue order,
+#: and the tests that read them.
+_BACKGROUND = (("test_notebooks.py", "test_0"), ("test_benchmarks_smoke.py", "test_bench_tiny"))
+
+
 def pytest_collection_finish(session):
-    """Start the benchmark scripts as soon as the tests that read them are collected."""
+    """Queue the notebooks, then the benchmark scripts, as soon as the tests that read them are
+    collected."""
     if session.config.option.collectonly:
         return
-    for item in session.items:
-        if _is_bench_smoke(item) and item.name.startswith("test_bench_tiny"):
-            item.module.start_runs()
-            return
+    for file, prefix in _BACKGROUND:
+        item = next((i for i in session.items
+                     if i.path.name == file and i.name.startswith(prefix)), None)
+        if item is not None:
+            item.module.queue_jobs()
 
 
 @pytest.fixture

@@ -1,25 +1,21 @@
 """Every benchmark script runs at --size tiny and prints parseable JSON lines with the fields the
 README tables read (STYLE section 9). The scripts run as subprocesses (mostly compile time,
-single-threaded): in a whole session they start in the background as soon as the tests are
-collected (one at a time, at a lower priority: they use the core the in-process tests leave idle)
-and their tests run last (tests/conftest.py); the scripts not yet started when the first of
-these tests runs start then, all at once, and every script must end within TIMEOUT of that
-moment (a hang fails there)."""
+single-threaded): in a whole session they run in the background after the notebooks
+(tests/_background.py) and their tests run last (tests/conftest.py); the scripts not yet started
+when the first of these tests runs start then, all at once, and every script must end within
+TIMEOUT of that moment (a hang fails there)."""
 
 from __future__ import annotations
 
-import atexit
 import json
 import os
-import shutil
 import subprocess
 import sys
-import tempfile
-import threading
-import time
 from pathlib import Path
 
 import pytest
+
+import _background
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "benchmarks"
@@ -35,12 +31,6 @@ def _has_rate(row) -> bool:
 TIMEOUT = 240
 
 
-#: Scripts run at once in the background (JIFEM_TEST_BENCH_BACKGROUND, default 1; 0: none, all
-#: start when the first of their tests runs), and how much nicer than this process they run.
-BACKGROUND_WORKERS = int(os.environ.get("JIFEM_TEST_BENCH_BACKGROUND", "1"))
-BACKGROUND_NICE = 10
-
-
 def _env() -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
@@ -49,82 +39,21 @@ def _env() -> dict:
     return env
 
 
-class _Runs:
-    """The scripts at --size tiny as subprocesses in a temporary folder, their output in files
-    (a full pipe cannot block them): ``BACKGROUND_WORKERS`` at a time, niced, until
-    :meth:`results` starts the rest at once and waits for all."""
-
-    def __init__(self):
-        self.tmp = Path(tempfile.mkdtemp(prefix="jifem-bench-smoke-"))
-        self.pending, self.procs = list(SCRIPTS), {}
-        self.lock = threading.Lock()
-        atexit.register(self._stop)
-        for _ in range(BACKGROUND_WORKERS):
-            threading.Thread(target=self._work, daemon=True).start()
-
-    def _start(self, name: str, nice: int) -> subprocess.Popen:
-        with open(self.tmp / f"{name}.out", "w") as so, open(self.tmp / f"{name}.err", "w") as se:
-            p = subprocess.Popen([sys.executable, str(BENCH / name), "--size", "tiny"],
-                                 cwd=self.tmp, env=_env(), stdout=so, stderr=se, text=True)
-        if nice and hasattr(os, "setpriority"):
-            try:
-                now = os.getpriority(os.PRIO_PROCESS, 0)
-                os.setpriority(os.PRIO_PROCESS, p.pid, min(19, now + nice))
-            except OSError:
-                pass
-        self.procs[name] = p
-        return p
-
-    def _work(self):
-        while True:
-            with self.lock:
-                if not self.pending:
-                    return
-                p = self._start(self.pending.pop(0), BACKGROUND_NICE)
-            p.wait()
-
-    def results(self, timeout: float) -> dict:
-        """{script: (returncode, stdout, stderr)}; a script still running ``timeout`` s after
-        this call is killed (its returncode then is not 0)."""
-        with self.lock:
-            while self.pending:
-                self._start(self.pending.pop(0), 0)
-        t0, out = time.monotonic(), {}
-        for name in SCRIPTS:
-            p = self.procs[name]
-            try:
-                p.wait(timeout=max(1.0, timeout - (time.monotonic() - t0)))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-            out[name] = (p.returncode, (self.tmp / f"{name}.out").read_text(),
-                         (self.tmp / f"{name}.err").read_text())
-        return out
-
-    def _stop(self):
-        with self.lock:
-            self.pending.clear()
-            for p in self.procs.values():
-                if p.poll() is None:
-                    p.kill()
-                    p.wait()
-        shutil.rmtree(self.tmp, ignore_errors=True)
-
-
-_RUNS: _Runs | None = None
-
-
-def start_runs() -> _Runs:
-    """Start the scripts (once per session; tests/conftest.py calls it after collection)."""
-    global _RUNS
-    if _RUNS is None:
-        _RUNS = _Runs()
-    return _RUNS
+def queue_jobs() -> list:
+    """Queue the scripts in the session's background runs (tests/_background.py; conftest.py
+    calls it after collection); their names there."""
+    runs = _background.jobs()
+    names = {f"bench/{name}": name for name in SCRIPTS}
+    runs.add({key: _background.Job([sys.executable, str(BENCH / name), "--size", "tiny"],
+                                   runs.folder(key), _env())
+              for key, name in names.items()})
+    return list(names)
 
 
 @pytest.fixture(scope="module")
 def runs():
-    return start_runs().results(TIMEOUT)
+    got = _background.jobs().results(queue_jobs(), TIMEOUT)
+    return {key.split("/", 1)[1]: v for key, v in got.items()}
 
 
 def test_scripts_found():

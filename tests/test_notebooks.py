@@ -5,8 +5,10 @@ parse the executed notebook's outputs and check the value against the library, c
 independently, or against a closed form. nbclient is in the ``dev`` extra, so CI runs them: a
 missing nbclient is an error, never a skip. The notebooks themselves must be stored clean.
 
-The executions (each a kernel, mostly one busy core) run as subprocesses, ``PARALLEL`` at a time,
-when the first test that reads them runs; each test then checks its own.
+The executions (each a kernel, mostly one busy core) run as subprocesses: in a whole session in
+the background as soon as the tests are collected (tests/_background.py); those not yet started
+when the first test that reads them runs start then, ``PARALLEL`` at a time; each test then
+checks its own.
 """
 
 import ast
@@ -16,13 +18,12 @@ import math
 import os
 import pathlib
 import re
-import subprocess
 import sys
-import tempfile
-import time
 
 import numpy as np
 import pytest
+
+import _background
 
 try:
     import nbclient
@@ -38,7 +39,8 @@ NOTEBOOKS = ("01_quickstart", "02_paper_reproduced", "03_placement_study",
 CELL_TIMEOUT = 300  # s per cell
 _LINE = re.compile(r"^([A-Z]+)=(.*)$", re.MULTILINE)
 
-#: Notebook executions at once, and the bound of all of them together (a hang fails there), s.
+#: Notebook executions at once once a test asks, and the bound of all of them together from
+#: then (a hang fails there), s.
 PARALLEL = 2
 RUN_TIMEOUT = 900
 
@@ -68,25 +70,7 @@ def _read(name: str):
     return nbformat.read(NOTEBOOK_DIR / f"{name}.ipynb", as_version=4)
 
 
-def _jobs(tmp: pathlib.Path) -> dict:
-    """{key: (notebook, cwd, code cells (None: all), environment changes (None: unset))}."""
-    for d in ("01", "02", "03", "04-named", "04-empty"):
-        (tmp / d).mkdir()
-    return {
-        "01": ("01_quickstart", tmp / "01", None, {}),
-        "02": ("02_paper_reproduced", tmp / "02", None, {}),
-        "03": ("03_placement_study", tmp / "03", None, {"JIFEM_EXAMPLES": str(ROOT / "examples")}),
-        # as a user opens it: in notebooks/, JIFEM_EXAMPLES unset (the default ../examples)
-        "04": ("04_realtime_monitoring", NOTEBOOK_DIR, None, {"JIFEM_EXAMPLES": None}),
-        # JIFEM_EXAMPLES names the folder (3 cells: loads the model); one without the examples
-        "04-named": ("04_realtime_monitoring", tmp / "04-named", 3,
-                     {"JIFEM_EXAMPLES": str(ROOT / "examples")}),
-        "04-empty": ("04_realtime_monitoring", tmp / "04-empty", 2,
-                     {"JIFEM_EXAMPLES": str(tmp / "04-empty")}),
-    }
-
-
-def _start(name, cwd, n_cells, changes) -> subprocess.Popen:
+def _job(name, cwd, n_cells, changes) -> _background.Job:
     """One execution with JIFEM_QUICK=1 and this checkout's jifem first on the path."""
     env = dict(os.environ, JIFEM_QUICK="1")
     path = env.get("PYTHONPATH")
@@ -98,39 +82,47 @@ def _start(name, cwd, n_cells, changes) -> subprocess.Popen:
             env[k] = v
     argv = [sys.executable, "-c", _RUNNER, str(NOTEBOOK_DIR / f"{name}.ipynb"), str(n_cells or 0),
             str(cwd), str(CELL_TIMEOUT)]
-    return subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    return _background.Job(argv, cwd, env)
+
+
+def queue_jobs() -> list:
+    """Queue every execution in the session's background runs (tests/_background.py;
+    conftest.py calls it after collection); their names there, ``notebook/<key>``."""
+    runs = _background.jobs()
+    folder = {d: runs.folder(f"notebook-{d}") for d in ("01", "02", "03", "04-named", "04-empty")}
+    # {key: (notebook, cwd, code cells (None: all), environment changes (None: unset))}
+    jobs = {
+        "01": ("01_quickstart", folder["01"], None, {}),
+        "02": ("02_paper_reproduced", folder["02"], None, {}),
+        "03": ("03_placement_study", folder["03"], None, {"JIFEM_EXAMPLES": str(ROOT / "examples")}),
+        # as a user opens it: in notebooks/, JIFEM_EXAMPLES unset (the default ../examples)
+        "04": ("04_realtime_monitoring", NOTEBOOK_DIR, None, {"JIFEM_EXAMPLES": None}),
+        # JIFEM_EXAMPLES names the folder (3 cells: loads the model); one without the examples
+        "04-named": ("04_realtime_monitoring", folder["04-named"], 3,
+                     {"JIFEM_EXAMPLES": str(ROOT / "examples")}),
+        "04-empty": ("04_realtime_monitoring", folder["04-empty"], 2,
+                     {"JIFEM_EXAMPLES": str(folder["04-empty"])}),
+    }
+    runs.add({f"notebook/{k}": _job(*job) for k, job in jobs.items()})
+    return [f"notebook/{k}" for k in jobs]
 
 
 @pytest.fixture(scope="module")
 def executed():
-    """{key: (NAME=value lines printed, error or None)} of every job of :func:`_jobs`."""
-    with tempfile.TemporaryDirectory() as tmp:
-        jobs = _jobs(pathlib.Path(tmp))
-        pending, running, out = list(jobs), {}, {}
-        deadline = time.monotonic() + RUN_TIMEOUT
-        while pending or running:
-            while pending and len(running) < PARALLEL:
-                key = pending.pop(0)
-                running[key] = _start(*jobs[key])
-            if time.monotonic() > deadline:
-                for p in running.values():
-                    p.kill()
-                pytest.fail(f"notebook executions {sorted(running)} hung past {RUN_TIMEOUT} s")
-            for key, p in list(running.items()):
-                if p.poll() is not None:
-                    so, se = p.communicate()
-                    del running[key]
-                    if p.returncode != 0 or not so.strip():
-                        out[key] = ({}, {"type": f"runner status {p.returncode}",
-                                         "message": se[-3000:]})
-                        continue
-                    res = json.loads(so.strip().splitlines()[-1])
-                    found = {}
-                    for text in res["stdout"]:
-                        found.update(dict(_LINE.findall(text)))
-                    out[key] = (found, res["error"])
-            time.sleep(0.2)
+    """{key: (NAME=value lines printed, error or None)} of every job of :func:`queue_jobs`."""
+    out = {}
+    for name, (rc, so, se) in _background.jobs().results(queue_jobs(), RUN_TIMEOUT,
+                                                         PARALLEL).items():
+        key = name.split("/", 1)[1]
+        if rc != 0 or not so.strip():
+            why = f" (killed: still running {RUN_TIMEOUT} s after the first test asked)" if rc and rc < 0 else ""
+            out[key] = ({}, {"type": f"runner status {rc}{why}", "message": se[-3000:]})
+            continue
+        res = json.loads(so.strip().splitlines()[-1])
+        found = {}
+        for text in res["stdout"]:
+            found.update(dict(_LINE.findall(text)))
+        out[key] = (found, res["error"])
     return out
 
 
