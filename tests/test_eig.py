@@ -222,23 +222,30 @@ def _gap_sum(a):
     return jnp.sum(min_gap(eigvals(a)[0]))
 
 
-def test_gradient_of_min_gap_matches_finite_differences():
+def _batch64(batch6, head):
+    """``head`` (k, 6, 6), then the first 64 - k random layouts: the batch shape that
+    test_jit_equals_no_jit_and_any_batch_shape compiles (the kernel compiles per batch shape)."""
+    return jnp.asarray(np.concatenate([head, batch6[0][: 64 - len(head)]]))
+
+
+def test_gradient_of_min_gap_matches_finite_differences(batch6):
     rng = np.random.default_rng(3)
-    a = jnp.asarray(np.stack([named(C1, 6), named(C3, 6), random_layouts(rng, 1, 6)[0]]))
+    a = _batch64(batch6, np.stack([named(C1, 6), named(C3, 6), random_layouts(rng, 1, 6)[0]]))
     d = jnp.asarray(rng.normal(size=a.shape)) * jnp.abs(a)  # relative perturbation direction
     g = jax.grad(_gap_sum)(a)
     _, jvp = jax.jvp(_gap_sum, (a,), (d,))
-    for i in range(a.shape[0]):
+    gaps = lambda x: min_gap(eigvals(x)[0])  # noqa: E731
+    for i in range(3):  # C1, C3, the random layout: each one's gap by central differences
         di = d * (jnp.arange(a.shape[0]) == i)[:, None, None]
         h = 1e-6
-        fd = (_gap_sum(a + h * di) - _gap_sum(a - h * di)) / (2 * h)
+        fd = (gaps(a + h * di)[i] - gaps(a - h * di)[i]) / (2 * h)
         np.testing.assert_allclose(float(jnp.sum(g * di)), float(fd), rtol=1e-5)
     np.testing.assert_allclose(float(jvp), float(jnp.sum(g * d)), rtol=1e-10)
 
 
-def test_gradient_is_finite_at_repeated_eigenvalues():
+def test_gradient_is_finite_at_repeated_eigenvalues(batch6):
     jordan = np.diag([2.0, 2.0, 2.0, 3.0, 4.0, 5.0]) + np.diag([1.0, 1.0, 0, 0, 0], 1)
-    a = jnp.asarray(np.stack([np.diag([1.0, 1.0, 2.0, 3.0, 4.0, 5.0]), jordan, np.eye(6)]))
+    a = _batch64(batch6, np.stack([np.diag([1.0, 1.0, 2.0, 3.0, 4.0, 5.0]), jordan, np.eye(6)]))
     g = jax.grad(_gap_sum)(a)
     assert np.all(np.isfinite(np.asarray(g)))
 
