@@ -78,7 +78,8 @@ def test_place_then_robustness_on_the_printed_layout(model, tmp_path, capsys):
     assert out["criteria"]["counts"] == [6, 6] and out["best"] <= 1.0 + 1e-12  # C3 is a start
     f = tmp_path / "layout.json"
     f.write_text(json.dumps(out))
-    assert main(["robustness", "--model", str(model), "--layout", str(f), "--draws", "50",
+    # as many draws as place's report: the same programs, compiled once
+    assert main(["robustness", "--model", str(model), "--layout", str(f), "--draws", "16",
                  "--seed", "3", "--json"]) == 0
     rob = json.loads(capsys.readouterr().out)
     assert set(rob) == {"rmsd", "per_load"}
