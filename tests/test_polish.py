@@ -132,8 +132,8 @@ def test_cached_second_command_equals_the_first(tmp_path):
     env.pop("JIFEM_NO_CACHE", None)
     env["JIFEM_CACHE_DIR"] = str(tmp_path / "cache")
     cmd = [sys.executable, "-m", "jifem", "place", "--form", "end", "--criterion", "gap",
-           "--swarms", "2", "--particles", "6", "--iterations", "5", "--polish-steps", "10",
-           "--report-draws", "0", "--json"]
+           "--swarms", "2", "--particles", "6", "--iterations", "5", "--refine-steps", "0",
+           "--polish-steps", "10", "--epigraph-steps", "0", "--report-draws", "0", "--json"]
     outs = []
     for _ in range(2):
         r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
