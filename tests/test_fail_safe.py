@@ -83,7 +83,7 @@ def test_robust_statistic_is_the_worst_over_each_loss(tube):
     # a square layout that loses a grating has no answer: an infinite statistic
     c3 = paper.layout_sites("C3")
     fm6 = rc.robust_model(tube, np.zeros(6, np.int32), dofs=("v", "w"), fail_safe=1)
-    assert np.isinf(float(rc.error_norm(c3, fm6)))
+    assert np.isinf(float(jax.jit(rc.error_norm)(c3, fm6)))  # eager: op by op, ~20 s
 
 
 def test_conditioning_criteria_take_the_worst_loss():
