@@ -171,8 +171,7 @@ def _compare_one_and_two(cmd, tmp_path):
 
 
 @needs_processes
-@pytest.mark.parametrize("extra", [["--iterations", "12", "--epigraph-steps", "0"],
-                                   ["--iterations", "75", "--threshold", "25"]],
+@pytest.mark.parametrize("extra", [["--iterations", "12"], ["--iterations", "75", "--threshold", "25"]],
                          ids=["plain", "threshold"])
 def test_place_two_processes_equal_one(tmp_path, extra):
     """3 swarms on 2 processes (2 + 1, padded): the same layout, values and evaluation count as
@@ -182,9 +181,10 @@ def test_place_two_processes_equal_one(tmp_path, extra):
     The refinement after the swarms starts from the gathered swarms' bests and from personal
     bests beyond them (8 starts for 3 swarms): it sees every gathered array. The epigraph steps
     that would follow (the gap's default) start from its output and split nothing over the
-    processes, so they are left out (each process would compile them: ~10 s)."""
+    processes, so they are left out of both runs (each process would compile them: ~10 s)."""
     out = _compare_one_and_two(["place", "--swarms", "3", "--particles", "8", *extra,
-                                "--refine-steps", "5", "--report-draws", "0", "--json"], tmp_path)
+                                "--refine-steps", "5", "--epigraph-steps", "0", "--report-draws",
+                                "0", "--json"], tmp_path)
     assert out["evaluations"] > 0 and len(out["layout"]) == 6
 
 
