@@ -257,10 +257,15 @@ def table_rows(text: str, first: str) -> list[list[str]]:
 
 def doc_table(path: str, header: str) -> dict:
     """{first cell: the row's other cells} of the markdown table of ``path`` (relative to the
-    repository) whose header line starts with ``header``."""
+    repository) whose header line starts with ``header``, or of the first table after the
+    caption ``header``."""
     text = (pathlib.Path(__file__).resolve().parents[1] / path).read_text()
     assert header in text, f"{path} no longer has the table {header!r}"
-    body = text.split(header, 1)[1].split("\n\n", 1)[0]
-    rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in body.splitlines()[2:]
+    after = text.split(header, 1)[1]
+    if not header.startswith("|"):  # a caption: the first table after it
+        after = after[after.index("\n|") + 1:]
+        after = after[after.index("\n") + 1:]  # its header line
+    body = after.split("\n\n", 1)[0]
+    rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in body.splitlines()[1:]
             if ln.startswith("|")]
-    return {r[0]: r[1:] for r in rows}
+    return {r[0]: r[1:] for r in rows if not set(r[0]) <= set("-")}

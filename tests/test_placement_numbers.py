@@ -65,7 +65,7 @@ def evaluated(request):
 def test_the_criteria_tables_are_the_printed_layouts_values(evaluated):
     form, values = evaluated
     heading = {"end": "End-load form, 6 gratings:", "distributed": "Distributed-load form, 8 gratings:"}
-    table = doc_table("docs/placement.md", heading[form] + "\n\n| layout")
+    table = doc_table("docs/placement.md", heading[form])
     assert set(table) == set(values)
     twin = doc_table("docs/paper.md", f"| {'end, 6' if form == 'end' else 'distributed, 8'} gratings | gap")
     for label, got in values.items():
