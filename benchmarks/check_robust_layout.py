@@ -8,6 +8,9 @@ worst p95 ratio over the entries per seed and of the seed means.
 
     jifem place --form end --sensors 6 --criterion robust --json > end6.json
     python benchmarks/check_robust_layout.py end6.json --baseline C3 --seeds 5
+
+``--record F --name N`` appends the result, with the layout's rows, as one JSON line to F
+(docs/placement.md's tables of the tube's robust layouts are such records).
 """
 
 from __future__ import annotations
@@ -32,6 +35,9 @@ def main(argv=None) -> int:
     ap.add_argument("--draws", type=int, default=1000)
     ap.add_argument("--dofs", default="v,w")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--record", default=None,
+                    help="append the result as one JSON line to this file (with --name)")
+    ap.add_argument("--name", default=None, help="the layout's name in the record")
     args = ap.parse_args(argv)
     import jax
 
@@ -63,7 +69,11 @@ def main(argv=None) -> int:
     per_seed = np.max(np.array(ratios_seed), axis=0)  # (n_seeds,) worst entry per seed
     out = {"layout": args.layout, "baseline": args.baseline, "draws": args.draws, "seeds": seeds,
            "entries": rows, "worst_p95_ratio": max(r["p95_ratio"] for r in rows),
-           "worst_p95_ratio_per_seed": per_seed.tolist()}
+           "worst_p95_ratio_per_seed": per_seed.tolist(),
+           "rows": got["layout"][0]["rows"], "baseline_rows": got["baseline"][0]["rows"]}
+    if args.record:
+        with open(args.record, "a") as f:
+            f.write(json.dumps({"name": args.name or args.layout, **out}) + "\n")
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
