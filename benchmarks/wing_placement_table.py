@@ -7,10 +7,13 @@ on the calibrated one (E times the fitted stiffness factor).
 
 A layout written ``FILE@spar`` is evaluated on the spar variant of each model (one inverse member
 spanning the main spar: model-spar.toml, model-spar-calibrated.toml), its baseline on the model
-itself; each seed gives both the same draws.
+itself; each seed gives both the same draws. ``--record F`` appends each printed row to F as
+one JSON line (model, layout file, baseline, seed, draws, p95 and ratio per dof; docs/placement.md's
+wing tables are such records).
 """
 
 import argparse
+import json
 
 from jifem.config import enable_x64
 
@@ -32,6 +35,7 @@ def main():
     ap.add_argument("--seeds", default="1,2")
     ap.add_argument("--draws", type=int, default=1000)
     ap.add_argument("--models", default="bare,calibrated")
+    ap.add_argument("--record", default=None, help="append each row as a JSON line to this file")
     a = ap.parse_args()
     seeds = [int(s) for s in a.seeds.split(",")]
     print("| model | layout | seed | " + " | ".join(f"p95 {d} (mm)" for d in DOFS) + " | "
@@ -48,6 +52,12 @@ def main():
                 for r, name in ((b, f"{base} repeated"), (c, f"chosen ({f})")):
                     p = [r["rmsd"][d]["p95"] for d in DOFS]
                     ratio = [r["rmsd"][d]["p95"] / b["rmsd"][d]["p95"] for d in DOFS]
+                    if a.record:
+                        with open(a.record, "a") as out:
+                            out.write(json.dumps({
+                                "model": mname, "layout": name, "file": f, "variant": variant,
+                                "baseline": base, "seed": seed, "draws": a.draws,
+                                "p95": dict(zip(DOFS, p)), "ratio": dict(zip(DOFS, ratio))}) + "\n")
                     print(f"| {mname} | {name} | {seed} | " + " | ".join(f"{v:.4g}" for v in p)
                           + " | " + " | ".join(f"{v:.3f}" for v in ratio) + " |", flush=True)
 
