@@ -146,6 +146,18 @@ def gls_outputs(cache, eps, widths):
     return p @ pb.G_par.T
 
 
+#: :func:`sample_class`'s classes of a faulty sample after a check (where a remedy loses).
+CLASSES = ("missed", "named", "named_and_others", "misnamed")
+
+
+def sample_class(flagged, faulty_out, others_out):
+    """Index into :data:`CLASSES` per sample: not flagged, the faulty grating left out alone,
+    with sound ones, or not left out though flagged (``flagged``, ``faulty_out``, ``others_out``
+    bool, broadcast)."""
+    f, j, o = (np.asarray(a, bool) for a in (flagged, faulty_out, others_out))
+    return np.where(~f, 0, np.where(~j, 3, np.where(o, 2, 1)))
+
+
 def jnp_repeat(a, k):
     """Each row of ``a`` repeated ``k`` times in place (row d at rows d k .. d k + k - 1)."""
     import jax.numpy as jnp  # noqa: PLC0415
@@ -318,22 +330,28 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
                  offset_max=float(np.nanmax(np.abs(zc))), gain_max=float(np.nanmax(np.abs(zg))))
     print(json.dumps(dict(fault_free_records=N, records_with_a_false_flag=sum(
         f > 0 for f in free_flags), false_flags=sum(free_flags), z_sound=z_std)), flush=True)
-    r_excl, r_cal, r_cax, r_rex, r_lost, r_raw, cals = [], [], [], [], [], [], []
+    cls_a, cls_c = [], []  # where (a) and (c) lose over the oracle: sample_class per sample
+    r_excl, r_cal, r_cax, r_rex, r_rxx, r_lost, r_raw, cals = [], [], [], [], [], [], [], []
     for j in range(n):
         b = np.zeros(n)
         b[j] = sign[j] * offset * 1e-6
         bad = flat + b
-        ex, _, _ = exclude_suspects(cache, bad, widths, args.alpha)
+        ex, excl, first = exclude_suspects(cache, bad, widths, args.alpha)
+        cls_a.append(sample_class(first[0], excl[:, j], excl.sum(axis=1) > 1)
+                     .reshape(n_loads, N))
         r_excl.append(rmsd(reconstruct_missing(cache, ex)[0]))
         if args.gls:
             r_gls.append(rmsd(gls_outputs(cache, ex, widths)))
         fixed, dropped = np.empty_like(bad), np.empty_like(bad)
+        cls_c.append(np.zeros((n_loads, N), int))
         hits, flags, errs, ghits, gflags = 0, 0, [], 0, 0
         for d in range(N):
             rows = np.arange(n_loads) * N + d
             cal = record_calibration(cache, recs[d] + b, widths)  # the library's defaults
             fixed[rows] = correct(bad[rows], cal)
             dropped[rows] = np.where(suspects(cal), np.nan, bad[rows])  # (c): without them
+            cls_c[-1][:, d] = sample_class(suspects(cal).any(), suspects(cal)[j],
+                                           suspects(cal).sum() > 1)
             hits += int(cal.status[j] in (2, 3))
             flags += int(suspects(cal).sum() - suspects(cal)[j])
             errs.append(abs(cal.offset[j] - b[j]) * 1e6)
@@ -347,6 +365,8 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
         again, _, _ = exclude_suspects(cache, fixed, widths, args.alpha)  # (d) then checked
         r_cax.append(rmsd(reconstruct_missing(cache, again)[0]))
         r_rex.append(rmsd(reconstruct_missing(cache, dropped)[0]))
+        rechecked, _, _ = exclude_suspects(cache, dropped, widths, args.alpha)  # (e) (c), checked
+        r_rxx.append(rmsd(reconstruct_missing(cache, rechecked)[0]))
         lost = flat.copy()  # the price of the grating itself: fault-free samples without it
         lost[:, j] = np.nan
         r_lost.append(rmsd(reconstruct_missing(cache, lost)[0]))
@@ -375,7 +395,8 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
                fault_free_false_flags=sum(free_flags), fault_free_z_std=z_std)
     for name, rs in (("excluded", r_excl), ("calibrated", r_cal),
                      ("calibrated_then_excluded", r_cax),
-                     ("record_named_excluded", r_rex), ("lost_fault_free", r_lost),
+                     ("record_named_excluded", r_rex),
+                     ("record_named_then_excluded", r_rxx), ("lost_fault_free", r_lost),
                      ("as_read", r_raw)):
         pooled, worst = ratios(rs)
         row[f"p95_pooled_ratio_{name}"] = pooled
@@ -386,6 +407,13 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
             pooled, worst = ratios([r0_gls] if name == "fault_free_gls" else r_gls, ref0)
             row[f"p95_pooled_ratio_{name}"] = pooled
             row[f"p95_worst_step_ratio_{name}"] = worst
+    for name, rs, cl in (("excluded", r_excl, cls_a), ("record_named_excluded", r_rex, cls_c)):
+        cl = np.stack(cl)  # (n, n_loads, N)
+        for k, what in enumerate(CLASSES):  # the pooled ratio were the oracle's there
+            fix = [np.where((c == k)[..., None], lo, r) for c, lo, r in zip(cl, r_lost, rs)]
+            row[f"loss_{name}_{what}"] = dict(fraction=float(np.mean(cl == k)),
+                                             per_grating=np.sum(cl == k, axis=(1, 2)).tolist(),
+                                             p95_pooled_ratio_oracle_there=ratios(fix)[0])
     row.update(offset_named=sum(c["offset_named"] for c in cals), offset_records=N * n,
                offset_false_flags=sum(c["offset_false_flags"] for c in cals),
                gain_named=sum(c["gain_named"] for c in cals), gain_records=n_gain * n,

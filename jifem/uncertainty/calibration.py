@@ -41,10 +41,11 @@ import numpy as np
 
 from jifem._typing import Array, ArrayLike
 from jifem.inverse.patterns import PatternBasis, block_label, leave_one_out
+from jifem.uncertainty.residuals import record_w, residual_check
 
 __all__ = ["ALPHA", "STATUSES", "Installation", "Regression", "Calibration", "regress",
            "grating_status",
-           "calibrate", "chosen_offset", "unobservable_blocks", "correct", "report"]
+           "calibrate", "reading_variance", "next_excluded", "chosen_offset", "unobservable_blocks", "correct", "report"]
 
 #: Default significance of :func:`calibrate`: at most this chance that a sound grating is flagged,
 #: over the whole report.
@@ -313,6 +314,7 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
                          "grating from the others of its section")
     e = jnp.asarray(eps)
     limit = pb.n_sites if max_excluded is None else int(max_excluded) + int(missing.sum())
+    v_all = None if v is None else reading_variance(v, installation)
     while True:
         L = jnp.nan_to_num(loo.L)
         pred = jnp.where(loo.ok, e @ L.T, jnp.nan)
@@ -324,7 +326,7 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
         if int(excluded.sum()) >= limit or not np.any(z > 0):
             break
         trial = excluded.copy()
-        trial[int(np.argmax(z))] = True
+        trial[next_excluded(pb, eps, v_all, excluded, z)] = True
         nxt = leave_one_out(pb, trial)
         nxt = nxt._replace(ok=nxt.ok & ~missing)
         if not np.array_equal(np.asarray(nxt.ok), np.asarray(loo.ok)):
@@ -335,6 +337,40 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
                        gain_se=np.asarray(reg.gain_se), offset_se=np.asarray(c_se),
                        status=status, ok=np.asarray(loo.ok), excluded=excluded & ~missing,
                        samples=int(eps.shape[0]), alpha=float(alpha))
+
+
+def reading_variance(variances: ArrayLike, installation: Installation | None = None) -> Array:
+    """(T, n_sites) each reading's whole error variance, (mm/mm)^2: ``variances`` (the scatter)
+    and, with an :class:`Installation`, its systematic part per sample, sum_k J_tik^2 var_d_ik
+    + gauge_var eps_ti^2 (what the residual test of one sample sees, first order)."""
+    v = jnp.asarray(variances)
+    if installation is None:
+        return v
+    inst = installation
+    return v + jnp.einsum("tik,ik->ti", jnp.asarray(inst.jac) ** 2, jnp.asarray(inst.var_d)) \
+        + inst.gauge_var * jnp.asarray(inst.eps) ** 2
+
+
+def next_excluded(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None,
+                  excluded: ArrayLike, z: ArrayLike) -> int:
+    """The grating :func:`calibrate` takes out of the predictions next: in the sections that hold
+    a suspect (``z`` > 0, the z-scores of :func:`grating_status`), the one not yet ``excluded``
+    whose persistent offset explains the record's residuals best (the largest |W| of
+    :func:`jifem.uncertainty.residuals.record_w`, the residual test of each sample against
+    ``variances`` (T, n_sites), (mm/mm)^2, :func:`reading_variance`). A faulty grating bends its
+    neighbours' predictions, and where two gratings predict each other the neighbour's z-score
+    can be the larger (its prediction the more precise); the record's w-test compares every
+    grating under the same model. Without ``variances`` the largest z. numpy."""
+    z = np.asarray(z)
+    if variances is None:
+        return int(np.argmax(z))
+    excluded = np.asarray(excluded, bool)
+    block = np.full(pb.n_sites, -1)
+    for b, blk in enumerate(pb.blocks):
+        block[blk.sites] = b
+    W = np.abs(record_w(residual_check(pb, record, variances, missing=excluded)))
+    cand = np.isin(block, block[z > 0]) & ~excluded & np.isfinite(W)
+    return int(np.argmax(np.where(cand, W, -1.0))) if cand.any() else int(np.argmax(z))
 
 
 def correct(eps: ArrayLike, cal: Calibration, which: ArrayLike | None = None,

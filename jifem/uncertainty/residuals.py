@@ -38,7 +38,7 @@ from jifem.uncertainty.perturbation import Perturbation
 
 __all__ = ["ALPHA", "TESTS", "ResidualCheck", "null_basis", "chi2_sf", "site_jacobians",
            "reading_variances",
-           "residual_check"]
+           "residual_check", "record_w"]
 
 #: Default false-alarm rate per sample of :func:`residual_check`.
 ALPHA = 0.05
@@ -59,6 +59,9 @@ class ResidualCheck(NamedTuple):
         nothing was tested).
       w: (n, n_sites) w-statistic of each grating (NaN outside tested sections).
       p_min: (n,) the smallest p (NaN where nothing was tested).
+      info: (n, n_sites) a_j^T S^-1 a_j, the information of an offset on grating j, (mm/mm)^-2
+        (NaN outside tested sections): w_j sqrt(info_j) / info_j is the offset's estimate and
+        1 / sqrt(info_j) its standard error, so a record's samples combine (:func:`record_w`).
     """
 
     stat: np.ndarray
@@ -69,6 +72,7 @@ class ResidualCheck(NamedTuple):
     suspect: np.ndarray
     w: np.ndarray
     p_min: np.ndarray
+    info: np.ndarray | None = None
 
 
 def null_basis(A: ArrayLike) -> np.ndarray:
@@ -152,6 +156,7 @@ def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float 
     stat, p = np.full((n, nb), np.nan), np.full((n, nb), np.nan)
     dof = np.zeros(nb, int)
     w = np.full((n, n_sites), np.nan)
+    info = np.full((n, n_sites), np.nan)
     for b, blk in enumerate(pb.blocks):
         g = blk.sites[~missing[blk.sites]]
         A = pb.A_check[b] if pb.A_check else blk.A
@@ -175,6 +180,7 @@ def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float 
         num = y @ N.T  # (n, n_g): a_j^T S^-1 z
         den = np.einsum("gk,nkg->ng", N, SiN)
         w[:, g] = num / np.sqrt(np.maximum(den, np.finfo(float).tiny))
+        info[:, g] = den
     p = chi2_sf(stat, dof)
     n_tested = int(np.sum(dof > 0))
     tested = np.full(n, n_tested > 0)
@@ -200,4 +206,21 @@ def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float 
                 g = blk.sites[~missing[blk.sites]]
                 suspect[rows] = g[np.argmax(np.abs(w[np.ix_(rows, g)]), axis=1)]
     return ResidualCheck(stat=stat, dof=dof, p=p, fault=fault, tested=tested, suspect=suspect,
-                         w=w, p_min=p_min)
+                         w=w, p_min=p_min, info=info)
+
+
+def record_w(check: ResidualCheck) -> np.ndarray:
+    """(n_sites,) the w-statistic of an offset on each grating that is the same in every sample
+    of a record (the :func:`residual_check` of its samples, each with its own covariance):
+    W_j = sum_t w_tj sqrt(info_tj) / sqrt(sum_t info_tj), the offset's generalised least-squares
+    estimate over the samples over its standard error (samples independent). The grating of the
+    largest |W| is the one whose persistent offset explains the record's residuals best (Baarda's
+    choice over the record: where two gratings' residual directions nearly coincide, the record
+    tells them apart where one sample cannot). A misplaced installation bends every sample alike,
+    so W of a sound grating is not N(0, 1) over a long record: it names, it does not detect
+    (the calibration's z-scores do, :func:`jifem.uncertainty.calibration.calibrate`). NaN outside
+    tested sections."""
+    info = np.where(np.isfinite(check.info), check.info, 0.0)
+    num = np.sum(np.where(np.isfinite(check.w), check.w, 0.0) * np.sqrt(info), axis=0)
+    den = np.sum(info, axis=0)
+    return np.where(den > 0, num / np.sqrt(np.where(den > 0, den, 1.0)), np.nan)
