@@ -40,12 +40,17 @@ remedies, all against the fault-free samples reconstructed with all gratings:
 - (c) the record's suspects left out of every sample (reconstructed without them);
 - (d) (b), then (a) on the corrected samples (a fault the record misnamed is still caught
   per sample);
+- (e) (c), then (a) on what remains (``exclude_suspects(..., calibration=cal)``: the
+  record's suspects left out of every sample, then the per-sample check and exclusion);
 - the price of the grating itself: the fault-free samples without it.
 
 Also: sound gratings called suspect in the fault-free records (and their z-scores' spread,
 1 if the error model is right), the faulty grating named ``suspect offset`` out of draws x 24
 records, and, on ``--gain-installations`` of them, the grating reading 60 % named ``suspect
-gain``. The p95 RMSD ratios pooled over every sample and grating (u, v, w) and the worst load
+gain``. Where (a) and (c) lose over the oracle (``loss_<remedy>_<class>``, :data:`CLASSES`):
+the faulty samples missed, named (the faulty grating left out alone), named with sound gratings
+left out too, or misnamed, each class's share per grating and the pooled ratio were the
+oracle's (the grating known and left out) used in its samples. The p95 RMSD ratios pooled over every sample and grating (u, v, w) and the worst load
 step and dof (p95 over the draws of one step, pooled over the gratings) go to
 ``--persistent-out`` (benchmarks/results/faults_persistent.jsonl).
 
@@ -342,7 +347,7 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
         r_excl.append(rmsd(reconstruct_missing(cache, ex)[0]))
         if args.gls:
             r_gls.append(rmsd(gls_outputs(cache, ex, widths)))
-        fixed, dropped = np.empty_like(bad), np.empty_like(bad)
+        fixed, dropped, rechecked = np.empty_like(bad), np.empty_like(bad), np.empty_like(bad)
         cls_c.append(np.zeros((n_loads, N), int))
         hits, flags, errs, ghits, gflags = 0, 0, [], 0, 0
         for d in range(N):
@@ -350,6 +355,8 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
             cal = record_calibration(cache, recs[d] + b, widths)  # the library's defaults
             fixed[rows] = correct(bad[rows], cal)
             dropped[rows] = np.where(suspects(cal), np.nan, bad[rows])  # (c): without them
+            rechecked[rows] = exclude_suspects(cache, bad[rows], widths, args.alpha,
+                                               calibration=cal)[0]  # (e): (c), then checked
             cls_c[-1][:, d] = sample_class(suspects(cal).any(), suspects(cal)[j],
                                            suspects(cal).sum() > 1)
             hits += int(cal.status[j] in (2, 3))
@@ -365,7 +372,6 @@ def persistent(args, offset: float = 300.0, gain: float = 0.6) -> int:
         again, _, _ = exclude_suspects(cache, fixed, widths, args.alpha)  # (d) then checked
         r_cax.append(rmsd(reconstruct_missing(cache, again)[0]))
         r_rex.append(rmsd(reconstruct_missing(cache, dropped)[0]))
-        rechecked, _, _ = exclude_suspects(cache, dropped, widths, args.alpha)  # (e) (c), checked
         r_rxx.append(rmsd(reconstruct_missing(cache, rechecked)[0]))
         lost = flat.copy()  # the price of the grating itself: fault-free samples without it
         lost[:, j] = np.nan

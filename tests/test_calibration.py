@@ -15,7 +15,8 @@ from jifem.inverse.patterns import leave_one_out, pattern_operator  # noqa: E402
 from jifem.io.model_file import load_model, model_operator  # noqa: E402
 from jifem.io.strain_csv import missing_patterns, reading_widths, record_calibration  # noqa: E402
 from jifem.uncertainty.perturbation import paper_perturbation  # noqa: E402
-from jifem.uncertainty.residuals import reading_variances, site_jacobians  # noqa: E402
+from jifem.uncertainty.residuals import (reading_variances, record_w,  # noqa: E402
+                                         residual_check, site_jacobians)
 from jifem.uncertainty.calibration import (STATUSES, Installation, calibrate, correct,  # noqa: E402
                                            regress)
 from jifem.uncertainty.moments import misplacement_variances  # noqa: E402
@@ -233,3 +234,38 @@ def test_sense_calibrate_writes_the_report(spar, tmp_path, capsys):
                                        "offset_microstrain", "offset_se_microstrain",
                                        "excluded_from_predictions"}
     assert "suspect s1g8 (suspect offset" in capsys.readouterr().err
+
+
+def test_record_w_is_the_persistent_offset_over_its_standard_error(twelve):
+    """A record in the section's form (no misfit) with +300 microstrain on g5: in every sample
+    the residual is b a_5, so the record's w of g5 is b sqrt(sum info) exactly (the offset's
+    estimate over its standard error) and no other grating's |w| is larger (Cauchy-Schwarz in
+    the residual test's metric): the record names the faulty grating."""
+    _, _, cache = twelve
+    pb = cache.basis
+    eps, v = _record(pb.blocks[0].A, 40, 3)
+    P = np.asarray(cache.get(np.zeros(12, bool)).P)
+    clean = eps @ P.T @ pb.blocks[0].A.T  # the record's fitted field: no residual
+    bad = clean.copy()
+    bad[:, 4] += 300e-6
+    chk = residual_check(pb, bad, v)
+    W = record_w(chk)
+    assert int(np.argmax(np.abs(W))) == 4
+    np.testing.assert_allclose(W[4], 300e-6 * np.sqrt(np.sum(chk.info[:, 4])), rtol=1e-8)
+    assert np.all(np.abs(np.delete(W, 4)) < W[4])
+
+
+def test_calibration_takes_out_the_grating_the_record_names(spar):
+    """A 300 microstrain offset on s1g5 of three misplaced installations (the seeds where the
+    largest z-score is a sound neighbour's: its prediction carries s1g5's offset, and taking it
+    out first left a sound grating suspect too): the calibration takes out next the grating
+    whose persistent offset explains the record best (next_excluded, the record's w-test), so
+    s1g5 alone is suspect."""
+    _, model, cache, eps = spar
+    widths = reading_widths(model)
+    for seed, sign in ((32, -1.0), (37, 1.0), (49, -1.0)):
+        rec = _installed(cache, widths, eps, seed)
+        rec[:, 4] += sign * 300e-6
+        cal = record_calibration(cache, rec, widths)
+        assert np.flatnonzero(cal.status != 0).tolist() == [4], seed
+        assert abs(cal.offset[4] - sign * 300e-6) < 3 * cal.offset_se[4]

@@ -847,20 +847,28 @@ MAX_EXCLUDED = 3
 
 def exclude_suspects(cache: PatternCache, eps: np.ndarray, widths, alpha: float = ALPHA,
                      perturbation: Perturbation | None = None,
-                     max_excluded: int = MAX_EXCLUDED) -> tuple:
+                     max_excluded: int = MAX_EXCLUDED, calibration=None) -> tuple:
     """The flagged samples' strains without their suspects (NaN), one suspect at a time: a
     sample still flagged after its first suspect is gone (a fault the first w-test misnamed, or
     a second fault) loses its next suspect, up to ``max_excluded``, as long as every section
     stays observable. ``eps``: (n, n_sites) strains, mm/mm; ``widths``: the misplacement
-    half-widths (:func:`reading_widths`: mm, rad, rad).
+    half-widths (:func:`reading_widths`: mm, rad, rad). With ``calibration`` (the
+    :class:`~jifem.uncertainty.calibration.Calibration` of a record of the same installation,
+    :func:`record_calibration`) its suspects (status 1-3) are left out of every sample first
+    (a persistent fault, which the record names better than one sample can), and the check
+    runs on what remains (a fault the record missed).
 
     Returns:
-      (eps with NaN where excluded, excluded (n, n_sites) bool, and the first check's
-      :func:`check_patterns` tuple (fault, suspect, p_min, tested)).
+      (eps with NaN where excluded, excluded (n, n_sites) bool (the calibration's suspects
+      included), and the first check's :func:`check_patterns` tuple (fault, suspect, p_min,
+      tested), of the samples without the calibration's suspects).
     """
-    first = check_patterns(cache, eps, widths, alpha, perturbation)
     out = np.where(cache.dropped, np.nan, np.asarray(eps, float))
     excluded = np.zeros(out.shape, bool)
+    if calibration is not None:
+        excluded[:] = np.isin(calibration.status, (1, 2, 3)) & ~cache.dropped
+        out[:, excluded[0]] = np.nan
+    first = check_patterns(cache, out, widths, alpha, perturbation)
     rows, sus = np.flatnonzero(first[0]), first[1][first[0]]
     for _ in range(max_excluded):
         if not rows.size:

@@ -21,10 +21,15 @@ alpha / (2 n) on each side (and, optionally, the deviation exceeds ``gain_tolera
 ``offset_tolerance``; none by default).
 
 A faulty grating also bends its neighbours' predictions. The calibration is therefore iterated
-(:func:`calibrate`): the most significant suspect is taken out of every other grating's
-prediction (it is still calibrated itself, from the others) and the regressions repeated, while a
-suspect is left and every section keeps a spare reading. Only gratings in sections with more
-gratings than the prediction's parameters can be calibrated (``ok``).
+(:func:`calibrate`): while a suspect is left, one grating is taken out of every other grating's
+prediction (it is still calibrated itself, from the others) and the regressions repeated, as
+long as every section keeps a spare reading. Which one (:func:`next_excluded`): the grating
+whose persistent offset explains the record's residuals best, the residual test's w over the
+record (:func:`jifem.uncertainty.residuals.record_w`), not the largest z-score: where two
+gratings predict each other, a sound neighbour's prediction carries the faulty grating's offset
+and can have the larger z (its prediction the more precise), and taking it out first leaves the
+faulty grating's own misfit unexplained or a sound grating suspect. Only gratings in sections
+with more gratings than the prediction's parameters can be calibrated (``ok``).
 
 Everything in :func:`regress` and :func:`grating_status` is pure jnp, batched over the gratings
 (jit, no raising); :func:`calibrate` loops over the few rounds in Python.
@@ -45,7 +50,8 @@ from jifem.uncertainty.residuals import record_w, residual_check
 
 __all__ = ["ALPHA", "STATUSES", "Installation", "Regression", "Calibration", "regress",
            "grating_status",
-           "calibrate", "reading_variance", "next_excluded", "chosen_offset", "unobservable_blocks", "correct", "report"]
+           "calibrate", "reading_variance", "next_excluded", "chosen_offset",
+           "unobservable_blocks", "correct", "report"]
 
 #: Default significance of :func:`calibrate`: at most this chance that a sound grating is flagged,
 #: over the whole report.
@@ -274,8 +280,9 @@ def calibrate(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | None =
       gain_tolerance: |g - 1| a sound grating may show besides what the standard errors
         allow (default 0: significance alone).
       offset_tolerance: |c|, mm/mm, likewise (default 0).
-      max_excluded: most suspects taken out of the predictions (default: as many as keep a
-        spare reading in every section).
+      max_excluded: most gratings taken out of the predictions (default: as many as keep a
+        spare reading in every section); each the record's best explanation
+        (:func:`next_excluded`, with ``variances``; the largest z-score without).
       missing: optional (n_sites,) bool, gratings not read (``[strains] drop``): left out of
         every prediction and not calibrated; their cells may be NaN.
       installation: optional :class:`Installation` (its ``L`` is replaced by each round's
