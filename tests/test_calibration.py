@@ -11,9 +11,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from jifem.cli import main  # noqa: E402
-from jifem.inverse.patterns import leave_one_out, pattern_operator  # noqa: E402
+from jifem.inverse.patterns import (leave_one_out, pattern_operator,  # noqa: E402
+                                    reconstruct_missing)
 from jifem.io.model_file import load_model, model_operator  # noqa: E402
-from jifem.io.strain_csv import missing_patterns, reading_widths, record_calibration  # noqa: E402
+from jifem.io.strain_csv import (exclude_suspects, missing_patterns, reading_widths,  # noqa: E402
+                                 record_calibration)
 from jifem.uncertainty.perturbation import paper_perturbation  # noqa: E402
 from jifem.uncertainty.residuals import (reading_variances, record_w,  # noqa: E402
                                          residual_check, site_jacobians)
@@ -269,3 +271,24 @@ def test_calibration_takes_out_the_grating_the_record_names(spar):
         cal = record_calibration(cache, rec, widths)
         assert np.flatnonzero(cal.status != 0).tolist() == [4], seed
         assert abs(cal.offset[4] - sign * 300e-6) < 3 * cal.offset_se[4]
+
+
+def test_exclude_suspects_leaves_the_records_suspects_out_of_every_sample(spar):
+    """exclude_suspects(calibration=): the record's suspect (s1g8, +300 microstrain) is left
+    out of every sample of the same installation before the per-sample check, and each sample
+    is then the reconstruction of a model without it."""
+    _, model, cache, eps = spar
+    widths = reading_widths(model)
+    rec = _installed(cache, widths, eps, 5)
+    rec[:, 7] += 300e-6
+    cal = record_calibration(cache, rec, widths)
+    out, excluded, first = exclude_suspects(cache, rec[:11], widths, calibration=cal)
+    assert np.all(excluded[:, 7]) and np.all(np.isnan(out[:, 7]))
+    assert not np.any(first[0] & (first[1] == 7))  # the check never sees s1g8
+    without = np.zeros(24, bool)
+    without[7] = True
+    rows = ~excluded[:, np.arange(24) != 7].any(axis=1)  # no per-sample exclusion besides
+    assert rows.sum() >= 9
+    u, _, _ = reconstruct_missing(cache, out[rows])
+    np.testing.assert_allclose(u, np.where(without, 0.0, rec[:11][rows]) @ cache.get(without).G.T,
+                               rtol=1e-12, atol=1e-12)
