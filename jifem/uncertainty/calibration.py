@@ -362,9 +362,9 @@ def next_excluded(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | No
                   excluded: ArrayLike, z: ArrayLike) -> int:
     """The grating :func:`calibrate` takes out of the predictions next: in the sections that hold
     a suspect (``z`` > 0, the z-scores of :func:`grating_status`), the one not yet ``excluded``
-    whose persistent offset explains the record's residuals best (the largest |W| of
-    :func:`jifem.uncertainty.residuals.record_w`, the residual test of each sample against
-    ``variances`` (T, n_sites), (mm/mm)^2, :func:`reading_variance`). A faulty grating bends its
+    whose persistent offset or gain error explains the record's residuals best (the largest |W|
+    of :func:`jifem.uncertainty.residuals.record_w` over both kinds of fault, the residual test
+    of each sample against ``variances`` (T, n_sites), (mm/mm)^2, :func:`reading_variance`). A faulty grating bends its
     neighbours' predictions, and where two gratings predict each other the neighbour's z-score
     can be the larger (its prediction the more precise); the record's w-test compares every
     grating under the same model. Without ``variances`` the largest z. numpy."""
@@ -375,7 +375,8 @@ def next_excluded(pb: PatternBasis, record: ArrayLike, variances: ArrayLike | No
     block = np.full(pb.n_sites, -1)
     for b, blk in enumerate(pb.blocks):
         block[blk.sites] = b
-    W = np.abs(record_w(residual_check(pb, record, variances, missing=excluded)))
+    chk = residual_check(pb, record, variances, missing=excluded)
+    W = np.fmax(np.abs(record_w(chk)), np.abs(record_w(chk, record)))  # an offset or a gain
     cand = np.isin(block, block[z > 0]) & ~excluded & np.isfinite(W)
     return int(np.argmax(np.where(cand, W, -1.0))) if cand.any() else int(np.argmax(z))
 

@@ -209,18 +209,21 @@ def residual_check(pb: PatternBasis, eps: ArrayLike, v: ArrayLike, alpha: float 
                          w=w, p_min=p_min, info=info)
 
 
-def record_w(check: ResidualCheck) -> np.ndarray:
-    """(n_sites,) the w-statistic of an offset on each grating that is the same in every sample
-    of a record (the :func:`residual_check` of its samples, each with its own covariance):
-    W_j = sum_t w_tj sqrt(info_tj) / sqrt(sum_t info_tj), the offset's generalised least-squares
-    estimate over the samples over its standard error (samples independent). The grating of the
-    largest |W| is the one whose persistent offset explains the record's residuals best (Baarda's
-    choice over the record: where two gratings' residual directions nearly coincide, the record
-    tells them apart where one sample cannot). A misplaced installation bends every sample alike,
-    so W of a sound grating is not N(0, 1) over a long record: it names, it does not detect
-    (the calibration's z-scores do, :func:`jifem.uncertainty.calibration.calibrate`). NaN outside
-    tested sections."""
+def record_w(check: ResidualCheck, scale: ArrayLike | None = None) -> np.ndarray:
+    """(n_sites,) the w-statistic over a record of a fault of each grating that follows
+    ``scale`` (T, n_sites) (default 1: an offset, the same in every sample; the readings
+    themselves: a gain error, a fraction of the strain), from the :func:`residual_check` of the
+    record's samples, each with its own covariance: W_j = sum_t s_tj w_tj sqrt(info_tj) /
+    sqrt(sum_t s_tj^2 info_tj), the fault's generalised least-squares size over the samples
+    over its standard error (samples independent). Of faults of one grating, the one of the
+    largest |W| explains the record's residuals best (Baarda's choice over the record, by
+    Cauchy-Schwarz in the test's metric the true one in expectation: where two gratings'
+    residual directions nearly coincide, the record tells them apart where one sample cannot).
+    A misplaced installation bends every sample alike, so W of a sound grating is not N(0, 1)
+    over a long record: it names, it does not detect (the calibration's z-scores do,
+    :func:`jifem.uncertainty.calibration.calibrate`). NaN outside tested sections."""
     info = np.where(np.isfinite(check.info), check.info, 0.0)
-    num = np.sum(np.where(np.isfinite(check.w), check.w, 0.0) * np.sqrt(info), axis=0)
-    den = np.sum(info, axis=0)
+    s = np.ones_like(info) if scale is None else np.nan_to_num(np.asarray(scale, float))
+    num = np.sum(s * np.where(np.isfinite(check.w), check.w, 0.0) * np.sqrt(info), axis=0)
+    den = np.sum(s * s * info, axis=0)
     return np.where(den > 0, num / np.sqrt(np.where(den > 0, den, 1.0)), np.nan)
