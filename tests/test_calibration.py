@@ -238,11 +238,11 @@ def test_sense_calibrate_writes_the_report(spar, tmp_path, capsys):
     assert "suspect s1g8 (suspect offset" in capsys.readouterr().err
 
 
-def test_record_w_is_the_persistent_offset_over_its_standard_error(twelve):
+def test_record_w_is_the_persistent_fault_over_its_standard_error(twelve):
     """A record in the section's form (no misfit) with +300 microstrain on g5: in every sample
     the residual is b a_5, so the record's w of g5 is b sqrt(sum info) exactly (the offset's
     estimate over its standard error) and no other grating's |w| is larger (Cauchy-Schwarz in
-    the residual test's metric): the record names the faulty grating."""
+    the residual test's metric): the record names the faulty grating. Likewise a gain."""
     _, _, cache = twelve
     pb = cache.basis
     eps, v = _record(pb.blocks[0].A, 40, 3)
@@ -255,6 +255,15 @@ def test_record_w_is_the_persistent_offset_over_its_standard_error(twelve):
     assert int(np.argmax(np.abs(W))) == 4
     np.testing.assert_allclose(W[4], 300e-6 * np.sqrt(np.sum(chk.info[:, 4])), rtol=1e-8)
     assert np.all(np.abs(np.delete(W, 4)) < W[4])
+    # g3 reading 60 %: with the readings as the fault's scale, W of g3 is the gain error over
+    # its standard error, (g - 1) sqrt(sum eps^2 info), and the largest of every grating's
+    gained = clean.copy()
+    gained[:, 2] *= 0.6
+    chk = residual_check(pb, gained, v)
+    Wg = record_w(chk, gained)
+    assert int(np.argmax(np.abs(Wg))) == 2
+    np.testing.assert_allclose(Wg[2], -0.4 * np.sqrt(np.sum(clean[:, 2] ** 2 * chk.info[:, 2])),
+                               rtol=1e-8)
 
 
 def test_calibration_takes_out_the_grating_the_record_names(spar):
