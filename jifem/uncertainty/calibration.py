@@ -24,8 +24,8 @@ A faulty grating also bends its neighbours' predictions. The calibration is ther
 (:func:`calibrate`): while a suspect is left, one grating is taken out of every other grating's
 prediction (it is still calibrated itself, from the others) and the regressions repeated, as
 long as every section keeps a spare reading. Which one (:func:`next_excluded`): the grating
-whose persistent offset explains the record's residuals best, the residual test's w over the
-record (:func:`jifem.uncertainty.residuals.record_w`), not the largest z-score: where two
+whose persistent offset or gain error explains the record's residuals best, the residual test's
+w over the record (:func:`jifem.uncertainty.residuals.record_w`), not the largest z-score: where two
 gratings predict each other, a sound neighbour's prediction carries the faulty grating's offset
 and can have the larger z (its prediction the more precise), and taking it out first leaves the
 faulty grating's own misfit unexplained or a sound grating suspect. Only gratings in sections
