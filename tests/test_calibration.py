@@ -11,11 +11,14 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from jifem.cli import main  # noqa: E402
-from jifem.inverse.patterns import leave_one_out, pattern_operator  # noqa: E402
+from jifem.inverse.patterns import (leave_one_out, pattern_operator,  # noqa: E402
+                                    reconstruct_missing)
 from jifem.io.model_file import load_model, model_operator  # noqa: E402
-from jifem.io.strain_csv import missing_patterns, reading_widths, record_calibration  # noqa: E402
+from jifem.io.strain_csv import (exclude_suspects, missing_patterns, reading_widths,  # noqa: E402
+                                 record_calibration)
 from jifem.uncertainty.perturbation import paper_perturbation  # noqa: E402
-from jifem.uncertainty.residuals import reading_variances, site_jacobians  # noqa: E402
+from jifem.uncertainty.residuals import (reading_variances, record_w,  # noqa: E402
+                                         residual_check, site_jacobians)
 from jifem.uncertainty.calibration import (STATUSES, Installation, calibrate, correct,  # noqa: E402
                                            regress)
 from jifem.uncertainty.moments import misplacement_variances  # noqa: E402
@@ -233,3 +236,68 @@ def test_sense_calibrate_writes_the_report(spar, tmp_path, capsys):
                                        "offset_microstrain", "offset_se_microstrain",
                                        "excluded_from_predictions"}
     assert "suspect s1g8 (suspect offset" in capsys.readouterr().err
+
+
+def test_record_w_is_the_persistent_fault_over_its_standard_error(twelve):
+    """A record in the section's form (no misfit) with +300 microstrain on g5: in every sample
+    the residual is b a_5, so the record's w of g5 is b sqrt(sum info) exactly (the offset's
+    estimate over its standard error) and no other grating's |w| is larger (Cauchy-Schwarz in
+    the residual test's metric): the record names the faulty grating. Likewise a gain."""
+    _, _, cache = twelve
+    pb = cache.basis
+    eps, v = _record(pb.blocks[0].A, 40, 3)
+    P = np.asarray(cache.get(np.zeros(12, bool)).P)
+    clean = eps @ P.T @ pb.blocks[0].A.T  # the record's fitted field: no residual
+    bad = clean.copy()
+    bad[:, 4] += 300e-6
+    chk = residual_check(pb, bad, v)
+    W = record_w(chk)
+    assert int(np.argmax(np.abs(W))) == 4
+    np.testing.assert_allclose(W[4], 300e-6 * np.sqrt(np.sum(chk.info[:, 4])), rtol=1e-8)
+    assert np.all(np.abs(np.delete(W, 4)) < W[4])
+    # g3 reading 60 %: with the readings as the fault's scale, W of g3 is the gain error over
+    # its standard error, (g - 1) sqrt(sum eps^2 info), and the largest of every grating's
+    gained = clean.copy()
+    gained[:, 2] *= 0.6
+    chk = residual_check(pb, gained, v)
+    Wg = record_w(chk, gained)
+    assert int(np.argmax(np.abs(Wg))) == 2
+    np.testing.assert_allclose(Wg[2], -0.4 * np.sqrt(np.sum(clean[:, 2] ** 2 * chk.info[:, 2])),
+                               rtol=1e-8)
+
+
+def test_calibration_takes_out_the_grating_the_record_names(spar):
+    """A 300 microstrain offset on s1g5 of three misplaced installations (the seeds where the
+    largest z-score is a sound neighbour's: its prediction carries s1g5's offset, and taking it
+    out first left a sound grating suspect too): the calibration takes out next the grating
+    whose persistent offset explains the record best (next_excluded, the record's w-test), so
+    s1g5 alone is suspect."""
+    _, model, cache, eps = spar
+    widths = reading_widths(model)
+    for seed, sign in ((32, -1.0), (37, 1.0), (49, -1.0)):
+        rec = _installed(cache, widths, eps, seed)
+        rec[:, 4] += sign * 300e-6
+        cal = record_calibration(cache, rec, widths)
+        assert np.flatnonzero(cal.status != 0).tolist() == [4], seed
+        assert abs(cal.offset[4] - sign * 300e-6) < 3 * cal.offset_se[4]
+
+
+def test_exclude_suspects_leaves_the_records_suspects_out_of_every_sample(spar):
+    """exclude_suspects(calibration=): the record's suspect (s1g8, +300 microstrain) is left
+    out of every sample of the same installation before the per-sample check, and each sample
+    is then the reconstruction of a model without it."""
+    _, model, cache, eps = spar
+    widths = reading_widths(model)
+    rec = _installed(cache, widths, eps, 5)
+    rec[:, 7] += 300e-6
+    cal = record_calibration(cache, rec, widths)
+    out, excluded, first = exclude_suspects(cache, rec[:11], widths, calibration=cal)
+    assert np.all(excluded[:, 7]) and np.all(np.isnan(out[:, 7]))
+    assert not np.any(first[0] & (first[1] == 7))  # the check never sees s1g8
+    without = np.zeros(24, bool)
+    without[7] = True
+    rows = ~excluded[:, np.arange(24) != 7].any(axis=1)  # no per-sample exclusion besides
+    assert rows.sum() >= 9
+    u, _, _ = reconstruct_missing(cache, out[rows])
+    np.testing.assert_allclose(u, np.where(without, 0.0, rec[:11][rows]) @ cache.get(without).G.T,
+                               rtol=1e-12, atol=1e-12)
