@@ -2,6 +2,7 @@
 gradients against finite differences), the search and the command line."""
 
 import json
+import time
 
 import jax
 import jax.numpy as jnp
@@ -277,3 +278,41 @@ def test_sensor_count_rules_per_form_and_criterion():
     values = registry.evaluate_all(s7, END)
     assert set(values) == {"cond", "sigma_min", "logdet", "d_optimal", "a_optimal", "e_optimal"}
     assert np.all(np.isfinite(list(values.values())))
+
+
+def _two_peaks(x, a):
+    return jnp.stack([1 - (x[0] - a) ** 2 - x[1] ** 2, 1 - x[1] ** 2 - 0.1 * x[0]])
+
+
+def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_does_not_fit(
+        monkeypatch):
+    from jax.tree_util import Partial
+
+    from jifem.optim import maxmin as mm
+    from jifem.optim import stored
+    from jifem.placement import stages
+
+    monkeypatch.setattr(stored, "_SEEN", set())  # nothing compiled in this process, no store
+    pieces = Partial(_two_peaks)
+    starts = jnp.array([[0.5, 0.4], [-0.3, 0.2], [0.1, -0.6]])
+    lo, hi, periodic = -jnp.ones(2), jnp.ones(2), jnp.zeros(2, bool)
+    args = (pieces, starts, jnp.zeros(3), lo, hi, periodic)
+    rounds = [(3, 4), (1, 4)]  # the second round: a batch of one, another program
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key: 0.0)
+    stages.epigraph_polish(*args, rounds[:1], "max", deadline=time.perf_counter() + 1e3)
+    # round one's programs are compiled now; any other would take 10^6 s to compile
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key: 1e6)
+    cut = stages.epigraph_polish(*args, rounds, "max", deadline=time.perf_counter() + 1e3)
+    assert cut.steps == (4,)  # round two not started: its compilation would end past the deadline
+    whole = stages.epigraph_polish(*args, rounds, "max", mm.MaxMinParams())  # no deadline
+    assert whole.steps == (4, 4)
+    # the pacer itself: the need of the next unit is its pace times its work plus its compilation
+    clock = iter([0.0, 1.0, 1.0])
+    monkeypatch.setattr(stages.time, "perf_counter", lambda: next(clock))
+    monkeypatch.setattr(stages, "compile_seconds", lambda: 0.0)
+    stop = stages.pacer(10.0, work=1.0)  # t = 0; one unit of work done by t = 1
+    monkeypatch.setattr(stages, "pending", lambda program, within: program())
+    assert not stop(5.0, [lambda: 3.9])  # 1 + 5 + 3.9 <= 10: a program of 3.9 s to compile
+    clock = iter([0.0, 1.0, 1.0])
+    stop = stages.pacer(10.0, work=1.0)
+    assert stop(5.0, [lambda: 4.1])  # its compilation does not fit

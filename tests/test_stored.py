@@ -105,3 +105,37 @@ def test_stored_values_load_by_value_and_rebuild_when_unreadable(store):
     _CALLS.clear()
     np.testing.assert_array_equal(built(3, 2.0)["x"], first["x"])
     assert _CALLS == [3]
+
+
+def _square(x):
+    return jnp.sum(x ** 2)
+
+
+_square_jit = stored.stored(jax.jit(_square), _square)
+
+
+def test_pending_is_the_compilation_a_call_still_needs(store, monkeypatch):
+    monkeypatch.setattr(stored, "_SECONDS", {})
+    monkeypatch.setattr(stored, "_READ", {})
+    monkeypatch.setattr(stored, "DEFAULT_COMPILE_SECONDS", 7.0)
+    x = jnp.arange(5.0)
+    # nothing compiled yet: the default, when it exceeds the time left; else lowered, by size
+    assert stored.pending(lambda: _square_jit(x), within=5.0) == 7.0
+    chars = len(jax.jit(_square).lower(x).as_text())
+    assert stored.pending(lambda: _square_jit(x)) == pytest.approx(
+        chars * stored.DEFAULT_SECONDS_PER_CHAR)
+    assert stored.pending(lambda: None) == 0.0  # no stored program called
+    assert float(_square_jit(x)) == 30.0  # compiled, stored, its seconds recorded
+    assert stored.pending(lambda: _square_jit(x)) == 0.0  # compiled in this process
+    stored._LOADED.clear()
+    assert stored.pending(lambda: _square_jit(x)) == 0.0  # in the store
+    name = f"{_square.__module__}._square"
+    seconds = stored._SECONDS[name]
+    assert len(seconds) == 1 and os.path.exists(os.path.join(store, f"{name}.seconds"))
+    (compiled, size), = seconds.values()
+    assert size == chars
+    # another shape: a new program, estimated by this function's recorded compilation
+    assert stored.pending(lambda: _square_jit(jnp.arange(6.0))) == compiled
+    monkeypatch.setattr(stored, "_SECONDS", {})  # another process reads the record back
+    monkeypatch.setattr(stored, "_READ", {})
+    assert stored.pending(lambda: _square_jit(jnp.arange(6.0))) == pytest.approx(compiled, abs=1e-3)

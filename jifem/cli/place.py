@@ -257,6 +257,9 @@ def run(args) -> int:
             model_kw["fail_safe"] = args.fail_safe
         tube = tube_problem(args.form)
         against = "entry" if name == "robust_ratio" else "reference"
+        report = registry.make_problem(args.form, eig_method=method)
+        if deadline is not None:  # the report's criteria, after the search
+            deadline -= _report_compile(space, report, deadline - time.perf_counter())
         result = place_robust(
             k_search, tube, [space], baseline,
             swarm=SwarmConfig(swarms, particles, iterations),
@@ -265,7 +268,6 @@ def run(args) -> int:
             against=against, model=model_kw, chunk=BUDGET_CHUNK if deadline else CHUNK,
             progress=progress, deadline=deadline, init=args.init)
         search_compile = compile_seconds() - compile_before
-        report = registry.make_problem(args.form, eig_method=method)
         skipped = list(result.skipped)
         if report_draws > 0 and late(deadline):
             skipped.append(f"report on {report_draws} fresh draws")
@@ -274,6 +276,8 @@ def run(args) -> int:
                                                   baseline, model_kw)
     else:
         problem = registry.make_problem(args.form, eig_method=method, fail_safe=args.fail_safe)
+        if deadline is not None and report_draws == 0:  # the report's criteria, after it
+            deadline -= _report_compile(space, problem, deadline - time.perf_counter())
         result = place(k_search, name, problem, space,
                        swarm=SwarmConfig(swarms, particles, iterations),
                        refine=RefineConfig(steps=refine, n_starts=args.refine_particles),
@@ -401,3 +405,15 @@ def _robust_setup(args, m: int):
         baseline = None
     return name, baseline, dict(statistic=args.statistic, quantile=args.quantile,
                                 dofs=dofs)
+
+
+def _report_compile(space, problem, within: float) -> float:
+    """Seconds the report's criteria (:func:`jifem.placement.registry.evaluate_all` of the best
+    layout) must compile after the search: 0 where their program is compiled or stored; a
+    ``--budget`` keeps them free."""
+    from jifem.optim.stored import pending  # noqa: PLC0415
+    from jifem.placement import registry  # noqa: PLC0415
+    from jifem.placement.space import bounds, decode  # noqa: PLC0415
+
+    sites = decode(bounds(space)[0], space, 0)
+    return pending(lambda: registry.evaluate_all(sites, problem), within=within)

@@ -23,22 +23,35 @@ and source hash; the value is pickled beside the programs (``*.pkl``) and loaded
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import inspect
 import os
 import pickle
 import sys
+import time
 
 import jax
 import numpy as np
 
 from jifem import config
 
-__all__ = ["stored", "program_key", "stored_value", "value_key"]
+__all__ = ["stored", "program_key", "stored_value", "value_key", "pending",
+           "DEFAULT_COMPILE_SECONDS", "DEFAULT_SECONDS_PER_CHAR"]
 
 _LOADED: dict[str, object] = {}  # key -> executable, this process
+_SEEN: set[str] = set()  # keys run by the plain jit in this process (no store set)
+#: function name -> {key: (compile s, characters of its StableHLO; 0: not known)}
+_SECONDS: dict[str, dict[str, tuple[float, int]]] = {}
 _SOURCE_HASH: list[str] = []
+
+#: Seconds assumed for compiling a program when nothing has been compiled yet, neither in the
+#: store nor in this process (one mid-sized search program on the 2 loaded cores).
+DEFAULT_COMPILE_SECONDS = 3.0
+#: Seconds per character of StableHLO assumed when no compilation has been recorded (the search's
+#: programs compiled at 13-54 us a character on the loaded 2 cores).
+DEFAULT_SECONDS_PER_CHAR = 60e-6
 
 
 def _source_hash() -> str:
@@ -180,6 +193,126 @@ def _save(path: str, compiled) -> None:
     os.replace(tmp, path)
 
 
+class _Probe(Exception):
+    """Raised by a stored call under :func:`pending`: the seconds it would need first."""
+
+    def __init__(self, seconds: float):
+        super().__init__(seconds)
+        self.seconds = seconds
+
+
+_PROBING: list[float | None] = [None]  # while probing: the seconds left (:func:`pending`)
+
+
+def pending(thunk, within: float = float("inf")) -> float:
+    """Seconds of compilation that the first stored program ``thunk()`` calls needs before it
+    runs, without running it (``thunk`` is stopped at that call): 0 where the program is
+    compiled in this process or lies in the store (a load: some 0.1 s, not counted), an
+    estimate of its compilation otherwise (the module docstring); 0 where ``thunk`` calls no
+    stored program or its call cannot be keyed (the plain jit's, unknown).
+
+    Args:
+      thunk: a call of one stored program, e.g. ``lambda: maxmin_continue(state, ...)``; a unit
+        of several programs is the sum of one thunk each.
+      within: the seconds left for it (s): a function never compiled is lowered and estimated
+        by its size, unless the records' estimate already exceeds them (then it is skipped
+        anyway, and nothing is lowered).
+    """
+    _PROBING[0] = float(within)
+    try:
+        thunk()
+    except _Probe as probe:
+        return float(probe.seconds)
+    finally:
+        _PROBING[0] = None
+    return 0.0
+
+
+_READ: dict[str, bool] = {}
+
+
+def _read_seconds(folder: str | None) -> None:
+    """Merge the store's records (``<module.qualname>.seconds``: lines ``key seconds chars``)
+    into :data:`_SECONDS` (once per process and folder)."""
+    if folder is None or _READ.get(folder):
+        return
+    _READ[folder] = True
+    try:
+        names = [e.name for e in os.scandir(folder) if e.name.endswith(".seconds")]
+    except OSError:
+        return
+    for file in names:
+        try:
+            with open(os.path.join(folder, file)) as f:
+                rows = [line.split() for line in f]
+        except OSError:
+            continue
+        times = _SECONDS.setdefault(file[:-len(".seconds")], {})
+        for row in rows:
+            try:
+                times.setdefault(row[0], (float(row[1]), int(row[2])))
+            except (IndexError, ValueError):
+                continue  # a torn line
+
+
+def _estimate(folder: str | None, name: str, key: str) -> float:
+    """Compile seconds of ``name``'s program ``key`` by the records: its own, else the slowest
+    of the same function's, else of any function's, else :data:`DEFAULT_COMPILE_SECONDS`."""
+    _read_seconds(folder)
+    own = _SECONDS.get(name, {})
+    if key[:40] in own:
+        return own[key[:40]][0]
+    if own:
+        return max(v for v, _ in own.values())
+    every = [v for times in _SECONDS.values() for v, _ in times.values()]
+    return max(every) if every else DEFAULT_COMPILE_SECONDS
+
+
+def _by_size(chars: int) -> float:
+    """Compile seconds of a program of ``chars`` characters of StableHLO at the slowest rate
+    recorded (s per character), else :data:`DEFAULT_SECONDS_PER_CHAR`."""
+    rates = [v / n for times in _SECONDS.values() for v, n in times.values() if n > 0]
+    return chars * (max(rates) if rates else DEFAULT_SECONDS_PER_CHAR)
+
+
+def _record(folder: str | None, name: str, key: str, seconds: float, chars: int = 0) -> None:
+    _SECONDS.setdefault(name, {})[key[:40]] = (seconds, chars)
+    if folder is None:
+        return
+    try:
+        with open(os.path.join(folder, f"{name}.seconds"), "a") as f:  # one short append
+            f.write(f"{key[:40]} {seconds:.3f} {chars}\n")
+    except OSError:
+        pass  # a read-only or full disk: the estimate stays in this process
+
+
+@contextlib.contextmanager
+def _no_persistent_cache():
+    """Compile past JAX's persistent compilation cache: on CPU an executable read back from it
+    serialises without its kernels, and loading that file fails in the next process ("Function
+    wrapped_slice not found"), so a stored program is always compiled afresh. (JAX decides once
+    per process whether the cache is used; that decision is switched off meanwhile. Where the
+    private names are missing, it compiles as usual.)"""
+    try:
+        from jax._src import compilation_cache as cc  # noqa: PLC0415
+
+        saved = (cc._cache_checked, cc._cache_used)
+        lock = cc._cache_initialized_mutex
+    except (ImportError, AttributeError):
+        yield
+        return
+    with lock:
+        cc._cache_checked, cc._cache_used = True, False
+    try:
+        yield
+    finally:
+        with lock:
+            cc._cache_checked, cc._cache_used = saved
+
+
+_LOWERED: dict[str, object] = {}  # key -> lowered program, lowered by pending, not compiled yet
+
+
 def stored(jitted, fun, static_argnames=()):
     """``jitted`` (``jax.jit(fun, static_argnames=...)``) with its executables stored.
 
@@ -192,22 +325,54 @@ def stored(jitted, fun, static_argnames=()):
     name = f"{fun.__module__}.{fun.__qualname__}"
     static = frozenset(static_argnames)
 
-    @functools.wraps(fun)
-    def call(*args, **kwargs):
-        folder = config.program_store_dir()
-        if folder is None:
-            return jitted(*args, **kwargs)
+    def keyed(args, kwargs):
         bound = signature.bind(*args, **kwargs)
         statics = {k: v for k, v in bound.arguments.items() if k in static}
         dynamic = {k: v for k, v in bound.arguments.items() if k not in static}
         if statics.get("sharding") is not None or jax.process_count() > 1:
-            return jitted(*args, **kwargs)
-        key = program_key(name, statics, dynamic)
+            return bound, dynamic, None
+        return bound, dynamic, program_key(name, statics, dynamic)
+
+    def file_of(folder, key):
+        return os.path.join(folder, f"{fun.__name__.strip('_')}-{key[:40]}.exe")
+
+    def probe(folder, within, args, kwargs):
+        """Raise what this call would compile first (:func:`pending`)."""
+        bound, _, key = keyed(args, kwargs)
+        if key is None or key in _LOADED or key in _SEEN:
+            raise _Probe(0.0)
+        if folder is None:
+            raise _Probe(_estimate(None, name, key))
+        if os.path.exists(file_of(folder, key)):
+            raise _Probe(0.0)
+        guess = _estimate(folder, name, key)
+        if _SECONDS.get(name) or guess > within:
+            raise _Probe(guess)
+        # a function never compiled: lowered now (kept for its call), estimated by its size
+        lowered = _LOWERED.get(key) or jitted.lower(**bound.arguments)
+        _LOWERED[key] = lowered
+        raise _Probe(_by_size(len(lowered.as_text())))
+
+    @functools.wraps(fun)
+    def call(*args, **kwargs):
+        folder = config.program_store_dir()
+        if _PROBING[0] is not None:
+            probe(folder, _PROBING[0], args, kwargs)
+        if folder is None:  # the plain jit; its keys and compile seconds kept for pending
+            _, _, key = keyed(args, kwargs)
+            if key is None or key in _SEEN:
+                return jitted(*args, **kwargs)
+            before = config.compile_seconds()
+            out = jitted(*args, **kwargs)  # its compilation is synchronous
+            _SEEN.add(key)
+            _record(None, name, key, config.compile_seconds() - before)
+            return out
+        bound, dynamic, key = keyed(args, kwargs)
         if key is None:
             return jitted(*args, **kwargs)
         exe = _LOADED.get(key)
         if exe is None:
-            path = os.path.join(folder, f"{fun.__name__.strip('_')}-{key[:40]}.exe")
+            path = file_of(folder, key)
             try:
                 in_tree = jax.tree_util.tree_structure(((), dynamic))
                 exe = _load(path, in_tree) if os.path.exists(path) else None
@@ -216,13 +381,19 @@ def stored(jitted, fun, static_argnames=()):
                       "compiling it again", file=sys.stderr)
                 exe = None
             if exe is None:
-                exe = jitted.lower(**bound.arguments).compile()
+                t = time.perf_counter()
+                lowered = _LOWERED.pop(key, None) or jitted.lower(**bound.arguments)
+                with _no_persistent_cache():
+                    exe = lowered.compile()
+                seconds = time.perf_counter() - t
                 try:
                     os.makedirs(folder, exist_ok=True)
                     _save(path, exe)
                 except Exception as err:  # noqa: BLE001 (a read-only or full disk: run on)
                     print(f"jifem: could not store {path} ({type(err).__name__}: {err})",
                           file=sys.stderr)
+                _read_seconds(folder)
+                _record(folder, name, key, seconds, len(lowered.as_text()))
             _LOADED[key] = exe
         return exe(**dynamic)
 

@@ -37,7 +37,7 @@ from jifem import distributed
 from jifem._typing import Array
 from jifem.optim import maxmin as mm
 from jifem.optim import pso
-from jifem.optim.stored import stored
+from jifem.optim.stored import pending, stored
 from jifem.placement import configs as cf
 from jifem.placement import criteria as rc
 from jifem.placement import space as sp
@@ -220,6 +220,10 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     def choose(zs):
         return _choose(zs, data, criterion, all_choices)
 
+    if deadline is not None:  # the last tilt choice's program, compiled at the end if not stored
+        deadline -= pending(lambda: choose(jnp.zeros((1, n_dims), lower.dtype)),
+                            within=deadline - time.perf_counter())
+
     best_z = st.global_best_position[jnp.argmin(st.global_best_value)][:n_dims]
     best_cost = pso_cost
     starts = sw.starts[:n_starts]
@@ -259,13 +263,18 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         pieces = Partial(fns.fixed_pieces, data)
         mp = mm.MaxMinParams(threshold=np.inf if threshold is None else float(threshold))
         e_rounds = st_.halving_rounds(int(order.shape[0]), epigraph_steps)[:st_.EPIGRAPH_ROUNDS]
-        ep = st_.epigraph_polish(pieces, starts[order], choices[order], lower, upper,
-                                 sp.periodic_mask(space), e_rounds, entry.sense, mp,
-                                 deadline=deadline)
-        evaluations += ep.evaluations
-        starts, choices, costs = ep.z, ep.choices, ep.cost
-        if deadline is not None and not float(jnp.min(costs)) <= cut:
-            skipped += _epigraph_skipped(ep.steps, e_rounds)
+        # its set-up evaluates every start: about one step each, and its program's compilation
+        if st_.late(deadline, 0.0, [lambda: mm.maxmin_init_jit(
+                pieces, starts[order], choices[order], lower, upper, mp)]):
+            skipped += _epigraph_skipped((), e_rounds)
+        else:
+            ep = st_.epigraph_polish(pieces, starts[order], choices[order], lower, upper,
+                                     sp.periodic_mask(space), e_rounds, entry.sense, mp,
+                                     deadline=deadline)
+            evaluations += ep.evaluations
+            starts, choices, costs = ep.z, ep.choices, ep.cost
+            if deadline is not None and not float(jnp.min(costs)) <= cut:
+                skipped += _epigraph_skipped(ep.steps, e_rounds)
 
     if search_on:
         # Re-optimise the tilt choice at the best candidate.

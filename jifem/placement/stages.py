@@ -37,7 +37,7 @@ from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
-from jifem.optim.stored import stored
+from jifem.optim.stored import pending, stored
 from jifem.placement.configs import CorrectedConfig, SwarmConfig
 from jifem.uncertainty.statistics import soft_max
 
@@ -104,30 +104,38 @@ def _take(state: nm.NMState, idx: Array) -> nm.NMState:
                       step=state.step)
 
 
-def late(deadline: float | None, need: float = 0.0) -> bool:
+def late(deadline: float | None, need: float = 0.0, programs=()) -> bool:
     """Whether ``deadline`` (a :func:`time.perf_counter` value; None: never) has passed, or
     will have passed after ``need`` more seconds (the expected duration of the next unit of
-    work, s): every stage checks it before each unit and returns what it has (an anytime
-    search)."""
-    return deadline is not None and time.perf_counter() + need > deadline
+    work, s) and the compilation of its ``programs`` (thunks, one call of a stored program
+    each: :func:`jifem.optim.stored.pending`, 0 where compiled in this process or stored):
+    every stage checks it before each unit and returns what it has (an anytime search)."""
+    if deadline is None:
+        return False
+    now = time.perf_counter()
+    for program in programs:
+        need += pending(program, within=deadline - now - need)
+    return now + need > deadline
 
 
-def pacer(deadline: float | None, work: float = 1.0) -> Callable[[float], bool]:
-    """A stop test for a loop of units of work under ``deadline``: ``stop(next_work)`` is
-    :func:`late` with the need of the next unit estimated from the last one's seconds per unit
-    of work (starts x steps, evaluations; 1 for equal units) times ``next_work``, its
-    compilation left out (a first call compiles or loads its program, the next ones do not).
-    ``work`` is the work done between this call and the first ``stop`` (the stage's set-up, or
-    its first unit)."""
+def pacer(deadline: float | None, work: float = 1.0) -> Callable[..., bool]:
+    """A stop test for a loop of units of work under ``deadline``: ``stop(next_work,
+    programs=())`` is :func:`late` with the need of the next unit estimated from the last one's
+    seconds per unit of work (starts x steps, evaluations; 1 for equal units) times
+    ``next_work``, its compilation left out (a first call compiles or loads its program, the
+    next ones do not), and the compilation its ``programs`` still need added (thunks of the
+    unit's stored programs: nothing where they are compiled in this process or lie in the
+    program store). ``work`` is the work done between this call and the first ``stop`` (the
+    stage's set-up, or its first unit)."""
     last = {"t": time.perf_counter(), "c": compile_seconds(), "work": float(work)}
 
-    def stop(next_work: float = 1.0) -> bool:
+    def stop(next_work: float = 1.0, programs=()) -> bool:
         if deadline is None:
             return False
         now, c = time.perf_counter(), compile_seconds()
         rate = max(now - last["t"] - (c - last["c"]), 0.0) / max(last["work"], 1e-12)
         last.update(t=now, c=c, work=float(next_work))
-        return late(deadline, rate * float(next_work))
+        return late(deadline, rate * float(next_work), programs)
 
     return stop
 
@@ -229,17 +237,20 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     spent, ran, cut = 0, [], False
     for n_keep, steps in rounds:
         order = jnp.argsort(-state.value)[:min(n_keep, state.value.shape[0])]
+        kept = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
         done = 0
         while done < steps:  # under a deadline in pieces of DEADLINE_STEPS, paced between
             n = steps if deadline is None else min(DEADLINE_STEPS, steps - done)
-            if stop(order.shape[0] * n):
-                cut = True
-                break
             if done == 0:
                 spent += (int(jnp.sum(state.evaluations))
                           - int(jnp.sum(state.evaluations[order])))
-                state = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
-                choices = choices[order]
+                state, choices = kept, choices[order]
+            # a round's first piece is a new program (its batch): its compilation counts
+            if stop(order.shape[0] * n, [
+                    lambda n=n: mm.maxmin_continue(state, pieces, choices, params, lower,
+                                                   upper, periodic, n_steps=n)]):
+                cut = True
+                break
             state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
                                        n_steps=n)
             done += n
@@ -422,17 +433,19 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     evaluations, rounds = 0, 0
     best_v = np.full(n, np.nan)
     stop = pacer(deadline, 1.0 / 3.0)  # a round: about three times the measurement below
-    if not late(deadline):
+    # a program not compiled yet (nor stored) adds its compilation to the need of its unit
+    if not late(deadline, 0.0, [lambda: measure(cands, polish)]):
         r_mc = r_best = measure(cands, polish)
         best_v = worst(r_mc)
         evaluations = n
         for k in range(int(polish_rounds) if polish_steps > 0 else 0):
-            if stop():
+            lr = jnp.asarray(learning_rate * STEP_DECAY ** k)
+            if stop(1.0, [lambda: measure(cands, screen),
+                          lambda: steer(cands, r_mc, lr, lower, upper, screen)]):
                 break
             corr = r_mc / measure(cands, screen)
             corr = jnp.where(jnp.isfinite(corr) & (corr > 0), corr, 1.0)
-            moved = steer(cands, corr, jnp.asarray(learning_rate * STEP_DECAY ** k),
-                          lower, upper, screen)
+            moved = steer(cands, corr, lr, lower, upper, screen)
             r_mc = measure(moved, polish)
             v = worst(r_mc)
             evaluations += n * (1 + int(polish_steps) + 1)
@@ -455,7 +468,7 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     n_decided = 0
     stop = pacer(deadline, 2.0)  # its first test times the first two measurements
     for i in queue:
-        if n_decided >= 2 and stop():
+        if n_decided >= 2 and stop(1.0, [lambda: measure(cands[i][None], decide)]):
             break
         decided[i] = float(np.max(np.asarray(measure(cands[i][None], decide))))
         n_decided += 1
