@@ -26,7 +26,8 @@ line every few seconds when stderr is not a terminal).
 search's own estimate; ``criteria`` are measured on the report's (fresh) draws; ``seconds`` is the
 whole command, ``search_seconds`` the search, ``compile_seconds`` the time JAX spent tracing and
 compiling (or loading compiled programs from the persistent cache, $JIFEM_CACHE_DIR, default
-~/.cache/jifem; JIFEM_CACHE_DIR=off or JIFEM_NO_CACHE=1: no cache). With
+~/.cache/jifem; JIFEM_CACHE_DIR=off or JIFEM_NO_CACHE=1: no cache; its programs/ folder kept
+under JIFEM_STORE_MAX_MB, default 1024). With
 --coordinator/--num-processes/--process-id (or under srun) N processes split the swarms and
 process 0 prints.
 """

@@ -19,6 +19,9 @@ forward solutions, a robust model's draws and baseline statistics): data, not pr
 is the function's qualified name, the structure of every argument (static data by name or value)
 and the dtype, shape and bytes of every array in them, with the same versions, backend, float64
 and source hash; the value is pickled beside the programs (``*.pkl``) and loaded instead of built.
+
+The folder is kept under ``$JIFEM_STORE_MAX_MB`` (default 1024 MB): after each file written, the
+least recently used files go first (:mod:`jifem.optim.store_size`).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import jax
 import numpy as np
 
 from jifem import config
+from jifem.optim import store_size
 
 __all__ = ["stored", "program_key", "stored_value", "value_key", "pending",
            "DEFAULT_COMPILE_SECONDS", "DEFAULT_SECONDS_PER_CHAR"]
@@ -177,6 +181,7 @@ def _load(path: str, in_tree):
 
     with open(path, "rb") as f:
         payload, out_tree = pickle.load(f)
+    store_size.touch(path)
     return se.deserialize_and_load(payload, in_tree, out_tree)
 
 
@@ -191,6 +196,7 @@ def _save(path: str, compiled) -> None:
     with open(tmp, "wb") as f:
         f.write(blob)
     os.replace(tmp, path)
+    store_size.prune(os.path.dirname(path), keep=path)
 
 
 class _Probe(Exception):
@@ -450,7 +456,9 @@ def stored_value(fun):
         if os.path.exists(path):
             try:
                 with open(path, "rb") as f:
-                    return pickle.load(f)
+                    out = pickle.load(f)
+                store_size.touch(path)
+                return out
             except Exception as err:  # noqa: BLE001 (stale or truncated: build again)
                 print(f"jifem: stored value {path} unreadable ({type(err).__name__}); building "
                       "it again", file=sys.stderr)
@@ -461,6 +469,7 @@ def stored_value(fun):
             with open(tmp, "wb") as f:
                 pickle.dump(out, f, protocol=pickle.HIGHEST_PROTOCOL)
             os.replace(tmp, path)
+            store_size.prune(folder, keep=path)
         except Exception as err:  # noqa: BLE001 (a read-only or full disk: run on)
             print(f"jifem: could not store {path} ({type(err).__name__}: {err})", file=sys.stderr)
         return out
