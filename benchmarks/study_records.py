@@ -40,6 +40,9 @@ SIZES = {"tiny": dict(installs=2, T=200, speed_T=2000, fit=100),
          "full": dict(installs=200, T=2000, speed_T=1_000_000, fit=150)}
 
 
+#: The wing's member form (``--wing-form``): the end form's nominal tip error is 4.1 % (_wing).
+WING_FORM = "distributed"
+
 #: Samples per block of the studies' smoother and fit: the parallel scan's compile grows with
 #: the levels of its blocks (a fit over blocks of 2,000 took 4 minutes to compile at load 15).
 BLOCK = 128
@@ -54,7 +57,8 @@ def _cantilever():
     from jifem.inverse import build_operator, make_plan
     from jifem.paper.reference import cantilever_reference
     from jifem.paper.structures import cantilever_inverse_frame
-    from jifem.records import parameter_map, record_model
+    from jifem.inverse.patterns import pattern_basis
+    from jifem.records import record_model
     from jifem.studies.cantilever import layout_strains
     from jifem.uncertainty import half_widths, paper_perturbation, strain_jacobian_map
     from jifem.uncertainty import perturbation as pert_mod
@@ -62,7 +66,7 @@ def _cantilever():
     op = build_operator(frame, sites, "distributed")
     plan = make_plan(frame, sites, "distributed")
     pert = paper_perturbation()
-    model = record_model(op.G, parameter_map(plan, frame, sites), pert.noise_3sigma)
+    model = record_model(pattern_basis(plan, frame, sites, op.G), pert.noise_3sigma)
     K = strain_jacobian_map(plan, frame, sites.x, sites.theta, sites.beta)
     widths = half_widths(pert, jnp.full(8, paper.LENGTH), 8)
     ref = cantilever_reference(cases=("A",))
@@ -77,15 +81,21 @@ def _cantilever():
             act = type(a)(x=a.x[0], theta=a.theta[0], beta=a.beta[0], member=a.member[0])
         return layout_strains(ref, "A", act)
 
-    return dict(name="cantilever", G=op.G, model=model, K=K, widths=widths, pert=pert,
+    return dict(name="cantilever", form="distributed", G=op.G, model=model, K=K, widths=widths, pert=pert,
                 installed=installed, tip_ref=jnp.asarray(ref.tip["A"])[1:3], tip=7,
                 label="cantilever C4, load A")
 
 
-def _wing():
+def _wing(model=None, form=WING_FORM):
     """The wing's main spar with its 24 gratings (examples/wing-frame/model-spar.toml,
-    layout-24-spar.json; end form), its largest load step of the model file; the truth and the
-    strains are the forward frame's (thin-wall shear flow at the misplaced sites)."""
+    layout-24-spar.json; or ``model``, a parsed model file of the wing) in the member form
+    ``form`` (None: the model file's, ``end``), its largest load step of the model file; the
+    truth and the strains are the forward frame's (thin-wall shear flow at the misplaced sites).
+
+    The spar is one inverse member over the two rib joints, whose forces kink its bending
+    moment: the end form (a linear moment) reads the nominal tip v 4.1 % too large, the
+    distributed form (quadratic) 0.04 % (docs/records.md), so the study's default is
+    ``distributed`` (24 gratings for its 8 parameters)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -93,12 +103,15 @@ def _wing():
     from jifem.io.model_file import model_operator
     from jifem.io.record_io import model_error_setup
     from jifem.placement.criteria import robust_model
+    from jifem.inverse.patterns import pattern_basis
     from jifem.placement.problem import model_problem
-    from jifem.records import parameter_map, record_model
+    from jifem.records import record_model
     from jifem.uncertainty import perturbation as pert_mod
     from jifem.uncertainty import sampling as mc
     from jifem.uncertainty.readout import readout
-    model = _common.wing_spar_24()
+    model = _common.wing_spar_24() if model is None else model
+    if form is not None:
+        model = model._replace(forms=(form,) * len(model.forms))
     n = len(model.names)
     pert = pert_mod.paper_perturbation()
     fm = robust_model(model_problem(model), np.asarray(model.sites.member), jax.random.key(0),
@@ -113,7 +126,7 @@ def _wing():
     quiet = pert._replace(noise_3sigma=0.0)  # the noise is drawn per sample, below
     exact = jax.jit(lambda d: mc.measured_strains(d, setup, quiet)[0] * scale)
     plan, K, widths = model_error_setup(model, pert)
-    rm = record_model(G, parameter_map(plan, model.frame, model.sites), pert.noise_3sigma)
+    rm = record_model(pattern_basis(plan, model.frame, model.sites, G), pert.noise_3sigma)
 
     def installed(key, misplaced=True):
         """(24,) noise-free strains of one installation at load 1 (the load step), mm/mm."""
@@ -123,10 +136,11 @@ def _wing():
             d = d._replace(u=jnp.zeros_like(d.u))
         return exact(d)
 
-    # node 1 of the inverse frame is the spar's tip (x = 2000 mm, also point p16)
-    return dict(name="wing", G=G, model=rm, K=K, widths=widths, pert=pert, installed=installed,
-                tip_ref=jnp.asarray(fm.reference[shape])[-1, 1:3] * scale, tip=7,
-                label=f"wing spar, 24 gratings, load step {c + 1}")
+    # the last point (p16) is the spar's tip (x = 2000 mm): its v is this row of G
+    tip = int(op.G.shape[0] + (op.G_points.shape[0] - 1) * op.G_points.shape[1] + 1)
+    return dict(name="wing", form=model.forms[0], G=G, model=rm, K=K, widths=widths, pert=pert, installed=installed,
+                tip_ref=jnp.asarray(fm.reference[shape])[-1, 1:3] * scale, tip=tip,
+                label=f"wing spar, 24 gratings, {model.forms[0]} form, load step {c + 1}")
 
 
 SETUPS = {"cantilever": _cantilever, "wing": _wing}
@@ -155,6 +169,7 @@ def calibration(s, size, key, installs=None, T=None, prior=None):
     prior = prior or names.DEFAULT_PRIOR
     j = s["tip"]
     keys = jax.random.split(key, installs or SIZES[size]["installs"])
+    nominal = s["G"][j:j + 2] @ s["installed"](keys[0], misplaced=False) - s["tip_ref"]
     y0 = _strains(s, keys[0], load)
     hyper, _ = fit_hyper(s["model"], y0, prior, steps=SIZES[size]["fit"], block=BLOCK)
     cov = {"ifem": [], "smooth": []}
@@ -180,7 +195,9 @@ def calibration(s, size, key, installs=None, T=None, prior=None):
                     "median_random_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 0])),
                     "median_systematic_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 1]))}
     return {"part": "calibration", "structure": s["name"], "prior": prior,
-            "installations": len(keys), "samples": T,
+            "installations": len(keys), "samples": T, "form": s.get("form"),
+            "nominal_ifem_error_v_mm": float(nominal[0]),
+            "nominal_ifem_error_w_mm": float(nominal[1]),
             "q": float(jnp.exp(hyper.log_q)), **out}
 
 
@@ -256,16 +273,18 @@ def accuracy(s, size, key, T=None, figures=None):
     return rows
 
 
-def numpy_smoother(F, Q, H, m0, P0, y, R):
-    """Kalman filter + RTS smoother in numpy, one sample per Python step (the baseline)."""
+def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
+    """Kalman filter + RTS smoother in numpy, one sample per Python step (the baseline): each
+    sample observed through its fit z = fit y, covariance fit diag(R) fit^T, as jifem's."""
     import numpy as np
     T, nx = y.shape[0], m0.shape[0]
     ms, Ps = np.empty((T, nx)), np.empty((T, nx, nx))
     m, P = m0, P0
     for t in range(T):
-        S = H @ P @ H.T + np.diag(R[t])
+        z, Rz = fit @ y[t], (fit * R[t]) @ fit.T
+        S = H @ P @ H.T + Rz
         K = np.linalg.solve(S, H @ P).T
-        m = m + K @ (y[t] - H @ m)
+        m = m + K @ (z - H @ m)
         P = P - K @ S @ K.T
         ms[t], Ps[t] = m, P
         m, P = F @ m, F @ P @ F.T + Q
@@ -302,7 +321,7 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     seq, row = smoother("sequential")  # each row as soon as it is measured
     yield row
     n_np = min(T, n_numpy)
-    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0)]
+    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, s["model"].P)]
     t0 = time.perf_counter()
     ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
     dt = time.perf_counter() - t0
@@ -324,12 +343,14 @@ def main(argv=None) -> int:
     p.add_argument("--speed-samples", type=int, default=None)
     p.add_argument("--numpy-samples", type=int, default=100_000)
     p.add_argument("--structure", choices=tuple(SETUPS), default="cantilever")
+    p.add_argument("--wing-form", choices=("end", "distributed"), default=WING_FORM,
+                   help="the wing spar's member form (default distributed; the model file's: end)")
     p.add_argument("--prior", choices=names.PRIORS, default=names.DEFAULT_PRIOR,
                    help="prior of the calibration and speed parts (accuracy runs both)")
     args = p.parse_args(argv)
     _common.setup_jax()
     import jax
-    s = SETUPS[args.structure]()
+    s = _wing(form=args.wing_form) if args.structure == "wing" else SETUPS[args.structure]()
     key = jax.random.key(0)
     parts = args.parts.split(",")
     rep = _common.Reporter("records", args.size, args.out)

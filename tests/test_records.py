@@ -10,18 +10,21 @@ import pytest
 from jifem import paper
 from jifem.inverse import build_operator, make_plan
 from jifem.paper.structures import cantilever_inverse_frame
-from jifem.records import (Hyper, parameter_map, noise_variances, record_model, run_record,
+from jifem.inverse.patterns import pattern_basis
+from jifem.records import (Hyper, noise_variances, record_model, record_patterns, run_record,
                            state_space)
 
 
 @functools.lru_cache(maxsize=None)
 def _cantilever(form="distributed", layout="C4"):
+    """(operator, record model, pattern basis): C4's 8 gratings, 8 parameters (distributed) or
+    6 (end: over-determined)."""
     frame = cantilever_inverse_frame()
     sites = paper.layout_sites(layout)
     op = build_operator(frame, sites, form)
     plan = make_plan(frame, sites, form)
-    A = parameter_map(plan, frame, sites)
-    return op, record_model(op.G, A, 0.05)
+    basis = pattern_basis(plan, frame, sites, op.G)
+    return op, record_model(basis, 0.05), basis
 
 
 def _record(key, T, model, missing=0.0, period=40.0, offset=0.0):
@@ -36,9 +39,9 @@ def _record(key, T, model, missing=0.0, period=40.0, offset=0.0):
     return jnp.where(drop, jnp.nan, y)
 
 
-def test_parameter_map_factors_the_operator():
+def test_record_model_factors_the_operator():
     """G = M P: the per-sample reconstruction is M applied to the fitted parameters."""
-    op, model = _cantilever()
+    op, model, _ = _cantilever()
     eps = jax.random.normal(jax.random.key(0), (model.A.shape[0],)) * 1e-4
     np.testing.assert_allclose(model.M @ (model.P @ eps), op.G @ eps, rtol=1e-9,
                                atol=1e-12 * float(jnp.max(jnp.abs(op.G @ eps))))
@@ -62,11 +65,24 @@ def _dense_posterior(ss, y, R):
             cov[s * nx:(s + 1) * nx, t * nx:(t + 1) * nx] = c.T
     mean = np.concatenate([np.linalg.matrix_power(np.asarray(ss.F), t) @ np.asarray(ss.m0)
                            for t in range(T)])
-    ok = np.isfinite(np.asarray(y)).reshape(-1)
-    Hb = np.kron(np.eye(T), np.asarray(ss.H))[ok]
-    Rb = np.asarray(R).reshape(-1)[ok]
-    yb = np.asarray(y).reshape(-1)[ok]
-    S = Hb @ cov @ Hb.T + np.diag(Rb)
+    # each sample observed through its pattern's fit: z_t = P_t y_t, cov P_t diag(R_t) P_t^T
+    pats = ss.patterns
+    Hs, zs, Rs = [], [], []
+    for t in range(T):
+        miss = ~np.isfinite(np.asarray(y[t]))
+        k = int(np.flatnonzero(np.all(np.asarray(pats.missing) == miss, axis=1))[0])
+        Pk, o = np.asarray(pats.P[k]), np.asarray(pats.observed[k])
+        Hs.append(np.zeros((o.sum(), T * nx)))
+        Hs[-1][:, t * nx:(t + 1) * nx] = np.asarray(ss.H)[o]
+        zs.append((Pk @ np.where(miss, 0.0, np.asarray(y[t])))[o])
+        Rs.append(((Pk * np.where(miss, 0.0, np.asarray(R[t]))) @ Pk.T)[np.ix_(o, o)])
+    Hb, yb = np.concatenate(Hs), np.concatenate(zs)
+    Rb = np.zeros((len(yb), len(yb)))
+    i = 0
+    for r in Rs:
+        Rb[i:i + len(r), i:i + len(r)] = r
+        i += len(r)
+    S = Hb @ cov @ Hb.T + Rb
     K = cov @ Hb.T @ np.linalg.inv(S)
     v = yb - Hb @ mean
     post_m = mean + K @ v
@@ -81,12 +97,14 @@ def _dense_posterior(ss, y, R):
 
 def test_smoother_is_the_exact_gaussian_posterior():
     """Smoothed means, output variances and the log-likelihood equal the dense conditioning of
-    the whole record (integrated random walk, 20 % of the readings missing), sequential in one
-    block and parallel in blocks of 4 (the record padded to whole blocks)."""
-    _, model = _cantilever()
+    the whole record (integrated random walk, 20 % of the readings missing: C4's 8 gratings
+    for the end form's 6 parameters, so each sample has its own fit, or none where 3 are
+    missing), sequential in one block and parallel in blocks of 4 (the record padded to whole
+    blocks)."""
+    _, model, basis = _cantilever("end")
     y = _record(jax.random.key(1), 6, model, missing=0.2)
     R = noise_variances(model, y, 0.0)
-    ss = state_space(model, R, Hyper(log_q=np.log(0.3)), "irw")
+    ss = state_space(model, R, Hyper(log_q=np.log(0.3)), "irw", record_patterns(basis, y))
     ss = ss._replace(P0=ss.P0 * 1e-4)  # an informative prior: the dense solve stays accurate
     m, var, ll = _dense_posterior(ss, y, R)
     for method, block in (("sequential", None), ("parallel", 4)):  # small blocks: fast compiles
@@ -102,10 +120,10 @@ def test_parallel_and_sequential_agree(smooth):
     """One posterior however it runs: the parallel scan in blocks of 4 against the sequential
     scan in one block (a random walk over 40 samples, 10 % of the readings missing), to 1e-9:
     the smoother and the on-line filter."""
-    _, model = _cantilever()
+    _, model, basis = _cantilever()
     y = _record(jax.random.key(2), 40, model, missing=0.1)
     R = noise_variances(model, y, 0.0)
-    ss = state_space(model, R, Hyper(log_q=np.log(0.05)), "rw")
+    ss = state_space(model, R, Hyper(log_q=np.log(0.05)), "rw", record_patterns(basis, y))
     ref = run_record(ss, y, R, smooth=smooth, method="sequential")
     post = run_record(ss, y, R, smooth=smooth, method="parallel", block=4)
     scale = float(np.max(np.abs(ref.out_mean)))
@@ -115,14 +133,37 @@ def test_parallel_and_sequential_agree(smooth):
     np.testing.assert_allclose(post.loglik, ref.loglik, rtol=1e-9)
 
 
+def test_smoother_of_an_overdetermined_layout_is_ifem_fit():
+    """On an over-determined layout (C4's 8 gratings, end form: 6 parameters) whose readings
+    are not in the range of A (misplaced gratings; one near a neutral axis), a static noise-free
+    record smoothed with tiny process noise is per-sample iFEM, G eps, and not the readings'
+    fit weighted by 1/R (R proportional to eps^2: the near-zero reading dominated it)."""
+    op, model, basis = _cantilever("end")
+    k1, k2 = jax.random.split(jax.random.key(5))
+    p = jax.random.normal(k1, (model.A.shape[1],)) * 1e-4
+    eps = model.A @ p
+    eps = eps * (1.0 + 0.1 * jax.random.normal(k2, eps.shape))  # off the range of A
+    eps = eps.at[3].set(1e-3 * float(jnp.max(jnp.abs(eps))))
+    y = jnp.tile(eps, (8, 1))
+    R = noise_variances(model, y, 0.0)
+    ss = state_space(model, R, Hyper(log_q=np.log(1e-6)), "rw")
+    post = run_record(ss, y, R, method="sequential")
+    # the diffuse prior N(0, 1e4 S) shrinks T samples of covariance S by 1e4 T / (1e4 T + 1)
+    ifem = op.G @ eps * (1e4 * 8 / (1e4 * 8 + 1.0))
+    scale = float(jnp.max(jnp.abs(ifem)))
+    np.testing.assert_allclose(post.out_mean / scale, jnp.tile(ifem, (8, 1)) / scale, atol=1e-9)
+
+
 def test_likelihood_gradient_matches_finite_differences():
     """d log p / d(log q, log g) of the parallel filter equals central differences."""
     from jifem.records import log_likelihood
-    _, model = _cantilever()
+    _, model, basis = _cantilever()
     y = _record(jax.random.key(3), 16, model, missing=0.05)
+    patterns = record_patterns(basis, y)
 
     def f(theta):
-        return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw", 2)
+        return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw", 2,
+                              patterns)
 
     theta = jnp.asarray([np.log(0.1), 0.1])
     g = jax.jit(jax.grad(f))(theta)

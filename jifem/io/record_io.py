@@ -14,11 +14,12 @@ from __future__ import annotations
 import numpy as np
 
 from jifem import names
+from jifem.inverse.patterns import pattern_basis
 from jifem.inverse.plan import make_plan
 from jifem.io.model_file import MonitorModel
 from jifem.io.model_forward import model_pieces
 from jifem.records.split import record_shape
-from jifem.records.statespace import check_prior, parameter_map, record_model
+from jifem.records.statespace import check_prior, record_model, record_patterns
 from jifem.uncertainty import moments as error_model
 from jifem.uncertainty.measured import check_uncertainty, strain_jacobian_map
 from jifem.uncertainty.perturbation import Perturbation, paper_perturbation
@@ -59,10 +60,13 @@ def record_columns(model: MonitorModel, G, strains, record: str = "smooth",
         check_uncertainty(uncertainty)
     perturbation = paper_perturbation() if perturbation is None else perturbation
     plan, K, widths = model_error_setup(model, perturbation)
-    rm = record_model(G, parameter_map(plan, model.frame, model.sites), perturbation.noise_3sigma)
-    shape = record_shape(rm, np.asarray(G), K, np.asarray(strains, float), widths, perturbation,
+    basis = pattern_basis(plan, model.frame, model.sites, np.asarray(G, float))
+    rm = record_model(basis, perturbation.noise_3sigma)
+    strains = np.asarray(strains, float)
+    shape = record_shape(rm, np.asarray(G), K, strains, widths, perturbation,
                          smooth=record == "smooth", prior=prior, block=block,
-                         uncertainty=uncertainty or "full")
+                         uncertainty=uncertainty or "full",
+                         patterns=record_patterns(basis, strains))
     cols = [np.asarray(shape.mean)]
     if uncertainty is not None:
         cols.append(np.asarray(shape.std))

@@ -14,9 +14,11 @@ from jifem.records.statespace import PRIORS as PRIORS
 from jifem.records.statespace import Hyper as Hyper
 from jifem.records.statespace import RecordModel as RecordModel
 from jifem.records.statespace import StateSpace as StateSpace
-from jifem.records.statespace import parameter_map as parameter_map
 from jifem.records.statespace import noise_variances as noise_variances
 from jifem.records.statespace import record_model as record_model
+from jifem.records.statespace import Patterns as Patterns
+from jifem.records.statespace import record_patterns as record_patterns
+from jifem.records.statespace import full_patterns as full_patterns
 from jifem.records.statespace import state_space as state_space
 from jifem.records.hyper import fit_hyper as fit_hyper
 from jifem.records.hyper import log_likelihood as log_likelihood

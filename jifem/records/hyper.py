@@ -1,6 +1,8 @@
 """Hyperparameters of a record by maximising its marginal likelihood with gradients (optax).
 
-The log-likelihood log p(record | q, g) is the filter's (:func:`log_likelihood`, the parallel
+The log-likelihood log p(record | q, g) is the filter's, of the per-sample fits z_t = P_t eps_t
+that it observes (:mod:`jifem.records.statespace`; on an over-determined layout the residuals
+eps_t - A z_t are not in it) (:func:`log_likelihood`, the parallel
 scan, differentiable end to end); :func:`fit_hyper` runs Adam on minus it per reading, from
 :class:`~jifem.records.statespace.Hyper`'s defaults. ``fit_noise=False`` keeps the model's noise
 level (g = 1) and fits the process noise q alone; with True the noise level is fitted too (a
@@ -18,29 +20,33 @@ import optax
 from jifem import names
 from jifem._typing import Array, ArrayLike
 from jifem.records.kalman import run_record
-from jifem.records.statespace import Hyper, RecordModel, noise_variances, state_space
+from jifem.records.statespace import Hyper, Patterns, RecordModel, noise_variances, state_space
 
 __all__ = ["log_likelihood", "fit_hyper"]
 
 
 def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT_PRIOR,
-                   block: int | None = None) -> Array:
-    """() log p(strains | hyper): the filter's marginal likelihood (pure jnp; grad in ``hyper``).
+                   block: int | None = None, patterns: Patterns | None = None) -> Array:
+    """() log p(z | hyper): the filter's marginal likelihood of the per-sample fits z_t = P_t eps_t
+    (pure jnp; grad in ``hyper``).
 
     Args:
       hyper: :class:`~jifem.records.statespace.Hyper`. model: the record model.
       strains: (T, n_sites) readings, mm/mm (NaN: missing). prior: "rw" or "irw".
       block: samples per block of the filter (None: one).
+      patterns: the record's :func:`~jifem.records.statespace.record_patterns` (None: every
+        reading present).
     """
     R = noise_variances(model, strains, hyper.log_noise)
-    ss = state_space(model, R, hyper, prior)
+    ss = state_space(model, R, hyper, prior, patterns)
     return run_record(ss, strains, R, smooth=False, method="parallel", block=block).loglik
 
 
 @functools.partial(jax.jit, static_argnames=("prior", "fit_noise", "steps", "block"))
 def fit_hyper(model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT_PRIOR, *,
               fit_noise: bool = False, steps: int = 150, learning_rate: float = 0.1,
-              block: int | None = None, init: Hyper | None = None) -> tuple[Hyper, Array]:
+              block: int | None = None, init: Hyper | None = None,
+              patterns: Patterns | None = None) -> tuple[Hyper, Array]:
     """The hyperparameters that maximise the record's marginal likelihood (Adam, ``steps``).
 
     Args:
@@ -50,6 +56,7 @@ def fit_hyper(model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT
       prior: "rw" or "irw". fit_noise: fit the noise level g as well (else g = 1).
       steps: Adam steps. learning_rate: on the log-parameters. block: of the filter.
       init: the starting point (default :class:`Hyper`'s defaults).
+      patterns: the record's patterns of missing readings (None: every reading present).
 
     Returns:
       (hyper, loglik): the fitted :class:`Hyper` and its () log-likelihood.
@@ -62,7 +69,7 @@ def fit_hyper(model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT
     def loss(theta):
         log_noise = theta[1] if fit_noise else jnp.asarray(h0.log_noise, y.dtype)
         h = Hyper(log_q=theta[0], log_noise=log_noise)
-        return -log_likelihood(h, model, y, prior, block) / n_obs
+        return -log_likelihood(h, model, y, prior, block, patterns) / n_obs
 
     opt = optax.adam(learning_rate)
 
@@ -75,4 +82,4 @@ def fit_hyper(model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT
     (theta, _), _ = jax.lax.scan(step, (theta0, opt.init(theta0)), None, length=steps)
     log_noise = theta[1] if fit_noise else jnp.asarray(h0.log_noise, y.dtype)
     h = Hyper(log_q=theta[0], log_noise=log_noise)
-    return h, log_likelihood(h, model, y, prior, block)
+    return h, log_likelihood(h, model, y, prior, block, patterns)

@@ -4,8 +4,12 @@ Two ways to the same posterior of a :class:`~jifem.records.statespace.StateSpace
 ``"sequential"`` (``jax.lax.scan``, one step after the other) and ``"parallel"``
 (``jax.lax.associative_scan`` over the filtering and smoothing elements of Särkkä and
 García-Fernández (2021), "Temporal parallelization of Bayesian smoothers", IEEE TAC 66(1),
-eqs. 12-17 and 22-23; log depth in the record length). A missing reading (NaN) is a zero row of
-the observation matrix with unit variance for that sample: the update takes nothing from it.
+eqs. 12-17 and 22-23; log depth in the record length). Every sample is observed through its
+per-sample fit z_t = P_t eps_t with noise covariance P_t diag(R_t) P_t^T (:func:`_observation`, the
+one observation of the sequential and parallel filter, the smoother and the likelihood), P_t the
+fit of that sample's pattern of missing readings (NaN; :class:`~jifem.records.statespace.Patterns`);
+the parameters a pattern leaves undetermined are zero rows of the observation with unit
+variance: the update takes nothing from them.
 Every factorisation and solve is :mod:`jifem.small_linalg`'s plain jnp, never LAPACK: the
 filter's steps are vmapped over a block, and jaxlib's batched LAPACK can deadlock on a 2-thread
 CPU pool (the first version hung there, docs/records.md).
@@ -67,22 +71,33 @@ class Filtered(NamedTuple):
     loglik: Array
 
 
-def _masked(ss: StateSpace, y, R):
-    """(H_t, y_t, R_t) of one sample with its missing readings as zero rows of unit variance."""
-    ok = jnp.isfinite(y) & jnp.isfinite(R)
-    H = jnp.where(ok[:, None], ss.H, 0.0)
-    return H, jnp.where(ok, y, 0.0), jnp.where(ok, R, 1.0), ok
+def _observation(ss: StateSpace, y, R):
+    """(H_t, z_t, R_t, ok) of one sample: its pattern's fit z = P_t eps of the readings present,
+    their covariance P_t diag(R) P_t^T, and ``ok`` (n_par,) the parameters the pattern determines
+    (the others: zero rows of H, unit variance). A pattern not in ``ss.patterns`` observes
+    nothing."""
+    pats = ss.patterns
+    miss = ~(jnp.isfinite(y) & jnp.isfinite(R))
+    match = jnp.all(pats.missing == miss[None, :], axis=1)  # (n_pat,)
+    k = jnp.argmax(match)
+    Pk = pats.P[k]
+    ok = pats.observed[k] & match[k]
+    z = Pk @ jnp.where(miss, 0.0, y)
+    Rz = _sym((Pk * jnp.where(miss, 0.0, R)) @ Pk.T)
+    Rz = jnp.where(ok[:, None] & ok[None, :], Rz, 0.0) + jnp.diag(jnp.where(ok, 0.0, 1.0))
+    return jnp.where(ok[:, None], ss.H, 0.0), jnp.where(ok, z, 0.0), Rz, ok
 
 
 def _update(m, P, H, y, R, ok):
-    """One Kalman update of the prior N(m, P): posterior (m, P) and log p(y)."""
-    S = _sym(H @ P @ H.T + jnp.diag(R))
+    """One Kalman update of the prior N(m, P) by y ~ N(H x, R) (R full): posterior (m, P) and
+    log p(y)."""
+    S = _sym(H @ P @ H.T + R)
     c = cholesky(S)
     v = y - H @ m
     K = cho_solve(c, H @ P).T  # (n_x, n_y)
     m_new = m + K @ v
     I_KH = jnp.eye(m.shape[0], dtype=m.dtype) - K @ H
-    P_new = _sym(I_KH @ P @ I_KH.T + (K * R) @ K.T)  # Joseph form
+    P_new = _sym(I_KH @ P @ I_KH.T + K @ R @ K.T)  # Joseph form
     logdet = cho_logdet(c)
     n_obs = jnp.sum(ok)
     ll = -0.5 * (v @ cho_solve(c, v) + logdet + n_obs * jnp.log(2.0 * jnp.pi))
@@ -96,7 +111,7 @@ def _predict(ss: StateSpace, m, P):
 def _filter_sequential(ss: StateSpace, m0, P0, y, R) -> Filtered:
     def step(carry, yr):
         m, P = carry
-        H, yt, Rt, ok = _masked(ss, *yr)
+        H, yt, Rt, ok = _observation(ss, *yr)
         m, P, ll = _update(m, P, H, yt, Rt, ok)
         return _predict(ss, m, P), (m, P, ll)
 
@@ -110,8 +125,8 @@ def _filter_elements(ss: StateSpace, m0, P0, y, R):
     eye = jnp.eye(n_x, dtype=m0.dtype)
 
     def generic(yt, Rt):
-        H, yt, Rt, _ = _masked(ss, yt, Rt)
-        S = _sym(H @ ss.Q @ H.T + jnp.diag(Rt))
+        H, yt, Rt, _ = _observation(ss, yt, Rt)
+        S = _sym(H @ ss.Q @ H.T + Rt)
         c = cholesky(S)
         K = cho_solve(c, H @ ss.Q).T
         HF = H @ ss.F
@@ -123,7 +138,7 @@ def _filter_elements(ss: StateSpace, m0, P0, y, R):
         return A, b, C, eta, J
 
     els = jax.vmap(generic)(y, R)
-    H, y0, R0, ok = _masked(ss, y[0], R[0])
+    H, y0, R0, ok = _observation(ss, y[0], R[0])
     m1, P1, _ = _update(m0, P0, H, y0, R0, ok)
     first = (jnp.zeros_like(P0), m1, P1, jnp.zeros_like(m0), jnp.zeros_like(P0))
     return tuple(e.at[0].set(f) for e, f in zip(els, first))
@@ -157,7 +172,7 @@ def _loglik(ss: StateSpace, m0, P0, mean, cov, y, R):
     pP = jnp.concatenate([P0[None], pP])
 
     def one(m, P, yt, Rt):
-        return _update(m, P, *_masked(ss, yt, Rt))[2]
+        return _update(m, P, *_observation(ss, yt, Rt))[2]
 
     return jnp.sum(jax.vmap(one)(pm, pP, y, R))
 

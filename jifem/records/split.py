@@ -26,7 +26,7 @@ from jifem import names
 from jifem._typing import Array, ArrayLike
 from jifem.records.hyper import fit_hyper
 from jifem.records.kalman import check_method, run_record
-from jifem.records.statespace import (Hyper, RecordModel, check_prior, noise_variances,
+from jifem.records.statespace import (Hyper, Patterns, RecordModel, check_prior, noise_variances,
                                       state_space)
 from jifem.uncertainty.measured import check_uncertainty, measured_std
 from jifem.uncertainty.perturbation import Perturbation
@@ -95,7 +95,8 @@ def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayL
                  widths: ArrayLike, perturbation: Perturbation, *, smooth: bool = True,
                  prior: str = names.DEFAULT_PRIOR, method: str = "parallel", block: int | None = 4096,
                  hyper: Hyper | None = None, fit_noise: bool = False,
-                 fit_samples: int = FIT_SAMPLES, uncertainty: str = "full") -> RecordShape:
+                 fit_samples: int = FIT_SAMPLES, uncertainty: str = "full",
+                 patterns: Patterns | None = None) -> RecordShape:
     """Smooth (or filter) a record and split its uncertainty (the Python API of
     ``jifem sense --smooth``/``--filter``).
 
@@ -110,23 +111,30 @@ def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayL
       hyper: fixed hyperparameters; None fits them on the first ``fit_samples`` samples
         (:func:`jifem.records.hyper.fit_hyper`, the noise level too if ``fit_noise``).
       uncertainty: "full" (both parts) or "noise" (the random part alone).
+      patterns: the fits of the record's patterns of missing readings
+        (:func:`~jifem.records.statespace.record_patterns`); None: every reading present.
 
     Returns:
       :class:`RecordShape`.
 
     Raises:
-      ValueError: an unknown prior, method or uncertainty.
+      ValueError: an unknown prior, method or uncertainty; missing readings (NaN) without
+        ``patterns``.
     """
     check_prior(prior)
     check_method(method)
     check_uncertainty(uncertainty)
     y = jnp.asarray(strains)
+    if patterns is None and not bool(jnp.all(jnp.isfinite(y))):
+        raise ValueError("record_shape: the record has missing readings (NaN); pass "
+                         "patterns=jifem.records.record_patterns(basis, strains)")
     if hyper is None:
         n_fit = int(min(fit_samples, y.shape[0]))
         hyper, _ = fit_hyper(model, y[:n_fit], prior, fit_noise=fit_noise,
-                             block=None if block is None else int(min(block, n_fit)))
+                             block=None if block is None else int(min(block, n_fit)),
+                             patterns=patterns)
     R = noise_variances(model, y, hyper.log_noise)
-    ss = state_space(model, R, hyper, prior)
+    ss = state_space(model, R, hyper, prior, patterns)
     post = run_record(ss, y, R, smooth=smooth, method=method, block=block)
     eps_hat = post.mean[:, :model.A.shape[1]] @ model.A.T
     rnd = jnp.sqrt(jnp.maximum(post.out_var, 0.0))

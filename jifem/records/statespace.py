@@ -3,23 +3,38 @@
 The per-sample fit of :mod:`jifem.section_fits` solves A p = eps for each member's parameters p
 (``"end"``: 6, ``"distributed"``: 8 per member), and the operator G of
 :func:`jifem.inverse.build_operator` is linear in p: G = M P with P A = I, so M = G A maps the
-parameters to every nodal dof and output point. A record is then the linear Gaussian model
+parameters to every nodal dof and output point (the fit blocks of
+:func:`jifem.inverse.patterns.pattern_basis`: M is its ``G_par``). A record is then the linear
+Gaussian model
 
     x_1 ~ N(m0, P0),   x_{t+1} = F x_t + w_t,  w_t ~ N(0, Q),
-    eps_t = H x_t + n_t,   n_t ~ N(0, diag(R_t)),   u_t = M_x x_t,
+    z_t = P_t eps_t = H x_t + P_t n_t,   n_t ~ N(0, diag(R_t)),   u_t = M_x x_t,
 
-with the state x = p (random walk, ``"rw"``: F = I, Q = q^2 S) or x = (p, dp/dt) (integrated
-random walk, ``"irw"``: F = [[I, I], [0, I]], Q = q^2 [[1/3, 1/2], [1/2, 1]] (x) S, one sample
-the time unit). S = P diag(mean_t R_t) P^T is the per-sample noise covariance of the fitted
-parameters, so q is unit-free: the process noise per sample as a fraction of the per-sample
-noise (the smoother averages over about 1/q samples for the random walk).
+with the state x = p (random walk, ``"rw"``: F = I, Q = q^2 S, H = I) or x = (p, dp/dt)
+(integrated random walk, ``"irw"``: F = [[I, I], [0, I]], Q = q^2 [[1/3, 1/2], [1/2, 1]] (x) S,
+H = [I, 0], one sample the time unit). S = P diag(mean_t R_t) P^T is the per-sample noise
+covariance of the fitted parameters, so q is unit-free: the process noise per sample as a
+fraction of the per-sample noise (the smoother averages over about 1/q samples for the random
+walk).
+
+**The observation is iFEM's own fit.** Each sample is observed through the per-sample parameters
+z_t = P_t eps_t with their noise covariance P_t diag(R_t) P_t^T, where P_t is the unweighted
+least-squares fit of the readings present in that sample (:class:`Patterns`: one fit per pattern
+of missing readings, :func:`jifem.inverse.patterns.pattern_operator`'s, the same operators as
+``sense --missing reconstruct``). On a square layout (as many gratings as parameters per block)
+this is exactly the readings' likelihood; on an over-determined one it is iFEM's fit, so the
+smoother averages per-sample iFEM and passes its systematic error on unchanged, as
+:mod:`jifem.records.split` assumes. (Observing the readings themselves with weights 1/R_i, R_i
+proportional to eps_i^2, was the generalised least-squares fit instead: a grating near a neutral
+axis weighed 10^5 times the others, and on the wing's 24 gratings that fit's error under
+misplacement was 20x iFEM's, docs/records.md.) A block whose readings present no longer
+determine its parameters leaves them unobserved in that sample (zero rows of H, unit variance).
 
 The readings' noise is ``sense``'s noise model (:mod:`jifem.uncertainty.measured`, the
 "noise" std): multiplicative, sigma_n = ``noise_3sigma`` / 3 of each reading,
 R_t,i = (g sigma_n eps_t,i)^2 + floor_i^2, with g = exp(``log_noise``) (1 when the noise level
 is the model's; fitted when unknown, :mod:`jifem.records.hyper`) and a small absolute floor
-that keeps R positive at zero strain. A missing reading (NaN) is a zero row of H_t with unit
-variance: the update then takes nothing from it (:mod:`jifem.records.kalman`).
+that keeps R positive at zero strain.
 """
 
 from __future__ import annotations
@@ -31,13 +46,10 @@ import numpy as np
 
 from jifem import names
 from jifem._typing import Array, ArrayLike
-from jifem.frame import Frame, member_properties
-from jifem.inverse.plan import InversePlan
-from jifem.section_fits import fit_operator, sites_matrix
-from jifem.sensors import Sites
+from jifem.inverse.patterns import PatternBasis, PatternCache, group_patterns, pattern_operator
 
-__all__ = ["PRIORS", "FLOOR", "check_prior", "Hyper", "RecordModel", "parameter_map",
-           "record_model", "StateSpace", "noise_variances", "state_space"]
+__all__ = ["PRIORS", "FLOOR", "check_prior", "Hyper", "RecordModel", "record_model", "Patterns",
+           "record_patterns", "full_patterns", "StateSpace", "noise_variances", "state_space"]
 
 #: State priors: random walk of the parameters, or integrated random walk (parameters and rates).
 PRIORS = names.PRIORS
@@ -69,7 +81,7 @@ class RecordModel(NamedTuple):
 
     Attributes:
       A: (n_sites, n_par) parameters -> grating strains (block per member).
-      P: (n_par, n_sites) the per-sample fit, P A = I.
+      P: (n_par, n_sites) the per-sample fit of every reading, P A = I.
       M: (n_out, n_par) parameters -> outputs (mm, rad): G A.
       sigma_n: () relative noise of a reading (``noise_3sigma`` / 3).
     """
@@ -80,51 +92,85 @@ class RecordModel(NamedTuple):
     sigma_n: Array
 
 
-def parameter_map(plan: InversePlan, frame: Frame, sites: Sites) -> Array:
-    """(n_sites, n_par) A with eps = A p: each member's sensor matrix, members side by side.
+def record_model(basis: PatternBasis, noise_3sigma: ArrayLike) -> RecordModel:
+    """:class:`RecordModel` of a layout's fit blocks (outside jit).
+
+    Args:
+      basis: :func:`jifem.inverse.patterns.pattern_basis` of the layout and its operator G
+        (n_out, n_sites; nodes, then points).
+      noise_3sigma: three standard deviations of the relative noise of a reading (0.05).
 
     Raises:
       ValueError: on a member of the ``"stations"`` source (its parameters are per station, not
-        a field along the member; records need a member form ``"end"`` or ``"distributed"``).
+        a field along the member; records need a member form ``"end"`` or ``"distributed"``), or
+        a layout whose full set of readings does not determine its parameters.
     """
-    blocks = []
-    for m, form in enumerate(plan.forms):
-        if form == "stations":
-            raise ValueError(f"records: member {m} reads its section strains per station "
+    for b in basis.blocks:
+        if b.station >= 0:
+            raise ValueError(f"records: member {b.member} reads its section strains per station "
                              "(form 'stations'); a record needs the 'end' or 'distributed' form")
-        g = np.asarray(plan.site_groups[m])
-        sec, mat = member_properties(frame, m)
-        on_m = Sites(x=jnp.asarray(sites.x)[g], theta=jnp.asarray(sites.theta)[g],
-                     beta=jnp.asarray(sites.beta)[g], member=jnp.full(g.shape, m))
-        blocks.append((g, sites_matrix(on_m, sec, mat, form)))  # (n_g, n_par_m)
-    n_par = sum(b.shape[1] for _, b in blocks)
-    A = jnp.zeros((plan.n_sites, n_par), blocks[0][1].dtype)
-    k = 0
-    for g, b in blocks:
-        A = A.at[np.ix_(g, np.arange(k, k + b.shape[1]))].set(b)
-        k += b.shape[1]
-    return A
+    full = pattern_operator(basis, np.zeros(basis.n_sites, bool))
+    if not full.ok:
+        raise ValueError(f"records: the layout with every grating read is {full.why}")
+    A = np.zeros((basis.n_sites, basis.G_par.shape[1]))
+    for b, c in zip(basis.blocks, basis.cols):
+        A[np.ix_(b.sites, c)] = b.A
+    f = jnp.result_type(float)
+    return RecordModel(A=jnp.asarray(A, f), P=jnp.asarray(full.P, f),
+                       M=jnp.asarray(basis.G_par, f),
+                       sigma_n=jnp.asarray(noise_3sigma, f) / 3.0)
 
 
-def record_model(G: ArrayLike, A: ArrayLike, noise_3sigma: ArrayLike) -> RecordModel:
-    """:class:`RecordModel` of an operator G (n_out, n_sites) and its parameter map A.
+class Patterns(NamedTuple):
+    """The fits of a record's patterns of missing readings (a pytree; :func:`record_patterns`).
+
+    Attributes:
+      missing: (n_pat, n_sites) bool, each pattern's readings not read.
+      P: (n_pat, n_par, n_sites) its fit: zero columns for the missing readings, zero rows for
+        the parameters of a block it leaves undetermined.
+      observed: (n_pat, n_par) bool, the parameters the pattern determines.
+    """
+
+    missing: Array
+    P: Array
+    observed: Array
+
+
+def full_patterns(model: RecordModel) -> Patterns:
+    """The one pattern of a record with every reading present: the fit ``model.P``."""
+    n_par, n_sites = model.P.shape
+    return Patterns(missing=jnp.zeros((1, n_sites), bool), P=model.P[None],
+                    observed=jnp.ones((1, n_par), bool))
+
+
+def record_patterns(basis: PatternBasis, strains: ArrayLike,
+                    cache: PatternCache | None = None) -> Patterns:
+    """:class:`Patterns` of a record: one fit per distinct pattern of its NaN readings, each
+    :func:`jifem.inverse.patterns.pattern_operator`'s (outside jit; numpy).
 
     Args:
-      G: (n_out, n_sites) outputs per grating strain (nodes, then points; mm, rad).
-      A: (n_sites, n_par) from :func:`parameter_map`.
-      noise_3sigma: three standard deviations of the relative noise of a reading (0.05).
+      basis: the layout's :class:`~jifem.inverse.patterns.PatternBasis`.
+      strains: (T, n_sites) readings, mm/mm, NaN where not read.
+      cache: optional :class:`~jifem.inverse.patterns.PatternCache` of ``basis`` to reuse.
     """
-    A = jnp.asarray(A)
-    return RecordModel(A=A, P=fit_operator(A).P, M=jnp.asarray(G, A.dtype) @ A,
-                       sigma_n=jnp.asarray(noise_3sigma, A.dtype) / 3.0)
+    cache = PatternCache(basis) if cache is None else cache
+    miss = ~np.isfinite(np.asarray(strains, float))
+    pats = group_patterns(miss)[0] if miss.any() else np.zeros((1, basis.n_sites), bool)
+    ops = [cache.get(m) for m in pats]
+    P = np.stack([op.P for op in ops])
+    observed = np.any(P != 0.0, axis=2)  # a block left undetermined keeps zero rows
+    f = jnp.result_type(float)
+    return Patterns(missing=jnp.asarray(pats), P=jnp.asarray(P, f), observed=jnp.asarray(observed))
 
 
 class StateSpace(NamedTuple):
     """One linear Gaussian model (module docstring); a pytree.
 
     Attributes:
-      F: (n_x, n_x) transition. Q: (n_x, n_x) process noise. H: (n_sites, n_x) observation.
-      Mx: (n_out, n_x) outputs of the state. m0: (n_x,) and P0: (n_x, n_x) the prior of x_1.
+      F: (n_x, n_x) transition. Q: (n_x, n_x) process noise. H: (n_par, n_x) the parameters of
+      the state (what each sample's fit observes). Mx: (n_out, n_x) outputs of the state.
+      m0: (n_x,) and P0: (n_x, n_x) the prior of x_1. patterns: :class:`Patterns`, the fits of
+      the record's samples.
     """
 
     F: Array
@@ -133,6 +179,7 @@ class StateSpace(NamedTuple):
     Mx: Array
     m0: Array
     P0: Array
+    patterns: Patterns
 
 
 def noise_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLike) -> Array:
@@ -157,7 +204,8 @@ def noise_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLike
     return jnp.where(ok, (s * y0) ** 2 + floor ** 2, jnp.nan)
 
 
-def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = names.DEFAULT_PRIOR) -> StateSpace:
+def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = names.DEFAULT_PRIOR,
+                patterns: Patterns | None = None) -> StateSpace:
     """The :class:`StateSpace` of a record whose readings have variances R (T, n_sites, NaN
     where missing; :func:`noise_variances`), in (mm/mm)^2.
 
@@ -165,25 +213,27 @@ def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = nam
     random walk's q^2 [[1/3, 1/2], [1/2, 1]] (x) S (``"irw"``). The prior of x_1 is diffuse:
     mean 0, covariance 1e4 S (parameters: 100 per-sample noise stds) and S (rates, ``"irw"``:
     one per-sample noise std per sample). Wider priors cost digits in the parallel scan's
-    combinations and change nothing after the first few samples.
+    combinations and change nothing after the first few samples. ``patterns``: the record's
+    (:func:`record_patterns`; None: every reading present, :func:`full_patterns`).
     """
     check_prior(prior)
     R = jnp.asarray(R)
+    patterns = full_patterns(model) if patterns is None else patterns
     n_par = model.A.shape[1]
     ok = jnp.isfinite(R)
     Rbar = jnp.sum(jnp.where(ok, R, 0.0), axis=0) / jnp.maximum(jnp.sum(ok, axis=0), 1)
     S = (model.P * Rbar) @ model.P.T
     S = 0.5 * (S + S.T)
     q2 = jnp.exp(2.0 * jnp.asarray(hyper.log_q, R.dtype))
-    if prior == "rw":
-        F = jnp.eye(n_par, dtype=R.dtype)
-        return StateSpace(F=F, Q=q2 * S, H=model.A, Mx=model.M, m0=jnp.zeros(n_par, R.dtype),
-                          P0=1e4 * S)
     eye = jnp.eye(n_par, dtype=R.dtype)
-    F = jnp.block([[eye, eye], [jnp.zeros_like(eye), eye]])
+    if prior == "rw":
+        return StateSpace(F=eye, Q=q2 * S, H=eye, Mx=model.M, m0=jnp.zeros(n_par, R.dtype),
+                          P0=1e4 * S, patterns=patterns)
+    zero = jnp.zeros_like(eye)
+    F = jnp.block([[eye, eye], [zero, eye]])
     Q = q2 * jnp.kron(jnp.asarray([[1.0 / 3.0, 0.5], [0.5, 1.0]], R.dtype), S)
-    zero = jnp.zeros_like(model.A)
-    zm = jnp.zeros_like(model.M)
-    return StateSpace(F=F, Q=Q, H=jnp.concatenate([model.A, zero], axis=1),
-                      Mx=jnp.concatenate([model.M, zm], axis=1),
-                      m0=jnp.zeros(2 * n_par, R.dtype), P0=jnp.kron(jnp.diag(jnp.asarray([1e4, 1.0], R.dtype)), S))
+    return StateSpace(F=F, Q=Q, H=jnp.concatenate([eye, zero], axis=1),
+                      Mx=jnp.concatenate([model.M, jnp.zeros_like(model.M)], axis=1),
+                      m0=jnp.zeros(2 * n_par, R.dtype),
+                      P0=jnp.kron(jnp.diag(jnp.asarray([1e4, 1.0], R.dtype)), S),
+                      patterns=patterns)
