@@ -29,6 +29,7 @@ transient); records_wing_slow.png and records_wing_step.png for the wing. The nu
 
 from __future__ import annotations
 
+import sys
 import time
 
 import _common
@@ -156,7 +157,30 @@ def _strains(s, key, load, misplaced=True):
     return load[:, None] * eps[None, :] * (1.0 + s["pert"].noise_3sigma / 3.0 * z)
 
 
-def calibration(s, size, key, installs=None, T=None, prior=None):
+#: Installations of the forward model drawn at the design stage for the band's model part
+#: (:func:`jifem.records.systematic_scale`), on keys apart from the calibration's.
+N_DESIGN = 1000
+
+
+def design_scale(s, key, n=N_DESIGN):
+    """(n_out,) the systematic part's factor kappa from ``n`` drawn installations of the forward
+    model (noise-free, load 1): 1 except the tip's v and w (the outputs whose truth the study
+    has)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jifem.records import systematic_scale
+    j = s["tip"]
+    eps = jnp.stack([s["installed"](k) for k in jax.random.split(key, n)])
+    err = eps @ s["G"][j:j + 2].T - s["tip_ref"][None, :]
+    kappa = systematic_scale(s["G"][j:j + 2], s["K"], eps, err, s["widths"], s["pert"])
+    return jnp.ones(s["G"].shape[0]).at[j:j + 2].set(kappa)
+
+
+def calibration(s, size, key, installs=None, T=None, prior=None, method="parallel"):
+    """Coverage of the 95 % band over installations; the bands with the model part (the
+    systematic part times :func:`design_scale`'s kappa, tags ``ifem``, ``smooth``) and the
+    first-order ones (kappa = 1: ``ifem_first_order``, ``smooth_first_order``)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -170,34 +194,49 @@ def calibration(s, size, key, installs=None, T=None, prior=None):
     j = s["tip"]
     keys = jax.random.split(key, installs or SIZES[size]["installs"])
     nominal = s["G"][j:j + 2] @ s["installed"](keys[0], misplaced=False) - s["tip_ref"]
+    kappa = design_scale(s, jax.random.fold_in(key, 10_000))
     y0 = _strains(s, keys[0], load)
     hyper, _ = fit_hyper(s["model"], y0, prior, steps=SIZES[size]["fit"], block=BLOCK)
-    cov = {"ifem": [], "smooth": []}
-    crps = {"ifem": [], "smooth": []}
-    parts = {"ifem": [], "smooth": []}
-    for k in keys:
+    tags = ("ifem", "smooth", "ifem_first_order", "smooth_first_order")
+    cov = {tag: [] for tag in tags}
+    crps = {tag: [] for tag in tags}
+    parts = {tag: [] for tag in tags}
+    t0 = time.perf_counter()
+    for i, k in enumerate(keys):
+        if i and i % 10 == 0:
+            print(f"calibration: {i}/{len(keys)} installations, {time.perf_counter() - t0:.0f} s",
+                  file=sys.stderr, flush=True)
         y = _strains(s, k, load)
-        for tag, sh in (("ifem", per_sample_shape(s["G"], s["K"], y, s["widths"], s["pert"])),
+        for tag, sh in (("ifem", per_sample_shape(s["G"], s["K"], y, s["widths"], s["pert"],
+                                                  scale=kappa)),
                         ("smooth", record_shape(s["model"], s["G"], s["K"], y, s["widths"],
                                                 s["pert"], hyper=hyper, prior=prior,
-                                                block=BLOCK))):
-            m, sd = sh.mean[:, j:j + 2], sh.std[:, j:j + 2]
-            cov[tag].append(np.asarray(coverage(m, sd, truth, axis=0)))
-            crps[tag].append(np.asarray(crps_gaussian(m, sd, truth, axis=0)))
-            parts[tag].append([float(jnp.median(sh.random_std[:, j])),
-                               float(jnp.median(sh.systematic_std[:, j]))])
+                                                method=method, block=BLOCK, scale=kappa))):
+            m = sh.mean[:, j:j + 2]
+            rnd, sysd = sh.random_std[:, j:j + 2], sh.systematic_std[:, j:j + 2]
+            for tg, sd in ((tag, sh.std[:, j:j + 2]),  # the first-order band: kappa = 1
+                           (tag + "_first_order",
+                            jnp.sqrt(rnd ** 2 + (sysd / kappa[j:j + 2]) ** 2))):
+                cov[tg].append(np.asarray(coverage(m, sd, truth, axis=0)))
+                crps[tg].append(np.asarray(crps_gaussian(m, sd, truth, axis=0)))
+                parts[tg].append([float(jnp.median(rnd[:, 0])),
+                                  float(jnp.median(sd[:, 0] ** 2 - rnd[:, 0] ** 2) ** 0.5)])
     out = {}
     for tag in cov:
-        c = np.mean(np.stack(cov[tag]), axis=0)
+        per = np.stack(cov[tag])  # (installations, 2): each one's share of covered samples
+        c = np.mean(per, axis=0)
+        se = np.std(per, axis=0, ddof=1) / np.sqrt(per.shape[0])  # over installations
         out[tag] = {"coverage_v": float(c[0]), "coverage_w": float(c[1]),
+                    "coverage_se_v": float(se[0]), "coverage_se_w": float(se[1]),
                     "crps_v_mm": float(np.mean(np.stack(crps[tag])[:, 0])),
                     "crps_w_mm": float(np.mean(np.stack(crps[tag])[:, 1])),
                     "median_random_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 0])),
                     "median_systematic_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 1]))}
-    return {"part": "calibration", "structure": s["name"], "prior": prior,
+    return {"part": "calibration", "structure": s["name"], "prior": prior, "method": method,
             "installations": len(keys), "samples": T, "form": s.get("form"),
             "nominal_ifem_error_v_mm": float(nominal[0]),
             "nominal_ifem_error_w_mm": float(nominal[1]),
+            "design_draws": N_DESIGN, "kappa_v": float(kappa[j]), "kappa_w": float(kappa[j + 1]),
             "q": float(jnp.exp(hyper.log_q)), **out}
 
 
@@ -343,6 +382,9 @@ def main(argv=None) -> int:
     p.add_argument("--speed-samples", type=int, default=None)
     p.add_argument("--numpy-samples", type=int, default=100_000)
     p.add_argument("--structure", choices=tuple(SETUPS), default="cantilever")
+    p.add_argument("--method", choices=("parallel", "sequential"), default="parallel",
+                   help="the calibration's smoother (the same posterior; sequential compiles "
+                        "in seconds)")
     p.add_argument("--wing-form", choices=("end", "distributed"), default=WING_FORM,
                    help="the wing spar's member form (default distributed; the model file's: end)")
     p.add_argument("--prior", choices=names.PRIORS, default=names.DEFAULT_PRIOR,
@@ -356,7 +398,7 @@ def main(argv=None) -> int:
     rep = _common.Reporter("records", args.size, args.out)
     if "calibration" in parts:
         rep.emit(**calibration(s, args.size, jax.random.fold_in(key, 1), args.installs,
-                               args.samples, args.prior))
+                               args.samples, args.prior, args.method))
     if "accuracy" in parts:
         figures = None if args.figures is None else _common.figures_dir(args.figures)
         for r in accuracy(s, args.size, jax.random.fold_in(key, 2), args.samples, figures):

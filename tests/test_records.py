@@ -246,3 +246,24 @@ def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
 
     assert err("smooth") < 0.7 * err("ifem") and err("holes") < 0.7 * err("ifem")
     assert np.median(val["ifem"][:, v_std] / val["smooth"][:, v_std]) > 2.0
+
+
+def test_systematic_scale_is_the_forward_model_error_over_the_first_order_std():
+    """kappa = RMS error / RMS first-order std over drawn installations (1 on held dofs), and
+    per_sample_shape's systematic part is kappa times the first-order one."""
+    from jifem.records import per_sample_shape, systematic_scale, systematic_std
+    from jifem.uncertainty import half_widths, paper_perturbation, strain_jacobian_map
+    op, model, _ = _cantilever()
+    frame, sites = cantilever_inverse_frame(), paper.layout_sites("C4")
+    plan = make_plan(frame, sites, "distributed")
+    K = strain_jacobian_map(plan, frame, sites.x, sites.theta, sites.beta)
+    pert = paper_perturbation()
+    widths = half_widths(pert, jnp.full(8, paper.LENGTH), 8)
+    eps = jax.random.normal(jax.random.key(9), (5, 8)) * 1e-4
+    s = systematic_std(op.G, K, eps, widths, pert)
+    kappa = systematic_scale(op.G, K, eps, 1.5 * s, widths, pert)
+    live = np.asarray(jnp.max(s, axis=0)) > 0
+    np.testing.assert_allclose(np.asarray(kappa)[live], 1.5, rtol=1e-12)
+    np.testing.assert_array_equal(np.asarray(kappa)[~live], 1.0)
+    sh = per_sample_shape(op.G, K, eps, widths, pert, scale=kappa)
+    np.testing.assert_allclose(sh.systematic_std, 1.5 * s * live, rtol=1e-12)

@@ -31,3 +31,4 @@ from jifem.records.split import RecordShape as RecordShape
 from jifem.records.split import per_sample_shape as per_sample_shape
 from jifem.records.split import record_shape as record_shape
 from jifem.records.split import systematic_std as systematic_std
+from jifem.records.split import systematic_scale as systematic_scale

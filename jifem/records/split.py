@@ -10,6 +10,10 @@
   switched off, evaluated at the smoothed strains A x (first order:
   :func:`jifem.uncertainty.measured.measured_std`).
 
+The first-order systematic std misses the second-order mean of the misplacement's error and the
+member form's own error against the frame; :func:`systematic_scale` measures the factor on it
+that the forward model's installations need (design stage), passed as ``scale``.
+
 A band combines them: std = sqrt(random^2 + systematic^2) (``uncertainty="full"``), or is the
 random part alone (``"noise"``). Over installations (misplacement drawn once per record) the
 combined 95 % band should cover the truth in 95 % of the samples; within one record it covers
@@ -31,7 +35,8 @@ from jifem.records.statespace import (Hyper, Patterns, RecordModel, check_prior,
 from jifem.uncertainty.measured import check_uncertainty, measured_std
 from jifem.uncertainty.perturbation import Perturbation
 
-__all__ = ["FIT_SAMPLES", "RecordShape", "systematic_std", "per_sample_shape", "record_shape"]
+__all__ = ["FIT_SAMPLES", "RecordShape", "systematic_std", "systematic_scale", "per_sample_shape",
+           "record_shape"]
 
 #: Samples of a record (its start) that the hyperparameter fit reads by default.
 FIT_SAMPLES = 4000
@@ -71,7 +76,33 @@ def systematic_std(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: Array
     return measured_std(G, K, strains, widths, quiet, "full")
 
 
-def _combine(mean, rnd, sysd, uncertainty, hyper, loglik):
+def systematic_scale(G: ArrayLike, K: ArrayLike, strains: ArrayLike, errors: ArrayLike,
+                     widths: ArrayLike, perturbation: Perturbation) -> Array:
+    """(n_out,) kappa: the factor on :func:`systematic_std` that the forward model's own
+    installations call for (the band's model part, measured at the design stage).
+
+    The first-order std leaves out what the forward model knows: the second-order mean of the
+    misplacement's error (a grating turned by d theta reads cos(d theta) of its strain) and the
+    error of the member form against the frame's strain field (e.g. a rib's kink in the bending
+    moment). Draw installations of the forward model (misplacement, no noise; the model file's
+    load case), reconstruct each with the nominal operator, and compare its error to the
+    first-order std at its strains: kappa_k = sqrt(sum_n e_nk^2 / sum_n s_nk^2), 1 where the
+    std is 0 (held dofs). The band's systematic part is then kappa times the first-order one.
+
+    Args:
+      G: (n_out, n_sites) operator rows of the outputs. K: the strain Jacobian map.
+      strains: (N, n_sites) noise-free strains of N drawn installations, mm/mm.
+      errors: (N, n_out) their reconstruction errors G eps - truth, mm and rad.
+      widths: (n_sites, 3) misplacement half-widths. perturbation: the model.
+    """
+    s = systematic_std(G, K, strains, widths, perturbation)
+    num = jnp.sum(jnp.asarray(errors) ** 2, axis=0)
+    den = jnp.sum(s * s, axis=0)
+    return jnp.where(den > 0, jnp.sqrt(num / jnp.where(den > 0, den, 1.0)), 1.0)
+
+
+def _combine(mean, rnd, sysd, uncertainty, hyper, loglik, scale=1.0):
+    sysd = sysd * jnp.asarray(scale, sysd.dtype)
     if uncertainty == "noise":
         sysd = jnp.zeros_like(rnd)
     return RecordShape(mean=mean, random_std=rnd, systematic_std=sysd,
@@ -79,16 +110,17 @@ def _combine(mean, rnd, sysd, uncertainty, hyper, loglik):
 
 
 def per_sample_shape(G: ArrayLike, K: ArrayLike, strains: ArrayLike, widths: ArrayLike,
-                     perturbation: Perturbation, uncertainty: str = "full") -> RecordShape:
+                     perturbation: Perturbation, uncertainty: str = "full",
+                     scale: ArrayLike = 1.0) -> RecordShape:
     """Per-sample iFEM (u = G eps) with the same split: the baseline a record is compared to.
     strains (T, n_sites) readings, mm/mm; widths (n_sites, 3) the misplacement's half-widths
-    (mm, rad, rad); G, K and perturbation as :func:`record_shape`'s."""
+    (mm, rad, rad); G, K, perturbation and scale as :func:`record_shape`'s."""
     check_uncertainty(uncertainty)
     eps = jnp.asarray(strains)
     rnd = measured_std(G, K, eps, widths, perturbation, "noise")
     sysd = systematic_std(G, K, eps, widths, perturbation)
     return _combine(eps @ jnp.asarray(G).T, rnd, sysd, uncertainty, Hyper(),
-                    jnp.asarray(jnp.nan, eps.dtype))
+                    jnp.asarray(jnp.nan, eps.dtype), scale)
 
 
 def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayLike,
@@ -96,7 +128,7 @@ def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayL
                  prior: str = names.DEFAULT_PRIOR, method: str = "parallel", block: int | None = 4096,
                  hyper: Hyper | None = None, fit_noise: bool = False,
                  fit_samples: int = FIT_SAMPLES, uncertainty: str = "full",
-                 patterns: Patterns | None = None) -> RecordShape:
+                 patterns: Patterns | None = None, scale: ArrayLike = 1.0) -> RecordShape:
     """Smooth (or filter) a record and split its uncertainty (the Python API of
     ``jifem sense --smooth``/``--filter``).
 
@@ -113,6 +145,8 @@ def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayL
       uncertainty: "full" (both parts) or "noise" (the random part alone).
       patterns: the fits of the record's patterns of missing readings
         (:func:`~jifem.records.statespace.record_patterns`); None: every reading present.
+      scale: () or (n_out,) factor on the systematic part (:func:`systematic_scale`; 1: the
+        first-order error model alone).
 
     Returns:
       :class:`RecordShape`.
@@ -139,4 +173,4 @@ def record_shape(model: RecordModel, G: ArrayLike, K: ArrayLike, strains: ArrayL
     eps_hat = post.mean[:, :model.A.shape[1]] @ model.A.T
     rnd = jnp.sqrt(jnp.maximum(post.out_var, 0.0))
     sysd = systematic_std(G, K, eps_hat, widths, perturbation)
-    return _combine(post.out_mean, rnd, sysd, uncertainty, hyper, post.loglik)
+    return _combine(post.out_mean, rnd, sysd, uncertainty, hyper, post.loglik, scale)
