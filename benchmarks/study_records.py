@@ -4,7 +4,8 @@
 
 On the paper's cantilever (layout C4, distributed form; load case A scaled by a load history),
 or with ``--structure wing`` the wing's main spar with its 24 gratings
-(``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; end form; the model file's
+(``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; distributed form, or the model
+file's end form with ``--wing-form end``; the model file's
 largest load step scaled by the load history; strains and truth from the forward frame). The
 prior of the calibration and speed parts is ``--prior`` (default ``jifem.names.DEFAULT_PRIOR``,
 irw); the accuracy part runs rw and irw:
@@ -12,7 +13,9 @@ irw); the accuracy part runs rw and irw:
 - calibration: over simulated installations (misplacement drawn once per record, noise per
   sample, the paper's perturbation model), the fraction of samples whose 95 % band covers the
   true tip v and w, for per-sample iFEM (the ``sense --uncertainty`` std) and for the smoother
-  (random and systematic parts combined). Target 93-97 %.
+  (random and systematic parts combined), with the band's model part (the systematic part
+  times kappa, :func:`jifem.records.systematic_scale`, from 1,000 installations of the forward
+  model drawn on other keys) and without it (``*_first_order``). Target 93-97 %.
 - accuracy: the RMS error of the random part (nominal installation: no misplacement) of the
   smoother vs per-sample iFEM on a record sampled 50x faster than its load changes
   (a(t) = 1 + 0.5 sin(t / 50)), and on a step (a = 1, then 2 at the middle), with the error in

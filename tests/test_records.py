@@ -249,8 +249,9 @@ def test_cli_sense_smooth_writes_the_posterior_and_its_std(tmp_path):
 
 
 def test_systematic_scale_is_the_forward_model_error_over_the_first_order_std():
-    """kappa = RMS error / RMS first-order std over drawn installations (1 on held dofs), and
-    per_sample_shape's systematic part is kappa times the first-order one."""
+    """kappa = RMS error / RMS first-order std over drawn installations (1 on held dofs and
+    where the errors are the smaller), and per_sample_shape's systematic part is kappa times
+    the first-order one."""
     from jifem.records import per_sample_shape, systematic_scale, systematic_std
     from jifem.uncertainty import half_widths, paper_perturbation, strain_jacobian_map
     op, model, _ = _cantilever()
@@ -265,5 +266,7 @@ def test_systematic_scale_is_the_forward_model_error_over_the_first_order_std():
     live = np.asarray(jnp.max(s, axis=0)) > 0
     np.testing.assert_allclose(np.asarray(kappa)[live], 1.5, rtol=1e-12)
     np.testing.assert_array_equal(np.asarray(kappa)[~live], 1.0)
+    # a discrepancy is a variance: errors smaller than the first-order std leave it as it is
+    np.testing.assert_array_equal(systematic_scale(op.G, K, eps, 0.5 * s, widths, pert), 1.0)
     sh = per_sample_shape(op.G, K, eps, widths, pert, scale=kappa)
     np.testing.assert_allclose(sh.systematic_std, 1.5 * s * live, rtol=1e-12)

@@ -86,8 +86,12 @@ def systematic_scale(G: ArrayLike, K: ArrayLike, strains: ArrayLike, errors: Arr
     error of the member form against the frame's strain field (e.g. a rib's kink in the bending
     moment). Draw installations of the forward model (misplacement, no noise; the model file's
     load case), reconstruct each with the nominal operator, and compare its error to the
-    first-order std at its strains: kappa_k = sqrt(sum_n e_nk^2 / sum_n s_nk^2), 1 where the
-    std is 0 (held dofs). The band's systematic part is then kappa times the first-order one.
+    first-order std at its strains: kappa_k = sqrt(max(1, sum_n e_nk^2 / sum_n s_nk^2)), 1
+    where the std is 0 (held dofs). The band's systematic part is then kappa times the
+    first-order one: the first-order variance plus a discrepancy (kappa^2 - 1) s^2, which is a
+    variance and so never negative (where the first-order std's RMS already exceeds the
+    error's, as on the paper's cantilever, the first-order band stands: 0.97 and 0.95 there
+    would have narrowed w's band to 92.5 % coverage, docs/records.md).
 
     Args:
       G: (n_out, n_sites) operator rows of the outputs. K: the strain Jacobian map.
@@ -98,7 +102,8 @@ def systematic_scale(G: ArrayLike, K: ArrayLike, strains: ArrayLike, errors: Arr
     s = systematic_std(G, K, strains, widths, perturbation)
     num = jnp.sum(jnp.asarray(errors) ** 2, axis=0)
     den = jnp.sum(s * s, axis=0)
-    return jnp.where(den > 0, jnp.sqrt(num / jnp.where(den > 0, den, 1.0)), 1.0)
+    return jnp.where(den > 0, jnp.sqrt(jnp.maximum(num / jnp.where(den > 0, den, 1.0), 1.0)),
+                     1.0)
 
 
 def _combine(mean, rnd, sysd, uncertainty, hyper, loglik, scale=1.0):
