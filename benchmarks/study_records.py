@@ -4,7 +4,8 @@
 
 On the paper's cantilever (layout C4, distributed form; load case A scaled by a load history),
 or with ``--structure wing`` the wing's main spar with its 24 gratings
-(``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; end form; the model file's
+(``examples/wing-frame/model-spar.toml``, ``layout-24-spar.json``; distributed form, or the model
+file's end form with ``--wing-form end``; the model file's
 largest load step scaled by the load history; strains and truth from the forward frame). The
 prior of the calibration and speed parts is ``--prior`` (default ``jifem.names.DEFAULT_PRIOR``,
 irw); the accuracy part runs rw and irw:
@@ -12,7 +13,9 @@ irw); the accuracy part runs rw and irw:
 - calibration: over simulated installations (misplacement drawn once per record, noise per
   sample, the paper's perturbation model), the fraction of samples whose 95 % band covers the
   true tip v and w, for per-sample iFEM (the ``sense --uncertainty`` std) and for the smoother
-  (random and systematic parts combined). Target 93-97 %.
+  (random and systematic parts combined), with the band's model part (the systematic part
+  times kappa, :func:`jifem.records.systematic_scale`, from 1,000 installations of the forward
+  model drawn on other keys) and without it (``*_first_order``). Target 93-97 %.
 - accuracy: the RMS error of the random part (nominal installation: no misplacement) of the
   smoother vs per-sample iFEM on a record sampled 50x faster than its load changes
   (a(t) = 1 + 0.5 sin(t / 50)), and on a step (a = 1, then 2 at the middle), with the error in
@@ -29,6 +32,7 @@ transient); records_wing_slow.png and records_wing_step.png for the wing. The nu
 
 from __future__ import annotations
 
+import sys
 import time
 
 import _common
@@ -39,6 +43,9 @@ SIZES = {"tiny": dict(installs=2, T=200, speed_T=2000, fit=100),
          "small": dict(installs=20, T=1000, speed_T=100_000, fit=150),
          "full": dict(installs=200, T=2000, speed_T=1_000_000, fit=150)}
 
+
+#: The wing's member form (``--wing-form``): the end form's nominal tip error is 4.1 % (_wing).
+WING_FORM = "distributed"
 
 #: Samples per block of the studies' smoother and fit: the parallel scan's compile grows with
 #: the levels of its blocks (a fit over blocks of 2,000 took 4 minutes to compile at load 15).
@@ -54,7 +61,8 @@ def _cantilever():
     from jifem.inverse import build_operator, make_plan
     from jifem.paper.reference import cantilever_reference
     from jifem.paper.structures import cantilever_inverse_frame
-    from jifem.records import parameter_map, record_model
+    from jifem.inverse.patterns import pattern_basis
+    from jifem.records import record_model
     from jifem.studies.cantilever import layout_strains
     from jifem.uncertainty import half_widths, paper_perturbation, strain_jacobian_map
     from jifem.uncertainty import perturbation as pert_mod
@@ -62,7 +70,7 @@ def _cantilever():
     op = build_operator(frame, sites, "distributed")
     plan = make_plan(frame, sites, "distributed")
     pert = paper_perturbation()
-    model = record_model(op.G, parameter_map(plan, frame, sites), pert.noise_3sigma)
+    model = record_model(pattern_basis(plan, frame, sites, op.G), pert.noise_3sigma)
     K = strain_jacobian_map(plan, frame, sites.x, sites.theta, sites.beta)
     widths = half_widths(pert, jnp.full(8, paper.LENGTH), 8)
     ref = cantilever_reference(cases=("A",))
@@ -77,15 +85,21 @@ def _cantilever():
             act = type(a)(x=a.x[0], theta=a.theta[0], beta=a.beta[0], member=a.member[0])
         return layout_strains(ref, "A", act)
 
-    return dict(name="cantilever", G=op.G, model=model, K=K, widths=widths, pert=pert,
+    return dict(name="cantilever", form="distributed", G=op.G, model=model, K=K, widths=widths, pert=pert,
                 installed=installed, tip_ref=jnp.asarray(ref.tip["A"])[1:3], tip=7,
                 label="cantilever C4, load A")
 
 
-def _wing():
+def _wing(model=None, form=WING_FORM):
     """The wing's main spar with its 24 gratings (examples/wing-frame/model-spar.toml,
-    layout-24-spar.json; end form), its largest load step of the model file; the truth and the
-    strains are the forward frame's (thin-wall shear flow at the misplaced sites)."""
+    layout-24-spar.json; or ``model``, a parsed model file of the wing) in the member form
+    ``form`` (None: the model file's, ``end``), its largest load step of the model file; the
+    truth and the strains are the forward frame's (thin-wall shear flow at the misplaced sites).
+
+    The spar is one inverse member over the two rib joints, whose forces kink its bending
+    moment: the end form (a linear moment) reads the nominal tip v 4.1 % too large, the
+    distributed form (quadratic) 0.04 % (docs/records.md), so the study's default is
+    ``distributed`` (24 gratings for its 8 parameters)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -93,12 +107,15 @@ def _wing():
     from jifem.io.model_file import model_operator
     from jifem.io.record_io import model_error_setup
     from jifem.placement.criteria import robust_model
+    from jifem.inverse.patterns import pattern_basis
     from jifem.placement.problem import model_problem
-    from jifem.records import parameter_map, record_model
+    from jifem.records import record_model
     from jifem.uncertainty import perturbation as pert_mod
     from jifem.uncertainty import sampling as mc
     from jifem.uncertainty.readout import readout
-    model = _common.wing_spar_24()
+    model = _common.wing_spar_24() if model is None else model
+    if form is not None:
+        model = model._replace(forms=(form,) * len(model.forms))
     n = len(model.names)
     pert = pert_mod.paper_perturbation()
     fm = robust_model(model_problem(model), np.asarray(model.sites.member), jax.random.key(0),
@@ -113,7 +130,7 @@ def _wing():
     quiet = pert._replace(noise_3sigma=0.0)  # the noise is drawn per sample, below
     exact = jax.jit(lambda d: mc.measured_strains(d, setup, quiet)[0] * scale)
     plan, K, widths = model_error_setup(model, pert)
-    rm = record_model(G, parameter_map(plan, model.frame, model.sites), pert.noise_3sigma)
+    rm = record_model(pattern_basis(plan, model.frame, model.sites, G), pert.noise_3sigma)
 
     def installed(key, misplaced=True):
         """(24,) noise-free strains of one installation at load 1 (the load step), mm/mm."""
@@ -123,10 +140,11 @@ def _wing():
             d = d._replace(u=jnp.zeros_like(d.u))
         return exact(d)
 
-    # node 1 of the inverse frame is the spar's tip (x = 2000 mm, also point p16)
-    return dict(name="wing", G=G, model=rm, K=K, widths=widths, pert=pert, installed=installed,
-                tip_ref=jnp.asarray(fm.reference[shape])[-1, 1:3] * scale, tip=7,
-                label=f"wing spar, 24 gratings, load step {c + 1}")
+    # the last point (p16) is the spar's tip (x = 2000 mm): its v is this row of G
+    tip = int(op.G.shape[0] + (op.G_points.shape[0] - 1) * op.G_points.shape[1] + 1)
+    return dict(name="wing", form=model.forms[0], G=G, model=rm, K=K, widths=widths, pert=pert, installed=installed,
+                tip_ref=jnp.asarray(fm.reference[shape])[-1, 1:3] * scale, tip=tip,
+                label=f"wing spar, 24 gratings, {model.forms[0]} form, load step {c + 1}")
 
 
 SETUPS = {"cantilever": _cantilever, "wing": _wing}
@@ -142,7 +160,30 @@ def _strains(s, key, load, misplaced=True):
     return load[:, None] * eps[None, :] * (1.0 + s["pert"].noise_3sigma / 3.0 * z)
 
 
-def calibration(s, size, key, installs=None, T=None, prior=None):
+#: Installations of the forward model drawn at the design stage for the band's model part
+#: (:func:`jifem.records.systematic_scale`), on keys apart from the calibration's.
+N_DESIGN = 1000
+
+
+def design_scale(s, key, n=N_DESIGN):
+    """(n_out,) the systematic part's factor kappa from ``n`` drawn installations of the forward
+    model (noise-free, load 1): 1 except the tip's v and w (the outputs whose truth the study
+    has)."""
+    import jax
+    import jax.numpy as jnp
+
+    from jifem.records import systematic_scale
+    j = s["tip"]
+    eps = jnp.stack([s["installed"](k) for k in jax.random.split(key, n)])
+    err = eps @ s["G"][j:j + 2].T - s["tip_ref"][None, :]
+    kappa = systematic_scale(s["G"][j:j + 2], s["K"], eps, err, s["widths"], s["pert"])
+    return jnp.ones(s["G"].shape[0]).at[j:j + 2].set(kappa)
+
+
+def calibration(s, size, key, installs=None, T=None, prior=None, method="parallel"):
+    """Coverage of the 95 % band over installations; the bands with the model part (the
+    systematic part times :func:`design_scale`'s kappa, tags ``ifem``, ``smooth``) and the
+    first-order ones (kappa = 1: ``ifem_first_order``, ``smooth_first_order``)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -155,32 +196,50 @@ def calibration(s, size, key, installs=None, T=None, prior=None):
     prior = prior or names.DEFAULT_PRIOR
     j = s["tip"]
     keys = jax.random.split(key, installs or SIZES[size]["installs"])
+    nominal = s["G"][j:j + 2] @ s["installed"](keys[0], misplaced=False) - s["tip_ref"]
+    kappa = design_scale(s, jax.random.fold_in(key, 10_000))
     y0 = _strains(s, keys[0], load)
     hyper, _ = fit_hyper(s["model"], y0, prior, steps=SIZES[size]["fit"], block=BLOCK)
-    cov = {"ifem": [], "smooth": []}
-    crps = {"ifem": [], "smooth": []}
-    parts = {"ifem": [], "smooth": []}
-    for k in keys:
+    tags = ("ifem", "smooth", "ifem_first_order", "smooth_first_order")
+    cov = {tag: [] for tag in tags}
+    crps = {tag: [] for tag in tags}
+    parts = {tag: [] for tag in tags}
+    t0 = time.perf_counter()
+    for i, k in enumerate(keys):
+        if i and i % 10 == 0:
+            print(f"calibration: {i}/{len(keys)} installations, {time.perf_counter() - t0:.0f} s",
+                  file=sys.stderr, flush=True)
         y = _strains(s, k, load)
-        for tag, sh in (("ifem", per_sample_shape(s["G"], s["K"], y, s["widths"], s["pert"])),
+        for tag, sh in (("ifem", per_sample_shape(s["G"], s["K"], y, s["widths"], s["pert"],
+                                                  scale=kappa)),
                         ("smooth", record_shape(s["model"], s["G"], s["K"], y, s["widths"],
                                                 s["pert"], hyper=hyper, prior=prior,
-                                                block=BLOCK))):
-            m, sd = sh.mean[:, j:j + 2], sh.std[:, j:j + 2]
-            cov[tag].append(np.asarray(coverage(m, sd, truth, axis=0)))
-            crps[tag].append(np.asarray(crps_gaussian(m, sd, truth, axis=0)))
-            parts[tag].append([float(jnp.median(sh.random_std[:, j])),
-                               float(jnp.median(sh.systematic_std[:, j]))])
+                                                method=method, block=BLOCK, scale=kappa))):
+            m = sh.mean[:, j:j + 2]
+            rnd, sysd = sh.random_std[:, j:j + 2], sh.systematic_std[:, j:j + 2]
+            for tg, sd in ((tag, sh.std[:, j:j + 2]),  # the first-order band: kappa = 1
+                           (tag + "_first_order",
+                            jnp.sqrt(rnd ** 2 + (sysd / kappa[j:j + 2]) ** 2))):
+                cov[tg].append(np.asarray(coverage(m, sd, truth, axis=0)))
+                crps[tg].append(np.asarray(crps_gaussian(m, sd, truth, axis=0)))
+                parts[tg].append([float(jnp.median(rnd[:, 0])),
+                                  float(jnp.median(sd[:, 0] ** 2 - rnd[:, 0] ** 2) ** 0.5)])
     out = {}
     for tag in cov:
-        c = np.mean(np.stack(cov[tag]), axis=0)
+        per = np.stack(cov[tag])  # (installations, 2): each one's share of covered samples
+        c = np.mean(per, axis=0)
+        se = np.std(per, axis=0, ddof=1) / np.sqrt(per.shape[0])  # over installations
         out[tag] = {"coverage_v": float(c[0]), "coverage_w": float(c[1]),
+                    "coverage_se_v": float(se[0]), "coverage_se_w": float(se[1]),
                     "crps_v_mm": float(np.mean(np.stack(crps[tag])[:, 0])),
                     "crps_w_mm": float(np.mean(np.stack(crps[tag])[:, 1])),
                     "median_random_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 0])),
                     "median_systematic_std_v_mm": float(np.mean(np.asarray(parts[tag])[:, 1]))}
-    return {"part": "calibration", "structure": s["name"], "prior": prior,
-            "installations": len(keys), "samples": T,
+    return {"part": "calibration", "structure": s["name"], "prior": prior, "method": method,
+            "installations": len(keys), "samples": T, "form": s.get("form"),
+            "nominal_ifem_error_v_mm": float(nominal[0]),
+            "nominal_ifem_error_w_mm": float(nominal[1]),
+            "design_draws": N_DESIGN, "kappa_v": float(kappa[j]), "kappa_w": float(kappa[j + 1]),
             "q": float(jnp.exp(hyper.log_q)), **out}
 
 
@@ -256,16 +315,18 @@ def accuracy(s, size, key, T=None, figures=None):
     return rows
 
 
-def numpy_smoother(F, Q, H, m0, P0, y, R):
-    """Kalman filter + RTS smoother in numpy, one sample per Python step (the baseline)."""
+def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
+    """Kalman filter + RTS smoother in numpy, one sample per Python step (the baseline): each
+    sample observed through its fit z = fit y, covariance fit diag(R) fit^T, as jifem's."""
     import numpy as np
     T, nx = y.shape[0], m0.shape[0]
     ms, Ps = np.empty((T, nx)), np.empty((T, nx, nx))
     m, P = m0, P0
     for t in range(T):
-        S = H @ P @ H.T + np.diag(R[t])
+        z, Rz = fit @ y[t], (fit * R[t]) @ fit.T
+        S = H @ P @ H.T + Rz
         K = np.linalg.solve(S, H @ P).T
-        m = m + K @ (y[t] - H @ m)
+        m = m + K @ (z - H @ m)
         P = P - K @ S @ K.T
         ms[t], Ps[t] = m, P
         m, P = F @ m, F @ P @ F.T + Q
@@ -302,7 +363,7 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     seq, row = smoother("sequential")  # each row as soon as it is measured
     yield row
     n_np = min(T, n_numpy)
-    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0)]
+    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, s["model"].P)]
     t0 = time.perf_counter()
     ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
     dt = time.perf_counter() - t0
@@ -324,18 +385,23 @@ def main(argv=None) -> int:
     p.add_argument("--speed-samples", type=int, default=None)
     p.add_argument("--numpy-samples", type=int, default=100_000)
     p.add_argument("--structure", choices=tuple(SETUPS), default="cantilever")
+    p.add_argument("--method", choices=("parallel", "sequential"), default="parallel",
+                   help="the calibration's smoother (the same posterior; sequential compiles "
+                        "in seconds)")
+    p.add_argument("--wing-form", choices=("end", "distributed"), default=WING_FORM,
+                   help="the wing spar's member form (default distributed; the model file's: end)")
     p.add_argument("--prior", choices=names.PRIORS, default=names.DEFAULT_PRIOR,
                    help="prior of the calibration and speed parts (accuracy runs both)")
     args = p.parse_args(argv)
     _common.setup_jax()
     import jax
-    s = SETUPS[args.structure]()
+    s = _wing(form=args.wing_form) if args.structure == "wing" else SETUPS[args.structure]()
     key = jax.random.key(0)
     parts = args.parts.split(",")
     rep = _common.Reporter("records", args.size, args.out)
     if "calibration" in parts:
         rep.emit(**calibration(s, args.size, jax.random.fold_in(key, 1), args.installs,
-                               args.samples, args.prior))
+                               args.samples, args.prior, args.method))
     if "accuracy" in parts:
         figures = None if args.figures is None else _common.figures_dir(args.figures)
         for r in accuracy(s, args.size, jax.random.fold_in(key, 2), args.samples, figures):
