@@ -26,13 +26,8 @@ if os.environ.get("JIFEM_TEST_SESSION_CACHE", "1").strip() != "0":
     import shutil
     import tempfile
 
-    # Under pytest-xdist the workers inherit the controller's environment: one folder for all
-    # (a program one worker compiled, another loads); the process that made it removes it.
-    _SESSION_CACHE = os.environ.get("JIFEM_TEST_SESSION_CACHE_DIR")
-    if not _SESSION_CACHE:
-        _SESSION_CACHE = tempfile.mkdtemp(prefix="jifem-test-cache-")
-        os.environ["JIFEM_TEST_SESSION_CACHE_DIR"] = _SESSION_CACHE
-        atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
+    _SESSION_CACHE = tempfile.mkdtemp(prefix="jifem-test-cache-")
+    atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
     jax.config.update("jax_compilation_cache_dir", _SESSION_CACHE)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
@@ -76,8 +71,8 @@ _BACKGROUND = (("test_notebooks.py", "test_0"), ("test_benchmarks_smoke.py", "te
 def pytest_collection_finish(session):
     """Queue the notebooks, then the benchmark scripts, as soon as the tests that read them are
     collected."""
-    if session.config.option.collectonly or os.environ.get("PYTEST_XDIST_WORKER"):
-        return  # under pytest-xdist every worker collects: a module runs its jobs when it asks
+    if session.config.option.collectonly:
+        return
     for file, prefix in _BACKGROUND:
         item = next((i for i in session.items
                      if i.path.name == file and i.name.startswith(prefix)), None)

@@ -98,7 +98,8 @@ def record_model(basis: PatternBasis, noise_3sigma: ArrayLike) -> RecordModel:
     Args:
       basis: :func:`jifem.inverse.patterns.pattern_basis` of the layout and its operator G
         (n_out, n_sites; nodes, then points).
-      noise_3sigma: three standard deviations of the relative noise of a reading (0.05).
+      noise_3sigma: three standard deviations of the relative noise of a reading, as a fraction
+        of the reading (dimensionless, mm/mm per mm/mm; 0.05 is 5 %).
 
     Raises:
       ValueError: on a member of the ``"stations"`` source (its parameters are per station, not
