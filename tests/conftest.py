@@ -8,12 +8,23 @@ import os
 import pathlib
 import re
 
-import jax
-import numpy as np
-import pytest
-from numpy.polynomial import Polynomial as Poly
+# XLA's CPU backend at optimisation level 0 for the tests: the suite's time is mostly compiling
+# (about three quarters of a small CLI search's CPU time is the backend compiling its programs),
+# and level 0 compiles those programs in about 30 % less CPU time (measured on one robust frame
+# search: 60-68 s user CPU -> 42-44 s; test_error_model + test_records: 295 s -> 250 s, the
+# programs run slower but compile faster). The numbers are IEEE arithmetic either way; the
+# library itself is never switched (users get XLA's default). JIFEM_TEST_XLA_OPT=default keeps
+# XLA's default level.
+if os.environ.get("JIFEM_TEST_XLA_OPT", "0").strip() != "default":
+    os.environ["XLA_FLAGS"] = " ".join(
+        [os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0"]).strip()
 
-from jifem.config import enable_x64
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from numpy.polynomial import Polynomial as Poly  # noqa: E402
+
+from jifem.config import enable_x64  # noqa: E402
 
 enable_x64()
 # One persistent compilation cache for the whole session, in a fresh temporary folder (never the

@@ -126,7 +126,9 @@ def _env() -> dict:
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     env["JAX_PLATFORMS"] = "cpu"
-    env.pop("XLA_FLAGS", None)
+    # no forced devices from the caller; the tests' optimisation level (conftest) kept
+    env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split()
+                                if f.startswith("--xla_backend_optimization_level"))
     for var in [v for v in env if v.startswith(("SLURM_", "OMPI_"))]:
         env.pop(var)
     return env
