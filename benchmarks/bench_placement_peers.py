@@ -53,6 +53,9 @@ command's wall clock), ``value`` (judged) and ``better`` ("max"/"min"); the same
 ``seed`` and ``layout`` (rows x/L, theta deg, beta deg) in ``..._layouts.jsonl``, jifem's also
 with ``judged`` (its layout's value even when the command ran over its budget), ``cpu_s``,
 ``command_s`` and ``skipped`` (:func:`jifem_runs`). ``--figures``: value against seconds, one line per tool, per problem.
+``--judge FILE`` (no run): every jifem line of a layouts file without ``judged`` (one written
+before the ladder judged late commands) judged as above, the line with ``judged`` appended to
+``--out``.
 
 Needs the peers (``pip install -e ".[peers]"``, in a venv of its own). Example (reduced ladder):
 
@@ -519,6 +522,31 @@ def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit)
                     emit(pb, tool, b, sec, pb.judge(s), s, seed, clk.evaluations)
 
 
+def judge_file(path: str, out: str, peer_draws: int, judge_draws: int) -> list:
+    """The jifem lines of the layouts file ``path`` that lack ``judged``, each with its layout's
+    value on the fresh draws (:meth:`Problem.judge`, late commands included), appended to
+    ``out``; returns them."""
+    with open(path) as f:
+        lines = [json.loads(ln) for ln in f if ln.strip()]
+    problems, done = {}, []
+    for r in lines:
+        if r["tool"] != "jifem" or "judged" in r or r.get("layout") is None:
+            continue
+        if r["problem"] not in problems:
+            problems[r["problem"]] = Problem(r["problem"], peer_draws, judge_draws)
+        pb = problems[r["problem"]]
+        rows = np.asarray(r["layout"], float)  # x/L, theta deg, beta deg, in the search's order
+        from jifem.sensors import make_sites  # noqa: PLC0415
+
+        sites = make_sites(rows[:, 0] * pb.length, np.radians(rows[:, 1]), np.radians(rows[:, 2]))
+        done.append(dict(r, judged=pb.judge(sites), judged_from=os.path.basename(path)))
+        print(f"  {r['problem']} at {r['budget_s']:g} s: {done[-1]['judged']:.4g}", flush=True)
+        if out:
+            with open(out, "a") as f:
+                f.write(json.dumps(done[-1]) + "\n")
+    return done
+
+
 def _median_rows(rows):
     """{(problem, tool, budget): (seconds, value)}: the median over seeds (value; its seconds)."""
     groups = {}
@@ -596,7 +624,16 @@ def main(argv=None) -> int:
     p.add_argument("--judge-draws", type=int, default=None)
     p.add_argument("--report", default=None, metavar="FILE",
                    help="no run: the markdown table and the figures of a results file")
+    p.add_argument("--judge", default=None, metavar="FILE",
+                   help="no run: judge the jifem layouts of a layouts file that lack 'judged' "
+                        "(late commands included), appended with it to --out")
     a = p.parse_args(argv)
+    if a.judge:
+        cfg = SIZES[a.size]
+        C.setup_jax()
+        judge_file(a.judge, a.out, a.peer_draws or cfg["peer_draws"],
+                   a.judge_draws or cfg["judge_draws"])
+        return 0
     if a.report:
         with open(a.report) as f:
             rows = [json.loads(line) for line in f if line.strip()]
