@@ -8,8 +8,9 @@ on the calibrated one (E times the fitted stiffness factor).
 A layout written ``FILE@spar`` is evaluated on the spar variant of each model (one inverse member
 spanning the main spar: model-spar.toml, model-spar-calibrated.toml), its baseline on the model
 itself; each seed gives both the same draws. ``--record F`` appends each printed row to F as
-one JSON line (model, layout file, baseline, seed, draws, p95 and ratio per dof; docs/placement.md's
-wing tables are such records).
+one JSON line (model, layout file, baseline, seed, draws, p95 and ratio per dof at the worst
+load step, and ``per_load``: each load step's p95 and ratio to the baseline's same step;
+docs/placement.md's wing tables are such records).
 """
 
 import argparse
@@ -52,12 +53,17 @@ def main():
                 for r, name in ((b, f"{base} repeated"), (c, f"chosen ({f})")):
                     p = [r["rmsd"][d]["p95"] for d in DOFS]
                     ratio = [r["rmsd"][d]["p95"] / b["rmsd"][d]["p95"] for d in DOFS]
+                    per_load = {
+                        rl["load"]: {"p95": {d: rl[d]["p95"] for d in DOFS},
+                                     "ratio": {d: rl[d]["p95"] / bl[d]["p95"] for d in DOFS}}
+                        for rl, bl in zip(r["per_load"], b["per_load"])}
                     if a.record:
                         with open(a.record, "a") as out:
                             out.write(json.dumps({
                                 "model": mname, "layout": name, "file": f, "variant": variant,
                                 "baseline": base, "seed": seed, "draws": a.draws,
-                                "p95": dict(zip(DOFS, p)), "ratio": dict(zip(DOFS, ratio))}) + "\n")
+                                "p95": dict(zip(DOFS, p)), "ratio": dict(zip(DOFS, ratio)),
+                                "per_load": per_load}) + "\n")
                     print(f"| {mname} | {name} | {seed} | " + " | ".join(f"{v:.4g}" for v in p)
                           + " | " + " | ".join(f"{v:.3f}" for v in ratio) + " |", flush=True)
 
