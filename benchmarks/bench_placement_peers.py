@@ -19,8 +19,8 @@ breaks the spacing; the gap the jitted gap with the tilted row as the last coord
 bench_time_to_quality). It evaluates one point or chunks of 16 (the last padded), both compiled
 before any peer's clock starts, so that no population size compiles on a peer's clock. jifem runs as whole
 commands (``jifem place ... --budget B --json``, the default sizes, a subprocess, the stored
-programs, the stored set-up and the persistent cache warm from one priming command at 4 times
-the largest budget, another seed): its ``seconds`` is the command's wall clock from the
+programs, the stored set-up and the persistent cache warm from one priming command of the same
+shapes with short stages and no effective budget, another seed: :data:`PRIME_FLAGS`): its ``seconds`` is the command's wall clock from the
 process's start, which is what ``--budget`` bounds. ``jifem-api`` is the
 same anytime search called in the benchmark's process (``deadline``), its programs compiled by
 a first search (one chunk of swarm iterations, every later stage once) before the clock starts,
@@ -85,9 +85,13 @@ PROBLEMS = {
 }
 TOOLS = ("jifem", "jifem-api", "scipy-de", "scipy-da", "cma", "evosax-cma", "pyswarms", "pysensors-qr",
          "greedy-dopt")
-#: The priming command's budget, times the largest: cold, it compiles on its clock, and it must
-#: reach every stage the timed commands reach, or they would compile that stage on theirs.
-PRIME_FACTOR = 4
+#: The priming command: a budget nothing reaches (a paced command skips what it would have to
+#: compile or build past its budget, so a primer under a budget stores nothing it cannot fit)
+#: and short stages of the same shapes (two chunks of swarm iterations, one polish round, the
+#: epigraph's rounds cut short): every program and set-up value the timed commands use is stored.
+PRIME_BUDGET = 100000.0
+PRIME_FLAGS = {"robust": ["--iterations", "10", "--rounds", "1"],
+               "gap": ["--iterations", "10", "--epigraph-steps", "4"]}
 #: jifem's flags besides --budget (the defaults; the budget stops the anytime search).
 JIFEM_FLAGS = {"robust": [], "gap": []}
 SIZES = {"tiny": dict(budgets=(2.0,), seeds=(0,), problems=("gap-6",),
@@ -404,8 +408,8 @@ def sites_of_rows(pb: Problem, xtb: np.ndarray):
 # --- jifem as whole commands ----------------------------------------------------------------
 def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float, object, dict]]:
     """(wall seconds, sites, what else the command said) of ``jifem place ... --budget B`` at
-    each budget B (the store warm from one priming command of the same sizes, another seed,
-    :data:`PRIME_FACTOR` times the largest budget). The third item, kept in the layouts file:
+    each budget B (the store warm from one priming command of the same shapes, another seed,
+    :data:`PRIME_FLAGS`, :data:`PRIME_BUDGET`). The third item, kept in the layouts file:
     the command's CPU seconds (user + system: on a loaded machine the wall clock is mostly
     waiting for a core), its own ``seconds`` (from the parser on) and ``skipped``."""
     import resource  # noqa: PLC0415
@@ -423,10 +427,11 @@ def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float,
     env["PYTHONPATH"] = C._ROOT + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "jifem", *base]
     t = time.perf_counter()
-    prime = PRIME_FACTOR * max(budgets)
-    subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(prime)], env=env,
+    subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(PRIME_BUDGET),
+                    *PRIME_FLAGS[cfg["kind"]]], env=env,
                    capture_output=True, check=True)  # primes the store (cold)
-    print(f"  jifem priming (cold, --budget {prime:g}): {time.perf_counter() - t:.1f} s",
+    print(f"  jifem priming (cold, {' '.join(PRIME_FLAGS[cfg['kind']])}): "
+          f"{time.perf_counter() - t:.1f} s",
           flush=True)
     out = []
     for b in budgets:

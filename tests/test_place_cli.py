@@ -3,6 +3,7 @@ on stderr when it is not a terminal (a log file, a batch job)."""
 
 import io
 
+import numpy as np
 import pytest
 
 from jifem.cli import main
@@ -74,7 +75,10 @@ def test_a_tiny_budget_returns_a_layout_and_says_what_it_skipped(capsys):
     assert "report on 50 fresh draws" in out["skipped"] and "robust" not in out["criteria"]
 
 
-def test_a_tiny_robust_budget_still_decides_the_baseline(capsys):
+def test_a_tiny_robust_budget_returns_the_baseline(capsys):
+    """A deadline long past (the test session's start): no unit runs, not even the swarms'
+    first chunk; C3 is returned, its ratio to itself 1 (the layout, not its criteria, which
+    a test process may have compiled already)."""
     import json
 
     assert main(["place", "--criterion", "robust", "--swarms", "1", "--particles", "6",
@@ -82,10 +86,10 @@ def test_a_tiny_robust_budget_still_decides_the_baseline(capsys):
                  "--candidates", "3", "--draws", "100", "--report-draws", "0",
                  "--budget", "0.01", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert len(out["layout"]) == 6 and 0 < out["best"] <= 1.0 + 1e-9  # C3 at worst
-    assert out["skipped"][:2] == ["swarm iterations 6-10 of 10",
-                                  "polish rounds 1-2 of 2 (and its first measurement)"]
-    assert out["skipped"][2].startswith("decision of candidates 3-4 of 4")
+    assert len(out["layout"]) == 6 and out["best"] == 1.0 and out["evaluations"] == 0
+    # before JAX's import (its start-up cannot fit) or after it (no unit fits): the same lines
+    assert {"swarm iterations 1-10 of 10 (and the swarms' start)",
+            "polish rounds 1-2 of 2 (and its first measurement)"} <= set(out["skipped"])
 
 
 def test_without_a_budget_the_json_has_no_skipped_field(capsys):
@@ -95,3 +99,57 @@ def test_without_a_budget_the_json_has_no_skipped_field(capsys):
                  "--iterations", "2", "--epigraph-steps", "0", "--report-draws", "0",
                  "--json"]) == 0
     assert "skipped" not in json.loads(capsys.readouterr().out)
+
+
+def test_a_budget_that_fits_nothing_returns_the_baseline_and_names_what_it_skipped(
+        tmp_path, monkeypatch, capsys):
+    """Injected estimates: every program and set-up value would take 10^6 s; the command builds
+    nothing, returns C3 (its ratio to itself is 1) and lists every stage as skipped."""
+    import json
+
+    from jifem import paper
+    from jifem.optim import stored
+
+    monkeypatch.setenv("JIFEM_CACHE_DIR", str(tmp_path))  # an empty store
+    for table, empty in (("_SEEN", set()), ("_RAN", set()), ("_LOADED", {})):
+        monkeypatch.setattr(stored, table, empty)  # nothing compiled in this process either
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 1e6)
+    monkeypatch.setattr(cli_place, "process_start", lambda: __import__("time").perf_counter())
+    rc = main(["place", "--criterion", "robust", "--baseline", "C3", "--budget", "60",
+               "--report-draws", "0", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["best"] == 1.0 and out["evaluations"] == 0 and out["criteria"] == {}
+    c3 = sorted(map(tuple, paper.LAYOUTS["C3"]))  # (x/L, theta deg, beta deg)
+    np.testing.assert_allclose(sorted(map(tuple, out["layout"])), c3, atol=1e-9)
+    text = " | ".join(out["skipped"])
+    for stage in ("swarm iterations 1-60 of 60 (and the swarms' start)", "polish rounds 1-4",
+                  "the decision", "the layout's criteria"):
+        assert stage in text
+
+
+def test_a_budget_the_recorded_start_up_cannot_fit_answers_before_importing_jax(
+        tmp_path, monkeypatch, capsys):
+    """Injected records: the start-up took 100 s (one core free); a 5-s budget then returns C3
+    at once, as the search would have held it, and names the search skipped."""
+    import json
+
+    from jifem.cli import _common
+    from jifem.placement import registry
+
+    (tmp_path / _common.STARTUP_FILE).write_text("100.0 0.00 2\n")
+    monkeypatch.setenv("JIFEM_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("JIFEM_NO_CACHE", raising=False)
+    monkeypatch.setattr(cli_place, "process_start", lambda: __import__("time").perf_counter())
+    assert _common.expected_startup(str(tmp_path)) >= 100.0
+    rc = main(["place", "--criterion", "robust", "--baseline", "C3", "--budget", "5",
+               "--report-draws", "0", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["best"] == 1.0 and out["criteria"] == {} and out["evaluations"] == 0
+    assert out["layout"] == [list(map(float, r)) for r in cli_place.paper.LAYOUTS["C3"]]
+    assert out["skipped"][0].startswith("the search (JAX's import")
+    assert "swarm iterations 1-60 of 60 (and the swarms' start)" in out["skipped"]
+    assert out["units"]["best"] == registry.get("robust_ratio").unit
+    # a flag out of range is still refused, not answered
+    assert main(["place", "--criterion", "robust", "--budget", "5", "--swarms", "0"]) == 2

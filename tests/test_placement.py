@@ -298,10 +298,10 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     lo, hi, periodic = -jnp.ones(2), jnp.ones(2), jnp.zeros(2, bool)
     args = (pieces, starts, jnp.zeros(3), lo, hi, periodic)
     rounds = [(3, 4), (1, 4)]  # the second round: a batch of one, another program
-    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key: 0.0)
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 0.0)
     stages.epigraph_polish(*args, rounds[:1], "max", deadline=time.perf_counter() + 1e3)
     # round one's programs are compiled now; any other would take 10^6 s to compile
-    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key: 1e6)
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 1e6)
     cut = stages.epigraph_polish(*args, rounds, "max", deadline=time.perf_counter() + 1e3)
     assert cut.steps == (4,)  # round two not started: its compilation would end past the deadline
     whole = stages.epigraph_polish(*args, rounds, "max", mm.MaxMinParams())  # no deadline
@@ -316,3 +316,54 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     clock = iter([0.0, 1.0, 1.0])
     stop = stages.pacer(10.0, work=1.0)
     assert stop(5.0, [lambda: 4.1])  # its compilation does not fit
+
+
+def _toy_ratios(z, model):
+    return 1.0 + (z - model) ** 2, jnp.array(True)
+
+
+_TOY_BUILDS = []
+
+
+def _toy_model_impl(n):
+    _TOY_BUILDS.append(n)
+    return jnp.zeros(n)
+
+
+def _toy_model():  # a set-up value of the store (built at once where no store is set)
+    from jifem.optim.stored import stored_value
+
+    return stored_value(_toy_model_impl)(2)
+
+
+def test_a_deadline_that_fits_no_measurement_decides_only_the_known_first_start(monkeypatch):
+    """Injected estimates: every program would take 10^6 s. Nothing is measured and the models
+    are never built; the first start (the baseline) keeps its known value, the others none."""
+    from jifem.optim import stored
+    from jifem.placement import CorrectedConfig, stages
+
+    monkeypatch.setattr(stored, "_SEEN", set())  # nothing compiled in this process, no store
+    monkeypatch.setattr(stored, "_RAN", set())
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 1e6)
+    model = _toy_model
+    _TOY_BUILDS.clear()
+    starts = jnp.array([[0.0, 0.0], [0.5, -0.5]])
+    args = (_toy_ratios, starts, -jnp.ones(2), jnp.ones(2), jnp.zeros(2))
+    cfg = CorrectedConfig(steps=2, rounds=2, candidates=2, draws=8)
+    out = stages.polish_and_decide(*args, model, model, cfg, deadline=time.perf_counter() + 1e3,
+                                   first_value=1.0)
+    assert _TOY_BUILDS == []  # their builds would take 10^6 s too: never built
+    assert out.rounds == 0 and np.all(np.isnan(out.polished)) and out.evaluations == 0
+    np.testing.assert_array_equal(out.decided, [1.0, np.inf])
+    assert out.n_decided == 1
+    # the same without the known value: nothing is decided
+    out = stages.polish_and_decide(*args, model, model, cfg, deadline=time.perf_counter() + 1e3)
+    assert out.n_decided == 0 and np.all(np.isinf(out.decided))
+    # estimates that fit: everything runs as without a deadline (the first start measured too)
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 0.0)
+    paced = stages.polish_and_decide(*args, model, model, cfg, deadline=time.perf_counter() + 1e3,
+                                     first_value=1.0)
+    whole = stages.polish_and_decide(*args, jnp.zeros(2), jnp.zeros(2), cfg)
+    assert paced.rounds == whole.rounds == 2
+    np.testing.assert_allclose(paced.decided[1:], whole.decided[1:], rtol=1e-12)
+    assert whole.decided[0] == pytest.approx(1.0) and paced.decided[0] == 1.0

@@ -290,3 +290,38 @@ SHARDED_KERNEL = textwrap.dedent("""
                            "cores; set JIFEM_SLOW=1")
 def test_sharded_kernel_gap_equals_unsharded():
     _run_on_two_host_devices(SHARDED_KERNEL, timeout=600)
+
+
+def test_a_gate_stops_the_swarms_before_their_start_or_before_a_chunk():
+    """pso_run_swarms(gate=...): asked before the start and each chunk with a thunk of that
+    call; True stops there (None before the start; the start's state, no history, after it)."""
+    keys = jax.random.split(jax.random.key(0), 2)
+    lo, hi = -jnp.ones(2), jnp.ones(2)
+    asked = []
+
+    def never(program):
+        asked.append(program)
+        return True
+
+    assert pso.pso_run_swarms(keys, _gate_sphere, lo, hi, n_particles=4, n_iterations=6,
+                              chunk=3, gate=never) is None
+    assert len(asked) == 1 and callable(asked[0])
+    calls = []
+
+    def after_start(program):
+        calls.append(program)
+        return len(calls) > 1  # the start runs, the first chunk does not
+
+    res = pso.pso_run_swarms(keys, _gate_sphere, lo, hi, n_particles=4, n_iterations=6,
+                             chunk=3, gate=after_start)
+    assert res.history.shape == (2, 0)
+    np.testing.assert_array_equal(np.asarray(res.state.step), [0, 0])  # evaluated, not moved
+    assert np.all(np.isfinite(np.asarray(res.state.global_best_value)))
+    whole = pso.pso_run_swarms(keys, _gate_sphere, lo, hi, n_particles=4, n_iterations=6,
+                               chunk=3, gate=lambda program: False)
+    plain = pso.pso_run_swarms(keys, _gate_sphere, lo, hi, n_particles=4, n_iterations=6, chunk=3)
+    np.testing.assert_array_equal(np.asarray(whole.history), np.asarray(plain.history))
+
+
+def _gate_sphere(x):
+    return jnp.sum(x ** 2)

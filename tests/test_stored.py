@@ -128,14 +128,69 @@ def test_pending_is_the_compilation_a_call_still_needs(store, monkeypatch):
     assert float(_square_jit(x)) == 30.0  # compiled, stored, its seconds recorded
     assert stored.pending(lambda: _square_jit(x)) == 0.0  # compiled in this process
     stored._LOADED.clear()
-    assert stored.pending(lambda: _square_jit(x)) == 0.0  # in the store
     name = f"{_square.__module__}._square"
+    exe, = glob.glob(os.path.join(store, "square-*.exe"))
+    # in the store: its load, the file's size at the default rate (no load recorded yet)
+    assert stored.pending(lambda: _square_jit(x)) == pytest.approx(
+        os.path.getsize(exe) * stored.DEFAULT_LOAD_SECONDS_PER_BYTE)
     seconds = stored._SECONDS[name]
     assert len(seconds) == 1 and os.path.exists(os.path.join(store, f"{name}.seconds"))
     (compiled, size), = seconds.values()
     assert size == chars
-    # another shape: a new program, estimated by this function's recorded compilation
-    assert stored.pending(lambda: _square_jit(jnp.arange(6.0))) == compiled
-    monkeypatch.setattr(stored, "_SECONDS", {})  # another process reads the record back
+    # another shape: a new program, estimated by this function's recorded compilation and run
+    run, = stored._RUNS[name].values()
+    assert stored.pending(lambda: _square_jit(jnp.arange(6.0))) == pytest.approx(compiled + run)
+    monkeypatch.setattr(stored, "_SECONDS", {})  # another process reads the records back
+    monkeypatch.setattr(stored, "_RUNS", {})
     monkeypatch.setattr(stored, "_READ", {})
-    assert stored.pending(lambda: _square_jit(jnp.arange(6.0))) == pytest.approx(compiled, abs=1e-3)
+    assert stored.pending(lambda: _square_jit(jnp.arange(6.0))) == pytest.approx(compiled + run,
+                                                                                 abs=1e-3)
+
+
+def test_pending_adds_a_stored_programs_load_and_first_run_by_the_records(store, monkeypatch):
+    for table in ("_SECONDS", "_RUNS", "_LOAD_RATE", "_READ"):
+        monkeypatch.setattr(stored, table, {})
+    monkeypatch.setattr(stored, "_RAN", set())
+    x = jnp.arange(7.0)
+    float(_square_jit(x))  # compiled, stored, its first run timed and recorded
+    assert stored.pending(lambda: _square_jit(x)) == 0.0  # ran here: the pacer measures it
+    name = f"{_square.__module__}._square"
+    exe, = [f for f in glob.glob(os.path.join(store, "square-*.exe"))
+            if stored._RUNS[name].get(os.path.basename(f)[-44:-4]) is not None]
+    # another process: the records read back (run 2 s, a load at 1e-3 s per byte)
+    key = os.path.basename(exe)[-44:-4]
+    with open(os.path.join(store, f"{name}.seconds"), "a") as f:
+        f.write(f"{key} run 2.0\n{key} load 5.0 5000\n")
+    for table in ("_SECONDS", "_RUNS", "_LOAD_RATE", "_READ"):
+        monkeypatch.setattr(stored, table, {})
+    monkeypatch.setattr(stored, "_RAN", set())
+    stored._LOADED.clear()
+    assert stored.pending(lambda: _square_jit(x)) == pytest.approx(
+        os.path.getsize(exe) * 1e-3 + 2.0)
+    float(_square_jit(x))  # loaded and run: both measured in this process now
+    assert stored.pending(lambda: _square_jit(x)) == 0.0
+
+
+_BUILDS = []
+
+
+@stored.stored_value
+def _slow_value(n):
+    _BUILDS.append(n)
+    return {"x": np.arange(n, dtype=float)}
+
+
+def test_pending_of_a_stored_value_is_its_recorded_build_or_its_load(store, monkeypatch):
+    for table in ("_SECONDS", "_RUNS", "_LOAD_RATE", "_READ"):
+        monkeypatch.setattr(stored, table, {})
+    monkeypatch.setattr(stored, "DEFAULT_BUILD_SECONDS", 9.0)
+    assert stored.pending(lambda: _slow_value(4)) == 9.0  # never built: the default
+    assert _BUILDS == []  # probed, not built
+    _slow_value(4)
+    assert _BUILDS == [4]
+    pkl, = glob.glob(os.path.join(store, "slow_value-*.pkl"))
+    assert stored.pending(lambda: _slow_value(4)) == pytest.approx(
+        os.path.getsize(pkl) * stored.DEFAULT_VALUE_LOAD_SECONDS_PER_BYTE)
+    built = stored._SECONDS[f"{_slow_value.__module__}._slow_value"]
+    (seconds, _), = built.values()
+    assert stored.pending(lambda: _slow_value(5)) == pytest.approx(seconds)  # another: its build

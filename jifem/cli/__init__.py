@@ -61,6 +61,15 @@ def console() -> None:
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0 ok, 2 bad input)."""
     args = build_parser().parse_args(argv)
+    early = getattr(args, "before_jax", None)  # a subcommand's answer without JAX, if any
+    if early is not None:
+        try:
+            code = early(args)
+        except ValueError as err:
+            print(f"jifem {args.command}: error: {err}", file=sys.stderr)
+            return 2
+        if code is not None:
+            return int(code)
     from jifem.config import (enable_compilation_cache, enable_program_store,  # noqa: PLC0415
                               enable_x64)
     from jifem.distributed import DistributedError  # noqa: PLC0415 (imports JAX)

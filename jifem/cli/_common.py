@@ -33,6 +33,66 @@ def finish_reserve(budget: float) -> float:
     return min(2.0, max(0.3, 0.1 * float(budget)))
 
 
+#: The start-up records beside the program store: lines "seconds load_average cores".
+STARTUP_FILE = "startup.seconds"
+#: Records a start-up estimate reads (the last ones).
+STARTUP_RECORDS = 5
+
+
+def _share(load: float, cores: int) -> float:
+    """The share of a core a process gets at 1-minute load average ``load`` on ``cores``."""
+    return min(1.0, cores / max(load, 1e-9))
+
+
+def record_startup(folder: str | None, seconds: float) -> None:
+    """Append one start-up (the process's start to its search: the interpreter, JAX's and the
+    library's imports, s) to ``folder``'s records, with the load average and core count it met
+    (nothing without a folder; a read-only disk is ignored)."""
+    if folder is None:
+        return
+    try:
+        load, cores = os.getloadavg()[0], os.cpu_count() or 1
+        os.makedirs(folder, exist_ok=True)
+        with open(os.path.join(folder, STARTUP_FILE), "a") as f:
+            f.write(f"{seconds:.3f} {load:.2f} {cores}\n")
+    except OSError:
+        pass
+
+
+#: Seconds of the start-up on a free core when nothing is recorded (1.4 s measured: 2.8 s at
+#: load average 4 on the 2 cores).
+DEFAULT_STARTUP_SECONDS = 1.5
+
+
+def expected_startup(folder: str | None) -> float | None:
+    """Seconds the start-up is expected to take now: the median of the last
+    :data:`STARTUP_RECORDS` records, each scaled by the share of a core it had over the share
+    the load average gives now (without records, or without a folder,
+    :data:`DEFAULT_STARTUP_SECONDS` on a free core, scaled the same way); None where the load
+    average cannot be read."""
+    try:
+        now = _share(os.getloadavg()[0], os.cpu_count() or 1)
+    except OSError:
+        return None
+    rows = []
+    try:
+        if folder is not None:
+            with open(os.path.join(folder, STARTUP_FILE)) as f:
+                rows = [line.split() for line in f.readlines()[-STARTUP_RECORDS:]]
+    except OSError:
+        rows = []
+    scaled = []
+    for row in rows:
+        try:
+            scaled.append(float(row[0]) * _share(float(row[1]), int(row[2])) / now)
+        except (IndexError, ValueError):
+            continue  # a torn line
+    if not scaled:
+        return DEFAULT_STARTUP_SECONDS / now
+    scaled.sort()
+    return scaled[len(scaled) // 2]
+
+
 def json_units(**fields) -> dict:
     """The ``"units"`` object of a ``--json`` output: the library's lengths in mm and angles in rad
     (docs/reference.md section 0), plus the units of the output's own fields (e.g.

@@ -39,9 +39,9 @@ import time
 
 from jifem import paper
 from jifem.cli import _checks, _distributed
-from jifem.cli._common import (beta_bounds_arg, compile_seconds, finish_reserve, format_table,
-                               json_units, print_json, process_start,
-                               progress_printer)
+from jifem.cli._common import (beta_bounds_arg, compile_seconds, expected_startup,
+                               finish_reserve, format_table, json_units, print_json,
+                               process_start, progress_printer, record_startup)
 from jifem.cli._frame import add_model_arguments, tilted_fail_safe
 from jifem.cli._frame import run_place as run_frame_place
 from jifem.placement import presets
@@ -147,8 +147,8 @@ def register(subparsers) -> None:
                    help="wall-clock budget of the whole command from the process's start, "
                         "s: each stage starts only while it is expected to end in time, the "
                         "best layout found by then is reported and --json lists what was cut "
-                        "under \"skipped\" (the robust searches: the baseline is always "
-                        "decided; default: none)")
+                        "under \"skipped\" (the robust searches: the baseline when nothing else "
+                        "fits; default: none)")
     p.add_argument("--init", choices=("random", "greedy"), default="random",
                    help="swarm start: random (uniform particles, default) or greedy (one "
                         "particle of every swarm at the greedy D-optimal layout of a candidate "
@@ -157,7 +157,7 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _distributed.add_flags(p)
     add_model_arguments(p, place=True)
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, before_jax=before_jax)
 
 
 def _setting(args, what: str, robust: bool, minimum: int) -> int:
@@ -186,7 +186,8 @@ def run(args) -> int:
     from jifem.placement.report import tube_entries  # noqa: PLC0415
     from jifem.placement.configs import (CorrectedConfig, EpigraphConfig,  # noqa: PLC0415
                                          PolishConfig, RefineConfig, SwarmConfig)
-    from jifem.placement.search import place, place_robust, summary  # noqa: PLC0415
+    from jifem.placement.search import (held_layout, place, place_robust,  # noqa: PLC0415
+                                        summary)
     from jifem.placement.stages import late  # noqa: PLC0415
     from jifem.placement.space import tilt_choices, tube_space  # noqa: PLC0415
 
@@ -204,6 +205,9 @@ def run(args) -> int:
         "--x-bounds": ",".join(f"{v:g}" for v in presets.FRAME_X_BOUNDS)})
     args.form = args.form or "end"
     t0 = time.perf_counter()
+    from jifem.config import compilation_cache_dir  # noqa: PLC0415
+
+    record_startup(compilation_cache_dir(), t0 - process_start())  # what a budget expects
     # --budget: the whole command from the process's start; the search stops in time for the rest
     deadline = (None if args.budget is None
                 else process_start() + args.budget - finish_reserve(args.budget))
@@ -219,22 +223,7 @@ def run(args) -> int:
     if robust_name:
         _checks.refuse_flags(args, f"with --criterion {name} (a threshold stops the registry "
                              "criteria's search)", {"--threshold": None})
-    swarms, particles, iterations = (_setting(args, w, robust_name, 1)
-                                     for w in ("swarms", "particles", "iterations"))
-    refine, polish, epigraph = (_setting(args, w, robust_name, 0)
-                                for w in ("refine", "polish", "epigraph"))
-    for flag, v, lo in (("--draws", args.draws, 1), ("--candidates", args.candidates, 1),
-                        ("--rounds", args.rounds, 0),
-                        ("--refine-particles", args.refine_particles, 1),
-                        ("--report-draws", args.report_draws, 0)):
-        if v is not None and v < lo:
-            raise ValueError(f"{flag} must be >= {lo}, got {v}")
-    if not 0 < args.quantile < 1:
-        raise ValueError(f"--quantile must lie in (0, 1), got {args.quantile}")
-    if not 0 <= args.tilted <= m:
-        raise ValueError(f"--tilted must lie in [0, {m}] for {m} gratings, got {args.tilted}")
-    if args.min_spacing < 0:
-        raise ValueError(f"--min-spacing must be >= 0 mm, got {args.min_spacing}")
+    swarms, particles, iterations, refine, polish, epigraph = _sizes(args, m, robust_name)
     _check_fail_safe(args, m)
     method = args.eig
 
@@ -256,21 +245,25 @@ def run(args) -> int:
         name, baseline, model_kw = _robust_setup(args, m)
         if args.fail_safe:
             model_kw["fail_safe"] = args.fail_safe
-        tube = tube_problem(args.form)
         against = "entry" if name == "robust_ratio" else "reference"
         report = registry.make_problem(args.form, eig_method=method)
         if deadline is not None:  # the report's criteria, after the search
             deadline -= _report_compile(space, report, deadline - time.perf_counter())
-        result = place_robust(
-            k_search, tube, [space], baseline,
-            swarm=SwarmConfig(swarms, particles, iterations),
-            corrected=CorrectedConfig(steps=refine, rounds=args.rounds,
-                                      candidates=args.candidates, draws=args.draws),
-            against=against, model=model_kw, chunk=BUDGET_CHUNK if deadline else CHUNK,
-            progress=progress, deadline=deadline, init=args.init)
+        sizes = dict(swarm=SwarmConfig(swarms, particles, iterations),
+                     corrected=CorrectedConfig(steps=refine, rounds=args.rounds,
+                                               candidates=args.candidates, draws=args.draws),
+                     against=against, init=args.init)
+        if late(deadline, 0.0, [lambda: tube_problem(args.form)]):  # its forward solutions
+            tube = None
+            result = held_layout(space, None, baseline, **sizes)
+        else:
+            tube = tube_problem(args.form)
+            result = place_robust(k_search, tube, [space], baseline, model=model_kw,
+                                  chunk=BUDGET_CHUNK if deadline else CHUNK, progress=progress,
+                                  deadline=deadline, **sizes)
         search_compile = compile_seconds() - compile_before
         skipped = list(result.skipped)
-        if report_draws > 0 and late(deadline):
+        if report_draws > 0 and (tube is None or late(deadline)):
             skipped.append(f"report on {report_draws} fresh draws")
         elif report_draws > 0:
             entries, robust_values = tube_entries(result.sites, tube, k_report, report_draws,
@@ -303,7 +296,13 @@ def run(args) -> int:
     if args.threshold is not None and not result.reached and rt.is_main:
         print(f"jifem place: warning: --threshold {args.threshold:g} was not reached: the best {name} "
               f"is {result.value:.6g}", file=sys.stderr)
-    out = summary(result, report, paper.LENGTH)
+    # --budget: the layout's criteria only while they fit before its end (the output's margin kept)
+    end = None if args.budget is None else (process_start() + args.budget
+                                            - 0.5 * finish_reserve(args.budget))
+    criteria = not late(end, 0.0, [lambda: registry.evaluate_all(result.sites, report)])
+    if not criteria:
+        skipped.append("the layout's criteria")
+    out = summary(result, report, paper.LENGTH, criteria=criteria)
     if robust_values is not None:
         out["criteria"].update(robust_values)
     out["seconds"] = seconds = time.perf_counter() - t0  # the whole command, report included
@@ -366,6 +365,88 @@ def run(args) -> int:
     return 0
 
 
+def _sizes(args, m: int, robust: bool) -> tuple[int, ...]:
+    """(swarms, particles, iterations, refine, polish, epigraph) of the flags or the defaults,
+    every out-of-range flag refused (plain Python: the check before JAX's import too)."""
+    sizes = tuple(_setting(args, w, robust, 1) for w in ("swarms", "particles", "iterations"))
+    sizes += tuple(_setting(args, w, robust, 0) for w in ("refine", "polish", "epigraph"))
+    for flag, v, lo in (("--draws", args.draws, 1), ("--candidates", args.candidates, 1),
+                        ("--rounds", args.rounds, 0),
+                        ("--refine-particles", args.refine_particles, 1),
+                        ("--report-draws", args.report_draws, 0)):
+        if v is not None and v < lo:
+            raise ValueError(f"{flag} must be >= {lo}, got {v}")
+    if not 0 < args.quantile < 1:
+        raise ValueError(f"--quantile must lie in (0, 1), got {args.quantile}")
+    if not 0 <= args.tilted <= m:
+        raise ValueError(f"--tilted must lie in [0, {m}] for {m} gratings, got {args.tilted}")
+    if args.min_spacing < 0:
+        raise ValueError(f"--min-spacing must be >= 0 mm, got {args.min_spacing}")
+    return sizes
+
+
+def before_jax(args) -> int | None:
+    """``--budget`` that cannot fit JAX's import: the baseline, before importing it.
+
+    The start-up (the interpreter, JAX and the library) is the one part of a command no stage
+    can pace; its records (:func:`jifem.cli._common.expected_startup`, scaled by the load
+    average) say whether it would end past the budget's deadline. Then the robust tube search
+    against a paper layout (C1-C4) returns what it holds before any unit, as
+    :func:`jifem.placement.search.held_layout` would: the baseline, its worst ratio to its own
+    entries 1, every stage named skipped (no criteria: they need JAX). None: the command runs
+    as usual (no budget, another search, or the start-up fits)."""
+    from jifem.config import compilation_cache_dir  # noqa: PLC0415
+    from jifem.paper.constants import LAYOUT_FORM, LAYOUTS  # noqa: PLC0415
+    from jifem.placement.held import skipped_stages  # noqa: PLC0415
+
+    if args.budget is None or args.model is not None or not args.budget > 0:
+        return None
+    form = args.form or "end"
+    b = {"end": "C3", "distributed": "C4"}[form] if args.baseline == "paper" else args.baseline
+    m = FORMS[form]
+    if (args.criterion not in ("robust", "robust_ratio") or LAYOUT_FORM.get(b) != form
+            or args.sensors not in (None, m) or args.fail_safe or args.threshold is not None):
+        return None
+    rows = [tuple(float(v) for v in r) for r in LAYOUTS[b]]
+    lo, hi = beta_bounds_arg(args.beta_bounds)
+    fits = (all(lo <= r[2] <= hi for r in rows) if args.beta == "free"
+            else sum(r[2] == 45.0 for r in rows) == args.tilted)
+    if not fits:  # the baseline does not lie in the space: no held value without JAX
+        return None
+    _, _, iterations, refine, _, _ = _sizes(args, m, True)
+    expected = expected_startup(compilation_cache_dir())
+    start = process_start()
+    if expected is None or time.perf_counter() + expected <= (start + args.budget
+                                                              - finish_reserve(args.budget)):
+        return None
+    skipped = ["the search (JAX's import, expected to take "
+               f"{expected:.1f} s, would end past the budget)"]
+    skipped += skipped_stages(iterations, args.rounds, refine) + ["the layout's criteria"]
+    seconds = time.perf_counter() - start
+    if args.json:
+        import json  # noqa: PLC0415
+
+        out = {"best": 1.0, "layout": [list(r) for r in rows], "criteria": {}, "evaluations": 0,
+               "seconds": seconds, "skipped": skipped, "search_seconds": 0.0,
+               "compile_seconds": 0.0,
+               "units": json_units(layout=["x/L", "deg", "deg"], best=RATIO_UNIT, criteria={},
+                                   seconds="s")}
+        json.dump(out, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(f"jifem place: robust_ratio (minimise), {form} form, {m} gratings: --budget "
+          f"{args.budget:g} s holds the baseline {b} (worst ratio 1 to itself)")
+    print(format_table(["sensor", "x/L", "theta (deg)", "beta (deg)"],
+                       [[f"eps_{i + 1}", f"{r[0]:.4f}", f"{r[1]:.2f}", f"{r[2]:.0f}"]
+                        for i, r in enumerate(rows)]))
+    print(f"--budget {args.budget:g} s: " + "; ".join(skipped) + " skipped")
+    return 0
+
+
+#: The robust ratio's unit (jifem.placement.registry's "robust_ratio" entry: a pure number).
+RATIO_UNIT = "-"
+
+
 def _check_fail_safe(args, m: int) -> None:
     """--fail-safe K: an integer in [0, m - 1], not with the gap (a square A loses its rank)."""
     from jifem.placement import registry  # noqa: PLC0415
@@ -412,9 +493,14 @@ def _report_compile(space, problem, within: float) -> float:
     """Seconds the report's criteria (:func:`jifem.placement.registry.evaluate_all` of the best
     layout) must compile after the search: 0 where their program is compiled or stored; a
     ``--budget`` keeps them free."""
+    import jax  # noqa: PLC0415
+
     from jifem.optim.stored import pending  # noqa: PLC0415
     from jifem.placement import registry  # noqa: PLC0415
     from jifem.placement.space import bounds, decode  # noqa: PLC0415
 
-    sites = decode(bounds(space)[0], space, 0)
+    if within <= 0:
+        return 0.0  # no time left for anything: the criteria are skipped at the end anyway
+    # the layout's shapes only (traced, not run: no small program compiled for it)
+    sites = jax.eval_shape(lambda: decode(bounds(space)[0], space, 0))
     return pending(lambda: registry.evaluate_all(sites, problem), within=within)

@@ -407,7 +407,9 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
                    n_iterations: int = N_ITERATIONS, shard: bool | None = None,
                    chunk: int | None = None,
                    callback: Callable[[int, PSOState], None] | None = None,
-                   seeds: ArrayLike | None = None) -> PSOResult:
+                   seeds: ArrayLike | None = None,
+                   gate: Callable[[Callable[[], object]], bool] | None = None
+                   ) -> PSOResult | None:
     """Independent swarms, one per key: ``vmap`` of :func:`pso_run`, sharded over devices.
 
     Swarm s is exactly ``pso_run(keys[s], ...)``. With several processes
@@ -433,9 +435,13 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
       callback: called as ``callback(done, state)`` after each chunk, outside jit; True: stop.
       seeds: (k, n_dims) starting positions of the first k particles of every swarm (the
         others uniform; e.g. a greedy pick, :mod:`jifem.placement.greedy`); None: all uniform.
+      gate: called as ``gate(program)`` before the start and before each chunk, ``program`` a
+        thunk of that call (for :func:`jifem.optim.stored.pending`: a paced search's
+        estimate); True: stop before it (the run is chunked, as with ``chunk``).
 
     Returns:
-      :class:`PSOResult` with a leading (n_swarms,) axis on every field.
+      :class:`PSOResult` with a leading (n_swarms,) axis on every field (the history (n_swarms,
+      0) when the gate stopped the first chunk); None when the gate stopped the start.
 
     Raises:
       ValueError: when sharding over several devices an objective that calls LAPACK ``eig``
@@ -471,26 +477,44 @@ def pso_run_swarms(keys: Array, objective: Objective, lower: ArrayLike, upper: A
     # The path taken must not depend on the callback where several processes split the swarms:
     # process 0 may show progress while the others do not, and all must run the same chunks and
     # exchange the same stop votes.
-    if chunk == n_iterations and callback is None and not distributed.is_split():
+    if (chunk == n_iterations and callback is None and gate is None
+            and not distributed.is_split()):
         states, history = _run_swarms(data, objective, n_particles, lower, upper, params,
                                       n_iterations, impl, sharding, seeds)
         return distributed.gather_blocks(PSOResult(state=states, history=history), n_all,
                                          "the swarms' results")
-    states = _init_swarms(data, objective, n_particles, lower, upper, params, impl, sharding,
-                          seeds)
+
+    def gated(program) -> bool:  # every process stops at the same call
+        return gate is not None and distributed.any_process(bool(gate(program)))
+
+    def init():
+        return _init_swarms(data, objective, n_particles, lower, upper, params, impl, sharding,
+                            seeds)
+
+    if gated(init):
+        return None
+    states = init()
     histories = []
     done = 0
     while done < n_iterations:
         n = min(chunk, n_iterations - done)
-        states, hist = _scan_swarms(data, states, objective, lower, upper, params,
-                                    jnp.asarray(done, jnp.int32), n, impl, sharding)
+
+        def step(states=states, done=done, n=n):
+            return _scan_swarms(data, states, objective, lower, upper, params,
+                                jnp.asarray(done, jnp.int32), n, impl, sharding)
+
+        if gated(step):
+            break
+        states, hist = step()
         histories.append(hist)
         done += n
         # every process stops at the same chunk (a stop on the local swarms is agreed on)
         stop = callback is not None and bool(callback(done, states))
         if distributed.any_process(stop):
             break
-    history = histories[0] if len(histories) == 1 else jnp.concatenate(histories, axis=1)
+    history = (jnp.zeros(states.best_value.shape[:1] + (0,), states.best_value.dtype)
+               if not histories else histories[0] if len(histories) == 1
+               else jnp.concatenate(histories, axis=1))
     return distributed.gather_blocks(PSOResult(state=states, history=history), n_all,
                                      "the swarms' results")
 

@@ -22,6 +22,11 @@ and source hash; the value is pickled beside the programs (``*.pkl``) and loaded
 
 The folder is kept under ``$JIFEM_STORE_MAX_MB`` (default 1024 MB): after each file written, the
 least recently used files go first (:mod:`jifem.optim.store_size`).
+
+Beside the files, ``<module.qualname>.seconds`` records what each program and value cost, so
+that a paced search (:func:`pending`) knows before a call what it will take: its compilation
+(lines ``key seconds chars``; a value's build, ``chars`` 0), its first run in a process
+(``key run seconds``) and the load of its file (``key load seconds bytes``).
 """
 
 from __future__ import annotations
@@ -42,13 +47,19 @@ from jifem import config
 from jifem.optim import store_size
 
 __all__ = ["stored", "program_key", "stored_value", "value_key", "pending",
-           "DEFAULT_COMPILE_SECONDS", "DEFAULT_SECONDS_PER_CHAR"]
+           "DEFAULT_COMPILE_SECONDS", "DEFAULT_SECONDS_PER_CHAR", "DEFAULT_LOAD_SECONDS_PER_BYTE",
+           "DEFAULT_VALUE_LOAD_SECONDS_PER_BYTE", "DEFAULT_BUILD_SECONDS"]
 
 _LOADED: dict[str, object] = {}  # key -> executable, this process
 _SEEN: set[str] = set()  # keys run by the plain jit in this process (no store set)
 #: function name -> {key: (compile s, characters of its StableHLO; 0: not known)}
 _SECONDS: dict[str, dict[str, tuple[float, int]]] = {}
 _SOURCE_HASH: list[str] = []
+#: function name -> {key: seconds of its first run in a process (the last recorded)}
+_RUNS: dict[str, dict[str, float]] = {}
+#: function name -> seconds per byte of loading its stored file (the last recorded)
+_LOAD_RATE: dict[str, float] = {}
+_RAN: set[str] = set()  # keys run in this process (their run is the pacer's to measure)
 
 #: Seconds assumed for compiling a program when nothing has been compiled yet, neither in the
 #: store nor in this process (one mid-sized search program on the 2 loaded cores).
@@ -56,6 +67,14 @@ DEFAULT_COMPILE_SECONDS = 3.0
 #: Seconds per character of StableHLO assumed when no compilation has been recorded (the search's
 #: programs compiled at 13-54 us a character on the loaded 2 cores).
 DEFAULT_SECONDS_PER_CHAR = 60e-6
+#: Seconds per byte of loading a stored program when no load has been recorded (a 1.3 MB
+#: swarm program loaded in 1.35 s at load average 12 on the 2 cores, 0.4 s at load 4).
+DEFAULT_LOAD_SECONDS_PER_BYTE = 1e-6
+#: The same for a stored value (a 25 MB robust model unpickled in 0.09-0.13 s at load 12).
+DEFAULT_VALUE_LOAD_SECONDS_PER_BYTE = 1e-8
+#: Seconds assumed for building a set-up value when no build has been recorded (built cold, with
+#: its programs compiled: the tube's forward solutions 10 s, a robust model 13-19 s, load 10).
+DEFAULT_BUILD_SECONDS = 20.0
 
 
 def _source_hash() -> str:
@@ -174,15 +193,19 @@ def _prepare() -> None:
     _PREPARED.append(True)
 
 
-def _load(path: str, in_tree):
+def _load(path: str, in_tree, name: str | None = None):
+    """The executable stored at ``path``; its load's seconds per byte recorded for ``name``."""
     from jax.experimental import serialize_executable as se  # noqa: PLC0415
 
     _prepare()
-
+    t = time.perf_counter()
     with open(path, "rb") as f:
         payload, out_tree = pickle.load(f)
     store_size.touch(path)
-    return se.deserialize_and_load(payload, in_tree, out_tree)
+    exe = se.deserialize_and_load(payload, in_tree, out_tree)
+    if name is not None:
+        _record_load(os.path.dirname(path), name, path, time.perf_counter() - t)
+    return exe
 
 
 def _save(path: str, compiled) -> None:
@@ -211,11 +234,16 @@ _PROBING: list[float | None] = [None]  # while probing: the seconds left (:func:
 
 
 def pending(thunk, within: float = float("inf")) -> float:
-    """Seconds of compilation that the first stored program ``thunk()`` calls needs before it
-    runs, without running it (``thunk`` is stopped at that call): 0 where the program is
-    compiled in this process or lies in the store (a load: some 0.1 s, not counted), an
-    estimate of its compilation otherwise (the module docstring); 0 where ``thunk`` calls no
-    stored program or its call cannot be keyed (the plain jit's, unknown).
+    """Seconds that the first stored program or value ``thunk()`` calls needs before it returns
+    beyond what this process has measured, without running it (``thunk`` is stopped at that
+    call): its compilation where it is neither compiled in this process nor stored (an
+    estimate, the module docstring), or the load of its stored file (the file's size at the
+    last recorded load rate of the same function, else :data:`DEFAULT_LOAD_SECONDS_PER_BYTE`),
+    plus, where it has not run in this process yet, its recorded first run (the same key's,
+    else the same function's slowest; 0 when never recorded); 0 where it ran in this process
+    already (a pacer measures its next run) and where ``thunk`` calls nothing stored or the
+    call cannot be keyed (the plain jit's, unknown). A stored value (:func:`stored_value`):
+    its load, or its recorded build.
 
     Args:
       thunk: a call of one stored program, e.g. ``lambda: maxmin_continue(state, ...)``; a unit
@@ -238,8 +266,9 @@ _READ: dict[str, bool] = {}
 
 
 def _read_seconds(folder: str | None) -> None:
-    """Merge the store's records (``<module.qualname>.seconds``: lines ``key seconds chars``)
-    into :data:`_SECONDS` (once per process and folder)."""
+    """Merge the store's records (``<module.qualname>.seconds``: lines ``key seconds chars``,
+    ``key run seconds``, ``key load seconds bytes``) into :data:`_SECONDS`, :data:`_RUNS` and
+    :data:`_LOAD_RATE` (once per process and folder; the records of this process win)."""
     if folder is None or _READ.get(folder):
         return
     _READ[folder] = True
@@ -253,17 +282,30 @@ def _read_seconds(folder: str | None) -> None:
                 rows = [line.split() for line in f]
         except OSError:
             continue
-        times = _SECONDS.setdefault(file[:-len(".seconds")], {})
+        name = file[:-len(".seconds")]
+        times = _SECONDS.setdefault(name, {})
+        runs, rates = {}, []
         for row in rows:
             try:
-                times.setdefault(row[0], (float(row[1]), int(row[2])))
+                if row[1] == "run":
+                    runs[row[0]] = float(row[2])
+                elif row[1] == "load":
+                    rates.append(float(row[2]) / max(float(row[3]), 1.0))
+                else:
+                    times.setdefault(row[0], (float(row[1]), int(row[2])))
             except (IndexError, ValueError):
                 continue  # a torn line
+        for k, v in runs.items():  # the last line of a key is its last run
+            _RUNS.setdefault(name, {}).setdefault(k, v)
+        if rates:
+            _LOAD_RATE.setdefault(name, rates[-1])
 
 
-def _estimate(folder: str | None, name: str, key: str) -> float:
+def _estimate(folder: str | None, name: str, key: str,
+              default: float | None = None) -> float:
     """Compile seconds of ``name``'s program ``key`` by the records: its own, else the slowest
-    of the same function's, else of any function's, else :data:`DEFAULT_COMPILE_SECONDS`."""
+    of the same function's, else of any function's, else ``default``
+    (:data:`DEFAULT_COMPILE_SECONDS`; a value's build: :data:`DEFAULT_BUILD_SECONDS`)."""
     _read_seconds(folder)
     own = _SECONDS.get(name, {})
     if key[:40] in own:
@@ -271,7 +313,7 @@ def _estimate(folder: str | None, name: str, key: str) -> float:
     if own:
         return max(v for v, _ in own.values())
     every = [v for times in _SECONDS.values() for v, _ in times.values()]
-    return max(every) if every else DEFAULT_COMPILE_SECONDS
+    return max(every) if every else (DEFAULT_COMPILE_SECONDS if default is None else default)
 
 
 def _by_size(chars: int) -> float:
@@ -281,15 +323,55 @@ def _by_size(chars: int) -> float:
     return chars * (max(rates) if rates else DEFAULT_SECONDS_PER_CHAR)
 
 
-def _record(folder: str | None, name: str, key: str, seconds: float, chars: int = 0) -> None:
-    _SECONDS.setdefault(name, {})[key[:40]] = (seconds, chars)
+def _append(folder: str | None, name: str, line: str) -> None:
     if folder is None:
         return
     try:
         with open(os.path.join(folder, f"{name}.seconds"), "a") as f:  # one short append
-            f.write(f"{key[:40]} {seconds:.3f} {chars}\n")
+            f.write(line + "\n")
     except OSError:
         pass  # a read-only or full disk: the estimate stays in this process
+
+
+def _record(folder: str | None, name: str, key: str, seconds: float, chars: int = 0) -> None:
+    _SECONDS.setdefault(name, {})[key[:40]] = (seconds, chars)
+    _append(folder, name, f"{key[:40]} {seconds:.3f} {chars}")
+
+
+def _record_run(folder: str | None, name: str, key: str, seconds: float) -> None:
+    _RAN.add(key)
+    _RUNS.setdefault(name, {})[key[:40]] = seconds
+    _append(folder, name, f"{key[:40]} run {seconds:.4f}")
+
+
+def _record_load(folder: str | None, name: str, path: str, seconds: float) -> None:
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        return
+    _LOAD_RATE[name] = seconds / max(size, 1)
+    _append(folder, name, f"{os.path.basename(path)[-44:-4]} load {seconds:.4f} {size}")
+
+
+def _run_estimate(name: str, key: str) -> float:
+    """Seconds of the first run of ``name``'s program ``key`` in this process: 0 where it ran
+    already, else its recorded run, else the same function's slowest, else 0."""
+    if key in _RAN:
+        return 0.0
+    runs = _RUNS.get(name, {})
+    if key[:40] in runs:
+        return runs[key[:40]]
+    return max(runs.values(), default=0.0)
+
+
+def _load_estimate(name: str, path: str, default: float) -> float:
+    """Seconds of loading the stored file ``path`` of ``name``: its size at the last recorded
+    rate of ``name`` (else ``default`` s per byte)."""
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        return 0.0
+    return size * _LOAD_RATE.get(name, default)
 
 
 @contextlib.contextmanager
@@ -343,21 +425,26 @@ def stored(jitted, fun, static_argnames=()):
         return os.path.join(folder, f"{fun.__name__.strip('_')}-{key[:40]}.exe")
 
     def probe(folder, within, args, kwargs):
-        """Raise what this call would compile first (:func:`pending`)."""
+        """Raise what this call would need first (:func:`pending`)."""
         bound, _, key = keyed(args, kwargs)
-        if key is None or key in _LOADED or key in _SEEN:
+        if key is None:
             raise _Probe(0.0)
+        _read_seconds(folder)
+        run = _run_estimate(name, key)
+        if key in _LOADED or key in _SEEN:
+            raise _Probe(run)
         if folder is None:
-            raise _Probe(_estimate(None, name, key))
-        if os.path.exists(file_of(folder, key)):
-            raise _Probe(0.0)
+            raise _Probe(_estimate(None, name, key) + run)
+        path = file_of(folder, key)
+        if os.path.exists(path):
+            raise _Probe(_load_estimate(name, path, DEFAULT_LOAD_SECONDS_PER_BYTE) + run)
         guess = _estimate(folder, name, key)
         if _SECONDS.get(name) or guess > within:
-            raise _Probe(guess)
+            raise _Probe(guess + run)
         # a function never compiled: lowered now (kept for its call), estimated by its size
         lowered = _LOWERED.get(key) or jitted.lower(**bound.arguments)
         _LOWERED[key] = lowered
-        raise _Probe(_by_size(len(lowered.as_text())))
+        raise _Probe(_by_size(len(lowered.as_text())) + run)
 
     @functools.wraps(fun)
     def call(*args, **kwargs):
@@ -368,10 +455,12 @@ def stored(jitted, fun, static_argnames=()):
             _, _, key = keyed(args, kwargs)
             if key is None or key in _SEEN:
                 return jitted(*args, **kwargs)
-            before = config.compile_seconds()
-            out = jitted(*args, **kwargs)  # its compilation is synchronous
+            t, before = time.perf_counter(), config.compile_seconds()
+            out = jax.block_until_ready(jitted(*args, **kwargs))  # the first run, timed
             _SEEN.add(key)
-            _record(None, name, key, config.compile_seconds() - before)
+            compiled = config.compile_seconds() - before
+            _record(None, name, key, compiled)
+            _record_run(None, name, key, max(time.perf_counter() - t - compiled, 0.0))
             return out
         bound, dynamic, key = keyed(args, kwargs)
         if key is None:
@@ -381,7 +470,7 @@ def stored(jitted, fun, static_argnames=()):
             path = file_of(folder, key)
             try:
                 in_tree = jax.tree_util.tree_structure(((), dynamic))
-                exe = _load(path, in_tree) if os.path.exists(path) else None
+                exe = _load(path, in_tree, name) if os.path.exists(path) else None
             except Exception as err:  # noqa: BLE001 (stale or truncated: compile again)
                 print(f"jifem: stored program {path} unreadable ({type(err).__name__}); "
                       "compiling it again", file=sys.stderr)
@@ -401,7 +490,12 @@ def stored(jitted, fun, static_argnames=()):
                 _read_seconds(folder)
                 _record(folder, name, key, seconds, len(lowered.as_text()))
             _LOADED[key] = exe
-        return exe(**dynamic)
+        if key in _RAN:
+            return exe(**dynamic)
+        t = time.perf_counter()
+        out = jax.block_until_ready(exe(**dynamic))  # the first run in this process, timed
+        _record_run(folder, name, key, time.perf_counter() - t)
+        return out
 
     return call
 
@@ -438,31 +532,50 @@ def stored_value(fun):
     """``fun``, a build-time function of arrays and plain values (no side effects), with its
     results stored across processes while a store folder is set (as :func:`stored`: keyed by
     :func:`value_key`; a file that cannot be read is built again and replaced; a call that
-    cannot be keyed, or with several processes, builds as usual)."""
+    cannot be keyed, or with several processes, builds as usual). Its builds' and loads'
+    seconds are recorded for :func:`pending`."""
     signature = inspect.signature(fun)
     name = f"{fun.__module__}.{fun.__qualname__}"
 
-    @functools.wraps(fun)
-    def call(*args, **kwargs):
-        folder = config.program_store_dir()
+    def keyed(folder, args, kwargs):
         if folder is None or jax.process_count() > 1:
-            return fun(*args, **kwargs)
+            return None, None
         bound = signature.bind(*args, **kwargs)
         bound.apply_defaults()
         key = value_key(name, dict(bound.arguments))
         if key is None:
-            return fun(*args, **kwargs)
-        path = os.path.join(folder, f"{fun.__name__.strip('_')}-{key[:40]}.pkl")
+            return None, None
+        return key, os.path.join(folder, f"{fun.__name__.strip('_')}-{key[:40]}.pkl")
+
+    def build(folder, key, args, kwargs):
+        t = time.perf_counter()
+        out = fun(*args, **kwargs)
+        _record(folder, name, key or name, time.perf_counter() - t)
+        return out
+
+    @functools.wraps(fun)
+    def call(*args, **kwargs):
+        folder = config.program_store_dir()
+        key, path = keyed(folder, args, kwargs)
+        if _PROBING[0] is not None:  # pending: its load, or its build by the records
+            if path is not None and os.path.exists(path):
+                raise _Probe(_load_estimate(name, path, DEFAULT_VALUE_LOAD_SECONDS_PER_BYTE))
+            raise _Probe(_estimate(folder, name, key or name, DEFAULT_BUILD_SECONDS))
+        if path is None:
+            return build(None, key, args, kwargs)
         if os.path.exists(path):
             try:
+                t = time.perf_counter()
                 with open(path, "rb") as f:
                     out = pickle.load(f)
                 store_size.touch(path)
+                _record_load(folder, name, path, time.perf_counter() - t)
                 return out
             except Exception as err:  # noqa: BLE001 (stale or truncated: build again)
                 print(f"jifem: stored value {path} unreadable ({type(err).__name__}); building "
                       "it again", file=sys.stderr)
-        out = fun(*args, **kwargs)
+        _read_seconds(folder)
+        out = build(folder, key, args, kwargs)
         try:
             os.makedirs(folder, exist_ok=True)
             tmp = f"{path}.{os.getpid()}.tmp"

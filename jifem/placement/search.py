@@ -44,11 +44,12 @@ from jifem.placement import space as sp
 from jifem.placement import stages as st_
 from jifem.placement.problem import PlacementProblem
 from jifem.placement import greedy
+from jifem.placement.held import skipped_stages
 from jifem.placement.registry import Problem, check_sensor_count, evaluate_all, get, problem_of
 from jifem.sensors import Sites
 
 __all__ = ["PlacementResult", "place", "summary", "RobustPlacement", "place_robust",
-           "rank_spaces", "SCREEN"]
+           "held_layout", "rank_spaces", "SCREEN"]
 
 
 class PlacementResult(NamedTuple):
@@ -404,7 +405,8 @@ def _refine_costs(criterion: str):
     return true_cost, smooth_cost
 
 
-def summary(result: PlacementResult | RobustPlacement, problem: Problem, length: float) -> dict:
+def summary(result: PlacementResult | RobustPlacement, problem: Problem, length: float,
+            criteria: bool = True) -> dict:
     """The ``jifem place --json`` object of a search (JSON-able).
 
     Args:
@@ -413,6 +415,7 @@ def summary(result: PlacementResult | RobustPlacement, problem: Problem, length:
       problem: the problem every criterion is evaluated on (e.g. one whose robust model has
         more, fresh draws than the search's).
       length: member length L, mm (the layout rows give x / L).
+      criteria: False: ``"criteria"`` is empty (a budget that leaves no time to evaluate them).
 
     Returns:
       {"best": the search's value, "layout": rows [x/L, theta deg, beta deg]
@@ -422,7 +425,7 @@ def summary(result: PlacementResult | RobustPlacement, problem: Problem, length:
     """
     return {"best": result.value,
             "layout": tube_rows(result.sites, length),
-            "criteria": evaluate_all(result.sites, problem),
+            "criteria": evaluate_all(result.sites, problem) if criteria else {},
             "evaluations": result.evaluations,
             "seconds": result.seconds}
 
@@ -467,18 +470,25 @@ class RobustPlacement(NamedTuple):
 
 
 def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=None,
-            callback=None, seeds=None):
+            callback=None, seeds=None, gate=None, screen_start=True):
     """(starts (k, n_dims), screened values (k,), evaluations, PSO result): the swarms'
     ``n_starts`` best personal bests on the analytic worst ratio of model ``screen`` (the
-    swarms' first particles at ``seeds``), and ``start`` (the baseline) first when given."""
+    swarms' first particles at ``seeds``), and ``start`` (the baseline) first when given.
+    ``gate`` as :func:`jifem.optim.pso.pso_run_swarms`: where it stops the swarms' start, the
+    seeds are the starts (PSO result None). ``screen_start=False``: the start's screened value
+    is not measured (NaN)."""
     lower, upper = sp.bounds(space)
     cost = Partial(_screen_cost, data=(space, screen))  # traced data: one compilation
     sw = st_.swarm_starts(key, cost, lower, upper, n_starts, swarm, chunk=chunk,
-                          callback=callback, personal=True, seeds=seeds)
+                          callback=callback, personal=True, seeds=seeds, gate=gate)
     starts, screened = sw.starts, np.asarray(sw.costs)
+    if sw.result is None and seeds is not None:  # the swarms never started: their seeds
+        starts = jnp.asarray(seeds, starts.dtype).reshape(-1, starts.shape[1])
+        screened = np.full(starts.shape[0], np.nan)
     if start is not None:
         starts = jnp.concatenate([jnp.asarray(start, starts.dtype)[None], starts])
-        screened = np.concatenate([[float(_screen_jit(start, (space, screen)))], screened])
+        first = float(_screen_jit(start, (space, screen))) if screen_start else np.nan
+        screened = np.concatenate([[first], screened])
     return starts, screened, sw.evaluations, sw.result
 
 
@@ -621,6 +631,11 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
     model = {} if model is None else dict(model)
     if deadline is not None and chunk is None:
         chunk = CHUNK
+    paced = deadline is not None
+
+    def gate(program) -> bool:  # a unit of the swarms, stopped where it would end too late
+        return st_.late(deadline, 0.0, [program])
+
     searched, skipped = 0, []
     for i, (space, problem) in enumerate(zip(spaces, problems)):
         if best is not None and st_.late(deadline):
@@ -633,39 +648,67 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         member = space.site_member()
         kw = dict(baseline=baseline, against=against, baseline_problem=baseline_problem,
                   sensors=sp.space_sensors(space), **model)
-        analytic = rc.robust_model(problem, member, **kw)
-        polish = rc.robust_model(problem, member, k_polish, estimator="montecarlo",
-                                 n_draws=polish_draws, **kw)
-        decide = rc.robust_model(problem, member, k_decide, estimator="montecarlo",
-                                 n_draws=decide_draws, **kw)
+        start = None if baseline is None else sp.encode(baseline, space)
+        # the start's worst ratio on any draws, known: the baseline against its own entries
+        first_value = (1.0 if start is not None and against == "entry" and space.n_point == 0
+                       and not model.get("fail_safe") else None)
+
+        def analytic_model(problem=problem, member=member, kw=kw):
+            return rc.robust_model(problem, member, **kw)
+
+        if paced and st_.late(deadline, 0.0, [analytic_model]):  # its build or load
+            held = _held(space, problem, baseline, start, first_value, init, swarm, corrected)
+            skipped += _where(held.skipped, i if len(spaces) > 1 else None)
+            if best is None or held.value < best[0]:
+                best = (held.value, held.sites, space, np.nan, np.nan, problem, None)
+            continue
+        analytic = analytic_model()
+
+        def polish_model(problem=problem, member=member, kw=kw):
+            return (space, rc.robust_model(problem, member, k_polish, estimator="montecarlo",
+                                           n_draws=polish_draws, **kw))
+
+        def decide_model(problem=problem, member=member, kw=kw):
+            return (space, rc.robust_model(problem, member, k_decide, estimator="montecarlo",
+                                           n_draws=decide_draws, **kw))
+
         cb = None
         if (progress is not None and i == 0) or deadline is not None:
             def cb(done, states, first=i == 0, stop=st_.pacer(deadline)):
                 if progress is not None and first:
                     progress(done, float(jnp.min(states.global_best_value)))
                 return stop()  # before a chunk that would end past the deadline
-        start = None if baseline is None else sp.encode(baseline, space)
         seeds = None
         if init == "greedy":
             seeds = greedy.seed_vector(problem_of(problem), space)[None]
         starts, screened, n_eval, pso_res = _starts(jax.random.fold_in(k_search, i), space,
                                                     analytic, swarm, int(corrected.candidates),
-                                                    start, chunk, cb, seeds)
+                                                    start, chunk, cb, seeds,
+                                                    gate if paced else None,
+                                                    screen_start=not paced)
         lower, upper = sp.bounds(space)
         out = st_.polish_and_decide(_space_ratios, starts, lower, upper, (space, analytic),
-                                    (space, polish), (space, decide), corrected,
-                                    deadline=deadline)
+                                    polish_model if paced else polish_model(),
+                                    decide_model if paced else decide_model(), corrected,
+                                    deadline=deadline,
+                                    first_value=first_value if paced else None)
         if deadline is not None:
-            skipped += _robust_skipped(int(np.max(np.asarray(pso_res.state.step))), swarm,
-                                       corrected, out, starts.shape[0],
+            done = -1 if pso_res is None else int(np.max(np.asarray(pso_res.state.step)))
+            skipped += _robust_skipped(done, swarm, corrected, out, starts.shape[0],
                                        i if len(spaces) > 1 else None)
         evaluations += n_eval + out.evaluations
+        if starts.shape[0] == 0:  # nothing held: no baseline in the space, no seed, no swarm
+            continue
         j = int(np.argmin(out.decided))
         if best is None or out.decided[j] < best[0]:
             sites, fm = _layout(out.z[j], space, analytic)
-            best = (float(out.decided[j]), sites, space,
-                    float(_worst_ratio_jit(sites, fm)), float(out.polished[j]),
+            screened_j = (np.nan if paced and st_.late(deadline, 0.0, [
+                lambda: _worst_ratio_jit(sites, fm)]) else float(_worst_ratio_jit(sites, fm)))
+            best = (float(out.decided[j]), sites, space, screened_j, float(out.polished[j]),
                     problem, sp.decode_sensors(out.z[j], space))
+    if best is None:  # a deadline before any layout was held: the first space's start
+        held = _held(spaces[0], problems[0], baseline, None, None, init, swarm, corrected)
+        best = (held.value, held.sites, spaces[0], np.nan, np.nan, problems[0], None)
     value, sites, space, screened, polished, problem, sensors = best
     return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
                            screened=screened, polished=polished, n_spaces=searched,
@@ -673,19 +716,59 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
                            sensors=sensors, skipped=tuple(skipped))
 
 
+def _where(lines, space) -> list[str]:
+    """``lines`` prefixed "assignment k: " when there are several member assignments."""
+    return list(lines) if space is None else [f"assignment {space + 1}: {x}" for x in lines]
+
+
+def held_layout(space: sp.LayoutSpace, problem: PlacementProblem | None, baseline: Sites | None,
+                against: str = "entry", init: str = "random",
+                swarm: cf.SwarmConfig = cf.SwarmConfig(2, 24, 30),
+                corrected: cf.CorrectedConfig = cf.CorrectedConfig()) -> RobustPlacement:
+    """What :func:`place_robust` returns when a deadline fits none of its units (not even the
+    build of its analytic model; a command may call it before building its problem): the
+    baseline where it lies in the space, its value 1 against its own entries (else NaN), else
+    the greedy start (``init="greedy"`` and a problem), else the middle of the space's box;
+    every stage named in ``skipped``. Arguments as :func:`place_robust`'s."""
+    start = None if baseline is None else sp.encode(baseline, space)
+    first = (1.0 if start is not None and against == "entry" and space.n_point == 0 else None)
+    return _held(space, problem, baseline, start, first, init, swarm, corrected)
+
+
+def _held(space, problem, baseline, start, first_value, init, swarm: cf.SwarmConfig,
+          corrected: cf.CorrectedConfig) -> RobustPlacement:
+    """:func:`held_layout` with the start (the baseline's z or None) and its known value."""
+    if start is not None:
+        sites, value = baseline, np.nan if first_value is None else float(first_value)
+    else:
+        if init == "greedy" and problem is not None:
+            z = greedy.seed_vector(problem_of(problem), space)
+        else:
+            lower, upper = (np.asarray(b) for b in sp.bounds(space))
+            z = 0.5 * (lower + upper)
+        sites, value = sp.decode(jnp.asarray(z), space), np.nan
+    skipped = skipped_stages(swarm.n_iterations, corrected.rounds, corrected.steps,
+                             "baseline" if start is not None else "start")
+    return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
+                           screened=np.nan, polished=np.nan, n_spaces=0, evaluations=0,
+                           seconds=0.0, skipped=tuple(skipped))
+
+
 def _robust_skipped(iterations: int, swarm: cf.SwarmConfig, corrected: cf.CorrectedConfig,
                     out: st_.PolishOutcome, n_candidates: int, space) -> list[str]:
-    """What a deadline cut in one member assignment's search (the swarms ran ``iterations``):
-    swarm iterations, polish rounds, the decision of candidates ("assignment k: ..." when
-    there are several)."""
-    where = "" if space is None else f"assignment {space + 1}: "
-    out_ = [where + line for line in _swarm_skipped(iterations, swarm.n_iterations, True)]
+    """What a deadline cut in one member assignment's search (the swarms ran ``iterations``;
+    -1: their start did not run either): swarm iterations, polish rounds, the decision of
+    candidates ("assignment k: ..." when there are several)."""
+    if iterations < 0:
+        lines = skipped_stages(swarm.n_iterations, 0, 0)[:1]
+    else:
+        lines = list(_swarm_skipped(iterations, swarm.n_iterations, True))
     if corrected.steps > 0 and out.rounds < corrected.rounds:
-        out_.append(f"{where}polish rounds {out.rounds + 1}-{corrected.rounds} of "
-                    f"{corrected.rounds}" + ("" if np.all(np.isfinite(out.polished))
-                                             else " (and its first measurement)"))
+        lines.append(f"polish rounds {out.rounds + 1}-{corrected.rounds} of "
+                     f"{corrected.rounds}" + ("" if np.all(np.isfinite(out.polished))
+                                              else " (and its first measurement)"))
     if out.n_decided < n_candidates:
-        out_.append(f"{where}decision of candidates {out.n_decided + 1}-{n_candidates} of "
-                    f"{n_candidates} (decided: the first, the baseline where there is one, and "
-                    f"the best polished)")
-    return out_
+        lines.append(f"decision of candidates {out.n_decided + 1}-{n_candidates} of "
+                     f"{n_candidates} (decided first: the baseline where there is one, then "
+                     f"the best polished)")
+    return _where(lines, space)

@@ -114,6 +114,8 @@ def late(deadline: float | None, need: float = 0.0, programs=()) -> bool:
         return False
     now = time.perf_counter()
     for program in programs:
+        if now + need > deadline:  # late already: nothing more is probed
+            break
         need += pending(program, within=deadline - now - need)
     return now + need > deadline
 
@@ -268,7 +270,8 @@ class SwarmStarts(NamedTuple):
     """Outcome of :func:`swarm_starts`.
 
     Attributes:
-      result: the :class:`~jifem.optim.pso.PSOResult` of the swarms.
+      result: the :class:`~jifem.optim.pso.PSOResult` of the swarms; None when a gate stopped
+        their start (then no starts: ``starts`` (0, n_dims)).
       starts: (k, n_dims) the best distinct starts: each swarm's best (best first), then the
         best other personal bests.
       costs: (k,) their costs (minimisation sense).
@@ -284,7 +287,8 @@ class SwarmStarts(NamedTuple):
 def swarm_starts(key: Array, objective, lower: Array, upper: Array, n_starts: int,
                  swarm: SwarmConfig = SwarmConfig(), *, shard: bool | None = False,
                  chunk: int | None = None, callback=None, n_dims: int | None = None,
-                 personal: bool = False, seeds: Array | None = None) -> SwarmStarts:
+                 personal: bool = False, seeds: Array | None = None,
+                 gate=None) -> SwarmStarts:
     """Run ``swarm.n_swarms`` swarms (one key each, split from ``key``) and keep the
     ``n_starts`` best distinct starts.
 
@@ -294,7 +298,8 @@ def swarm_starts(key: Array, objective, lower: Array, upper: Array, n_starts: in
       lower, upper: (d,) the box. n_starts: starts kept.
       swarm: :class:`~jifem.placement.configs.SwarmConfig`, the swarms' sizes and
         hyperparameters.
-      shard, chunk, callback: as :func:`jifem.optim.pso.pso_run_swarms`.
+      shard, chunk, callback, gate: as :func:`jifem.optim.pso.pso_run_swarms` (a gate that
+        stops the swarms' start leaves no starts).
       n_dims: keep only the first ``n_dims`` coordinates (a tilt slot coordinate dropped).
       personal: rank every personal best of every swarm together (the robust searches) instead
         of each swarm's best first.
@@ -305,7 +310,10 @@ def swarm_starts(key: Array, objective, lower: Array, upper: Array, n_starts: in
     res = pso.pso_run_swarms(jax.random.split(key, swarm.n_swarms), objective, lower, upper,
                              swarm.params, n_particles=n_particles,
                              n_iterations=swarm.n_iterations, shard=shard, chunk=chunk,
-                             callback=callback, seeds=seeds)
+                             callback=callback, seeds=seeds, gate=gate)
+    if res is None:
+        d = lower.shape[0] if n_dims is None else n_dims
+        return SwarmStarts(None, jnp.zeros((0, d), lower.dtype), jnp.zeros((0,), lower.dtype), 0)
     st = res.state
     d = st.best_position.shape[-1] if n_dims is None else n_dims
     evaluations = int(n_particles * np.sum(1 + np.asarray(st.step)))
@@ -395,7 +403,8 @@ class PolishOutcome(NamedTuple):
 def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array, screen,
                       polish, decide,
                       config: CorrectedConfig = CorrectedConfig(), *,
-                      deadline: float | None = None) -> PolishOutcome:
+                      deadline: float | None = None,
+                      first_value: float | None = None) -> PolishOutcome:
     """Polish ``starts`` on the analytic model corrected by the Monte Carlo, then judge them.
 
     Args:
@@ -406,14 +415,21 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
         first under a deadline).
       lower, upper: (n_dims,) box of the search vector.
       screen: model of the analytic estimator (it steers the polish).
-      polish: model of the Monte Carlo on fixed draws (the corrections).
-      decide: model of the Monte Carlo on other draws (the decision).
+      polish: model of the Monte Carlo on fixed draws (the corrections), or a function of no
+        arguments that builds it when it is first needed (under a deadline, only while its
+        build fits: :func:`late` of the call, e.g. a stored value's load).
+      decide: model of the Monte Carlo on other draws (the decision), or a function that builds
+        it, as ``polish``.
       config: :class:`~jifem.placement.configs.CorrectedConfig` (its ``steps`` per round,
         ``rounds``, ``learning_rate`` and ``tau``; ``steps=0``: the candidates are judged as
         they are; its draws and candidates are the caller's, who built the models and starts).
-      deadline: no measurement or round of the polish starts that would end after it
-        (:func:`pacer`); the decision then measures one candidate at a time, the first and the
-        best polished always, the others while they fit (the rest stay undecided, +inf).
+      deadline: no build, measurement or round of the polish starts that would end after it
+        (:func:`pacer`, :func:`late` with the unit's programs); the decision then measures one
+        candidate at a time, the first and the best polished first, while they fit (the rest
+        stay undecided, +inf).
+      first_value: the first start's worst ratio on any draws when it is known without
+        measuring it (the baseline against its own entries on the same draws: 1); under a
+        deadline it is then not measured. None: measured like the others.
 
     Returns:
       :class:`PolishOutcome`.
@@ -425,6 +441,16 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     n = starts.shape[0]
     measure, steer = _corrected_jits(ratios, int(polish_steps), float(tau))
     lower, upper = jnp.asarray(lower), jnp.asarray(upper)
+    models = {"polish": polish, "decide": decide}
+
+    def built(which):
+        """The model, built now if it is a builder; None where its build does not fit."""
+        m = models[which]
+        if callable(m):
+            if late(deadline, 0.0, [m]):
+                return None
+            m = models[which] = m()
+        return m
 
     def worst(r):
         return np.max(np.asarray(r).reshape(n, -1), axis=1)
@@ -434,7 +460,8 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     best_v = np.full(n, np.nan)
     stop = pacer(deadline, 1.0 / 3.0)  # a round: about three times the measurement below
     # a program not compiled yet (nor stored) adds its compilation to the need of its unit
-    if not late(deadline, 0.0, [lambda: measure(cands, polish)]):
+    polish = built("polish") if n else None
+    if polish is not None and not late(deadline, 0.0, [lambda: measure(cands, polish)]):
         r_mc = r_best = measure(cands, polish)
         best_v = worst(r_mc)
         evaluations = n
@@ -457,23 +484,27 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
             r_best = r_mc
             rounds += 1
     if deadline is None:
-        decided = worst(measure(cands, decide))
+        decided = worst(measure(cands, built("decide")))
         return PolishOutcome(z=cands, polished=best_v, decided=decided,
                              evaluations=evaluations + n, rounds=rounds, n_decided=n)
     # Anytime: one candidate at a time (one program for any n), the first (the baseline) and
-    # the best polished always, the others best polished first while they fit.
+    # the best polished first, the others best polished first, while they fit.
     ranked = [int(i) for i in np.argsort(np.nan_to_num(best_v, nan=np.inf), kind="stable")]
-    queue = [0] + [i for i in ranked if i != 0]
     decided = np.full(n, np.inf)
-    n_decided = 0
-    stop = pacer(deadline, 2.0)  # its first test times the first two measurements
+    known = first_value is not None and n > 0
+    if known:
+        decided[0] = float(first_value)
+    queue = ([] if known or n == 0 else [0]) + [i for i in ranked if i != 0]
+    n_decided = 1 if known else 0
+    stop = pacer(deadline)  # its first test: the measurement's load and recorded run
     for i in queue:
-        if n_decided >= 2 and stop(1.0, [lambda: measure(cands[i][None], decide)]):
+        decide = built("decide")
+        if decide is None or stop(1.0, [lambda: measure(cands[i][None], decide)]):
             break
         decided[i] = float(np.max(np.asarray(measure(cands[i][None], decide))))
         n_decided += 1
     return PolishOutcome(z=cands, polished=best_v, decided=decided,
-                         evaluations=evaluations + n_decided, rounds=rounds,
+                         evaluations=evaluations + n_decided - int(known), rounds=rounds,
                          n_decided=n_decided)
 
 
