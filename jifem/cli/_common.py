@@ -59,9 +59,11 @@ def record_startup(folder: str | None, seconds: float) -> None:
         pass
 
 
-#: Seconds of the start-up on a free core when nothing is recorded (1.4 s measured: 2.8 s at
-#: load average 4 on the 2 cores).
-DEFAULT_STARTUP_SECONDS = 1.5
+#: Seconds of the start-up on a free core when nothing is recorded: twice the 1.4 s measured
+#: (2.8 s at load average 4 on the 2 cores), since the load average lags (a cold command at load
+#: 13 expected 9.8 s by 1.5 s and took most of a minute); without records the store is cold, and
+#: a cold search fits no unit of a short budget anyway.
+DEFAULT_STARTUP_SECONDS = 3.0
 
 
 def expected_startup(folder: str | None) -> float | None:
