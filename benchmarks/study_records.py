@@ -22,6 +22,9 @@ irw); the accuracy part runs rw and irw:
   the 20 samples after the step.
 - speed: samples/s of the parallel and sequential smoother (blocks of 4096) and of a numpy
   Kalman filter + RTS smoother of the same model written here (one Python loop per sample).
+- agreement: the parallel smoother and filter against the sequential ones over records of
+  ``--lengths`` samples (blocks of 4096): the largest difference of an output's mean over its
+  largest value and over its posterior std, of its variance, and of the log-likelihood.
 
 Sizes: tiny (smoke), small (20 installations x 1,000 samples; 100,000 samples for speed),
 full (the issue's 200 x 2,000; 1,000,000 samples); ``--installs``, ``--samples`` and
@@ -363,12 +366,15 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     seq, row = smoother("sequential")  # each row as soon as it is measured
     yield row
     n_np = min(T, n_numpy)
-    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, s["model"].P)]
+    # the same whitened model (jifem.records.state_space): each sample's fit L^-1 P eps
+    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, ss.patterns.P[0])]
     t0 = time.perf_counter()
-    ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
+    ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np])) @ np.asarray(ss.Mx).T
     dt = time.perf_counter() - t0
-    sub = run_record(ss, y[:n_np], R[:n_np], method="sequential", block=4096)
-    agree = float(np.max(np.abs(ref - np.asarray(sub.mean)) / np.max(np.abs(ref), axis=0)))
+    sub = np.asarray(run_record(ss, y[:n_np], R[:n_np], method="sequential",
+                                block=4096).out_mean)
+    live = np.max(np.abs(sub), axis=0) > 0
+    agree = float(np.max(np.abs(ref - sub)[:, live] / np.max(np.abs(sub), axis=0)[live]))
     yield {**common, "method": "numpy", "samples": n_np, "median_s": dt,
            "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": agree}
     par, row = smoother("parallel")
@@ -377,9 +383,45 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     row["max_rel_diff_vs_sequential"] = float(np.max(np.abs(par - seq)[:, live] / scale[live]))
     yield row
 
+def agreement(s, key, lengths, prior=None, block=4096):
+    """The parallel smoother and filter against the sequential ones over records of each length
+    (blocks of ``block``, as ``sense``): the largest difference of any output's mean, relative to
+    that output's largest value and to its posterior std at that sample, and of its variance."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jifem.records import Hyper, noise_variances, run_record, state_space
+    prior = prior or names.DEFAULT_PRIOR
+    for T in lengths:
+        load = 1.0 + 0.5 * jnp.sin(jnp.arange(T) / 50.0)
+        y = _strains(s, key, load, misplaced=False)
+        R = noise_variances(s["model"], y, 0.0)
+        ss = state_space(s["model"], R, Hyper(), prior)
+        for smooth in (True, False):
+            t0 = time.perf_counter()
+            a = run_record(ss, y, R, smooth=smooth, method="sequential", block=block)
+            b = run_record(ss, y, R, smooth=smooth, method="parallel", block=block)
+            ma, mb, va = (np.asarray(x) for x in (a.out_mean, b.out_mean, a.out_var))
+            live = np.max(np.abs(ma), axis=0) > 0
+            d = np.abs(ma - mb)[:, live]
+            sd = np.sqrt(np.maximum(va[:, live], 0.0))
+            yield {"part": "agreement", "structure": s["name"], "prior": prior, "samples": T,
+                   "block": block, "smoother": "smooth" if smooth else "filter",
+                   "max_diff_over_largest": float(np.max(d / np.max(np.abs(ma), 0)[live])),
+                   "max_diff_over_std": float(np.max(d / sd)),
+                   "max_var_rel_diff": float(np.max(np.abs(va - np.asarray(b.out_var))[:, live]
+                                                    / va[:, live])),
+                   "loglik_rel_diff": float(abs(a.loglik - b.loglik) / abs(a.loglik)),
+                   "wall_s": time.perf_counter() - t0}
+
+
 def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
-    p.add_argument("--parts", default="calibration,accuracy,speed")
+    p.add_argument("--parts", default="calibration,accuracy,speed",
+                   help="comma-separated from calibration, accuracy, speed, agreement (the "
+                        "parallel scan against the sequential one over --lengths)")
+    p.add_argument("--lengths", default="2000,20000,200000",
+                   help="record lengths of the agreement part (comma-separated)")
     p.add_argument("--installs", type=int, default=None)
     p.add_argument("--samples", type=int, default=None)
     p.add_argument("--speed-samples", type=int, default=None)
@@ -409,6 +451,10 @@ def main(argv=None) -> int:
     if "speed" in parts:
         for r in speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3,
                        args.speed_samples, args.numpy_samples, args.prior):
+            rep.emit(**r)
+    if "agreement" in parts:
+        for r in agreement(s, jax.random.fold_in(key, 4),
+                           [int(t) for t in args.lengths.split(",")], args.prior):
             rep.emit(**r)
     return 0
 

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 
 from jifem._typing import Array
 
-__all__ = ["cholesky", "cho_solve", "cho_logdet", "solve"]
+__all__ = ["cholesky", "solve_lower", "cho_solve", "cho_logdet", "solve"]
 
 
 def cholesky(M: Array, floor: float | Array = 0.0, unroll: int | bool = 1) -> Array:
@@ -59,6 +59,14 @@ def _upper_t(L, Y, unroll):
         return X.at[i].set((Y[i] - L[:, i] @ X) / L[i, i])  # X[:i + 1] is still zero
 
     return jax.lax.fori_loop(0, k, row, jnp.zeros_like(Y), unroll=unroll)
+
+
+def solve_lower(L: Array, B: Array, unroll: int | bool = 1) -> Array:
+    """X with L X = B for a lower triangular L (k, k) (forward substitution), B (k,) or (k, r);
+    only the lower triangle of L is read (an exact zero of L or B stays one in X where the
+    structure allows: a block-diagonal L keeps the blocks of B apart)."""
+    L, B = jnp.asarray(L), jnp.asarray(B)
+    return _lower(L, B, unroll)
 
 
 def cho_solve(L: Array, B: Array, unroll: int | bool = 1) -> Array:

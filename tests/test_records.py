@@ -95,6 +95,16 @@ def _dense_posterior(ss, y, R):
     return post_m.reshape(T, nx), var, ll
 
 
+def _parameter_units(ss, patterns):
+    """The state space ``ss`` (whitened by L, ``state_space``) back in parameter units, with
+    the record's own fits: the model the dense conditioning checks."""
+    L = np.asarray(ss.L)
+    D = np.kron(np.eye(ss.F.shape[0] // L.shape[0]), L)
+    Di = np.linalg.inv(D)
+    return ss._replace(Q=D @ np.asarray(ss.Q) @ D.T, P0=D @ np.asarray(ss.P0) @ D.T,
+                       m0=D @ np.asarray(ss.m0), Mx=np.asarray(ss.Mx) @ Di, patterns=patterns)
+
+
 def test_smoother_is_the_exact_gaussian_posterior():
     """Smoothed means, output variances and the log-likelihood equal the dense conditioning of
     the whole record (integrated random walk, 20 % of the readings missing: C4's 8 gratings
@@ -106,7 +116,7 @@ def test_smoother_is_the_exact_gaussian_posterior():
     R = noise_variances(model, y, 0.0)
     ss = state_space(model, R, Hyper(log_q=np.log(0.3)), "irw", record_patterns(basis, y))
     ss = ss._replace(P0=ss.P0 * 1e-4)  # an informative prior: the dense solve stays accurate
-    m, var, ll = _dense_posterior(ss, y, R)
+    m, var, ll = _dense_posterior(_parameter_units(ss, record_patterns(basis, y)), y, R)
     for method, block in (("sequential", None), ("parallel", 4)):  # small blocks: fast compiles
         post = run_record(ss, y, R, method=method, block=block)
         scale = np.max(np.abs(m), axis=0)
@@ -117,19 +127,23 @@ def test_smoother_is_the_exact_gaussian_posterior():
 
 @pytest.mark.parametrize("smooth", [True, False])
 def test_parallel_and_sequential_agree(smooth):
-    """One posterior however it runs: the parallel scan in blocks of 4 against the sequential
-    scan in one block (a random walk over 40 samples, 10 % of the readings missing), to 1e-9:
-    the smoother and the on-line filter."""
+    """One posterior however it runs: the parallel scan against the sequential one (a random
+    walk over 400 samples in blocks of 32, 10 % of the readings missing), every output's mean
+    to 1e-9 of its posterior std, its variance to 1e-9: the smoother and the on-line filter.
+    Before the scans ran whitened (``state_space``) the parallel means were 5.9e-9 of the std
+    off on this record (2.6e-9 of the largest value), and 1e-7 over blocks of 4,096."""
     _, model, basis = _cantilever()
-    y = _record(jax.random.key(2), 40, model, missing=0.1)
+    y = _record(jax.random.key(2), 400, model, missing=0.1)
     R = noise_variances(model, y, 0.0)
     ss = state_space(model, R, Hyper(log_q=np.log(0.05)), "rw", record_patterns(basis, y))
-    ref = run_record(ss, y, R, smooth=smooth, method="sequential")
-    post = run_record(ss, y, R, smooth=smooth, method="parallel", block=4)
-    scale = float(np.max(np.abs(ref.out_mean)))
-    np.testing.assert_allclose(post.out_mean / scale, ref.out_mean / scale, atol=1e-9)
-    np.testing.assert_allclose(post.out_var, ref.out_var, rtol=1e-9,
-                               atol=1e-9 * float(np.max(ref.out_var)))
+    ref = run_record(ss, y, R, smooth=smooth, method="sequential", block=32)
+    post = run_record(ss, y, R, smooth=smooth, method="parallel", block=32)
+    std = np.sqrt(np.asarray(ref.out_var))
+    live = np.max(std, axis=0) > 0  # the support's dofs are 0 in both
+    assert np.all(np.abs(np.asarray(post.out_mean - ref.out_mean))[:, ~live] == 0.0)
+    np.testing.assert_array_less(np.abs(np.asarray(post.out_mean - ref.out_mean))[:, live],
+                                 1e-9 * std[:, live])
+    np.testing.assert_allclose(post.out_var[:, live], ref.out_var[:, live], rtol=1e-9)
     np.testing.assert_allclose(post.loglik, ref.loglik, rtol=1e-9)
 
 

@@ -9,7 +9,11 @@ per-sample fit z_t = P_t eps_t with noise covariance P_t diag(R_t) P_t^T (:func:
 one observation of the sequential and parallel filter, the smoother and the likelihood), P_t the
 fit of that sample's pattern of missing readings (NaN; :class:`~jifem.records.statespace.Patterns`);
 the parameters a pattern leaves undetermined are zero rows of the observation with unit
-variance: the update takes nothing from them.
+variance: the update takes nothing from them. Both scans run in the state space's whitened
+coordinates (:func:`~jifem.records.statespace.state_space`: the state in units of the
+parameters' per-sample noise, L = chol(S)), where the parallel scan's information terms are
+well conditioned; the likelihood takes the whitening's log-Jacobian back, and
+:class:`RecordPosterior` is in parameter units and mm again.
 Every factorisation and solve is :mod:`jifem.small_linalg`'s plain jnp, never LAPACK: the
 filter's steps are vmapped over a block, and jaxlib's batched LAPACK can deadlock on a 2-thread
 CPU pool (the first version hung there, docs/records.md).
@@ -38,7 +42,7 @@ import jax
 import jax.numpy as jnp
 
 from jifem._typing import Array, ArrayLike
-from jifem.records.statespace import StateSpace
+from jifem.records.statespace import StateSpace, parameter_units
 from jifem.small_linalg import cho_logdet, cho_solve, cholesky, solve
 
 __all__ = ["METHODS", "check_method", "Filtered", "RecordPosterior", "filter_block",
@@ -72,10 +76,11 @@ class Filtered(NamedTuple):
 
 
 def _observation(ss: StateSpace, y, R):
-    """(H_t, z_t, R_t, ok) of one sample: its pattern's fit z = P_t eps of the readings present,
-    their covariance P_t diag(R) P_t^T, and ``ok`` (n_par,) the parameters the pattern determines
-    (the others: zero rows of H, unit variance). A pattern not in ``ss.patterns`` observes
-    nothing."""
+    """(H_t, z_t, R_t, ok, c) of one sample: its pattern's whitened fit z = L^-1 P_t eps of the
+    readings present, their covariance L^-1 P_t diag(R) P_t^T L^-T, ``ok`` (n_par,) the
+    parameters the pattern determines (the others: zero rows of H, unit variance), and c the
+    log-Jacobian of the whitening, the sum of log L_ii over ``ok`` (log p(z) = log p(z~) - c).
+    A pattern not in ``ss.patterns`` observes nothing."""
     pats = ss.patterns
     miss = ~(jnp.isfinite(y) & jnp.isfinite(R))
     match = jnp.all(pats.missing == miss[None, :], axis=1)  # (n_pat,)
@@ -85,22 +90,23 @@ def _observation(ss: StateSpace, y, R):
     z = Pk @ jnp.where(miss, 0.0, y)
     Rz = _sym((Pk * jnp.where(miss, 0.0, R)) @ Pk.T)
     Rz = jnp.where(ok[:, None] & ok[None, :], Rz, 0.0) + jnp.diag(jnp.where(ok, 0.0, 1.0))
-    return jnp.where(ok[:, None], ss.H, 0.0), jnp.where(ok, z, 0.0), Rz, ok
+    c = jnp.sum(jnp.where(ok, jnp.log(jnp.diagonal(ss.L)), 0.0))
+    return jnp.where(ok[:, None], ss.H, 0.0), jnp.where(ok, z, 0.0), Rz, ok, c
 
 
-def _update(m, P, H, y, R, ok):
+def _update(m, P, H, y, R, ok, c=0.0):
     """One Kalman update of the prior N(m, P) by y ~ N(H x, R) (R full): posterior (m, P) and
-    log p(y)."""
+    log p(y) (less c, the observation's log-Jacobian, :func:`_observation`)."""
     S = _sym(H @ P @ H.T + R)
-    c = cholesky(S)
+    c_S = cholesky(S)
     v = y - H @ m
-    K = cho_solve(c, H @ P).T  # (n_x, n_y)
+    K = cho_solve(c_S, H @ P).T  # (n_x, n_y)
     m_new = m + K @ v
     I_KH = jnp.eye(m.shape[0], dtype=m.dtype) - K @ H
     P_new = _sym(I_KH @ P @ I_KH.T + K @ R @ K.T)  # Joseph form
-    logdet = cho_logdet(c)
+    logdet = cho_logdet(c_S)
     n_obs = jnp.sum(ok)
-    ll = -0.5 * (v @ cho_solve(c, v) + logdet + n_obs * jnp.log(2.0 * jnp.pi))
+    ll = -0.5 * (v @ cho_solve(c_S, v) + logdet + n_obs * jnp.log(2.0 * jnp.pi)) - c
     return m_new, P_new, ll
 
 
@@ -111,8 +117,7 @@ def _predict(ss: StateSpace, m, P):
 def _filter_sequential(ss: StateSpace, m0, P0, y, R) -> Filtered:
     def step(carry, yr):
         m, P = carry
-        H, yt, Rt, ok = _observation(ss, *yr)
-        m, P, ll = _update(m, P, H, yt, Rt, ok)
+        m, P, ll = _update(m, P, *_observation(ss, *yr))
         return _predict(ss, m, P), (m, P, ll)
 
     _, (m, P, ll) = jax.lax.scan(step, (m0, P0), (y, R))
@@ -125,7 +130,7 @@ def _filter_elements(ss: StateSpace, m0, P0, y, R):
     eye = jnp.eye(n_x, dtype=m0.dtype)
 
     def generic(yt, Rt):
-        H, yt, Rt, _ = _observation(ss, yt, Rt)
+        H, yt, Rt, _, _ = _observation(ss, yt, Rt)
         S = _sym(H @ ss.Q @ H.T + Rt)
         c = cholesky(S)
         K = cho_solve(c, H @ ss.Q).T
@@ -138,8 +143,7 @@ def _filter_elements(ss: StateSpace, m0, P0, y, R):
         return A, b, C, eta, J
 
     els = jax.vmap(generic)(y, R)
-    H, y0, R0, ok = _observation(ss, y[0], R[0])
-    m1, P1, _ = _update(m0, P0, H, y0, R0, ok)
+    m1, P1, _ = _update(m0, P0, *_observation(ss, y[0], R[0]))
     first = (jnp.zeros_like(P0), m1, P1, jnp.zeros_like(m0), jnp.zeros_like(P0))
     return tuple(e.at[0].set(f) for e, f in zip(els, first))
 
@@ -189,7 +193,8 @@ def filter_block(ss: StateSpace, m0: ArrayLike, P0: ArrayLike, strains: ArrayLik
 
     Args:
       ss: :class:`~jifem.records.statespace.StateSpace`.
-      m0: (n_x,) and P0: (n_x, n_x) the prior of the block's first state.
+      m0: (n_x,) and P0: (n_x, n_x) the prior of the block's first state, in the state
+        space's whitened coordinates (as ``ss.m0``, ``ss.P0``; :class:`Filtered` too).
       strains: (B, n_sites) readings, mm/mm (NaN: missing).
       R: (B, n_sites) their noise variances (:func:`~jifem.records.statespace.noise_variances`).
       method: "parallel" or "sequential" (the same posterior).
@@ -254,7 +259,8 @@ class RecordPosterior(NamedTuple):
     """Posterior of a record, per sample (no covariance matrices).
 
     Attributes:
-      mean: (T, n_x) state means. out_mean: (T, n_out) output means u = M_x x, mm and rad.
+      mean: (T, n_x) state means in parameter units (the scan's whitened state times L,
+        :func:`~jifem.records.statespace.parameter_units`). out_mean: (T, n_out) output means u = M_x x, mm and rad.
       out_var: (T, n_out) their posterior variances, mm^2 and rad^2. loglik: () log p(record).
     """
 
@@ -321,4 +327,5 @@ def run_record(ss: StateSpace, strains: ArrayLike, R: ArrayLike, *, smooth: bool
     def flat(a):
         return a.reshape((n_b * B,) + a.shape[2:])[:T]
 
-    return RecordPosterior(mean=flat(mean), out_mean=flat(om), out_var=flat(ov), loglik=loglik)
+    return RecordPosterior(mean=parameter_units(ss, flat(mean)), out_mean=flat(om),
+                           out_var=flat(ov), loglik=loglik)

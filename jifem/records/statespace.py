@@ -41,15 +41,18 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from jifem import names
 from jifem._typing import Array, ArrayLike
 from jifem.inverse.patterns import PatternBasis, PatternCache, group_patterns, pattern_operator
+from jifem.small_linalg import cholesky, solve_lower
 
 __all__ = ["PRIORS", "FLOOR", "check_prior", "Hyper", "RecordModel", "record_model", "Patterns",
-           "record_patterns", "full_patterns", "StateSpace", "noise_variances", "state_space"]
+           "record_patterns", "full_patterns", "StateSpace", "noise_variances", "state_space",
+           "parameter_units"]
 
 #: State priors: random walk of the parameters, or integrated random walk (parameters and rates).
 PRIORS = names.PRIORS
@@ -165,13 +168,20 @@ def record_patterns(basis: PatternBasis, strains: ArrayLike,
 
 
 class StateSpace(NamedTuple):
-    """One linear Gaussian model (module docstring); a pytree.
+    """One linear Gaussian model (module docstring) in the scan's whitened coordinates; a pytree.
+
+    The state is scaled by L = chol(S) (:func:`state_space`): its parameters are L times its
+    first n_par entries (and the rates, ``"irw"``, L times the next n_par), so Q = q^2 I (x)
+    the prior's pattern, P0 diagonal, and each sample's fit is observed as L^-1 P_t eps_t
+    with unit covariance on average (:func:`jifem.records.kalman.run_record` returns the means
+    in parameter units again).
 
     Attributes:
-      F: (n_x, n_x) transition. Q: (n_x, n_x) process noise. H: (n_par, n_x) the parameters of
-      the state (what each sample's fit observes). Mx: (n_out, n_x) outputs of the state.
-      m0: (n_x,) and P0: (n_x, n_x) the prior of x_1. patterns: :class:`Patterns`, the fits of
-      the record's samples.
+      F: (n_x, n_x) transition. Q: (n_x, n_x) process noise. H: (n_par, n_x) the (whitened)
+      parameters of the state (what each sample's fit observes). Mx: (n_out, n_x) outputs of
+      the state, mm and rad. m0: (n_x,) and P0: (n_x, n_x) the prior of x_1. patterns:
+      :class:`Patterns`, the whitened fits L^-1 P_k of the record's samples. L: (n_par, n_par)
+      the scale, lower triangular and block-diagonal by member (S = L L^T).
     """
 
     F: Array
@@ -181,6 +191,7 @@ class StateSpace(NamedTuple):
     m0: Array
     P0: Array
     patterns: Patterns
+    L: Array
 
 
 def noise_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLike) -> Array:
@@ -216,6 +227,16 @@ def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = nam
     one per-sample noise std per sample). Wider priors cost digits in the parallel scan's
     combinations and change nothing after the first few samples. ``patterns``: the record's
     (:func:`record_patterns`; None: every reading present, :func:`full_patterns`).
+
+    The model is returned whitened by L = chol(S): the state in units of the per-sample noise
+    of the parameters (x = L x~), so Q~ = q^2 I or q^2 [[1/3, 1/2], [1/2, 1]] (x) I, P0~
+    diagonal, F unchanged, each fit observed as L^-1 P_k eps. The parameters' units (strain,
+    1/mm, 1/mm^2) and their correlation make S ill-conditioned (condition number 1.8e15 on the
+    cantilever, 9.5e16 on the wing); in its own units the parallel scan's information terms
+    (S^-1 times the readings, not the innovations) lost up to 1e-7 of the posterior std
+    against the sequential scan, 1e-12 whitened (docs/records.md). S is block-diagonal by
+    member (each member's fit reads its own gratings), and so is L: a pattern that leaves a
+    member undetermined keeps that member's rows of L^-1 P_k zero.
     """
     check_prior(prior)
     R = jnp.asarray(R)
@@ -224,17 +245,29 @@ def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = nam
     ok = jnp.isfinite(R)
     Rbar = jnp.sum(jnp.where(ok, R, 0.0), axis=0) / jnp.maximum(jnp.sum(ok, axis=0), 1)
     S = (model.P * Rbar) @ model.P.T
-    S = 0.5 * (S + S.T)
+    L = cholesky(0.5 * (S + S.T))
+    white = patterns._replace(P=jax.vmap(lambda Pk: solve_lower(L, Pk))(
+        jnp.asarray(patterns.P, R.dtype)))
     q2 = jnp.exp(2.0 * jnp.asarray(hyper.log_q, R.dtype))
     eye = jnp.eye(n_par, dtype=R.dtype)
+    M = model.M @ L
     if prior == "rw":
-        return StateSpace(F=eye, Q=q2 * S, H=eye, Mx=model.M, m0=jnp.zeros(n_par, R.dtype),
-                          P0=1e4 * S, patterns=patterns)
+        return StateSpace(F=eye, Q=q2 * eye, H=eye, Mx=M, m0=jnp.zeros(n_par, R.dtype),
+                          P0=1e4 * eye, patterns=white, L=L)
     zero = jnp.zeros_like(eye)
     F = jnp.block([[eye, eye], [zero, eye]])
-    Q = q2 * jnp.kron(jnp.asarray([[1.0 / 3.0, 0.5], [0.5, 1.0]], R.dtype), S)
+    Q = q2 * jnp.kron(jnp.asarray([[1.0 / 3.0, 0.5], [0.5, 1.0]], R.dtype), eye)
     return StateSpace(F=F, Q=Q, H=jnp.concatenate([eye, zero], axis=1),
-                      Mx=jnp.concatenate([model.M, jnp.zeros_like(model.M)], axis=1),
+                      Mx=jnp.concatenate([M, jnp.zeros_like(M)], axis=1),
                       m0=jnp.zeros(2 * n_par, R.dtype),
-                      P0=jnp.kron(jnp.diag(jnp.asarray([1e4, 1.0], R.dtype)), S),
-                      patterns=patterns)
+                      P0=jnp.diag(jnp.repeat(jnp.asarray([1e4, 1.0], R.dtype), n_par)),
+                      patterns=white, L=L)
+
+
+def parameter_units(ss: StateSpace, x: ArrayLike) -> Array:
+    """(..., n_x) states of ``ss`` (whitened, dimensionless: per-sample noise stds) in
+    parameter units (strain, 1/mm, 1/mm^2; rates per sample): L times each n_par part."""
+    x = jnp.asarray(x)
+    n_par = ss.L.shape[0]
+    parts = x.reshape(x.shape[:-1] + (-1, n_par))
+    return (parts @ ss.L.T).reshape(x.shape)
