@@ -320,7 +320,10 @@ def accuracy(s, size, key, T=None, figures=None):
 
 def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
     """Kalman filter + RTS smoother in numpy, one sample per Python step (the baseline): each
-    sample observed through its fit z = fit y, covariance fit diag(R) fit^T, as jifem's."""
+    sample observed through its fit z = fit y, covariance fit diag(R) fit^T, as jifem's. The
+    filtered covariance is symmetrised after each update: without it the cantilever's
+    smoothed means parted from jifem's by 0.37 of the largest state over 2,000 samples
+    (6e-13 over 300), the asymmetry growing step by step."""
     import numpy as np
     T, nx = y.shape[0], m0.shape[0]
     ms, Ps = np.empty((T, nx)), np.empty((T, nx, nx))
@@ -331,6 +334,7 @@ def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
         K = np.linalg.solve(S, H @ P).T
         m = m + K @ (z - H @ m)
         P = P - K @ S @ K.T
+        P = 0.5 * (P + P.T)  # as jifem's: unsymmetrised, the covariance drifts off (below)
         ms[t], Ps[t] = m, P
         m, P = F @ m, F @ P @ F.T + Q
     out = np.empty_like(ms)
@@ -343,7 +347,15 @@ def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
     return out
 
 
-def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
+def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None,
+          methods=("sequential", "numpy", "parallel")):
+    """Samples/s of each of ``methods`` on one record of ``T`` samples (each row emitted as
+    soon as it is measured). The jifem rows: ``compile_s`` the ahead-of-time lowering and
+    compilation alone (``jax.jit(...).lower(...).compile()``), ``median_s`` the median of
+    ``repeats`` runs of the compiled program (so a million-sample record runs ``repeats``
+    times, not once more for the compile). The parallel row's difference from the sequential
+    one is measured where both ran in the same process."""
+    import jax
     import jax.numpy as jnp
     import numpy as np
 
@@ -356,32 +368,49 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     ss = state_space(s["model"], R, Hyper(), prior)
     common = {"part": "speed", "structure": s["name"], "prior": prior,
               "n_states": int(ss.F.shape[0]), "n_readings": int(y.shape[1])}
-    def smoother(method):
-        c, med, post = _common.time_jax(lambda: run_record(ss, y, R, method=method, block=4096),
-                                        repeats)
-        return np.asarray(post.out_mean), {**common, "method": method, "samples": T,
-                                           "compile_s": c, "median_s": med,
-                                           "samples_per_s": T / med}
+    outs = {}
 
-    seq, row = smoother("sequential")  # each row as soon as it is measured
-    yield row
-    n_np = min(T, n_numpy)
-    # the same whitened model (jifem.records.state_space): each sample's fit L^-1 P eps
-    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, ss.patterns.P[0])]
-    t0 = time.perf_counter()
-    ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np])) @ np.asarray(ss.Mx).T
-    dt = time.perf_counter() - t0
-    sub = np.asarray(run_record(ss, y[:n_np], R[:n_np], method="sequential",
-                                block=4096).out_mean)
-    live = np.max(np.abs(sub), axis=0) > 0
-    agree = float(np.max(np.abs(ref - sub)[:, live] / np.max(np.abs(sub), axis=0)[live]))
-    yield {**common, "method": "numpy", "samples": n_np, "median_s": dt,
-           "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": agree}
-    par, row = smoother("parallel")
-    scale = np.max(np.abs(seq), axis=0)
-    live = scale > 0  # the supports' dofs are zero
-    row["max_rel_diff_vs_sequential"] = float(np.max(np.abs(par - seq)[:, live] / scale[live]))
-    yield row
+    def smoother(method):
+        t0 = time.perf_counter()
+        run = run_record.lower(ss, y, R, method=method, block=4096).compile()
+        c = time.perf_counter() - t0
+        ts = []
+        for _ in range(max(repeats, 1)):
+            t0 = time.perf_counter()
+            post = jax.block_until_ready(run(ss, y, R))
+            ts.append(time.perf_counter() - t0)
+        med = float(np.median(ts))
+        outs[method] = np.asarray(post.out_mean)
+        return {**common, "method": method, "samples": T, "block": 4096, "compile_s": c,
+                "median_s": med, "repeats": len(ts), "samples_per_s": T / med}
+
+    for method in methods:
+        if method != "numpy":
+            row = smoother(method)
+            if method == "parallel" and "sequential" in outs:
+                seq, par = outs["sequential"], outs["parallel"]
+                scale = np.max(np.abs(seq), axis=0)
+                live = scale > 0  # the supports' dofs are zero
+                row["max_rel_diff_vs_sequential"] = float(
+                    np.max(np.abs(par - seq)[:, live] / scale[live]))
+            yield row
+            continue
+        n_np = min(T, n_numpy)
+        # the same whitened model (jifem.records.state_space): each sample's fit L^-1 P eps
+        args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, ss.patterns.P[0])]
+        t0 = time.perf_counter()
+        ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
+        dt = time.perf_counter() - t0
+        ref = ref @ np.asarray(ss.Mx).T
+        sub = outs.get("sequential") if n_np == T else None
+        if sub is None:
+            sub = np.asarray(run_record(ss, y[:n_np], R[:n_np], method="sequential",
+                                        block=4096).out_mean)
+        live = np.max(np.abs(sub), axis=0) > 0
+        yield {**common, "method": "numpy", "samples": n_np, "median_s": dt,
+               "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": float(
+                   np.max(np.abs(ref - sub)[:, live] / np.max(np.abs(sub), axis=0)[live]))}
+
 
 def agreement(s, key, lengths, prior=None, block=4096):
     """The parallel smoother and filter against the sequential ones over records of each length
@@ -426,6 +455,9 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=None)
     p.add_argument("--speed-samples", type=int, default=None)
     p.add_argument("--numpy-samples", type=int, default=100_000)
+    p.add_argument("--speed-methods", default="sequential,numpy,parallel",
+                   help="the speed part's smoothers, in this order (comma-separated from "
+                        "sequential, numpy, parallel)")
     p.add_argument("--structure", choices=tuple(SETUPS), default="cantilever")
     p.add_argument("--method", choices=("parallel", "sequential"), default="parallel",
                    help="the calibration's smoother (the same posterior; sequential compiles "
@@ -450,7 +482,8 @@ def main(argv=None) -> int:
             rep.emit(**r)
     if "speed" in parts:
         for r in speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3,
-                       args.speed_samples, args.numpy_samples, args.prior):
+                       args.speed_samples, args.numpy_samples, args.prior,
+                       tuple(args.speed_methods.split(","))):
             rep.emit(**r)
     if "agreement" in parts:
         for r in agreement(s, jax.random.fold_in(key, 4),

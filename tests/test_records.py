@@ -284,3 +284,74 @@ def test_systematic_scale_is_the_forward_model_error_over_the_first_order_std():
     np.testing.assert_array_equal(systematic_scale(op.G, K, eps, 0.5 * s, widths, pert), 1.0)
     sh = per_sample_shape(op.G, K, eps, widths, pert, scale=kappa)
     np.testing.assert_allclose(sh.systematic_std, 1.5 * s * live, rtol=1e-12)
+
+
+def test_model_scale_from_the_model_files_loads():
+    """The band's model part of a model file (``io.record_io.model_scale``): on the steel tube
+    (end form, three [[loads]]: the end form's linear moment cannot follow the line load's
+    quadratic one) kappa > 1 at the tip point, 1 at the nodes and never below 1; the
+    cantilever example has no [[loads]]: kappa 1, and it says so."""
+    import pathlib
+
+    from jifem.io.model_file import load_model, model_operator
+    from jifem.io.record_io import model_scale
+    root = pathlib.Path(__file__).parent.parent / "examples"
+    for name, above in (("steel-tube", True), ("cantilever", False)):
+        model = load_model(root / name / "model.toml")
+        op = model_operator(model)
+        G = np.concatenate([op.G, np.asarray(op.G_points).reshape(-1, op.G.shape[1])])
+        ms = model_scale(model, G, n_draws=16)
+        n_pts = 6 * len(model.points)
+        assert ms.kappa.shape == (G.shape[0],) and np.all(ms.kappa >= 1.0)
+        np.testing.assert_array_equal(ms.kappa[:G.shape[0] - n_pts], 1.0)
+        assert bool(np.any(ms.kappa[G.shape[0] - n_pts:] > 1.0)) == above, (name, ms.why)
+        assert ("no [[loads]]" in ms.why) != above and ms.draws == (48 if above else 0)
+
+
+def test_cli_sense_smooth_reports_and_sets_the_model_part(tmp_path, capsys):
+    """``sense --smooth --uncertainty full --json``: ``systematic_scale`` says what was applied
+    (kappa 1 on the cantilever example, which has no [[loads]], on stderr too); ``off`` and a
+    given K change only the std columns, K = 2 doubling each one's systematic part."""
+    import csv
+    import json
+    import pathlib
+
+    from jifem.cli import main
+    from jifem.io.model_file import load_model
+    cant = pathlib.Path(__file__).parent.parent / "examples" / "cantilever" / "model.toml"
+    names = load_model(cant).names
+    rng = np.random.default_rng(1)
+    eps = 1e-4 * rng.uniform(0.5, 1.5, len(names))[None, :] * (
+        1 + 0.01 * rng.standard_normal((120, len(names))))
+    with open(tmp_path / "r.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        w.writerows(eps.tolist())
+    out = {}
+    for tag, extra in (("auto", []), ("off", ["--systematic-scale", "off"]),
+                       ("two", ["--systematic-scale", "2"]),
+                       ("noise", ["--uncertainty", "noise"])):
+        capsys.readouterr()
+        unc = [] if tag == "noise" else ["--uncertainty", "full"]
+        assert main(["sense", str(cant), str(tmp_path / "r.csv"), "-o",
+                     str(tmp_path / f"{tag}.csv"), "--no-progress", "--chunk", "2", "--smooth",
+                     "--json"] + unc + extra) == 0
+        cap = capsys.readouterr()
+        with open(tmp_path / f"{tag}.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        out[tag] = (json.loads(cap.out), cap.err, rows[0], np.asarray(rows[1:], float))
+    info, err, head, auto = out["auto"]
+    assert info["samples"] == 120 and not info["systematic_scale"]["applied"]
+    assert "no [[loads]]" in info["systematic_scale"]["why"] and "no [[loads]]" in err
+    assert set(info["systematic_scale"]["kappa"]) == {h for h in head if h + "_std" in head}
+    assert out["off"][0]["systematic_scale"]["why"].startswith("kappa 1: switched off")
+    assert out["two"][0]["systematic_scale"]["applied"]
+    assert out["noise"][0]["systematic_scale"] is None
+    np.testing.assert_array_equal(out["off"][3], auto)
+    std = [j for j, h in enumerate(head) if h.endswith("_std")]
+    mean = [j for j, h in enumerate(head) if not h.endswith("_std")]
+    np.testing.assert_array_equal(out["two"][3][:, mean], auto[:, mean])
+    rnd2 = out["noise"][3][:, std] ** 2
+    sys2 = auto[:, std] ** 2 - rnd2
+    np.testing.assert_allclose(out["two"][3][:, std] ** 2, rnd2 + 4.0 * sys2, rtol=1e-6,
+                               atol=1e-12)

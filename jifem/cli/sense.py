@@ -83,6 +83,17 @@ def register(sub) -> None:
                    help="prior of --smooth/--filter: integrated random walk (irw, default: "
                         "follows a slowly varying load by its slope) or random walk (rw) of the "
                         "parameters")
+    p.add_argument("--systematic-scale", default="auto", metavar="auto|off|K",
+                   help="the band's model part of --smooth/--filter with --uncertainty full: "
+                        "auto (default) draws installations of the model file's forward frame "
+                        "under its [[loads]] (fixed key; 200 per load case) and scales each "
+                        "[[points]] output's systematic std by kappa = RMS error / RMS "
+                        "first-order std (at least 1; nodes and models without [[loads]] keep "
+                        "1); off: 1; K: that factor on every output (docs/records.md)")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object on stdout: samples, output, systematic_scale "
+                        "(null where no band's model part applies, else applied, draws, why, "
+                        "kappa per output column)")
     p.add_argument("--chunk", type=int, default=4096,
                    help="rows per chunk, and samples per block of --smooth/--filter (default 4096)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -95,6 +106,14 @@ def run(args) -> int:
         raise ValueError(f"--chunk must be >= 1, got {args.chunk}")
     if not args.max_microstrain > 0:
         raise ValueError(f"--max-microstrain must be > 0, got {args.max_microstrain}")
+    scale = args.systematic_scale
+    if scale not in ("auto", "off"):
+        try:
+            scale = float(scale)
+        except ValueError:
+            raise ValueError(f"--systematic-scale must be auto, off or a number >= 1, got "
+                             f"{args.systematic_scale!r}") from None
+    summary = {}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         n = sense(args.model, args.strains, args.output, chunk=args.chunk,
@@ -104,10 +123,18 @@ def run(args) -> int:
                   drop=args.drop, missing=args.missing, check=args.check,
                   exclude_suspect=args.exclude_suspect, calibrate=args.calibrate,
                   calibrate_alpha=args.calibrate_alpha,
-                  record=args.record, prior=args.prior)
+                  record=args.record, prior=args.prior, systematic_scale=scale,
+                  summary=summary)
     for w in caught:
         print(f"jifem sense: warning: {w.message}", file=sys.stderr)
+    info = summary.get("systematic_scale")
+    if info is not None:
+        print(f"jifem sense: the band's model part: {info['why']}", file=sys.stderr)
     print(f"jifem sense: {n} samples -> {args.output}", file=sys.stderr)
+    if args.json:
+        import json  # noqa: PLC0415
+
+        print(json.dumps({"samples": n, "output": args.output, "systematic_scale": info}))
     if args.calibrate is not None:
         import json  # noqa: PLC0415
 

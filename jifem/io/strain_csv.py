@@ -43,7 +43,8 @@ from jifem.io import checks
 from jifem.io.model_file import (MonitorModel, check_unit, load_model, model_operator,
                                  output_columns)
 from jifem.io.model_forward import model_pieces
-from jifem.io.record_io import check_record, model_error_setup, record_columns, record_status
+from jifem.io.record_io import (check_record, model_error_setup, model_scale, record_columns,
+                                record_status)
 from jifem.io.schema import UNITS
 from jifem.io.strain_binary import TableWriter, column_chunks, file_format, open_table
 from jifem.sensors import wavelength_to_strain
@@ -325,6 +326,30 @@ def _check_range(eps, a, cols, block, unit, max_micro, strict, rec: _Range) -> _
                         largest=largest)
 
 
+def _record_scale(model, Gall, uncertainty, perturbation, systematic_scale, columns, summary):
+    """kappa (n_out,) of a record's band (:func:`sense`'s ``systematic_scale``), and what was
+    applied into ``summary``."""
+    info = None
+    kappa = np.ones(Gall.shape[0])
+    if uncertainty == "full":
+        if systematic_scale == "auto":
+            ms = model_scale(model, Gall, perturbation)
+            kappa, why, draws = ms.kappa, ms.why, ms.draws
+        elif systematic_scale == "off":
+            why, draws = "kappa 1: switched off (first-order systematic part)", 0
+        else:
+            k = float(systematic_scale)
+            if not k >= 1.0:
+                raise ValueError(f"systematic_scale must be 'auto', 'off' or a number >= 1, got "
+                                 f"{systematic_scale!r}")
+            kappa, why, draws = np.full(Gall.shape[0], k), f"kappa {k:g} given", 0
+        info = {"applied": bool(np.any(kappa != 1.0)), "draws": int(draws), "why": why,
+                "kappa": {n: float(k) for n, k in zip(columns, kappa)}}
+    if summary is not None:
+        summary["systematic_scale"] = info
+    return kappa
+
+
 def sense(model_path, strains_path, out_path, chunk: int = 4096,
           progress: bool | None = None, stream=None, *, delimiter: str | None = None,
           index_columns=(), strict: bool = False,
@@ -332,7 +357,8 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
           perturbation: Perturbation | None = None, drop=(), missing: str = "error",
           check: float | None = None, exclude_suspect: bool = False,
           calibrate: str | None = None, calibrate_alpha: float = CALIBRATION_ALPHA,
-          record: str | None = None, prior: str = names.DEFAULT_PRIOR) -> int:
+          record: str | None = None, prior: str = names.DEFAULT_PRIOR,
+          systematic_scale: str | float = "auto", summary: dict | None = None) -> int:
     """Reconstruct every sample of a strain CSV and write the displacements CSV.
 
     The file is processed in chunks of ``chunk`` rows with one fixed operator G. The output goes
@@ -387,6 +413,13 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
         columns are then its posterior stds). prior: the record's prior, "rw" or "irw".
         With ``missing="reconstruct"`` a missing reading is skipped in that sample (the
         status column as below); not with ``drop``, ``check``, ``calibrate`` or ``[[sensors]]``.
+      systematic_scale: the band's model part of ``record`` with ``uncertainty="full"``:
+        ``"auto"`` (kappa from the model file's forward frame and ``[[loads]]``,
+        :func:`jifem.io.record_io.model_scale`; 1 without them), ``"off"`` (1: the first-order
+        systematic part), or a number (the factor on every output's systematic std).
+      summary: a dict that, when given, receives ``"systematic_scale"``: what was applied
+        (``kappa`` per output column, ``applied``, ``draws``, ``why``; ``None`` where no band's
+        model part applies).
 
     Returns:
       The number of samples written.
@@ -510,8 +543,10 @@ def sense(model_path, strains_path, out_path, chunk: int = 4096,
                     e, rec = chunk_strains(b, cols, unit, model, max_microstrain, strict, rec)
                     parts.append(e)
                 eps_all = np.concatenate(parts) if parts else np.zeros((0, len(model.names)))
+                kappa = _record_scale(model, Gall, uncertainty, perturbation,
+                                      systematic_scale, output_columns(model), summary)
                 u_all = record_columns(model, Gall, eps_all, record, uncertainty, perturbation,
-                                       prior, block=chunk)
+                                       prior, block=chunk, scale=kappa)
                 cuts = np.cumsum([len(p) for p in parts])[:-1]
                 rows = iter(zip(np.split(u_all, cuts), np.split(eps_all, cuts)))
             for chunk_ in blocks:

@@ -233,8 +233,9 @@ def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = nam
     diagonal, F unchanged, each fit observed as L^-1 P_k eps. The parameters' units (strain,
     1/mm, 1/mm^2) and their correlation make S ill-conditioned (condition number 1.8e15 on the
     cantilever, 9.5e16 on the wing); in its own units the parallel scan's information terms
-    (S^-1 times the readings, not the innovations) lost up to 1e-7 of the posterior std
-    against the sequential scan, 1e-12 whitened (docs/records.md). S is block-diagonal by
+    (S^-1 times the readings, not the innovations) lost up to 2.3e-7 of the posterior std
+    against the sequential scan; whitened at most 1.7e-12 over 200,000 samples
+    (docs/records.md). S is block-diagonal by
     member (each member's fit reads its own gratings), and so is L: a pattern that leaves a
     member undetermined keeps that member's rows of L^-1 P_k zero.
     """
