@@ -22,6 +22,9 @@ irw); the accuracy part runs rw and irw:
   the 20 samples after the step.
 - speed: samples/s of the parallel and sequential smoother (blocks of 4096) and of a numpy
   Kalman filter + RTS smoother of the same model written here (one Python loop per sample).
+- agreement: the parallel smoother and filter against the sequential ones over records of
+  ``--lengths`` samples (blocks of 4096): the largest difference of an output's mean over its
+  largest value and over its posterior std, of its variance, and of the log-likelihood.
 
 Sizes: tiny (smoke), small (20 installations x 1,000 samples; 100,000 samples for speed),
 full (the issue's 200 x 2,000; 1,000,000 samples); ``--installs``, ``--samples`` and
@@ -317,7 +320,10 @@ def accuracy(s, size, key, T=None, figures=None):
 
 def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
     """Kalman filter + RTS smoother in numpy, one sample per Python step (the baseline): each
-    sample observed through its fit z = fit y, covariance fit diag(R) fit^T, as jifem's."""
+    sample observed through its fit z = fit y, covariance fit diag(R) fit^T, as jifem's. The
+    filtered covariance is symmetrised after each update: without it the cantilever's
+    smoothed means parted from jifem's by 0.37 of the largest state over 2,000 samples
+    (6e-13 over 300), the asymmetry growing step by step."""
     import numpy as np
     T, nx = y.shape[0], m0.shape[0]
     ms, Ps = np.empty((T, nx)), np.empty((T, nx, nx))
@@ -328,6 +334,7 @@ def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
         K = np.linalg.solve(S, H @ P).T
         m = m + K @ (z - H @ m)
         P = P - K @ S @ K.T
+        P = 0.5 * (P + P.T)  # as jifem's: unsymmetrised, the covariance drifts off (below)
         ms[t], Ps[t] = m, P
         m, P = F @ m, F @ P @ F.T + Q
     out = np.empty_like(ms)
@@ -340,7 +347,15 @@ def numpy_smoother(F, Q, H, m0, P0, fit, y, R):
     return out
 
 
-def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
+def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None,
+          methods=("sequential", "numpy", "parallel")):
+    """Samples/s of each of ``methods`` on one record of ``T`` samples (each row emitted as
+    soon as it is measured). The jifem rows: ``compile_s`` the ahead-of-time lowering and
+    compilation alone (``jax.jit(...).lower(...).compile()``), ``median_s`` the median of
+    ``repeats`` runs of the compiled program (so a million-sample record runs ``repeats``
+    times, not once more for the compile). The parallel row's difference from the sequential
+    one is measured where both ran in the same process."""
+    import jax
     import jax.numpy as jnp
     import numpy as np
 
@@ -353,37 +368,96 @@ def speed(s, size, key, repeats, T=None, n_numpy=100_000, prior=None):
     ss = state_space(s["model"], R, Hyper(), prior)
     common = {"part": "speed", "structure": s["name"], "prior": prior,
               "n_states": int(ss.F.shape[0]), "n_readings": int(y.shape[1])}
-    def smoother(method):
-        c, med, post = _common.time_jax(lambda: run_record(ss, y, R, method=method, block=4096),
-                                        repeats)
-        return np.asarray(post.out_mean), {**common, "method": method, "samples": T,
-                                           "compile_s": c, "median_s": med,
-                                           "samples_per_s": T / med}
+    outs = {}
 
-    seq, row = smoother("sequential")  # each row as soon as it is measured
-    yield row
-    n_np = min(T, n_numpy)
-    args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, s["model"].P)]
-    t0 = time.perf_counter()
-    ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
-    dt = time.perf_counter() - t0
-    sub = run_record(ss, y[:n_np], R[:n_np], method="sequential", block=4096)
-    agree = float(np.max(np.abs(ref - np.asarray(sub.mean)) / np.max(np.abs(ref), axis=0)))
-    yield {**common, "method": "numpy", "samples": n_np, "median_s": dt,
-           "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": agree}
-    par, row = smoother("parallel")
-    scale = np.max(np.abs(seq), axis=0)
-    live = scale > 0  # the supports' dofs are zero
-    row["max_rel_diff_vs_sequential"] = float(np.max(np.abs(par - seq)[:, live] / scale[live]))
-    yield row
+    def smoother(method):
+        t0 = time.perf_counter()
+        run = run_record.lower(ss, y, R, method=method, block=4096).compile()
+        c = time.perf_counter() - t0
+        ts = []
+        for _ in range(max(repeats, 1)):
+            t0 = time.perf_counter()
+            post = jax.block_until_ready(run(ss, y, R))
+            ts.append(time.perf_counter() - t0)
+        med = float(np.median(ts))
+        outs[method] = np.asarray(post.out_mean)
+        return {**common, "method": method, "samples": T, "block": 4096, "compile_s": c,
+                "median_s": med, "repeats": len(ts), "samples_per_s": T / med}
+
+    for method in methods:
+        if method != "numpy":
+            row = smoother(method)
+            if method == "parallel" and "sequential" in outs:
+                seq, par = outs["sequential"], outs["parallel"]
+                scale = np.max(np.abs(seq), axis=0)
+                live = scale > 0  # the supports' dofs are zero
+                row["max_rel_diff_vs_sequential"] = float(
+                    np.max(np.abs(par - seq)[:, live] / scale[live]))
+            yield row
+            continue
+        n_np = min(T, n_numpy)
+        # the same whitened model (jifem.records.state_space): each sample's fit L^-1 P eps
+        args = [np.asarray(a) for a in (ss.F, ss.Q, ss.H, ss.m0, ss.P0, ss.patterns.P[0])]
+        t0 = time.perf_counter()
+        ref = numpy_smoother(*args, np.asarray(y[:n_np]), np.asarray(R[:n_np]))
+        dt = time.perf_counter() - t0
+        ref = ref @ np.asarray(ss.Mx).T
+        sub = outs.get("sequential") if n_np == T else None
+        if sub is None:
+            sub = np.asarray(run_record(ss, y[:n_np], R[:n_np], method="sequential",
+                                        block=4096).out_mean)
+        live = np.max(np.abs(sub), axis=0) > 0
+        yield {**common, "method": "numpy", "samples": n_np, "median_s": dt,
+               "samples_per_s": n_np / dt, "max_rel_diff_vs_sequential": float(
+                   np.max(np.abs(ref - sub)[:, live] / np.max(np.abs(sub), axis=0)[live]))}
+
+
+def agreement(s, key, lengths, prior=None, block=4096):
+    """The parallel smoother and filter against the sequential ones over records of each length
+    (blocks of ``block``, as ``sense``): the largest difference of any output's mean, relative to
+    that output's largest value and to its posterior std at that sample, and of its variance."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jifem.records import Hyper, noise_variances, run_record, state_space
+    prior = prior or names.DEFAULT_PRIOR
+    for T in lengths:
+        load = 1.0 + 0.5 * jnp.sin(jnp.arange(T) / 50.0)
+        y = _strains(s, key, load, misplaced=False)
+        R = noise_variances(s["model"], y, 0.0)
+        ss = state_space(s["model"], R, Hyper(), prior)
+        for smooth in (True, False):
+            t0 = time.perf_counter()
+            a = run_record(ss, y, R, smooth=smooth, method="sequential", block=block)
+            b = run_record(ss, y, R, smooth=smooth, method="parallel", block=block)
+            ma, mb, va = (np.asarray(x) for x in (a.out_mean, b.out_mean, a.out_var))
+            live = np.max(np.abs(ma), axis=0) > 0
+            d = np.abs(ma - mb)[:, live]
+            sd = np.sqrt(np.maximum(va[:, live], 0.0))
+            yield {"part": "agreement", "structure": s["name"], "prior": prior, "samples": T,
+                   "block": block, "smoother": "smooth" if smooth else "filter",
+                   "max_diff_over_largest": float(np.max(d / np.max(np.abs(ma), 0)[live])),
+                   "max_diff_over_std": float(np.max(d / sd)),
+                   "max_var_rel_diff": float(np.max(np.abs(va - np.asarray(b.out_var))[:, live]
+                                                    / va[:, live])),
+                   "loglik_rel_diff": float(abs(a.loglik - b.loglik) / abs(a.loglik)),
+                   "wall_s": time.perf_counter() - t0}
+
 
 def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
-    p.add_argument("--parts", default="calibration,accuracy,speed")
+    p.add_argument("--parts", default="calibration,accuracy,speed",
+                   help="comma-separated from calibration, accuracy, speed, agreement (the "
+                        "parallel scan against the sequential one over --lengths)")
+    p.add_argument("--lengths", default="2000,20000,200000",
+                   help="record lengths of the agreement part (comma-separated)")
     p.add_argument("--installs", type=int, default=None)
     p.add_argument("--samples", type=int, default=None)
     p.add_argument("--speed-samples", type=int, default=None)
     p.add_argument("--numpy-samples", type=int, default=100_000)
+    p.add_argument("--speed-methods", default="sequential,numpy,parallel",
+                   help="the speed part's smoothers, in this order (comma-separated from "
+                        "sequential, numpy, parallel)")
     p.add_argument("--structure", choices=tuple(SETUPS), default="cantilever")
     p.add_argument("--method", choices=("parallel", "sequential"), default="parallel",
                    help="the calibration's smoother (the same posterior; sequential compiles "
@@ -408,7 +482,12 @@ def main(argv=None) -> int:
             rep.emit(**r)
     if "speed" in parts:
         for r in speed(s, args.size, jax.random.fold_in(key, 3), args.repeats or 3,
-                       args.speed_samples, args.numpy_samples, args.prior):
+                       args.speed_samples, args.numpy_samples, args.prior,
+                       tuple(args.speed_methods.split(","))):
+            rep.emit(**r)
+    if "agreement" in parts:
+        for r in agreement(s, jax.random.fold_in(key, 4),
+                           [int(t) for t in args.lengths.split(",")], args.prior):
             rep.emit(**r)
     return 0
 

@@ -95,6 +95,16 @@ def _dense_posterior(ss, y, R):
     return post_m.reshape(T, nx), var, ll
 
 
+def _parameter_units(ss, patterns):
+    """The state space ``ss`` (whitened by L, ``state_space``) back in parameter units, with
+    the record's own fits: the model the dense conditioning checks."""
+    L = np.asarray(ss.L)
+    D = np.kron(np.eye(ss.F.shape[0] // L.shape[0]), L)
+    Di = np.linalg.inv(D)
+    return ss._replace(Q=D @ np.asarray(ss.Q) @ D.T, P0=D @ np.asarray(ss.P0) @ D.T,
+                       m0=D @ np.asarray(ss.m0), Mx=np.asarray(ss.Mx) @ Di, patterns=patterns)
+
+
 def test_smoother_is_the_exact_gaussian_posterior():
     """Smoothed means, output variances and the log-likelihood equal the dense conditioning of
     the whole record (integrated random walk, 20 % of the readings missing: C4's 8 gratings
@@ -106,7 +116,7 @@ def test_smoother_is_the_exact_gaussian_posterior():
     R = noise_variances(model, y, 0.0)
     ss = state_space(model, R, Hyper(log_q=np.log(0.3)), "irw", record_patterns(basis, y))
     ss = ss._replace(P0=ss.P0 * 1e-4)  # an informative prior: the dense solve stays accurate
-    m, var, ll = _dense_posterior(ss, y, R)
+    m, var, ll = _dense_posterior(_parameter_units(ss, record_patterns(basis, y)), y, R)
     for method, block in (("sequential", None), ("parallel", 4)):  # small blocks: fast compiles
         post = run_record(ss, y, R, method=method, block=block)
         scale = np.max(np.abs(m), axis=0)
@@ -117,19 +127,23 @@ def test_smoother_is_the_exact_gaussian_posterior():
 
 @pytest.mark.parametrize("smooth", [True, False])
 def test_parallel_and_sequential_agree(smooth):
-    """One posterior however it runs: the parallel scan in blocks of 4 against the sequential
-    scan in one block (a random walk over 40 samples, 10 % of the readings missing), to 1e-9:
-    the smoother and the on-line filter."""
+    """One posterior however it runs: the parallel scan against the sequential one (a random
+    walk over 400 samples in blocks of 32, 10 % of the readings missing), every output's mean
+    to 1e-9 of its posterior std, its variance to 1e-9: the smoother and the on-line filter.
+    Before the scans ran whitened (``state_space``) the parallel means were 5.9e-9 of the std
+    off on this record (2.6e-9 of the largest value), and 1e-7 over blocks of 4,096."""
     _, model, basis = _cantilever()
-    y = _record(jax.random.key(2), 40, model, missing=0.1)
+    y = _record(jax.random.key(2), 400, model, missing=0.1)
     R = noise_variances(model, y, 0.0)
     ss = state_space(model, R, Hyper(log_q=np.log(0.05)), "rw", record_patterns(basis, y))
-    ref = run_record(ss, y, R, smooth=smooth, method="sequential")
-    post = run_record(ss, y, R, smooth=smooth, method="parallel", block=4)
-    scale = float(np.max(np.abs(ref.out_mean)))
-    np.testing.assert_allclose(post.out_mean / scale, ref.out_mean / scale, atol=1e-9)
-    np.testing.assert_allclose(post.out_var, ref.out_var, rtol=1e-9,
-                               atol=1e-9 * float(np.max(ref.out_var)))
+    ref = run_record(ss, y, R, smooth=smooth, method="sequential", block=32)
+    post = run_record(ss, y, R, smooth=smooth, method="parallel", block=32)
+    std = np.sqrt(np.asarray(ref.out_var))
+    live = np.max(std, axis=0) > 0  # the support's dofs are 0 in both
+    assert np.all(np.abs(np.asarray(post.out_mean - ref.out_mean))[:, ~live] == 0.0)
+    np.testing.assert_array_less(np.abs(np.asarray(post.out_mean - ref.out_mean))[:, live],
+                                 1e-9 * std[:, live])
+    np.testing.assert_allclose(post.out_var[:, live], ref.out_var[:, live], rtol=1e-9)
     np.testing.assert_allclose(post.loglik, ref.loglik, rtol=1e-9)
 
 
@@ -270,3 +284,74 @@ def test_systematic_scale_is_the_forward_model_error_over_the_first_order_std():
     np.testing.assert_array_equal(systematic_scale(op.G, K, eps, 0.5 * s, widths, pert), 1.0)
     sh = per_sample_shape(op.G, K, eps, widths, pert, scale=kappa)
     np.testing.assert_allclose(sh.systematic_std, 1.5 * s * live, rtol=1e-12)
+
+
+def test_model_scale_from_the_model_files_loads():
+    """The band's model part of a model file (``io.record_io.model_scale``): on the steel tube
+    (end form, three [[loads]]: the end form's linear moment cannot follow the line load's
+    quadratic one) kappa > 1 at the tip point, 1 at the nodes and never below 1; the
+    cantilever example has no [[loads]]: kappa 1, and it says so."""
+    import pathlib
+
+    from jifem.io.model_file import load_model, model_operator
+    from jifem.io.record_io import model_scale
+    root = pathlib.Path(__file__).parent.parent / "examples"
+    for name, above in (("steel-tube", True), ("cantilever", False)):
+        model = load_model(root / name / "model.toml")
+        op = model_operator(model)
+        G = np.concatenate([op.G, np.asarray(op.G_points).reshape(-1, op.G.shape[1])])
+        ms = model_scale(model, G, n_draws=16)
+        n_pts = 6 * len(model.points)
+        assert ms.kappa.shape == (G.shape[0],) and np.all(ms.kappa >= 1.0)
+        np.testing.assert_array_equal(ms.kappa[:G.shape[0] - n_pts], 1.0)
+        assert bool(np.any(ms.kappa[G.shape[0] - n_pts:] > 1.0)) == above, (name, ms.why)
+        assert ("no [[loads]]" in ms.why) != above and ms.draws == (48 if above else 0)
+
+
+def test_cli_sense_smooth_reports_and_sets_the_model_part(tmp_path, capsys):
+    """``sense --smooth --uncertainty full --json``: ``systematic_scale`` says what was applied
+    (kappa 1 on the cantilever example, which has no [[loads]], on stderr too); ``off`` and a
+    given K change only the std columns, K = 2 doubling each one's systematic part."""
+    import csv
+    import json
+    import pathlib
+
+    from jifem.cli import main
+    from jifem.io.model_file import load_model
+    cant = pathlib.Path(__file__).parent.parent / "examples" / "cantilever" / "model.toml"
+    names = load_model(cant).names
+    rng = np.random.default_rng(1)
+    eps = 1e-4 * rng.uniform(0.5, 1.5, len(names))[None, :] * (
+        1 + 0.01 * rng.standard_normal((120, len(names))))
+    with open(tmp_path / "r.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(names)
+        w.writerows(eps.tolist())
+    out = {}
+    for tag, extra in (("auto", []), ("off", ["--systematic-scale", "off"]),
+                       ("two", ["--systematic-scale", "2"]),
+                       ("noise", ["--uncertainty", "noise"])):
+        capsys.readouterr()
+        unc = [] if tag == "noise" else ["--uncertainty", "full"]
+        assert main(["sense", str(cant), str(tmp_path / "r.csv"), "-o",
+                     str(tmp_path / f"{tag}.csv"), "--no-progress", "--chunk", "2", "--smooth",
+                     "--json"] + unc + extra) == 0
+        cap = capsys.readouterr()
+        with open(tmp_path / f"{tag}.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        out[tag] = (json.loads(cap.out), cap.err, rows[0], np.asarray(rows[1:], float))
+    info, err, head, auto = out["auto"]
+    assert info["samples"] == 120 and not info["systematic_scale"]["applied"]
+    assert "no [[loads]]" in info["systematic_scale"]["why"] and "no [[loads]]" in err
+    assert set(info["systematic_scale"]["kappa"]) == {h for h in head if h + "_std" in head}
+    assert out["off"][0]["systematic_scale"]["why"].startswith("kappa 1: switched off")
+    assert out["two"][0]["systematic_scale"]["applied"]
+    assert out["noise"][0]["systematic_scale"] is None
+    np.testing.assert_array_equal(out["off"][3], auto)
+    std = [j for j, h in enumerate(head) if h.endswith("_std")]
+    mean = [j for j, h in enumerate(head) if not h.endswith("_std")]
+    np.testing.assert_array_equal(out["two"][3][:, mean], auto[:, mean])
+    rnd2 = out["noise"][3][:, std] ** 2
+    sys2 = auto[:, std] ** 2 - rnd2
+    np.testing.assert_allclose(out["two"][3][:, std] ** 2, rnd2 + 4.0 * sys2, rtol=1e-6,
+                               atol=1e-12)
