@@ -153,3 +153,19 @@ def test_a_budget_the_recorded_start_up_cannot_fit_answers_before_importing_jax(
     assert out["units"]["best"] == registry.get("robust_ratio").unit
     # a flag out of range is still refused, not answered
     assert main(["place", "--criterion", "robust", "--budget", "5", "--swarms", "0"]) == 2
+
+
+def test_start_up_records_keep_the_last_few_and_scale_with_the_load(tmp_path, monkeypatch):
+    """record_startup keeps only the last STARTUP_RECORDS lines (the file never grows); the
+    estimate is their median, each scaled from the share of a core it had to the share now."""
+    from jifem.cli import _common
+
+    monkeypatch.setattr(_common.os, "getloadavg", lambda: (1.0, 1.0, 1.0))
+    monkeypatch.setattr(_common.os, "cpu_count", lambda: 2)
+    for s in range(1, 9):
+        _common.record_startup(str(tmp_path), float(s))
+    lines = (tmp_path / _common.STARTUP_FILE).read_text().splitlines()
+    assert [float(ln.split()[0]) for ln in lines] == [4.0, 5.0, 6.0, 7.0, 8.0]
+    assert _common.expected_startup(str(tmp_path)) == 6.0  # a free core then and now
+    monkeypatch.setattr(_common.os, "getloadavg", lambda: (8.0, 8.0, 8.0))
+    assert _common.expected_startup(str(tmp_path)) == 24.0  # a quarter of a core now

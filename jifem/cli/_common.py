@@ -45,16 +45,24 @@ def _share(load: float, cores: int) -> float:
 
 
 def record_startup(folder: str | None, seconds: float) -> None:
-    """Append one start-up (the process's start to its search: the interpreter, JAX's and the
-    library's imports, s) to ``folder``'s records, with the load average and core count it met
-    (nothing without a folder; a read-only disk is ignored)."""
+    """Add one start-up (the process's start to its search: the interpreter, JAX's and the
+    library's imports, s) to ``folder``'s records, with the load average and core count it met;
+    only the last :data:`STARTUP_RECORDS` are kept, so the file never grows (nothing without a
+    folder; a read-only disk is ignored)."""
     if folder is None:
         return
+    path = os.path.join(folder, STARTUP_FILE)
     try:
         load, cores = os.getloadavg()[0], os.cpu_count() or 1
         os.makedirs(folder, exist_ok=True)
-        with open(os.path.join(folder, STARTUP_FILE), "a") as f:
-            f.write(f"{seconds:.3f} {load:.2f} {cores}\n")
+        try:
+            with open(path) as f:
+                lines = f.readlines()
+            kept = lines[max(0, len(lines) - STARTUP_RECORDS + 1):]
+        except FileNotFoundError:
+            kept = []
+        with open(path, "w") as f:
+            f.writelines(kept + [f"{seconds:.3f} {load:.2f} {cores}\n"])
     except OSError:
         pass
 
