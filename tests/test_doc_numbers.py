@@ -22,8 +22,15 @@ marker line:
 - ``<!-- numbers: not rerun: WHY -->``: a measurement recorded once, before its command wrote a
   record (or by hand), that no test reruns: the open gap, said where it is.
 
-Numbers quoted in sentences are not parsed here (the tests that rerun them search the
-sentences themselves). Timings are checked against their records, never measured in a test.
+Numbers quoted in sentences (prose: paragraphs and lists, outside tables, code blocks and
+inline code) are checked on the pages of :data:`PROSE_PAGES` the same way, under a prose marker
+``<!-- prose: SOURCE [, ...]; derived: a, b -->`` (SOURCE as a table's marker: records, a
+module, ``inputs``, ``rerun by tests/test_NAME.py`` or ``not rerun: WHY``) whose scope runs to
+the next heading or prose marker. A prose number there is one with a decimal point, an
+exponent, a thousands separator or at least three digits (a size, a count of seconds or
+samples, a measured value; ``n = 24`` or ``5 s`` are not parsed). Every such number of a
+covered page is under a prose marker, and under a records marker it is in the records (or
+derived). Timings are checked against their records, never measured in a test.
 """
 
 import importlib
@@ -113,6 +120,79 @@ def tables():
             line = text[:m.start()].count("\n") + 1
             out.append((page.relative_to(ROOT).as_posix(), line, marker and marker.group(1), nums))
     return out
+
+
+#: Pages whose prose numbers are checked (every page, once its prose is marked).
+PROSE_PAGES = ()
+PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
+HEADING = re.compile(r"^#{1,6} ")
+INLINE_CODE = re.compile(r"`[^`]*`")
+LINK_TARGET = re.compile(r"\]\([^)]*\)")
+
+
+def _prose_number(n: str) -> bool:
+    digits = n.lstrip("-−").replace(",", "")
+    return "." in n or "e" in n or "," in n or len(digits.partition(".")[0]) >= 3
+
+
+def prose(page: pathlib.Path):
+    """(line, marker or None, [prose numbers]) of each scope of a page: the text before its
+    first prose marker, then each prose marker's scope, cut at every heading; tables (lines
+    starting with ``|``), fenced and indented code, HTML comments, inline code and link targets
+    left out."""
+    out, marker, nums, start, fenced, code, blank = [], None, [], 1, False, False, True
+    for i, ln in enumerate(page.read_text().splitlines(), 1):
+        s = ln.strip()
+        # indented code: a line of 4+ spaces after a blank line (or more code); within a list
+        # item a lazy continuation line of 4+ spaces is prose
+        code = bool(s) and ln.startswith("    ") and (blank or code) or (code and not s)
+        blank = not s
+        m = PROSE.match(s)
+        if not fenced and (m or HEADING.match(ln)):
+            if nums:
+                out.append((start, marker, nums))
+            marker, nums, start = (m.group(1) if m else None), [], i
+            continue
+        if s.startswith("```"):
+            fenced = not fenced
+            continue
+        if fenced or code or s.startswith(("|", "<!--")):
+            continue
+        text = LINK_TARGET.sub("]", INLINE_CODE.sub("", ln))
+        nums += [n.replace(",", "") for n in NUMBER.findall(text) if _prose_number(n)]
+    if nums:
+        out.append((start, marker, nums))
+    return out
+
+
+def _check_marker(marker: str) -> bool:
+    return marker == "inputs" or marker.startswith(("benchmarks/results/", "jifem.",
+                                                    "rendered from ")) or (
+        marker.startswith("not rerun: ") and len(marker) > 20) or marker.startswith("rerun by ")
+
+
+def test_prose_numbers_are_under_a_marker_and_in_their_records():
+    bare, wrong = [], []
+    for name in PROSE_PAGES:
+        page = ROOT / name
+        for line, marker, nums in prose(page):
+            if marker is None:
+                bare.append(f"{name}:{line}: {nums[:6]}")
+                continue
+            assert _check_marker(marker), (name, line, marker)
+            if marker.startswith("rerun by "):
+                test = ROOT / marker.removeprefix("rerun by ").strip()
+                assert test.exists() and page.name in test.read_text(), (name, line, marker)
+            if not marker.startswith(("benchmarks/results/", "jifem.")):
+                continue
+            files, _, derived = marker.partition("; derived: ")
+            values = np.concatenate([source_numbers(s.strip()) for s in files.split(",")])
+            keep = {d.strip().replace(",", "") for d in derived.split(",")}
+            absent = [n for n in nums if not printed_equals_some(n, values) and n not in keep]
+            if absent:
+                wrong.append(f"{name}:{line}: {absent[:8]}")
+    assert not bare, f"prose numbers without a <!-- prose: ... --> line above them: {bare}"
+    assert not wrong, f"prose numbers not in the records their marker names: {wrong}"
 
 
 def test_every_table_of_numbers_says_where_they_come_from():
