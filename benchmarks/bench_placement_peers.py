@@ -458,8 +458,9 @@ def jifem_api_runs(pb: Problem, seed: int, budgets) -> list[tuple[float, object]
     """(seconds, sites) of the library's anytime search (``place`` / ``place_robust`` with
     ``deadline``, the default sizes, chunks of 5 iterations) at each budget, in this process:
     its programs compiled before any clock, as the peers' objective is, by a first search of the
-    same sizes but one chunk of swarm iterations and no deadline (another seed: every later
-    stage runs once, so no program compiles on a clock)."""
+    same sizes but one chunk of swarm iterations and a deadline no stage reaches (another seed:
+    every later stage runs once in the pieces a deadline cuts it into, so no program compiles
+    on a clock)."""
     import jax  # noqa: PLC0415
 
     from jifem.placement import configs as cf  # noqa: PLC0415
@@ -479,7 +480,9 @@ def jifem_api_runs(pb: Problem, seed: int, budgets) -> list[tuple[float, object]
             return place_robust(key, pb.tube, [pb.space], pb.baseline, model={"dofs": (1, 2)},
                                 chunk=5, deadline=deadline, **kw).sites
     t = time.perf_counter()
-    run(jax.random.key(seed + 100), None, dict(kw, swarm=kw["swarm"]._replace(n_iterations=5)))
+    # under a deadline (one far off): the stages run in the pieces a deadline cuts them into,
+    # the programs the timed searches call
+    run(jax.random.key(seed + 100), t + 1e5, dict(kw, swarm=kw["swarm"]._replace(n_iterations=5)))
     print(f"  jifem-api warm-up: {time.perf_counter() - t:.1f} s", flush=True)
     out = []
     for b in budgets:

@@ -10,7 +10,7 @@ import warnings
 
 __all__ = ["Float32Warning", "enable_x64", "x64_enabled", "warn_if_x32", "CACHE_DIR_ENV",
            "NO_CACHE_ENV", "compilation_cache_dir", "enable_compilation_cache",
-           "enable_program_store", "program_store_dir", "compile_seconds"]
+           "enable_program_store", "program_store_dir", "compile_seconds", "add_compile_seconds"]
 
 
 class Float32Warning(UserWarning):
@@ -110,8 +110,9 @@ _listening = [False]
 
 def compile_seconds() -> float:
     """Seconds JAX has spent tracing, lowering and compiling (or loading from the persistent
-    cache) since the first call of this function in the process (JAX's monitoring events): the
-    command line's ``compile_seconds``, and what a deadline's pace leaves out
+    cache) since the first call of this function in the process (JAX's monitoring events), and
+    the loads of stored programs (:func:`add_compile_seconds`): the command line's
+    ``compile_seconds``, and what a deadline's pace leaves out
     (:func:`jifem.placement.stages.pacer`)."""
     if not _listening[0]:
         import jax  # noqa: PLC0415
@@ -123,6 +124,13 @@ def compile_seconds() -> float:
         jax.monitoring.register_event_duration_secs_listener(listen)
         _listening[0] = True
     return _compile_seconds[0]
+
+
+def add_compile_seconds(seconds: float) -> None:
+    """Count ``seconds`` (s) of getting a program ready that JAX's events do not see (a stored
+    program's load, :mod:`jifem.optim.stored`) in :func:`compile_seconds`."""
+    compile_seconds()
+    _compile_seconds[0] += float(seconds)
 
 
 _PROGRAM_STORE: list[str | None] = [None]

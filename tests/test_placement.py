@@ -303,9 +303,15 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     # round one's programs are compiled now; any other would take 10^6 s to compile
     monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 1e6)
     cut = stages.epigraph_polish(*args, rounds, "max", deadline=time.perf_counter() + 1e3)
-    assert cut.steps == (4,)  # round two not started: its compilation would end past the deadline
+    assert cut.steps == (4, 0)  # round two not started: its compilation would end past the deadline
     whole = stages.epigraph_polish(*args, rounds, "max", mm.MaxMinParams())  # no deadline
     assert whole.steps == (4, 4)
+    # a schedule that cannot fit (10^9 steps on three starts in 60 s): the rounds before the
+    # last are skipped, and the last round's start, the best one, gets the time
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 0.0)
+    short = stages.epigraph_polish(*args, [(3, 10 ** 9), (1, 4)], "max",
+                                   deadline=time.perf_counter() + 60.0)
+    assert short.steps == (0, 4)
     # the pacer itself: the need of the next unit is its pace times its work plus its compilation
     clock = iter([0.0, 1.0, 1.0])
     monkeypatch.setattr(stages.time, "perf_counter", lambda: next(clock))

@@ -203,6 +203,7 @@ def _load(path: str, in_tree, name: str | None = None):
         payload, out_tree = pickle.load(f)
     store_size.touch(path)
     exe = se.deserialize_and_load(payload, in_tree, out_tree)
+    config.add_compile_seconds(time.perf_counter() - t)  # a pace leaves it out, as a compile
     if name is not None:
         _record_load(os.path.dirname(path), name, path, time.perf_counter() - t)
     return exe

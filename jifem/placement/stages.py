@@ -226,7 +226,11 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
       params: :class:`~jifem.optim.maxmin.MaxMinParams` (threshold in the criterion's sense).
       deadline: a round runs in pieces of :data:`DEADLINE_STEPS` steps, and no piece starts
         that would end after it (:func:`pacer`: the time of the last piece, or of the start's
-        evaluation for the first, per start and step; the state carries over exactly).
+        evaluation for the first, per start and step; the state carries over exactly). Where
+        the whole schedule would not fit (its starts x steps at the pace of the starts'
+        evaluation), the rounds before the last are skipped (0 steps) and the last round's
+        starts, the best ones, get the time: short of time, the steps go to the few best
+        starts, where they climb furthest.
 
     Returns:
       :class:`EpigraphOutcome`.
@@ -234,9 +238,16 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     if sense != "max":
         raise ValueError("the epigraph polish maximises a minimum: sense must be 'max'")
     stop = pacer(deadline, starts.shape[0])  # the start's evaluation: about one step each
+    t0, c0 = time.perf_counter(), compile_seconds()
     state = mm.maxmin_init_jit(pieces, starts, choices, lower, upper, params)
     periodic = jnp.asarray(periodic)
     spent, ran, cut = 0, [], False
+    if deadline is not None and len(rounds) > 1:
+        state = jax.block_until_ready(state)
+        now = time.perf_counter()
+        pace = max(now - t0 - (compile_seconds() - c0), 0.0) / max(starts.shape[0], 1)
+        if now + pace * sum(min(n, starts.shape[0]) * k for n, k in rounds) > deadline:
+            ran, rounds = [0] * (len(rounds) - 1), rounds[-1:]
     for n_keep, steps in rounds:
         order = jnp.argsort(-state.value)[:min(n_keep, state.value.shape[0])]
         kept = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
@@ -255,9 +266,10 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
                 break
             state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
                                        n_steps=n)
+            if deadline is not None:  # the pacer measures the piece, not its dispatch
+                state = jax.block_until_ready(state)
             done += n
-        if done:
-            ran.append(done)
+        ran.append(done)
         if cut or float(jnp.max(state.value)) >= float(params.threshold):
             break
     spent += int(jnp.sum(state.evaluations))
