@@ -3,6 +3,7 @@ criteria and Monte-Carlo tip errors, re-evaluated from the rows as printed (roun
 digits printed. The searches that found the layouts (minutes each, their commands beside the
 tables) are not rerun here."""
 
+import json
 import pathlib
 import re
 
@@ -90,3 +91,38 @@ def test_the_fisher_criteria_of_the_paper_s_layouts():
         got += [float(v["d_optimal"]), float(v["a_optimal"]), float(v["e_optimal"])]
     for printed, value in zip(m.groups(), got):
         check(printed, value, "docs/placement.md: the Fisher criteria of C3 and C1")
+
+
+def test_the_sentences_under_the_tables_quote_them(evaluated):
+    """The values the sentences under the criteria tables quote, re-evaluated as the tables are;
+    the gaps as found are the gap searches' records."""
+    form, values = evaluated
+    columns = (*CRITERIA, "p95", "worst")
+    paper_opt = "C3 (paper, optimum)" if form == "end" else "C4 (paper, optimum)"
+    quoted = "C1 (paper, quoted)" if form == "end" else "C2 (paper, quoted)"
+    i = 0 if form == "end" else 1
+    found = {json.loads(ln)["name"]: json.loads(ln)["best"]
+             for ln in (ROOT / "benchmarks" / "results" / "gap_searches.jsonl").read_text().splitlines()}
+    found = found["gap_end" if form == "end" else "gap_dist"]
+
+    def value(label, column):
+        return values[label][columns.index(column)]
+
+    m = search(r"the gap optimum's (\S+) and (\S+) are (\S+) and (\S+) at the printed rows", PLACEMENT_MD)
+    check(m.group(1 + i), found, "the gap optimum as found")
+    check(m.group(3 + i), value("optimum of `gap`", "gap"), "the gap optimum at its printed rows")
+    m = search(r"both the 95th percentile and the worst case: (\S+) / (\S+) mm against (\S+) / (\S+) for "
+               r"the paper's C3, and (\S+) / (\S+) against (\S+) / (\S+) for C4\.", PLACEMENT_MD)
+    got = m.groups()[4 * i:4 * i + 4]
+    for printed, (label, column) in zip(got, [("optimum of `robust`", "p95"), ("optimum of `robust`", "worst"),
+                                              (paper_opt, "p95"), (paper_opt, "worst")]):
+        check(printed, value(label, column), f"{form}: {label}, {column}")
+    m = search(r"Its optima have gaps (\S+) and (\S+) times C3's and C4's \((\S+) and (\S+) as found\), "
+               r"yet they are \*less\* robust than the paper's layouts: p95 (\S+) against (\S+) mm for 6 "
+               r"gratings, and (\S+) against (\S+) mm for 8,", PLACEMENT_MD)
+    check(m.group(1 + i), found / value(paper_opt, "gap"), "the gap optimum's ratio to the paper's")
+    check(m.group(3 + i), found, "the gap optimum as found")
+    check(m.group(5 + 2 * i), value("optimum of `gap`", "p95"), "the gap optimum's p95")
+    check(m.group(6 + 2 * i), value(paper_opt, "p95"), "the paper's optimum's p95")
+    m = search(r"are the least robust \(p95 (\S+) and (\S+) mm\)", PLACEMENT_MD)
+    check(m.group(1 + i), value(quoted, "p95"), "the quoted layout's p95")
