@@ -13,7 +13,8 @@ import pytest
 from conftest import check, doc_table, search
 
 from jifem import paper
-from jifem.placement import criteria, registry, tube_problem
+from jifem.placement import criteria, greedy, registry, tube_problem
+from jifem.placement.space import tube_space
 from jifem.sensors import sites_from_degrees
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -126,3 +127,13 @@ def test_the_sentences_under_the_tables_quote_them(evaluated):
     check(m.group(6 + 2 * i), value(paper_opt, "p95"), "the paper's optimum's p95")
     m = search(r"are the least robust \(p95 (\S+) and (\S+) mm\)", PLACEMENT_MD)
     check(m.group(1 + i), value(quoted, "p95"), "the quoted layout's p95")
+
+
+def test_the_greedy_pick_s_d_optimality():
+    m = search(r"\(d_optimal (\S+) against C3's (\S+)\)", PLACEMENT_MD)
+    problem = registry.make_problem("end")
+    pick = greedy.greedy_d_optimal(problem, tube_space(6, "end"))
+    c3 = sites_from_degrees(np.asarray(paper.LAYOUTS["C3"]), paper.LENGTH)
+    for printed, sites in zip(m.groups(), (pick, c3)):
+        check(printed, registry.evaluate_all(sites, problem, ("d_optimal",))["d_optimal"],
+              "docs/placement.md: the greedy pick's and C3's d_optimal")
