@@ -123,7 +123,9 @@ def tables():
 
 
 #: Pages whose prose numbers are checked (every page, once its prose is marked).
-PROSE_PAGES = ()
+PROSE_PAGES = (
+    "docs/placement.md",
+)
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
 HEADING = re.compile(r"^#{1,6} ")
 INLINE_CODE = re.compile(r"`[^`]*`")
