@@ -137,3 +137,38 @@ def test_the_greedy_pick_s_d_optimality():
     for printed, sites in zip(m.groups(), (pick, c3)):
         check(printed, registry.evaluate_all(sites, problem, ("d_optimal",))["d_optimal"],
               "docs/placement.md: the greedy pick's and C3's d_optimal")
+
+
+def test_the_wing_s_stiffness_factor():
+    """The calibrated wing's factor: the bare model's largest |v| per Table 8 step (its forward
+    solve) fitted by least squares, d / k against the NDI maxima; residuals, their RMS and the
+    factors of the tip and the distributed steps alone."""
+    from jifem.forward.solve import build_model, solve
+    from jifem.io.model_file import load_model
+    from jifem.io.model_forward import model_forward
+    from jifem.studies.wing import PAPER_MAX_V
+
+    number = r"([+\-−]?[\d.]+)"
+    m = search(rf"maximum deflections, is k = {number} .*?residuals \(model - NDI, mm\) tip i-vi "
+               + ", ".join([number] * 6) + ", distributed i-v " + ", ".join([number] * 5)
+               + rf" \(RMS {number} mm\)\. Separate factors per load kind would be {number} \(tip\) "
+               rf"and {number} \(distributed\)", PLACEMENT_MD.replace("\n", " "))
+    frame, loads = model_forward(load_model(ROOT / "examples" / "wing-frame" / "model.toml"))
+    fm = build_model(frame)
+    d = np.array([np.abs(np.asarray(solve(fm, case).displacements)[:, 1]).max() for case in loads])
+    n = np.asarray(PAPER_MAX_V["NDI"])
+
+    def factor(i):
+        return float(d[i] @ d[i] / (d[i] @ n[i]))
+
+    k = factor(slice(None))
+    r = d / k - n
+    got = [k, *r, float(np.sqrt(np.mean(r ** 2))), factor(slice(0, 6)), factor(slice(6, None))]
+    for printed, value in zip(m.groups(), got):
+        check(printed, value, "docs/placement.md: the wing's stiffness factor")
+    m = search(r"Our bare two-tube frame deflects (\S+) mm at the main spar's tip under tip vi; the "
+               r"paper's plated frame measured (\S+) mm \(Table 8, NDI\)\. The NDI maxima are not "
+               r"proportional to the load \((\S+) mm/kg at tip i, (\S+) mm/kg at tip vi\)", PLACEMENT_MD)
+    kg = paper.WING_TIP_KG
+    for printed, value in zip(m.groups(), (d[5], n[5], n[0] / kg[0], n[5] / kg[5])):
+        check(printed, value, "docs/placement.md: the wing's deflection against the NDI's")
