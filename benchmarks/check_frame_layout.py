@@ -3,6 +3,7 @@ measures them: per u, v, w the p95 RMSD of the worst load case, and its ratio to
 (the same model and draws), for several seeds.
 
     python benchmarks/check_frame_layout.py MODEL.toml LAYOUT.json C3 [--seeds 1,2,3,4] [--draws 2000]
+    python benchmarks/check_frame_layout.py MODEL.toml C4 C4 --forms end   # C4's sites in the end form
 
 Prints one JSON line per seed and a last line with each ratio's range over the seeds;
 ``--record F --name N`` appends them to F, each with ``name``, ``model``, ``layout`` and
@@ -41,9 +42,12 @@ def main(argv=None) -> int:
     ap.add_argument("--draws", type=int, default=2000)
     ap.add_argument("--record", default=None, help="append the lines to this JSONL file")
     ap.add_argument("--name", default=None, help="the layout's name in the record")
+    ap.add_argument("--forms", default=None, choices=("end", "distributed"),
+                    help="one form for every member of the layout (default: its own; the "
+                         "baseline keeps its own)")
     a = ap.parse_args(argv)
     tag = {"name": a.name or a.layout, "model": a.model, "layout": a.layout, "baseline": a.baseline,
-           **searched(a.layout)}
+           **searched(a.layout), **({"layout_forms": a.forms} if a.forms else {})}
 
     def say(line: dict) -> None:
         print(json.dumps(line), flush=True)
@@ -54,7 +58,7 @@ def main(argv=None) -> int:
     model = load_model(a.model)
     ratios = {d: [] for d in DOFS}
     for seed in (int(s) for s in a.seeds.split(",")):
-        found = frame_robustness(model, a.layout, draws=a.draws, seed=seed)["rmsd"]
+        found = frame_robustness(model, a.layout, draws=a.draws, seed=seed, forms=a.forms)["rmsd"]
         base = frame_robustness(model, a.baseline, draws=a.draws, seed=seed)["rmsd"]
         row = {d: found[d]["p95"] / base[d]["p95"] for d in DOFS}
         for d in DOFS:
