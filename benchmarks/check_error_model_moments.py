@@ -4,7 +4,8 @@ v and w by the first-order Taylor model, the second-order one and the quadrature
 each over a Monte Carlo's; the quadrature's p95 of |error| over the Monte Carlo's; and the
 default 4 x 3 x 3 rule against a 12 x 4 x 4 one. One JSON object, one line per layout and load.
 
-    python benchmarks/check_error_model_moments.py --draws 20000 --out benchmarks/results/error_model_moments.jsonl
+    python benchmarks/check_error_model_moments.py --draws 20000 \
+        --out benchmarks/results/error_model_moments.jsonl
 """
 
 from __future__ import annotations

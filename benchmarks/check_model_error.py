@@ -16,9 +16,10 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common  # noqa: E402,F401  (puts the repository root on sys.path)
 
-CASES = (("chosen 18 (spar)", "examples/wing-frame/model-spar.toml", "examples/wing-frame/layout-18-spar.json"),
-         ("C3 (spar)", "examples/wing-frame/model-spar.toml", "C3"),
-         ("C3 (sections)", "examples/wing-frame/model.toml", "C3"))
+SPAR, SECTIONS = "examples/wing-frame/model-spar.toml", "examples/wing-frame/model.toml"
+#: (label, model file, layout) of each line.
+CASES = (("chosen 18 (spar)", SPAR, "examples/wing-frame/layout-18-spar.json"),
+         ("C3 (spar)", SPAR, "C3"), ("C3 (sections)", SECTIONS, "C3"))
 
 
 def main(argv=None) -> int:
