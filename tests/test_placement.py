@@ -312,16 +312,18 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     short = stages.epigraph_polish(*args, [(3, 10 ** 9), (1, 4)], "max",
                                    deadline=time.perf_counter() + 60.0)
     assert short.steps == (0, 4)
-    # the pacer itself: the need of the next unit is its pace times its work plus its compilation
+    # the pacer itself: the need of the next unit is its pace (with its margin) times its work
+    # plus its compilation
     clock = iter([0.0, 1.0, 1.0])
     monkeypatch.setattr(stages.time, "perf_counter", lambda: next(clock))
     monkeypatch.setattr(stages, "compile_seconds", lambda: 0.0)
     stop = stages.pacer(10.0, work=1.0)  # t = 0; one unit of work done by t = 1
     monkeypatch.setattr(stages, "pending", lambda program, within: program())
-    assert not stop(5.0, [lambda: 3.9])  # 1 + 5 + 3.9 <= 10: a program of 3.9 s to compile
+    need = 5.0 * stages.PACE_MARGIN
+    assert not stop(5.0, [lambda: 8.9 - need])  # 1 + need + compilation <= 10
     clock = iter([0.0, 1.0, 1.0])
     stop = stages.pacer(10.0, work=1.0)
-    assert stop(5.0, [lambda: 4.1])  # its compilation does not fit
+    assert stop(5.0, [lambda: 9.1 - need])  # its compilation does not fit
 
 
 def _toy_ratios(z, model):

@@ -230,7 +230,10 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     starts = sw.starts[:n_starts]
     search_on = n_starts > 0 and np.isfinite(pso_cost) and not pso_cost <= cut
     if search_on:
-        choices, vals = choose(starts)
+        t_choose = time.perf_counter()
+        choices, vals = jax.block_until_ready(choose(starts))
+        if deadline is not None:  # the two tilt choices at the end, each about this long
+            deadline -= 2.0 * (time.perf_counter() - t_choose)
         costs = jnp.where(jnp.isfinite(vals), sign * vals, jnp.inf)
         evaluations += int(n_starts * n_choices) if all_choices else 0
 

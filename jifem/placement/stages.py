@@ -41,11 +41,14 @@ from jifem.optim.stored import pending, stored
 from jifem.placement.configs import CorrectedConfig, SwarmConfig
 from jifem.uncertainty.statistics import soft_max
 
-__all__ = ["late", "pacer", "DEADLINE_STEPS", "HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
+__all__ = ["late", "pacer", "DEADLINE_STEPS", "PACE_MARGIN", "HALVING_FACTOR", "STEP_GROWTH", "EPIGRAPH_ROUNDS", "PolishResult", "halving_rounds",
            "polish", "EpigraphOutcome", "epigraph_polish", "SwarmStarts", "swarm_starts", "refine_many",
            "STEP_DECAY", "PolishOutcome",
            "polish_and_decide"]
 
+#: A paced unit is expected to take this times its last unit's pace (a loaded machine's pace
+#: varies from unit to unit: a 5-s gap search ended 10 ms past its deadline at 1.0).
+PACE_MARGIN = 1.2
 #: Default rounds: 8 times fewer starts, 4 times the steps, each round (few rounds: each batch
 #: size is one more compilation).
 HALVING_FACTOR = 8
@@ -137,7 +140,7 @@ def pacer(deadline: float | None, work: float = 1.0) -> Callable[..., bool]:
         now, c = time.perf_counter(), compile_seconds()
         rate = max(now - last["t"] - (c - last["c"]), 0.0) / max(last["work"], 1e-12)
         last.update(t=now, c=c, work=float(next_work))
-        return late(deadline, rate * float(next_work), programs)
+        return late(deadline, PACE_MARGIN * rate * float(next_work), programs)
 
     return stop
 
