@@ -123,7 +123,17 @@ def tables():
 
 
 #: Pages whose prose numbers are checked (every page, once its prose is marked).
-PROSE_PAGES = ()
+PROSE_PAGES = (
+    "docs/architecture.md",
+    "docs/checks.md",
+    "docs/concepts/placement-criteria.md",
+    "docs/concepts/uncertainty.md",
+    "docs/howto/compare-layouts.md",
+    "docs/howto/custom-criterion.md",
+    "docs/howto/error-bars.md",
+    "docs/reference/cli.md",
+    "docs/reference/json.md",
+)
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
 HEADING = re.compile(r"^#{1,6} ")
 INLINE_CODE = re.compile(r"`[^`]*`")
