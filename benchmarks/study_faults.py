@@ -56,6 +56,20 @@ step and dof (p95 over the draws of one step, pooled over the gratings) go to
 
     python benchmarks/study_faults.py --draws 400
     nice -n 10 python benchmarks/study_faults.py --persistent --gls --draws 100 --seed 101
+
+``--tests``: the w-test (``check_patterns``, the default) against the omnibus chi-square test
+(``residual_check(..., test="chi2")``) on the same samples and faults as the main study: false
+alarms per load step and pooled, detection at 300 microstrain, and each step's largest
+|strain| (``--tests-out``, benchmarks/results/faults_tests.jsonl).
+
+    nice -n 19 python benchmarks/study_faults.py --tests --draws 400
+
+``--reach``: which gratings a gain can be told on: per grating, the mean |strain| over the
+fault-free records of the installations (``--record`` repetitions of the 11 steps, as
+``--persistent``) and the median of the gain's standard error of their calibration
+(``--reach-out``, benchmarks/results/faults_reach.jsonl).
+
+    nice -n 19 python benchmarks/study_faults.py --reach --draws 20 --seed 101
 """
 
 from __future__ import annotations
@@ -205,10 +219,20 @@ def main(argv=None) -> int:
                     help="--persistent: installations whose records also get a 0.6 gain")
     ap.add_argument("--persistent-out",
                     default=os.path.join(HERE, "results", "faults_persistent.jsonl"))
+    ap.add_argument("--tests", action="store_true",
+                    help="the w-test against the chi-square test instead (module docstring)")
+    ap.add_argument("--tests-out", default=os.path.join(HERE, "results", "faults_tests.jsonl"))
+    ap.add_argument("--reach", action="store_true",
+                    help="per grating, its mean strain and gain standard error (docstring)")
+    ap.add_argument("--reach-out", default=os.path.join(HERE, "results", "faults_reach.jsonl"))
     args = ap.parse_args(argv)
     C.setup_jax()
+    if args.reach:
+        return gain_reach(args)
     if args.persistent:
         return persistent(args)
+    if args.tests:
+        return compare_tests(args)
     from jifem.io.strain_csv import check_patterns, exclude_suspects  # noqa: PLC0415
     from jifem.inverse.patterns import reconstruct_missing  # noqa: PLC0415
 
@@ -295,6 +319,71 @@ def main(argv=None) -> int:
         os.makedirs(os.path.dirname(os.path.abspath(args.figure)), exist_ok=True)
         fig.savefig(args.figure, dpi=120)
         print(f"figure: {args.figure}", file=sys.stderr)
+    return 0
+
+
+def compare_tests(args, offset: float = 300.0) -> int:
+    """The w-test against the chi-square test (module docstring, ``--tests``): the main study's
+    samples and faults (same seed, grating and sign per sample)."""
+    from jifem.io.strain_csv import check_patterns  # noqa: PLC0415
+    from jifem.uncertainty.perturbation import paper_perturbation  # noqa: PLC0415
+    from jifem.uncertainty.residuals import reading_variances, residual_check  # noqa: PLC0415
+
+    model, n, eps, ref, Gall, n_nodes, cache, widths = wing_setup(args)
+    n_loads, N = eps.shape[:2]
+    flat = eps.reshape(-1, n)
+    rng = np.random.default_rng(args.seed)
+    which = rng.integers(0, n, flat.shape[0])
+    sign = rng.choice([-1.0, 1.0], flat.shape[0])
+    bad = flat.copy()
+    bad[np.arange(flat.shape[0]), which] += sign * offset * 1e-6
+    pert = paper_perturbation()
+    op = cache.get(np.zeros(n, bool))
+
+    def flagged(e, test):  # (M,) bool
+        if test == "w":
+            return check_patterns(cache, e, widths, args.alpha)[0]
+        v = reading_variances(cache.basis, op.P, e, widths, pert)
+        return np.asarray(residual_check(cache.basis, e, v, args.alpha, None,
+                                         float(pert.temperature_sigma), test="chi2").fault)
+
+    names = [c.name for c in model.loads]
+    rows = []
+    for test in ("w", "chi2"):
+        free = flagged(flat, test).reshape(n_loads, N)
+        row = dict(test=test, offset_microstrain=offset, alpha=args.alpha, draws=N,
+                   false_alarm=float(free.mean()), detected=float(flagged(bad, test).mean()),
+                   false_alarm_per_step=dict(zip(names, free.mean(axis=1).tolist())))
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    rows.append(dict(max_abs_strain_microstrain=dict(zip(
+        names, (1e6 * np.abs(eps).max(axis=(1, 2))).tolist()))))
+    print(json.dumps(rows[-1]), flush=True)
+    if args.tests_out:
+        with open(args.tests_out, "w") as f:
+            for r in rows:
+                f.write(json.dumps(r) + "\n")
+    return 0
+
+
+def gain_reach(args) -> int:
+    """Per grating, the mean |strain| over the installations' fault-free records and the median
+    standard error of its calibrated gain (module docstring, ``--reach``)."""
+    from jifem.io.strain_csv import record_calibration  # noqa: PLC0415
+
+    model, n, eps, ref, Gall, n_nodes, cache, widths, recs = wing_setup(args, args.record)
+    se = np.stack([record_calibration(cache, recs[d], widths).gain_se for d in range(len(recs))])
+    mean = 1e6 * np.abs(recs).mean(axis=(0, 1))
+    rows = [dict(study="faults_reach", draws=len(recs), seed=args.seed, record=args.record)]
+    rows += [dict(grating=name, mean_abs_strain_microstrain=float(m),
+                  gain_se_median=float(np.nanmedian(s)))
+             for name, m, s in zip(model.names, mean, se.T)]
+    for r in rows:
+        print(json.dumps(r), flush=True)
+    if args.reach_out:
+        with open(args.reach_out, "w") as f:
+            for r in rows:
+                f.write(json.dumps(r) + "\n")
     return 0
 
 

@@ -106,7 +106,8 @@ def _installed(cache, widths, eps, seed, repeats=10):
 def test_installation_part_is_the_spread_over_installations(spar):
     """The systematic standard deviations of each gain and offset (systematic_sd) are their
     spread over installations: 400 installations of the wing's gratings (misplaced within the
-    perturbation model's widths, first order), the same noise-free record of load factors."""
+    perturbation model's widths, first order), the same noise-free record of load factors
+    (docs/faults.md quotes it: 400 installations, the gains of standard error under 0.3, 12 %)."""
     _, model, cache, eps = spar
     pb, widths = cache.basis, np.asarray(reading_widths(model))
     J = np.asarray(site_jacobians(pb, cache.get(cache.dropped).P, eps))  # (11, 24, 3)

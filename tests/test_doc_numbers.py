@@ -128,6 +128,7 @@ PROSE_PAGES = (
     "docs/checks.md",
     "docs/concepts/placement-criteria.md",
     "docs/concepts/uncertainty.md",
+    "docs/faults.md",
     "docs/howto/compare-layouts.md",
     "docs/howto/custom-criterion.md",
     "docs/howto/error-bars.md",
