@@ -133,8 +133,10 @@ PROSE_PAGES = (
     "docs/howto/custom-criterion.md",
     "docs/howto/error-bars.md",
     "docs/paper.md",
+    "docs/reference.md",
     "docs/reference/cli.md",
     "docs/reference/json.md",
+    "docs/sensor-kinds.md",
 )
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
 HEADING = re.compile(r"^#{1,6} ")
