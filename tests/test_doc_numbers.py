@@ -132,6 +132,7 @@ PROSE_PAGES = (
     "docs/howto/compare-layouts.md",
     "docs/howto/custom-criterion.md",
     "docs/howto/error-bars.md",
+    "docs/inverse.md",
     "docs/paper.md",
     "docs/reference.md",
     "docs/reference/cli.md",
