@@ -129,6 +129,7 @@ PROSE_PAGES = (
     "docs/concepts/placement-criteria.md",
     "docs/concepts/uncertainty.md",
     "docs/faults.md",
+    "docs/forward.md",
     "docs/howto/compare-layouts.md",
     "docs/howto/custom-criterion.md",
     "docs/howto/error-bars.md",
@@ -138,6 +139,7 @@ PROSE_PAGES = (
     "docs/reference/cli.md",
     "docs/reference/json.md",
     "docs/sensor-kinds.md",
+    "docs/studies.md",
 )
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
 HEADING = re.compile(r"^#{1,6} ")
