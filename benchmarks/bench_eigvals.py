@@ -172,6 +172,9 @@ def accuracy(size, form, n):
         frac_wrong_not_flagged_by_bound=float((~agree & ok & ~uncertain).mean()),
         max_diff_over_bound=float(np.max(np.abs(g - g_ref)[ok] / bound[ok])),
         lapack_AT_vs_A_frac_agree_1e9=float((np.abs(g_t - g_ref) <= 1e-9 * g_ref).mean()),
+        median_diff_over_bound=float(np.median(np.abs(g - g_ref)[ok] / bound[ok])),
+        abs_eig_median_min_max=[float(np.median(np.abs(ref).min(-1))),
+                                float(np.median(np.abs(ref).max(-1)))],
         device=str(jax.devices()[0]), jax_version=jax.__version__, dtype="float64",
     )  # fmt: skip
 

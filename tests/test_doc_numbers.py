@@ -124,16 +124,27 @@ def tables():
 
 #: Pages whose prose numbers are checked (every page, once its prose is marked).
 PROSE_PAGES = (
+    "README.md",
+    "benchmarks/README_eig.md",
     "docs/architecture.md",
     "docs/checks.md",
+    "docs/cluster.md",
+    "docs/concepts/frames.md",
+    "docs/concepts/ifem.md",
     "docs/concepts/placement-criteria.md",
     "docs/concepts/uncertainty.md",
     "docs/faults.md",
     "docs/forward.md",
+    "docs/getting-started.md",
+    "docs/howto/choose-gratings.md",
     "docs/howto/compare-layouts.md",
     "docs/howto/custom-criterion.md",
     "docs/howto/error-bars.md",
+    "docs/howto/monitor.md",
+    "docs/index.md",
     "docs/inverse.md",
+    "docs/measurements.md",
+    "docs/model-file.md",
     "docs/paper.md",
     "docs/reference.md",
     "docs/reference/cli.md",
@@ -144,7 +155,8 @@ PROSE_PAGES = (
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
 HEADING = re.compile(r"^#{1,6} ")
 INLINE_CODE = re.compile(r"`[^`]*`")
-LINK_TARGET = re.compile(r"\]\([^)]*\)")
+#: a link target, and the attribute list after it (``{ width="420" }``)
+LINK_TARGET = re.compile(r"\]\([^)]*\)(?:\{[^}]*\})?")
 
 
 def _prose_number(n: str) -> bool:
