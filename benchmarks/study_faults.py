@@ -59,8 +59,10 @@ step and dof (p95 over the draws of one step, pooled over the gratings) go to
 
 ``--tests``: the w-test (``check_patterns``, the default) against the omnibus chi-square test
 (``residual_check(..., test="chi2")``) on the same samples and faults as the main study: false
-alarms per load step and pooled, detection at 300 microstrain, and each step's largest
-|strain| (``--tests-out``, benchmarks/results/faults_tests.jsonl).
+alarms per load step and pooled, detection at 300 microstrain, each step's largest |strain|,
+and the p95 RMSD ratios pooled (u, v, w) of the faulty samples after ``exclude_suspects`` at a
+looser threshold (alpha 0.2, 0.5, 0.9) and with one suspect at most (``max_excluded=1``)
+(``--tests-out``, benchmarks/results/faults_tests.jsonl).
 
     nice -n 19 python benchmarks/study_faults.py --tests --draws 400
 
@@ -325,7 +327,8 @@ def main(argv=None) -> int:
 def compare_tests(args, offset: float = 300.0) -> int:
     """The w-test against the chi-square test (module docstring, ``--tests``): the main study's
     samples and faults (same seed, grating and sign per sample)."""
-    from jifem.io.strain_csv import check_patterns  # noqa: PLC0415
+    from jifem.inverse.patterns import reconstruct_missing  # noqa: PLC0415
+    from jifem.io.strain_csv import check_patterns, exclude_suspects  # noqa: PLC0415
     from jifem.uncertainty.perturbation import paper_perturbation  # noqa: PLC0415
     from jifem.uncertainty.residuals import reading_variances, residual_check  # noqa: PLC0415
 
@@ -359,6 +362,17 @@ def compare_tests(args, offset: float = 300.0) -> int:
     rows.append(dict(max_abs_strain_microstrain=dict(zip(
         names, (1e6 * np.abs(eps).max(axis=(1, 2))).tolist()))))
     print(json.dumps(rows[-1]), flush=True)
+
+    def p95_pooled(u):  # (3,) the p95 over every step and draw of the RMSD over the points
+        err = u[:, n_nodes:].reshape(n_loads, N, -1, 6)[..., :3] - ref
+        return np.quantile(np.sqrt(np.mean(err * err, axis=2)).reshape(-1, 3), 0.95, axis=0)
+
+    q0 = p95_pooled(flat @ Gall.T)
+    for alpha, most in ((args.alpha, 3), (0.2, 3), (0.5, 3), (0.9, 3), (args.alpha, 1)):
+        excl = exclude_suspects(cache, bad, widths, alpha, max_excluded=most)[0]
+        rows.append(dict(exclusion_alpha=alpha, max_excluded=most, p95_pooled_ratio_excluded=(
+            p95_pooled(reconstruct_missing(cache, excl)[0]) / q0).tolist()))
+        print(json.dumps(rows[-1]), flush=True)
     if args.tests_out:
         with open(args.tests_out, "w") as f:
             for r in rows:
