@@ -45,7 +45,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = sorted({*(p for p in (ROOT / "docs").rglob("*.md") if "api" not in p.parts),
                 ROOT / "benchmarks" / "README.md", ROOT / "benchmarks" / "README_eig.md",
                 ROOT / "README.md"})
-NUMBER = re.compile(r"(?<![\w.,])[-−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]?\d+)?(?![\w.]|,\d)")
+NUMBER = re.compile(r"(?<![\w.,])[-−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]?\d+)?(?!\w|\.\d|,\d)")
 #: Columns of targets and verdicts, not of measurements.
 NOT_MEASURED = ("target", "met?")
 TABLE = re.compile(r"((?:^[ \t]*\|.*\|[ \t]*\n)+)", re.MULTILINE)
