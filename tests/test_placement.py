@@ -306,12 +306,13 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     assert cut.steps == (4, 0)  # round two not started: its compilation would end past the deadline
     whole = stages.epigraph_polish(*args, rounds, "max", mm.MaxMinParams())  # no deadline
     assert whole.steps == (4, 4)
-    # a schedule that cannot fit (10^9 steps on three starts in 60 s): the rounds before the
-    # last are skipped, and the last round's start, the best one, gets the time
+    # a schedule that cannot fit (10^9 steps on three starts in 60 s): its first round ends
+    # after one piece, whose pace says so, and the last round's start, the best one, gets the
+    # time
     monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 0.0)
     short = stages.epigraph_polish(*args, [(3, 10 ** 9), (1, 4)], "max",
                                    deadline=time.perf_counter() + 60.0)
-    assert short.steps == (0, 4)
+    assert short.steps == (stages.DEADLINE_STEPS, 4)
     # the pacer itself: the need of the next unit is its pace (with its margin) times its work
     # plus its compilation
     clock = iter([0.0, 1.0, 1.0])

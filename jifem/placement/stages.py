@@ -229,11 +229,11 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
       params: :class:`~jifem.optim.maxmin.MaxMinParams` (threshold in the criterion's sense).
       deadline: a round runs in pieces of :data:`DEADLINE_STEPS` steps, and no piece starts
         that would end after it (:func:`pacer`: the time of the last piece, or of the start's
-        evaluation for the first, per start and step; the state carries over exactly). Where
-        the whole schedule would not fit (its starts x steps at the pace of the starts'
-        evaluation), the rounds before the last are skipped (0 steps) and the last round's
-        starts, the best ones, get the time: short of time, the steps go to the few best
-        starts, where they climb furthest.
+        evaluation for the first, per start and step; the state carries over exactly). A round
+        before the last ends early where the rest of the schedule (its steps left and the
+        later rounds', starts x steps, at its last piece's pace) would not fit: its best
+        starts go on to the last round at once (short of time, the steps go to the few best
+        starts, where they climb furthest).
 
     Returns:
       :class:`EpigraphOutcome`.
@@ -241,36 +241,37 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     if sense != "max":
         raise ValueError("the epigraph polish maximises a minimum: sense must be 'max'")
     stop = pacer(deadline, starts.shape[0])  # the start's evaluation: about one step each
-    t0, c0 = time.perf_counter(), compile_seconds()
     state = mm.maxmin_init_jit(pieces, starts, choices, lower, upper, params)
     periodic = jnp.asarray(periodic)
     spent, ran, cut = 0, [], False
-    if deadline is not None and len(rounds) > 1:
-        state = jax.block_until_ready(state)
-        now = time.perf_counter()
-        pace = max(now - t0 - (compile_seconds() - c0), 0.0) / max(starts.shape[0], 1)
-        if now + pace * sum(min(n, starts.shape[0]) * k for n, k in rounds) > deadline:
-            ran, rounds = [0] * (len(rounds) - 1), rounds[-1:]
-    for n_keep, steps in rounds:
-        order = jnp.argsort(-state.value)[:min(n_keep, state.value.shape[0])]
+    rounds = [(min(n, starts.shape[0]), k) for n, k in rounds]
+    for r, (n_keep, steps) in enumerate(rounds):
+        order = jnp.argsort(-state.value)[:n_keep]
         kept = jax.tree_util.tree_map(lambda a: a[order] if a.ndim else a, state)
-        done = 0
+        later = sum(n * k for n, k in rounds[r + 1:])  # start-steps of the rounds after it
+        done, pace = 0, None
         while done < steps:  # under a deadline in pieces of DEADLINE_STEPS, paced between
             n = steps if deadline is None else min(DEADLINE_STEPS, steps - done)
             if done == 0:
                 spent += (int(jnp.sum(state.evaluations))
                           - int(jnp.sum(state.evaluations[order])))
                 state, choices = kept, choices[order]
+            elif later and pace is not None and (
+                    time.perf_counter() + pace * ((steps - done) * n_keep + later) > deadline):
+                break  # the rest would not fit: the best starts go on to the last round now
             # a round's first piece is a new program (its batch): its compilation counts
             if stop(order.shape[0] * n, [
                     lambda n=n: mm.maxmin_continue(state, pieces, choices, params, lower,
                                                    upper, periodic, n_steps=n)]):
                 cut = True
                 break
+            t, c = time.perf_counter(), compile_seconds()
             state = mm.maxmin_continue(state, pieces, choices, params, lower, upper, periodic,
                                        n_steps=n)
-            if deadline is not None:  # the pacer measures the piece, not its dispatch
+            if deadline is not None:  # the pace of the piece itself, not of its dispatch
                 state = jax.block_until_ready(state)
+                pace = max(time.perf_counter() - t - (compile_seconds() - c), 0.0) / (
+                    n_keep * n)
             done += n
         ran.append(done)
         if cut or float(jnp.max(state.value)) >= float(params.threshold):
