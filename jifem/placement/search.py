@@ -232,8 +232,9 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
     if search_on:
         t_choose = time.perf_counter()
         choices, vals = jax.block_until_ready(choose(starts))
-        if deadline is not None:  # the two tilt choices at the end, each about this long
-            deadline -= 2.0 * (time.perf_counter() - t_choose)
+        if deadline is not None:  # the two tilt choices at the end, each about this long,
+            # and the stages' tails (sorting, positions, a few small calls): one more
+            deadline -= 3.0 * (time.perf_counter() - t_choose)
         costs = jnp.where(jnp.isfinite(vals), sign * vals, jnp.inf)
         evaluations += int(n_starts * n_choices) if all_choices else 0
 
