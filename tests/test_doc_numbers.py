@@ -149,6 +149,7 @@ PROSE_PAGES = (
     "docs/placement.md",
     "docs/reference.md",
     "docs/reference/cli.md",
+    "docs/records.md",
     "docs/reference/json.md",
     "docs/sensor-kinds.md",
     "docs/studies.md",
