@@ -162,8 +162,8 @@ PROSE_SECTIONS = (
         "jifem benchmarks", "How to rerun", "Criterion throughput", "PSO at the paper's size",
         "One epigraph step, piece by piece", "Monte-Carlo robustness",
         "Several processes: 1 vs 2 on this 2-core machine", "Real-time reconstruction through G",
-        "Gratings that fail: a persistent offset", "Records: calibration of the 95 % band (issue 28)",
-        "Binary strain records", "Scaling with the number of elements", "GPU")),
+        "Gratings that fail: a persistent offset",
+        "Records: calibration of the 95 % band (issue 28)", "Binary strain records", "Scaling with the number of elements", "GPU")),
 )
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
 HEADING = re.compile(r"^#{1,6} ")
