@@ -163,7 +163,9 @@ PROSE_SECTIONS = (
         "jifem benchmarks", "How to rerun", "Criterion throughput", "PSO at the paper's size",
         "One epigraph step, piece by piece", "Monte-Carlo robustness",
         "Several processes: 1 vs 2 on this 2-core machine", "Real-time reconstruction through G",
-        "Gratings that fail: a persistent offset",
+        "Gratings that fail: a persistent offset", "Targets", "Start-up of the command line",
+        "The stored set-up, the paced budget, the console's fast exit (e4e40e8)",
+        "Time to quality of the gap search", "6 gratings with the program store (9d6c36a)",
         "Records: calibration of the 95 % band (issue 28)", "Binary strain records", "Scaling with the number of elements", "GPU")),
 )
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
