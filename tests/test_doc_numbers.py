@@ -23,16 +23,14 @@ marker line:
   record (or by hand), that no test reruns: the open gap, said where it is.
 
 Numbers quoted in sentences (prose: paragraphs and lists, outside tables, code blocks and
-inline code) are checked on the pages of :data:`PROSE_PAGES` the same way, under a prose marker
+inline code) are checked on every page the same way, under a prose marker
 ``<!-- prose: SOURCE [, ...]; derived: a, b -->`` (SOURCE as a table's marker: records, a
 module, ``inputs``, ``rerun by tests/test_NAME.py`` or ``not rerun: WHY``) whose scope runs to
 the next heading or prose marker. A prose number there is one with a decimal point, an
 exponent, a thousands separator or at least three digits (a size, a count of seconds or
 samples, a measured value; ``n = 24`` or ``5 s`` are not parsed). Every such number of a
 covered page is under a prose marker, and under a records marker it is in the records (or
-derived). A page only partly marked names its checked sections in :data:`PROSE_SECTIONS`
-instead (a scope belongs to the section of the nearest heading above it). Timings are checked
-against their records, never measured in a test.
+derived). Timings are checked against their records, never measured in a test.
 """
 
 import importlib
@@ -124,50 +122,6 @@ def tables():
     return out
 
 
-#: Pages whose prose numbers are checked (every page, once its prose is marked).
-PROSE_PAGES = (
-    "README.md",
-    "benchmarks/README_eig.md",
-    "docs/architecture.md",
-    "docs/checks.md",
-    "docs/cluster.md",
-    "docs/concepts/frames.md",
-    "docs/concepts/ifem.md",
-    "docs/concepts/placement-criteria.md",
-    "docs/concepts/uncertainty.md",
-    "docs/faults.md",
-    "docs/forward.md",
-    "docs/getting-started.md",
-    "docs/howto/choose-gratings.md",
-    "docs/howto/compare-layouts.md",
-    "docs/howto/custom-criterion.md",
-    "docs/howto/error-bars.md",
-    "docs/howto/monitor.md",
-    "docs/index.md",
-    "docs/inverse.md",
-    "docs/measurements.md",
-    "docs/model-file.md",
-    "docs/paper.md",
-    "docs/placement.md",
-    "docs/reference.md",
-    "docs/reference/cli.md",
-    "docs/records.md",
-    "docs/reference/json.md",
-    "docs/sensor-kinds.md",
-    "docs/studies.md",
-)
-#: Pages only partly marked: (page, the headings, without their #'s, of the sections whose
-#: prose is checked).
-PROSE_SECTIONS = (
-    ("benchmarks/README.md", (
-        "jifem benchmarks", "How to rerun", "Criterion throughput", "PSO at the paper's size",
-        "One epigraph step, piece by piece", "Monte-Carlo robustness",
-        "Several processes: 1 vs 2 on this 2-core machine", "Real-time reconstruction through G",
-        "Gratings that fail: a persistent offset", "Targets", "Start-up of the command line",
-        "The stored set-up, the paced budget, the console's fast exit (e4e40e8)",
-        "Time to quality of the gap search", "6 gratings with the program store (9d6c36a)",
-        "Records: calibration of the 95 % band (issue 28)", "Binary strain records", "Scaling with the number of elements", "GPU")),
-)
 PROSE = re.compile(r"^<!-- prose: (.+?) -->\s*$")
 HEADING = re.compile(r"^#{1,6} ")
 INLINE_CODE = re.compile(r"`[^`]*`")
@@ -210,22 +164,6 @@ def prose(page: pathlib.Path):
     return out
 
 
-def section_prose(page: pathlib.Path, sections) -> list:
-    """The scopes of :func:`prose` that lie in the named sections of a page: a scope's section
-    is that of the nearest heading at or above its first line (headings in fenced code are not
-    headings). Every named section must be on the page."""
-    heads, fenced = {}, False
-    for i, ln in enumerate(page.read_text().splitlines(), 1):
-        if ln.strip().startswith("```"):
-            fenced = not fenced
-        elif not fenced and HEADING.match(ln):
-            heads[i] = ln.lstrip("#").strip()
-    missing = set(sections) - set(heads.values())
-    assert not missing, f"{page}: no such headings: {sorted(missing)}"
-    return [scope for scope in prose(page)
-            if heads.get(max((h for h in heads if h <= scope[0]), default=0)) in sections]
-
-
 def _check_marker(marker: str) -> bool:
     return marker == "inputs" or marker.startswith(("benchmarks/results/", "jifem.",
                                                     "rendered from ")) or (
@@ -234,8 +172,7 @@ def _check_marker(marker: str) -> bool:
 
 def test_prose_numbers_are_under_a_marker_and_in_their_records():
     bare, wrong = [], []
-    covered = [(name, prose(ROOT / name)) for name in PROSE_PAGES] + [
-        (name, section_prose(ROOT / name, sections)) for name, sections in PROSE_SECTIONS]
+    covered = [(page.relative_to(ROOT).as_posix(), prose(page)) for page in PAGES]
     for name, scopes in covered:
         page = ROOT / name
         for line, marker, nums in scopes:
