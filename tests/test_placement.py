@@ -313,6 +313,12 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     short = stages.epigraph_polish(*args, [(3, 10 ** 9), (1, 4)], "max",
                                    deadline=time.perf_counter() + 60.0)
     assert short.steps == (stages.DEADLINE_STEPS, 4)
+    # a round whose first piece does not fit beside the last round's, which fits alone (a batch
+    # of two, never compiled: 10^6 s): skipped at its start, the last round runs
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 1e6)
+    skip = stages.epigraph_polish(*args, [(2, 4), (1, 4)], "max",
+                                  deadline=time.perf_counter() + 60.0)
+    assert skip.steps == (0, 4)
     # the pacer itself: the need of the next unit is its pace (with its margin) times its work
     # plus its compilation
     clock = iter([0.0, 1.0, 1.0])

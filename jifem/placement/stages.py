@@ -256,6 +256,10 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
                 spent += (int(jnp.sum(state.evaluations))
                           - int(jnp.sum(state.evaluations[order])))
                 state, choices = kept, choices[order]
+                if later and deadline is not None and _skip_round(
+                        state, choices, rounds[-1][0], deadline, pieces, params, lower, upper,
+                        periodic):
+                    break  # not even one piece of it and one of the last round fit
             elif later and pace is not None and (
                     time.perf_counter() + pace * ((steps - done) * n_keep + later) > deadline):
                 break  # the rest would not fit: the best starts go on to the last round now
@@ -280,6 +284,21 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     order = jnp.argsort(-state.value)
     z = mm.maxmin_position(state, lower, upper)[order]
     return EpigraphOutcome(z, choices[order], -state.value[order], spent, tuple(ran))
+
+
+def _skip_round(state, choices, n_last, deadline, pieces, params, lower, upper, periodic):
+    """Whether a round before the last is to be skipped at its start: the first call of the
+    last round's piece program fits before ``deadline``, but not together with the first call
+    of this round's (their loads and first runs where this process has not run them,
+    :func:`jifem.optim.stored.pending`): then the time goes to the last round, on the best
+    starts, where short time climbs furthest."""
+    def piece(st, ch):
+        return lambda: mm.maxmin_continue(st, pieces, ch, params, lower, upper, periodic,
+                                          n_steps=DEADLINE_STEPS)
+
+    best = jax.tree_util.tree_map(lambda a: a[:n_last] if a.ndim else a, state)
+    last = piece(best, choices[:n_last])
+    return not late(deadline, 0.0, [last]) and late(deadline, 0.0, [piece(state, choices), last])
 
 
 class SwarmStarts(NamedTuple):
