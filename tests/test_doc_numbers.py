@@ -45,7 +45,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 PAGES = sorted({*(p for p in (ROOT / "docs").rglob("*.md") if "api" not in p.parts),
                 ROOT / "benchmarks" / "README.md", ROOT / "benchmarks" / "README_eig.md",
                 ROOT / "README.md"})
-NUMBER = re.compile(r"(?<![\w.,])[-−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]?\d+)?(?!\w|\.\d|,\d)")
+#: A number (with its sign, thousands separators, decimals, exponent), also where "x" follows it
+#: (a ratio, "1.6x"); not inside a word, a version or a longer number.
+NUMBER = re.compile(r"(?<![\w.,])[-−]?(?:\d{1,3}(?:,\d{3})+|\d+)(?:\.\d+)?(?:e[-+]?\d+)?(?!(?!x\b)\w|\.\d|,\d)")
 #: Columns of targets and verdicts, not of measurements.
 NOT_MEASURED = ("target", "met?")
 TABLE = re.compile(r"((?:^[ \t]*\|.*\|[ \t]*\n)+)", re.MULTILINE)
