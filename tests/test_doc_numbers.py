@@ -197,6 +197,24 @@ def test_prose_numbers_are_under_a_marker_and_in_their_records():
     assert not wrong, f"prose numbers not in the records their marker names: {wrong}"
 
 
+def test_every_record_a_marker_names_is_named_on_its_page():
+    """A reader finds the command of each record: the page names the record (or its folder)
+    outside the markers, beside the command that writes it."""
+    missing = []
+    for page in PAGES:
+        text = page.read_text()
+        body = re.sub(r"<!--.*?-->", "", text, flags=re.S)
+        for m in re.finditer(r"<!-- (?:numbers|prose): (.+?) -->", text):
+            for src in m.group(1).partition("; derived: ")[0].split(","):
+                src = src.strip()
+                if not src.startswith("benchmarks/results/"):
+                    continue
+                folder, _, name = src.removeprefix("benchmarks/results/").rpartition("/")
+                if name.rsplit(".", 1)[0] not in body and not (folder and f"{folder}/" in body):
+                    missing.append(f"{page.relative_to(ROOT).as_posix()}: {src}")
+    assert not missing, f"records named only in markers: {sorted(set(missing))}"
+
+
 def test_every_table_of_numbers_says_where_they_come_from():
     bare = [f"{page}:{line}" for page, line, marker, _ in tables() if marker is None]
     assert not bare, f"tables of numbers without a <!-- numbers: ... --> line: {bare}"
