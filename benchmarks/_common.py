@@ -90,6 +90,14 @@ class Reporter:
         return row
 
 
+def append_jsonl(path: str | None, rows) -> None:
+    """Append ``rows`` (dicts) to the JSON-lines file ``path`` (nothing when None)."""
+    if path:
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        with open(path, "a") as f:
+            f.writelines(json.dumps(r, default=_json_default) + "\n" for r in rows)
+
+
 def _json_default(o):
     try:
         return float(o)

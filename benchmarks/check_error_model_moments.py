@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import _common  # noqa: E402,F401  (puts the repository root on sys.path)
+import _common  # noqa: E402  (also puts the repository root on sys.path)
 
 
 def main(argv=None) -> int:
@@ -71,9 +71,7 @@ def main(argv=None) -> int:
                     "std_rule_4x3x3_over_12x4x4_minus_1": (std["quadrature"] / std_fine - 1).tolist()}
             lines.append(line)
             print(json.dumps(line), flush=True)
-    if args.out:
-        with open(args.out, "a") as f:
-            f.writelines(json.dumps(ln) + "\n" for ln in lines)
+    _common.append_jsonl(args.out, lines)
     return 0
 
 

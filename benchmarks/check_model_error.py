@@ -14,7 +14,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import _common  # noqa: E402,F401  (puts the repository root on sys.path)
+import _common  # noqa: E402  (also puts the repository root on sys.path)
 
 SPAR, SECTIONS = "examples/wing-frame/model-spar.toml", "examples/wing-frame/model.toml"
 #: (label, model file, layout) of each line.
@@ -41,9 +41,7 @@ def main(argv=None) -> int:
                 "units": "mm"}
         lines.append(line)
         print(json.dumps(line), flush=True)
-    if args.out:
-        with open(args.out, "a") as f:
-            f.writelines(json.dumps(ln) + "\n" for ln in lines)
+    _common.append_jsonl(args.out, lines)
     return 0
 
 

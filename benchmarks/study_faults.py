@@ -240,10 +240,7 @@ def main(argv=None) -> int:
 
     model, n, eps, ref, Gall, n_nodes, cache, widths = wing_setup(args)
     n_loads, N = eps.shape[:2]
-    flat = eps.reshape(-1, n)
-    rng = np.random.default_rng(args.seed)
-    which = rng.integers(0, n, flat.shape[0])
-    sign = rng.choice([-1.0, 1.0], flat.shape[0])
+    flat, which, sign = faulted_samples(eps, args.seed)
 
     def points(u):  # (M, n_out) -> (n_loads, N, n_points, 3)
         return u[:, n_nodes:].reshape(n_loads, N, -1, 6)[..., :3]
@@ -324,6 +321,15 @@ def main(argv=None) -> int:
     return 0
 
 
+def faulted_samples(eps, seed: int):
+    """The study's samples, flat (M, n_sites), and per sample the grating that fails and the
+    sign of its offset (one generator of ``seed``: the main study and ``--tests`` share them)."""
+    flat = eps.reshape(-1, eps.shape[-1])
+    rng = np.random.default_rng(seed)
+    which = rng.integers(0, flat.shape[1], flat.shape[0])
+    return flat, which, rng.choice([-1.0, 1.0], flat.shape[0])
+
+
 def compare_tests(args, offset: float = 300.0) -> int:
     """The w-test against the chi-square test (module docstring, ``--tests``): the main study's
     samples and faults (same seed, grating and sign per sample)."""
@@ -334,10 +340,7 @@ def compare_tests(args, offset: float = 300.0) -> int:
 
     model, n, eps, ref, Gall, n_nodes, cache, widths = wing_setup(args)
     n_loads, N = eps.shape[:2]
-    flat = eps.reshape(-1, n)
-    rng = np.random.default_rng(args.seed)
-    which = rng.integers(0, n, flat.shape[0])
-    sign = rng.choice([-1.0, 1.0], flat.shape[0])
+    flat, which, sign = faulted_samples(eps, args.seed)
     bad = flat.copy()
     bad[np.arange(flat.shape[0]), which] += sign * offset * 1e-6
     pert = paper_perturbation()
