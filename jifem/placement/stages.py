@@ -230,10 +230,10 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
       deadline: a round runs in pieces of :data:`DEADLINE_STEPS` steps, and no piece starts
         that would end after it (:func:`pacer`: the time of the last piece, or of the start's
         evaluation for the first, per start and step; the state carries over exactly). A round
-        before the last ends early where the rest of the schedule (its steps left and the
-        later rounds', starts x steps, at its last piece's pace) would not fit: its best
-        starts go on to the last round at once (short of time, the steps go to the few best
-        starts, where they climb furthest).
+        before the last hands its best starts on to the last round at once (:func:`_hand_on`)
+        where the rest of the schedule (its steps left and the later rounds', starts x steps,
+        at its last piece's pace) and the first calls of the programs still to run would not
+        fit, while the last round's first call does.
 
     Returns:
       :class:`EpigraphOutcome`.
@@ -256,13 +256,11 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
                 spent += (int(jnp.sum(state.evaluations))
                           - int(jnp.sum(state.evaluations[order])))
                 state, choices = kept, choices[order]
-                if later and deadline is not None and _skip_round(
-                        state, choices, rounds[-1][0], deadline, pieces, params, lower, upper,
-                        periodic):
-                    break  # not even one piece of it and one of the last round fit
-            elif later and pace is not None and (
-                    time.perf_counter() + pace * ((steps - done) * n_keep + later) > deadline):
-                break  # the rest would not fit: the best starts go on to the last round now
+            if later and deadline is not None and _hand_on(
+                    state, choices, rounds[-1][0], deadline, (pace or 0.0) * (
+                        (steps - done) * n_keep + later), pieces, params, lower, upper,
+                    periodic):
+                break  # the best starts go on to the last round now
             # a round's first piece is a new program (its batch): its compilation counts
             if stop(order.shape[0] * n, [
                     lambda n=n: mm.maxmin_continue(state, pieces, choices, params, lower,
@@ -286,19 +284,20 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
     return EpigraphOutcome(z, choices[order], -state.value[order], spent, tuple(ran))
 
 
-def _skip_round(state, choices, n_last, deadline, pieces, params, lower, upper, periodic):
-    """Whether a round before the last is to be skipped at its start: the first call of the
-    last round's piece program fits before ``deadline``, but not together with the first call
-    of this round's (their loads and first runs where this process has not run them,
-    :func:`jifem.optim.stored.pending`): then the time goes to the last round, on the best
-    starts, where short time climbs furthest."""
+def _hand_on(state, choices, n_last, deadline, rest, pieces, params, lower, upper, periodic):
+    """Whether a round before the last hands its best starts on to the last round now: the last
+    round's first call fits before ``deadline``, but the rest of the schedule (``rest`` s at the
+    round's measured pace, 0 before its first piece) with the first calls of this round's piece
+    program and of the last round's (their loads and first runs where this process has not run
+    them, :func:`jifem.optim.stored.pending`) does not. Short of time, the steps go to the last
+    round's few best starts, where they climb furthest."""
     def piece(st, ch):
         return lambda: mm.maxmin_continue(st, pieces, ch, params, lower, upper, periodic,
                                           n_steps=DEADLINE_STEPS)
 
     best = jax.tree_util.tree_map(lambda a: a[:n_last] if a.ndim else a, state)
     last = piece(best, choices[:n_last])
-    return not late(deadline, 0.0, [last]) and late(deadline, 0.0, [piece(state, choices), last])
+    return not late(deadline, 0.0, [last]) and late(deadline, rest, [piece(state, choices), last])
 
 
 class SwarmStarts(NamedTuple):
