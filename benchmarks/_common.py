@@ -90,6 +90,20 @@ class Reporter:
         return row
 
 
+def command_env(cache: str | None = None) -> dict:
+    """The environment of a timed ``python -m jifem`` command: this one, the repository on
+    ``PYTHONPATH``, ``JIFEM_CACHE_DIR=cache`` (where given) and without
+    ``PYTHONDONTWRITEBYTECODE``: a user's Python writes jifem's bytecode on its first import and
+    reads it after, while with the variable set (as on the project's shared machines) every
+    command compiles jifem's modules again (0.25-0.4 s of each command on the 2 cores)."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    env["PYTHONPATH"] = _ROOT + os.pathsep + env.get("PYTHONPATH", "")
+    if cache is not None:
+        env["JIFEM_CACHE_DIR"] = cache
+    return env
+
+
 def append_jsonl(path: str | None, rows) -> None:
     """Append ``rows`` (dicts) to the JSON-lines file ``path`` (nothing when None)."""
     if path:

@@ -426,8 +426,7 @@ def jifem_runs(pb: Problem, seed: int, cache: str, budgets) -> list[tuple[float,
         base += ["--criterion", "gap"]
     else:
         base += ["--criterion", "robust", "--baseline", cfg["baseline"], "--beta", cfg["beta"]]
-    env = dict(os.environ, JIFEM_CACHE_DIR=cache)
-    env["PYTHONPATH"] = C._ROOT + os.pathsep + env.get("PYTHONPATH", "")
+    env = C.command_env(cache)
     cmd = [sys.executable, "-m", "jifem", *base]
     t = time.perf_counter()
     subprocess.run([*cmd, "--seed", str(seed + 100), "--budget", str(PRIME_BUDGET),

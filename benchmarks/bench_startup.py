@@ -52,7 +52,7 @@ SIZES = {"tiny": dict(repeats=1, commands=("help", "bad-argument")),
 
 def run_once(args, cache: str) -> tuple[float, dict | None]:
     """(wall seconds, the --json object or None) of one ``python -m jifem ARGS``."""
-    env = dict(os.environ, JIFEM_CACHE_DIR=cache)
+    env = C.command_env(cache)
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "jifem", *args], env=env, capture_output=True,
                           text=True, timeout=3600)

@@ -144,9 +144,7 @@ def run_pyswarms(g: SlotGap, cfg: dict, iterations: int, seed: int, budget_s: fl
 
 
 def jifem_cmd(form: str, seed: int, extra: list[str], cache: str) -> dict:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = C._ROOT + os.pathsep + env.get("PYTHONPATH", "")
-    env["JIFEM_CACHE_DIR"] = cache
+    env = C.command_env(cache)
     env.pop("JIFEM_NO_CACHE", None)
     cmd = [sys.executable, "-m", "jifem", "place", "--form", form, "--criterion", "gap",
            "--seed", str(seed), "--report-draws", "0", "--json", *extra]

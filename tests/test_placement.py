@@ -308,8 +308,9 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     assert whole.steps == (4, 4)
     # a schedule that cannot fit (10^9 steps on three starts in 60 s): its first round ends
     # after one piece, whose pace says so, and the last round's start, the best one, gets the
-    # time
+    # time (no first run recorded: the round's pace is only known after its first piece)
     monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 0.0)
+    monkeypatch.setattr(stages, "recorded_run", lambda thunk: 0.0)
     short = stages.epigraph_polish(*args, [(3, 10 ** 9), (1, 4)], "max",
                                    deadline=time.perf_counter() + 60.0)
     assert short.steps == (stages.DEADLINE_STEPS, 4)
@@ -319,6 +320,13 @@ def test_a_round_whose_program_must_compile_is_not_started_when_its_compilation_
     skip = stages.epigraph_polish(*args, [(2, 4), (1, 4)], "max",
                                   deadline=time.perf_counter() + 60.0)
     assert skip.steps == (0, 4)
+    # before its first piece a round is paced by its program's recorded first run (here 1 s a
+    # piece of three starts): 10^6 steps do not fit in 60 s, so it hands on at once
+    monkeypatch.setattr(stored, "_estimate", lambda folder, name, key, *default: 0.0)
+    monkeypatch.setattr(stages, "recorded_run", lambda thunk: 1.0)
+    early = stages.epigraph_polish(*args, [(3, 10 ** 6), (1, 4)], "max",
+                                   deadline=time.perf_counter() + 60.0)
+    assert early.steps == (0, 4)
     # the pacer itself: the need of the next unit is its pace (with its margin) times its work
     # plus its compilation
     clock = iter([0.0, 1.0, 1.0])

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from jifem import config
-from jifem.optim import pso, stored
+from jifem.optim import prefetch, pso, stored
 
 
 def _sphere(x, centre):
@@ -117,6 +117,7 @@ _square_jit = stored.stored(jax.jit(_square), _square)
 def test_pending_is_the_compilation_a_call_still_needs(store, monkeypatch):
     monkeypatch.setattr(stored, "_SECONDS", {})
     monkeypatch.setattr(stored, "_READ", {})
+    monkeypatch.setattr(stored, "_LOAD_RATE", {})  # no other program's load recorded either
     monkeypatch.setattr(stored, "DEFAULT_COMPILE_SECONDS", 7.0)
     x = jnp.arange(5.0)
     # nothing compiled yet: the default, when it exceeds the time left; else lowered, by size
@@ -194,3 +195,44 @@ def test_pending_of_a_stored_value_is_its_recorded_build_or_its_load(store, monk
     built = stored._SECONDS[f"{_slow_value.__module__}._slow_value"]
     (seconds, _), = built.values()
     assert stored.pending(lambda: _slow_value(5)) == pytest.approx(seconds)  # another: its build
+
+
+def test_a_program_never_loaded_is_estimated_at_the_slowest_recorded_rate_of_the_others(
+        tmp_path, monkeypatch):
+    path = tmp_path / "f.exe"
+    path.write_bytes(b"x" * 1000)
+    monkeypatch.setattr(stored, "_LOAD_RATE", {"a": 1e-4, "b": 3e-4, "value": 1.0})
+    assert stored._load_estimate("f", str(path), 7e-3, {"a", "b"}) == pytest.approx(0.3)
+    assert stored._load_estimate("a", str(path), 7e-3, {"a", "b"}) == pytest.approx(0.1)
+    assert stored._load_estimate("f", str(path), 7e-3) == pytest.approx(7.0)  # none recorded
+
+
+def test_the_next_process_loads_ahead_the_programs_the_last_one_used_next(store, monkeypatch):
+    """A first "process" uses two stored programs (a square, then the swarms'); its order is
+    written beside the first file. The next one's first call queues the others for the
+    prefetch thread: loaded before they are called (pending: no load left), taken by their
+    calls, the same answer as the plain jit."""
+    config.enable_program_store(None)
+    plain = _run()
+    config.enable_program_store(store)
+    for name, value in (("_ORDER", []), ("_USED", set()), ("_STATE", {}), ("_QUEUE", [])):
+        monkeypatch.setattr(prefetch, name, value)
+    x = jnp.arange(5.0)
+    float(_square_jit(x))
+    _run()
+    prefetch.write_order()
+    first, *later = prefetch._ORDER
+    with open(f"{first}.next") as f:
+        assert [line.strip() for line in f] == [os.path.basename(p) for p in later]
+    for name, value in (("_ORDER", []), ("_USED", set()), ("_STATE", {}), ("_QUEUE", [])):
+        monkeypatch.setattr(prefetch, name, value)  # another process
+    stored._LOADED.clear()
+    float(_square_jit(x))  # loads its file; the thread loads the swarms' programs
+    for thread in list(prefetch._THREAD):
+        thread.join(60.0)
+    assert all(prefetch._STATE[p][0] == "done" for p in later)
+    assert all(prefetch.seconds_left(p, 5.0) == 0.0 for p in later)
+    again = _run()
+    assert all(prefetch._STATE[p] == "taken" for p in later)
+    np.testing.assert_array_equal(np.asarray(again.state.global_best_value),
+                                  np.asarray(plain.state.global_best_value))

@@ -52,6 +52,8 @@ def console() -> None:
 
         if distributed.is_split():
             sys.exit(code)
+    if "jifem.optim.prefetch" in sys.modules:  # its exit hook: os._exit runs none
+        sys.modules["jifem.optim.prefetch"].write_order()
     import logging  # noqa: PLC0415
 
     logging.shutdown()

@@ -44,9 +44,9 @@ import jax
 import numpy as np
 
 from jifem import config
-from jifem.optim import store_size
+from jifem.optim import prefetch, store_size
 
-__all__ = ["stored", "program_key", "stored_value", "value_key", "pending",
+__all__ = ["stored", "program_key", "stored_value", "value_key", "pending", "recorded_run",
            "DEFAULT_COMPILE_SECONDS", "DEFAULT_SECONDS_PER_CHAR", "DEFAULT_LOAD_SECONDS_PER_BYTE",
            "DEFAULT_VALUE_LOAD_SECONDS_PER_BYTE", "DEFAULT_BUILD_SECONDS"]
 
@@ -60,6 +60,7 @@ _RUNS: dict[str, dict[str, float]] = {}
 #: function name -> seconds per byte of loading its stored file (the last recorded)
 _LOAD_RATE: dict[str, float] = {}
 _RAN: set[str] = set()  # keys run in this process (their run is the pacer's to measure)
+_PROGRAMS: set[str] = set()  # names of the functions :func:`stored` wraps (their load rates pool)
 
 #: Seconds assumed for compiling a program when nothing has been compiled yet, neither in the
 #: store nor in this process (one mid-sized search program on the 2 loaded cores).
@@ -232,6 +233,7 @@ class _Probe(Exception):
 
 
 _PROBING: list[float | None] = [None]  # while probing: the seconds left (:func:`pending`)
+_PROBING_RUN: list[bool] = [False]  # while probing for a recorded run (:func:`recorded_run`)
 
 
 def pending(thunk, within: float = float("inf")) -> float:
@@ -260,6 +262,21 @@ def pending(thunk, within: float = float("inf")) -> float:
         return float(probe.seconds)
     finally:
         _PROBING[0] = None
+    return 0.0
+
+
+def recorded_run(thunk) -> float:
+    """Seconds of the recorded first run (in this process or an earlier one) of the first
+    stored program ``thunk()`` calls, without running it; 0 where none is recorded, or where
+    ``thunk`` calls nothing stored or the call cannot be keyed. A pace for work whose program
+    has not run yet in a search (:func:`jifem.placement.stages.epigraph_polish`)."""
+    _PROBING[0], _PROBING_RUN[0] = float("inf"), True
+    try:
+        thunk()
+    except _Probe as probe:
+        return float(probe.seconds)
+    finally:
+        _PROBING[0], _PROBING_RUN[0] = None, False
     return 0.0
 
 
@@ -365,14 +382,21 @@ def _run_estimate(name: str, key: str) -> float:
     return max(runs.values(), default=0.0)
 
 
-def _load_estimate(name: str, path: str, default: float) -> float:
+def _load_estimate(name: str, path: str, default: float, pool=()) -> float:
     """Seconds of loading the stored file ``path`` of ``name``: its size at the last recorded
-    rate of ``name`` (else ``default`` s per byte)."""
+    rate of ``name``; where ``name`` has none (its file was written but never loaded yet), the
+    slowest recorded rate among the functions in ``pool``; else ``default`` s per byte. (A
+    program's load rate varies little between programs, 1.1-2.2e-7 s a byte on the quiet 2
+    cores, while the default is a loaded machine's: a 2 MB epigraph piece never loaded was taken
+    for 2 s and skipped by a 5-s search whose loads took 0.03-0.1 s.)"""
     try:
         size = os.path.getsize(path)
     except OSError:
         return 0.0
-    return size * _LOAD_RATE.get(name, default)
+    rate = _LOAD_RATE.get(name)
+    if rate is None:
+        rate = max((_LOAD_RATE[n] for n in pool if n in _LOAD_RATE), default=default)
+    return size * rate
 
 
 @contextlib.contextmanager
@@ -412,6 +436,7 @@ def stored(jitted, fun, static_argnames=()):
     """
     signature = inspect.signature(fun)
     name = f"{fun.__module__}.{fun.__qualname__}"
+    _PROGRAMS.add(name)
     static = frozenset(static_argnames)
 
     def keyed(args, kwargs):
@@ -431,6 +456,8 @@ def stored(jitted, fun, static_argnames=()):
         if key is None:
             raise _Probe(0.0)
         _read_seconds(folder)
+        if _PROBING_RUN[0]:
+            raise _Probe(_RUNS.get(name, {}).get(key[:40], 0.0))
         run = _run_estimate(name, key)
         if key in _LOADED or key in _SEEN:
             raise _Probe(run)
@@ -438,7 +465,8 @@ def stored(jitted, fun, static_argnames=()):
             raise _Probe(_estimate(None, name, key) + run)
         path = file_of(folder, key)
         if os.path.exists(path):
-            raise _Probe(_load_estimate(name, path, DEFAULT_LOAD_SECONDS_PER_BYTE) + run)
+            load = _load_estimate(name, path, DEFAULT_LOAD_SECONDS_PER_BYTE, _PROGRAMS)
+            raise _Probe(prefetch.seconds_left(path, load) + run)
         guess = _estimate(folder, name, key)
         if _SECONDS.get(name) or guess > within:
             raise _Probe(guess + run)
@@ -469,9 +497,17 @@ def stored(jitted, fun, static_argnames=()):
         exe = _LOADED.get(key)
         if exe is None:
             path = file_of(folder, key)
+            prefetch.used(path, _prepare)  # the files the last process used next: loaded ahead
             try:
                 in_tree = jax.tree_util.tree_structure(((), dynamic))
-                exe = _load(path, in_tree, name) if os.path.exists(path) else None
+                ahead = prefetch.take(path)
+                if ahead is not None:
+                    exe = prefetch.assemble(ahead[0], in_tree)
+                    config.add_compile_seconds(ahead[2])  # the wait for it, as a load
+                    store_size.touch(path)
+                    _record_load(folder, name, path, ahead[1])
+                else:
+                    exe = _load(path, in_tree, name) if os.path.exists(path) else None
             except Exception as err:  # noqa: BLE001 (stale or truncated: compile again)
                 print(f"jifem: stored program {path} unreadable ({type(err).__name__}); "
                       "compiling it again", file=sys.stderr)

@@ -37,7 +37,7 @@ from jifem.optim import maxmin as mm
 from jifem.optim import neldermead as nm
 from jifem.optim import pso
 from jifem.optim.refine import RefineResult, make_refiner
-from jifem.optim.stored import pending, stored
+from jifem.optim.stored import pending, recorded_run, stored
 from jifem.placement.configs import CorrectedConfig, SwarmConfig
 from jifem.uncertainty.statistics import soft_max
 
@@ -232,7 +232,8 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
         evaluation for the first, per start and step; the state carries over exactly). A round
         before the last hands its best starts on to the last round at once (:func:`_hand_on`)
         where the rest of the schedule (its steps left and the later rounds', starts x steps,
-        at its last piece's pace) and the first calls of the programs still to run would not
+        at its last piece's pace, or before its first piece at its program's recorded first
+        run) and the first calls of the programs still to run would not
         fit, while the last round's first call does.
 
     Returns:
@@ -256,11 +257,15 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
                 spent += (int(jnp.sum(state.evaluations))
                           - int(jnp.sum(state.evaluations[order])))
                 state, choices = kept, choices[order]
-            if later and deadline is not None and _hand_on(
-                    state, choices, rounds[-1][0], deadline, (pace or 0.0) * (
-                        (steps - done) * n_keep + later), pieces, params, lower, upper,
-                    periodic):
-                break  # the best starts go on to the last round now
+            if later and deadline is not None:
+                if pace is None:  # before the round's first piece: its program's recorded run
+                    pace = recorded_run(lambda n=n: mm.maxmin_continue(
+                        state, pieces, choices, params, lower, upper, periodic,
+                        n_steps=n)) / (n_keep * n)
+                if _hand_on(state, choices, rounds[-1][0], deadline,
+                            pace * ((steps - done) * n_keep + later), pieces, params, lower,
+                            upper, periodic):
+                    break  # the best starts go on to the last round now
             # a round's first piece is a new program (its batch): its compilation counts
             if stop(order.shape[0] * n, [
                     lambda n=n: mm.maxmin_continue(state, pieces, choices, params, lower,
@@ -287,7 +292,8 @@ def epigraph_polish(pieces, starts: Array, choices: Array, lower: Array, upper: 
 def _hand_on(state, choices, n_last, deadline, rest, pieces, params, lower, upper, periodic):
     """Whether a round before the last hands its best starts on to the last round now: the last
     round's first call fits before ``deadline``, but the rest of the schedule (``rest`` s at the
-    round's measured pace, 0 before its first piece) with the first calls of this round's piece
+    round's measured pace; before its first piece, at its program's recorded first run,
+    :func:`jifem.optim.stored.recorded_run`, 0 where none is recorded) with the first calls of this round's piece
     program and of the last round's (their loads and first runs where this process has not run
     them, :func:`jifem.optim.stored.pending`) does not. Short of time, the steps go to the last
     round's few best starts, where they climb furthest."""
