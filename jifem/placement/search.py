@@ -679,8 +679,12 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         cb = None
         if (progress is not None and i == 0) or deadline is not None:
             def cb(done, states, first=i == 0, stop=st_.pacer(deadline)):
+                # waits for the chunk: the pacer measures its work, not its dispatch (JAX
+                # returns at once; unwaited, a 5-s search's chunks were paced at 4 ms and it
+                # ended 7.6 s late)
+                best = float(jnp.min(states.global_best_value))
                 if progress is not None and first:
-                    progress(done, float(jnp.min(states.global_best_value)))
+                    progress(done, best)
                 return stop()  # before a chunk that would end past the deadline
         seeds = None
         if init == "greedy":
