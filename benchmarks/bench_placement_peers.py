@@ -621,6 +621,48 @@ def table(rows) -> str:
     return "\n".join(lines)
 
 
+#: The robust ratios a 30-CPU-minute differential evolution on the Monte Carlo reached (an
+#: earlier study, docs/placement.md): the targets of :func:`reach_table`.
+DE_LONG = {"tube-c3-rule": 0.97, "tube-c3-free": 0.88, "tube-c4-rule": 0.86, "tube-c4-free": 0.80}
+
+
+def reach_table(rows, targets=None) -> str:
+    """Markdown: per robust problem, the seconds each tool took to a layout at or below the
+    target (:data:`DE_LONG`): jifem, the wall clock of its first command (in budget order)
+    whose layout reaches it; a peer, when the best-so-far of the first budget that reaches it
+    was found ("> B s": not within its largest budget B); their ratio (a lower bound where the
+    peer never reached it)."""
+    targets = DE_LONG if targets is None else targets
+    lines = ["| problem | target | jifem: seconds (value) | scipy-de: seconds (value at its "
+             "largest budget) | scipy-de / jifem |", "|---|---|---|---|---|"]
+    for problem, target in targets.items():
+        mine = sorted((r for r in rows if r["problem"] == problem), key=lambda r: r["budget_s"])
+        if not mine:
+            continue
+
+        def first(tool):
+            for r in mine:
+                if r["tool"] == tool and r["value"] is not None and r["value"] <= target:
+                    return r
+            return None
+
+        j, d = first("jifem"), first("scipy-de")
+        de_rows = [r for r in mine if r["tool"] == "scipy-de"]
+        last = de_rows[-1] if de_rows else None
+        jt = "not reached" if j is None else f"{j['seconds']:.1f} ({j['value']:.4g})"
+        if d is not None:
+            dt = f"{d['seconds']:.1f} ({d['value']:.4g})"
+            rel = "" if j is None else f"{d['seconds'] / j['seconds']:.3g}"
+        elif last is not None:
+            held = "-" if last["value"] is None else f"{last['value']:.4g}"
+            dt = f"> {last['budget_s']:g} ({held})"
+            rel = "" if j is None else f"> {last['budget_s'] / j['seconds']:.3g}"
+        else:
+            dt, rel = "-", ""
+        lines.append(f"| {problem} | {target:g} | {jt} | {dt} | {rel} |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     p = C.parser(__doc__.split("\n\n")[0])
     p.add_argument("--budgets", default=None, help="wall-clock budgets, s, comma-separated")
@@ -631,6 +673,9 @@ def main(argv=None) -> int:
     p.add_argument("--judge-draws", type=int, default=None)
     p.add_argument("--report", default=None, metavar="FILE",
                    help="no run: the markdown table and the figures of a results file")
+    p.add_argument("--reach", default=None, metavar="FILE",
+                   help="no run: the seconds each tool took to the 30-CPU-minute DE's robust "
+                        "ratios (DE_LONG) in a results file")
     p.add_argument("--judge", default=None, metavar="FILE",
                    help="no run: judge the jifem layouts of a layouts file that lack 'judged' "
                         "(late commands included), appended with it to --out")
@@ -640,6 +685,10 @@ def main(argv=None) -> int:
         C.setup_jax()
         judge_file(a.judge, a.out, a.peer_draws or cfg["peer_draws"],
                    a.judge_draws or cfg["judge_draws"])
+        return 0
+    if a.reach:
+        with open(a.reach) as f:
+            print(reach_table([json.loads(line) for line in f if line.strip()]))
         return 0
     if a.report:
         with open(a.report) as f:

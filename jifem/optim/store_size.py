@@ -4,8 +4,9 @@ The store (:mod:`jifem.optim.stored`) keeps one file per compiled program (``*.e
 set-up value (``*.pkl``, about 25 MB for a robust model's draws), keyed by every argument, so
 each distinct search a user runs adds files. After each file it writes, the store calls
 :func:`prune`: while the folder's files exceed the limit, the one used longest ago (its
-modification time, renewed by :func:`touch` on every load) is deleted. A deleted file is only
-built again the next time it is needed.
+modification time, renewed by :func:`touch` on every load) is deleted, with the record of
+use beside it (``<file>.next``, :mod:`jifem.optim.prefetch`). A deleted file is only built
+again the next time it is needed.
 
 The limit is ``$JIFEM_STORE_MAX_MB`` megabytes (default :data:`DEFAULT_MAX_MB`; ``0`` or a
 negative value: no limit). JAX's own compilation cache beside it is left to JAX
@@ -89,6 +90,10 @@ def prune(folder: str, limit: int | None = None, keep: str | None = None) -> lis
             os.remove(path)
         except OSError:
             continue
+        try:  # the order of use recorded beside it (jifem.optim.prefetch), if any
+            os.remove(f"{path}.next")
+        except OSError:
+            pass
         total -= size
         deleted.append(path)
     return deleted

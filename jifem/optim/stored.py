@@ -23,6 +23,10 @@ and source hash; the value is pickled beside the programs (``*.pkl``) and loaded
 The folder is kept under ``$JIFEM_STORE_MAX_MB`` (default 1024 MB): after each file written, the
 least recently used files go first (:mod:`jifem.optim.store_size`).
 
+A process's first use of a stored file also notes it for :mod:`jifem.optim.prefetch`: the
+files the last process used after its first one are loaded ahead by a thread, on the core the
+search leaves free, and a call finds its program loaded (or waits for the load under way).
+
 Beside the files, ``<module.qualname>.seconds`` records what each program and value cost, so
 that a paced search (:func:`pending`) knows before a call what it will take: its compilation
 (lines ``key seconds chars``; a value's build, ``chars`` 0), its first run in a process

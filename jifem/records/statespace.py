@@ -216,6 +216,14 @@ def noise_variances(model: RecordModel, strains: ArrayLike, log_noise: ArrayLike
     return jnp.where(ok, (s * y0) ** 2 + floor ** 2, jnp.nan)
 
 
+@jax.jit
+def _whitening(S, P):
+    """(L = chol(S), L^-1 P_k for each pattern's P_k): one compiled program per shape (called
+    outside a trace, the factor's loops were traced and compiled again on every call)."""
+    L = cholesky(0.5 * (S + S.T))
+    return L, jax.vmap(lambda Pk: solve_lower(L, Pk))(P)
+
+
 def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = names.DEFAULT_PRIOR,
                 patterns: Patterns | None = None) -> StateSpace:
     """The :class:`StateSpace` of a record whose readings have variances R (T, n_sites, NaN
@@ -245,10 +253,8 @@ def state_space(model: RecordModel, R: ArrayLike, hyper: Hyper, prior: str = nam
     n_par = model.A.shape[1]
     ok = jnp.isfinite(R)
     Rbar = jnp.sum(jnp.where(ok, R, 0.0), axis=0) / jnp.maximum(jnp.sum(ok, axis=0), 1)
-    S = (model.P * Rbar) @ model.P.T
-    L = cholesky(0.5 * (S + S.T))
-    white = patterns._replace(P=jax.vmap(lambda Pk: solve_lower(L, Pk))(
-        jnp.asarray(patterns.P, R.dtype)))
+    L, P_white = _whitening((model.P * Rbar) @ model.P.T, jnp.asarray(patterns.P, R.dtype))
+    white = patterns._replace(P=P_white)
     q2 = jnp.exp(2.0 * jnp.asarray(hyper.log_q, R.dtype))
     eye = jnp.eye(n_par, dtype=R.dtype)
     M = model.M @ L
