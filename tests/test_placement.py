@@ -390,3 +390,9 @@ def test_a_deadline_that_fits_no_measurement_decides_only_the_known_first_start(
     assert paced.rounds == whole.rounds == 2
     np.testing.assert_allclose(paced.decided[1:], whole.decided[1:], rtol=1e-12)
     assert whole.decided[0] == pytest.approx(1.0) and paced.decided[0] == 1.0
+    # the measurement ran in this process (nothing to load): its recorded run, here 10^6 s,
+    # paces the first decision, which is then not started
+    monkeypatch.setattr(stages, "recorded_run", lambda thunk: 1e6)
+    late = stages.polish_and_decide(*args, model, model, cfg, deadline=time.perf_counter() + 1e3,
+                                    first_value=1.0)
+    assert late.n_decided == 1 and np.isinf(late.decided[1])

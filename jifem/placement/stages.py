@@ -123,6 +123,18 @@ def late(deadline: float | None, need: float = 0.0, programs=()) -> bool:
     return now + need > deadline
 
 
+def _late_first(deadline: float | None, unit) -> bool:
+    """Whether a stage's first unit, whose pace nothing has measured yet, would end past
+    ``deadline`` at its program's recorded run (:func:`jifem.optim.stored.recorded_run`, times
+    :data:`PACE_MARGIN`), where that program ran in this process already: :func:`pending` then
+    counts nothing for it (in a fresh process it counts the load and the recorded run). In the
+    benchmark's process a robust search's first polish measurement (0.66 s) and decision were
+    started 0.5 s before a 5-s deadline on an estimate of 0."""
+    if deadline is None or pending(unit) != 0.0:
+        return False
+    return late(deadline, PACE_MARGIN * recorded_run(unit))
+
+
 def pacer(deadline: float | None, work: float = 1.0) -> Callable[..., bool]:
     """A stop test for a loop of units of work under ``deadline``: ``stop(next_work,
     programs=())`` is :func:`late` with the need of the next unit estimated from the last one's
@@ -501,7 +513,8 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     stop = pacer(deadline, 1.0 / 3.0)  # a round: about three times the measurement below
     # a program not compiled yet (nor stored) adds its compilation to the need of its unit
     polish = built("polish") if n else None
-    if polish is not None and not late(deadline, 0.0, [lambda: measure(cands, polish)]):
+    if polish is not None and not late(deadline, 0.0, [lambda: measure(cands, polish)]) and not (
+            _late_first(deadline, lambda: measure(cands, polish))):
         r_mc = r_best = measure(cands, polish)
         best_v = worst(r_mc)
         evaluations = n
@@ -537,9 +550,15 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     queue = ([] if known or n == 0 else [0]) + [i for i in ranked if i != 0]
     n_decided = 1 if known else 0
     stop = pacer(deadline)  # its first test: the measurement's load and recorded run
-    for i in queue:
+    for k, i in enumerate(queue):
         decide = built("decide")
-        if decide is None or stop(1.0, [lambda: measure(cands[i][None], decide)]):
+        if decide is None:
+            break
+
+        def unit(i=i, decide=decide):
+            return measure(cands[i][None], decide)
+
+        if stop(1.0, [unit]) or (k == 0 and _late_first(deadline, unit)):
             break
         decided[i] = float(np.max(np.asarray(measure(cands[i][None], decide))))
         n_decided += 1
