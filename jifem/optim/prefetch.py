@@ -142,7 +142,7 @@ def take(path: str):
     None where its caller is to load it itself (never queued, not started yet, or failed)."""
     with _CV:
         state = _STATE.get(path)
-        if state is None or state in ("taken",) or state == ("failed",):
+        if state in (None, "taken", ("failed",)):
             return None
         if state == "queued":
             _STATE[path] = "taken"

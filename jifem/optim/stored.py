@@ -199,9 +199,19 @@ def _prepare() -> None:
 
 
 def _load(path: str, in_tree, name: str | None = None):
-    """The executable stored at ``path``; its load's seconds per byte recorded for ``name``."""
+    """The executable stored at ``path`` (taken from :mod:`jifem.optim.prefetch` where its
+    thread loaded it: only the wait for it counts as compilation); its load's seconds per byte
+    recorded for ``name``."""
     from jax.experimental import serialize_executable as se  # noqa: PLC0415
 
+    ahead = prefetch.take(path)
+    if ahead is not None:
+        parts, seconds, waited = ahead
+        store_size.touch(path)
+        config.add_compile_seconds(waited)
+        if name is not None:
+            _record_load(os.path.dirname(path), name, path, seconds)
+        return prefetch.assemble(parts, in_tree)
     _prepare()
     t = time.perf_counter()
     with open(path, "rb") as f:
@@ -504,14 +514,7 @@ def stored(jitted, fun, static_argnames=()):
             prefetch.used(path, _prepare)  # the files the last process used next: loaded ahead
             try:
                 in_tree = jax.tree_util.tree_structure(((), dynamic))
-                ahead = prefetch.take(path)
-                if ahead is not None:
-                    exe = prefetch.assemble(ahead[0], in_tree)
-                    config.add_compile_seconds(ahead[2])  # the wait for it, as a load
-                    store_size.touch(path)
-                    _record_load(folder, name, path, ahead[1])
-                else:
-                    exe = _load(path, in_tree, name) if os.path.exists(path) else None
+                exe = _load(path, in_tree, name) if os.path.exists(path) else None
             except Exception as err:  # noqa: BLE001 (stale or truncated: compile again)
                 print(f"jifem: stored program {path} unreadable ({type(err).__name__}); "
                       "compiling it again", file=sys.stderr)
