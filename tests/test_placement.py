@@ -390,6 +390,13 @@ def test_a_deadline_that_fits_no_measurement_decides_only_the_known_first_start(
     assert paced.rounds == whole.rounds == 2
     np.testing.assert_allclose(paced.decided[1:], whole.decided[1:], rtol=1e-12)
     assert whole.decided[0] == pytest.approx(1.0) and paced.decided[0] == 1.0
+    # a first start that the polish moved is measured, not taken at its start's known value
+    off = (_toy_ratios, jnp.array([[0.5, 0.5], [0.5, -0.5]]), *args[2:])
+    paced = stages.polish_and_decide(*off, model, model, cfg, deadline=time.perf_counter() + 1e3,
+                                     first_value=1.0)
+    whole = stages.polish_and_decide(*off, jnp.zeros(2), jnp.zeros(2), cfg)
+    assert paced.decided[0] != 1.0
+    np.testing.assert_allclose(paced.decided, whole.decided, rtol=1e-12)
     # the measurement ran in this process (nothing to load): its recorded run, here 10^6 s,
     # paces the first decision, which is then not started
     monkeypatch.setattr(stages, "recorded_run", lambda thunk: 1e6)

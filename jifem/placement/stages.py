@@ -481,7 +481,8 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
         stay undecided, +inf).
       first_value: the first start's worst ratio on any draws when it is known without
         measuring it (the baseline against its own entries on the same draws: 1); under a
-        deadline it is then not measured. None: measured like the others.
+        deadline it is then not measured, unless the polish moved it. None: measured like the
+        others.
 
     Returns:
       :class:`PolishOutcome`.
@@ -510,6 +511,7 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     cands = starts
     evaluations, rounds = 0, 0
     best_v = np.full(n, np.nan)
+    shifted = np.zeros(n, bool)  # candidates the polish moved from their start
     stop = pacer(deadline, 1.0 / 3.0)  # a round: about three times the measurement below
     # a program not compiled yet (nor stored) adds its compilation to the need of its unit
     polish = built("polish") if n else None
@@ -534,6 +536,7 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
             cands = jnp.where(jnp.asarray(better)[:, None], moved, cands)
             r_mc = jnp.where(keep, r_mc, r_best)
             best_v = np.where(better, v, best_v)
+            shifted |= better
             r_best = r_mc
             rounds += 1
     if deadline is None:
@@ -544,7 +547,9 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     # the best polished first, the others best polished first, while they fit.
     ranked = [int(i) for i in np.argsort(np.nan_to_num(best_v, nan=np.inf), kind="stable")]
     decided = np.full(n, np.inf)
-    known = first_value is not None and n > 0
+    # the first start's known value holds where the polish left it in place (a polished
+    # baseline is a candidate like the others: it was the best decided of a C4 search)
+    known = first_value is not None and n > 0 and not shifted[0]
     if known:
         decided[0] = float(first_value)
     queue = ([] if known or n == 0 else [0]) + [i for i in ranked if i != 0]
