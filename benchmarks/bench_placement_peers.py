@@ -93,7 +93,7 @@ TOOLS = ("jifem", "jifem-api", "scipy-de", "scipy-da", "cma", "evosax-cma", "pys
 #: and short stages of the same shapes (two chunks of swarm iterations, one polish round, the
 #: epigraph's rounds cut short): every program and set-up value the timed commands use is stored.
 PRIME_BUDGET = 100000.0
-PRIME_FLAGS = {"robust": ["--iterations", "10", "--rounds", "1"],
+PRIME_FLAGS = {"robust": ["--iterations", "10", "--rounds", "1", "--restarts", "0"],
                "gap": ["--iterations", "10", "--epigraph-steps", "4"]}
 #: jifem's flags besides --budget (the defaults; the budget stops the anytime search).
 JIFEM_FLAGS = {"robust": [], "gap": []}
@@ -475,13 +475,14 @@ def jifem_api_runs(pb: Problem, seed: int, budgets) -> list[tuple[float, object]
     else:
         kw = cf.from_sizes(presets.sizes("robust", free_beta=cfg["beta"] == "free"))
 
-        def run(key, deadline, kw=kw):
+        def run(key, deadline, kw=kw, restarts=presets.RESTARTS):
             return place_robust(key, pb.tube, [pb.space], pb.baseline, model={"dofs": (1, 2)},
-                                chunk=5, deadline=deadline, **kw).sites
+                                chunk=5, deadline=deadline, restarts=restarts, **kw).sites
     t = time.perf_counter()
     # under a deadline (one far off): the stages run in the pieces a deadline cuts them into,
     # the programs the timed searches call
-    run(jax.random.key(seed + 100), t + 1e5, dict(kw, swarm=kw["swarm"]._replace(n_iterations=5)))
+    warm = dict(kw, swarm=kw["swarm"]._replace(n_iterations=5))
+    run(jax.random.key(seed + 100), t + 1e5, warm, *([] if cfg["kind"] == "gap" else [0]))
     print(f"  jifem-api warm-up: {time.perf_counter() - t:.1f} s", flush=True)
     out = []
     for b in budgets:
@@ -492,15 +493,19 @@ def jifem_api_runs(pb: Problem, seed: int, budgets) -> list[tuple[float, object]
     return out
 
 
-def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit):
+def run_problem(name: str, tools, budgets, seeds, peer_draws, judge_draws, emit,
+                jifem_budgets=None):
+    """Every tool on problem ``name`` at ``budgets`` (jifem's whole commands at
+    ``jifem_budgets`` where given: a long peer run beside short commands, ``--reach``)."""
     pb = Problem(name, peer_draws, judge_draws)
     for seed in seeds:
         for tool in tools:
             print(f"{name} {tool} seed {seed}", flush=True)
             if tool == "jifem":
+                mine = budgets if jifem_budgets is None else jifem_budgets
                 with tempfile.TemporaryDirectory(prefix="jifem-peers-") as cache:
-                    runs = jifem_runs(pb, seed, cache, budgets)
-                for b, (w, s, said) in zip(budgets, runs):  # over its budget: no value
+                    runs = jifem_runs(pb, seed, cache, mine)
+                for b, (w, s, said) in zip(mine, runs):  # over its budget: no value
                     late = pb.judge(s)  # the layout's value all the same (layouts file)
                     emit(pb, tool, b, w, late if w <= b else None, s, seed,
                          extra=dict(said, judged=late))
@@ -666,6 +671,9 @@ def reach_table(rows, targets=None) -> str:
 def main(argv=None) -> int:
     p = C.parser(__doc__.split("\n\n")[0])
     p.add_argument("--budgets", default=None, help="wall-clock budgets, s, comma-separated")
+    p.add_argument("--jifem-budgets", default=None,
+                   help="jifem's whole commands at these budgets, s (default --budgets): e.g. "
+                        "short commands beside a peer run to the largest of --budgets")
     p.add_argument("--problems", default=None, help=f"comma-separated from {','.join(PROBLEMS)}")
     p.add_argument("--tools", default=None, help=f"comma-separated from {','.join(TOOLS)}")
     p.add_argument("--seeds", default=None, help="comma-separated seeds")
@@ -733,7 +741,8 @@ def main(argv=None) -> int:
 
     for name in problems:
         run_problem(name, tools, budgets, seeds, a.peer_draws or cfg["peer_draws"],
-                    a.judge_draws or cfg["judge_draws"], emit)
+                    a.judge_draws or cfg["judge_draws"], emit,
+                    [float(b) for b in a.jifem_budgets.split(",")] if a.jifem_budgets else None)
     # At --size tiny (the smoke test) the figures go only where --figures says: the repository's
     # figures are the measured run's.
     if a.figures != "none" and (a.figures or a.size != "tiny"):

@@ -169,3 +169,26 @@ def test_search_estimate_agrees_with_fresh_draws(tube):
                             n_draws=2000, baseline=c3, **kw)
     value = float(worst(res.sites, fresh))
     assert value == pytest.approx(res.value, rel=0.05)
+
+
+def test_restarts_keep_the_best_decided_pass_on_the_same_draws(tube):
+    """Two more passes (other swarm seeds): the first pass is the one-pass search, the best
+    decided value is no worse, and it is the found layout's ratio on the decision's draws; a
+    deadline already past runs one pass."""
+    import time
+
+    c3 = paper.layout_sites("C3")
+    kw = dict(swarm=SwarmConfig(1, 8, 4), model=dict(dofs=("v", "w")),
+              corrected=CorrectedConfig(steps=3, rounds=2, candidates=2, draws=1000))
+    one = place_robust(jax.random.key(0), tube, [lay.tube_space(6)], c3, **kw)
+    three = place_robust(jax.random.key(0), tube, [lay.tube_space(6)], c3, restarts=2, **kw)
+    assert (one.passes, three.passes) == (1, 3)
+    assert three.value <= one.value and three.evaluations > 2 * one.evaluations
+    k_decide = jax.random.split(jax.random.key(0), 3)[2]
+    decide = rc.robust_model(tube, np.zeros(6, np.int32), k_decide, estimator="montecarlo",
+                             n_draws=1000, baseline=c3, dofs=("v", "w"))
+    assert float(jax.jit(rc.worst_ratio)(three.sites, decide)) == pytest.approx(three.value,
+                                                                                rel=1e-9)
+    late = place_robust(jax.random.key(0), tube, [lay.tube_space(6)], c3, restarts=2,
+                        deadline=time.perf_counter() - 1.0, **kw)
+    assert late.passes == 1

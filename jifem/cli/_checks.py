@@ -9,7 +9,7 @@ import math
 from jifem.names import FORMS, SENSOR_KINDS
 
 __all__ = ["GRATINGS_PER_PARAMETER", "max_gratings", "refuse_flags", "check_threshold",
-           "check_gratings", "check_spacing", "sensor_request", "sensors_arg"]
+           "check_gratings", "check_spacing", "sensor_request", "sensors_arg", "restarts"]
 
 #: The search holds at most this many gratings per parameter of a member's form (a member's
 #: least-squares fit gains little beyond a few times its parameter count, and each grating is
@@ -35,6 +35,18 @@ def check_threshold(threshold) -> None:
     """Refuse a --threshold that is not a finite number."""
     if threshold is not None and not math.isfinite(threshold):
         raise ValueError(f"--threshold must be a finite number, got {threshold}")
+
+
+def restarts(n, budget) -> int:
+    """``--restarts``: the flag's value (refused below 0), else
+    :data:`jifem.placement.presets.RESTARTS` under ``--budget`` and 0 without one."""
+    from jifem.placement.presets import RESTARTS  # noqa: PLC0415 (plain Python)
+
+    if n is None:
+        return RESTARTS if budget is not None else 0
+    if n < 0:
+        raise ValueError(f"--restarts must be >= 0, got {n}")
+    return int(n)
 
 
 def check_gratings(n: int, n_members: int, flag: str = "--gratings") -> None:

@@ -121,7 +121,7 @@ def run_place(args) -> int:
                       sensors=args.sensors,
                       deadline=None if args.budget is None else (
                           process_start() + args.budget - finish_reserve(args.budget)),
-                      init=args.init)
+                      init=args.init, restarts=args.restarts)
     rep = out.pop("_report")
     out["seconds"] = time.perf_counter() - t0
     if args.json:

@@ -149,6 +149,11 @@ def register(subparsers) -> None:
                         "best layout found by then is reported and --json lists what was cut "
                         "under \"skipped\" (the robust searches: the baseline when nothing else "
                         "fits; default: none)")
+    p.add_argument("--restarts", type=int, default=None, metavar="N",
+                   help=f"robust: at most N more passes of the whole search, each with other "
+                        f"swarm seeds and the same decision draws, the best decided kept; under "
+                        f"--budget each starts only while the budget leaves time for one "
+                        f"(default {presets.RESTARTS} with --budget, else 0)")
     p.add_argument("--init", choices=("random", "greedy"), default="random",
                    help="swarm start: random (uniform particles, default) or greedy (one "
                         "particle of every swarm at the greedy D-optimal layout of a candidate "
@@ -177,6 +182,7 @@ def run(args) -> int:
     _checks.check_threshold(args.threshold)
     if args.budget is not None and not args.budget > 0:
         raise ValueError(f"--budget must be > 0 s, got {args.budget}")
+    args.restarts = _checks.restarts(args.restarts, args.budget)
     import jax  # noqa: PLC0415
     import numpy as np  # noqa: PLC0415
 
@@ -260,7 +266,7 @@ def run(args) -> int:
             tube = tube_problem(args.form)
             result = place_robust(k_search, tube, [space], baseline, model=model_kw,
                                   chunk=BUDGET_CHUNK if deadline else CHUNK, progress=progress,
-                                  deadline=deadline, **sizes)
+                                  deadline=deadline, restarts=args.restarts, **sizes)
         search_compile = compile_seconds() - compile_before
         skipped = list(result.skipped)
         if report_draws > 0 and (tube is None or late(deadline)):
@@ -310,6 +316,8 @@ def run(args) -> int:
         return 0
     if entries is not None:
         out["criterion"], out["entries"] = name, entries
+    if robust_name:
+        out["passes"] = result.passes
     if args.fail_safe:
         out["fail_safe"] = args.fail_safe
     if args.budget is not None:

@@ -11,7 +11,7 @@ and, other draws, the decision).
 from __future__ import annotations
 
 __all__ = ["GAP", "ROBUST", "FREE_BETA", "FRAME", "FRAME_SPLITS", "FRAME_X_BOUNDS",
-           "REPORT_DRAWS", "sizes"]
+           "REPORT_DRAWS", "RESTARTS", "sizes"]
 
 #: The gap and the scaled criteria on a tube: many short swarms (the gap is very multimodal: the
 #: best layout is the best of many basins), then, for the gap, proximal epigraph steps on every
@@ -39,6 +39,12 @@ FRAME_SPLITS = 3
 FRAME_X_BOUNDS = (0.05, 0.95)
 #: Fresh draws of a report.
 REPORT_DRAWS = 1000
+#: More passes of a robust search (tube or frame) under ``--budget``, each with other swarm
+#: seeds, while the budget leaves time for one (:func:`jifem.placement.search.place_robust`'s
+#: ``restarts``): a budget longer than one pass buys independent searches, the best decided
+#: kept. One pass's value varies from seed to seed by more than a longer schedule improves it
+#: (docs/placement.md, "Anytime searches"). Without ``--budget``: none unless asked.
+RESTARTS = 8
 
 
 def sizes(kind: str, free_beta: bool = False, **overrides) -> dict:

@@ -92,7 +92,8 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                 progress: Callable[[int, float], None] | None = None,
                 log: Callable[[str], None] | None = None, sensors: dict | None = None,
                 sensor_x_bounds_over_L=(0.0, 1.0),
-                deadline: float | None = None, init: str = "random") -> dict:
+                deadline: float | None = None, init: str = "random",
+                restarts: int = 0) -> dict:
     """Search a model file's frame for the layout of ``n_gratings`` that beats ``baseline``.
 
     The model's ``[[sensors]]`` are read by every layout (the baseline's too); ``sensors``
@@ -122,7 +123,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
         stage (:func:`jifem.placement.search.place_robust`).
       sensors: searched point sensors per kind; sensor_x_bounds_over_L: their x bounds,
         fractions of their member's length (default the whole member).
-      deadline, init: the search's (:func:`jifem.placement.search.place_robust`).
+      deadline, init, restarts: the search's (:func:`jifem.placement.search.place_robust`).
 
     Returns:
       The ``jifem place --model --json`` object without "seconds": {"best", "layout",
@@ -176,7 +177,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
     res = place_robust(k_search, problem, spaces, base, problems=space_problems,
                        against=against, n_spaces=splits or None, baseline_problem=pb,
                        progress=progress, log=log, deadline=deadline, init=init,
-                       **cf.from_sizes(size),
+                       restarts=restarts, **cf.from_sizes(size),
                        model={"fail_safe": int(fail_safe)} if fail_safe else None)
     n_rep = max(int(report_draws), 1)
     problem = res.problem
@@ -206,6 +207,7 @@ def place_model(model, n_gratings: int, key, *, forms: str | None = None,
                          "splits": len(spaces), "splits_searched": res.n_spaces,
                          "x_bounds_over_L": [float(v) for v in x_bounds_over_L],
                          "report_draws": n_rep, "search_seconds": res.seconds,
+                         "passes": res.passes,
                          **({"fail_safe": int(fail_safe)} if fail_safe else {})},
             "evaluations": res.evaluations,
             **({"skipped": list(res.skipped)} if deadline is not None else {}),

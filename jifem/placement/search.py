@@ -471,6 +471,7 @@ class RobustPlacement(NamedTuple):
     seconds: float
     sensors: Any = None
     skipped: tuple = ()
+    passes: int = 1
 
 
 def _starts(key, space, screen, swarm: cf.SwarmConfig, n_starts, start, chunk=None,
@@ -571,7 +572,8 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
                  chunk: int | None = None,
                  progress: Callable[[int, float], None] | None = None,
                  problems=None, log: Callable[[str], None] | None = None,
-                 deadline: float | None = None, init: str = "random") -> RobustPlacement:
+                 deadline: float | None = None, init: str = "random",
+                 restarts: int = 0) -> RobustPlacement:
     """Search the layout that minimises the worst ratio of its error statistic to
     ``baseline``'s (or, ``against="reference"``, to the forward values), over any tube or frame.
 
@@ -611,9 +613,17 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
       init: "random" or "greedy": the first particle of every swarm of each space at its
         greedy D-optimal layout (:func:`jifem.placement.greedy.greedy_d_optimal`, on the
         space's problem's sections).
+      restarts: up to this many more passes of the whole search (every member assignment), each
+        with its own swarm keys and the same polish and decision draws, so that their decided
+        values compare on common random numbers; the best over every pass is returned. Under a
+        ``deadline`` a pass starts only after a pass the deadline did not cut, while it is
+        expected to end in time (the last pass's seconds, compilation left out, times
+        :data:`~jifem.placement.stages.PACE_MARGIN`): a
+        long budget buys more independent searches (a search's value varies from seed to seed
+        more than a longer schedule improves it). 0: one pass.
 
     Returns:
-      :class:`RobustPlacement`.
+      :class:`RobustPlacement` (``passes``: the passes run).
     """
     t0 = time.perf_counter()
     _check_init(init)
@@ -635,12 +645,70 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
     model = {} if model is None else dict(model)
     if deadline is not None and chunk is None:
         chunk = CHUNK
+
+    models: dict = {}  # each space's error models, built once for every pass
+
+    def one_pass(k_search, best, skipped, progress=None):
+        """One search of every member assignment: (best, evaluations, searched)."""
+        return _robust_pass(k_search, k_polish, k_decide, spaces, problems, baseline, best,
+                            skipped, models, swarm=swarm, corrected=corrected, against=against,
+                            baseline_problem=baseline_problem, model=model, chunk=chunk,
+                            progress=progress, log=log, deadline=deadline, init=init,
+                            polish_draws=polish_draws, decide_draws=decide_draws)
+
+    skipped = []
+    more = st_.pacer(deadline)  # a pass's pace, from the last one
+    best, n_eval, searched = one_pass(k_search, None, skipped, progress)
+    evaluations += n_eval
+    passes, cut = 1, bool(skipped)
+    while passes <= int(restarts) and not cut and not more():  # the last pass whole, another fits
+        if log is not None:
+            log(f"pass {passes + 1} of at most {int(restarts) + 1} (another seed)")
+        cut_lines: list = []
+        best, n_eval, _ = one_pass(jax.random.fold_in(k_search, RESTART_SALT + passes), best,
+                                   cut_lines)
+        evaluations += n_eval
+        passes, cut = passes + 1, bool(cut_lines)
+    if best is None:  # a deadline before any layout was held: the first space's start
+        held = _held(spaces[0], problems[0], baseline, None, None, init, swarm, corrected)
+        best = (held.value, held.sites, spaces[0], np.nan, np.nan, problems[0], None)
+    value, sites, space, screened, polished, problem, sensors = best
+    return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
+                           screened=screened, polished=polished, n_spaces=searched,
+                           evaluations=evaluations, seconds=time.perf_counter() - t0,
+                           sensors=sensors, skipped=tuple(skipped), passes=passes)
+
+
+#: Folded into the swarm key of each pass after the first (:func:`place_robust`'s
+#: ``restarts``): keys no member assignment's own fold (its index) takes.
+RESTART_SALT = 1 << 20
+
+
+def _memo(models: dict, key, build):
+    """A thunk of ``build()`` kept in ``models`` under ``key`` once built (the passes of
+    :func:`place_robust` share each space's error models; a probe of
+    :func:`~jifem.optim.stored.pending` raises out of ``build`` and keeps nothing)."""
+    def thunk():
+        if key not in models:
+            models[key] = build()
+        return models[key]
+    return thunk
+
+
+def _robust_pass(k_search, k_polish, k_decide, spaces, problems, baseline, best, skipped,
+                 models, *, swarm, corrected, against, baseline_problem, model, chunk, progress,
+                 log, deadline, init, polish_draws, decide_draws):
+    """One pass of :func:`place_robust` over ``spaces``: (best tuple (value, sites, space,
+    screened, polished, problem, sensors) or None, evaluations, spaces searched), ``best``
+    the best of the passes before, what a deadline cut appended to ``skipped``, each space's
+    error models kept in ``models`` for the next pass."""
     paced = deadline is not None
+    evaluations = 0
 
     def gate(program) -> bool:  # a unit of the swarms, stopped where it would end too late
         return st_.late(deadline, 0.0, [program])
 
-    searched, skipped = 0, []
+    searched = 0
     for i, (space, problem) in enumerate(zip(spaces, problems)):
         if best is not None and st_.late(deadline):
             skipped.append(f"member assignments {i + 1}-{len(spaces)} of {len(spaces)}")
@@ -657,8 +725,8 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
         first_value = (1.0 if start is not None and against == "entry" and space.n_point == 0
                        and not model.get("fail_safe") else None)
 
-        def analytic_model(problem=problem, member=member, kw=kw):
-            return rc.robust_model(problem, member, **kw)
+        analytic_model = _memo(models, ("analytic", i), lambda problem=problem, member=member,
+                               kw=kw: rc.robust_model(problem, member, **kw))
 
         if paced and st_.late(deadline, 0.0, [analytic_model]):  # its build or load
             held = _held(space, problem, baseline, start, first_value, init, swarm, corrected)
@@ -668,13 +736,12 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
             continue
         analytic = analytic_model()
 
-        def polish_model(problem=problem, member=member, kw=kw):
-            return (space, rc.robust_model(problem, member, k_polish, estimator="montecarlo",
-                                           n_draws=polish_draws, **kw))
-
-        def decide_model(problem=problem, member=member, kw=kw):
-            return (space, rc.robust_model(problem, member, k_decide, estimator="montecarlo",
-                                           n_draws=decide_draws, **kw))
+        polish_model = _memo(models, ("polish", i), lambda problem=problem, member=member, kw=kw: (
+            space, rc.robust_model(problem, member, k_polish, estimator="montecarlo",
+                                   n_draws=polish_draws, **kw)))
+        decide_model = _memo(models, ("decide", i), lambda problem=problem, member=member, kw=kw: (
+            space, rc.robust_model(problem, member, k_decide, estimator="montecarlo",
+                                   n_draws=decide_draws, **kw)))
 
         cb = None
         if (progress is not None and i == 0) or deadline is not None:
@@ -714,14 +781,7 @@ def place_robust(key: Array, problem: PlacementProblem, spaces, baseline: Sites 
                 lambda: _worst_ratio_jit(sites, fm)]) else float(_worst_ratio_jit(sites, fm)))
             best = (float(out.decided[j]), sites, space, screened_j, float(out.polished[j]),
                     problem, sp.decode_sensors(out.z[j], space))
-    if best is None:  # a deadline before any layout was held: the first space's start
-        held = _held(spaces[0], problems[0], baseline, None, None, init, swarm, corrected)
-        best = (held.value, held.sites, spaces[0], np.nan, np.nan, problems[0], None)
-    value, sites, space, screened, polished, problem, sensors = best
-    return RobustPlacement(sites=sites, space=space, problem=problem, value=value,
-                           screened=screened, polished=polished, n_spaces=searched,
-                           evaluations=evaluations, seconds=time.perf_counter() - t0,
-                           sensors=sensors, skipped=tuple(skipped))
+    return best, evaluations, searched
 
 
 def _where(lines, space) -> list[str]:
