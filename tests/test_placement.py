@@ -403,3 +403,11 @@ def test_a_deadline_that_fits_no_measurement_decides_only_the_known_first_start(
     late = stages.polish_and_decide(*args, model, model, cfg, deadline=time.perf_counter() + 1e3,
                                     first_value=1.0)
     assert late.n_decided == 1 and np.isinf(late.decided[1])
+    # the polish runs but no decision fits (the first unit of each stage asks _late_first):
+    # the moved first start falls back to the start itself at its known value
+    calls = []
+    monkeypatch.setattr(stages, "_late_first", lambda d, unit: calls.append(1) or len(calls) > 1)
+    back = stages.polish_and_decide(*off, model, model, cfg, deadline=time.perf_counter() + 1e3,
+                                    first_value=1.0)
+    assert back.rounds == 2 and back.decided[0] == 1.0 and np.isinf(back.decided[1])
+    np.testing.assert_array_equal(back.z[0], off[1][0])

@@ -511,6 +511,7 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
     cands = starts
     evaluations, rounds = 0, 0
     best_v = np.full(n, np.nan)
+    start_v = np.nan
     shifted = np.zeros(n, bool)  # candidates the polish moved from their start
     stop = pacer(deadline, 1.0 / 3.0)  # a round: about three times the measurement below
     # a program not compiled yet (nor stored) adds its compilation to the need of its unit
@@ -519,6 +520,7 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
             _late_first(deadline, lambda: measure(cands, polish))):
         r_mc = r_best = measure(cands, polish)
         best_v = worst(r_mc)
+        start_v = float(best_v[0])  # the first start's own, should the polished one not fit
         evaluations = n
         for k in range(int(polish_rounds) if polish_steps > 0 else 0):
             lr = jnp.asarray(learning_rate * STEP_DECAY ** k)
@@ -567,6 +569,12 @@ def polish_and_decide(ratios: RatioFn, starts: Array, lower: Array, upper: Array
             break
         decided[i] = float(np.max(np.asarray(measure(cands[i][None], decide))))
         n_decided += 1
+    if first_value is not None and n > 0 and not np.isfinite(decided[0]):
+        # the polished first start did not fit: the start itself, at its known value
+        cands = cands.at[0].set(starts[0])
+        decided[0], best_v[0] = float(first_value), start_v
+        n_decided += 1
+        known = True
     return PolishOutcome(z=cands, polished=best_v, decided=decided,
                          evaluations=evaluations + n_decided - int(known), rounds=rounds,
                          n_decided=n_decided)
