@@ -191,7 +191,7 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                                         else 0)))
     if progress is not None or threshold is not None or deadline is not None:
         def cb(done, states):
-            best = float(jnp.min(states.global_best_value))
+            best = float(np.min(np.asarray(states.global_best_value)))  # no eager jnp op
             if progress is not None:
                 progress(done, sign * best)
             # stop every swarm once one reached the threshold, or before a chunk that would
@@ -213,7 +213,8 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                           swarm._replace(params=params), shard=shard, chunk=chunk, callback=cb,
                           n_dims=n_dims, seeds=seeds)
     res, st = sw.result, sw.result.state
-    pso_cost = float(jnp.min(st.global_best_value))
+    g_val = np.asarray(st.global_best_value)  # the glue on the host: no eager jnp op to compile
+    pso_cost = float(np.min(g_val))
     iterations = np.asarray(st.step)
     per_point = 1 if slots else n_choices
     evaluations = int(per_point * n_particles * np.sum(1 + iterations))
@@ -225,9 +226,9 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         deadline -= pending(lambda: choose(jnp.zeros((1, n_dims), lower.dtype)),
                             within=deadline - time.perf_counter())
 
-    best_z = st.global_best_position[jnp.argmin(st.global_best_value)][:n_dims]
+    best_z = jnp.asarray(np.asarray(st.global_best_position)[int(np.argmin(g_val))][:n_dims])
     best_cost = pso_cost
-    starts = sw.starts[:n_starts]
+    starts = jnp.asarray(np.asarray(sw.starts)[:n_starts])
     search_on = n_starts > 0 and np.isfinite(pso_cost) and not pso_cost <= cut
     if search_on:
         t_choose = time.perf_counter()
@@ -235,7 +236,8 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         if deadline is not None:  # the two tilt choices at the end, each about this long,
             # and the stages' tails (sorting, positions, a few small calls): one more
             deadline -= 3.0 * (time.perf_counter() - t_choose)
-        costs = jnp.where(jnp.isfinite(vals), sign * vals, jnp.inf)
+        vals = np.asarray(vals)
+        costs = np.where(np.isfinite(vals), sign * vals, np.inf)
         evaluations += int(n_starts * n_choices) if all_choices else 0
 
     skipped = list(_swarm_skipped(iterations, n_iterations,
@@ -249,8 +251,9 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                               refine_steps, learning_rate, (space, problem))
         evaluations += int(r * refine_steps)
         starts = starts.at[:r].set(out.position)
-        costs = costs.at[:r].set(out.value)
-        search_on = not float(jnp.min(costs)) <= cut
+        costs = np.asarray(costs).copy()
+        costs[:r] = np.asarray(out.value)
+        search_on = not float(np.min(np.asarray(costs))) <= cut
 
     if search_on and polish_steps > 0:
         rounds = st_.halving_rounds(n_starts, polish_steps)
@@ -263,8 +266,9 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
         starts, choices, costs = out.survivors
 
     if (search_on and epigraph_steps > 0 and n_epigraph > 0 and entry.pieces is not None
-            and not float(jnp.min(costs)) <= cut):
-        order = jnp.argsort(costs)[:n_epigraph]
+            and not float(np.min(np.asarray(costs))) <= cut):
+        order = np.argsort(np.asarray(costs), kind="stable")[:n_epigraph]
+        starts, choices = np.asarray(starts), np.asarray(choices)
         pieces = Partial(fns.fixed_pieces, data)
         mp = mm.MaxMinParams(threshold=np.inf if threshold is None else float(threshold))
         e_rounds = st_.halving_rounds(int(order.shape[0]), epigraph_steps)[:st_.EPIGRAPH_ROUNDS]
@@ -278,13 +282,13 @@ def place(key: Array, criterion: str, problem: Problem, space: sp.LayoutSpace, *
                                      deadline=deadline)
             evaluations += ep.evaluations
             starts, choices, costs = ep.z, ep.choices, ep.cost
-            if deadline is not None and not float(jnp.min(costs)) <= cut:
+            if deadline is not None and not float(np.min(np.asarray(costs))) <= cut:
                 skipped += _epigraph_skipped(ep.steps, e_rounds)
 
     if search_on:
         # Re-optimise the tilt choice at the best candidate.
-        i = int(jnp.argmin(costs))
-        c_best, v_best = choose(starts[i][None])
+        i = int(np.argmin(np.asarray(costs)))
+        c_best, v_best = choose(jnp.asarray(np.asarray(starts)[i][None]))
         evaluations += n_choices if all_choices else 0
         cost_i = sign * float(v_best[0])
         if np.isfinite(cost_i) and cost_i <= best_cost:

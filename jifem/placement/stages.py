@@ -369,21 +369,25 @@ def swarm_starts(key: Array, objective, lower: Array, upper: Array, n_starts: in
     st = res.state
     d = st.best_position.shape[-1] if n_dims is None else n_dims
     evaluations = int(n_particles * np.sum(1 + np.asarray(st.step)))
-    pos = st.best_position.reshape(-1, st.best_position.shape[-1])[:, :d]
-    val = st.best_value.reshape(-1)
+    # the ranking on the host: each eager jnp op of a fresh process is lowered and compiled (or
+    # loaded) on its first call, about 30-50 ms each (a 5-s gap command spent 0.34 s here)
+    best_pos = np.asarray(st.best_position)
+    pos = best_pos.reshape(-1, best_pos.shape[-1])[:, :d]
+    val = np.asarray(st.best_value).reshape(-1)
     n_starts = max(1, int(n_starts))
     if personal:
-        order = jnp.argsort(val)[:min(n_starts, pos.shape[0])]
-        return SwarmStarts(res, pos[order], val[order], evaluations)
-    n_swarms = st.global_best_value.shape[0]
-    g_order = jnp.argsort(st.global_best_value)
-    starts = st.global_best_position[g_order][:, :d]
-    costs = st.global_best_value[g_order]
-    if n_starts > n_swarms:
-        extra = jnp.argsort(val)[: n_starts - n_swarms]
-        starts = jnp.concatenate([starts, pos[extra]])
-        costs = jnp.concatenate([costs, val[extra]])
-    return SwarmStarts(res, starts[:n_starts], costs[:n_starts], evaluations)
+        order = np.argsort(val, kind="stable")[:min(n_starts, pos.shape[0])]
+        return SwarmStarts(res, jnp.asarray(pos[order]), jnp.asarray(val[order]), evaluations)
+    g_val = np.asarray(st.global_best_value)
+    g_order = np.argsort(g_val, kind="stable")
+    starts = np.asarray(st.global_best_position)[g_order][:, :d]
+    costs = g_val[g_order]
+    if n_starts > g_val.shape[0]:
+        extra = np.argsort(val, kind="stable")[: n_starts - g_val.shape[0]]
+        starts = np.concatenate([starts, pos[extra]])
+        costs = np.concatenate([costs, val[extra]])
+    return SwarmStarts(res, jnp.asarray(starts[:n_starts]), jnp.asarray(costs[:n_starts]),
+                       evaluations)
 
 
 def refine_many(true_cost, smooth_cost, starts: Array, choices: Array, lower: Array,
