@@ -22,11 +22,12 @@ from jifem._typing import Array, ArrayLike
 from jifem.records.kalman import run_record
 from jifem.records.statespace import Hyper, Patterns, RecordModel, noise_variances, state_space
 
-__all__ = ["log_likelihood", "fit_hyper"]
+__all__ = ["log_likelihood", "fit_hyper", "fit_method"]
 
 
 def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: str = names.DEFAULT_PRIOR,
-                   block: int | None = None, patterns: Patterns | None = None) -> Array:
+                   block: int | None = None, patterns: Patterns | None = None,
+                   method: str | None = None) -> Array:
     """() log p(z | hyper): the filter's marginal likelihood of the per-sample fits z_t = P_t eps_t
     (pure jnp; grad in ``hyper``).
 
@@ -36,10 +37,21 @@ def log_likelihood(hyper: Hyper, model: RecordModel, strains: ArrayLike, prior: 
       block: samples per block of the filter (None: one).
       patterns: the record's :func:`~jifem.records.statespace.record_patterns` (None: every
         reading present).
+      method: the filter's scan, "sequential" or "parallel" (None: :func:`fit_method`).
     """
     R = noise_variances(model, strains, hyper.log_noise)
     ss = state_space(model, R, hyper, prior, patterns)
-    return run_record(ss, strains, R, smooth=False, method="parallel", block=block).loglik
+    return run_record(ss, strains, R, smooth=False, method=method or fit_method(),
+                      block=block).loglik
+
+
+def fit_method() -> str:
+    """The scan of the likelihood's filter: "sequential" on the CPU, "parallel" on an
+    accelerator. The fit's 150 gradient steps through the parallel scan on 2 CPU cores ran
+    about 8x longer than through the sequential one (120 samples of the cantilever: the fit's
+    run 26 s against 3.3 s; ``jifem sense --smooth`` 72 s against 21 s); the two agree to
+    rounding (docs/records.md)."""
+    return "sequential" if jax.default_backend() == "cpu" else "parallel"
 
 
 @functools.partial(jax.jit, static_argnames=("prior", "fit_noise", "steps", "block"))
