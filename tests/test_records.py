@@ -168,8 +168,10 @@ def test_smoother_of_an_overdetermined_layout_is_ifem_fit():
     np.testing.assert_allclose(post.out_mean / scale, jnp.tile(ifem, (8, 1)) / scale, atol=1e-9)
 
 
-def test_likelihood_gradient_matches_finite_differences():
-    """d log p / d(log q, log g) of the parallel filter equals central differences."""
+@pytest.mark.parametrize("method", ["parallel", "sequential"])
+def test_likelihood_gradient_matches_finite_differences(method):
+    """d log p / d(log q, log g) of either filter equals central differences (the fit takes the
+    sequential one on the CPU, records.hyper.fit_method)."""
     from jifem.records import log_likelihood
     _, model, basis = _cantilever()
     y = _record(jax.random.key(3), 16, model, missing=0.05)
@@ -177,7 +179,7 @@ def test_likelihood_gradient_matches_finite_differences():
 
     def f(theta):
         return log_likelihood(Hyper(log_q=theta[0], log_noise=theta[1]), model, y, "irw", 2,
-                              patterns)
+                              patterns, method=method)
 
     theta = jnp.asarray([np.log(0.1), 0.1])
     g = jax.jit(jax.grad(f))(theta)
