@@ -124,7 +124,8 @@ def register(subparsers) -> None:
                         f"steps; 0: no polish)")
     p.add_argument("--epigraph-steps", type=int, default=None,
                    help=f"for the gap: proximal epigraph steps (steps on the closest eigenvalue "
-                        f"pairs) of the first round, on every swarm's best ({_default('epigraph')}; "
+                        f"pairs) of the first round, on the best {DEFAULTS['starts']} swarms' "
+                        f"bests ({_default('epigraph')}; "
                         f"a second round keeps 1/8 of them for 4x the steps; 0: none)")
     p.add_argument("--threshold", type=float, default=None,
                    help="stop the whole search (swarms and polish) as soon as its best reaches "
@@ -191,6 +192,7 @@ def run(args) -> int:
     from jifem.placement.problem import tube_problem  # noqa: PLC0415
     from jifem.placement.report import tube_entries  # noqa: PLC0415
     from jifem.placement.configs import (CorrectedConfig, EpigraphConfig,  # noqa: PLC0415
+                                         epigraph_starts,
                                          PolishConfig, RefineConfig, SwarmConfig)
     from jifem.placement.search import (held_layout, place, place_robust,  # noqa: PLC0415
                                         summary)
@@ -282,7 +284,8 @@ def run(args) -> int:
                        swarm=SwarmConfig(swarms, particles, iterations),
                        refine=RefineConfig(steps=refine, n_starts=args.refine_particles),
                        polish=PolishConfig(steps=polish),
-                       epigraph=EpigraphConfig(steps=epigraph, n_starts=swarms),
+                       epigraph=EpigraphConfig(steps=epigraph, n_starts=epigraph_starts(
+                           dict(DEFAULTS, swarms=swarms))),
                        threshold=args.threshold, chunk=BUDGET_CHUNK if deadline else CHUNK,
                        progress=progress, deadline=deadline, init=args.init)
         search_compile = compile_seconds() - compile_before

@@ -56,8 +56,10 @@ PIVOT_FLOOR = 1e-14
 #: Pieces in the QP of a step: the smallest ones (a step that moves the others past them is
 #: rejected by the trust region).
 N_ACTIVE = 12
-#: First proximal step, as a fraction of the box width along the steepest piece.
-INITIAL_STEP = 1e-3
+#: First proximal step, as a fraction of the box width along the steepest piece. On the gap's
+#: swarm bests (seeds 0-4, both forms) 3e-2 climbed faster than 1e-3 (which spent its first
+#: tens of steps growing the trust region) and ended as high or higher after 500 steps.
+INITIAL_STEP = 3e-2
 
 
 class MaxMinParams(NamedTuple):

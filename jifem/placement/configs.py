@@ -28,7 +28,7 @@ from jifem.optim.refine import DEFAULT_LEARNING_RATE
 from jifem.uncertainty.statistics import SOFT_MAX_TAU
 
 __all__ = ["SwarmConfig", "RefineConfig", "PolishConfig", "EpigraphConfig", "CorrectedConfig",
-           "from_sizes"]
+           "from_sizes", "epigraph_starts"]
 
 
 class SwarmConfig(NamedTuple):
@@ -127,7 +127,7 @@ def from_sizes(size: dict) -> dict:
 
     >>> from jifem.placement import presets
     >>> from_sizes(presets.GAP)["epigraph"]
-    EpigraphConfig(steps=100, n_starts=256)
+    EpigraphConfig(steps=100, n_starts=128)
     """
     swarm = SwarmConfig(int(size["swarms"]), int(size["particles"]), int(size["iterations"]))
     if "rounds" in size:
@@ -139,4 +139,10 @@ def from_sizes(size: dict) -> dict:
     return dict(swarm=swarm, refine=RefineConfig(steps=int(size.get("refine", 0))),
                 polish=PolishConfig(steps=int(size.get("polish", 0))),
                 epigraph=EpigraphConfig(steps=int(size.get("epigraph", 0)),
-                                        n_starts=swarm.n_swarms))
+                                        n_starts=epigraph_starts(size)))
+
+
+def epigraph_starts(size: dict) -> int:
+    """Starts of the epigraph steps of a :mod:`~jifem.placement.presets` table: its
+    ``starts`` (every swarm's best where it has none), at most one per swarm."""
+    return int(min(size.get("starts", size["swarms"]), size["swarms"]))

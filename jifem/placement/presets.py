@@ -16,8 +16,12 @@ __all__ = ["GAP", "ROBUST", "FREE_BETA", "FRAME", "FRAME_SPLITS", "FRAME_X_BOUND
 #: The gap and the scaled criteria on a tube: many short swarms (the gap is very multimodal: the
 #: best layout is the best of many basins), then, for the gap, proximal epigraph steps on every
 #: swarm's best by successive halving (they, not the swarms, climb the gap's ridges, where
-#: several eigenvalue pairs are equally close and Nelder-Mead stalls).
-GAP = dict(swarms=256, particles=20, iterations=25, refine=0, polish=0, epigraph=100)
+#: several eigenvalue pairs are equally close and Nelder-Mead stalls). The steps start from the
+#: ``starts`` best swarms' bests only: over seeds 0-4 of both forms, every start that climbed
+#: highest in 500 steps was among the best 128 of the 256 swarms, but at no rank a shorter
+#: first round could tell (docs/placement.md, "The gap's epigraph steps").
+GAP = dict(swarms=256, particles=20, iterations=25, refine=0, polish=0, epigraph=100,
+           starts=128)
 #: The robust criteria on a tube: swarms screen with the analytic error model, the best
 #: ``candidates`` are polished on it corrected by the Monte Carlo, ``rounds`` rounds of
 #: ``refine`` Adam steps, and decided on other draws.
@@ -61,7 +65,8 @@ def sizes(kind: str, free_beta: bool = False, **overrides) -> dict:
     for k, v in overrides.items():
         if v is None:
             continue
-        lo = 1 if k in ("swarms", "particles", "iterations", "candidates", "draws") else 0
+        lo = 1 if k in ("swarms", "particles", "iterations", "candidates", "draws",
+                        "starts") else 0
         if int(v) < lo:
             raise ValueError(f"{k} must be >= {lo}, got {v}")
         out[k] = int(v)
