@@ -56,7 +56,7 @@ STEP_GROWTH = 4
 #: Rounds of the epigraph polish (a third round of 1/64 of the starts paid nothing measured).
 EPIGRAPH_ROUNDS = 2
 #: Steps per call of a round run under a deadline (how soon the epigraph polish sees it: one
-#: step on the gap's 256 starts takes about 0.35 s on the 2 cores).
+#: step on the gap's 128 starts takes a fraction of a second on the 2 cores).
 DEADLINE_STEPS = 2
 
 
