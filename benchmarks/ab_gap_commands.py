@@ -10,7 +10,7 @@ it reports itself: the interpreter's start apart), ``search_seconds``, ``compile
 ``evaluations``, ``wall_s``.
 
     git worktree add /tmp/old <commit>
-    python benchmarks/bench_gap_ab.py --old /tmp/old --form end --target 127.998 \\
+    python benchmarks/ab_gap_commands.py --old /tmp/old --form end --target 127.998 \\
         --out benchmarks/results/gap_ab_end.jsonl
 """
 
