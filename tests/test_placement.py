@@ -411,3 +411,18 @@ def test_a_deadline_that_fits_no_measurement_decides_only_the_known_first_start(
                                     first_value=1.0)
     assert back.rounds == 2 and back.decided[0] == 1.0 and np.isinf(back.decided[1])
     np.testing.assert_array_equal(back.z[0], off[1][0])
+
+
+def test_the_gaps_epigraph_steps_start_from_the_presets_best_swarms_one_per_swarm_at_most():
+    """The default gap search steps from its best ``starts`` swarm bests, never more than there
+    are swarms (a user's ``--swarms 3``), every swarm's where a table has no ``starts``."""
+    from jifem.placement import configs as cf
+    from jifem.placement import presets
+
+    gap = presets.GAP
+    assert cf.from_sizes(gap)["epigraph"].n_starts == gap["starts"] < gap["swarms"]
+    assert cf.epigraph_starts(dict(gap, swarms=3)) == 3
+    assert cf.epigraph_starts({"swarms": 5}) == 5
+    assert presets.sizes("gap", starts=64)["starts"] == 64
+    with pytest.raises(ValueError, match="starts must be >= 1"):
+        presets.sizes("gap", starts=0)
