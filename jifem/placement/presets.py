@@ -3,7 +3,8 @@
 
 Each table is a plain dict of stage sizes: ``swarms`` x ``particles`` x ``iterations`` of PSO;
 ``refine`` Adam steps (per round of the corrected polish for the robust searches);
-``polish`` Nelder-Mead steps; ``epigraph`` proximal epigraph steps (the gap); ``rounds`` and
+``polish`` Nelder-Mead steps; ``epigraph`` proximal epigraph steps (the gap) from the best
+``starts`` swarms' bests; ``rounds`` and
 ``candidates`` of the corrected polish; ``draws`` of its Monte Carlo (the polish's corrections
 and, other draws, the decision).
 """
@@ -14,12 +15,12 @@ __all__ = ["GAP", "ROBUST", "FREE_BETA", "FRAME", "FRAME_SPLITS", "FRAME_X_BOUND
            "REPORT_DRAWS", "RESTARTS", "sizes"]
 
 #: The gap and the scaled criteria on a tube: many short swarms (the gap is very multimodal: the
-#: best layout is the best of many basins), then, for the gap, proximal epigraph steps on every
-#: swarm's best by successive halving (they, not the swarms, climb the gap's ridges, where
+#: best layout is the best of many basins), then, for the gap, proximal epigraph steps on the
+#: best swarms' bests by successive halving (they, not the swarms, climb the gap's ridges, where
 #: several eigenvalue pairs are equally close and Nelder-Mead stalls). The steps start from the
 #: ``starts`` best swarms' bests only: over seeds 0-4 of both forms, every start that climbed
 #: highest in 500 steps was among the best 128 of the 256 swarms, but at no rank a shorter
-#: first round could tell (docs/placement.md, "The gap's epigraph steps").
+#: first round could tell (docs/placement.md, "The default `jifem place`").
 GAP = dict(swarms=256, particles=20, iterations=25, refine=0, polish=0, epigraph=100,
            starts=128)
 #: The robust criteria on a tube: swarms screen with the analytic error model, the best
