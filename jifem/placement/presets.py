@@ -18,9 +18,9 @@ __all__ = ["GAP", "ROBUST", "FREE_BETA", "FRAME", "FRAME_SPLITS", "FRAME_X_BOUND
 #: best layout is the best of many basins), then, for the gap, proximal epigraph steps on the
 #: best swarms' bests by successive halving (they, not the swarms, climb the gap's ridges, where
 #: several eigenvalue pairs are equally close and Nelder-Mead stalls). The steps start from the
-#: ``starts`` best swarms' bests only: over seeds 0-4 of both forms, every start that climbed
-#: highest in 500 steps was among the best 128 of the 256 swarms, but at no rank a shorter
-#: first round could tell (docs/placement.md, "The default `jifem place`").
+#: ``starts`` best swarms' bests only: over seeds 0-4 of both forms, the halving from the best
+#: 128 of the 256 ended where the halving from all 256 did on nine of ten, with half the steps
+#: (docs/placement.md, "The default `jifem place`").
 GAP = dict(swarms=256, particles=20, iterations=25, refine=0, polish=0, epigraph=100,
            starts=128)
 #: The robust criteria on a tube: swarms screen with the analytic error model, the best
