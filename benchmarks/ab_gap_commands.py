@@ -17,15 +17,14 @@ it reports itself: the interpreter's start apart), ``search_seconds``, ``compile
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
 import tempfile
-import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _common as C  # noqa: E402
+from bench_time_to_quality import jifem_cmd  # noqa: E402
 
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -33,19 +32,6 @@ _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 def _commit(tree: str) -> str:
     return subprocess.run(["git", "-C", tree, "rev-parse", "--short", "HEAD"],
                           capture_output=True, text=True, check=True).stdout.strip()
-
-
-def command(tree: str, cache: str, form: str, seed: int, extra: list[str]) -> dict:
-    """One ``jifem place`` gap command of ``tree`` (its own checkout on PYTHONPATH)."""
-    env = C.command_env(cache)
-    env["PYTHONPATH"] = tree + os.pathsep + env["PYTHONPATH"]
-    cmd = [sys.executable, "-m", "jifem", "place", "--form", form, "--criterion", "gap",
-           "--seed", str(seed), "--report-draws", "0", "--json", *extra]
-    t0 = time.perf_counter()
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True, cwd=tree)
-    out = json.loads(r.stdout)
-    out["wall_s"] = time.perf_counter() - t0
-    return out
 
 
 def main(argv=None) -> int:
@@ -65,12 +51,12 @@ def main(argv=None) -> int:
         caches = {k: os.path.join(tmp, k) for k in trees}
         for k, t in trees.items():  # fill each tree's cache and store
             for extra in modes.values():
-                command(t, caches[k], args.form, 9, extra)
+                jifem_cmd(args.form, 9, extra, caches[k], root=t)
         rows = []
         for seed in (int(s) for s in args.seeds.split(",")):
             for mode, extra in modes.items():
                 for k, t in trees.items():
-                    out = command(t, caches[k], args.form, seed, extra)
+                    out = jifem_cmd(args.form, seed, extra, caches[k], root=t)
                     row = dict(tree=k, commit=commits[k], form=args.form, seed=seed, mode=mode,
                                target=args.target, best=out["best"], seconds=out["seconds"],
                                search_seconds=out["search_seconds"],

@@ -143,13 +143,18 @@ def run_pyswarms(g: SlotGap, cfg: dict, iterations: int, seed: int, budget_s: fl
     return done
 
 
-def jifem_cmd(form: str, seed: int, extra: list[str], cache: str) -> dict:
+def jifem_cmd(form: str, seed: int, extra: list[str], cache: str, root: str | None = None
+              ) -> dict:
+    """One ``jifem place`` gap command with its ``--json`` output and ``wall_s``; ``root``: a
+    checkout of jifem to run instead of this one (benchmarks/ab_gap_commands.py)."""
     env = C.command_env(cache)
     env.pop("JIFEM_NO_CACHE", None)
+    if root is not None:
+        env["PYTHONPATH"] = root + os.pathsep + env["PYTHONPATH"]
     cmd = [sys.executable, "-m", "jifem", "place", "--form", form, "--criterion", "gap",
            "--seed", str(seed), "--report-draws", "0", "--json", *extra]
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True, cwd=root)
     out = json.loads(r.stdout)
     out["wall_s"] = time.perf_counter() - t0
     return out
